@@ -1,0 +1,27 @@
+"""The compiler for the kernel: numba when present, plain Python otherwise.
+
+The kernel is ordinary Python over numpy arrays and ``math``; numba turns it
+into machine code (cached on disk after the first run). Setting
+``NUMBA_DISABLE_JIT=1`` runs the very same source interpreted, which is slow
+but handy under a debugger.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+__all__ = ["jit", "COMPILED"]
+
+try:  # numba is a declared dependency; the fallback keeps the source importable without it
+    import numba as _numba
+except ImportError:  # pragma: no cover
+    _numba = None
+
+COMPILED = _numba is not None
+
+
+def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Compile ``fn`` in nopython mode with an on-disk cache, if numba is there."""
+    if _numba is None:  # pragma: no cover
+        return fn
+    return _numba.njit(cache=True, nogil=True)(fn)

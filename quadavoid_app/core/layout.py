@@ -1,0 +1,77 @@
+"""Column layout of the kernel's arrays, written down once.
+
+The kernel works on plain float64/int64 arrays, one row per vehicle, so one
+call advances one vehicle or ten thousand through the same code. These
+integer constants name the columns; the kernel and :mod:`.simulate` are the
+only readers.
+"""
+
+from __future__ import annotations
+
+# --- physical state X[i, :] (eq. 1), world frame, Euler angles in [rad] -----
+X_X, X_Y, X_Z, X_VX, X_VY, X_VZ = 0, 1, 2, 3, 4, 5
+X_PHI, X_THETA, X_PSI, X_DPHI, X_DTHETA, X_DPSI = 6, 7, 8, 9, 10, 11
+N_X = 12
+
+# --- per-vehicle parameters P[i, :] -----------------------------------------
+(
+    P_RMC, P_MASS, P_IX, P_IY, P_IZ, P_G, P_L, P_B, P_D, P_JR, P_WMIN, P_WMAX, P_TILT,
+    P_KPV, P_KIV, P_KPATT, P_KPRATE, P_KPYAW, P_KPYAWRATE, P_KPALT, P_KPCLIMB, P_KICLIMB,
+    P_MAXCLIMB, P_MAXU4,
+    P_K1, P_K2, P_DDET, P_DACT, P_V0, P_VMAX, P_WMAXYAW, P_MARGIN, P_GUARD, P_KPHEAD,
+    P_KPPOS, P_ARRR, P_ARRV, P_STUCKW, P_STUCKP,
+    P_DT, P_CTRL_EVERY, P_LOG_EVERY, P_NSTEPS, P_HALT,
+) = range(44)
+N_P = 44
+
+# --- controller float state CF[i, :] ----------------------------------------
+(
+    CF_PSI_CMD, CF_VSPX, CF_VSPY, CF_OMEGA, CF_SPEED_CMD, CF_IVX, CF_IVY, CF_IVZ,
+    CF_BEST_D, CF_BEST_T, CF_MIN_CLEAR, CF_PATH, CF_ARRIVE_T, CF_ALPHA, CF_BETA, CF_E,
+    CF_FOCUS_DT, CF_CLEAR, CF_W1, CF_W2, CF_W3, CF_W4, CF_PSI_M, CF_END_T, CF_AFFX, CF_AFFY,
+) = range(26)
+N_CF = 26
+
+# --- controller int state CI[i, :] ------------------------------------------
+(
+    CI_MODE, CI_TRACK, CI_SIDE, CI_OUTCOME, CI_COMPLETED, CI_STEP, CI_FOCUS, CI_NEV,
+    CI_NLOG, CI_EV_LOST, CI_LOG_LOST,
+) = range(11)
+N_CI = 11
+
+# --- obstacles OBS[i, j, :] and their guidance state ------------------------
+OB_X, OB_Y, OB_Z, OB_R = 0, 1, 2, 3
+N_OB = 4
+
+OI_DETECTED, OI_SIDE_MEM, OI_STATE, OI_COLLIDING, OI_GROUP, OI_CLEARED = range(6)
+N_OI = 6
+
+OF_DT, OF_ALPHA, OF_BETA, OF_PSI_MO, OF_R = range(5)
+N_OF = 5
+
+# --- events EV[i, k, :] -----------------------------------------------------
+EV_T, EV_TYPE, EV_OBSTACLE, EV_VALUE, EV_SIDE = range(5)
+N_EV = 5
+
+# --- logged samples LG[i, k, :] ---------------------------------------------
+(
+    LG_T, LG_X, LG_Y, LG_Z, LG_VX, LG_VY, LG_VZ, LG_ROLL, LG_PITCH, LG_YAW, LG_SPEED,
+    LG_YAW_RATE, LG_MODE, LG_OBSTACLE, LG_ALPHA, LG_BETA, LG_E, LG_CLEARANCE,
+    LG_OMEGA_CMD, LG_SPEED_CMD, LG_DT, LG_HEADING, LG_W1, LG_W2, LG_W3, LG_W4,
+) = range(26)
+N_LG = 26
+
+# --- enumerations -----------------------------------------------------------
+MODE_CRUISE, MODE_AVOID, MODE_COAST, MODE_APPROACH, MODE_ARRIVED = range(5)
+MODE_NAMES = ("cruise", "avoid", "coast", "approach", "arrived")
+
+OUT_NONE, OUT_ARRIVED, OUT_COLLIDED, OUT_STUCK, OUT_TIMEOUT = range(5)
+
+EVT_DETECT, EVT_ACTIVATE, EVT_LEAVE_CONE, EVT_COMPLETE, EVT_ARRIVE, EVT_COLLISION, EVT_STUCK = range(7)
+EVENT_NAMES = ("detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck")
+
+# Drawn state of an obstacle, as the guidance sees it.
+OBS_UNSEEN, OBS_DETECTED, OBS_THREAT, OBS_TRACKED, OBS_CLEARED = range(5)
+OBSTACLE_STATE_NAMES = ("unseen", "detected", "threat", "tracked", "cleared")
+
+SIDE_LEFT, SIDE_RIGHT = 1, -1

@@ -1,0 +1,171 @@
+"""Every physical and controller parameter, with its unit and its source.
+
+This is the one place where numbers live. Values from the paper's Table 1
+say so; the values the paper leaves out are chosen here and cite where they
+come from. All angles are radians here; scenario files use degrees and the
+file layer converts.
+
+Sources:
+    [T1]  Thanh, Phi, Hong (IJARS 2018), Table 1.
+    [B07] S. Bouabdallah, "Design and control of quadrotors with application
+          to autonomous flying", EPFL thesis 3727, 2007 (OS4 platform):
+          arm length, thrust and drag coefficients, rotor inertia.
+    [INNER] Chosen here by pole placement on the paper's inertias (attitude
+          poles at about 20 rad/s with damping 0.9, velocity loop about 2.5
+          rad/s, altitude about 2 rad/s), so the inner loops are ten times
+          faster than the guidance they serve; see docs/method.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+__all__ = [
+    "VehicleParams",
+    "InnerLoopGains",
+    "ControllerParams",
+    "SimParams",
+]
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Rigid-body and rotor parameters of the quadcopter (eqs. 1-2)."""
+
+    radius: float = 0.35
+    """R_mc: vehicle radius including propellers in [m]. [T1]"""
+    mass: float = 1.12
+    """m: mass in [kg]. [T1]"""
+    inertia: tuple[float, float, float] = (0.0119, 0.0119, 0.0223)
+    """(Ix, Iy, Iz): principal moments of inertia in [kg m^2]. [T1]"""
+    gravity: float = 9.81
+    """g: gravitational acceleration in [m/s^2]. [T1]"""
+    arm_length: float = 0.23
+    """l: centre-to-rotor distance in [m]. [B07]"""
+    thrust_coefficient: float = 3.13e-5
+    """b: rotor thrust per squared rotor speed in [N s^2]. [B07]"""
+    drag_coefficient: float = 7.5e-7
+    """d: rotor drag torque per squared rotor speed in [N m s^2]. [B07]"""
+    rotor_inertia: float = 6.0e-5
+    """J_r: rotor inertia about its axis in [kg m^2]. [B07]"""
+    rotor_speed_min: float = 0.0
+    """Lowest rotor speed in [rad/s]: rotors do not reverse."""
+    rotor_speed_max: float = 500.0
+    """Highest rotor speed in [rad/s]: thrust-to-weight 2.85 at this mass."""
+    max_tilt: float = math.radians(30.0)
+    """Largest roll or pitch set point in [rad]."""
+
+    @property
+    def hover_rotor_speed(self) -> float:
+        """Rotor speed that holds the vehicle's weight in [rad/s]."""
+        return math.sqrt(self.mass * self.gravity / (4.0 * self.thrust_coefficient))
+
+
+@dataclass(frozen=True)
+class InnerLoopGains:
+    """Cascaded PID of the inner loop: velocity -> attitude -> rate. [INNER]"""
+
+    kp_velocity: float = 2.5
+    """Horizontal velocity error to acceleration in [1/s]."""
+    ki_velocity: float = 0.0
+    """Integral of velocity error to acceleration in [1/s^2]."""
+    kp_attitude: float = 11.0
+    """Roll/pitch angle error to rate set point in [1/s]."""
+    kp_rate: float = 36.0
+    """Roll/pitch rate error to angular acceleration in [1/s]."""
+    kp_yaw: float = 6.0
+    """Yaw angle error to yaw-rate set point in [1/s]."""
+    kp_yaw_rate: float = 20.0
+    """Yaw-rate error to yaw acceleration in [1/s]."""
+    kp_altitude: float = 1.5
+    """Altitude error to climb-rate set point in [1/s]."""
+    kp_climb: float = 4.0
+    """Climb-rate error to vertical acceleration in [1/s]."""
+    ki_climb: float = 1.0
+    """Integral of climb-rate error to vertical acceleration in [1/s^2]."""
+    max_climb_rate: float = 2.0
+    """Largest climb or sink rate set point in [m/s]."""
+    max_yaw_torque: float = 0.15
+    """Largest |U4| asked of the rotors in [N m], so yaw never steals lift."""
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Outer loop: the paper's guidance law and the target approach."""
+
+    k1: float = 0.3
+    """Speed and heading gain of eqs. 24-25 in [1/s]. [T1]"""
+    k2: float = 0.4
+    """Heading error gain of eq. 25 in [1/s]. [T1]"""
+    d_detect: float = 8.0
+    """D_detect: sensing range in [m]. [T1]"""
+    d_active: float = 6.0
+    """D_active: activation range in [m], 0 < D_active <= D_detect. [T1]"""
+    cruise_speed: float = 2.0
+    """v0 (v_mc0): cruise and approach speed in [m/s]. [T1]"""
+    max_speed: float = 5.0
+    """v_max: largest speed set point in [m/s]. [T1]"""
+    max_yaw_rate: float = math.radians(100.0)
+    """omega_max: largest heading-rate set point in [rad/s]. [T1]"""
+    radius_min: float = 0.1
+    """R_ob_min: smallest obstacle radius accepted, used in eq. 28, in [m]. [T1]"""
+    radius_max: float = 3.0
+    """R_ob_max: largest obstacle radius accepted, used in eq. 29, in [m]. [T1]"""
+    completion_margin: float = math.radians(0.4)
+    """delta: the guidance tracks beta +/- delta, just outside the cone edge,
+    so that alpha leaves the cone in finite time (SPEC 3.1) in [rad]."""
+    guard_margin: float = math.radians(3.0)
+    """Approach heading kept this far outside an armed cone (SPEC 3.2) in [rad]."""
+    kp_heading: float = 1.0
+    """Kp_yaw of eq. 43: heading error to heading rate in [1/s]."""
+    stop_radius: float = 1.0
+    """Within this distance of T the speed set point shrinks to 0 (eqs. 46-49) in [m]."""
+    arrive_radius: float = 0.1
+    """Arrived when this close to T in the plane ... in [m]."""
+    arrive_speed: float = 0.1
+    """... and slower than this in [m/s]."""
+    stuck_window: float = 20.0
+    """Stuck when the distance to T has not shrunk by stuck_progress for this long in [s]."""
+    stuck_progress: float = 0.5
+    """Least progress towards T that counts within stuck_window in [m]."""
+
+    @property
+    def kp_position(self) -> float:
+        """Position gain of eqs. 46-47, so the set point shrinks within stop_radius, in [1/s]."""
+        return self.cruise_speed / self.stop_radius
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Integration, control and logging rates."""
+
+    dt: float = 0.001
+    """Physics step (RK4) in [s]; 1 kHz by default."""
+    duration: float = 40.0
+    """Simulated time limit in [s]; a run that has not ended by then times out."""
+    control_rate: float = 100.0
+    """Rate of the guidance law (outer loop) in [Hz]; the inner loop runs every step."""
+    log_rate: float = 50.0
+    """Trajectory sampling rate in [Hz]."""
+
+    @property
+    def control_every(self) -> int:
+        """Physics steps per guidance update."""
+        return max(1, round(1.0 / (self.control_rate * self.dt)))
+
+    @property
+    def log_every(self) -> int:
+        """Physics steps per logged sample."""
+        return max(1, round(1.0 / (self.log_rate * self.dt)))
+
+    @property
+    def n_steps(self) -> int:
+        """Physics steps in the whole duration."""
+        return int(round(self.duration / self.dt))
+
+
+def dataclass_fields(cls: type) -> list[str]:
+    """Names of a params dataclass's fields, in order."""
+    return [f.name for f in fields(cls)]
+

@@ -1,0 +1,246 @@
+"""Scenarios as frozen values: start, target, obstacles and every parameter.
+
+Edits return new values (``scenario.with_obstacle(...)``). :func:`validate`
+holds the domain rules of SPEC section 6 that every input path shares (file,
+CLI, API, viewer); type checks and unknown fields are the file layer's job.
+Positions are world-frame (x east, y north, z up) in [m].
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from typing import Iterable
+
+from ..errors import InvalidInput
+from .params import ControllerParams, InnerLoopGains, SimParams, VehicleParams
+
+__all__ = [
+    "Obstacle",
+    "Scenario",
+    "validate",
+    "check_name",
+    "LIMITS",
+]
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds that keep one request from tying up the machine."""
+
+    max_obstacles: int = 64
+    """Most obstacles in one scenario."""
+    max_duration: float = 600.0
+    """Longest simulated duration in [s]."""
+    max_dt: float = 0.01
+    """Largest physics step in [s] (SPEC 6: dt in (0, 0.01])."""
+    max_log_rate: float = 1000.0
+    """Highest trajectory sampling rate in [Hz]."""
+    max_coordinate: float = 1.0e4
+    """Largest |coordinate| in [m]."""
+
+
+LIMITS = Limits()
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A sphere-bounded obstacle."""
+
+    id: str
+    """Unique id within the scenario, e.g. ``"O1"``."""
+    position: Vec3
+    """Centre in the world frame in [m]."""
+    radius: float
+    """R_ob: radius of the obstacle itself in [m]."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one run needs."""
+
+    name: str
+    """Plain file name (no separators), e.g. ``paper-single-left``."""
+    start: Vec3
+    """Start position in [m]."""
+    target: Vec3
+    """Target position T in [m]; its z is the altitude held."""
+    obstacles: tuple[Obstacle, ...]
+    """The obstacles, in file order."""
+    title: str = ""
+    """Human-readable title."""
+    start_speed: float = 2.0
+    """Initial speed along the start heading in [m/s]."""
+    start_heading: float | None = None
+    """Initial heading in [rad]; None means the bearing to the target."""
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    inner: InnerLoopGains = field(default_factory=InnerLoopGains)
+    sim: SimParams = field(default_factory=SimParams)
+
+    @property
+    def heading0(self) -> float:
+        """Initial heading in [rad]."""
+        if self.start_heading is not None:
+            return self.start_heading
+        return math.atan2(self.target[1] - self.start[1], self.target[0] - self.start[0])
+
+    def obstacle(self, obstacle_id: str) -> Obstacle:
+        """The obstacle with this id (KeyError if none)."""
+        for ob in self.obstacles:
+            if ob.id == obstacle_id:
+                return ob
+        raise KeyError(obstacle_id)
+
+    def with_obstacle(self, ob: Obstacle) -> "Scenario":
+        """This scenario with ``ob`` replacing the obstacle of the same id, or added."""
+        obs = list(self.obstacles)
+        for i, old in enumerate(obs):
+            if old.id == ob.id:
+                obs[i] = ob
+                return replace(self, obstacles=tuple(obs))
+        return replace(self, obstacles=tuple(obs) + (ob,))
+
+    def without_obstacle(self, obstacle_id: str) -> "Scenario":
+        """This scenario without the obstacle ``obstacle_id`` (KeyError if none)."""
+        self.obstacle(obstacle_id)
+        return replace(self, obstacles=tuple(o for o in self.obstacles if o.id != obstacle_id))
+
+    def with_target(self, position: Vec3) -> "Scenario":
+        """This scenario with the target moved."""
+        return replace(self, target=tuple(float(c) for c in position))  # type: ignore[arg-type]
+
+    def next_obstacle_id(self) -> str:
+        """A fresh id of the form ``O<n>``."""
+        taken = {o.id for o in self.obstacles}
+        n = len(self.obstacles) + 1
+        while f"O{n}" in taken:
+            n += 1
+        return f"O{n}"
+
+
+def check_name(name: str, field_name: str = "name") -> str:
+    """Return ``name`` if it is a plain file name, else raise InvalidInput."""
+    if not isinstance(name, str) or not _NAME.match(name) or ".." in name:
+        raise InvalidInput(
+            field_name,
+            "must be a plain name of letters, digits, '-', '_' or '.', "
+            "at most 64 characters, with no path separators or '..'",
+        )
+    return name
+
+
+def _finite(values: Iterable[float], field_name: str) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise InvalidInput(field_name, "must be a finite number")
+        if abs(v) > LIMITS.max_coordinate:
+            raise InvalidInput(field_name, f"must be within +/-{LIMITS.max_coordinate:g}")
+
+
+def _positive(value: float, field_name: str) -> None:
+    if not math.isfinite(value) or value <= 0.0:
+        raise InvalidInput(field_name, "must be a finite number greater than 0")
+
+
+def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
+    """Check the domain rules of SPEC section 6; return ``sc`` or raise InvalidInput.
+
+    Args:
+        sc: The scenario.
+        check_start: Reject a start inside a boundary sphere. Live edits turn
+            this off: the vehicle has left its start, and an obstacle dropped
+            on the vehicle is reported as a collision, not refused.
+    """
+    check_name(sc.name)
+    _finite(sc.start, "start.position")
+    _finite(sc.target, "target.position")
+    if not math.isfinite(sc.start_speed) or sc.start_speed < 0.0:
+        raise InvalidInput("start.speed", "must be a finite number >= 0")
+    if sc.start_heading is not None and not math.isfinite(sc.start_heading):
+        raise InvalidInput("start.heading_deg", "must be a finite number")
+
+    c, v, s = sc.controller, sc.vehicle, sc.sim
+    for name in ("k1", "k2", "d_detect", "d_active", "cruise_speed", "max_speed",
+                 "max_yaw_rate", "radius_min", "radius_max", "kp_heading",
+                 "stop_radius", "arrive_radius", "arrive_speed", "stuck_window",
+                 "stuck_progress"):
+        _positive(getattr(c, name), f"controller.{name}")
+    for name in ("completion_margin", "guard_margin"):
+        value = getattr(c, name)
+        if not math.isfinite(value) or not 0.0 <= value < math.radians(45.0):
+            raise InvalidInput(f"controller.{name}", "must be between 0 and 45 degrees")
+    if c.d_active > c.d_detect:
+        raise InvalidInput("controller.d_active", "must not exceed controller.d_detect")
+    if c.radius_min > c.radius_max:
+        raise InvalidInput("controller.radius_min", "must not exceed controller.radius_max")
+    if c.cruise_speed > c.max_speed:
+        raise InvalidInput("controller.cruise_speed", "must not exceed controller.max_speed")
+
+    for name in ("radius", "mass", "gravity", "arm_length", "thrust_coefficient",
+                 "drag_coefficient", "rotor_inertia", "rotor_speed_max", "max_tilt"):
+        _positive(getattr(v, name), f"vehicle.{name}")
+    for i, value in enumerate(v.inertia):
+        _positive(value, f"vehicle.inertia[{i}]")
+    if not math.isfinite(v.rotor_speed_min) or not 0.0 <= v.rotor_speed_min < v.hover_rotor_speed:
+        raise InvalidInput("vehicle.rotor_speed_min", "must be >= 0 and below the hover speed")
+    if v.rotor_speed_max <= v.hover_rotor_speed * 1.2:
+        raise InvalidInput(
+            "vehicle.rotor_speed_max",
+            f"must exceed 1.2 x the hover rotor speed ({v.hover_rotor_speed:.0f} rad/s) "
+            "to leave authority for control",
+        )
+    if v.max_tilt >= math.radians(60.0):
+        raise InvalidInput("vehicle.max_tilt_deg", "must be below 60 degrees")
+
+    for name in ("kp_velocity", "kp_attitude", "kp_rate", "kp_yaw", "kp_yaw_rate",
+                 "kp_altitude", "kp_climb", "max_climb_rate", "max_yaw_torque"):
+        _positive(getattr(sc.inner, name), f"inner.{name}")
+    for name in ("ki_velocity", "ki_climb"):
+        value = getattr(sc.inner, name)
+        if not math.isfinite(value) or value < 0.0:
+            raise InvalidInput(f"inner.{name}", "must be a finite number >= 0")
+
+    if not math.isfinite(s.dt) or not 0.0 < s.dt <= LIMITS.max_dt:
+        raise InvalidInput("sim.dt", f"must be in (0, {LIMITS.max_dt:g}] s")
+    if not math.isfinite(s.duration) or not 0.0 < s.duration <= LIMITS.max_duration:
+        raise InvalidInput("sim.duration", f"must be in (0, {LIMITS.max_duration:g}] s")
+    if not math.isfinite(s.control_rate) or not 0.0 < s.control_rate <= 1.0 / s.dt:
+        raise InvalidInput("sim.control_rate", "must be in (0, 1/dt] Hz")
+    if not math.isfinite(s.log_rate) or not 0.0 < s.log_rate <= min(LIMITS.max_log_rate, 1.0 / s.dt):
+        raise InvalidInput("sim.log_rate", f"must be in (0, min({LIMITS.max_log_rate:g}, 1/dt)] Hz")
+
+    if len(sc.obstacles) > LIMITS.max_obstacles:
+        raise InvalidInput("obstacles", f"at most {LIMITS.max_obstacles} obstacles")
+    seen: set[str] = set()
+    for i, ob in enumerate(sc.obstacles):
+        where = f"obstacles[{i}]"
+        check_name(ob.id, f"{where}.id")
+        if ob.id in seen:
+            raise InvalidInput(f"{where}.id", f"duplicate obstacle id {ob.id!r}")
+        seen.add(ob.id)
+        _finite(ob.position, f"{where}.position")
+        _positive(ob.radius, f"{where}.radius")
+        if not c.radius_min <= ob.radius <= c.radius_max:
+            raise InvalidInput(
+                f"{where}.radius",
+                f"must be within [{c.radius_min:g}, {c.radius_max:g}] m "
+                "(controller.radius_min/radius_max widen it)",
+            )
+        boundary = v.radius + ob.radius
+        if check_start and _dist2d(sc.start, ob.position) <= boundary:
+            raise InvalidInput("start.position", f"is inside the boundary sphere of {ob.id}")
+        if _dist2d(sc.target, ob.position) <= boundary:
+            raise InvalidInput("target.position", f"is inside the boundary sphere of {ob.id}")
+    if _dist2d(sc.start, sc.target) <= c.arrive_radius:
+        raise InvalidInput("target.position", "is on the start position")
+    return sc
+
+
+def _dist2d(a: Vec3, b: Vec3) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])

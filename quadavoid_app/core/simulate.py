@@ -1,0 +1,463 @@
+"""Runs: pack scenarios into the kernel's arrays, advance them, read results.
+
+:class:`Fleet` holds N vehicles (one scenario each) in the arrays of
+:mod:`.layout` and advances them through :func:`.kernel.advance`; a single
+run is a fleet of one. :func:`simulate` runs one scenario to its end and
+returns a :class:`RunResult`.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import kernel
+from . import layout as L
+from .gains import gain_bounds
+from .scenario import Scenario
+
+__all__ = [
+    "Outcome",
+    "Event",
+    "Trajectory",
+    "RunResult",
+    "Fleet",
+    "simulate",
+    "TRAJECTORY_COLUMNS",
+]
+
+
+class Outcome(str, enum.Enum):
+    """How a run ended."""
+
+    ARRIVED = "arrived"
+    """The vehicle stopped on the target."""
+    COLLIDED = "collided"
+    """The vehicle entered a boundary sphere."""
+    STUCK = "stuck"
+    """The vehicle made no progress towards the target for stuck_window."""
+    TIMEOUT = "timeout"
+    """The duration ran out first."""
+
+
+_OUTCOMES = {L.OUT_ARRIVED: Outcome.ARRIVED, L.OUT_COLLIDED: Outcome.COLLIDED,
+             L.OUT_STUCK: Outcome.STUCK, L.OUT_TIMEOUT: Outcome.TIMEOUT}
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something the guidance decided or saw, at a time."""
+
+    t: float
+    """Simulated time in [s]."""
+    type: str
+    """One of detect, activate, leave_cone, complete, arrive, collision, stuck."""
+    obstacle: str | None = None
+    """Id of the obstacle concerned, if any."""
+    distance: float | None = None
+    """Dt at the event in [m] (detect, activate) or clearance (collision)."""
+    side: str | None = None
+    """left or right (activate)."""
+    alpha_deg: float | None = None
+    """Collision-detection angle at the event in [deg] (leave_cone, complete)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The event as in SPEC 5 (absent fields left out)."""
+        out: dict[str, Any] = {"t": round(self.t, 4), "type": self.type}
+        if self.obstacle is not None:
+            out["obstacle"] = self.obstacle
+        if self.side is not None:
+            out["side"] = self.side
+        if self.distance is not None:
+            out["distance"] = round(self.distance, 4)
+        if self.alpha_deg is not None:
+            out["alpha_deg"] = round(self.alpha_deg, 3)
+        return out
+
+
+# Exported columns, with the unit of each (angles in degrees in exports).
+TRAJECTORY_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("t", "s"), ("x", "m"), ("y", "m"), ("z", "m"),
+    ("vx", "m/s"), ("vy", "m/s"), ("vz", "m/s"),
+    ("roll", "deg"), ("pitch", "deg"), ("yaw", "deg"),
+    ("speed", "m/s"), ("yaw_rate", "deg/s"), ("mode", ""), ("obstacle", ""),
+    ("alpha", "deg"), ("beta", "deg"), ("e", "deg"), ("clearance", "m"),
+    ("heading", "deg"), ("omega_cmd", "deg/s"), ("speed_cmd", "m/s"), ("distance", "m"),
+    ("rotor1", "rad/s"), ("rotor2", "rad/s"), ("rotor3", "rad/s"), ("rotor4", "rad/s"),
+)
+_COLUMN_SOURCE = {
+    "t": L.LG_T, "x": L.LG_X, "y": L.LG_Y, "z": L.LG_Z, "vx": L.LG_VX, "vy": L.LG_VY,
+    "vz": L.LG_VZ, "roll": L.LG_ROLL, "pitch": L.LG_PITCH, "yaw": L.LG_YAW,
+    "speed": L.LG_SPEED, "yaw_rate": L.LG_YAW_RATE, "alpha": L.LG_ALPHA,
+    "beta": L.LG_BETA, "e": L.LG_E, "clearance": L.LG_CLEARANCE, "heading": L.LG_HEADING,
+    "omega_cmd": L.LG_OMEGA_CMD, "speed_cmd": L.LG_SPEED_CMD, "distance": L.LG_DT,
+    "rotor1": L.LG_W1, "rotor2": L.LG_W2, "rotor3": L.LG_W3, "rotor4": L.LG_W4,
+}
+_DEGREES = {name for name, unit in TRAJECTORY_COLUMNS if unit.startswith("deg")}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Logged samples of one vehicle, radians inside; :meth:`column` converts."""
+
+    samples: np.ndarray
+    """(n, N_LG) raw samples in the layout of :mod:`.layout` (radians)."""
+    distances: np.ndarray
+    """(n, M) Dt to each obstacle in [m]."""
+    obstacle_ids: tuple[str, ...]
+    """Ids of the M obstacles, in the order of ``distances``' columns."""
+
+    def __len__(self) -> int:
+        return int(self.samples.shape[0])
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times in [s]."""
+        return self.samples[:, L.LG_T]
+
+    def raw(self, name: str) -> np.ndarray:
+        """A numeric column in internal units (radians), by export name."""
+        return self.samples[:, _COLUMN_SOURCE[name]]
+
+    def column(self, name: str) -> np.ndarray | list[str]:
+        """An export column in export units (degrees for angles)."""
+        if name == "mode":
+            return [L.MODE_NAMES[int(m)] for m in self.samples[:, L.LG_MODE]]
+        if name == "obstacle":
+            return [self.obstacle_ids[int(j)] if j >= 0 else "" for j in self.samples[:, L.LG_OBSTACLE]]
+        values = self.raw(name)
+        return np.degrees(values) if name in _DEGREES else values
+
+    def rows(self, columns: Sequence[str] | None = None) -> list[list[Any]]:
+        """Rows of export values (None for NaN) in the order of ``columns``."""
+        names = list(columns or [c for c, _ in TRAJECTORY_COLUMNS])
+        cols = [self.column(c) for c in names]
+        out: list[list[Any]] = []
+        for k in range(len(self)):
+            row: list[Any] = []
+            for col in cols:
+                v = col[k]
+                if isinstance(v, str):
+                    row.append(v)
+                else:
+                    fv = float(v)
+                    row.append(None if math.isnan(fv) else round(fv, 6))
+            out.append(row)
+        return out
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The outcome, metrics, events and trajectory of one run."""
+
+    scenario: str
+    """Scenario name."""
+    outcome: Outcome
+    """How the run ended."""
+    end_time: float
+    """Simulated time at the end in [s]."""
+    arrival_time: float | None
+    """Time of arrival on the target in [s], None if it did not arrive."""
+    min_clearance: float
+    """Least Dt - R over the run and all obstacles in [m] (inf with none)."""
+    path_length: float
+    """Length of the flown path in [m]."""
+    events: tuple[Event, ...]
+    """Events in time order."""
+    trajectory: Trajectory
+    """Logged samples."""
+    warnings: tuple[str, ...] = ()
+    """Broken gain bounds (eqs. 30-32) and other notes on the scenario."""
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Further metrics (max speed, max yaw rate)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The run result of SPEC 5."""
+        out: dict[str, Any] = {
+            "scenario": self.scenario,
+            "outcome": self.outcome.value,
+            "arrival_time": None if self.arrival_time is None else round(self.arrival_time, 4),
+            "min_clearance": None if math.isinf(self.min_clearance) else round(self.min_clearance, 5),
+            "path_length": round(self.path_length, 4),
+            "end_time": round(self.end_time, 4),
+            "events": [e.to_dict() for e in self.events],
+            "warnings": list(self.warnings),
+            "gains_ok": not any("eq." in w for w in self.warnings),
+        }
+        out.update({k: round(v, 5) if isinstance(v, float) else v for k, v in self.extra.items()})
+        return out
+
+    def plot(self, out_dir: str, scenario: Scenario | None = None) -> list[str]:
+        """Write the paper's figure set as PNG files into ``out_dir``; return the paths."""
+        from ..plots import plot_run  # matplotlib stays out of the core
+
+        return plot_run(self, out_dir, scenario)
+
+
+class Fleet:
+    """N vehicles, each flying its own scenario, advanced together.
+
+    Args:
+        scenarios: One scenario per vehicle (validated beforehand).
+        halt: Stop each vehicle at its first outcome (headless runs, batches).
+        log: Keep trajectory samples (off for batches that want only metrics).
+        log_capacity: Samples kept per vehicle before :meth:`drain_log`;
+            by default enough for the whole duration.
+        event_capacity: Events kept per vehicle before :meth:`drain_events`.
+        max_obstacles: Obstacle slots per vehicle (room for live additions).
+    """
+
+    def __init__(
+        self,
+        scenarios: Sequence[Scenario],
+        *,
+        halt: bool = True,
+        log: bool = True,
+        log_capacity: int | None = None,
+        event_capacity: int | None = None,
+        max_obstacles: int | None = None,
+    ) -> None:
+        self.scenarios = list(scenarios)
+        n = len(self.scenarios)
+        m = max([len(s.obstacles) for s in self.scenarios] + [max_obstacles or 0, 1])
+        self.halt = halt
+        self.X = np.zeros((n, L.N_X))
+        self.CF = np.zeros((n, L.N_CF))
+        self.CI = np.zeros((n, L.N_CI), dtype=np.int64)
+        self.P = np.zeros((n, L.N_P))
+        self.TGT = np.zeros((n, 3))
+        self.OBS = np.zeros((n, m, L.N_OB))
+        self.NOBS = np.zeros(n, dtype=np.int64)
+        self.OI = np.zeros((n, m, L.N_OI), dtype=np.int64)
+        self.OF = np.zeros((n, m, L.N_OF))
+        if log:
+            cap = log_capacity or max(int(s.sim.n_steps // s.sim.log_every) + 3 for s in self.scenarios)
+        else:
+            cap = 0
+        self.LG = np.zeros((n, cap, L.N_LG))
+        self.LD = np.full((n, cap, m), np.nan) if log else np.zeros((n, 0, m))
+        ecap = event_capacity or (16 + 8 * m)
+        self.EV = np.zeros((n, ecap, L.N_EV))
+        for i, sc in enumerate(self.scenarios):
+            self._pack(i, sc)
+
+    # --- packing ------------------------------------------------------------------
+
+    def _pack(self, i: int, sc: Scenario) -> None:
+        self.set_params(i, sc)
+        self.set_target(i, sc.target)
+        self.set_obstacles(i, sc)
+        self._pack_state(i, sc)
+
+    def set_params(self, i: int, sc: Scenario) -> None:
+        """Load vehicle i's parameters from ``sc`` without touching its state."""
+        v, g, c, s = sc.vehicle, sc.inner, sc.controller, sc.sim
+        p = self.P[i]
+        p[L.P_RMC] = v.radius
+        p[L.P_MASS] = v.mass
+        p[L.P_IX], p[L.P_IY], p[L.P_IZ] = v.inertia
+        p[L.P_G] = v.gravity
+        p[L.P_L] = v.arm_length
+        p[L.P_B] = v.thrust_coefficient
+        p[L.P_D] = v.drag_coefficient
+        p[L.P_JR] = v.rotor_inertia
+        p[L.P_WMIN] = v.rotor_speed_min
+        p[L.P_WMAX] = v.rotor_speed_max
+        p[L.P_TILT] = v.max_tilt
+        p[L.P_KPV] = g.kp_velocity
+        p[L.P_KIV] = g.ki_velocity
+        p[L.P_KPATT] = g.kp_attitude
+        p[L.P_KPRATE] = g.kp_rate
+        p[L.P_KPYAW] = g.kp_yaw
+        p[L.P_KPYAWRATE] = g.kp_yaw_rate
+        p[L.P_KPALT] = g.kp_altitude
+        p[L.P_KPCLIMB] = g.kp_climb
+        p[L.P_KICLIMB] = g.ki_climb
+        p[L.P_MAXCLIMB] = g.max_climb_rate
+        p[L.P_MAXU4] = g.max_yaw_torque
+        p[L.P_K1] = c.k1
+        p[L.P_K2] = c.k2
+        p[L.P_DDET] = c.d_detect
+        p[L.P_DACT] = c.d_active
+        p[L.P_V0] = c.cruise_speed
+        p[L.P_VMAX] = c.max_speed
+        p[L.P_WMAXYAW] = c.max_yaw_rate
+        p[L.P_MARGIN] = c.completion_margin
+        p[L.P_GUARD] = c.guard_margin
+        p[L.P_KPHEAD] = c.kp_heading
+        p[L.P_KPPOS] = c.kp_position
+        p[L.P_ARRR] = c.arrive_radius
+        p[L.P_ARRV] = c.arrive_speed
+        p[L.P_STUCKW] = c.stuck_window
+        p[L.P_STUCKP] = c.stuck_progress
+        p[L.P_DT] = s.dt
+        p[L.P_CTRL_EVERY] = s.control_every
+        p[L.P_LOG_EVERY] = s.log_every
+        p[L.P_NSTEPS] = s.n_steps
+        p[L.P_HALT] = 1.0 if self.halt else 0.0
+
+    def _pack_state(self, i: int, sc: Scenario) -> None:
+        v = sc.vehicle
+        h = sc.heading0
+        x = self.X[i]
+        x[:] = 0.0
+        x[L.X_X], x[L.X_Y], x[L.X_Z] = sc.start
+        x[L.X_VX] = sc.start_speed * math.cos(h)
+        x[L.X_VY] = sc.start_speed * math.sin(h)
+        x[L.X_PSI] = h
+        cf = self.CF[i]
+        cf[:] = 0.0
+        cf[L.CF_PSI_CMD] = h
+        cf[L.CF_VSPX] = x[L.X_VX]
+        cf[L.CF_VSPY] = x[L.X_VY]
+        cf[L.CF_SPEED_CMD] = sc.start_speed
+        cf[L.CF_BEST_D] = math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1])
+        cf[L.CF_MIN_CLEAR] = math.inf
+        cf[L.CF_CLEAR] = math.inf
+        cf[L.CF_ARRIVE_T] = -1.0
+        cf[L.CF_END_T] = -1.0
+        cf[L.CF_PSI_M] = h
+        w = v.hover_rotor_speed
+        cf[L.CF_W1] = cf[L.CF_W2] = cf[L.CF_W3] = cf[L.CF_W4] = w
+        ci = self.CI[i]
+        ci[:] = 0
+        ci[L.CI_MODE] = L.MODE_CRUISE
+        ci[L.CI_TRACK] = -1
+        ci[L.CI_FOCUS] = -1
+        self.OI[i] = 0
+
+    def set_target(self, i: int, position: Sequence[float]) -> None:
+        """Move vehicle i's target (seen at the next guidance update)."""
+        self.TGT[i] = position
+
+    def set_obstacles(self, i: int, sc: Scenario) -> None:
+        """Load vehicle i's obstacles from ``sc``, keeping the guidance memory of kept ids."""
+        old_ids = [o.id for o in self.scenarios[i].obstacles]
+        m = len(sc.obstacles)
+        if m > self.OBS.shape[1]:
+            raise ValueError(f"at most {self.OBS.shape[1]} obstacles in this fleet")
+        old_oi = self.OI[i].copy()
+        self.OBS[i] = 0.0
+        self.OI[i] = 0
+        for j, ob in enumerate(sc.obstacles):
+            self.OBS[i, j, :3] = ob.position
+            self.OBS[i, j, L.OB_R] = ob.radius
+            if ob.id in old_ids:
+                self.OI[i, j] = old_oi[old_ids.index(ob.id)]
+        old_track = int(self.CI[i, L.CI_TRACK])
+        if old_track >= 0:
+            tracked_id = old_ids[old_track] if old_track < len(old_ids) else None
+            ids = [o.id for o in sc.obstacles]
+            self.CI[i, L.CI_TRACK] = ids.index(tracked_id) if tracked_id in ids else -1
+        self.NOBS[i] = m
+        self.scenarios[i] = sc
+
+    # --- running ------------------------------------------------------------------
+
+    def advance(self, n_steps: int) -> None:
+        """Advance every vehicle by up to ``n_steps`` physics steps."""
+        kernel.advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS,
+                       self.OI, self.OF, self.EV, self.LG, self.LD, int(n_steps))
+
+    def run(self) -> None:
+        """Advance every vehicle until it ends (its outcome, or its duration)."""
+        self.advance(int(self.P[:, L.P_NSTEPS].max()) + 1)
+
+    # --- reading ------------------------------------------------------------------
+
+    def time(self, i: int) -> float:
+        """Simulated time of vehicle i in [s]."""
+        return float(self.CI[i, L.CI_STEP] * self.P[i, L.P_DT])
+
+    def outcome(self, i: int) -> Outcome | None:
+        """Outcome of vehicle i so far, None while it flies on undecided."""
+        return _OUTCOMES.get(int(self.CI[i, L.CI_OUTCOME]))
+
+    def events(self, i: int, start: int = 0) -> list[Event]:
+        """Events of vehicle i from index ``start`` of its buffer."""
+        ids = [o.id for o in self.scenarios[i].obstacles]
+        out = []
+        for row in self.EV[i, start:int(self.CI[i, L.CI_NEV])]:
+            kind = L.EVENT_NAMES[int(row[L.EV_TYPE])]
+            j = int(row[L.EV_OBSTACLE])
+            ob = ids[j] if 0 <= j < len(ids) else None
+            side = {1: "left", -1: "right"}.get(int(row[L.EV_SIDE]))
+            value = float(row[L.EV_VALUE])
+            if kind in ("detect", "activate", "collision"):
+                ev = Event(float(row[L.EV_T]), kind, ob, distance=value,
+                           side=side if kind == "activate" else None)
+            elif kind in ("leave_cone", "complete"):
+                ev = Event(float(row[L.EV_T]), kind, ob, alpha_deg=math.degrees(value))
+            else:
+                ev = Event(float(row[L.EV_T]), kind)
+            out.append(ev)
+        return out
+
+    def drain_events(self, i: int) -> list[Event]:
+        """Events of vehicle i since the last drain; empties its buffer."""
+        out = self.events(i)
+        self.CI[i, L.CI_NEV] = 0
+        return out
+
+    def trajectory(self, i: int) -> Trajectory:
+        """Samples logged for vehicle i (since the last drain)."""
+        n = int(self.CI[i, L.CI_NLOG])
+        m = len(self.scenarios[i].obstacles)
+        return Trajectory(self.LG[i, :n].copy(), self.LD[i, :n, :m].copy(),
+                          tuple(o.id for o in self.scenarios[i].obstacles))
+
+    def drain_log(self, i: int) -> Trajectory:
+        """Samples of vehicle i since the last drain; empties its buffer."""
+        out = self.trajectory(i)
+        self.CI[i, L.CI_NLOG] = 0
+        self.LD[i, :, :] = np.nan
+        return out
+
+    def metrics(self, i: int) -> dict[str, Any]:
+        """Outcome and metrics of vehicle i as plain values."""
+        arrive = float(self.CF[i, L.CF_ARRIVE_T])
+        outcome = self.outcome(i)
+        return {
+            "outcome": outcome.value if outcome else None,
+            "end_time": self.time(i),
+            "arrival_time": arrive if arrive >= 0.0 else None,
+            "min_clearance": float(self.CF[i, L.CF_MIN_CLEAR]),
+            "path_length": float(self.CF[i, L.CF_PATH]),
+        }
+
+    def result(self, i: int) -> RunResult:
+        """The :class:`RunResult` of vehicle i."""
+        sc = self.scenarios[i]
+        met = self.metrics(i)
+        traj = self.trajectory(i)
+        extra: dict[str, Any] = {}
+        if len(traj):
+            extra["max_speed"] = float(np.nanmax(traj.raw("speed")))
+            extra["max_yaw_rate_deg"] = float(np.degrees(np.nanmax(np.abs(traj.raw("yaw_rate")))))
+        lost = int(self.CI[i, L.CI_EV_LOST])
+        warnings = list(gain_bounds(sc.controller, sc.vehicle).warnings)
+        if lost:
+            warnings.append(f"{lost} events were not recorded (event buffer full)")
+        return RunResult(
+            scenario=sc.name,
+            outcome=self.outcome(i) or Outcome.TIMEOUT,
+            end_time=met["end_time"],
+            arrival_time=met["arrival_time"],
+            min_clearance=met["min_clearance"],
+            path_length=met["path_length"],
+            events=tuple(self.events(i)),
+            trajectory=traj,
+            warnings=tuple(warnings),
+            extra=extra,
+        )
+
+
+def simulate(scenario: Scenario, *, log: bool = True) -> RunResult:
+    """Run one scenario headless to its end and return its :class:`RunResult`."""
+    fleet = Fleet([scenario], halt=True, log=log)
+    fleet.run()
+    return fleet.result(0)

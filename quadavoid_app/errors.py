@@ -1,0 +1,36 @@
+"""The one exception family of quadavoid.
+
+Every error a user can cause derives from :class:`QuadavoidError`; the CLI
+prints it as one line, the API turns it into a JSON ``detail``.
+"""
+
+from __future__ import annotations
+
+__all__ = ["QuadavoidError", "InvalidInput", "NotFound"]
+
+
+class QuadavoidError(Exception):
+    """Base class of every error quadavoid raises on purpose."""
+
+
+class InvalidInput(QuadavoidError):
+    """An input value is wrong; ``field`` names it by its dotted path.
+
+    Attributes:
+        field: Dotted path of the offending field, e.g. ``obstacles[0].radius``.
+        message: What is wrong with it, in words.
+    """
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        self.message = message
+        super().__init__(f"{field}: {message}" if field else message)
+
+
+class NotFound(QuadavoidError):
+    """A named thing (scenario, run, batch, obstacle) does not exist."""
+
+    def __init__(self, kind: str, name: str) -> None:
+        self.kind = kind
+        self.name = name
+        super().__init__(f"{kind} {name!r} not found")
