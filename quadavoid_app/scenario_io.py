@@ -1,0 +1,422 @@
+"""Scenario files (SPEC 5): pydantic schema at the boundary, frozen values inside.
+
+Files use degrees and the names of SPEC 5; :func:`scenario_from_dict` turns
+one into a validated :class:`~quadavoid_app.core.Scenario` and
+:func:`scenario_to_dict` turns one back. Unknown fields are errors. Every
+error is an :class:`~quadavoid_app.errors.InvalidInput` naming the field by
+its dotted path (``obstacles[0].radius``).
+
+Saving writes a temporary file beside the target and renames it over the
+old one, so a failed or rejected write leaves the old file whole.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .core import (
+    ControllerParams,
+    InnerLoopGains,
+    Obstacle,
+    Scenario,
+    SimParams,
+    VehicleParams,
+    check_name,
+    validate,
+)
+from .errors import InvalidInput, NotFound
+
+__all__ = [
+    "ScenarioFile",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "load_scenario",
+    "save_scenario",
+    "delete_scenario",
+    "list_scenarios",
+    "scenario_path",
+    "default_scenario_dir",
+    "apply_overrides",
+    "MAX_FILE_BYTES",
+]
+
+MAX_FILE_BYTES = 1_000_000
+"""Largest scenario file or body accepted, in bytes."""
+
+_V, _C, _G, _S = VehicleParams(), ControllerParams(), InnerLoopGains(), SimParams()
+Vec3 = tuple[float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=True)
+
+
+class StartModel(_Strict):
+    position: Vec3 = Field(description="Start position [m].", examples=[[1, 1, 10]])
+    speed: float = Field(2.0, description="Initial speed along the start heading [m/s].")
+    heading_deg: float | None = Field(None, description="Initial heading [deg]; default: towards the target.")
+
+
+class TargetModel(_Strict):
+    position: Vec3 = Field(description="Target position T [m]; its z is the altitude held.")
+
+
+class ObstacleModel(_Strict):
+    id: str = Field(description="Unique id.", examples=["O1"])
+    position: Vec3 = Field(description="Centre [m].")
+    radius: float = Field(description="R_ob [m].")
+
+
+class ControllerModel(_Strict):
+    k1: float = _C.k1
+    k2: float = _C.k2
+    d_detect: float = _C.d_detect
+    d_active: float = _C.d_active
+    cruise_speed: float = _C.cruise_speed
+    max_speed: float = _C.max_speed
+    max_yaw_rate_deg: float = math.degrees(_C.max_yaw_rate)
+    radius_min: float = _C.radius_min
+    radius_max: float = _C.radius_max
+    completion_margin_deg: float = math.degrees(_C.completion_margin)
+    guard_margin_deg: float = math.degrees(_C.guard_margin)
+    kp_heading: float = _C.kp_heading
+    stop_radius: float = _C.stop_radius
+    arrive_radius: float = _C.arrive_radius
+    arrive_speed: float = _C.arrive_speed
+    stuck_window: float = _C.stuck_window
+    stuck_progress: float = _C.stuck_progress
+
+
+class VehicleModel(_Strict):
+    radius: float = _V.radius
+    mass: float = _V.mass
+    inertia: Vec3 = _V.inertia
+    gravity: float = _V.gravity
+    arm_length: float = _V.arm_length
+    thrust_coefficient: float = _V.thrust_coefficient
+    drag_coefficient: float = _V.drag_coefficient
+    rotor_inertia: float = _V.rotor_inertia
+    rotor_speed_min: float = _V.rotor_speed_min
+    rotor_speed_max: float = _V.rotor_speed_max
+    max_tilt_deg: float = math.degrees(_V.max_tilt)
+
+
+class InnerModel(_Strict):
+    kp_velocity: float = _G.kp_velocity
+    ki_velocity: float = _G.ki_velocity
+    kp_attitude: float = _G.kp_attitude
+    kp_rate: float = _G.kp_rate
+    kp_yaw: float = _G.kp_yaw
+    kp_yaw_rate: float = _G.kp_yaw_rate
+    kp_altitude: float = _G.kp_altitude
+    kp_climb: float = _G.kp_climb
+    ki_climb: float = _G.ki_climb
+    max_climb_rate: float = _G.max_climb_rate
+    max_yaw_torque: float = _G.max_yaw_torque
+
+
+class SimModel(_Strict):
+    dt: float = _S.dt
+    duration: float = _S.duration
+    control_rate: float = _S.control_rate
+    log_rate: float = _S.log_rate
+
+
+class ScenarioFile(_Strict):
+    """A scenario file (SPEC 5). Only name, start, target and obstacles are required."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        allow_inf_nan=True,
+        json_schema_extra={
+            "examples": [{
+                "name": "paper-single-left",
+                "title": "Paper, single obstacle, target (11, 23)",
+                "start": {"position": [1, 1, 10], "speed": 2.0},
+                "target": {"position": [11, 23, 10]},
+                "obstacles": [{"id": "O1", "position": [8, 15, 10], "radius": 2.0}],
+            }]
+        },
+    )
+
+    name: str
+    title: str = ""
+    start: StartModel
+    target: TargetModel
+    obstacles: list[ObstacleModel]
+    controller: ControllerModel = Field(default_factory=ControllerModel)
+    vehicle: VehicleModel = Field(default_factory=VehicleModel)
+    inner: InnerModel = Field(default_factory=InnerModel)
+    sim: SimModel = Field(default_factory=SimModel)
+
+
+def _loc(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _pydantic_error(exc: ValidationError, prefix: str = "") -> InvalidInput:
+    err = exc.errors()[0]
+    where = _loc(tuple(err["loc"]))
+    if prefix:
+        where = f"{prefix}.{where}" if where else prefix
+    kind = err.get("type", "")
+    if kind == "extra_forbidden":
+        msg = "is not a known field"
+    elif kind == "missing":
+        msg = "is required"
+    else:
+        msg = err.get("msg", "is invalid")
+    return InvalidInput(where, msg)
+
+
+def parse_file_model(data: Any) -> ScenarioFile:
+    """Parse a dict into :class:`ScenarioFile` (types, unknown fields) or raise InvalidInput."""
+    if not isinstance(data, dict):
+        raise InvalidInput("", "a scenario must be a JSON object")
+    try:
+        return ScenarioFile.model_validate(data)
+    except ValidationError as exc:
+        raise _pydantic_error(exc) from None
+
+
+def model_to_scenario(m: ScenarioFile) -> Scenario:
+    """Convert a parsed file model to a validated Scenario (degrees -> radians)."""
+    c = m.controller
+    controller = ControllerParams(
+        k1=c.k1, k2=c.k2, d_detect=c.d_detect, d_active=c.d_active,
+        cruise_speed=c.cruise_speed, max_speed=c.max_speed,
+        max_yaw_rate=math.radians(c.max_yaw_rate_deg), radius_min=c.radius_min,
+        radius_max=c.radius_max, completion_margin=math.radians(c.completion_margin_deg),
+        guard_margin=math.radians(c.guard_margin_deg), kp_heading=c.kp_heading,
+        stop_radius=c.stop_radius, arrive_radius=c.arrive_radius, arrive_speed=c.arrive_speed,
+        stuck_window=c.stuck_window, stuck_progress=c.stuck_progress,
+    )
+    v = m.vehicle
+    vehicle = VehicleParams(
+        radius=v.radius, mass=v.mass, inertia=tuple(v.inertia), gravity=v.gravity,  # type: ignore[arg-type]
+        arm_length=v.arm_length, thrust_coefficient=v.thrust_coefficient,
+        drag_coefficient=v.drag_coefficient, rotor_inertia=v.rotor_inertia,
+        rotor_speed_min=v.rotor_speed_min, rotor_speed_max=v.rotor_speed_max,
+        max_tilt=math.radians(v.max_tilt_deg),
+    )
+    inner = InnerLoopGains(**m.inner.model_dump())
+    sim = SimParams(**m.sim.model_dump())
+    heading = m.start.heading_deg
+    sc = Scenario(
+        name=m.name,
+        title=m.title,
+        start=tuple(float(x) for x in m.start.position),  # type: ignore[arg-type]
+        start_speed=m.start.speed,
+        start_heading=None if heading is None else math.radians(heading),
+        target=tuple(float(x) for x in m.target.position),  # type: ignore[arg-type]
+        obstacles=tuple(Obstacle(o.id, tuple(float(x) for x in o.position), o.radius)  # type: ignore[arg-type]
+                        for o in m.obstacles),
+        controller=controller, vehicle=vehicle, inner=inner, sim=sim,
+    )
+    return validate(sc)
+
+
+def scenario_from_dict(data: Any) -> Scenario:
+    """A validated Scenario from a file's JSON object, or InvalidInput naming the field."""
+    return model_to_scenario(parse_file_model(data))
+
+
+def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
+    """The file form of ``sc`` (degrees); ``full=False`` leaves out sections at their defaults."""
+    c, v, g, s = sc.controller, sc.vehicle, sc.inner, sc.sim
+    start: dict[str, Any] = {"position": list(sc.start), "speed": sc.start_speed}
+    if sc.start_heading is not None:
+        start["heading_deg"] = math.degrees(sc.start_heading)
+    out: dict[str, Any] = {
+        "name": sc.name,
+        "title": sc.title,
+        "start": start,
+        "target": {"position": list(sc.target)},
+        "obstacles": [{"id": o.id, "position": list(o.position), "radius": o.radius}
+                      for o in sc.obstacles],
+        "controller": {
+            "k1": c.k1, "k2": c.k2, "d_detect": c.d_detect, "d_active": c.d_active,
+            "cruise_speed": c.cruise_speed, "max_speed": c.max_speed,
+            "max_yaw_rate_deg": math.degrees(c.max_yaw_rate), "radius_min": c.radius_min,
+            "radius_max": c.radius_max,
+            "completion_margin_deg": math.degrees(c.completion_margin),
+            "guard_margin_deg": math.degrees(c.guard_margin), "kp_heading": c.kp_heading,
+            "stop_radius": c.stop_radius, "arrive_radius": c.arrive_radius,
+            "arrive_speed": c.arrive_speed, "stuck_window": c.stuck_window,
+            "stuck_progress": c.stuck_progress,
+        },
+        "vehicle": {
+            "radius": v.radius, "mass": v.mass, "inertia": list(v.inertia), "gravity": v.gravity,
+            "arm_length": v.arm_length, "thrust_coefficient": v.thrust_coefficient,
+            "drag_coefficient": v.drag_coefficient, "rotor_inertia": v.rotor_inertia,
+            "rotor_speed_min": v.rotor_speed_min, "rotor_speed_max": v.rotor_speed_max,
+            "max_tilt_deg": math.degrees(v.max_tilt),
+        },
+        "inner": {k: getattr(g, k) for k in InnerModel.model_fields},
+        "sim": {"dt": s.dt, "duration": s.duration, "control_rate": s.control_rate,
+                "log_rate": s.log_rate},
+    }
+    if not full:
+        defaults = scenario_to_dict(Scenario(sc.name, sc.start, sc.target, ()), full=True)
+        for section in ("controller", "vehicle", "inner", "sim"):
+            if out[section] == defaults[section]:
+                del out[section]
+            else:
+                out[section] = {k: val for k, val in out[section].items()
+                                if defaults[section].get(k) != val}
+    return out
+
+
+def _set_dotted(data: dict[str, Any], path: str, value: Any) -> None:
+    parts = path.split(".")
+    node: Any = data
+    for k, part in enumerate(parts[:-1]):
+        if isinstance(node, list):
+            try:
+                node = node[int(part)]
+            except (ValueError, IndexError):
+                raise InvalidInput(path, f"no element {part!r}") from None
+        else:
+            if part not in node or not isinstance(node[part], (dict, list)):
+                if part in ("controller", "vehicle", "inner", "sim") and k == 0:
+                    node[part] = {}
+                else:
+                    raise InvalidInput(path, f"{'.'.join(parts[:k + 1])!r} is not a section")
+            node = node[part]
+    last = parts[-1]
+    if isinstance(node, list):
+        try:
+            node[int(last)] = value
+        except (ValueError, IndexError):
+            raise InvalidInput(path, f"no element {last!r}") from None
+    else:
+        node[last] = value
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """A copy of the file dict ``data`` with ``{"controller.k1": 0.5, ...}`` set.
+
+    A key without a section names a controller field (``k1`` means
+    ``controller.k1``); indices pick list items (``obstacles.0.radius``).
+    """
+    out = json.loads(json.dumps(data))
+    for key, value in overrides.items():
+        path = key if "." in key or key in ScenarioFile.model_fields else f"controller.{key}"
+        _set_dotted(out, path, value)
+    return out
+
+
+# --- the scenarios folder ---------------------------------------------------------
+
+
+def default_scenario_dir() -> Path:
+    """``$QUADAVOID_SCENARIOS``, else ``scenarios/`` of the working directory if it
+    exists, else the folder shipped beside the package."""
+    env = os.environ.get("QUADAVOID_SCENARIOS")
+    if env:
+        return Path(env)
+    here = Path.cwd() / "scenarios"
+    if here.is_dir():
+        return here
+    return Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def scenario_path(name: str, directory: Path) -> Path:
+    """The file of scenario ``name`` in ``directory`` (the name checked first)."""
+    check_name(name)
+    return directory / f"{name}.json"
+
+
+def read_json_file(path: Path) -> Any:
+    """JSON of a file, with size and syntax errors as InvalidInput."""
+    try:
+        size = path.stat().st_size
+    except OSError as exc:
+        raise NotFound("scenario file", str(path)) from exc
+    if size > MAX_FILE_BYTES:
+        raise InvalidInput(str(path), f"is larger than {MAX_FILE_BYTES} bytes")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InvalidInput(str(path), f"is not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    except UnicodeDecodeError:
+        raise InvalidInput(str(path), "is not UTF-8 text") from None
+
+
+def load_scenario(name_or_path: str, directory: Path | None = None) -> Scenario:
+    """A scenario by file path, or by name in ``directory`` (default folder)."""
+    directory = directory or default_scenario_dir()
+    p = Path(name_or_path)
+    if p.suffix == ".json" or os.sep in name_or_path or p.exists():
+        if not p.is_file():
+            raise NotFound("scenario file", name_or_path)
+        return scenario_from_dict(read_json_file(p))
+    path = scenario_path(name_or_path, directory)
+    if not path.is_file():
+        raise NotFound("scenario", name_or_path)
+    return scenario_from_dict(read_json_file(path))
+
+
+def iter_scenario_files(directory: Path) -> Iterator[Path]:
+    if directory.is_dir():
+        yield from sorted(directory.glob("*.json"))
+
+
+def list_scenarios(directory: Path | None = None) -> list[dict[str, Any]]:
+    """Name, title and counts of every valid scenario in the folder; broken files
+    are listed with their ``error``."""
+    directory = directory or default_scenario_dir()
+    out = []
+    for path in iter_scenario_files(directory):
+        try:
+            sc = scenario_from_dict(read_json_file(path))
+            if sc.name != path.stem:
+                raise InvalidInput("name", f"is {sc.name!r} but the file is {path.name}")
+            out.append({"name": sc.name, "title": sc.title, "obstacles": len(sc.obstacles)})
+        except (InvalidInput, NotFound) as exc:
+            out.append({"name": path.stem, "title": "", "obstacles": 0, "error": str(exc)})
+    return out
+
+
+def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
+    """Validate and write ``sc`` as ``<name>.json`` atomically; return the path."""
+    directory = directory or default_scenario_dir()
+    validate(sc)
+    path = scenario_path(sc.name, directory)
+    text = json.dumps(scenario_to_dict(sc, full=False), indent=2) + "\n"
+    directory.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{sc.name}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def delete_scenario(name: str, directory: Path | None = None) -> None:
+    """Remove scenario ``name`` from the folder (NotFound if absent)."""
+    path = scenario_path(name, directory or default_scenario_dir())
+    if not path.is_file():
+        raise NotFound("scenario", name)
+    path.unlink()

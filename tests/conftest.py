@@ -1,0 +1,63 @@
+"""Shared fixtures: scenario folders, free ports, and a real Chromium driven by Playwright."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIOS = ROOT / "scenarios"
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def scenario_dir(tmp_path: Path) -> Path:
+    """A writable copy of the shipped scenarios folder."""
+    d = tmp_path / "scenarios"
+    shutil.copytree(SCENARIOS, d)
+    return d
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Debian's Chromium under Playwright. Missing in CI is a failure, not a skip."""
+    if not os.path.exists(CHROMIUM):
+        msg = f"Chromium not found at {CHROMIUM}; .ci/run installs Debian's chromium package"
+        if os.environ.get("CI"):
+            pytest.fail(msg)
+        pytest.skip(msg)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="session")
+def artifacts_dir() -> Path:
+    """Where tests leave screenshots for people to look at."""
+    d = ROOT / "test-artifacts"
+    d.mkdir(exist_ok=True)
+    return d
