@@ -1,0 +1,231 @@
+"""The ``quadavoid`` command: serve, run, batch, scenarios (SPEC 5, Command line).
+
+Errors in input are one line on stderr naming the field, exit status 2,
+never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, NoReturn, Sequence
+
+from . import __version__
+from .errors import InvalidInput, QuadavoidError
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _parse_set(items: Sequence[str]) -> dict[str, Any]:
+    """``["k1=0.5", "sim.duration=60"]`` -> ``{"k1": 0.5, "sim.duration": 60}`` (values as JSON)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise InvalidInput("--set", f"{item!r} is not KEY=VALUE")
+        try:
+            value = json.loads(raw)
+        except json.JSONDecodeError:
+            value = raw
+        out[key] = value
+    return out
+
+
+def _load_with_overrides(name: str, overrides: dict[str, Any], scenario_dir: Path | None):
+    from .scenario_io import (
+        apply_overrides,
+        default_scenario_dir,
+        load_scenario,
+        read_json_file,
+        scenario_from_dict,
+        scenario_path,
+    )
+
+    if not overrides:
+        return load_scenario(name, scenario_dir)
+    p = Path(name)
+    if p.suffix == ".json" or p.exists():
+        data = read_json_file(p)
+    else:
+        path = scenario_path(name, scenario_dir or default_scenario_dir())
+        if not path.is_file():
+            from .errors import NotFound
+
+            raise NotFound("scenario", name)
+        data = read_json_file(path)
+    if not isinstance(data, dict):
+        raise InvalidInput("", "a scenario must be a JSON object")
+    return scenario_from_dict(apply_overrides(data, overrides))
+
+
+def _format_event(ev: Any) -> str:
+    detail = []
+    if ev.side:
+        detail.append(f"side {ev.side}")
+    if ev.distance is not None:
+        detail.append(f"{'clearance' if ev.type == 'collision' else 'Dt'} {ev.distance:.3f} m")
+    if ev.alpha_deg is not None:
+        detail.append(f"alpha {ev.alpha_deg:.1f} deg")
+    return f"  {ev.t:8.2f}  {ev.type:<11} {ev.obstacle or '':<8} {', '.join(detail)}"
+
+
+def _summary(result: Any) -> str:
+    d = result.to_dict()
+    lines = [f"{result.scenario}: {d['outcome']}"
+             + (f" at t = {d['arrival_time']:.2f} s" if d["arrival_time"] is not None else
+                f" at t = {d['end_time']:.2f} s")]
+    clear = d["min_clearance"]
+    lines.append(f"  min clearance {clear:.4f} m" if clear is not None else "  no obstacles")
+    lines.append(f"  path length   {d['path_length']:.2f} m")
+    if "max_speed" in d:
+        lines.append(f"  max speed     {d['max_speed']:.2f} m/s, max yaw rate {d['max_yaw_rate_deg']:.1f} deg/s")
+    lines.append("  events:")
+    lines.append(f"  {'t [s]':>8}  {'type':<11} {'obstacle':<8} detail")
+    lines.extend(_format_event(e) for e in result.events)
+    for w in result.warnings:
+        lines.append(f"  warning: {w}")
+    return "\n".join(lines)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from .core import simulate
+
+    sc = _load_with_overrides(args.scenario, _parse_set(args.set or []), args.scenarios)
+    if args.rate is not None:
+        from .core import LIMITS
+
+        if not 0 < args.rate <= min(LIMITS.max_log_rate, 1.0 / sc.sim.dt):
+            raise InvalidInput("--rate", f"must be in (0, {min(LIMITS.max_log_rate, 1.0 / sc.sim.dt):g}] Hz")
+        sc = replace(sc, sim=replace(sc.sim, log_rate=args.rate))
+    out_path = Path(args.out) if args.out else None
+    if out_path is not None and out_path.suffix.lower() not in (".csv", ".json"):
+        raise InvalidInput("--out", "must end in .csv or .json")
+    result = simulate(sc)
+    if out_path is not None:
+        from .export import trajectory_csv, trajectory_json
+
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        if out_path.suffix.lower() == ".csv":
+            out_path.write_text(trajectory_csv(result.trajectory), encoding="utf-8")
+        else:
+            out_path.write_text(json.dumps(trajectory_json(result.trajectory)), encoding="utf-8")
+    plots: list[str] = []
+    if args.plot:
+        plots = result.plot(args.plot, sc)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        print(_summary(result))
+        if out_path is not None:
+            print(f"  trajectory: {out_path} ({len(result.trajectory)} samples at {sc.sim.log_rate:g} Hz)")
+        if plots:
+            print(f"  plots: {len(plots)} PNG files in {args.plot}")
+    return 0
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenario_io import default_scenario_dir, list_scenarios
+
+    directory = args.scenarios or default_scenario_dir()
+    items = list_scenarios(directory)
+    if args.json:
+        print(json.dumps(items, indent=2))
+        return 0
+    if not items:
+        print(f"no scenarios in {directory}")
+        return 0
+    width = max(len(i["name"]) for i in items)
+    for item in items:
+        extra = f"  (error: {item['error']})" if "error" in item else ""
+        print(f"{item['name']:<{width}}  {item['obstacles']:>2} obstacles  {item['title']}{extra}")
+    return 0
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .server import serve
+
+    serve(args.scenario, host=args.host, port=args.port, viser_port=args.viser_port,
+          scenario_dir=args.scenarios, data_dir=args.data, scheduler=args.scheduler)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``quadavoid`` command."""
+    p = _Parser(prog="quadavoid", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"quadavoid {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def scenarios_option(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--scenarios", type=Path, default=None, metavar="DIR",
+                        help="scenario folder (default: $QUADAVOID_SCENARIOS or ./scenarios)")
+
+    s = sub.add_parser("serve", help="live viewer and JSON API in one process")
+    s.add_argument("scenario", nargs="?", default=None,
+                   help="file path or name in scenarios/ (default: paper-single-left)")
+    s.add_argument("--host", default="127.0.0.1")
+    s.add_argument("--port", type=int, default=8000, help="API port")
+    s.add_argument("--viser-port", type=int, default=8080, help="3D viewer port")
+    s.add_argument("--data", type=Path, default=None, metavar="DIR",
+                   help="where runs and batches are stored (default: $QUADAVOID_DATA or ./data)")
+    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler for the API's batch jobs (default: in-process)")
+    scenarios_option(s)
+    s.set_defaults(func=_cmd_serve)
+
+    r = sub.add_parser("run", help="one headless run")
+    r.add_argument("scenario", help="file path or name in scenarios/")
+    r.add_argument("--json", action="store_true", help="print the run result as JSON")
+    r.add_argument("--out", metavar="FILE", help="write the trajectory (.csv or .json)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a field, e.g. k1=0.5 or sim.duration=60 (repeatable)")
+    r.add_argument("--rate", type=float, default=None, metavar="HZ",
+                   help="trajectory sampling rate (default: the scenario's, 50 Hz)")
+    r.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files")
+    scenarios_option(r)
+    r.set_defaults(func=_cmd_run)
+
+    ls = sub.add_parser("scenarios", help="list the scenario folder")
+    ls.add_argument("--json", action="store_true")
+    scenarios_option(ls)
+    ls.set_defaults(func=_cmd_scenarios)
+
+    try:
+        from .batch.cli import add_batch_parser, run_batch_command
+    except ImportError:  # pragma: no cover - the batch package ships with the rest
+        pass
+    else:
+        b = add_batch_parser(sub)
+        b.set_defaults(func=run_batch_command)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``quadavoid`` command."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except QuadavoidError as exc:
+        print(f"quadavoid: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"quadavoid: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
