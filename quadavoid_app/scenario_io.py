@@ -169,11 +169,17 @@ def _loc(loc: tuple[Any, ...]) -> str:
 
 def _pydantic_error(exc: ValidationError, prefix: str = "") -> InvalidInput:
     err = exc.errors()[0]
-    where = _loc(tuple(err["loc"]))
+    loc = tuple(err["loc"])
+    kind = err.get("type", "")
+    if kind in ("missing", "too_long", "too_short") and loc and isinstance(loc[-1], int):
+        loc = loc[:-1]  # an item missing from an [x, y, z] triple: name the triple
+        kind = "triple"
+    where = _loc(loc)
     if prefix:
         where = f"{prefix}.{where}" if where else prefix
-    kind = err.get("type", "")
-    if kind == "extra_forbidden":
+    if kind == "triple" or (kind in ("too_long", "too_short") and "position" in where):
+        msg = "must be a list of 3 numbers [x, y, z]"
+    elif kind == "extra_forbidden":
         msg = "is not a known field"
     elif kind == "missing":
         msg = "is required"

@@ -1,0 +1,152 @@
+"""Geometry of eqs. 4-10 and cone merging of eqs. 33-42, property-based."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from quadavoid_app.core import kernel
+from quadavoid_app.core.layout import SIDE_LEFT, SIDE_RIGHT
+
+coord = st.floats(-1e3, 1e3, allow_nan=False)
+angle = st.floats(-20.0, 20.0, allow_nan=False)
+radius = st.floats(0.05, 50.0, allow_nan=False)
+
+
+@given(st.floats(-1e6, 1e6, allow_nan=False))
+def test_wrap_range_and_equivalence(a):
+    w = kernel.wrap(a)
+    assert -math.pi < w <= math.pi
+    k = (a - w) / (2 * math.pi)
+    assert abs(k - round(k)) < 1e-6
+
+
+def test_wrap_edges():
+    assert kernel.wrap(math.pi) == math.pi
+    assert kernel.wrap(-math.pi) == math.pi
+    assert kernel.wrap(0.0) == 0.0
+
+
+@given(coord, coord, angle, coord, coord, radius)
+def test_cone_is_finite_and_bounded(px, py, psi, ox, oy, r):
+    dt, psi_mo, alpha, beta = kernel.cone(px, py, psi, ox, oy, r)
+    for v in (dt, psi_mo, alpha, beta):
+        assert math.isfinite(v)
+    assert dt >= 0.0
+    assert -math.pi < alpha <= math.pi
+    assert 0.0 <= beta <= math.pi / 2
+    if dt > r:
+        # the tangent lines at psi_mo +/- beta touch the boundary circle: Dt sin(beta) = R
+        assert math.isclose(dt * math.sin(beta), r, rel_tol=1e-9, abs_tol=1e-9)
+    else:
+        assert beta == math.pi / 2
+
+
+@given(coord, coord, angle, coord, coord, radius)
+@settings(max_examples=300)
+def test_inside_cone_iff_ray_hits_sphere(px, py, psi, ox, oy, r):
+    dt, psi_mo, alpha, beta = kernel.cone(px, py, psi, ox, oy, r)
+    assume(dt > r * 1.001)
+    assume(abs(abs(alpha) - beta) > 1e-6)
+    far = 4.0 * dt
+    hit = kernel.segment_blocked(px, py, px + far * math.cos(psi), py + far * math.sin(psi), ox, oy, r)
+    assert hit == (abs(alpha) < beta)
+
+
+def test_alpha_sign_convention():
+    # heading north, obstacle to the north-east: the heading is left of the bearing, alpha > 0
+    dt, psi_mo, alpha, beta = kernel.cone(0.0, 0.0, math.pi / 2, 1.0, 5.0, 1.0)
+    assert alpha > 0
+    # obstacle dead ahead: alpha = 0 (the paper turns left then)
+    dt, psi_mo, alpha, beta = kernel.cone(0.0, 0.0, 0.0, 5.0, 0.0, 1.0)
+    assert alpha == 0.0
+
+
+def _group(rel, half, active):
+    m = len(rel)
+    order = np.zeros(m, dtype=np.int64)
+    group = np.zeros(m, dtype=np.int64)
+    lower = np.zeros(m)
+    upper = np.zeros(m)
+    lm = np.zeros(m, dtype=np.int64)
+    rm = np.zeros(m, dtype=np.int64)
+    n = kernel.group_cones(np.asarray(rel, float), np.asarray(half, float),
+                           np.asarray(active, np.int64), order, group, lower, upper, lm, rm)
+    return n, group, lower[:n], upper[:n], lm[:n], rm[:n]
+
+
+cones = st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(0.0, 1.5), st.booleans()),
+                 min_size=1, max_size=12)
+
+
+@given(cones)
+@settings(max_examples=300)
+def test_group_cones_partition(items):
+    rel = [c[0] for c in items]
+    half = [c[1] for c in items]
+    active = [int(c[2]) for c in items]
+    n, group, lower, upper, lm, rm = _group(rel, half, active)
+    assert n <= sum(active)
+    for j, a in enumerate(active):
+        if not a:
+            assert group[j] == -1
+            continue
+        g = group[j]
+        assert 0 <= g < n
+        assert lower[g] - 1e-12 <= rel[j] - half[j]
+        assert rel[j] + half[j] <= upper[g] + 1e-12
+    for g in range(n):
+        # the edge members define the group's edges
+        assert math.isclose(rel[lm[g]] + half[lm[g]], upper[g])
+        assert math.isclose(rel[rm[g]] - half[rm[g]], lower[g])
+        if g + 1 < n:
+            # groups are ordered and do not overlap: there is a gap between them
+            assert upper[g] < lower[g + 1]
+
+
+def test_paper_wall_merges():
+    # three cones that overlap pairwise form one group; a far one stays alone
+    n, group, lower, upper, lm, rm = _group([0.5, 0.0, -0.5, 2.5], [0.3, 0.3, 0.3, 0.2], [1, 1, 1, 1])
+    assert n == 2
+    assert group[0] == group[1] == group[2] != group[3]
+    g = group[0]
+    assert lm[g] == 0 and rm[g] == 2
+
+
+@given(st.lists(st.floats(-1.4, 1.4), min_size=1, max_size=8))
+def test_choose_side_rules(alphas):
+    m = len(alphas)
+    alpha = np.asarray(alphas)
+    beta = np.full(m, 0.3)
+    rel = -alpha
+    n, group, lower, upper, lm, rm = _group(rel, beta, np.ones(m, np.int64))
+    full_lm = np.zeros(m, np.int64)
+    full_rm = np.zeros(m, np.int64)
+    full_lm[:n] = lm
+    full_rm[:n] = rm
+    for g in range(n):
+        members = alpha[group == g]
+        side = kernel.choose_side(alpha, group, g, full_lm, full_rm, beta)
+        if np.all(members >= 0):
+            assert side == SIDE_LEFT
+        elif np.all(members <= 0):
+            assert side == SIDE_RIGHT
+        else:
+            jl, jr = full_lm[g], full_rm[g]
+            e_left = beta[jl] - alpha[jl]
+            e_right = -beta[jr] - alpha[jr]
+            assert side == (SIDE_RIGHT if abs(e_left) > abs(e_right) else SIDE_LEFT)
+
+
+@given(st.floats(-1.0, 1.0), st.floats(0.5, 10.0), st.floats(0.0, 1.5), st.floats(0.01, 2.0),
+       st.floats(0.01, 2.0))
+def test_gain_law_gives_negative_lyapunov_derivative(e, dt, beta, k1, k2):
+    # eq. 22 with the law of eqs. 24-25: e' = sin(e) v / (Dt cos beta) - omega = -k2 e
+    v, omega = kernel.gain_law(e, dt, beta, k1, k2)
+    assume(math.cos(beta) > 1e-3)
+    e_dot = math.sin(e) * v / (dt * math.cos(beta)) - omega
+    assert math.isclose(e_dot, -k2 * e, rel_tol=1e-9, abs_tol=1e-12)
+    assert e * e_dot <= 1e-15  # V' = -k2 e^2 <= 0
