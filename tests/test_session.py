@@ -1,0 +1,129 @@
+"""The live session: commands, edits seen within one control period, the real-time loop."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+
+from quadavoid_app.errors import InvalidInput, NotFound
+from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.session import LiveSession
+
+from conftest import SCENARIOS
+
+
+@pytest.fixture
+def session():
+    s = LiveSession(load_scenario(str(SCENARIOS / "paper-single-left.json")))
+    yield s
+    s.stop()
+
+
+def test_step_advances_one_control_period(session):
+    st = session.step()
+    assert st.t == pytest.approx(0.01)
+    st = session.step(99)
+    assert st.t == pytest.approx(1.0)
+    assert st.mode == "cruise" and not st.playing
+
+
+def test_edit_is_seen_within_one_control_period(session):
+    session.step(300)  # 3 s: not yet detected
+    assert session.state().obstacles[0].state == "unseen"
+    x, y, _ = session.state().position
+    session.set_obstacle("O1", position=(x + 4.0 * 0.41, y + 4.0 * 0.91, 10.0))  # 4 m ahead
+    st = session.step(1)
+    ob = st.obstacle("O1")
+    assert ob.distance == pytest.approx(4.0, abs=0.05)
+    assert ob.state in ("tracked", "threat")
+    assert st.mode == "avoid"
+    assert [e.type for e in st.events][-2:] == ["detect", "activate"]
+
+
+def test_reset_restarts_the_edited_scenario(session):
+    session.set_target((12.0, 22.0, 10.0))
+    session.add_obstacle((20.0, 5.0, 10.0), 1.0)
+    session.step(200)
+    st = session.reset()
+    assert st.t == 0.0 and st.events == ()
+    assert st.target == (12.0, 22.0, 10.0)
+    assert [o.id for o in st.obstacles] == ["O1", "O2"]
+    assert session.scenario.target == (12.0, 22.0, 10.0)
+
+
+def test_bad_edits_are_refused_and_change_nothing(session):
+    before = session.state()
+    with pytest.raises(InvalidInput) as info:
+        session.set_obstacle("O1", radius=-1.0)
+    assert "radius" in info.value.field
+    with pytest.raises(NotFound):
+        session.set_obstacle("nope", position=(0, 0, 10))
+    with pytest.raises(InvalidInput):
+        session.set_target((8.0, 15.0, 10.0))  # inside O1's sphere
+    with pytest.raises(InvalidInput):
+        session.set_time_scale(50.0)
+    with pytest.raises(InvalidInput):
+        session.add_obstacle((30.0, 30.0, 10.0), 1.0, obstacle_id="O1")
+    with pytest.raises(InvalidInput):
+        session.set_controller(d_active=20.0)
+    after = session.state()
+    assert after.obstacles == before.obstacles and after.target == before.target
+
+
+def test_obstacle_dropped_on_the_vehicle_is_a_collision_and_the_numbers_stay_finite(session):
+    session.step(500)
+    x, y, z = session.state().position
+    session.set_obstacle("O1", position=(x, y, z))
+    st = session.step(5)
+    assert st.obstacle("O1").colliding
+    assert "collision" in [e.type for e in st.events]
+    assert st.outcome == "collided"
+    st = session.step(50)  # flies on, nothing breaks
+    assert all(v == v for v in st.position)
+    session.set_obstacle("O1", position=(x + 30, y + 30, z))
+    st = session.step(50)
+    assert not st.obstacle("O1").colliding
+
+
+def test_real_time_loop_runs_at_the_time_scale_and_publishes(session):
+    states = []
+    unsubscribe = session.subscribe(states.append)
+    session.set_time_scale(2.0)
+    session.start()
+    session.play()
+    time.sleep(1.0)
+    session.pause()
+    t = session.state().t
+    unsubscribe()
+    assert 1.4 <= t <= 2.3  # about 2 simulated seconds in 1 wall second
+    assert len(states) >= 25
+    assert len(session.trajectory()) == pytest.approx(t * 50, abs=3)
+
+
+def test_commands_from_many_threads_keep_the_session_consistent(session):
+    session.start()
+    session.play()
+    errors = []
+
+    def worker(k):
+        try:
+            for n in range(30):
+                session.set_obstacle("O1", position=(8.0 + 0.01 * n, 15.0, 10.0))
+                session.state()
+                if n % 10 == 0:
+                    session.set_target((11.0, 23.0 + 0.1 * k, 10.0))
+        except Exception as exc:  # pragma: no cover - the assertion below reports it
+            errors.append(exc)
+
+    threads = [threading.Thread(target=worker, args=(k,)) for k in range(6)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    session.pause()
+    assert not errors
+    st = session.state()
+    assert st.obstacle("O1").position == (8.29, 15.0, 10.0)
+    assert st.t > 0
