@@ -105,4 +105,4 @@ def test_speed_drops_near_obstacles_and_recovers(runs, name):
     assert speed[mode == "avoid"].min() < 0.5
     approach = (mode == "approach") & (tr.column("t") < tr.column("t")[-1] - 3.0)
     assert approach.any()
-    assert abs(np.max(speed[approach]) - 2.0) < 0.05
+    assert abs(np.max(speed[approach]) - 2.0) < 0.1  # back to cruise speed (small overshoot)

@@ -37,7 +37,7 @@ from .layout import (
     P_ARRR, P_ARRV, P_B, P_CTRL_EVERY, P_D, P_DACT, P_DDET, P_DT, P_G, P_GUARD,
     P_HALT, P_IX, P_IY, P_IZ, P_JR, P_K1, P_K2, P_KICLIMB, P_KIV, P_KPALT, P_KPATT,
     P_KPCLIMB, P_KPHEAD, P_KPPOS, P_KPRATE, P_KPV, P_KPYAW, P_KPYAWRATE, P_L,
-    P_LOG_EVERY, P_MARGIN, P_MASS, P_MAXCLIMB, P_MAXU4, P_NSTEPS, P_RMC, P_STUCKP,
+    P_LOG_EVERY, P_MARGIN, P_MASS, P_MAXACC, P_MAXCLIMB, P_MAXU4, P_NSTEPS, P_RMC, P_STUCKP,
     P_STUCKW, P_TILT, P_V0, P_VMAX, P_WMAX, P_WMAXYAW, P_WMIN,
     SIDE_LEFT, SIDE_RIGHT,
     X_DPHI, X_DPSI, X_DTHETA, X_PHI, X_PSI, X_THETA, X_VX, X_VY, X_VZ, X_X, X_Y, X_Z,
@@ -244,7 +244,13 @@ def _deriv(s, u1, u2, u3, u4, om, P, i, out):
 
 @jit
 def _rk4(X, i, u1, u2, u3, u4, om, P, dt, k, tmp):
-    """One classical Runge-Kutta step of eq. 1 for vehicle i (k: (4, 12), tmp: (12,))."""
+    """One classical Runge-Kutta step of eq. 1 for vehicle i (k: (4, 12), tmp: (12,)).
+
+    RK4 because eq. 1 is smooth and non-stiff at 1 kHz and the inputs are held
+    over the step: fourth order keeps the integration error orders of magnitude
+    below the controller's own effects for four derivative evaluations, where
+    an adaptive or implicit method would buy nothing.
+    """
     s = X[i]
     _deriv(s, u1, u2, u3, u4, om, P, i, k[0])
     for n in range(12):
@@ -407,7 +413,6 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
 
     # --- per-obstacle geometry, detection, collision ---------------------------------
     min_clear = math.inf
-    nearest = -1
     for j in range(m):
         R = P[i, P_RMC] + OBS[i, j, OB_R]
         dt, psi_mo, alpha, beta = cone(px, py, psi_m, OBS[i, j, OB_X], OBS[i, j, OB_Y], R)
@@ -419,7 +424,6 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
         clear = dt - R
         if clear < min_clear:
             min_clear = clear
-            nearest = j
         if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
             OI[i, j, OI_DETECTED] = 1
             _event(EV, CI, i, t, EVT_DETECT, j, dt, 0)
@@ -557,8 +561,9 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
             else:
                 CF[i, CF_VSPX] = 0.0
                 CF[i, CF_VSPY] = 0.0
-            if d_t > 0.5 * P[i, P_ARRR] + 0.25:
-                CF[i, CF_PSI_CMD] = psi_t
+            # the body turns to face T with the heading P-controller of eq. 43
+            if d_t > P[i, P_ARRR] + 0.25:
+                omega = P[i, P_KPHEAD] * wrap(psi_t - psi_m)
             v_cmd = s
             use_omega = False
         else:
@@ -580,11 +585,13 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
             omega = P[i, P_KPHEAD] * wrap(rel_t)
             v_cmd = v0
 
+    w_max = P[i, P_WMAXYAW]
+    omega = min(w_max, max(-w_max, omega))
+    CF[i, CF_PSI_CMD] = wrap(CF[i, CF_PSI_CMD] + omega * ctrl_dt)
     if use_omega:
-        w_max = P[i, P_WMAXYAW]
-        omega = min(w_max, max(-w_max, omega))
         v_cmd = min(P[i, P_VMAX], max(0.0, v_cmd))
-        CF[i, CF_PSI_CMD] = wrap(CF[i, CF_PSI_CMD] + omega * ctrl_dt)
+        # speeding up is rate-limited; slowing down is not (the law's v is the safety)
+        v_cmd = min(v_cmd, CF[i, CF_SPEED_CMD] + P[i, P_MAXACC] * ctrl_dt)
         CF[i, CF_VSPX] = v_cmd * math.cos(psi_m)
         CF[i, CF_VSPY] = v_cmd * math.sin(psi_m)
     CF[i, CF_OMEGA] = omega
@@ -628,15 +635,23 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
             st = OBS_DETECTED
         OI[i, j, OI_STATE] = st
         OI[i, j, OI_GROUP] = group[j]
-    focus = track if (mode == MODE_AVOID or mode == MODE_COAST) and track >= 0 else nearest
+    # readouts refer to the tracked obstacle, else to the nearest detected one
+    tracking = (mode == MODE_AVOID or mode == MODE_COAST) and track >= 0
+    focus = track if tracking else -1
+    if focus < 0:
+        best = math.inf
+        for j in range(m):
+            if active[j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
+                best = OF[i, j, OF_DT] - OF[i, j, OF_R]
+                focus = j
     CI[i, CI_FOCUS] = focus
     if focus >= 0:
         a = alpha_j[focus]
         b = half[focus]
-        fside = side if focus == track and side != 0 else (SIDE_LEFT if a >= 0.0 else SIDE_RIGHT)
+        fside = side if tracking else (SIDE_LEFT if a >= 0.0 else SIDE_RIGHT)
         CF[i, CF_ALPHA] = a
         CF[i, CF_BETA] = fside * b
-        CF[i, CF_E] = fside * b - a
+        CF[i, CF_E] = fside * b - a if tracking else math.nan  # e exists while tracking
         CF[i, CF_FOCUS_DT] = OF[i, focus, OF_DT]
     else:
         CF[i, CF_ALPHA] = math.nan

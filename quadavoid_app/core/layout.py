@@ -19,10 +19,10 @@ N_X = 12
     P_KPV, P_KIV, P_KPATT, P_KPRATE, P_KPYAW, P_KPYAWRATE, P_KPALT, P_KPCLIMB, P_KICLIMB,
     P_MAXCLIMB, P_MAXU4,
     P_K1, P_K2, P_DDET, P_DACT, P_V0, P_VMAX, P_WMAXYAW, P_MARGIN, P_GUARD, P_KPHEAD,
-    P_KPPOS, P_ARRR, P_ARRV, P_STUCKW, P_STUCKP,
+    P_KPPOS, P_ARRR, P_ARRV, P_STUCKW, P_STUCKP, P_MAXACC,
     P_DT, P_CTRL_EVERY, P_LOG_EVERY, P_NSTEPS, P_HALT,
-) = range(44)
-N_P = 44
+) = range(45)
+N_P = 45
 
 # --- controller float state CF[i, :] ----------------------------------------
 (

@@ -117,6 +117,9 @@ class ControllerParams:
     so that alpha leaves the cone in finite time (SPEC 3.1) in [rad]."""
     guard_margin: float = math.radians(3.0)
     """Approach heading kept this far outside an armed cone (SPEC 3.2) in [rad]."""
+    max_accel: float = 1.0
+    """Largest rate at which the speed set point rises in [m/s^2]; it falls at once,
+    since the slow-down near an obstacle is what keeps the vehicle out of it."""
     kp_heading: float = 1.0
     """Kp_yaw of eq. 43: heading error to heading rate in [1/s]."""
     stop_radius: float = 1.0

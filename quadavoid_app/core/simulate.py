@@ -294,6 +294,7 @@ class Fleet:
         p[L.P_ARRV] = c.arrive_speed
         p[L.P_STUCKW] = c.stuck_window
         p[L.P_STUCKP] = c.stuck_progress
+        p[L.P_MAXACC] = c.max_accel
         p[L.P_DT] = s.dt
         p[L.P_CTRL_EVERY] = s.control_every
         p[L.P_LOG_EVERY] = s.log_every
