@@ -1,0 +1,6 @@
+"""The HTTP adapter: FastAPI JSON API and landing page on the live session (SPEC 5)."""
+
+from .app import create_app
+from .services import ApiLimits
+
+__all__ = ["create_app", "ApiLimits"]

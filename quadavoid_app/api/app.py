@@ -1,0 +1,104 @@
+"""The FastAPI app: :func:`create_app` wires the live session, the run store and the routers."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+
+from .. import __version__
+from ..session import LiveSession
+from ..store import RunStore
+from .errors import install_error_handlers
+from .middleware import BodyGuard
+from .routers import health, pages, runs, scenarios, session
+from .services import ApiLimits, ApiSettings, HeadlessRunner
+
+__all__ = ["create_app", "default_static_dir"]
+
+DESCRIPTION = """
+JSON API of quadavoid: Thanh, Phi and Hong's (IJARS 2018) collision-avoidance
+controller on 6-DOF quadcopter dynamics.
+
+- **scenarios**: the files of the scenarios folder; PUT validates and saves atomically.
+- **runs**: headless runs (not the live session). `POST /api/runs` with `{"name": ...}`
+  or `{"scenario": {...}}` returns the run result of SPEC 5 plus an `id`; the run is stored.
+- **session**: the live session the 3D viewer shows; edits appear there at its next frame.
+- **trajectories** (`/api/runs/{id}/trajectory`, `/api/session/trajectory`):
+  `?format=csv` is a header row and one row per sample; `?format=json` is
+  `{"columns": [...], "units": [...], "rows": [[...], ...], "obstacles": ["O1", ...],
+  "distances": [[Dt to each obstacle], ...], "samples": n, "rate": Hz}`.
+  Columns: t, x, y, z, vx, vy, vz, roll, pitch, yaw, speed, yaw_rate, mode,
+  obstacle, alpha, beta, e, clearance and more; angles in degrees; undefined values
+  are null (JSON) or empty (CSV). `?rate=` picks the sampling rate (default 50 Hz).
+
+Errors are JSON with a readable `detail`: 404 unknown name or id, 422 invalid
+input (the detail names the field), 413 body over the limit (see `/api/health`).
+A body without a JSON content type (as `curl -d` sends it) is read as JSON.
+"""
+
+
+def default_static_dir() -> Path:
+    """``$QUADAVOID_STATIC``, else ``static/`` beside the package, else under the working directory."""
+    env = os.environ.get("QUADAVOID_STATIC")
+    if env:
+        return Path(env)
+    beside = Path(__file__).resolve().parents[2] / "static"
+    return beside if beside.is_dir() else Path.cwd() / "static"
+
+
+def create_app(
+    live: LiveSession,
+    *,
+    scenario_dir: str | os.PathLike[str],
+    store: RunStore,
+    viewer_url: str | None = None,
+    max_body: int | None = None,
+    limits: ApiLimits | None = None,
+    static_dir: str | os.PathLike[str] | None = None,
+) -> FastAPI:
+    """The API and landing page on ``live``.
+
+    Args:
+        live: The live session (shared with the viewer).
+        scenario_dir: The scenarios folder; the only place files are written.
+        store: Where headless runs are kept.
+        viewer_url: The viewer's address, linked from the page and /api/health.
+        max_body: Largest request body in [bytes] (overrides ``limits.max_body``).
+        limits: Bounds on requests (defaults: :class:`ApiLimits`).
+        static_dir: The landing page's files (default :func:`default_static_dir`).
+    """
+    limits = limits or ApiLimits()
+    if max_body is not None:
+        limits = replace(limits, max_body=int(max_body))
+    settings = ApiSettings(
+        scenario_dir=Path(scenario_dir), viewer_url=viewer_url, limits=limits,
+        session_max_obstacles=int(getattr(live, "_max_obstacles", 32)),
+    )
+    app = FastAPI(
+        title="quadavoid",
+        version=__version__,
+        description=DESCRIPTION,
+        openapi_tags=[
+            {"name": "health", "description": "Status and limits."},
+            {"name": "scenarios", "description": "Scenario files (SPEC 5)."},
+            {"name": "runs", "description": "Headless runs and their trajectories."},
+            {"name": "session", "description": "The live session shown in the viewer."},
+        ],
+    )
+    app.state.session = live
+    app.state.store = store
+    app.state.runner = HeadlessRunner(store, limits)
+    app.state.settings = settings
+    app.state.static_dir = Path(static_dir) if static_dir is not None else default_static_dir()
+
+    install_error_handlers(app)
+    app.add_middleware(BodyGuard, max_body=limits.max_body)
+    for module in (health, scenarios, runs, session, pages):
+        app.include_router(module.router)
+    if app.state.static_dir.is_dir():
+        app.mount("/static", StaticFiles(directory=app.state.static_dir), name="static")
+    return app

@@ -1,0 +1,100 @@
+"""The one place where errors become HTTP answers (SPEC 5, 6).
+
+- :class:`~quadavoid_app.errors.NotFound` -> 404 ``{"detail": "scenario 'x' not found"}``
+- :class:`~quadavoid_app.errors.InvalidInput` -> 422 ``{"detail": "<field>: <message>", "field": ...}``
+- a body that fails the request schema -> 422, the detail naming each field by
+  its dotted path (``body.scenario.obstacles[0].radius: ...``)
+- anything unexpected -> 500 with a JSON detail (and a log line); the server
+  goes on serving.
+
+413 for oversized bodies comes from :mod:`.middleware`, before any of this.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from ..errors import InvalidInput, NotFound, QuadavoidError
+
+__all__ = ["install_error_handlers", "field_path", "describe_validation_errors"]
+
+log = logging.getLogger("quadavoid.api")
+
+_MAX_LISTED = 5
+
+
+def field_path(loc: Sequence[Any]) -> str:
+    """``("body", "obstacles", 0, "radius")`` -> ``body.obstacles[0].radius``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _message(err: dict[str, Any]) -> str:
+    kind = err.get("type", "")
+    if kind == "extra_forbidden":
+        return "is not a known field"
+    if kind == "missing":
+        return "is required"
+    if kind == "json_invalid":
+        ctx = err.get("ctx") or {}
+        return f"is not valid JSON ({ctx.get('error', 'decode error')})"
+    msg = str(err.get("msg", "is invalid"))
+    return msg.removeprefix("Value error, ")
+
+
+def describe_validation_errors(errors: Sequence[dict[str, Any]]) -> tuple[str, list[dict[str, str]]]:
+    """A readable detail naming each field, and the errors as ``{field, message}`` items."""
+    items = []
+    for err in errors:
+        loc = list(err.get("loc", ()))
+        if err.get("type") == "json_invalid":
+            loc = loc[:1]  # FastAPI puts the character offset here, not a field
+        items.append({"field": field_path(loc), "message": _message(err)})
+    shown = [f"{i['field']}: {i['message']}" if i["field"] else i["message"] for i in items[:_MAX_LISTED]]
+    if len(items) > _MAX_LISTED:
+        shown.append(f"and {len(items) - _MAX_LISTED} more")
+    return "; ".join(shown) or "invalid request", items
+
+
+async def _not_found(request: Request, exc: Exception) -> JSONResponse:
+    return JSONResponse({"detail": str(exc)}, status_code=404)
+
+
+async def _invalid_input(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, InvalidInput)
+    return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=422)
+
+
+async def _other_domain_error(request: Request, exc: Exception) -> JSONResponse:
+    return JSONResponse({"detail": str(exc)}, status_code=422)
+
+
+async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, RequestValidationError)
+    detail, items = describe_validation_errors(exc.errors())
+    return JSONResponse({"detail": detail, "errors": items}, status_code=422)
+
+
+async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
+    log.exception("unexpected error in %s %s", request.method, request.url.path, exc_info=exc)
+    return JSONResponse({"detail": f"internal error ({type(exc).__name__})"}, status_code=500)
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    """Register the handlers above on ``app``."""
+    app.add_exception_handler(NotFound, _not_found)
+    app.add_exception_handler(InvalidInput, _invalid_input)
+    app.add_exception_handler(QuadavoidError, _other_domain_error)
+    app.add_exception_handler(RequestValidationError, _request_validation)
+    app.add_exception_handler(Exception, _unexpected)

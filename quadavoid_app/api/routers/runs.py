@@ -1,0 +1,79 @@
+"""/api/runs: headless runs (not in the live session), stored, with their trajectories."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, Path, Query, Response, status
+
+from ..deps import RunnerDep, ScenarioDirDep, StoreDep
+from ..schemas import RunCreate, RunPublic, RunSummaryPublic, TrajectoryPublic
+from ..services import run_public, scenario_from_request, trajectory_response
+
+router = APIRouter(prefix="/api/runs", tags=["runs"])
+
+RunId = Annotated[str, Path(description="Run id from POST /api/runs.", examples=["3f9a0c1b2d4e"])]
+FormatQuery = Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")]
+RateQuery = Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most "
+                                          "1/dt; default the scenario's sim.log_rate (50 Hz).")]
+
+_RUN_EXAMPLES = {
+    "by name": {"summary": "A scenario of the folder", "value": {"name": "paper-single-left"}},
+    "with overrides": {"summary": "Changed gains, like the CLI's --set",
+                       "value": {"name": "paper-single-left", "overrides": {"k1": 0.5, "k2": 0.6}}},
+    "inline": {"summary": "A whole scenario", "value": {
+        "scenario": {"name": "my-scene", "start": {"position": [1, 1, 10]},
+                     "target": {"position": [11, 23, 10]},
+                     "obstacles": [{"id": "O1", "position": [8, 15, 10], "radius": 2.0}]}}},
+}
+
+
+@router.post("", response_model=RunPublic, response_model_exclude_unset=True,
+             status_code=status.HTTP_201_CREATED, summary="Run a scenario headless",
+             responses={404: {"description": "No such scenario"},
+                        422: {"description": "Invalid scenario or over a limit; the detail names the field"}})
+def create_run(body: Annotated[RunCreate, Body(openapi_examples=_RUN_EXAMPLES)], response: Response,
+               runner: RunnerDep, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
+    """Run to the end (arrival, collision, stuck or timeout) and return the run result of
+    SPEC 5 with the run's ``id``. The run is stored (the most recent few hundred are kept,
+    across restarts)."""
+    req = scenario_from_request(body.name, body.scenario, body.overrides, scenario_dir)
+    stored = runner.run(req, prefix="scenario" if body.scenario is not None else "")
+    response.headers["Location"] = f"/api/runs/{stored.id}"
+    return run_public(stored)
+
+
+@router.get("", response_model=list[RunSummaryPublic], summary="Recent runs, newest first")
+def list_runs(store: StoreDep, limit: Annotated[int, Query(ge=1, le=500, description="How many.")] = 50,
+              ) -> list[dict[str, Any]]:
+    return [{"id": r.id, "created": r.created_iso, "scenario": r.scenario_name, "outcome": r.outcome,
+             "arrival_time": r.result.get("arrival_time"), "min_clearance": r.result.get("min_clearance")}
+            for r in store.recent(limit)]
+
+
+@router.get("/{run_id}", response_model=RunPublic, response_model_exclude_unset=True,
+            summary="One run's result", responses={404: {"description": "Unknown run id"}})
+def read_run(run_id: RunId, store: StoreDep) -> dict[str, Any]:
+    return run_public(store.get(run_id))
+
+
+@router.get("/{run_id}/scenario", summary="The scenario a run flew (file form, defaults filled in)",
+            responses={404: {"description": "Unknown run id"}})
+def read_run_scenario(run_id: RunId, store: StoreDep) -> dict[str, Any]:
+    return store.get(run_id).scenario
+
+
+@router.get("/{run_id}/trajectory", summary="A run's trajectory as CSV or JSON",
+            response_model=TrajectoryPublic,
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
+                             "description": "JSON (TrajectoryPublic) or CSV with a header row"},
+                       404: {"description": "Unknown run id"},
+                       422: {"description": "Rate out of range"}})
+def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
+                        fmt: FormatQuery = "json", rate: RateQuery = None) -> Response:
+    """One row per sample with the columns of SPEC 5 (angles in degrees) and Dt to each
+    obstacle. ``rate`` replays the run at another sampling rate (runs are deterministic)."""
+    run = store.get(run_id)
+    traj, actual = runner.trajectory(run, rate)
+    return trajectory_response(traj, fmt, actual, filename=f"{run.scenario_name}-{run.id}",
+                               extra={"run": run.id, "scenario": run.scenario_name})

@@ -1,0 +1,78 @@
+"""/api/scenarios: the files of the scenarios folder (SPEC 5).
+
+Names are plain file names (``check_name``); a file is written only as
+``<folder>/<name>.json``, atomically, after the whole scenario validated.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Path, Response, status
+
+from ...core import check_name
+from ...errors import InvalidInput, NotFound
+from ...scenario_io import (
+    ScenarioFile,
+    delete_scenario,
+    list_scenarios,
+    model_to_scenario,
+    parse_file_model,
+    save_scenario,
+    scenario_path,
+)
+from ..deps import LimitsDep, ScenarioDirDep
+from ..schemas import ScenarioSummaryPublic
+from ..services import count_scenarios, read_scenario
+
+router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
+
+NameParam = Annotated[str, Path(description="Plain file name: letters, digits, '-', '_', '.'; "
+                                            "no separators or '..'.", examples=["paper-single-left"])]
+
+
+@router.get("", response_model=list[ScenarioSummaryPublic], response_model_exclude_none=True,
+            summary="List the scenarios folder")
+def list_all(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
+    """Name, title and obstacle count of every file; a broken file is listed with its ``error``."""
+    return list_scenarios(scenario_dir)
+
+
+@router.get("/{name}", response_model=ScenarioFile, summary="One scenario, every default filled in",
+            responses={404: {"description": "No such scenario"}, 422: {"description": "Bad name or file"}})
+def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
+    parsed = parse_file_model(read_scenario(name, scenario_dir))
+    model_to_scenario(parsed)
+    if parsed.name != name:
+        raise InvalidInput("name", f"is {parsed.name!r} in the file but the file is {name}.json")
+    return parsed.model_dump(mode="json")
+
+
+@router.put("/{name}", response_model=ScenarioFile, summary="Create or replace a scenario",
+            responses={201: {"description": "Created", "model": ScenarioFile},
+                       422: {"description": "Invalid scenario: the detail names the field"}})
+def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_dir: ScenarioDirDep,
+            limits: LimitsDep) -> dict[str, Any]:
+    """Validate the whole scenario, then write ``<name>.json`` atomically: a rejected or failed
+    write leaves the old file whole. The body's ``name`` must be the path's."""
+    check_name(name)
+    if body.name != name:
+        raise InvalidInput("name", f"is {body.name!r} but the path says {name!r}")
+    sc = model_to_scenario(body)
+    existed = scenario_path(name, scenario_dir).is_file()
+    if not existed and count_scenarios(scenario_dir) >= limits.max_scenarios:
+        raise InvalidInput("name", f"the scenarios folder holds at most {limits.max_scenarios} files")
+    save_scenario(sc, scenario_dir)
+    response.status_code = status.HTTP_200_OK if existed else status.HTTP_201_CREATED
+    return parse_file_model(read_scenario(name, scenario_dir)).model_dump(mode="json")
+
+
+@router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a scenario",
+               responses={404: {"description": "No such scenario"}})
+def delete_one(name: NameParam, scenario_dir: ScenarioDirDep) -> Response:
+    check_name(name)
+    try:
+        delete_scenario(name, scenario_dir)
+    except FileNotFoundError:  # removed by someone else meanwhile
+        raise NotFound("scenario", name) from None
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -1,0 +1,179 @@
+"""/api/session: the live session, the second adapter beside the viewer.
+
+Every command goes through :class:`~quadavoid_app.session.LiveSession`,
+which publishes the new state to its subscribers (the viewer) before the
+answer leaves, so an edit made here is drawn at the viewer's next frame,
+and a drag in the viewer shows in the next GET here.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, Path, Query, Response, status
+
+from ...core import Scenario, check_name
+from ...errors import InvalidInput
+from ...export import every_nth
+from ...scenario_io import ScenarioFile, scenario_to_dict
+from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep
+from ..schemas import (
+    ControllerUpdate,
+    ObstacleCreate,
+    ObstaclePublic,
+    ObstacleUpdate,
+    SessionLoad,
+    SessionPublic,
+    SessionStep,
+    TargetUpdate,
+    TimeScaleUpdate,
+    TrajectoryPublic,
+)
+from ..services import ApiLimits, scenario_from_request, trajectory_response
+
+router = APIRouter(prefix="/api/session", tags=["session"])
+
+ObstacleId = Annotated[str, Path(description="Obstacle id.", examples=["O1"])]
+_STATE = {"response_model": SessionPublic, "response_model_exclude_unset": True}
+_DEG_FIELDS = {"max_yaw_rate_deg": "max_yaw_rate", "completion_margin_deg": "completion_margin",
+               "guard_margin_deg": "guard_margin"}
+
+
+def _check_live(sc: Scenario, limits: ApiLimits, prefix: str) -> None:
+    p = f"{prefix}." if prefix else ""
+    if 1.0 / sc.sim.dt > limits.max_session_step_rate:
+        raise InvalidInput(f"{p}sim.dt", f"must be at least {1.0 / limits.max_session_step_rate:g} s "
+                                         "in the live session")
+
+
+@router.get("", summary="Live state: t, mode, pose, guidance, obstacles, events", **_STATE)
+def read_state(session: SessionDep) -> dict[str, Any]:
+    return session.state().to_dict()
+
+
+@router.get("/scenario", response_model=ScenarioFile, summary="The current scenario, live edits included")
+def read_scenario(session: SessionDep) -> dict[str, Any]:
+    """The scene as it is now, in file form: PUT it to /api/scenarios/{name} to keep it."""
+    return scenario_to_dict(session.scenario)
+
+
+@router.post("/load", summary="Load a scenario (paused unless play is true)", **_STATE,
+             responses={404: {"description": "No such scenario"}})
+def load(body: SessionLoad, session: SessionDep, scenario_dir: ScenarioDirDep,
+         limits: LimitsDep) -> dict[str, Any]:
+    req = scenario_from_request(body.name, body.scenario, None, scenario_dir)
+    prefix = "scenario" if body.scenario is not None else ""
+    _check_live(req.scenario, limits, prefix)
+    try:
+        state = session.load(req.scenario)
+    except InvalidInput as exc:
+        raise InvalidInput(f"{prefix}.{exc.field}" if prefix else exc.field, exc.message) from None
+    if body.play:
+        state = session.play()
+    return state.to_dict()
+
+
+@router.post("/play", summary="Play in real time", **_STATE)
+def play(session: SessionDep) -> dict[str, Any]:
+    return session.play().to_dict()
+
+
+@router.post("/pause", summary="Pause", **_STATE)
+def pause(session: SessionDep) -> dict[str, Any]:
+    return session.pause().to_dict()
+
+
+@router.post("/reset", summary="Restart the current scenario (edits kept) from its start, paused", **_STATE)
+def reset(session: SessionDep) -> dict[str, Any]:
+    return session.reset().to_dict()
+
+
+@router.post("/step", summary="Advance by control periods (pauses first)", **_STATE)
+def step(session: SessionDep, limits: LimitsDep,
+         body: Annotated[SessionStep | None, Body(openapi_examples={
+             "one period": {"value": {"periods": 1}}, "one second": {"value": {"periods": 100}}})] = None,
+         ) -> dict[str, Any]:
+    periods = body.periods if body is not None else 1
+    if periods * session.scenario.sim.control_every > limits.max_steps:
+        raise InvalidInput("periods", f"would take more than {limits.max_steps} physics steps")
+    return session.step(periods).to_dict()
+
+
+@router.put("/time-scale", summary="Simulated seconds per wall-clock second", **_STATE)
+def set_time_scale(body: TimeScaleUpdate, session: SessionDep) -> dict[str, Any]:
+    return session.set_time_scale(body.time_scale).to_dict()
+
+
+@router.patch("/controller", summary="Change controller parameters mid-flight", **_STATE)
+def set_controller(body: ControllerUpdate, session: SessionDep) -> dict[str, Any]:
+    """Fields as in a scenario file (degrees); the guidance uses them from its next update."""
+    changes: dict[str, float] = {}
+    for name, value in body.model_dump(exclude_none=True).items():
+        if name in _DEG_FIELDS:
+            changes[_DEG_FIELDS[name]] = math.radians(value)
+        else:
+            changes[name] = value
+    if not changes:
+        return session.state().to_dict()
+    try:
+        return session.set_controller(**changes).to_dict()
+    except InvalidInput as exc:
+        field = exc.field.removeprefix("controller.")
+        for deg, rad in _DEG_FIELDS.items():
+            if field == rad:
+                field = deg
+        raise InvalidInput(field, exc.message) from None
+
+
+@router.post("/obstacles", response_model=ObstaclePublic, status_code=status.HTTP_201_CREATED,
+             summary="Add an obstacle")
+def add_obstacle(body: ObstacleCreate, session: SessionDep) -> dict[str, Any]:
+    if body.id is not None:
+        check_name(body.id, "id")
+    ob = session.add_obstacle(body.position, body.radius, body.id)
+    return {"id": ob.id, "position": list(ob.position), "radius": ob.radius}
+
+
+@router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle", **_STATE,
+            responses={404: {"description": "No such obstacle"}})
+def update_obstacle(obstacle_id: ObstacleId, body: ObstacleUpdate, session: SessionDep) -> dict[str, Any]:
+    return session.set_obstacle(obstacle_id, position=body.position, radius=body.radius).to_dict()
+
+
+@router.delete("/obstacles/{obstacle_id}", summary="Remove an obstacle", **_STATE,
+               responses={404: {"description": "No such obstacle"}})
+def remove_obstacle(obstacle_id: ObstacleId, session: SessionDep) -> dict[str, Any]:
+    return session.remove_obstacle(obstacle_id).to_dict()
+
+
+@router.put("/target", summary="Move the target", **_STATE)
+def set_target(body: TargetUpdate, session: SessionDep) -> dict[str, Any]:
+    return session.set_target(body.position).to_dict()
+
+
+@router.get("/trajectory", summary="The flown trajectory since the last load or reset",
+            response_model=TrajectoryPublic,
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
+                             "description": "JSON (TrajectoryPublic) or CSV with a header row"}})
+def read_trajectory(
+    session: SessionDep, runner: RunnerDep,
+    fmt: Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")] = "json",
+    rate: Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most the "
+                                        "logged rate; default the logged rate.")] = None,
+) -> Response:
+    with session.lock:
+        traj = session.trajectory()
+        sc = session.scenario
+    logged = 1.0 / (sc.sim.log_every * sc.sim.dt)
+    every = 1
+    if rate is not None:
+        if rate > logged * (1 + 1e-9):
+            raise InvalidInput("rate", f"must not exceed the logged rate of {logged:g} Hz")
+        every = max(1, round(logged / rate))
+    traj = every_nth(traj, every)
+    if len(traj) > runner.limits.max_samples:
+        raise InvalidInput("rate", f"gives {len(traj)} samples, more than the limit of "
+                                   f"{runner.limits.max_samples}; ask for a lower rate")
+    return trajectory_response(traj, fmt, logged / every, filename=f"{sc.name}-live",
+                               extra={"scenario": sc.name})

@@ -1,0 +1,327 @@
+"""Request and response bodies of the HTTP API (SPEC 5), with OpenAPI examples.
+
+Named as in the FastAPI template: ``XCreate`` / ``XUpdate`` for what a
+client sends, ``XPublic`` for what it gets back. The scenario body is the
+scenario file's own model, :class:`~quadavoid_app.scenario_io.ScenarioFile`,
+so a file and a request are checked by the same rules. Bodies a client
+sends forbid unknown fields and non-finite numbers; responses allow extra
+fields (SPEC 5: more fields may be added).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from ..scenario_io import ScenarioFile
+
+__all__ = [
+    "Vec3",
+    "LimitsPublic", "HealthPublic",
+    "ScenarioSummaryPublic", "ScenarioFile",
+    "EventPublic", "RunBase", "RunCreate", "RunPublic", "RunSummaryPublic",
+    "TrajectoryPublic",
+    "ObstacleStatePublic", "SessionPublic", "SessionLoad", "SessionStep", "TimeScaleUpdate",
+    "ControllerUpdate", "ObstacleBase", "ObstacleCreate", "ObstacleUpdate", "ObstaclePublic",
+    "TargetUpdate",
+]
+
+Vec3 = tuple[float, float, float]
+
+_EXAMPLE_SCENARIO: dict[str, Any] = {
+    "name": "my-scene",
+    "title": "One obstacle off the straight line",
+    "start": {"position": [1, 1, 10], "speed": 2.0},
+    "target": {"position": [11, 23, 10]},
+    "obstacles": [{"id": "O1", "position": [8, 15, 10], "radius": 2.0}],
+    "controller": {"k1": 0.3, "k2": 0.4},
+}
+
+
+class _Request(BaseModel):
+    """What a client sends: unknown fields and NaN/inf are errors."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class _Response(BaseModel):
+    """What a client gets: later versions may add fields."""
+
+    model_config = ConfigDict(extra="allow", ser_json_inf_nan="null")
+
+
+# --- health -----------------------------------------------------------------------
+
+
+class LimitsPublic(_Response):
+    """The bounds every request is held to."""
+
+    max_body_bytes: int = Field(description="Largest request body [bytes]; more gets 413.")
+    max_obstacles: int = Field(description="Most obstacles in a scenario.")
+    max_session_obstacles: int = Field(description="Most obstacles in the live session.")
+    max_duration: float = Field(description="Longest simulated duration [s].")
+    max_steps: int = Field(description="Most physics steps (duration / dt) in one run or step request.")
+    max_samples: int = Field(description="Most trajectory samples in one run or export.")
+    max_rate: float = Field(description="Highest trajectory sampling rate [Hz].")
+
+
+class HealthPublic(_Response):
+    status: Literal["ok"] = "ok"
+    version: str
+    session_scenario: str = Field(description="Scenario flying in the live session.")
+    runs_stored: int
+    viewer_url: str | None = Field(None, description="The live 3D viewer, when it runs.")
+    limits: LimitsPublic
+
+
+# --- scenarios --------------------------------------------------------------------
+
+
+class ScenarioSummaryPublic(_Response):
+    """One file of the scenarios folder."""
+
+    name: str = Field(examples=["paper-single-left"])
+    title: str = ""
+    obstacles: int = Field(0, description="Number of obstacles.")
+    error: str | None = Field(None, description="Why the file does not load, for a broken file.")
+
+
+# --- runs -------------------------------------------------------------------------
+
+
+class EventPublic(_Response):
+    """An event of SPEC 5; fields that do not apply are absent."""
+
+    t: float = Field(description="Simulated time [s].")
+    type: Literal["detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck"]
+    obstacle: str | None = None
+    side: Literal["left", "right"] | None = None
+    distance: float | None = Field(None, description="Dt [m] (detect, activate), clearance (collision).")
+    alpha_deg: float | None = Field(None, description="alpha [deg] (leave_cone, complete).")
+
+
+class RunBase(_Response):
+    """The run result of SPEC 5."""
+
+    scenario: str
+    outcome: Literal["arrived", "collided", "stuck", "timeout"]
+    arrival_time: float | None = Field(description="[s], null unless it arrived.")
+    min_clearance: float | None = Field(description="Least Dt - R over the run and all obstacles [m].")
+    path_length: float = Field(description="[m]")
+    end_time: float | None = Field(None, description="Simulated time at the end [s].")
+    events: list[EventPublic]
+    warnings: list[str] = Field(default_factory=list, description="Broken gain bounds (eqs. 30-32).")
+    gains_ok: bool | None = None
+
+
+class RunCreate(_Request):
+    """A headless run: a scenario from the folder by ``name``, or one given inline."""
+
+    model_config = ConfigDict(
+        extra="forbid", allow_inf_nan=False,
+        json_schema_extra={"examples": [
+            {"name": "paper-single-left"},
+            {"name": "paper-single-left", "overrides": {"k1": 0.5, "sim.duration": 30}},
+            {"scenario": _EXAMPLE_SCENARIO},
+        ]},
+    )
+
+    name: str | None = Field(None, description="A scenario of the scenarios folder.",
+                             examples=["paper-single-left"])
+    scenario: ScenarioFile | None = Field(None, description="A whole scenario, as in a file.")
+    overrides: dict[str, Any] | None = Field(
+        None, max_length=64,
+        description="Dotted fields to set before the run, like the CLI's --set: "
+                    "`{\"k1\": 0.5}` (a bare name is a controller field), "
+                    "`{\"sim.duration\": 30}`, `{\"obstacles.0.radius\": 1.5}`.",
+    )
+
+    @model_validator(mode="after")
+    def _one_source(self) -> RunCreate:
+        if (self.name is None) == (self.scenario is None):
+            raise ValueError("give exactly one of 'name' or 'scenario'")
+        return self
+
+
+class RunPublic(RunBase):
+    """A stored run: the run result plus its id."""
+
+    id: str = Field(description="Run id, for /api/runs/{id}/...", examples=["3f9a0c1b2d4e"])
+    created: str = Field(description="When it ran, ISO 8601 UTC.")
+    trajectory_url: str = Field(description="Where its trajectory downloads.")
+
+
+class RunSummaryPublic(_Response):
+    id: str
+    created: str
+    scenario: str
+    outcome: str
+    arrival_time: float | None = None
+    min_clearance: float | None = None
+
+
+class TrajectoryPublic(_Response):
+    """A trajectory export (``format=json``); ``format=csv`` gives the same columns as CSV
+    with a header row, then one ``dist_<id>`` column per obstacle."""
+
+    columns: list[str] = Field(description="SPEC 5 columns: t, x, y, z, vx, vy, vz, roll, pitch, yaw, "
+                                           "speed, yaw_rate, mode, obstacle, alpha, beta, e, "
+                                           "clearance, and more.")
+    units: list[str] = Field(description="Unit of each column (angles in degrees).")
+    rows: list[list[float | str | None]] = Field(description="One list per sample, in column order; "
+                                                             "null where a value is undefined.")
+    obstacles: list[str] = Field(description="Obstacle ids, in the order of each row of distances.")
+    distances: list[list[float | None]] = Field(description="Dt to each obstacle per sample [m].")
+    samples: int
+    rate: float = Field(description="Sampling rate [Hz].")
+
+
+# --- live session -----------------------------------------------------------------
+
+
+class ObstacleStatePublic(_Response):
+    id: str
+    position: list[float]
+    radius: float
+    boundary_radius: float
+    distance: float | None
+    bearing_deg: float | None
+    alpha_deg: float | None
+    beta_deg: float | None
+    state: Literal["unseen", "detected", "threat", "tracked", "cleared"]
+    group: int
+    colliding: bool
+
+
+class SessionPublic(_Response):
+    """A snapshot of the live session (angles in degrees)."""
+
+    scenario: str
+    version: int = Field(description="Bumped by every edit, load and reset.")
+    t: float = Field(description="Simulated time [s].")
+    playing: bool
+    time_scale: float
+    mode: Literal["cruise", "avoid", "coast", "approach", "arrived"]
+    outcome: str | None
+    position: list[float]
+    velocity: list[float]
+    attitude_deg: list[float] = Field(description="roll, pitch, yaw [deg].")
+    quat_wxyz: list[float]
+    speed: float
+    yaw_rate_deg: float
+    heading_deg: float | None
+    omega_cmd_deg: float
+    speed_cmd: float
+    tracked: str | None
+    side: str | None
+    focus: str | None
+    alpha_deg: float | None
+    beta_deg: float | None
+    e_deg: float | None
+    distance: float | None
+    clearance: float | None
+    min_clearance: float | None
+    start: list[float]
+    target: list[float]
+    d_detect: float
+    d_active: float
+    obstacles: list[ObstacleStatePublic]
+    events: list[EventPublic]
+    rotor_speeds: list[float]
+
+
+class SessionLoad(_Request):
+    """Load a scenario into the live session by ``name`` or inline (it starts paused)."""
+
+    model_config = ConfigDict(
+        extra="forbid", allow_inf_nan=False,
+        json_schema_extra={"examples": [{"name": "paper-multi-18-24", "play": True},
+                                        {"scenario": _EXAMPLE_SCENARIO}]},
+    )
+
+    name: str | None = None
+    scenario: ScenarioFile | None = None
+    play: bool = Field(False, description="Start playing right away.")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> SessionLoad:
+        if (self.name is None) == (self.scenario is None):
+            raise ValueError("give exactly one of 'name' or 'scenario'")
+        return self
+
+
+class SessionStep(_Request):
+    periods: int = Field(1, ge=1, le=10_000, description="Control periods to advance (pauses first).")
+
+
+class TimeScaleUpdate(_Request):
+    time_scale: float = Field(ge=0.1, le=10.0, description="Simulated seconds per wall-clock second.",
+                              examples=[2.0])
+
+
+class ControllerUpdate(_Request):
+    """Controller parameters to change, in file units (degrees); others keep their values."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
+                              json_schema_extra={"examples": [{"k1": 0.4, "d_active": 5.0}]})
+
+    k1: float | None = None
+    k2: float | None = None
+    d_detect: float | None = None
+    d_active: float | None = None
+    cruise_speed: float | None = None
+    max_speed: float | None = None
+    max_yaw_rate_deg: float | None = None
+    radius_min: float | None = None
+    radius_max: float | None = None
+    completion_margin_deg: float | None = None
+    guard_margin_deg: float | None = None
+    kp_heading: float | None = None
+    stop_radius: float | None = None
+    arrive_radius: float | None = None
+    arrive_speed: float | None = None
+    stuck_window: float | None = None
+    stuck_progress: float | None = None
+
+
+class ObstacleBase(_Request):
+    position: Vec3 = Field(description="Centre [m].", examples=[[8, 15, 10]])
+    radius: float = Field(description="R_ob [m].", examples=[2.0])
+
+
+class ObstacleCreate(ObstacleBase):
+    """A new obstacle; without an id it gets the next free ``O<n>``."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
+                              json_schema_extra={"examples": [{"position": [20, 18, 10], "radius": 1.5}]})
+
+    id: str | None = Field(None, examples=["O2"])
+
+
+class ObstacleUpdate(_Request):
+    """Move and/or resize an obstacle."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
+                              json_schema_extra={"examples": [{"position": [9, 15, 10]},
+                                                              {"position": [9, 15, 10], "radius": 2.5}]})
+
+    position: Vec3 | None = Field(None, description="New centre [m].")
+    radius: float | None = Field(None, description="New R_ob [m].")
+
+    @model_validator(mode="after")
+    def _something(self) -> ObstacleUpdate:
+        if self.position is None and self.radius is None:
+            raise ValueError("give 'position' and/or 'radius'")
+        return self
+
+
+class ObstaclePublic(_Response):
+    id: str
+    position: list[float]
+    radius: float
+
+
+class TargetUpdate(_Request):
+    position: Vec3 = Field(description="New target T [m]; its z is the altitude held.",
+                           examples=[[12, 22, 10]])

@@ -1,0 +1,246 @@
+"""What the routers share: limits, scenarios from requests, headless runs, trajectory answers.
+
+Headless runs never touch the live session: each is a fresh
+:func:`~quadavoid_app.core.simulate` in a worker thread (the kernel releases
+the GIL), at most ``max_concurrent_runs`` at once. A stored run keeps its
+scenario in file form with every default filled in, so a trajectory at
+another sampling rate is the same run again with ``sim.log_rate`` changed
+(runs are deterministic) rather than a stored copy per rate; a small cache
+keeps the latest trajectories.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from fastapi.responses import JSONResponse, Response
+
+from ..core import LIMITS, Scenario, Trajectory, check_name, simulate
+from ..errors import InvalidInput, NotFound
+from ..export import trajectory_csv, trajectory_json
+from ..scenario_io import (
+    ScenarioFile,
+    apply_overrides,
+    iter_scenario_files,
+    model_to_scenario,
+    parse_file_model,
+    read_json_file,
+    scenario_from_dict,
+    scenario_path,
+)
+from ..store import RunStore, StoredRun
+
+__all__ = [
+    "ApiLimits",
+    "ApiSettings",
+    "ScenarioRequest",
+    "read_scenario",
+    "scenario_from_request",
+    "HeadlessRunner",
+    "run_public",
+    "trajectory_response",
+]
+
+log = logging.getLogger("quadavoid.api")
+
+
+@dataclass(frozen=True)
+class ApiLimits:
+    """Bounds that keep any one request from tying the server up."""
+
+    max_body: int = 1_000_000
+    """Largest request body in [bytes] (a scenario file may be as large)."""
+    max_steps: int = 3_000_000
+    """Most physics steps in one headless run or one step request (about 1 s of CPU)."""
+    max_samples: int = 100_000
+    """Most trajectory samples in one run or export (bounds memory: about 25 MB)."""
+    max_concurrent_runs: int = 2
+    """Headless runs computing at once; more wait their turn."""
+    max_session_step_rate: float = 10_000.0
+    """Largest 1/dt in the live session in [Hz], so real time at 10x stays affordable."""
+    max_scenarios: int = 1000
+    """Most files in the scenarios folder."""
+    trajectory_cache: int = 16
+    """Trajectories kept in memory for quick exports."""
+
+
+@dataclass(frozen=True)
+class ApiSettings:
+    """What the app was built with."""
+
+    scenario_dir: Path
+    """The scenarios folder: the only place the API writes files."""
+    viewer_url: str | None
+    """The live 3D viewer, when it runs."""
+    limits: ApiLimits
+    session_max_obstacles: int = 32
+    """Obstacle slots of the live session."""
+
+
+@dataclass(frozen=True)
+class ScenarioRequest:
+    """A scenario resolved from a request: the value, and its file form with defaults."""
+
+    scenario: Scenario
+    file: dict[str, Any]
+
+
+def read_scenario(name: str, directory: Path, field: str = "name") -> dict[str, Any]:
+    """The raw JSON of scenario ``name`` in ``directory`` (never a path elsewhere)."""
+    check_name(name, field)
+    path = scenario_path(name, directory)
+    if not path.is_file():
+        raise NotFound("scenario", name)
+    return read_json_file(path)
+
+
+def _prefixed(exc: InvalidInput, prefix: str) -> InvalidInput:
+    return InvalidInput(f"{prefix}.{exc.field}" if exc.field else prefix, exc.message)
+
+
+def scenario_from_request(name: str | None, model: ScenarioFile | None,
+                          overrides: dict[str, Any] | None, directory: Path) -> ScenarioRequest:
+    """Resolve ``{"name": ...}`` or ``{"scenario": {...}}`` plus overrides into a validated scenario.
+
+    Errors in an inline scenario name its field under ``scenario.``.
+    """
+    prefix = "" if model is None else "scenario"
+    if model is None:
+        assert name is not None
+        data: Any = read_scenario(name, directory)
+    else:
+        data = model.model_dump(exclude_unset=True)  # python mode keeps NaN for the domain check
+    try:
+        if overrides:
+            data = apply_overrides(data, overrides)
+        parsed = parse_file_model(data)
+        sc = model_to_scenario(parsed)
+    except InvalidInput as exc:
+        raise (_prefixed(exc, prefix) if prefix else exc) from None
+    return ScenarioRequest(sc, parsed.model_dump(mode="json"))
+
+
+def count_scenarios(directory: Path) -> int:
+    return sum(1 for _ in iter_scenario_files(directory))
+
+
+class HeadlessRunner:
+    """Runs scenarios headless and serves their trajectories at any rate.
+
+    Args:
+        store: Where runs are kept.
+        limits: The bounds to enforce.
+    """
+
+    def __init__(self, store: RunStore, limits: ApiLimits) -> None:
+        self.store = store
+        self.limits = limits
+        self._slots = threading.BoundedSemaphore(limits.max_concurrent_runs)
+        self._cache: OrderedDict[tuple[str, int], Trajectory] = OrderedDict()
+        self._cache_lock = threading.Lock()
+
+    def check(self, sc: Scenario, prefix: str = "") -> Scenario:
+        """Refuse a scenario whose run would cost more than the limits allow."""
+        p = f"{prefix}." if prefix else ""
+        steps = sc.sim.n_steps
+        if steps > self.limits.max_steps:
+            raise InvalidInput(
+                f"{p}sim.dt",
+                f"duration / dt = {steps} physics steps, more than the limit of {self.limits.max_steps}; "
+                "raise sim.dt or shorten sim.duration",
+            )
+        samples = steps // sc.sim.log_every + 1
+        if samples > self.limits.max_samples:
+            raise InvalidInput(
+                f"{p}sim.log_rate",
+                f"gives {samples} trajectory samples, more than the limit of {self.limits.max_samples}",
+            )
+        return sc
+
+    def _simulate(self, sc: Scenario):
+        with self._slots:
+            return simulate(sc)
+
+    def run(self, req: ScenarioRequest, prefix: str = "") -> StoredRun:
+        """Run ``req`` headless, store it, and return the stored run."""
+        sc = self.check(req.scenario, prefix)
+        result = self._simulate(sc)
+        stored = self.store.add(req.file, result.to_dict())
+        self._remember((stored.id, sc.sim.log_every), result.trajectory)
+        return stored
+
+    def trajectory(self, run: StoredRun, rate: float | None) -> tuple[Trajectory, float]:
+        """The trajectory of a stored run at ``rate`` [Hz] (default: the run's own), and the
+        rate it really has (a whole number of physics steps per sample)."""
+        sc = scenario_from_dict(run.scenario)
+        dt = sc.sim.dt
+        if rate is None:
+            every = sc.sim.log_every
+        else:
+            if not math.isfinite(rate) or rate <= 0.0:
+                raise InvalidInput("rate", "must be a number greater than 0")
+            if rate > min(LIMITS.max_log_rate, 1.0 / dt) * (1 + 1e-9):
+                raise InvalidInput("rate", f"must not exceed {min(LIMITS.max_log_rate, 1.0 / dt):g} Hz "
+                                           f"(1/dt for this run)")
+            every = max(1, round(1.0 / (rate * dt)))
+        end = run.result.get("end_time") or sc.sim.duration
+        samples = int(end / (every * dt)) + 1
+        if samples > self.limits.max_samples:
+            raise InvalidInput("rate", f"gives {samples} samples for this run, more than the limit of "
+                                       f"{self.limits.max_samples}; ask for a lower rate")
+        key = (run.id, every)
+        traj = self._recall(key)
+        if traj is None:
+            sim = replace(sc.sim, log_rate=1.0 / (every * dt))
+            result = self._simulate(replace(sc, sim=sim))
+            if [e.to_dict() for e in result.events] != run.result.get("events"):
+                log.warning("run %s did not replay identically", run.id)
+            traj = result.trajectory
+            self._remember(key, traj)
+        return traj, 1.0 / (every * dt)
+
+    def _recall(self, key: tuple[str, int]) -> Trajectory | None:
+        with self._cache_lock:
+            traj = self._cache.get(key)
+            if traj is not None:
+                self._cache.move_to_end(key)
+            return traj
+
+    def _remember(self, key: tuple[str, int], traj: Trajectory) -> None:
+        if len(traj) > 20_000:
+            return
+        with self._cache_lock:
+            self._cache[key] = traj
+            self._cache.move_to_end(key)
+            while len(self._cache) > self.limits.trajectory_cache:
+                self._cache.popitem(last=False)
+
+
+def run_public(run: StoredRun) -> dict[str, Any]:
+    """A stored run as the API shows it: the run result plus id, time and links."""
+    return {
+        "id": run.id, "created": run.created_iso, **run.result,
+        "trajectory_url": f"/api/runs/{run.id}/trajectory",
+    }
+
+
+def trajectory_response(traj: Trajectory, fmt: Literal["csv", "json"], rate: float, *,
+                        filename: str, extra: dict[str, Any] | None = None) -> Response:
+    """The trajectory as a CSV download or as the JSON of :class:`~.schemas.TrajectoryPublic`."""
+    if fmt == "csv":
+        return Response(
+            trajectory_csv(traj), media_type="text/csv; charset=utf-8",
+            headers={"Content-Disposition": f'attachment; filename="{filename}.csv"',
+                     "X-Sample-Rate": f"{rate:g}"},
+        )
+    body = trajectory_json(traj)
+    body["rate"] = rate
+    if extra:
+        body.update(extra)
+    return JSONResponse(body, headers={"X-Sample-Rate": f"{rate:g}"})

@@ -1,0 +1,123 @@
+"""Trajectory exports (SPEC 5): CSV text and a JSON-ready dict, shared by the API and the CLI.
+
+Both carry the columns of :data:`~quadavoid_app.core.TRAJECTORY_COLUMNS` in
+export units (degrees for angles), one row per logged sample, followed by
+the distance Dt to each obstacle. Non-finite numbers (an angle with no
+obstacle in view, the clearance of a scene without obstacles) are empty
+cells in CSV and ``null`` in JSON, so the JSON is always strict JSON.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .core import TRAJECTORY_COLUMNS, Trajectory
+
+__all__ = [
+    "DISTANCE_PREFIX",
+    "export_columns",
+    "trajectory_csv",
+    "trajectory_json",
+    "every_nth",
+]
+
+DISTANCE_PREFIX = "dist_"
+"""Name of the column holding Dt to obstacle ``O1``: ``dist_O1`` [m]."""
+
+_UNITS = dict(TRAJECTORY_COLUMNS)
+_DECIMALS = 6
+
+
+def export_columns(columns: Sequence[str] | None = None) -> list[str]:
+    """The trajectory columns exported, all of them by default; unknown names raise ValueError."""
+    names = list(columns) if columns is not None else [c for c, _ in TRAJECTORY_COLUMNS]
+    unknown = [c for c in names if c not in _UNITS]
+    if unknown:
+        raise ValueError(f"unknown trajectory column(s): {', '.join(unknown)}")
+    return names
+
+
+def _numbers(values: np.ndarray) -> list[float | None]:
+    """Rounded floats, None for non-finite values."""
+    a = np.round(np.asarray(values, dtype=float), _DECIMALS)
+    out: list[float | None] = a.tolist()
+    finite = np.isfinite(a)
+    if not finite.all():
+        out = [v if ok else None for v, ok in zip(out, finite.tolist(), strict=True)]
+    return out
+
+
+def _column_lists(traj: Trajectory, names: Sequence[str], distances: bool) -> list[list[Any]]:
+    cols: list[list[Any]] = []
+    for name in names:
+        col = traj.column(name)
+        cols.append(list(col) if isinstance(col, list) else _numbers(col))
+    if distances:
+        for j in range(len(traj.obstacle_ids)):
+            cols.append(_numbers(traj.distances[:, j]))
+    return cols
+
+
+def trajectory_csv(traj: Trajectory, columns: Sequence[str] | None = None, *,
+                   distances: bool = True) -> str:
+    """The trajectory as CSV text: a header row, then one row per sample.
+
+    Args:
+        traj: The trajectory.
+        columns: Trajectory columns to write, in order (default: all of
+            :data:`~quadavoid_app.core.TRAJECTORY_COLUMNS`).
+        distances: Append a ``dist_<id>`` column per obstacle (Dt in [m]).
+    """
+    names = export_columns(columns)
+    header = names + ([DISTANCE_PREFIX + i for i in traj.obstacle_ids] if distances else [])
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    cols = _column_lists(traj, names, distances)
+    for row in zip(*cols, strict=True):
+        writer.writerow(["" if v is None else v for v in row])
+    return buf.getvalue()
+
+
+def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> dict[str, Any]:
+    """The trajectory as a JSON-ready dict.
+
+    Shape::
+
+        {"columns": ["t", "x", ...], "units": ["s", "m", ...],
+         "rows": [[0.0, 1.0, ...], ...],          # one list per sample
+         "obstacles": ["O1", ...],
+         "distances": [[15.65, ...], ...],        # Dt [m] per sample, per obstacle
+         "samples": 1020}
+
+    ``mode`` and ``obstacle`` cells are strings (``obstacle`` is "" when none
+    is in focus); every other cell is a number or null.
+    """
+    names = export_columns(columns)
+    cols = _column_lists(traj, names, distances=False)
+    dist_cols = [_numbers(traj.distances[:, j]) for j in range(len(traj.obstacle_ids))]
+    n = len(traj)
+    dist_rows = [list(r) for r in zip(*dist_cols, strict=True)] if dist_cols else [[] for _ in range(n)]
+    return {
+        "columns": names,
+        "units": [_UNITS[c] for c in names],
+        "rows": [list(r) for r in zip(*cols, strict=True)] if cols else [],
+        "obstacles": list(traj.obstacle_ids),
+        "distances": dist_rows,
+        "samples": len(traj),
+    }
+
+
+def every_nth(traj: Trajectory, n: int) -> Trajectory:
+    """Every ``n``-th sample of ``traj`` (the first one included), for a lower sampling rate."""
+    if n < 1 or not math.isfinite(n):
+        raise ValueError("n must be a positive integer")
+    if n == 1:
+        return traj
+    return Trajectory(traj.samples[::n], traj.distances[::n], traj.obstacle_ids)

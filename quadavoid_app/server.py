@@ -1,0 +1,203 @@
+"""One server process: the live session, the 3D viewer and the JSON API (``quadavoid serve``).
+
+:func:`serve` builds the live session and plays it in real time, starts the
+Viser viewer on it, and runs uvicorn with the API and landing page in the
+foreground until Ctrl-C or SIGTERM; then it stops uvicorn, the viewer and
+the session's thread, and frees both ports.
+
+:class:`BackgroundServer` runs an app under uvicorn in a thread instead: for
+tests, notebooks and scripts that want a real server next to their own code.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import uvicorn
+
+from .core import Scenario
+from .errors import QuadavoidError
+
+__all__ = ["serve", "BackgroundServer", "DEFAULT_SCENARIO"]
+
+DEFAULT_SCENARIO = "paper-single-left"
+"""Flown by the live session when ``serve`` is given no scenario."""
+
+log = logging.getLogger("quadavoid.server")
+
+
+class _Terminate(BaseException):
+    """Raised by our SIGTERM handler to unwind :func:`serve` through its cleanup."""
+
+
+class _AnnouncingServer(uvicorn.Server):
+    """A uvicorn server that prints the addresses once it listens."""
+
+    def __init__(self, config: uvicorn.Config, lines: list[str]) -> None:
+        super().__init__(config)
+        self._lines = lines
+
+    async def startup(self, sockets: Any = None) -> None:
+        await super().startup(sockets=sockets)
+        if self.started:
+            print("\n".join(self._lines), flush=True)
+
+
+def serve(
+    scenario: Scenario | str | os.PathLike[str] | None = None,
+    *,
+    host: str = "127.0.0.1",
+    port: int = 8000,
+    viser_port: int = 8080,
+    scenario_dir: str | os.PathLike[str] | None = None,
+    data_dir: str | os.PathLike[str] | None = None,
+    scheduler: str | None = None,
+) -> None:
+    """Serve the live session, the viewer and the API until Ctrl-C or SIGTERM.
+
+    Args:
+        scenario: A Scenario, a file path or a name in the scenarios folder
+            (default :data:`DEFAULT_SCENARIO`).
+        host: Interface both servers listen on; 127.0.0.1 keeps them local.
+        port: Port of the API and landing page.
+        viser_port: Port of the 3D viewer (viser moves on to the next free one).
+        scenario_dir: The scenarios folder (default ``$QUADAVOID_SCENARIOS`` or ./scenarios).
+        data_dir: Where runs are stored (default ``$QUADAVOID_DATA`` or ./data).
+        scheduler: Dask scheduler address for batch jobs, kept on ``app.state`` for them.
+
+    Raises:
+        QuadavoidError: A bad scenario, an unusable data folder, or a port in use.
+    """
+    from .api import create_app
+    from .scenario_io import default_scenario_dir, load_scenario
+    from .session import LiveSession
+    from .store import RunStore
+
+    folder = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
+    if isinstance(scenario, Scenario):
+        sc = scenario
+    else:
+        sc = load_scenario(os.fspath(scenario) if scenario is not None else DEFAULT_SCENARIO, folder)
+    session = LiveSession(sc)
+    store = RunStore.open(data_dir)
+    viewer = None
+    old_term = _catch_sigterm()
+    try:
+        session.start()
+        session.play()
+        viewer = _start_viewer(session, host, viser_port, folder)
+        app = create_app(session, scenario_dir=folder, store=store,
+                         viewer_url=viewer.url if viewer is not None else None)
+        app.state.scheduler = scheduler
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+        lines = [f"quadavoid: live session {sc.name!r} playing",
+                 f"  API and page: http://{shown}:{port}/   (docs: http://{shown}:{port}/docs)",
+                 f"  3D viewer:    {viewer.url}" if viewer is not None else "  3D viewer:    not running",
+                 "Press Ctrl-C to stop."]
+        server = _AnnouncingServer(
+            uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False),
+            lines,
+        )
+        try:
+            server.run()
+        except SystemExit:
+            if not server.started:
+                raise QuadavoidError(f"could not listen on {host}:{port} (is the port in use?)") from None
+            raise
+    except (KeyboardInterrupt, _Terminate):
+        pass
+    finally:
+        if viewer is not None:
+            try:
+                viewer.stop()
+            except Exception:  # stopping must go on to the session and the store
+                log.exception("viewer did not stop cleanly")
+        session.stop()
+        store.close()
+        _restore_sigterm(old_term)
+        print("quadavoid: stopped", flush=True)
+
+
+def _start_viewer(session: Any, host: str, port: int, folder: Path) -> Any:
+    try:
+        from .viewer.app import Viewer
+    except ImportError as exc:
+        print(f"quadavoid: warning: the 3D viewer is not available ({exc})", file=sys.stderr)
+        return None
+    viewer = Viewer(session, host=host, port=port, scenario_dir=folder)
+    viewer.start()
+    return viewer
+
+
+def _catch_sigterm() -> Any:
+    """Make SIGTERM unwind like Ctrl-C, so the cleanup runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def on_term(signum: int, frame: Any) -> None:
+        raise _Terminate()
+
+    return signal.signal(signal.SIGTERM, on_term)
+
+
+def _restore_sigterm(old: Any) -> None:
+    if old is not None:
+        signal.signal(signal.SIGTERM, old)
+
+
+class BackgroundServer:
+    """An ASGI app under uvicorn in a daemon thread, on a real socket.
+
+    Args:
+        app: The ASGI app.
+        host: Interface to listen on.
+        port: Port; 0 lets the OS choose (read :attr:`port` after :meth:`start`).
+
+    Use as a context manager: ``with BackgroundServer(app) as srv: httpx.get(srv.url + "/api/health")``.
+    """
+
+    def __init__(self, app: Any, *, host: str = "127.0.0.1", port: int = 0) -> None:
+        self.host = host
+        self._server = uvicorn.Server(uvicorn.Config(app, host=host, port=port, log_level="warning",
+                                                     access_log=False))
+        self._thread: threading.Thread | None = None
+        self.port = port
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}"
+
+    def start(self, timeout: float = 10.0) -> BackgroundServer:
+        """Start listening; returns once the socket is bound."""
+        self._thread = threading.Thread(target=self._server.run, name="quadavoid-uvicorn", daemon=True)
+        self._thread.start()
+        deadline = time.monotonic() + timeout
+        while not self._server.started and time.monotonic() < deadline:
+            if not self._thread.is_alive():
+                raise QuadavoidError(f"could not listen on {self.host}:{self.port}")
+            time.sleep(0.01)
+        if not self._server.started:
+            self.stop()
+            raise QuadavoidError("the server did not start in time")
+        self.port = self._server.servers[0].sockets[0].getsockname()[1]
+        return self
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """Stop serving and wait for the thread; the port is free afterwards."""
+        self._server.should_exit = True
+        if self._thread is not None:
+            self._thread.join(timeout)
+            self._thread = None
+
+    def __enter__(self) -> BackgroundServer:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
