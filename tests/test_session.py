@@ -114,6 +114,7 @@ def test_commands_from_many_threads_keep_the_session_consistent(session):
                 session.state()
                 if n % 10 == 0:
                     session.set_target((11.0, 23.0 + 0.1 * k, 10.0))
+                time.sleep(0.002)  # let the simulation thread interleave
         except Exception as exc:  # pragma: no cover - the assertion below reports it
             errors.append(exc)
 
@@ -122,6 +123,7 @@ def test_commands_from_many_threads_keep_the_session_consistent(session):
         th.start()
     for th in threads:
         th.join()
+    time.sleep(0.1)
     session.pause()
     assert not errors
     st = session.state()

@@ -35,7 +35,8 @@ from .layout import (
     OI_CLEARED, OI_COLLIDING, OI_DETECTED, OI_GROUP, OI_SIDE_MEM, OI_STATE,
     OUT_ARRIVED, OUT_COLLIDED, OUT_NONE, OUT_STUCK, OUT_TIMEOUT,
     P_ARRR, P_ARRV, P_B, P_CTRL_EVERY, P_D, P_DACT, P_DDET, P_DT, P_G, P_GUARD,
-    P_HALT, P_IX, P_IY, P_IZ, P_JR, P_K1, P_K2, P_KICLIMB, P_KIV, P_KPALT, P_KPATT,
+    P_A_PHI, P_A_PSI, P_A_TH, P_G_PHI, P_G_TH, P_HALT, P_INV_M, P_IX, P_IY, P_IZ,
+    P_TAN_TILT, P_U_PHI, P_U_PSI, P_U_TH, P_K1, P_K2, P_KICLIMB, P_KIV, P_KPALT, P_KPATT,
     P_KPCLIMB, P_KPHEAD, P_KPPOS, P_KPRATE, P_KPV, P_KPYAW, P_KPYAWRATE, P_L,
     P_LOG_EVERY, P_MARGIN, P_MASS, P_MAXACC, P_MAXCLIMB, P_MAXU4, P_NSTEPS, P_RMC, P_STUCKP,
     P_STUCKW, P_TILT, P_V0, P_VMAX, P_WMAX, P_WMAXYAW, P_WMIN,
@@ -211,13 +212,10 @@ def gain_law(e, dt, beta, k1, k2):
 
 @jit
 def _deriv(s, u1, u2, u3, u4, om, P, i, out):
-    """Time derivative of the 12-state of eq. 1 with inputs held (zero-order hold)."""
-    m = P[i, P_MASS]
-    ix = P[i, P_IX]
-    iy = P[i, P_IY]
-    iz = P[i, P_IZ]
-    jr = P[i, P_JR]
-    arm = P[i, P_L]
+    """Time derivative of the 12-state of eq. 1 with inputs held (zero-order hold).
+
+    The inertia ratios (Iy - Iz)/Ix, Jr/Ix, l/Ix, ... come precomputed in P.
+    """
     cphi = math.cos(s[X_PHI])
     sphi = math.sin(s[X_PHI])
     cth = math.cos(s[X_THETA])
@@ -227,7 +225,7 @@ def _deriv(s, u1, u2, u3, u4, om, P, i, out):
     dphi = s[X_DPHI]
     dth = s[X_DTHETA]
     dpsi = s[X_DPSI]
-    f = u1 / m
+    f = u1 * P[i, P_INV_M]
     out[X_X] = s[X_VX]
     out[X_Y] = s[X_VY]
     out[X_Z] = s[X_VZ]
@@ -237,9 +235,9 @@ def _deriv(s, u1, u2, u3, u4, om, P, i, out):
     out[X_PHI] = dphi
     out[X_THETA] = dth
     out[X_PSI] = dpsi
-    out[X_DPHI] = dth * dpsi * (iy - iz) / ix - jr / ix * dth * om + arm / ix * u2
-    out[X_DTHETA] = dphi * dpsi * (iz - ix) / iy + jr / iy * dphi * om + arm / iy * u3
-    out[X_DPSI] = dphi * dth * (ix - iy) / iz + u4 / iz
+    out[X_DPHI] = dth * dpsi * P[i, P_A_PHI] - P[i, P_G_PHI] * dth * om + P[i, P_U_PHI] * u2
+    out[X_DTHETA] = dphi * dpsi * P[i, P_A_TH] + P[i, P_G_TH] * dphi * om + P[i, P_U_TH] * u3
+    out[X_DPSI] = dphi * dth * P[i, P_A_PSI] + P[i, P_U_PSI] * u4
 
 
 @jit
@@ -262,8 +260,9 @@ def _rk4(X, i, u1, u2, u3, u4, om, P, dt, k, tmp):
     for n in range(12):
         tmp[n] = s[n] + dt * k[2, n]
     _deriv(tmp, u1, u2, u3, u4, om, P, i, k[3])
+    sixth = dt * (1.0 / 6.0)
     for n in range(12):
-        s[n] += dt / 6.0 * (k[0, n] + 2.0 * k[1, n] + 2.0 * k[2, n] + k[3, n])
+        s[n] += sixth * (k[0, n] + 2.0 * k[1, n] + 2.0 * k[2, n] + k[3, n])
 
 
 @jit
@@ -294,7 +293,7 @@ def _inner_loop(X, CF, P, TGT, i, dt):
     CF[i, CF_IVY] = min(2.0, max(-2.0, CF[i, CF_IVY] + evy * dt))
     ax = CF[i, CF_AFFX] + P[i, P_KPV] * evx + P[i, P_KIV] * CF[i, CF_IVX]
     ay = CF[i, CF_AFFY] + P[i, P_KPV] * evy + P[i, P_KIV] * CF[i, CF_IVY]
-    a_max = (g + az) * math.tan(P[i, P_TILT])
+    a_max = (g + az) * P[i, P_TAN_TILT]
     a_h = math.hypot(ax, ay)
     if a_h > a_max:
         ax *= a_max / a_h
@@ -415,7 +414,15 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
     min_clear = math.inf
     for j in range(m):
         R = P[i, P_RMC] + OBS[i, j, OB_R]
-        dt, psi_mo, alpha, beta = cone(px, py, psi_m, OBS[i, j, OB_X], OBS[i, j, OB_Y], R)
+        if OI[i, j, OI_DETECTED] == 0:
+            dt = math.hypot(OBS[i, j, OB_X] - px, OBS[i, j, OB_Y] - py)
+        if OI[i, j, OI_DETECTED] == 0 and dt > d_detect and dt > R:
+            # beyond the sensor: only the distance is known (and needed)
+            psi_mo = math.nan
+            alpha = math.nan
+            beta = math.nan
+        else:
+            dt, psi_mo, alpha, beta = cone(px, py, psi_m, OBS[i, j, OB_X], OBS[i, j, OB_Y], R)
         OF[i, j, OF_DT] = dt
         OF[i, j, OF_ALPHA] = alpha
         OF[i, j, OF_BETA] = beta

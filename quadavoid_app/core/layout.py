@@ -21,8 +21,10 @@ N_X = 12
     P_K1, P_K2, P_DDET, P_DACT, P_V0, P_VMAX, P_WMAXYAW, P_MARGIN, P_GUARD, P_KPHEAD,
     P_KPPOS, P_ARRR, P_ARRV, P_STUCKW, P_STUCKP, P_MAXACC,
     P_DT, P_CTRL_EVERY, P_LOG_EVERY, P_NSTEPS, P_HALT,
-) = range(45)
-N_P = 45
+    # derived once per vehicle so the integrator never divides (see Fleet.set_params)
+    P_INV_M, P_A_PHI, P_G_PHI, P_U_PHI, P_A_TH, P_G_TH, P_U_TH, P_A_PSI, P_U_PSI, P_TAN_TILT,
+) = range(55)
+N_P = 55
 
 # --- controller float state CF[i, :] ----------------------------------------
 (

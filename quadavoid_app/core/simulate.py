@@ -300,6 +300,17 @@ class Fleet:
         p[L.P_LOG_EVERY] = s.log_every
         p[L.P_NSTEPS] = s.n_steps
         p[L.P_HALT] = 1.0 if self.halt else 0.0
+        ix, iy, iz = v.inertia
+        p[L.P_INV_M] = 1.0 / v.mass
+        p[L.P_A_PHI] = (iy - iz) / ix
+        p[L.P_G_PHI] = v.rotor_inertia / ix
+        p[L.P_U_PHI] = v.arm_length / ix
+        p[L.P_A_TH] = (iz - ix) / iy
+        p[L.P_G_TH] = v.rotor_inertia / iy
+        p[L.P_U_TH] = v.arm_length / iy
+        p[L.P_A_PSI] = (ix - iy) / iz
+        p[L.P_U_PSI] = 1.0 / iz
+        p[L.P_TAN_TILT] = math.tan(v.max_tilt)
 
     def _pack_state(self, i: int, sc: Scenario) -> None:
         v = sc.vehicle
