@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-__all__ = ["jit", "COMPILED"]
+__all__ = ["jit", "jit_fastmath", "COMPILED"]
 
 _numba: Any
 try:  # numba is a declared dependency; the fallback keeps the source importable without it
@@ -32,3 +32,12 @@ def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     if _numba is None:  # pragma: no cover
         return fn
     return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+
+
+def jit_fastmath(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """As :func:`jit`, with LLVM's fast-math flags: for the rigid-body integrator
+    only, whose inputs are always finite, so reassociation cannot change a NaN
+    or infinity test."""
+    if _numba is None:  # pragma: no cover
+        return fn
+    return _numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=True)(fn)

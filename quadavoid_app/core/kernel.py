@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ._compile import jit
+from ._compile import jit, jit_fastmath
 from .layout import (
     CF_AFFX, CF_AFFY, CF_ALPHA, CF_ARRIVE_T, CF_BEST_D, CF_BEST_T, CF_BETA, CF_CLEAR, CF_E, CF_END_T,
     CF_FOCUS_DT, CF_IVX, CF_IVY, CF_IVZ, CF_MIN_CLEAR, CF_OMEGA, CF_PATH, CF_PSI_CMD,
@@ -210,7 +210,7 @@ def gain_law(e, dt, beta, k1, k2):
 # ----------------------------------------------------------------------------
 
 
-@jit
+@jit_fastmath
 def _deriv(s, u1, u2, u3, u4, om, P, i, out):
     """Time derivative of the 12-state of eq. 1 with inputs held (zero-order hold).
 
@@ -240,7 +240,7 @@ def _deriv(s, u1, u2, u3, u4, om, P, i, out):
     out[X_DPSI] = dphi * dth * P[i, P_A_PSI] + P[i, P_U_PSI] * u4
 
 
-@jit
+@jit_fastmath
 def _rk4(X, i, u1, u2, u3, u4, om, P, dt, k, tmp):
     """One classical Runge-Kutta step of eq. 1 for vehicle i (k: (4, 12), tmp: (12,)).
 
