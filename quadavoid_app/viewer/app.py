@@ -1,0 +1,221 @@
+"""The live viewer: a viser server drawing one :class:`~quadavoid_app.session.LiveSession`.
+
+The session calls :meth:`Viewer._on_state` from whichever thread published
+(the sim loop about 40 times a second while playing, or the thread of a
+command). That only stores the newest state and wakes the viewer's drawing
+thread, the one thread that writes scene and GUI handles: it redraws the
+scene at most 60 times a second, one ``server.atomic()`` per frame, and the
+readouts, plots and trail a few times a second. Browsers that connect later
+or reconnect get the whole scene replayed by viser.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import viser
+
+from ..core import Trajectory
+from ..scenario_io import default_scenario_dir
+from ..session import LiveSession, SessionState
+from .gui import ControlPanel
+from .scene import SceneView, TrailUpdate
+
+__all__ = ["Viewer"]
+
+log = logging.getLogger(__name__)
+
+_FRAME_S = 1.0 / 60.0
+"""Shortest time between two scene frames in [s]."""
+_PANEL_S = 0.25
+"""Time between readout, plot and trail updates in [s]."""
+_SCAN_S = 3.0
+"""Time between two reads of the scenarios folder in [s]."""
+_IDLE_S = 0.1
+"""Longest wait for a new state before the loop looks again in [s]."""
+
+
+class Viewer:
+    """A viser server showing a live session, and editing it.
+
+    Args:
+        session: The live session to draw and edit.
+        host: Interface to listen on.
+        port: Port to listen on; 0 lets the OS choose (viser tries the next
+            ports if this one is busy: read :attr:`port` after :meth:`start`).
+        scenario_dir: The scenarios folder of the picker and of "Save";
+            default :func:`~quadavoid_app.scenario_io.default_scenario_dir`.
+    """
+
+    def __init__(self, session: LiveSession, *, host: str = "127.0.0.1", port: int = 8080,
+                 scenario_dir: Path | None = None) -> None:
+        self.session = session
+        self._host = host
+        self._port = port
+        self._dir = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
+        self.server: viser.ViserServer | None = None
+        self.scene: SceneView | None = None
+        self.panel: ControlPanel | None = None
+        self._unsubscribe = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._state_lock = threading.Lock()
+        self._latest: SessionState | None = None
+        self._trail_t = -math.inf
+        self._trail_state_t = -math.inf
+        self._trail_version = -1
+        self.frames = 0
+        """Scene frames drawn so far."""
+        self._drawn = threading.Condition()
+        self._drawn_key: tuple[int, float] = (-1, -math.inf)
+
+    @property
+    def port(self) -> int:
+        """The port the viser server listens on (after :meth:`start`)."""
+        return self.server.get_port() if self.server is not None else self._port
+
+    @property
+    def url(self) -> str:
+        """Address of the viewer page."""
+        host = self._host if self._host not in ("0.0.0.0", "::", "") else "127.0.0.1"
+        return f"http://{host}:{self.port}"
+
+    # --- life cycle ---------------------------------------------------------------
+
+    def start(self) -> None:
+        """Start the viser server, build scene and GUI, and follow the session."""
+        if self.server is not None:
+            return
+        self.server = viser.ViserServer(host=self._host, port=self._port, label="quadavoid", verbose=False)
+        self.panel = ControlPanel(self.server, self.session, self._dir)
+        self.scene = SceneView(self.server, self.session, on_error=self.panel.report)
+        self.server.on_client_connect(self._on_connect)
+        self._latest = self.session.state()
+        self.draw(self._latest, panel=True)
+        self._unsubscribe = self.session.subscribe(self._on_state)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="quadavoid-viewer", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop following the session and free the port."""
+        if self._unsubscribe is not None:
+            self._unsubscribe()
+            self._unsubscribe = None
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+
+    def __enter__(self) -> Viewer:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # --- following the session ----------------------------------------------------
+
+    def _on_state(self, state: SessionState) -> None:
+        with self._state_lock:
+            latest = self._latest
+            # Publishes from several threads can arrive out of order: keep the newest.
+            if latest is None or (state.version, state.t) >= (latest.version, latest.t):
+                self._latest = state
+        self._wake.set()
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        # The scene and the shared GUI are replayed by viser; what is per client is
+        # only that the picker should show files written since, and a fresh frame.
+        if self.panel is not None:
+            self.panel.request_scan()
+        self._wake.set()
+
+    def _trail_update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:
+        # A load or reset bumps the version and sends the clock back: start the trail afresh.
+        restart = state.version > self._trail_version and state.t < self._trail_state_t - 1e-9
+        if restart:
+            self._trail_t = -math.inf
+        self._trail_version = max(self._trail_version, state.version)
+        self._trail_state_t = state.t
+        t = traj.t
+        start = int(np.searchsorted(t, self._trail_t, side="right"))
+        if len(t):
+            self._trail_t = max(self._trail_t, float(t[-1]))
+        xyz = np.stack([traj.raw("x")[start:], traj.raw("y")[start:], traj.raw("z")[start:]], axis=1)
+        modes = tuple(traj.column("mode")[start:])
+        return TrailUpdate(xyz, modes, restart)
+
+    def draw(self, state: SessionState, *, panel: bool) -> None:
+        """Draw one frame from ``state`` now (the drawing thread, or a test before start)."""
+        assert self.server is not None and self.scene is not None and self.panel is not None
+        trail = traj = None
+        if panel:
+            traj = self.session.trajectory()
+            trail = self._trail_update(state, traj)
+        self.scene.vehicle_scale = float(self.panel.vehicle_scale.value)
+        with self.server.atomic():
+            self.scene.update(state, trail)
+        self.frames += 1
+        if traj is not None:
+            with self.server.atomic():
+                self.panel.update(state, traj)
+            with self._drawn:
+                self._drawn_key = max(self._drawn_key, (state.version, state.t))
+                self._drawn.notify_all()
+
+    def wait_drawn(self, timeout: float = 5.0) -> bool:
+        """Wait until scene and panel show the session as it is now; False on timeout."""
+        st = self.session.state()
+        key = (st.version, st.t)
+        self._wake.set()
+        with self._drawn:
+            return self._drawn.wait_for(lambda: self._drawn_key >= key, timeout)
+
+    def _run(self) -> None:
+        last_frame = last_panel = last_scan = 0.0
+        drawn: SessionState | None = None
+        drawn_version = -1
+        last_error = ""
+        while not self._stop.is_set():
+            self._wake.wait(_IDLE_S)
+            self._wake.clear()
+            if self._stop.is_set():
+                break
+            now = time.monotonic()
+            wait = _FRAME_S - (now - last_frame)
+            if wait > 0:
+                time.sleep(wait)
+                now = time.monotonic()
+            with self._state_lock:
+                state = self._latest
+            if state is None:
+                continue
+            panel = now - last_panel >= _PANEL_S or state.version != drawn_version
+            if state is drawn and not panel:
+                continue
+            try:
+                if now - last_scan >= _SCAN_S:
+                    last_scan = now
+                    assert self.panel is not None
+                    self.panel.request_scan()
+                self.draw(state, panel=panel)
+            except Exception as exc:  # a drawing bug must not take the viewer down
+                if repr(exc) != last_error:
+                    log.exception("viewer frame failed")
+                    last_error = repr(exc)
+            last_frame = now
+            drawn = state
+            if panel:
+                last_panel = now
+                drawn_version = state.version
