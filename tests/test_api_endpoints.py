@@ -1,0 +1,305 @@
+"""Every endpoint through a client, good requests (bad ones: test_api_bad_input.py)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    from fastapi.testclient import TestClient
+
+from quadavoid_app.api import create_app
+from quadavoid_app.core import simulate
+from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.session import LiveSession
+from quadavoid_app.store import RunStore
+
+SPEC_COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "speed", "yaw_rate",
+                "mode", "obstacle", "alpha", "beta", "e", "clearance"]
+
+ONE_OBSTACLE = {
+    "name": "inline-one",
+    "start": {"position": [0, 0, 10]},
+    "target": {"position": [0, 20, 10]},
+    "obstacles": [{"id": "A", "position": [1, 10, 10], "radius": 1.5}],
+}
+
+
+@pytest.fixture
+def session(scenario_dir):
+    return LiveSession(load_scenario("paper-single-left", scenario_dir))
+
+
+@pytest.fixture
+def client(tmp_path, scenario_dir, session):
+    store = RunStore.open(tmp_path / "data")
+    app = create_app(session, scenario_dir=scenario_dir, store=store, viewer_url="http://127.0.0.1:9")
+    with TestClient(app) as c:
+        yield c
+    store.close()
+
+
+# --- health, docs, page ------------------------------------------------------------
+
+
+def test_health(client):
+    r = client.get("/api/health")
+    assert r.status_code == 200
+    body = r.json()
+    assert body["status"] == "ok" and body["session_scenario"] == "paper-single-left"
+    assert body["viewer_url"] == "http://127.0.0.1:9"
+    assert body["limits"]["max_body_bytes"] == 1_000_000 and body["limits"]["max_session_obstacles"] == 32
+
+
+def test_openapi_and_docs(client):
+    spec = client.get("/openapi.json").json()
+    paths = spec["paths"]
+    for path in ["/api/health", "/api/scenarios", "/api/scenarios/{name}", "/api/runs",
+                 "/api/runs/{run_id}/trajectory", "/api/session", "/api/session/load",
+                 "/api/session/play", "/api/session/pause", "/api/session/reset", "/api/session/step",
+                 "/api/session/obstacles", "/api/session/obstacles/{obstacle_id}", "/api/session/target",
+                 "/api/session/trajectory"]:
+        assert path in paths, path
+    assert set(paths["/api/scenarios/{name}"]) == {"get", "put", "delete"}
+    examples = paths["/api/runs"]["post"]["requestBody"]["content"]["application/json"]["examples"]
+    assert examples["by name"]["value"] == {"name": "paper-single-left"}
+    assert "examples" in spec["components"]["schemas"]["ScenarioFile"]
+    assert "rows" in spec["info"]["description"]
+    assert client.get("/docs").status_code == 200
+
+
+def test_landing_page_and_plotly(client):
+    r = client.get("/")
+    assert r.status_code == 200 and "text/html" in r.headers["content-type"]
+    assert "/vendor/plotly.min.js" in r.text and "/docs" in r.text
+    assert client.get("/static/app.js").status_code == 200
+    js = client.get("/vendor/plotly.min.js")
+    assert js.status_code == 200 and len(js.content) > 1_000_000
+    assert "javascript" in js.headers["content-type"]
+
+
+# --- scenarios ---------------------------------------------------------------------
+
+
+def test_list_scenarios(client):
+    items = {i["name"]: i for i in client.get("/api/scenarios").json()}
+    assert {"paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"} <= set(items)
+    assert items["paper-multi-18-24"]["obstacles"] == 3
+    assert all("error" not in i for i in items.values())
+
+
+def test_broken_file_is_listed_with_its_error(client, scenario_dir):
+    (scenario_dir / "broken.json").write_text("{nope")
+    items = {i["name"]: i for i in client.get("/api/scenarios").json()}
+    assert "not valid JSON" in items["broken"]["error"]
+    r = client.get("/api/scenarios/broken")
+    assert r.status_code == 422 and "not valid JSON" in r.json()["detail"]
+
+
+def test_read_scenario_fills_in_defaults(client):
+    body = client.get("/api/scenarios/paper-single-left").json()
+    assert body["name"] == "paper-single-left"
+    assert body["obstacles"] == [{"id": "O1", "position": [8.0, 15.0, 10.0], "radius": 2.0}]
+    assert body["controller"]["k1"] == 0.3 and body["sim"]["log_rate"] == 50.0
+
+
+def test_put_creates_then_replaces_then_delete(client, scenario_dir):
+    doc = dict(ONE_OBSTACLE, name="mine", title="first")
+    r = client.put("/api/scenarios/mine", json=doc)
+    assert r.status_code == 201, r.text
+    assert r.json()["title"] == "first"
+    saved = json.loads((scenario_dir / "mine.json").read_text())
+    assert saved["obstacles"][0]["id"] == "A"
+    r = client.put("/api/scenarios/mine", json=dict(doc, title="second"))
+    assert r.status_code == 200 and r.json()["title"] == "second"
+    assert client.get("/api/scenarios/mine").json()["title"] == "second"
+    assert "mine" in {i["name"] for i in client.get("/api/scenarios").json()}
+    assert client.delete("/api/scenarios/mine").status_code == 204
+    assert not (scenario_dir / "mine.json").exists()
+    assert client.get("/api/scenarios/mine").status_code == 404
+    assert client.delete("/api/scenarios/mine").status_code == 404
+
+
+def test_put_keeps_every_write_inside_the_folder(client, scenario_dir, tmp_path):
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if "data" not in p.parts)
+    for name in ["%2E%2E", "..", "a..b", ".hidden", "x%00y", "con%20sole"]:
+        r = client.put(f"/api/scenarios/{name}", json=dict(ONE_OBSTACLE, name=name))
+        assert r.status_code in (404, 405, 422), (name, r.status_code)
+    after = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if "data" not in p.parts)
+    assert after == before
+    # a name with a dot is a plain name, never a path to a file elsewhere
+    r = client.get("/api/scenarios/paper-single-left.json")
+    assert r.status_code == 404
+
+
+# --- runs ----------------------------------------------------------------------------
+
+
+def test_run_by_name_returns_the_paper_events(client, scenario_dir):
+    r = client.post("/api/runs", json={"name": "paper-single-left"})
+    assert r.status_code == 201, r.text
+    run = r.json()
+    assert r.headers["location"] == f"/api/runs/{run['id']}"
+    direct = simulate(load_scenario("paper-single-left", scenario_dir)).to_dict()
+    assert run["events"] == direct["events"]
+    assert [e["type"] for e in run["events"]] == ["detect", "activate", "leave_cone", "complete", "arrive"]
+    activate = run["events"][1]
+    assert activate["side"] == "left" and activate["obstacle"] == "O1"
+    assert abs(activate["t"] - 4.9) < 0.3 and abs(activate["distance"] - 6.0) < 0.1   # SPEC 4
+    assert run["outcome"] == "arrived" and run["min_clearance"] >= 0
+    for key in ["scenario", "outcome", "arrival_time", "min_clearance", "path_length", "events"]:
+        assert key in run
+    assert "distance" not in run["events"][-1]  # absent fields stay absent (SPEC 5)
+    assert client.get(f"/api/runs/{run['id']}").json() == run
+
+
+@pytest.mark.parametrize("content_type", [None, "application/x-www-form-urlencoded", "text/plain"])
+def test_run_body_without_a_json_content_type(client, content_type):
+    headers = {"content-type": content_type} if content_type else {}
+    r = client.post("/api/runs", content=b'{"name": "paper-single-right"}', headers=headers)
+    assert r.status_code == 201, r.text
+    assert r.json()["events"][1]["side"] == "right"
+
+
+def test_run_inline_and_with_overrides(client):
+    r = client.post("/api/runs", json={"scenario": ONE_OBSTACLE})
+    assert r.status_code == 201, r.text
+    assert r.json()["scenario"] == "inline-one"
+    base = client.post("/api/runs", json={"name": "paper-single-left"}).json()
+    tuned = client.post("/api/runs", json={"name": "paper-single-left",
+                                           "overrides": {"k1": 0.2, "sim.duration": 35}}).json()
+    assert tuned["events"] != base["events"]
+    sc = client.get(f"/api/runs/{tuned['id']}/scenario").json()
+    assert sc["controller"]["k1"] == 0.2 and sc["sim"]["duration"] == 35
+    r = client.post("/api/runs", json={"name": "paper-single-left", "overrides": {"k1": 2.0}})
+    assert r.status_code == 201 and r.json()["gains_ok"] is False and r.json()["warnings"]
+
+
+def test_list_runs(client):
+    ids = [client.post("/api/runs", json={"name": n}).json()["id"]
+           for n in ("paper-single-left", "paper-single-right")]
+    listed = client.get("/api/runs").json()
+    assert [r["id"] for r in listed[:2]] == ids[::-1]
+    assert listed[0]["scenario"] == "paper-single-right" and listed[0]["outcome"] == "arrived"
+    assert len(client.get("/api/runs?limit=1").json()) == 1
+
+
+def test_run_trajectory_csv_and_json(client):
+    run = client.post("/api/runs", json={"name": "paper-multi-18-24"}).json()
+    r = client.get(f"/api/runs/{run['id']}/trajectory?format=csv")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    assert "attachment" in r.headers["content-disposition"]
+    rows = list(csv.reader(io.StringIO(r.text)))
+    assert rows[0][:len(SPEC_COLUMNS)] == SPEC_COLUMNS
+    assert rows[0][-3:] == ["dist_O1", "dist_O2", "dist_O3"]
+    t = np.array([float(row[0]) for row in rows[1:]])
+    assert np.allclose(np.diff(t[:-1]), 0.02)  # 50 Hz by default (and a last sample at the end)
+    assert t[-1] == pytest.approx(run["end_time"], abs=0.02)
+
+    j = client.get(f"/api/runs/{run['id']}/trajectory?format=json").json()
+    assert j["samples"] == len(rows) - 1 and j["rate"] == 50.0 and j["run"] == run["id"]
+    assert j["columns"][:len(SPEC_COLUMNS)] == SPEC_COLUMNS and j["obstacles"] == ["O1", "O2", "O3"]
+    assert client.get(f"/api/runs/{run['id']}/trajectory").json() == j  # json is the default
+
+
+@pytest.mark.parametrize("rate", [10, 200, 1000])
+def test_run_trajectory_rate_replays_the_run(client, rate):
+    run = client.post("/api/runs", json={"name": "paper-single-left"}).json()
+    j = client.get(f"/api/runs/{run['id']}/trajectory?format=json&rate={rate}").json()
+    assert j["rate"] == pytest.approx(rate)
+    t = np.array([row[0] for row in j["rows"]])
+    assert np.allclose(np.diff(t[:-1]), 1.0 / rate, atol=1e-9)
+    assert 0 < t[-1] - t[-2] <= 1.0 / rate + 1e-9  # the last sample is the end of the run
+    default = client.get(f"/api/runs/{run['id']}/trajectory?format=json").json()
+    # the same flight, sampled more or less often
+    x = j["columns"].index("x")
+    dense = {round(r[0], 6): r[x] for r in j["rows"]}
+    for row in default["rows"][::10]:
+        if round(row[0], 6) in dense:
+            assert dense[round(row[0], 6)] == pytest.approx(row[x], abs=1e-6)
+
+
+# --- the live session ----------------------------------------------------------------
+
+
+def test_session_state_play_pause_step_reset(client, session):
+    s = client.get("/api/session").json()
+    assert s["scenario"] == "paper-single-left" and s["t"] == 0.0 and not s["playing"]
+    assert s["obstacles"][0]["id"] == "O1" and s["target"] == [11.0, 23.0, 10.0]
+    assert client.post("/api/session/play").json()["playing"] is True
+    assert client.post("/api/session/pause").json()["playing"] is False
+    s = client.post("/api/session/step", json={"periods": 500}).json()
+    assert s["t"] == pytest.approx(5.0) and not s["playing"]
+    assert [e["type"] for e in s["events"]] == ["detect", "activate"]
+    assert client.post("/api/session/step").json()["t"] == pytest.approx(5.01)
+    assert client.post("/api/session/reset").json()["t"] == 0.0
+
+
+def test_session_time_scale_and_controller(client, session):
+    assert client.put("/api/session/time-scale", json={"time_scale": 2.5}).json()["time_scale"] == 2.5
+    r = client.patch("/api/session/controller", json={"k1": 0.35, "max_yaw_rate_deg": 90.0})
+    assert r.status_code == 200, r.text
+    c = session.scenario.controller
+    assert c.k1 == 0.35 and c.max_yaw_rate == pytest.approx(math.radians(90.0))
+    assert client.get("/api/session/scenario").json()["controller"]["max_yaw_rate_deg"] == pytest.approx(90.0)
+
+
+def test_session_obstacles_and_target(client, session):
+    v0 = client.get("/api/session").json()["version"]
+    r = client.put("/api/session/obstacles/O1", json={"position": [9, 15, 10]})
+    assert r.status_code == 200 and r.json()["obstacles"][0]["position"] == [9.0, 15.0, 10.0]
+    r = client.put("/api/session/obstacles/O1", json={"radius": 2.5})
+    assert r.json()["obstacles"][0]["radius"] == 2.5 and r.json()["obstacles"][0]["position"][0] == 9.0
+    r = client.post("/api/session/obstacles", json={"position": [20, 10, 10], "radius": 1.0})
+    assert r.status_code == 201 and r.json() == {"id": "O2", "position": [20.0, 10.0, 10.0], "radius": 1.0}
+    r = client.post("/api/session/obstacles", json={"id": "rock", "position": [25, 5, 10], "radius": 0.5})
+    assert r.json()["id"] == "rock"
+    assert [o["id"] for o in client.get("/api/session").json()["obstacles"]] == ["O1", "O2", "rock"]
+    assert [o["id"] for o in client.delete("/api/session/obstacles/O2").json()["obstacles"]] == ["O1", "rock"]
+    s = client.put("/api/session/target", json={"position": [12, 22, 10]}).json()
+    assert s["target"] == [12.0, 22.0, 10.0] and s["version"] >= v0 + 5
+    assert session.scenario.target == (12.0, 22.0, 10.0)
+
+
+def test_session_load(client, session):
+    s = client.post("/api/session/load", json={"name": "paper-multi-20-22"}).json()
+    assert s["scenario"] == "paper-multi-20-22" and len(s["obstacles"]) == 3 and not s["playing"]
+    s = client.post("/api/session/load", json={"scenario": ONE_OBSTACLE, "play": True}).json()
+    assert s["scenario"] == "inline-one" and s["playing"]
+    assert session.scenario.name == "inline-one"
+
+
+def test_session_trajectory(client):
+    client.post("/api/session/step", json={"periods": 300})
+    r = client.get("/api/session/trajectory?format=csv")
+    rows = list(csv.reader(io.StringIO(r.text)))
+    assert r.status_code == 200 and rows[0][:len(SPEC_COLUMNS)] == SPEC_COLUMNS
+    assert len(rows) - 1 == pytest.approx(150, abs=2)  # 3 s at 50 Hz
+    j = client.get("/api/session/trajectory?format=json&rate=10").json()
+    assert j["rate"] == 10.0 and j["samples"] == pytest.approx(30, abs=1)
+    assert j["obstacles"] == ["O1"] and len(j["distances"]) == j["samples"]
+
+
+def test_session_edit_is_published_before_the_answer(client, session):
+    """What the viewer relies on: the new state reaches subscribers within the request."""
+    seen = []
+    unsubscribe = session.subscribe(seen.append)
+    try:
+        client.put("/api/session/obstacles/O1", json={"position": [7, 16, 10]})
+        assert seen and seen[-1].obstacle("O1").position == (7.0, 16.0, 10.0)
+        client.put("/api/session/target", json={"position": [13, 24, 10]})
+        assert seen[-1].target == (13.0, 24.0, 10.0)
+    finally:
+        unsubscribe()
+
+
+def test_a_viewer_side_edit_shows_in_the_api(client, session):
+    session.set_obstacle("O1", position=(6.0, 14.0, 10.0))  # what a drag in the viewer does
+    assert client.get("/api/session").json()["obstacles"][0]["position"] == [6.0, 14.0, 10.0]
