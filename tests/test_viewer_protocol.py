@@ -1,0 +1,198 @@
+"""The running viewer, spoken to as a browser does: viser's websocket protocol.
+
+A frame from the server is [u64 msgpack length][u64 zstd length][zstd
+msgpack][binary buffers]; the msgpack holds ``{"messages": [...]}``, each a
+dict with its ``type``. The client sends plain msgpack dicts. The server
+lists a client once it has sent a ``ViewerCameraMessage``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import msgpack
+import pytest
+import viser
+import zstandard
+from conftest import free_port
+from websockets.sync.client import connect
+
+from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.session import LiveSession
+from quadavoid_app.viewer import Viewer
+
+CAMERA = {
+    "type": "ViewerCameraMessage",
+    "wxyz": [1.0, 0.0, 0.0, 0.0],
+    "position": [10.0, -10.0, 30.0],
+    "fov": 1.3,
+    "near": 0.01,
+    "far": 1000.0,
+    "image_height": 800,
+    "image_width": 1280,
+    "look_at": [10.0, 10.0, 10.0],
+    "up_direction": [0.0, 0.0, 1.0],
+}
+
+
+class Browser:
+    """A minimal viser client: decodes the server's frames, sends msgpack messages."""
+
+    def __init__(self, url: str) -> None:
+        self.ws = connect(url.replace("http", "ws"), subprotocols=[f"viser-v{viser.__version__}"],
+                          max_size=None, max_queue=None, open_timeout=10, close_timeout=2)
+        self._zstd = zstandard.ZstdDecompressor()
+        self.send(CAMERA)
+
+    def send(self, message: dict) -> None:
+        self.ws.send(msgpack.packb(message, use_bin_type=True))
+
+    def frames(self, seconds: float):
+        """Yield (arrival time, messages) for every frame that arrives within ``seconds``."""
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            try:
+                frame = self.ws.recv(timeout=left)
+            except TimeoutError:
+                return
+            yield time.monotonic(), self.decode(frame)
+
+    def decode(self, frame: bytes) -> list[dict]:
+        raw_len = int.from_bytes(frame[0:8], "little")
+        zlen = int.from_bytes(frame[8:16], "little")
+        inner = self._zstd.decompress(frame[16:16 + zlen], max_output_size=raw_len)
+        return msgpack.unpackb(inner, raw=False, strict_map_key=False)["messages"]
+
+    def messages(self, seconds: float) -> list[dict]:
+        return [m for _, msgs in self.frames(seconds) for m in msgs]
+
+    def close(self) -> None:
+        self.ws.close()
+
+
+@pytest.fixture
+def live(scenario_dir):
+    session = LiveSession(load_scenario("paper-multi-18-24", scenario_dir))
+    viewer = Viewer(session, port=free_port(), scenario_dir=scenario_dir)
+    viewer.start()
+    session.start()
+    yield session, viewer
+    session.stop()
+    viewer.stop()
+
+
+def _created(messages: list[dict]) -> set[str]:
+    return {m["name"] for m in messages if "props" in m and "name" in m}
+
+
+def _vehicle_pose_times(browser: Browser, seconds: float) -> list[float]:
+    return [t for t, msgs in browser.frames(seconds)
+            if any(m["type"] == "SetPositionMessage" and m.get("name") == "/vehicle" for m in msgs)]
+
+
+def test_pose_updates_arrive_at_25_hz_or_more(live):
+    session, viewer = live
+    browser = Browser(viewer.url)
+    try:
+        browser.messages(0.7)  # the scene replay
+        session.play()
+        browser.messages(0.3)
+        times = _vehicle_pose_times(browser, 2.0)
+        rate = (len(times) - 1) / (times[-1] - times[0])
+        print(f"vehicle pose updates: {rate:.1f} Hz over {times[-1] - times[0]:.2f} s")
+        assert rate >= 25.0
+        # No long gaps either.
+        assert max(b - a for a, b in zip(times, times[1:], strict=False)) < 0.2
+    finally:
+        browser.close()
+
+
+def test_an_injected_drag_moves_the_obstacle_in_the_session(live):
+    session, viewer = live
+    browser = Browser(viewer.url)
+    try:
+        browser.messages(0.7)
+        assert "/obstacles/O2" in viewer.server.scene._handle_from_transform_controls_name
+        version = session.state().version
+        name = "/obstacles/O2"
+        browser.send({"type": "TransformControlsDragStartMessage", "name": name, "owner": ""})
+        for k in range(1, 6):
+            browser.send({"type": "TransformControlsUpdateMessage", "name": name,
+                          "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [12.0 + k, 14.0 - k, 10.0],
+                          "owner": ""})
+            browser.messages(0.05)
+        browser.send({"type": "TransformControlsDragEndMessage", "name": name, "owner": ""})
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end and session.scenario.obstacle("O2").position != (17.0, 9.0, 10.0):
+            browser.messages(0.05)
+        assert session.scenario.obstacle("O2").position == (17.0, 9.0, 10.0)
+        st = session.state()
+        assert st.version > version
+        assert st.obstacle("O2").position == (17.0, 9.0, 10.0)
+        # The guidance sees the moved obstacle at its next control period.
+        session.step(1)
+        x, y, _ = session.state().position
+        expected = math.hypot(17.0 - x, 9.0 - y)
+        assert session.state().obstacle("O2").distance == pytest.approx(expected, abs=0.05)
+    finally:
+        browser.close()
+
+
+def test_a_drag_into_the_vehicle_is_a_collision_not_a_crash(live):
+    session, viewer = live
+    browser = Browser(viewer.url)
+    try:
+        browser.messages(0.5)
+        x, y, z = session.state().position
+        name = "/obstacles/O3"
+        browser.send({"type": "TransformControlsDragStartMessage", "name": name, "owner": ""})
+        browser.send({"type": "TransformControlsUpdateMessage", "name": name, "wxyz": [1.0, 0.0, 0.0, 0.0],
+                      "position": [x + 0.3, y, z], "owner": ""})
+        browser.send({"type": "TransformControlsDragEndMessage", "name": name, "owner": ""})
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end and session.scenario.obstacle("O3").position[0] != x + 0.3:
+            browser.messages(0.05)
+        # Paused, the guidance looks again at its next control period.
+        session.step(1)
+        st = session.state()
+        assert st.obstacle("O3").colliding
+        texts = [m for m in browser.messages(0.8) if m["type"] == "GuiUpdateMessage"]
+        assert any("COLLISION" in str(m) for m in texts)
+        # Still running: play on, then drag it off again.
+        session.play()
+        browser.messages(0.3)
+        session.pause()
+        assert session.state().t > st.t
+    finally:
+        browser.close()
+
+
+def test_two_browsers_at_once_and_a_reconnect_get_the_whole_scene(live):
+    session, viewer = live
+    expected = {"/vehicle", "/obstacles/O1", "/obstacles/O1/boundary", "/obstacles/O1/body",
+                "/obstacles/O3", "/guidance/cones/O1", "/guidance/tangents", "/guidance/tracked",
+                "/vehicle_plane/detect", "/vehicle_plane/active", "/vehicle_plane/velocity",
+                "/target", "/start", "/grid"}
+    a = Browser(viewer.url)
+    b = Browser(viewer.url)
+    try:
+        assert expected <= _created(a.messages(1.0))
+        assert expected <= _created(b.messages(0.3))
+        session.play()
+        a.messages(0.2)
+        assert len(_vehicle_pose_times(a, 1.0)) >= 20
+        assert len(_vehicle_pose_times(b, 1.0)) >= 20
+        assert len(viewer.server.get_clients()) == 2
+    finally:
+        a.close()
+    b.close()
+    # An obstacle added while nobody watched is in the replay of a browser that comes back.
+    session.add_obstacle((3.0, 20.0, 10.0), 1.0, obstacle_id="late")
+    time.sleep(0.3)
+    c = Browser(viewer.url)
+    try:
+        created = _created(c.messages(1.0))
+        assert expected | {"/obstacles/late", "/obstacles/late/boundary"} <= created
+    finally:
+        c.close()
