@@ -1,0 +1,241 @@
+"""What a batch amounts to: counts, success rate, percentiles; tables; row files.
+
+Works on the plain rows of :mod:`.runner` (one dict per run), so it serves
+the command line, the API and rows read back from the job store alike.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidInput
+
+__all__ = [
+    "PERCENTILES",
+    "Aggregate",
+    "aggregate",
+    "GridCell",
+    "point_key",
+    "grid_table",
+    "format_aggregate",
+    "format_grid",
+    "rows_csv",
+    "write_rows",
+]
+
+PERCENTILES = (0, 5, 50, 95, 100)
+"""Percentiles reported for clearance and arrival time (0 is the least, 100 the largest)."""
+
+OUTCOMES = ("arrived", "collided", "stuck", "timeout")
+
+
+def _percentiles(values: Sequence[float]) -> dict[str, float | None]:
+    vals = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if vals.size == 0:
+        return {f"p{p}": None for p in PERCENTILES}
+    return {f"p{p}": float(np.percentile(vals, p)) for p in PERCENTILES}
+
+
+@dataclass(frozen=True)
+class Aggregate:
+    """Summary of a batch's rows."""
+
+    runs: int
+    """Rows summarised."""
+    arrived: int
+    """Runs that stopped on the target."""
+    collided: int
+    """Runs that entered a boundary sphere."""
+    stuck: int
+    """Runs that made no progress for the stuck window."""
+    timeout: int
+    """Runs whose duration ran out."""
+    failed: int
+    """Runs that raised an error (their row carries it)."""
+    success_rate: float | None
+    """arrived / runs, None without runs."""
+    clearance: dict[str, float | None]
+    """Percentiles (p0 ... p100) of the runs' least clearance Dt - R in [m]."""
+    arrival_time: dict[str, float | None]
+    """Percentiles of the arrival time of the runs that arrived in [s]."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able values."""
+        return asdict(self)
+
+
+def aggregate(rows: Iterable[dict[str, Any]]) -> Aggregate:
+    """Count outcomes and take percentiles over ``rows``."""
+    rows = list(rows)
+    counts = {k: 0 for k in OUTCOMES}
+    failed = 0
+    for r in rows:
+        if r.get("error"):
+            failed += 1
+        elif r.get("outcome") in counts:
+            counts[r["outcome"]] += 1
+    ok = [r for r in rows if not r.get("error")]
+    return Aggregate(
+        runs=len(rows),
+        arrived=counts["arrived"], collided=counts["collided"], stuck=counts["stuck"],
+        timeout=counts["timeout"], failed=failed,
+        success_rate=counts["arrived"] / len(rows) if rows else None,
+        clearance=_percentiles([r.get("min_clearance") for r in ok]),
+        arrival_time=_percentiles([r.get("arrival_time") for r in ok if r.get("outcome") == "arrived"]),
+    )
+
+
+@dataclass(frozen=True)
+class GridCell:
+    """The runs at one grid point (all bases and fields together)."""
+
+    point: tuple[Any, ...]
+    """The swept values, in grid-key order."""
+    summary: Aggregate
+    """Their aggregate."""
+
+
+def point_key(v: Any) -> Any:
+    """A hashable stand-in for a swept value (lists and dicts as JSON)."""
+    return json.dumps(v, sort_keys=True) if isinstance(v, (list, dict)) else v
+
+
+def grid_table(rows: Iterable[dict[str, Any]], keys: Sequence[str]) -> list[GridCell]:
+    """One :class:`GridCell` per distinct point of ``keys``, in first-seen order."""
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    points: dict[tuple[Any, ...], tuple[Any, ...]] = {}
+    for r in rows:
+        point = tuple(r.get(k) for k in keys)
+        hk = tuple(point_key(v) for v in point)
+        groups.setdefault(hk, []).append(r)
+        points.setdefault(hk, point)
+    return [GridCell(points[hk], aggregate(g)) for hk, g in groups.items()]
+
+
+def _fmt(x: float | None, spec: str = ".4f") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def format_aggregate(agg: Aggregate) -> str:
+    """The aggregate as a small text table."""
+    rate = "-" if agg.success_rate is None else f"{100 * agg.success_rate:.1f} %"
+    lines = [
+        "".join(f"{h:>9}" for h in ("runs", "arrived", "collided", "stuck", "timeout", "failed", "success")),
+        "".join(f"{v:>9}" for v in (agg.runs, agg.arrived, agg.collided, agg.stuck, agg.timeout,
+                                    agg.failed, rate)),
+        "",
+        f"{'':<20}" + "".join(f"{_pname(p):>10}" for p in PERCENTILES),
+        f"{'clearance [mm]':<20}" + "".join(f"{_fmt(_mm(agg.clearance[f'p{p}']), '.2f'):>10}"
+                                            for p in PERCENTILES),
+        f"{'arrival time [s]':<20}" + "".join(f"{_fmt(agg.arrival_time[f'p{p}'], '.3f'):>10}"
+                                              for p in PERCENTILES),
+    ]
+    return "\n".join(lines)
+
+
+def _pname(p: int) -> str:
+    return "min" if p == 0 else "max" if p == 100 else f"p{p}"
+
+
+def _mm(x: float | None) -> float | None:
+    return None if x is None else 1000.0 * x
+
+
+def _short(key: str) -> str:
+    return key.rsplit(".", 1)[-1]
+
+
+def format_grid(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
+    """Success rate and least clearance per grid point.
+
+    With two swept parameters, two matrices (first parameter down, second
+    across); otherwise one line per point.
+    """
+    if not keys:
+        return ""
+    cells = grid_table(rows, keys)
+    if len(keys) == 2:
+        xs = list(dict.fromkeys(point_key(c.point[1]) for c in cells))
+        ys = list(dict.fromkeys(point_key(c.point[0]) for c in cells))
+        by = {(point_key(c.point[0]), point_key(c.point[1])): c.summary for c in cells}
+        out = []
+        for title, fn in (("success rate [%]", lambda a: _fmt(None if a.success_rate is None
+                                                             else 100 * a.success_rate, ".0f")),
+                          ("least clearance [mm]", lambda a: _fmt(_mm(a.clearance["p0"]), ".2f"))):
+            corner = f"{_short(keys[0])} \\ {_short(keys[1])}"
+            head = f"{corner:>14}"
+            out.append(f"{title}")
+            out.append(head + "".join(f"{str(x):>9}" for x in xs))
+            for y in ys:
+                out.append(f"{str(y):>14}" + "".join(
+                    f"{(fn(by[(y, x)]) if (y, x) in by else ''):>9}" for x in xs))
+            out.append("")
+        return "\n".join(out).rstrip()
+    out = ["  ".join(f"{_short(k):>10}" for k in keys) + f"{'runs':>7}{'success':>9}{'least clear [mm]':>18}"]
+    for c in cells:
+        a = c.summary
+        rate = "-" if a.success_rate is None else f"{100 * a.success_rate:.0f} %"
+        out.append("  ".join(f"{str(v):>10}" for v in c.point)
+                   + f"{a.runs:>7}{rate:>9}{_fmt(_mm(a.clearance['p0']), '.2f'):>18}")
+    return "\n".join(out)
+
+
+def _cell(v: Any) -> Any:
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return v
+
+
+def rows_csv(rows: Iterable[dict[str, Any]], columns: Sequence[str]) -> str:
+    """The rows as CSV with a header row; empty cells for None."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow(["" if r.get(c) is None else _cell(r.get(c)) for c in columns])
+    return buf.getvalue()
+
+
+def write_rows(path: str | Path, rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> Path:
+    """Write the rows as CSV or Parquet, by the file's extension."""
+    p = Path(path)
+    ext = p.suffix.lower()
+    if ext not in (".csv", ".parquet"):
+        raise InvalidInput("--out", "must end in .csv or .parquet")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    if ext == ".csv":
+        tmp = p.with_name(p.name + ".tmp")
+        tmp.write_text(rows_csv(rows, columns), encoding="utf-8")
+        tmp.replace(p)
+        return p
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:  # pragma: no cover - pyarrow is optional
+        raise InvalidInput("--out", "writing .parquet needs pyarrow installed; use .csv") from None
+    data = {c: [_cell(r.get(c)) for r in rows] for c in columns}
+    table = pa.table({c: _column(v) for c, v in data.items()})
+    tmp = p.with_name(p.name + ".tmp")
+    pq.write_table(table, tmp)
+    tmp.replace(p)
+    return p
+
+
+def _column(values: list[Any]):
+    import pyarrow as pa
+
+    kinds = {type(v) for v in values if v is not None}
+    if kinds <= {int, float} and kinds - {int}:
+        return pa.array([None if v is None else float(v) for v in values], type=pa.float64())
+    if len(kinds) > 1:
+        return pa.array([None if v is None else str(v) for v in values], type=pa.string())
+    return pa.array(values)

@@ -1,0 +1,142 @@
+"""The ``quadavoid batch FILE`` command.
+
+Expands the batch description, flies every run with a progress bar (in
+this process on every core, or on a Dask cluster with ``--scheduler``),
+prints the aggregate and, for a sweep, a table per grid point, writes one
+row per run (``--out`` .csv or .parquet) and draws the sweep (``--plot``).
+Ctrl-C stops promptly and still writes the rows finished so far.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from ..errors import InvalidInput
+
+__all__ = ["add_batch_parser", "run_batch_command"]
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be at least 1")
+    return value
+
+
+def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``batch`` subcommand to an argparse subparsers object; return its parser."""
+    b = subparsers.add_parser(
+        "batch", help="a parameter sweep or random obstacle fields, many runs at once",
+        description="Run a batch description (see examples/batch-*.json): a base scenario "
+                    "times a grid over named parameters and/or seeded random obstacle fields.")
+    b.add_argument("file", metavar="FILE", help="batch description (JSON)")
+    b.add_argument("--out", metavar="FILE", help="one row per run, .csv or .parquet")
+    b.add_argument("--plot", metavar="DIR",
+                   help="write the heat map and the worst runs' paths as PNG files")
+    b.add_argument("--worst", type=int, default=6, metavar="N",
+                   help="worst runs drawn with --plot (default 6)")
+    b.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this Dask scheduler (tcp://host:8786); default: in-process on every core")
+    b.add_argument("--threads", type=_positive_int, default=None, metavar="N",
+                   help="threads in-process (default: one per core)")
+    b.add_argument("--block", type=_positive_int, default=None, metavar="N",
+                   help="runs per block / Dask task (default: automatic)")
+    b.add_argument("--json", action="store_true", help="print the aggregate as JSON")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    b.add_argument("--scenarios", type=Path, default=None, metavar="DIR",
+                   help="where base scenario names are found (default: $QUADAVOID_SCENARIOS or ./scenarios)")
+    b.set_defaults(func=run_batch_command)
+    return b
+
+
+def run_batch_command(args: argparse.Namespace) -> int:
+    """Run ``quadavoid batch``; returns the exit status (errors raise QuadavoidError)."""
+    from tqdm import tqdm
+
+    from .aggregate import aggregate, format_aggregate, format_grid, write_rows
+    from .runner import row_columns, run_batch
+    from .spec import CLI_LIMITS, expand, load_batch_file
+
+    out = Path(args.out) if args.out else None
+    if out is not None and out.suffix.lower() not in (".csv", ".parquet"):
+        raise InvalidInput("--out", "must end in .csv or .parquet")
+    if args.worst < 0:
+        raise InvalidInput("--worst", "must be 0 or more")
+    plan = expand(load_batch_file(args.file), scenario_dir=args.scenarios, limits=CLI_LIMITS)
+    parts = [f"{len({r.base for r in plan.runs})} base scenario(s)"]
+    if plan.grid_keys:
+        parts.append(f"grid over {', '.join(plan.grid_keys)}")
+    if plan.description.get("random"):
+        parts.append(f"{plan.description['random']['fields']} random fields")
+    where = f" on {args.scheduler}" if args.scheduler else ""
+    print(f"{plan.name}: {len(plan)} runs ({', '.join(parts)}){where}", file=sys.stderr)
+
+    rows: list[dict[str, Any]] = []
+    steps = 0
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(plan), unit="run", desc=plan.name, disable=args.no_progress,
+               file=sys.stderr, dynamic_ncols=True)
+
+    def on_rows(block: list[dict[str, Any]]) -> None:
+        nonlocal steps
+        rows.extend(block)
+        steps += sum(int(r.get("steps") or 0) for r in block)
+        bar.update(len(block))
+        rate = steps / max(1e-9, time.perf_counter() - t0)
+        bar.set_postfix_str(f"{rate / 1e6:.1f} M vehicle-steps/s", refresh=False)
+
+    cancel = threading.Event()
+    interrupted = False
+    try:
+        run_batch(plan, scheduler=args.scheduler, threads=args.threads, block=args.block,
+                  cancel=cancel, on_rows=on_rows)
+    except KeyboardInterrupt:
+        cancel.set()
+        interrupted = True
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    rows.sort(key=lambda r: r["run"])
+    agg = aggregate(rows)
+    columns = row_columns(plan.grid_keys)
+    if out is not None:
+        write_rows(out, rows, columns)
+    plots: list[str] = []
+    if args.plot and rows and not interrupted:
+        from .plots import plot_batch
+
+        plots = plot_batch(rows, plan, args.plot, worst=args.worst)
+
+    if args.json:
+        print(json.dumps({"name": plan.name, "total": len(plan), "finished": len(rows),
+                          "wall_time": round(wall, 3), "vehicle_steps": steps,
+                          "aggregate": agg.to_dict(), "rows_file": str(out) if out else None,
+                          "plots": plots}, indent=2))
+    else:
+        print(format_aggregate(agg))
+        grid = format_grid(rows, plan.grid_keys)
+        if grid:
+            print()
+            print(grid)
+        print()
+        print(f"{len(rows)} of {len(plan)} runs in {wall:.2f} s, "
+              f"{steps / max(1e-9, wall) / 1e6:.2f} million vehicle-steps/s")
+        if out is not None:
+            print(f"rows: {out} ({len(rows)} rows)")
+        if plots:
+            print(f"plots: {', '.join(plots)}")
+    if agg.failed:
+        print(f"quadavoid: warning: {agg.failed} run(s) failed; their rows carry the error", file=sys.stderr)
+    if interrupted:
+        print("quadavoid: interrupted; the rows finished so far were kept", file=sys.stderr)
+        return 130
+    return 0

@@ -1,0 +1,406 @@
+"""The batch description (JSON), and its expansion into runs.
+
+A batch is one or more base scenarios, optionally changed for every run
+(``overrides``), multiplied by a grid over named parameters and/or by a set
+of seeded random obstacle fields::
+
+    {
+      "name": "k1-k2-grid",
+      "base": ["paper-single-left", "paper-single-right"],
+      "overrides": {"sim.duration": 60},
+      "grid": {"controller.k1": [0.1, 0.2, 0.3], "controller.k2": [0.2, 0.4]},
+      "random": {"fields": 100, "seed": 7, "obstacles": [3, 6],
+                 "radius": [0.5, 2.0], "spacing": 0.5}
+    }
+
+- ``base``: a scenario name (a file of the scenarios folder), a path to a
+  scenario file (command line only), an inline scenario object, or a list of
+  these. Required.
+- ``overrides``: dotted paths set on every base first, as ``quadavoid run
+  --set`` does (``k1`` alone means ``controller.k1``; ``obstacles.0.radius``
+  picks a list item).
+- ``grid``: dotted path -> list of values; the runs are the Cartesian
+  product, the first key varying slowest.
+- ``random``: a generator of obstacle fields (:mod:`.fields`). Each field
+  replaces the base's obstacles; the base keeps its start and target.
+
+Runs are numbered base by base, then field by field, then grid point by grid
+point. Every run's scenario is validated before anything flies: a grid point
+or a field that makes an invalid scenario is an error naming the field, not a
+failed run. :class:`BatchLimits` bounds the size of one batch.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ..core import LIMITS, Scenario, check_name
+from ..errors import InvalidInput, NotFound
+from ..scenario_io import (
+    MAX_FILE_BYTES,
+    ScenarioFile,
+    apply_overrides,
+    default_scenario_dir,
+    read_json_file,
+    scenario_from_dict,
+    scenario_path,
+)
+from .fields import FieldSpec, field_obstacles
+
+__all__ = [
+    "BatchLimits",
+    "CLI_LIMITS",
+    "API_LIMITS",
+    "RandomFieldsModel",
+    "BatchFile",
+    "RunSpec",
+    "BatchPlan",
+    "parse_batch",
+    "load_batch_file",
+    "expand",
+    "plan_batch",
+    "full_path",
+]
+
+
+@dataclass(frozen=True)
+class BatchLimits:
+    """Bounds on the size of one batch."""
+
+    max_runs: int = 200_000
+    """Most runs in one batch."""
+    max_vehicle_steps: int = 20_000_000_000
+    """Most physics steps summed over all runs (each run counted at its full duration)."""
+    max_bases: int = 64
+    """Most base scenarios."""
+    max_grid_axes: int = 8
+    """Most swept parameters."""
+    max_grid_values: int = 1000
+    """Most values of one swept parameter."""
+    max_fields: int = 100_000
+    """Most random fields."""
+    max_description_bytes: int = MAX_FILE_BYTES
+    """Largest batch description in [bytes]."""
+
+
+CLI_LIMITS = BatchLimits()
+"""The command line's limits: generous, the user owns the machine."""
+API_LIMITS = BatchLimits(max_runs=20_000, max_vehicle_steps=1_000_000_000, max_bases=16,
+                         max_grid_values=200, max_fields=20_000)
+"""Per request on the API: at most about two minutes of both cores."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class RandomFieldsModel(_Strict):
+    """Seeded random obstacle fields (see :mod:`.fields`)."""
+
+    fields: int = Field(ge=1, description="Number of fields.", examples=[1000])
+    seed: int = Field(0, description="Seed; field k uses numpy's default_rng([seed, k]).")
+    obstacles: int | tuple[int, int] = Field(
+        description="Obstacles per field, or [least, most] drawn uniformly.", examples=[[3, 6]])
+    radius: tuple[float, float] = Field(
+        description="[least, largest] obstacle radius R_ob [m], within the base's "
+                    "controller.radius_min/radius_max.", examples=[[0.5, 2.0]])
+    spacing: float = Field(0.5, ge=0, allow_inf_nan=False,
+                           description="Least gap between obstacle surfaces [m].")
+    clearance: float = Field(0.5, ge=0, allow_inf_nan=False,
+                             description="Least gap between start or target and a boundary sphere [m].")
+    region: tuple[tuple[float, float], tuple[float, float]] | None = Field(
+        None, description="[[x_min, y_min], [x_max, y_max]] of the obstacle centres [m]; "
+                          "default: the box spanned by start and target.")
+
+
+class BatchFile(_Strict):
+    """A batch description: base scenario(s), overrides, a grid and/or random fields."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={"examples": [{
+            "name": "k1-k2-grid",
+            "base": ["paper-single-left", "paper-single-right"],
+            "grid": {"controller.k1": [0.2, 0.3], "controller.k2": [0.3, 0.4]},
+        }]},
+    )
+
+    name: str = Field("batch", description="Plain name of the batch.")
+    title: str = ""
+    base: str | dict[str, Any] | list[str | dict[str, Any]] = Field(
+        description="Scenario name, inline scenario, or a list of them.")
+    overrides: dict[str, Any] = Field(default_factory=dict,
+                                      description="Dotted path -> value, set on every base.")
+    grid: dict[str, list[Any]] = Field(default_factory=dict,
+                                       description="Dotted path -> values; the product is swept.")
+    random: RandomFieldsModel | None = None
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a batch."""
+
+    index: int
+    """Run number, 0-based, in expansion order."""
+    scenario: Scenario
+    """The validated scenario it flies."""
+    base: str
+    """Name of its base scenario."""
+    params: dict[str, Any] = field(default_factory=dict)
+    """Its grid point: dotted path -> value."""
+    field_seed: int | None = None
+    """Seed of its random field, None without one."""
+    field_index: int | None = None
+    """Index of its random field, None without one."""
+
+
+@dataclass(frozen=True)
+class BatchPlan:
+    """A batch expanded into runs."""
+
+    name: str
+    """The batch's name."""
+    runs: tuple[RunSpec, ...]
+    """Every run, in index order."""
+    grid_keys: tuple[str, ...]
+    """The swept parameters (full dotted paths), in grid order."""
+    description: dict[str, Any]
+    """The batch description with every base inline: expanding it again gives the same runs."""
+
+    def __len__(self) -> int:
+        return len(self.runs)
+
+    @property
+    def vehicle_steps(self) -> int:
+        """Physics steps of all runs at their full durations (an upper bound)."""
+        return sum(r.scenario.sim.n_steps for r in self.runs)
+
+
+def full_path(key: str) -> str:
+    """The dotted path a grid or override key stands for (``k1`` -> ``controller.k1``)."""
+    return key if "." in key or key in ScenarioFile.model_fields else f"controller.{key}"
+
+
+def _loc(loc: Sequence[Any]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out
+
+
+def _invalid(exc: ValidationError) -> InvalidInput:
+    err = exc.errors()[0]
+    loc = list(err.get("loc", ()))
+    # unions report the member type tried ("str", "dict[str,any]"): drop those
+    loc = [p for p in loc if not (isinstance(p, str) and ("[" in p or p in ("str", "int", "tuple")))]
+    kind = err.get("type", "")
+    if kind == "extra_forbidden":
+        msg = "is not a known field"
+    elif kind == "missing":
+        msg = "is required"
+    else:
+        msg = str(err.get("msg", "is invalid")).removeprefix("Value error, ")
+    return InvalidInput(_loc(loc), msg)
+
+
+def parse_batch(data: Any) -> BatchFile:
+    """Parse a batch description (types, unknown fields) or raise InvalidInput naming the field."""
+    if not isinstance(data, dict):
+        raise InvalidInput("", "a batch description must be a JSON object")
+    try:
+        batch = BatchFile.model_validate(data)
+    except ValidationError as exc:
+        raise _invalid(exc) from None
+    check_name(batch.name, "name")
+    return batch
+
+
+def load_batch_file(path: str | os.PathLike[str]) -> BatchFile:
+    """Read and parse a batch description file."""
+    p = Path(path)
+    if not p.is_file():
+        raise NotFound("batch file", str(path))
+    return parse_batch(read_json_file(p))
+
+
+def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
+    if m.fields > limits.max_fields:
+        raise InvalidInput("random.fields", f"at most {limits.max_fields} fields")
+    lo, hi = (m.obstacles, m.obstacles) if isinstance(m.obstacles, int) else m.obstacles
+    if not 0 <= lo <= hi <= LIMITS.max_obstacles:
+        raise InvalidInput("random.obstacles", "must be a count or [least, most] with "
+                           f"0 <= least <= most <= {LIMITS.max_obstacles}")
+    r_lo, r_hi = m.radius
+    if not (math.isfinite(r_lo) and math.isfinite(r_hi) and 0.0 < r_lo <= r_hi):
+        raise InvalidInput("random.radius", "must be [least, largest] with 0 < least <= largest")
+    if m.region is not None:
+        (x0, y0), (x1, y1) = m.region
+        if not all(math.isfinite(v) and abs(v) <= LIMITS.max_coordinate for v in (x0, y0, x1, y1)):
+            raise InvalidInput("random.region", f"must be finite, within +/-{LIMITS.max_coordinate:g}")
+        if not (x0 < x1 and y0 < y1):
+            raise InvalidInput("random.region", "must be [[x_min, y_min], [x_max, y_max]] with min < max")
+    return FieldSpec(fields=m.fields, obstacles=(lo, hi), radius=(r_lo, r_hi), spacing=m.spacing,
+                     clearance=m.clearance, region=m.region, seed=m.seed)
+
+
+def _resolve_base(entry: str | dict[str, Any], where: str, scenario_dir: Path,
+                  allow_paths: bool) -> dict[str, Any]:
+    """The file dict of one base entry."""
+    if isinstance(entry, dict):
+        return entry
+    p = Path(entry)
+    if allow_paths and (p.suffix == ".json" or os.sep in entry or p.is_file()):
+        if not p.is_file():
+            raise NotFound("scenario file", entry)
+        data = read_json_file(p)
+    else:
+        try:
+            path = scenario_path(entry, scenario_dir)
+        except InvalidInput as exc:
+            raise InvalidInput(where, exc.message) from None
+        if not path.is_file():
+            raise NotFound("scenario", entry)
+        data = read_json_file(path)
+    if not isinstance(data, dict):
+        raise InvalidInput(where, f"{entry}: a scenario must be a JSON object")
+    return data
+
+
+def _describe(params: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {json.dumps(v)}" for k, v in params.items())
+
+
+def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: bool = True,
+           limits: BatchLimits = CLI_LIMITS) -> BatchPlan:
+    """Expand a parsed batch into validated runs.
+
+    Args:
+        batch: The parsed description.
+        scenario_dir: Where base names are looked up (default: the scenarios folder).
+        allow_paths: Whether a base may be a file path (the API says no).
+        limits: Size limits.
+
+    Raises:
+        InvalidInput: naming the field (``grid.controller.k1``, ``base[1].obstacles[0].radius``,
+            ``random.radius`` ...) when the batch is malformed, too large, or makes an
+            invalid scenario.
+        NotFound: for a base scenario that does not exist.
+    """
+    scenario_dir = scenario_dir or default_scenario_dir()
+    entries = batch.base if isinstance(batch.base, list) else [batch.base]
+    if not entries:
+        raise InvalidInput("base", "must name at least one scenario")
+    if len(entries) > limits.max_bases:
+        raise InvalidInput("base", f"at most {limits.max_bases} base scenarios")
+
+    grid: dict[str, list[Any]] = {}
+    for key, values in batch.grid.items():
+        path = full_path(key)
+        if path in grid:
+            raise InvalidInput(f"grid.{key}", f"names {path} twice")
+        if not values:
+            raise InvalidInput(f"grid.{key}", "must list at least one value")
+        if len(values) > limits.max_grid_values:
+            raise InvalidInput(f"grid.{key}", f"at most {limits.max_grid_values} values")
+        grid[path] = list(values)
+    if len(grid) > limits.max_grid_axes:
+        raise InvalidInput("grid", f"at most {limits.max_grid_axes} swept parameters")
+    fspec = _field_spec(batch.random, limits) if batch.random is not None else None
+
+    n_points = math.prod(len(v) for v in grid.values())
+    n_fields = fspec.fields if fspec is not None else 1
+    n_runs = len(entries) * n_fields * n_points
+    if n_runs > limits.max_runs:
+        raise InvalidInput("grid" if grid else "random.fields",
+                           f"the batch has {n_runs} runs; at most {limits.max_runs} are allowed")
+
+    bases: list[tuple[str, dict[str, Any], Scenario]] = []
+    for b, entry in enumerate(entries):
+        where = f"base[{b}]" if isinstance(batch.base, list) else "base"
+        data = _resolve_base(entry, where, scenario_dir, allow_paths)
+        try:
+            sc = scenario_from_dict(data)
+        except InvalidInput as exc:
+            raise InvalidInput(f"{where}.{exc.field}" if exc.field else where, exc.message) from None
+        if batch.overrides:
+            try:
+                data = apply_overrides(data, {full_path(k): v for k, v in batch.overrides.items()})
+                sc = scenario_from_dict(data)
+            except InvalidInput as exc:
+                raise InvalidInput("overrides", f"on {sc.name}: {exc}") from None
+        if fspec is not None:
+            c = sc.controller
+            if not c.radius_min <= fspec.radius[0] <= fspec.radius[1] <= c.radius_max:
+                raise InvalidInput("random.radius",
+                                   f"must lie within [{c.radius_min:g}, {c.radius_max:g}] m, the "
+                                   f"controller.radius_min/radius_max of {sc.name}")
+        bases.append((sc.name, data, sc))
+
+    steps_estimate = n_fields * n_points * sum(sc.sim.n_steps for _, _, sc in bases)
+    if steps_estimate > limits.max_vehicle_steps and "sim.duration" not in grid and "sim.dt" not in grid:
+        raise InvalidInput("sim.duration", f"the batch would take up to {steps_estimate:.3g} vehicle-steps; "
+                           f"at most {limits.max_vehicle_steps:.3g} are allowed")
+
+    keys = list(grid)
+    points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grid.values())]
+    runs: list[RunSpec] = []
+    for name, data, sc in bases:
+        for f in range(n_fields):
+            if fspec is not None:
+                try:
+                    obstacles = field_obstacles(fspec, f, data)
+                except InvalidInput as exc:
+                    raise InvalidInput(exc.field, f"{sc.name}: {exc.message}") from None
+                field_data = {**data, "obstacles": obstacles}
+            else:
+                field_data = data
+            for point in points:
+                if not point and fspec is None:
+                    run_sc = sc
+                else:
+                    try:
+                        run_data = apply_overrides(field_data, point) if point else field_data
+                        run_sc = scenario_from_dict(run_data)
+                    except InvalidInput as exc:
+                        where = "grid" if point else "random"
+                        what = f"{_describe(point)} on {name}" if point else f"field {f} of {name}"
+                        if point and fspec is not None:
+                            what += f", field {f}"
+                        raise InvalidInput(where, f"{what} gives an invalid scenario: {exc}") from None
+                runs.append(RunSpec(
+                    index=len(runs), scenario=run_sc, base=name, params=dict(point),
+                    field_seed=fspec.seed if fspec is not None else None,
+                    field_index=f if fspec is not None else None,
+                ))
+
+    plan = BatchPlan(
+        name=batch.name, runs=tuple(runs), grid_keys=tuple(keys),
+        description={**batch.model_dump(mode="json"), "base": [d for _, d, _ in bases],
+                     "overrides": {}},
+    )
+    if plan.vehicle_steps > limits.max_vehicle_steps:
+        raise InvalidInput("sim.duration", f"the batch would take up to {plan.vehicle_steps:.3g} "
+                           f"vehicle-steps; at most {limits.max_vehicle_steps:.3g} are allowed")
+    return plan
+
+
+def plan_batch(data: Any, *, scenario_dir: Path | None = None, allow_paths: bool = True,
+               limits: BatchLimits = CLI_LIMITS) -> BatchPlan:
+    """:func:`parse_batch` then :func:`expand`."""
+    size = len(json.dumps(data)) if not isinstance(data, BatchFile) else 0
+    if size > limits.max_description_bytes:
+        raise InvalidInput("", f"the batch description is larger than {limits.max_description_bytes} bytes")
+    batch = data if isinstance(data, BatchFile) else parse_batch(data)
+    return expand(batch, scenario_dir=scenario_dir, allow_paths=allow_paths, limits=limits)
