@@ -117,11 +117,11 @@ class JobManager:
         capacity: Finished jobs kept; older ones are dropped on submit.
     """
 
-    def __init__(self, db_path: str | os.PathLike[str], *, scenario_dir: Path | None = None,
+    def __init__(self, db_path: str | os.PathLike[str], *, scenario_dir: str | os.PathLike[str] | None = None,
                  scheduler: str | None = None, limits: BatchLimits = API_LIMITS,
                  threads: int | None = None, capacity: int = 50) -> None:
         self.db_path = Path(db_path)
-        self.scenario_dir = scenario_dir
+        self.scenario_dir = Path(scenario_dir) if scenario_dir is not None else None
         self.scheduler = scheduler
         self.limits = limits
         self.threads = threads

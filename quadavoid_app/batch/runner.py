@@ -236,8 +236,6 @@ def _connect(address: Any):
 
 def _run_dask(runs: Sequence[RunSpec], address: Any, block: int | None, cancel: threading.Event,
               deliver: Callable[[list[dict[str, Any]]], None]) -> None:
-    from distributed import wait as dask_wait
-
     client, owned = _connect(address)
     pending: set[Any] = set()
     try:
@@ -250,12 +248,12 @@ def _run_dask(runs: Sequence[RunSpec], address: Any, block: int | None, cancel: 
             if cancel.is_set():
                 client.cancel(list(pending))
                 return
-            try:
-                done, not_done = dask_wait(list(pending), timeout=0.25, return_when="FIRST_COMPLETED")
-            except TimeoutError:
+            done = [f for f in pending if f.done()]
+            if not done:
+                time.sleep(0.02)
                 continue
-            pending = set(not_done)
-            for fut in done:
+            pending.difference_update(done)
+            for fut in sorted(done, key=lambda f: by_future[f][0].index):
                 try:
                     rows = fut.result()
                 except Exception:  # noqa: BLE001 - a lost task or a worker that cannot import us

@@ -298,7 +298,7 @@ def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: b
             invalid scenario.
         NotFound: for a base scenario that does not exist.
     """
-    scenario_dir = scenario_dir or default_scenario_dir()
+    scenario_dir = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
     entries = batch.base if isinstance(batch.base, list) else [batch.base]
     if not entries:
         raise InvalidInput("base", "must name at least one scenario")
