@@ -257,10 +257,10 @@ def test_non_finite_json_numbers_in_session_bodies(client):
                 "body.radius")
 
 
-def test_invalid_json_is_422(client):
-    r = client.post("/api/runs", content=b'{"name": ', headers={"content-type": "application/json"})
+@pytest.mark.parametrize("raw", [b'{"name": ', b"\xff\xfe{", b"null", b"[1, 2]", b'"text"'])
+def test_invalid_json_is_422(client, raw):
+    r = client.post("/api/runs", content=raw, headers={"content-type": "application/json"})
     _assert_422(r, "body")
-    assert "JSON" in r.json()["detail"]
 
 
 def test_too_many_obstacles_for_the_live_session(client, session):

@@ -21,12 +21,20 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from ..errors import InvalidInput, NotFound, QuadavoidError
+from .schemas import ErrorPublic
 
-__all__ = ["install_error_handlers", "field_path", "describe_validation_errors"]
+__all__ = ["install_error_handlers", "field_path", "describe_validation_errors", "ERROR_RESPONSES"]
 
 log = logging.getLogger("quadavoid.api")
 
 _MAX_LISTED = 5
+
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    404: {"model": ErrorPublic, "description": "Unknown name or id"},
+    413: {"model": ErrorPublic, "description": "Body over the size limit"},
+    422: {"model": ErrorPublic, "description": "Invalid input: the detail names the field"},
+}
+"""The error answers every API route documents (for ``APIRouter(responses=...)``)."""
 
 
 def field_path(loc: Sequence[Any]) -> str:

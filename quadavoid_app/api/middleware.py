@@ -86,6 +86,13 @@ class BodyGuard:
                 headers = [(k, v) for k, v in headers if k.lower() != b"content-type"]
                 headers.append((b"content-type", b"application/json"))
                 scope = dict(scope, headers=headers)
+                ctype = b"application/json"
+            if ctype == b"application/json" or ctype.endswith(b"+json"):
+                try:
+                    body.decode("utf-8")
+                except UnicodeDecodeError:  # FastAPI would say 400 "error parsing the body"
+                    await _answer(send, 422, "body: is not valid JSON (not UTF-8 text)")
+                    return
 
         replayed = False
 
@@ -99,15 +106,18 @@ class BodyGuard:
         await self.app(scope, replay, send)
 
     async def _too_large(self, send: Send) -> None:
-        payload = json.dumps({"detail": f"request body is larger than the limit of {self.max_body} bytes"})
-        raw = payload.encode()
-        await send({
-            "type": "http.response.start", "status": 413,
-            "headers": [(b"content-type", b"application/json"),
-                        (b"content-length", str(len(raw)).encode()),
-                        (b"connection", b"close")],
-        })
-        await send({"type": "http.response.body", "body": raw})
+        await _answer(send, 413, f"request body is larger than the limit of {self.max_body} bytes",
+                      close=True)
+
+
+async def _answer(send: Send, status: int, detail: str, *, close: bool = False) -> None:
+    """A JSON error answer ``{"detail": ...}`` straight from the middleware."""
+    raw = json.dumps({"detail": detail}).encode()
+    headers = [(b"content-type", b"application/json"), (b"content-length", str(len(raw)).encode())]
+    if close:
+        headers.append((b"connection", b"close"))
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": raw})
 
 
 def _header(headers: list[tuple[bytes, bytes]], name: bytes) -> bytes | None:

@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from ..scenario_io import ScenarioFile
 
 __all__ = [
-    "Vec3",
+    "Vec3", "ErrorPublic", "FieldErrorPublic",
     "LimitsPublic", "HealthPublic",
     "ScenarioSummaryPublic", "ScenarioFile",
     "EventPublic", "RunBase", "RunCreate", "RunPublic", "RunSummaryPublic",
@@ -49,6 +49,22 @@ class _Response(BaseModel):
     """What a client gets: later versions may add fields."""
 
     model_config = ConfigDict(extra="allow", ser_json_inf_nan="null")
+
+
+# --- errors -----------------------------------------------------------------------
+
+
+class FieldErrorPublic(_Response):
+    field: str = Field(description="Dotted path, e.g. body.scenario.obstacles[0].radius.")
+    message: str
+
+
+class ErrorPublic(_Response):
+    """Every error answer: a readable ``detail`` naming the field where there is one."""
+
+    detail: str = Field(examples=["obstacles[0].radius: must be within [0.1, 3] m"])
+    field: str | None = Field(None, description="The field at fault (domain checks).")
+    errors: list[FieldErrorPublic] | None = Field(None, description="Each schema error (request checks).")
 
 
 # --- health -----------------------------------------------------------------------

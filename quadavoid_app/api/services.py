@@ -188,7 +188,7 @@ class HeadlessRunner:
             if rate > min(LIMITS.max_log_rate, 1.0 / dt) * (1 + 1e-9):
                 raise InvalidInput("rate", f"must not exceed {min(LIMITS.max_log_rate, 1.0 / dt):g} Hz "
                                            f"(1/dt for this run)")
-            every = max(1, round(1.0 / (rate * dt)))
+            every = max(1, round(min(1.0 / dt / rate, 1e9)))  # a tiny rate gives one sample
         end = run.result.get("end_time") or sc.sim.duration
         samples = int(end / (every * dt)) + 1
         if samples > self.limits.max_samples:

@@ -9,9 +9,10 @@ from fastapi import APIRouter
 from ... import __version__
 from ...core import LIMITS
 from ..deps import SessionDep, SettingsDep, StoreDep
+from ..errors import ERROR_RESPONSES
 from ..schemas import HealthPublic
 
-router = APIRouter(prefix="/api/health", tags=["health"])
+router = APIRouter(prefix="/api/health", tags=["health"], responses=ERROR_RESPONSES)
 
 
 @router.get("", response_model=HealthPublic, summary="Server status and limits")

@@ -7,10 +7,11 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Body, Path, Query, Response, status
 
 from ..deps import RunnerDep, ScenarioDirDep, StoreDep
+from ..errors import ERROR_RESPONSES
 from ..schemas import RunCreate, RunPublic, RunSummaryPublic, TrajectoryPublic
 from ..services import run_public, scenario_from_request, trajectory_response
 
-router = APIRouter(prefix="/api/runs", tags=["runs"])
+router = APIRouter(prefix="/api/runs", tags=["runs"], responses=ERROR_RESPONSES)
 
 RunId = Annotated[str, Path(description="Run id from POST /api/runs.", examples=["3f9a0c1b2d4e"])]
 FormatQuery = Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")]
@@ -29,9 +30,7 @@ _RUN_EXAMPLES = {
 
 
 @router.post("", response_model=RunPublic, response_model_exclude_unset=True,
-             status_code=status.HTTP_201_CREATED, summary="Run a scenario headless",
-             responses={404: {"description": "No such scenario"},
-                        422: {"description": "Invalid scenario or over a limit; the detail names the field"}})
+             status_code=status.HTTP_201_CREATED, summary="Run a scenario headless")
 def create_run(body: Annotated[RunCreate, Body(openapi_examples=_RUN_EXAMPLES)], response: Response,
                runner: RunnerDep, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
     """Run to the end (arrival, collision, stuck or timeout) and return the run result of
@@ -52,13 +51,12 @@ def list_runs(store: StoreDep, limit: Annotated[int, Query(ge=1, le=500, descrip
 
 
 @router.get("/{run_id}", response_model=RunPublic, response_model_exclude_unset=True,
-            summary="One run's result", responses={404: {"description": "Unknown run id"}})
+            summary="One run's result")
 def read_run(run_id: RunId, store: StoreDep) -> dict[str, Any]:
     return run_public(store.get(run_id))
 
 
-@router.get("/{run_id}/scenario", summary="The scenario a run flew (file form, defaults filled in)",
-            responses={404: {"description": "Unknown run id"}})
+@router.get("/{run_id}/scenario", summary="The scenario a run flew (file form, defaults filled in)")
 def read_run_scenario(run_id: RunId, store: StoreDep) -> dict[str, Any]:
     return store.get(run_id).scenario
 
@@ -67,8 +65,7 @@ def read_run_scenario(run_id: RunId, store: StoreDep) -> dict[str, Any]:
             response_model=TrajectoryPublic,
             responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
                              "description": "JSON (TrajectoryPublic) or CSV with a header row"},
-                       404: {"description": "Unknown run id"},
-                       422: {"description": "Rate out of range"}})
+})
 def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
                         fmt: FormatQuery = "json", rate: RateQuery = None) -> Response:
     """One row per sample with the columns of SPEC 5 (angles in degrees) and Dt to each

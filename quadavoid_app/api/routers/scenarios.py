@@ -22,10 +22,11 @@ from ...scenario_io import (
     scenario_path,
 )
 from ..deps import LimitsDep, ScenarioDirDep
+from ..errors import ERROR_RESPONSES
 from ..schemas import ScenarioSummaryPublic
 from ..services import count_scenarios, read_scenario
 
-router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
+router = APIRouter(prefix="/api/scenarios", tags=["scenarios"], responses=ERROR_RESPONSES)
 
 NameParam = Annotated[str, Path(description="Plain file name: letters, digits, '-', '_', '.'; "
                                             "no separators or '..'.", examples=["paper-single-left"])]
@@ -38,8 +39,7 @@ def list_all(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
     return list_scenarios(scenario_dir)
 
 
-@router.get("/{name}", response_model=ScenarioFile, summary="One scenario, every default filled in",
-            responses={404: {"description": "No such scenario"}, 422: {"description": "Bad name or file"}})
+@router.get("/{name}", response_model=ScenarioFile, summary="One scenario, every default filled in")
 def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
     parsed = parse_file_model(read_scenario(name, scenario_dir))
     model_to_scenario(parsed)
@@ -49,8 +49,7 @@ def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
 
 
 @router.put("/{name}", response_model=ScenarioFile, summary="Create or replace a scenario",
-            responses={201: {"description": "Created", "model": ScenarioFile},
-                       422: {"description": "Invalid scenario: the detail names the field"}})
+            responses={201: {"description": "Created", "model": ScenarioFile}})
 def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_dir: ScenarioDirDep,
             limits: LimitsDep) -> dict[str, Any]:
     """Validate the whole scenario, then write ``<name>.json`` atomically: a rejected or failed
@@ -67,8 +66,7 @@ def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_di
     return parse_file_model(read_scenario(name, scenario_dir)).model_dump(mode="json")
 
 
-@router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a scenario",
-               responses={404: {"description": "No such scenario"}})
+@router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a scenario")
 def delete_one(name: NameParam, scenario_dir: ScenarioDirDep) -> Response:
     check_name(name)
     try:

@@ -18,6 +18,7 @@ from ...errors import InvalidInput
 from ...export import every_nth
 from ...scenario_io import ScenarioFile, scenario_to_dict
 from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep
+from ..errors import ERROR_RESPONSES
 from ..schemas import (
     ControllerUpdate,
     ObstacleCreate,
@@ -32,7 +33,7 @@ from ..schemas import (
 )
 from ..services import ApiLimits, scenario_from_request, trajectory_response
 
-router = APIRouter(prefix="/api/session", tags=["session"])
+router = APIRouter(prefix="/api/session", tags=["session"], responses=ERROR_RESPONSES)
 
 ObstacleId = Annotated[str, Path(description="Obstacle id.", examples=["O1"])]
 _STATE = {"response_model": SessionPublic, "response_model_exclude_unset": True}
@@ -58,8 +59,7 @@ def read_scenario(session: SessionDep) -> dict[str, Any]:
     return scenario_to_dict(session.scenario)
 
 
-@router.post("/load", summary="Load a scenario (paused unless play is true)", **_STATE,
-             responses={404: {"description": "No such scenario"}})
+@router.post("/load", summary="Load a scenario (paused unless play is true)", **_STATE)
 def load(body: SessionLoad, session: SessionDep, scenario_dir: ScenarioDirDep,
          limits: LimitsDep) -> dict[str, Any]:
     req = scenario_from_request(body.name, body.scenario, None, scenario_dir)
@@ -135,14 +135,12 @@ def add_obstacle(body: ObstacleCreate, session: SessionDep) -> dict[str, Any]:
     return {"id": ob.id, "position": list(ob.position), "radius": ob.radius}
 
 
-@router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle", **_STATE,
-            responses={404: {"description": "No such obstacle"}})
+@router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle", **_STATE)
 def update_obstacle(obstacle_id: ObstacleId, body: ObstacleUpdate, session: SessionDep) -> dict[str, Any]:
     return session.set_obstacle(obstacle_id, position=body.position, radius=body.radius).to_dict()
 
 
-@router.delete("/obstacles/{obstacle_id}", summary="Remove an obstacle", **_STATE,
-               responses={404: {"description": "No such obstacle"}})
+@router.delete("/obstacles/{obstacle_id}", summary="Remove an obstacle", **_STATE)
 def remove_obstacle(obstacle_id: ObstacleId, session: SessionDep) -> dict[str, Any]:
     return session.remove_obstacle(obstacle_id).to_dict()
 
@@ -170,7 +168,7 @@ def read_trajectory(
     if rate is not None:
         if rate > logged * (1 + 1e-9):
             raise InvalidInput("rate", f"must not exceed the logged rate of {logged:g} Hz")
-        every = max(1, round(logged / rate))
+        every = max(1, round(min(logged / rate, 1e9)))  # a tiny rate gives one sample
     traj = every_nth(traj, every)
     if len(traj) > runner.limits.max_samples:
         raise InvalidInput("rate", f"gives {len(traj)} samples, more than the limit of "
