@@ -170,3 +170,13 @@ def test_delete(db):
         jobs.delete(job["id"])
         with pytest.raises(NotFound):
             jobs.get(job["id"])
+
+
+def test_a_combination_found_invalid_later_fails_the_job_with_its_error(db):
+    bad = {"base": "paper-single-left",
+           "grid": {"controller.d_active": [6.0, 9.0], "controller.d_detect": [10.0, 8.0]}}
+    with JobManager(db, scenario_dir=SCENARIOS) as jobs:
+        job = jobs.submit(bad)  # accepted: every value is valid on its own
+        done = wait_for(jobs, job["id"], lambda j: j["status"] in TERMINAL)
+        assert done["status"] == JobStatus.FAILED
+        assert done["error"].startswith("grid:") and "d_active" in done["error"]

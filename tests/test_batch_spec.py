@@ -10,6 +10,7 @@ import pytest
 from quadavoid_app.batch.spec import (
     API_LIMITS,
     BatchLimits,
+    check,
     expand,
     full_path,
     load_batch_file,
@@ -180,3 +181,26 @@ def test_example_random_fields_has_a_thousand_fields():
     p = expand(small, scenario_dir=SCENARIOS)
     assert [r.field_index for r in p.runs] == list(range(20))
     assert {r.field_seed for r in p.runs} == {batch.random.seed}
+
+
+# --- the quick check the API answers with --------------------------------------------
+
+
+def test_check_counts_without_expanding_and_catches_a_bad_value():
+    big = {"base": PAPER, "grid": {"k1": [0.1 + 0.001 * i for i in range(100)], "k2": [0.3, 0.4]}}
+    found = check(parse_batch(big), scenario_dir=SCENARIOS)
+    assert found.total == 800 and found.grid_keys == ("controller.k1", "controller.k2")
+    assert len(found.description["base"]) == 4 and isinstance(found.description["base"][0], dict)
+    with pytest.raises(InvalidInput) as info:
+        check(parse_batch({"base": PAPER, "grid": {"k1": [0.3, 0.4], "k2": [0.3, 0.0]}}),
+              scenario_dir=SCENARIOS)
+    assert info.value.field == "grid" and "controller.k2" in str(info.value)
+
+
+def test_a_bad_combination_is_found_by_the_full_expansion():
+    # each value is valid with the other's first value; only (9, 8) breaks d_active <= d_detect
+    data = {"base": "paper-single-left",
+            "grid": {"controller.d_active": [6.0, 9.0], "controller.d_detect": [10.0, 8.0]}}
+    assert check(parse_batch(data), scenario_dir=SCENARIOS).total == 4
+    err = error_of(data)
+    assert err.field == "grid" and "d_active" in str(err)

@@ -1,8 +1,11 @@
 """Batches as background jobs, kept in SQLite beside the stored runs.
 
-:class:`JobManager` validates and expands a batch description when it is
-submitted (so a bad one is refused at once, naming the field), then flies
-the jobs one after another in a background thread; every finished block of
+:class:`JobManager` checks a batch description when it is submitted (sizes,
+limits, bases, each swept value: a bad one is refused at once, naming the
+field; see :func:`.spec.check`) and answers without building every run. A
+background thread then expands the jobs one after another (validating every
+run; a combination that is invalid fails the job with that error) and flies
+them; every finished block of
 rows is written to the database as it comes, so the progress is there to
 read and a restart keeps what was finished. Two tables live in the server's
 SQLite file, next to the run store's:
@@ -36,7 +39,7 @@ from typing import Any
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from .aggregate import aggregate
 from .runner import row_columns, run_batch
-from .spec import API_LIMITS, BatchLimits, BatchPlan, plan_batch
+from .spec import API_LIMITS, BatchFile, BatchLimits, check, parse_batch, plan_batch
 
 __all__ = ["JobStatus", "JobManager", "TERMINAL"]
 
@@ -98,7 +101,7 @@ def _iso(t: float | None) -> str | None:
 @dataclass
 class _Job:
     id: str
-    plan: BatchPlan
+    description: dict[str, Any]
     skip: frozenset[int]
     cancel: threading.Event
     stopped: threading.Event
@@ -222,7 +225,10 @@ class JobManager:
         error: str | None = None
         status = JobStatus.DONE
         try:
-            result = run_batch(job.plan, scheduler=self.scheduler, threads=self.threads,
+            # submit() checked sizes, bases and each swept value; this validates every run
+            plan = plan_batch(job.description, scenario_dir=self.scenario_dir, allow_paths=False,
+                              limits=_NO_LIMITS)
+            result = run_batch(plan, scheduler=self.scheduler, threads=self.threads,
                                cancel=job.cancel, skip=job.skip,
                                on_rows=lambda rows: self._persist(job.id, rows))
             if len(result.rows) + len(job.skip) < result.total:
@@ -246,20 +252,27 @@ class JobManager:
         """
         if self._closing:
             raise QuadavoidError("the job manager is shutting down")
-        plan = plan_batch(description, scenario_dir=self.scenario_dir, allow_paths=False, limits=self.limits)
+        if isinstance(description, BatchFile):
+            batch = description
+        else:
+            if len(json.dumps(description)) > self.limits.max_description_bytes:
+                raise InvalidInput("", f"the batch description is larger than "
+                                   f"{self.limits.max_description_bytes} bytes")
+            batch = parse_batch(description)
+        found = check(batch, scenario_dir=self.scenario_dir, allow_paths=False, limits=self.limits)
         job_id = secrets.token_hex(6)
         self._exec(
             "INSERT INTO batches (id, name, status, created, total, done, grid_keys, description)"
             " VALUES (?, ?, ?, ?, ?, 0, ?, ?)",
-            (job_id, plan.name, JobStatus.QUEUED, time.time(), len(plan), json.dumps(list(plan.grid_keys)),
-             json.dumps(plan.description)),
+            (job_id, found.name, JobStatus.QUEUED, time.time(), found.total,
+             json.dumps(list(found.grid_keys)), json.dumps(found.description)),
         )
-        self._enqueue(job_id, plan, frozenset())
+        self._enqueue(job_id, found.description, frozenset())
         self._prune()
         return self.get(job_id, rows=False)
 
-    def _enqueue(self, job_id: str, plan: BatchPlan, skip: frozenset[int]) -> None:
-        job = _Job(job_id, plan, skip, threading.Event(), threading.Event())
+    def _enqueue(self, job_id: str, description: dict[str, Any], skip: frozenset[int]) -> None:
+        job = _Job(job_id, description, skip, threading.Event(), threading.Event())
         self._jobs[job_id] = job
         self._queue.put(job)
 
@@ -285,11 +298,9 @@ class JobManager:
         if status not in (JobStatus.INTERRUPTED, JobStatus.CANCELLED):
             raise InvalidInput("status", f"is {status}; only an interrupted or cancelled job can be resumed")
         desc = json.loads(self._exec("SELECT description FROM batches WHERE id = ?", (job_id,)).fetchone()[0])
-        # it was within the limits when it was submitted
-        plan = plan_batch(desc, scenario_dir=self.scenario_dir, allow_paths=False, limits=_NO_LIMITS)
         self._exec("UPDATE batches SET status = ?, finished = NULL, aggregate = NULL, error = NULL"
                    " WHERE id = ?", (JobStatus.QUEUED, job_id))
-        self._enqueue(job_id, plan, self._done_runs(job_id))
+        self._enqueue(job_id, desc, self._done_runs(job_id))
         return self.get(job_id, rows=False)
 
     def delete(self, job_id: str) -> None:

@@ -37,13 +37,13 @@ import json
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ..core import LIMITS, Scenario, check_name
+from ..core import LIMITS, Scenario, SimParams, check_name
 from ..errors import InvalidInput, NotFound
 from ..scenario_io import (
     MAX_FILE_BYTES,
@@ -67,6 +67,8 @@ __all__ = [
     "parse_batch",
     "load_batch_file",
     "expand",
+    "check",
+    "BatchCheck",
     "plan_batch",
     "full_path",
 ]
@@ -282,23 +284,67 @@ def _describe(params: dict[str, Any]) -> str:
     return ", ".join(f"{k} = {json.dumps(v)}" for k, v in params.items())
 
 
-def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: bool = True,
-           limits: BatchLimits = CLI_LIMITS) -> BatchPlan:
-    """Expand a parsed batch into validated runs.
+@dataclass(frozen=True)
+class _Base:
+    name: str
+    data: dict[str, Any]
+    scenario: Scenario
 
-    Args:
-        batch: The parsed description.
-        scenario_dir: Where base names are looked up (default: the scenarios folder).
-        allow_paths: Whether a base may be a file path (the API says no).
-        limits: Size limits.
 
-    Raises:
-        InvalidInput: naming the field (``grid.controller.k1``, ``base[1].obstacles[0].radius``,
-            ``random.radius`` ...) when the batch is malformed, too large, or makes an
-            invalid scenario.
-        NotFound: for a base scenario that does not exist.
-    """
-    scenario_dir = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
+@dataclass(frozen=True)
+class _Prepared:
+    batch: BatchFile
+    bases: tuple[_Base, ...]
+    grid: dict[str, list[Any]]
+    fspec: FieldSpec | None
+    n_runs: int
+
+    @property
+    def n_fields(self) -> int:
+        return self.fspec.fields if self.fspec is not None else 1
+
+    @property
+    def description(self) -> dict[str, Any]:
+        return {**self.batch.model_dump(mode="json"), "base": [b.data for b in self.bases], "overrides": {}}
+
+    def points(self) -> list[dict[str, Any]]:
+        keys = list(self.grid)
+        return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*self.grid.values())]
+
+    def field_data(self, base: _Base, f: int) -> dict[str, Any]:
+        if self.fspec is None:
+            return base.data
+        try:
+            obstacles = field_obstacles(self.fspec, f, base.data)
+        except InvalidInput as exc:
+            raise InvalidInput(exc.field, f"{base.name}: {exc.message}") from None
+        return {**base.data, "obstacles": obstacles}
+
+    def scenario(self, base: _Base, f: int, data: dict[str, Any], point: dict[str, Any]) -> Scenario:
+        if not point and self.fspec is None:
+            return base.scenario
+        try:
+            return scenario_from_dict(apply_overrides(data, point) if point else data)
+        except InvalidInput as exc:
+            where = "grid" if point else "random"
+            what = f"{_describe(point)} on {base.name}" if point else f"field {f} of {base.name}"
+            if point and self.fspec is not None:
+                what += f", field {f}"
+            raise InvalidInput(where, f"{what} gives an invalid scenario: {exc}") from None
+
+
+def _steps(sim: SimParams, point: dict[str, Any]) -> int:
+    try:
+        return replace(sim, duration=float(point.get("sim.duration", sim.duration)),
+                       dt=float(point.get("sim.dt", sim.dt))).n_steps
+    except (TypeError, ValueError, ZeroDivisionError, OverflowError):
+        return 0  # not a number: validation will say so
+
+
+def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
+             limits: BatchLimits) -> _Prepared:
+    """Everything but the product: sizes, limits, the bases validated."""
+    folder = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
     entries = batch.base if isinstance(batch.base, list) else [batch.base]
     if not entries:
         raise InvalidInput("base", "must name at least one scenario")
@@ -326,10 +372,10 @@ def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: b
         raise InvalidInput("grid" if grid else "random.fields",
                            f"the batch has {n_runs} runs; at most {limits.max_runs} are allowed")
 
-    bases: list[tuple[str, dict[str, Any], Scenario]] = []
+    bases: list[_Base] = []
     for b, entry in enumerate(entries):
         where = f"base[{b}]" if isinstance(batch.base, list) else "base"
-        data = _resolve_base(entry, where, scenario_dir, allow_paths)
+        data = _resolve_base(entry, where, folder, allow_paths)
         try:
             sc = scenario_from_dict(data)
         except InvalidInput as exc:
@@ -346,54 +392,92 @@ def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: b
                 raise InvalidInput("random.radius",
                                    f"must lie within [{c.radius_min:g}, {c.radius_max:g}] m, the "
                                    f"controller.radius_min/radius_max of {sc.name}")
-        bases.append((sc.name, data, sc))
+        bases.append(_Base(sc.name, data, sc))
 
-    steps_estimate = n_fields * n_points * sum(sc.sim.n_steps for _, _, sc in bases)
-    if steps_estimate > limits.max_vehicle_steps and "sim.duration" not in grid and "sim.dt" not in grid:
-        raise InvalidInput("sim.duration", f"the batch would take up to {steps_estimate:.3g} vehicle-steps; "
+    prepared = _Prepared(batch, tuple(bases), grid, fspec, n_runs)
+    # duration and dt are the only fields that change a run's length: the total is exact
+    sim_keys = [k for k in grid if k in ("sim.duration", "sim.dt")]
+    sim_grid = [dict(zip(sim_keys, combo, strict=True))
+                for combo in itertools.product(*(grid[k] for k in sim_keys))]
+    per_sim_point = n_points // max(1, len(sim_grid))
+    steps = n_fields * per_sim_point * sum(_steps(b.scenario.sim, pt) for b in bases for pt in sim_grid)
+    if steps > limits.max_vehicle_steps:
+        raise InvalidInput("sim.duration", f"the batch would take up to {steps:.3g} vehicle-steps; "
                            f"at most {limits.max_vehicle_steps:.3g} are allowed")
+    return prepared
 
-    keys = list(grid)
-    points = [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*grid.values())]
+
+def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: bool = True,
+           limits: BatchLimits = CLI_LIMITS) -> BatchPlan:
+    """Expand a parsed batch into validated runs.
+
+    Args:
+        batch: The parsed description.
+        scenario_dir: Where base names are looked up (default: the scenarios folder).
+        allow_paths: Whether a base may be a file path (the API says no).
+        limits: Size limits.
+
+    Raises:
+        InvalidInput: naming the field (``grid.controller.k1``, ``base[1].obstacles[0].radius``,
+            ``random.radius`` ...) when the batch is malformed, too large, or makes an
+            invalid scenario.
+        NotFound: for a base scenario that does not exist.
+    """
+    prep = _prepare(batch, scenario_dir, allow_paths, limits)
+    points = prep.points()
     runs: list[RunSpec] = []
-    for name, data, sc in bases:
-        for f in range(n_fields):
-            if fspec is not None:
-                try:
-                    obstacles = field_obstacles(fspec, f, data)
-                except InvalidInput as exc:
-                    raise InvalidInput(exc.field, f"{sc.name}: {exc.message}") from None
-                field_data = {**data, "obstacles": obstacles}
-            else:
-                field_data = data
+    for base in prep.bases:
+        for f in range(prep.n_fields):
+            data = prep.field_data(base, f)
             for point in points:
-                if not point and fspec is None:
-                    run_sc = sc
-                else:
-                    try:
-                        run_data = apply_overrides(field_data, point) if point else field_data
-                        run_sc = scenario_from_dict(run_data)
-                    except InvalidInput as exc:
-                        where = "grid" if point else "random"
-                        what = f"{_describe(point)} on {name}" if point else f"field {f} of {name}"
-                        if point and fspec is not None:
-                            what += f", field {f}"
-                        raise InvalidInput(where, f"{what} gives an invalid scenario: {exc}") from None
                 runs.append(RunSpec(
-                    index=len(runs), scenario=run_sc, base=name, params=dict(point),
-                    field_seed=fspec.seed if fspec is not None else None,
-                    field_index=f if fspec is not None else None,
+                    index=len(runs), scenario=prep.scenario(base, f, data, point), base=base.name,
+                    params=dict(point),
+                    field_seed=prep.fspec.seed if prep.fspec is not None else None,
+                    field_index=f if prep.fspec is not None else None,
                 ))
+    return BatchPlan(name=batch.name, runs=tuple(runs), grid_keys=tuple(prep.grid),
+                     description=prep.description)
 
-    plan = BatchPlan(
-        name=batch.name, runs=tuple(runs), grid_keys=tuple(keys),
-        description={**batch.model_dump(mode="json"), "base": [d for _, d, _ in bases],
-                     "overrides": {}},
-    )
-    if plan.vehicle_steps > limits.max_vehicle_steps:
-        raise InvalidInput("sim.duration", f"the batch would take up to {plan.vehicle_steps:.3g} "
-                           f"vehicle-steps; at most {limits.max_vehicle_steps:.3g} are allowed")
-    return plan
+
+@dataclass(frozen=True)
+class BatchCheck:
+    """What :func:`check` found: enough to accept a batch before expanding it."""
+
+    name: str
+    """The batch's name."""
+    total: int
+    """Runs it will have."""
+    grid_keys: tuple[str, ...]
+    """The swept parameters (full dotted paths)."""
+    description: dict[str, Any]
+    """The description with every base inline (what :func:`expand` will be given)."""
+
+
+PROBE_FIELDS = 4
+"""Random fields :func:`check` builds and validates per base."""
+
+
+def check(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: bool = True,
+          limits: BatchLimits = CLI_LIMITS) -> BatchCheck:
+    """Check a batch quickly, without building every run.
+
+    Sizes and limits are checked exactly and the bases validated; then each
+    value of each swept parameter is tried on every base (the other
+    parameters at their first value), on the first :data:`PROBE_FIELDS`
+    fields. That finds a bad value at the cost of the sum of the axis
+    lengths, not their product; :func:`expand` still validates every run.
+    """
+    prep = _prepare(batch, scenario_dir, allow_paths, limits)
+    first = {k: v[0] for k, v in prep.grid.items()}
+    probes = [dict(first)] + [{**first, k: v} for k, values in prep.grid.items() for v in values[1:]]
+    for base in prep.bases:
+        for f in range(min(prep.n_fields, PROBE_FIELDS)):
+            data = prep.field_data(base, f)
+            for point in probes:
+                prep.scenario(base, f, data, point)
+    return BatchCheck(name=batch.name, total=prep.n_runs, grid_keys=tuple(prep.grid),
+                      description=prep.description)
 
 
 def plan_batch(data: Any, *, scenario_dir: Path | None = None, allow_paths: bool = True,
