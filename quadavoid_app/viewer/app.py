@@ -21,6 +21,7 @@ import numpy as np
 import viser
 
 from ..core import Trajectory
+from ..core.layout import LG_MODE, MODE_NAMES
 from ..scenario_io import default_scenario_dir
 from ..session import LiveSession, SessionState
 from .gui import ControlPanel
@@ -153,7 +154,7 @@ class Viewer:
         if len(t):
             self._trail_t = max(self._trail_t, float(t[-1]))
         xyz = np.stack([traj.raw("x")[start:], traj.raw("y")[start:], traj.raw("z")[start:]], axis=1)
-        modes = tuple(traj.column("mode")[start:])
+        modes = tuple(MODE_NAMES[int(m)] for m in traj.samples[start:, LG_MODE])
         return TrailUpdate(xyz, modes, restart)
 
     def draw(self, state: SessionState, *, panel: bool) -> None:

@@ -107,6 +107,7 @@ class ControlPanel:
         self._scan_requested = True
         self._select_request: str | None = None
         self._version: int | None = None
+        self._scenario_name = session.scenario.name
         self._obstacle_ids: tuple[str, ...] | None = None
         self.last_download: tuple[str, bytes] | None = None
         """Filename and content of the last CSV handed out (also kept when no browser asked)."""
@@ -408,6 +409,9 @@ class ControlPanel:
     def _sync_controls(self, state: SessionState) -> None:
         self._version = state.version
         sc = self._session.scenario
+        if sc.name != self._scenario_name:
+            self._scenario_name = sc.name
+            self.save_name.value = f"{sc.name}-edited"
         for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
             value = getattr(sc.controller, field)
             shown = float(min(max(math.degrees(value) if deg else value, lo), hi))

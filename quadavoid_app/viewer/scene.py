@@ -130,7 +130,7 @@ class _ObstacleNodes:
             disable_rotations=True, depth_test=False, line_width=3.0, position=ob.position,
         )
         self.body = scene.add_icosphere(f"{name}/body", radius=ob.radius, color=_BODY_COLOR,
-                                        subdivisions=3)
+                                        subdivisions=3, cast_shadow=False)
         self.boundary = scene.add_icosphere(
             f"{name}/boundary", radius=ob.boundary_radius, color=STATE_COLORS[ob.state],
             subdivisions=3, opacity=_BOUNDARY_OPACITY, side="double", cast_shadow=False,
@@ -254,8 +254,9 @@ class SceneView:
         s = self._scene
         s.set_up_direction("+z")
         scenario = self._session.scenario
+        # No shadows: cast on the ground 10 m below they read as more obstacles.
         self.vehicle = s.add_mesh_trimesh(
-            "/vehicle", vehicle_mesh(scenario.vehicle.arm_length, scenario.vehicle.radius))
+            "/vehicle", vehicle_mesh(scenario.vehicle.arm_length, scenario.vehicle.radius), cast_shadow=False)
         self.vehicle_plane = s.add_frame("/vehicle_plane", show_axes=False)
         self.detect_ring = s.add_line_segments("/vehicle_plane/detect", unit_circle_segments(), _DETECT_COLOR,
                                                thickness=1.5, thickness_units="screen")
@@ -270,12 +271,13 @@ class SceneView:
         self.tracked_tangent = s.add_line_segments("/guidance/tracked", np.zeros((1, 2, 3)),
                                                    TRACKED_TANGENT_COLOR, thickness=3 * _LINE_PX,
                                                    thickness_units="screen", visible=False)
-        self.start = s.add_icosphere("/start", radius=0.3, color=_START_COLOR)
+        self.start = s.add_icosphere("/start", radius=0.3, color=_START_COLOR, cast_shadow=False)
         self.start_label = s.add_label("/start/label", "S start", position=(0.0, 0.0, 0.7))
         self.target = s.add_transform_controls(
             "/target", scale=1.2, active_axes=(True, True, False), disable_rotations=True,
             depth_test=False, line_width=3.0)
-        self.target_marker = s.add_icosphere("/target/marker", radius=0.3, color=_TARGET_COLOR)
+        self.target_marker = s.add_icosphere("/target/marker", radius=0.3, color=_TARGET_COLOR,
+                                             cast_shadow=False)
         self.target_label = s.add_label("/target/label", "T target", position=(0.0, 0.0, 0.7))
         self.target.on_update(self._on_target_drag)
         self.trail = _Trail(s)
@@ -289,7 +291,7 @@ class SceneView:
 
         The metre grid lies in the flight plane (the target's altitude), where
         the vehicle, cones and tangent lines are, so positions read true in
-        any perspective; a plain ground grid at z = 0 catches the shadows.
+        any perspective; a faint ground grid of 5 m cells lies at z = 0.
         """
         pts = [state.start, state.target, *(o.position for o in state.obstacles)]
         xy = np.array([[p[0], p[1]] for p in pts])
@@ -311,7 +313,7 @@ class SceneView:
         self._grids.append(self._scene.add_grid(
             "/ground", width=float(size[0]), height=float(size[1]), plane="xy", cell_size=5.0,
             section_size=5.0, position=(float(centre[0]), float(centre[1]), 0.0),
-            cell_color=(235, 235, 235), section_color=(235, 235, 235), shadow_opacity=0.2,
+            cell_color=(235, 235, 235), section_color=(235, 235, 235), shadow_opacity=0.0,
             fade_distance=1000.0,
         ))
 
@@ -327,10 +329,11 @@ class SceneView:
         label("yaxis", "y [m]", float(lo[0]) - 0.8, float(hi[1]) + 2.0, 0.9)
         label("plane", f"grid in the flight plane z = {z:g} m", float(lo[0]) + 4.0, float(hi[1]) + 2.0, 0.7)
 
-        look = (float(centre[0]), float(centre[1]), z)
         span = float(max(size))
-        # From the south, 55 deg above the flight plane, far enough for the whole grid to fit.
-        d, elev = 0.85 * span, math.radians(55.0)
+        # From the south, 55 deg above the flight plane; the look point sits right of the
+        # scene's centre so that the scene is centred in the part the control panel leaves free.
+        look = (float(centre[0]) + 0.12 * span, float(centre[1]), z)
+        d, elev = 0.65 * span, math.radians(55.0)
         self._server.initial_camera.look_at = look
         self._server.initial_camera.position = (look[0], look[1] - d * math.cos(elev),
                                                 look[2] + d * math.sin(elev))

@@ -1,0 +1,138 @@
+"""The viewer in a real browser: Debian's Chromium (SwiftShader WebGL) driven by Playwright.
+
+Loads the page, waits for the scene, takes a screenshot (left in
+test-artifacts/viewer.png), checks that the canvas shows the scene and not an
+empty page, then drags an obstacle's gizmo arrow with the mouse and checks
+that the session's obstacle moved. To find the arrow on screen the test puts
+the browser's camera at a known pose and projects the arrow with the pose,
+field of view and canvas size the browser reports back.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import matplotlib.image
+import numpy as np
+import pytest
+from conftest import free_port
+
+from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.session import LiveSession
+from quadavoid_app.viewer import STATE_COLORS, Viewer
+from quadavoid_app.viewer.scene import gizmo_scale
+
+pytestmark = pytest.mark.browser
+
+
+def _wait(cond, timeout=20.0, what="condition"):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _rotation(wxyz) -> np.ndarray:
+    w, x, y, z = wxyz
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _project(camera, box, point) -> tuple[float, float]:
+    """Page pixel of a world point, from the camera the browser reported (OpenCV: +z forward, +y down)."""
+    r = _rotation(camera.wxyz)
+    p_cam = r.T @ (np.asarray(point, float) - camera.position)
+    assert p_cam[2] > 0, "point behind the camera"
+    f = 0.5 * camera.image_height / math.tan(0.5 * camera.fov)
+    u = f * p_cam[0] / p_cam[2] + 0.5 * camera.image_width
+    v = f * p_cam[1] / p_cam[2] + 0.5 * camera.image_height
+    sx = box["width"] / camera.image_width
+    sy = box["height"] / camera.image_height
+    return box["x"] + u * sx, box["y"] + v * sy
+
+
+@pytest.fixture
+def served(scenario_dir):
+    session = LiveSession(load_scenario("paper-multi-18-24", scenario_dir))
+    viewer = Viewer(session, port=free_port(), scenario_dir=scenario_dir)
+    viewer.start()
+    session.start()
+    yield session, viewer
+    session.stop()
+    viewer.stop()
+
+
+def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, served, artifacts_dir):
+    session, viewer = served
+    session.step(600)  # 6 s: avoiding O1, all three cones drawn
+    viewer.panel.vehicle_scale.value = 3.0
+    assert viewer.wait_drawn()
+    page = browser.new_page(viewport={"width": 1200, "height": 760})
+    try:
+        page.goto(viewer.url)
+        page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
+        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
+        client = next(iter(viewer.server.get_clients().values()))
+        _wait(lambda: client.camera.image_width > 0, what="the browser's camera")
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+        time.sleep(2.0)  # SwiftShader draws the first frames slowly
+        shot = artifacts_dir / "viewer.png"
+        page.screenshot(path=str(shot))
+
+        box = page.locator("canvas").first.bounding_box()
+        img = matplotlib.image.imread(str(shot))[..., :3]
+        # The left 60 % of the canvas: the control panel floats over the right.
+        top, left = int(box["y"]), int(box["x"])
+        canvas = img[top:top + int(box["height"]), left:left + int(0.6 * box["width"])]
+        assert canvas.std() > 0.05, "the canvas is blank"
+        colours = np.unique((canvas[::3, ::3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+        assert len(colours) > 200, "too few colours for a rendered 3D scene"
+        # Somewhere a boundary sphere shows the colour of its state (tracked: red).
+        red = np.array(STATE_COLORS["tracked"]) / 255.0
+        assert (np.abs(canvas - red).max(axis=2) < 0.25).sum() > 50
+
+        # A known camera: above and south of O3, looking at it.
+        o3 = np.array(session.scenario.obstacle("O3").position)
+        client.camera.position = tuple(o3 + (0.0, -7.0, 16.0))
+        client.camera.look_at = tuple(o3)
+
+        def settled() -> bool:
+            return np.allclose(client.camera.position, o3 + (0.0, -7.0, 16.0), atol=0.05) and \
+                np.allclose(client.camera.look_at, o3, atol=0.05)
+
+        _wait(settled, what="the camera to move")
+        time.sleep(1.5)
+        box = page.locator("canvas").first.bounding_box()
+        s = gizmo_scale(session.state().obstacle("O3").boundary_radius)
+        grab = o3 + (0.85 * s, 0.0, 0.0)  # on the x arrow, outside the boundary sphere
+        x0, y0 = _project(client.camera, box, grab)
+        x1, y1 = _project(client.camera, box, grab + (3.0, 0.0, 0.0))
+        page.screenshot(path=str(artifacts_dir / "viewer-before-drag.png"))
+        page.mouse.move(x0, y0)
+        page.mouse.down()
+        for k in range(1, 9):
+            page.mouse.move(x0 + (x1 - x0) * k / 8, y0 + (y1 - y0) * k / 8)
+        time.sleep(0.3)
+        page.mouse.up()
+        _wait(lambda: session.scenario.obstacle("O3").position[0] > o3[0] + 1.0, timeout=5.0,
+              what="the obstacle to move")
+        moved = np.array(session.scenario.obstacle("O3").position)
+        assert moved[0] == pytest.approx(o3[0] + 3.0, abs=0.8)
+        assert moved[1] == pytest.approx(o3[1], abs=0.3)  # the x arrow moves along x only
+        assert moved[2] == pytest.approx(o3[2])  # dragging keeps the height
+        # The scene shows the moved obstacle, and the guidance uses it at its next period.
+        session.step(1)
+        assert viewer.wait_drawn()
+        assert np.allclose(viewer.scene.obstacles["O3"].gizmo.position, moved, atol=1e-6)
+        assert session.state().obstacle("O3").position == tuple(moved)
+        time.sleep(1.0)
+        page.screenshot(path=str(artifacts_dir / "viewer-after-drag.png"))
+    finally:
+        page.close()
