@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import socket
 import sys
 import threading
 import time
@@ -80,6 +81,7 @@ def serve(
     from .session import LiveSession
     from .store import RunStore
 
+    _check_port(host, port)
     folder = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
     if isinstance(scenario, Scenario):
         sc = scenario
@@ -88,6 +90,7 @@ def serve(
     session = LiveSession(sc)
     store = RunStore.open(data_dir)
     viewer = None
+    server: uvicorn.Server | None = None
     old_term = _catch_sigterm()
     try:
         session.start()
@@ -122,7 +125,23 @@ def serve(
         session.stop()
         store.close()
         _restore_sigterm(old_term)
-        print("quadavoid: stopped", flush=True)
+        if server is not None and server.started:
+            print("quadavoid: stopped", flush=True)
+
+
+def _check_port(host: str, port: int) -> None:
+    """Fail early, before starting anything, if ``host:port`` cannot be bound."""
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise QuadavoidError(f"cannot listen on {host}:{port} ({exc.strerror})") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn binds
+        try:
+            probe.bind(address)
+        except OSError as exc:
+            raise QuadavoidError(f"could not listen on {host}:{port} ({exc.strerror})") from None
 
 
 def _start_viewer(session: Any, host: str, port: int, folder: Path) -> Any:

@@ -1,0 +1,135 @@
+"""``serve()`` as a user meets it: a real process, real ports, real SQLite, signals.
+
+Stored runs survive a restart (the trajectory replays identically); SIGTERM
+and Ctrl-C stop it cleanly (exit 0, both ports free, no stray threads); a
+port in use is one clear error line.
+"""
+
+from __future__ import annotations
+
+import inspect
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from conftest import free_port
+
+from quadavoid_app.server import serve
+
+ROOT = Path(__file__).resolve().parent.parent
+
+SCRIPT = """
+import sys, threading
+from quadavoid_app.server import serve
+serve(port=int(sys.argv[1]), viser_port=int(sys.argv[2]), scenario_dir=sys.argv[3], data_dir=sys.argv[4])
+stray = sorted(t.name for t in threading.enumerate() if not t.daemon and t is not threading.main_thread())
+print("stray threads:", stray, flush=True)
+"""
+
+
+class Served:
+    """A ``serve()`` process on free ports."""
+
+    def __init__(self, scenario_dir: Path, data_dir: Path, cwd: Path) -> None:
+        self.port, self.viser_port = free_port(), free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", SCRIPT, str(self.port), str(self.viser_port), str(scenario_dir),
+             str(data_dir)],
+            cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                out, err = self.proc.communicate()
+                pytest.fail(f"serve() exited early ({self.proc.returncode}):\n{out}\n{err}")
+            try:
+                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
+                    return
+            except httpx.TransportError:
+                pass
+            time.sleep(0.1)
+        self.proc.kill()
+        pytest.fail("serve() did not answer within 60 s")
+
+    def stop(self, sig: int = signal.SIGTERM) -> tuple[int, str, str]:
+        self.proc.send_signal(sig)
+        try:
+            out, err = self.proc.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, err = self.proc.communicate()
+            pytest.fail(f"serve() did not stop on signal {sig}:\n{out}\n{err}")
+        return self.proc.returncode, out, err
+
+
+def _port_is_free(port: int) -> bool:
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def test_binds_localhost_by_default():
+    assert inspect.signature(serve).parameters["host"].default == "127.0.0.1"
+
+
+@pytest.mark.slow
+def test_runs_survive_a_restart_and_signals_stop_it_cleanly(tmp_path, scenario_dir):
+    data = tmp_path / "data"
+    first = Served(scenario_dir, data, tmp_path)
+    health = httpx.get(first.url + "/api/health").json()
+    assert health["session_scenario"] == "paper-single-left"
+    # the done-when line: curl -X POST localhost:8000/api/runs -d '{"name": "paper-single-left"}'
+    r = httpx.post(first.url + "/api/runs", content=b'{"name": "paper-single-left"}',
+                   headers={"content-type": "application/x-www-form-urlencoded"})
+    assert r.status_code == 201, r.text
+    run = r.json()
+    assert [e["type"] for e in run["events"]] == ["detect", "activate", "leave_cone", "complete", "arrive"]
+    csv_before = httpx.get(f"{first.url}/api/runs/{run['id']}/trajectory?format=csv").text
+    assert csv_before.startswith("t,x,y,z,vx,vy,vz,roll,pitch,yaw,speed,yaw_rate,mode,obstacle,alpha,beta,e,")
+    live = httpx.get(first.url + "/api/session").json()
+    assert live["playing"] and live["t"] > 0  # serve() plays the live session
+
+    code, out, err = first.stop(signal.SIGTERM)
+    assert code == 0, err
+    assert "API and page: http://127.0.0.1:" in out and "stopped" in out
+    assert "stray threads: []" in out
+    assert _port_is_free(first.port) and _port_is_free(first.viser_port)
+    assert (data / "runs.sqlite3").is_file()
+
+    second = Served(scenario_dir, data, tmp_path)
+    assert httpx.get(f"{second.url}/api/runs/{run['id']}").json() == run
+    assert httpx.get(second.url + "/api/runs").json()[0]["id"] == run["id"]
+    # nothing cached after a restart: the run replays, sample for sample
+    assert httpx.get(f"{second.url}/api/runs/{run['id']}/trajectory?format=csv").text == csv_before
+    code, out, err = second.stop(signal.SIGINT)
+    assert code == 0, err
+    assert "stray threads: []" in out and "Traceback" not in err
+    assert _port_is_free(second.port) and _port_is_free(second.viser_port)
+
+
+@pytest.mark.slow
+def test_a_port_in_use_is_one_clear_error(tmp_path, scenario_dir):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        viser_port = free_port()
+        proc = subprocess.run(
+            [sys.executable, "-c", "import sys; from quadavoid_app.cli import main; sys.exit(main())",
+             "serve", "--port", str(port), "--viser-port", str(viser_port),
+             "--scenarios", str(scenario_dir), "--data", str(tmp_path / "data")],
+            cwd=tmp_path, capture_output=True, text=True, timeout=60,
+        )
+    assert proc.returncode != 0
+    assert proc.stderr.strip().splitlines() == [f"quadavoid: error: could not listen on 127.0.0.1:{port} "
+                                                "(Address already in use)"], proc.stderr
+    assert _port_is_free(viser_port)  # nothing else was left listening
