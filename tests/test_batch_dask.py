@@ -49,3 +49,19 @@ def test_a_failing_run_on_a_worker_is_recorded(cluster, plan):
     assert [r["error"] is not None for r in result.rows] == [False, True, False, False]
     local = run_batch(plan.runs[:4], threads=1, grid_keys=plan.grid_keys)
     assert result.rows[0] == local.rows[0] and result.rows[2:] == local.rows[2:]
+
+
+def test_api_jobs_on_the_cluster_equal_in_process(cluster, plan, tmp_path):
+    import time
+
+    from quadavoid_app.batch.jobs import TERMINAL, JobManager
+
+    with JobManager(tmp_path / "runs.sqlite3", scenario_dir=SCENARIOS,
+                    scheduler=cluster.scheduler_address) as jobs:
+        job = jobs.submit(plan.description)
+        end = time.monotonic() + 60
+        while jobs.get(job["id"], rows=False)["status"] not in TERMINAL and time.monotonic() < end:
+            time.sleep(0.05)
+        done = jobs.get(job["id"])
+    assert done["status"] == "done"
+    assert done["rows"] == list(run_batch(plan, threads=2).rows)
