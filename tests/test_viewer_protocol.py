@@ -196,3 +196,24 @@ def test_two_browsers_at_once_and_a_reconnect_get_the_whole_scene(live):
         assert expected | {"/obstacles/late", "/obstacles/late/boundary"} <= created
     finally:
         c.close()
+
+
+def test_a_refused_drag_is_said_and_the_gizmo_goes_back(live):
+    session, viewer = live
+    browser = Browser(viewer.url)
+    try:
+        browser.messages(0.7)
+        target = session.scenario.target
+        inside_o1 = [8.5, 15.0, 10.0]
+        browser.send({"type": "TransformControlsDragStartMessage", "name": "/target", "owner": ""})
+        browser.send({"type": "TransformControlsUpdateMessage", "name": "/target",
+                      "wxyz": [1.0, 0.0, 0.0, 0.0], "position": inside_o1, "owner": ""})
+        browser.send({"type": "TransformControlsDragEndMessage", "name": "/target", "owner": ""})
+        messages = browser.messages(1.0)
+        assert session.scenario.target == target
+        back = [m for m in messages if m["type"] == "SetPositionMessage" and m.get("name") == "/target"]
+        assert back and tuple(back[-1]["position"]) == pytest.approx(target)
+        assert any(m["type"] == "NotificationShowMessage" and "boundary sphere" in str(m) for m in messages)
+        assert "target" in viewer.panel.status.content and "boundary sphere" in viewer.panel.status.content
+    finally:
+        browser.close()

@@ -104,6 +104,7 @@ class ControlPanel:
         self._lock = threading.Lock()
         self._status: tuple[str, float] | None = None
         self._status_shown: str | None = None
+        self._notified: tuple[str, float] | None = None
         self._scan_requested = True
         self._select_request: str | None = None
         self._version: int | None = None
@@ -203,10 +204,16 @@ class ControlPanel:
     # --- messages -----------------------------------------------------------------
 
     def report(self, message: str, client: viser.ClientHandle | None = None) -> None:
-        """Show ``message`` on the status line for a few seconds (any thread)."""
+        """Show ``message`` on the status line for a few seconds (any thread), and
+        as a notification to ``client`` unless it was just told the same."""
+        now = time.monotonic()
         with self._lock:
-            self._status = (message, time.monotonic())
-        if client is not None:
+            self._status = (message, now)
+            repeat = self._notified is not None and self._notified[0] == message \
+                and now - self._notified[1] < _STATUS_SECONDS
+            if client is not None and not repeat:
+                self._notified = (message, now)
+        if client is not None and not repeat:
             try:
                 client.add_notification("quadavoid", message, auto_close_seconds=6.0, color="red")
             except Exception:  # a client that just left

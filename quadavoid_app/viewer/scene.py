@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from ..errors import QuadavoidError
+from ..errors import NotFound, QuadavoidError
 from ..session import LiveSession, ObstacleView, SessionState
 from .meshes import unit_circle_segments, unit_wedge, vehicle_mesh
 
@@ -227,15 +227,16 @@ class SceneView:
     Args:
         server: The viser server whose scene is drawn.
         session: The session that drags and edits are sent to.
-        on_error: Called with a one-line message when an edit from the scene
-            is refused (for example a target dragged into a boundary sphere).
+        on_error: Called with a one-line message, and the browser to tell if
+            any, when an edit from the scene is refused (for example a target
+            dragged into a boundary sphere).
     """
 
     def __init__(self, server: viser.ViserServer, session: LiveSession,
-                 on_error: Callable[[str], None] | None = None) -> None:
+                 on_error: Callable[[str, viser.ClientHandle | None], None] | None = None) -> None:
         self._server = server
         self._session = session
-        self._on_error = on_error or (lambda msg: None)
+        self._on_error = on_error or (lambda msg, client: None)
         self._scene = server.scene
         self._drag_lock = threading.Lock()
         self._dragging: dict[str, float] = {}
@@ -352,10 +353,8 @@ class SceneView:
     # --- drags (viser's thread pool) ------------------------------------------------
 
     def _mark_drag(self, name: str, phase: str) -> None:
-        with self._drag_lock:
-            if phase == "end":
-                self._dragging.pop(name, None)
-            else:
+        if phase != "end":  # the end is marked by _end_drag, once its edit is applied
+            with self._drag_lock:
                 self._dragging[name] = time.monotonic()
 
     def _end_drag(self, name: str, version: int) -> None:
@@ -383,42 +382,41 @@ class SceneView:
                 return False
             return True
 
+    def _drag(self, event: viser.TransformControlsEvent,
+              apply: Callable[[float, float], SessionState]) -> None:
+        """One drag event of a gizmo: send its (x, y) to the session, keep the height."""
+        name = event.target.name
+        self._mark_drag(name, event.phase)
+        if event.phase == "start":
+            return
+        x, y = (float(c) for c in event.target.position[:2])
+        version = self._session.state().version
+        try:
+            version = apply(x, y).version
+        except QuadavoidError as exc:
+            # Said on the status line at every refused move, to the dragging browser once at the end.
+            self._on_error(f"⚠ {exc}", event.client if event.phase == "end" else None)
+        if event.phase == "end":
+            self._end_drag(name, version)
+
     def _make_obstacle_drag(self, obstacle_id: str) -> Callable[[viser.TransformControlsEvent], None]:
-        def on_drag(event: viser.TransformControlsEvent) -> None:
-            name = event.target.name
-            if event.phase == "start":
-                self._mark_drag(name, "start")
-                return
-            self._mark_drag(name, "update")
-            x, y = (float(c) for c in event.target.position[:2])
-            version = self._session.state().version
+        def apply(x: float, y: float) -> SessionState:
             try:
                 z = self._session.scenario.obstacle(obstacle_id).position[2]
-                version = self._session.set_obstacle(obstacle_id, position=(x, y, z)).version
             except KeyError:
-                pass  # removed while being dragged
-            except QuadavoidError as exc:
-                self._on_error(f"{obstacle_id}: {exc}")
-            if event.phase == "end":
-                self._end_drag(name, version)
+                raise NotFound("obstacle", obstacle_id) from None  # removed while being dragged
+            return self._session.set_obstacle(obstacle_id, position=(x, y, z))
+
+        def on_drag(event: viser.TransformControlsEvent) -> None:
+            self._drag(event, apply)
 
         return on_drag
 
     def _on_target_drag(self, event: viser.TransformControlsEvent) -> None:
-        name = event.target.name
-        if event.phase == "start":
-            self._mark_drag(name, "start")
-            return
-        self._mark_drag(name, "update")
-        x, y = (float(c) for c in event.target.position[:2])
-        version = self._session.state().version
-        try:
-            z = self._session.scenario.target[2]
-            version = self._session.set_target((x, y, z)).version
-        except QuadavoidError as exc:
-            self._on_error(f"target: {exc}")
-        if event.phase == "end":
-            self._end_drag(name, version)
+        def apply(x: float, y: float) -> SessionState:
+            return self._session.set_target((x, y, self._session.scenario.target[2]))
+
+        self._drag(event, apply)
 
     def _place_gizmo(self, gizmo: viser.TransformControlsHandle, position: tuple[float, float, float],
                      version: int) -> None:
