@@ -390,3 +390,24 @@ def test_plots_update_with_the_trajectory(multi):
     assert len(panel.plot_angles.data) == 4
     for data in (panel.plot_speed.data, panel.plot_rate.data, panel.plot_angles.data):
         assert all(np.isfinite(a).all() for a in data)
+
+
+def test_a_scenario_without_obstacles(scenario_dir):
+    from dataclasses import replace
+
+    session = LiveSession(replace(load_scenario("paper-single-left", scenario_dir), obstacles=()))
+    viewer = Viewer(session, port=free_port(), scenario_dir=scenario_dir)
+    viewer.start()
+    try:
+        _step(session, viewer, 2.0)
+        assert viewer.scene.obstacles == {}
+        assert not viewer.scene.tangents.visible and not viewer.scene.tracked_tangent.visible
+        assert viewer.panel.selected.options == (TARGET,)
+        plot = viewer.panel.plot_distance
+        assert len(plot.series) == len(plot.data) == 3  # t, D_active, D_detect
+        _click(viewer.panel.remove_button)  # nothing to remove: said, not crashed
+        assert viewer.wait_drawn()
+        _wait(lambda: "cannot be removed" in viewer.panel.status.content)
+    finally:
+        viewer.stop()
+        session.stop()

@@ -161,7 +161,7 @@ class ControlPanel:
                 title="α against β [deg]", scales=x_scale, aspect=2.0)
             self.plot_distance = gui.add_uplot(empty, (uplot.Series(label="t [s]"), uplot.Series(label="Dt")),
                                                title="Dt [m]", scales=x_scale, aspect=2.0)
-        self._distance_series: tuple[str, ...] = ()
+        self._distance_series: tuple[str, ...] | None = None
 
         with gui.add_folder("Controller"):
             self.controller: dict[str, viser.GuiSliderHandle[float]] = {}
@@ -251,6 +251,7 @@ class ControlPanel:
             self.report(f"Loaded {name}")
         except QuadavoidError as exc:
             self._fail(exc, event)
+            self.request_scan()  # puts the picker back on the scenario that is loaded
 
     def _on_save(self, event: viser.GuiEvent) -> None:
         name = self.save_name.value.strip()
