@@ -264,18 +264,46 @@ function renderFigures(run, scenario, traj) {
     legend: { orientation: "h", y: -0.2 },
   }, PLOT_CONFIG);
 
+  // Path in 3D, with each obstacle's outline and boundary circle at its height.
+  const ring = (cx, cy, cz, r) => {
+    const n = 64;
+    const a = Array.from({ length: n + 1 }, (_, i) => (2 * Math.PI * i) / n);
+    return { x: a.map((v) => cx + r * Math.cos(v)), y: a.map((v) => cy + r * Math.sin(v)), z: a.map(() => cz) };
+  };
+  const rings = [];
+  obstacles.forEach((ob, j) => {
+    const color = OBSTACLE_COLORS[j % OBSTACLE_COLORS.length];
+    const [x, y, z] = ob.position;
+    rings.push({ ...ring(x, y, z, ob.radius), type: "scatter3d", mode: "lines", name: ob.id,
+      line: { color, width: 6 }, legendgroup: ob.id });
+    rings.push({ ...ring(x, y, z, ob.radius + rVehicle), type: "scatter3d", mode: "lines",
+      name: `${ob.id} boundary`, line: { color, width: 2, dash: "dash" }, legendgroup: ob.id,
+      showlegend: false });
+  });
+  const zs = col("z").filter((v) => v !== null);
+  const zmid = zs.reduce((a, b) => a + b, 0) / Math.max(1, zs.length);
+  const span = (values) => {
+    const v = values.filter((u) => u !== null);
+    return Math.max(1e-6, Math.max(...v) - Math.min(...v));
+  };
+  const allX = [...col("x"), ...obstacles.flatMap((o) => [o.position[0] - o.radius, o.position[0] + o.radius])];
+  const allY = [...col("y"), ...obstacles.flatMap((o) => [o.position[1] - o.radius, o.position[1] + o.radius])];
+  const sx = span(allX), sy = span(allY), smax = Math.max(sx, sy);
   Plotly.react("plot-path3d", [
     { x: col("x"), y: col("y"), z: col("z"), type: "scatter3d", mode: "lines", name: "path",
-      line: { color: "#1f77b4", width: 4 } },
-    { x: obstacles.map((o) => o.position[0]), y: obstacles.map((o) => o.position[1]),
-      z: obstacles.map((o) => o.position[2]), type: "scatter3d", mode: "markers+text", name: "obstacles",
-      text: obstacles.map((o) => o.id), marker: { size: 5, color: "#8c564b" } },
+      line: { color: "#1f77b4", width: 5 } },
+    ...rings,
+    { x: [scenario.start.position[0]], y: [scenario.start.position[1]], z: [scenario.start.position[2]],
+      type: "scatter3d", mode: "markers", name: "start S", marker: { size: 4, color: "#1f77b4" } },
     { x: [scenario.target.position[0]], y: [scenario.target.position[1]], z: [scenario.target.position[2]],
       type: "scatter3d", mode: "markers", name: "target T", marker: { size: 5, color: "#2ca02c" } },
   ], {
     title: { text: "Path in 3D", font: { size: 14 } }, margin: { l: 0, r: 0, t: 40, b: 0 },
+    legend: { orientation: "h", y: 0 },
     scene: { xaxis: { title: { text: "x [m]" } }, yaxis: { title: { text: "y [m]" } },
-      zaxis: { title: { text: "z [m]" } }, aspectmode: "data" },
+      zaxis: { title: { text: "z [m]" }, range: [zmid - 3, zmid + 3] },
+      aspectmode: "manual", aspectratio: { x: sx / smax, y: sy / smax, z: 0.3 },
+      camera: { eye: { x: -0.9, y: -1.1, z: 0.7 } } },
   }, PLOT_CONFIG);
 
   // Dt to each obstacle against its boundary radius, D_detect and D_active.
@@ -323,6 +351,7 @@ function renderFigures(run, scenario, traj) {
     { x: t, y: col("yaw"), type: "scatter", mode: "lines", name: "yaw", yaxis: "y2" },
   ], timeLayout("Attitude", "roll, pitch [deg]", events, {
     yaxis2: { title: { text: "yaw [deg]" }, overlaying: "y", side: "right" },
+    margin: { l: 55, r: 60, t: 40, b: 45 },
   }), PLOT_CONFIG);
 }
 
