@@ -2,10 +2,11 @@
 
 Loads the page, waits for the scene, takes a screenshot (left in
 test-artifacts/viewer.png), checks that the canvas shows the scene and not an
-empty page, then drags an obstacle's gizmo arrow with the mouse and checks
-that the session's obstacle moved. To find the arrow on screen the test puts
-the browser's camera at a known pose and projects the arrow with the pose,
-field of view and canvas size the browser reports back.
+empty page, downloads the trajectory with the panel's button, then drags an
+obstacle's gizmo arrow with the mouse and checks that the session's obstacle
+moved. To find the arrow on screen the test puts the browser's camera at a
+known pose and projects the arrow with the pose, field of view and canvas
+size the browser reports back.
 """
 
 from __future__ import annotations
@@ -73,7 +74,7 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, serv
     session.step(600)  # 6 s: avoiding O1, all three cones drawn
     viewer.panel.vehicle_scale.value = 3.0
     assert viewer.wait_drawn()
-    page = browser.new_page(viewport={"width": 1200, "height": 760})
+    page = browser.new_page(viewport={"width": 1200, "height": 760}, accept_downloads=True)
     try:
         page.goto(viewer.url)
         page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
@@ -97,6 +98,14 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, serv
         # Somewhere a boundary sphere shows the colour of its state (tracked: red).
         red = np.array(STATE_COLORS["tracked"]) / 255.0
         assert (np.abs(canvas - red).max(axis=2) < 0.25).sum() > 50
+
+        # The download button hands the browser the trajectory as a CSV file.
+        with page.expect_download(timeout=15_000) as download:
+            page.get_by_text("Download trajectory (CSV)").click()
+        csv_text = open(download.value.path(), encoding="utf-8").read()
+        assert download.value.suggested_filename == "paper-multi-18-24-trajectory.csv"
+        assert csv_text.startswith("t,x,y,z,")
+        assert len(csv_text.splitlines()) == len(session.trajectory()) + 1
 
         # A known camera: above and south of O3, looking at it.
         o3 = np.array(session.scenario.obstacle("O3").position)
