@@ -97,9 +97,10 @@ class Viewer:
         self.panel = ControlPanel(self.server, self.session, self._dir)
         self.scene = SceneView(self.server, self.session, on_error=self.panel.report)
         self.server.on_client_connect(self._on_connect)
-        self._latest = self.session.state()
-        self.draw(self._latest, panel=True)
         self._unsubscribe = self.session.subscribe(self._on_state)
+        self._on_state(self.session.state())
+        assert self._latest is not None
+        self.draw(self._latest, panel=True)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="quadavoid-viewer", daemon=True)
         self._thread.start()
