@@ -28,11 +28,14 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor
 from concurrent.futures import wait as wait_futures
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..core import Fleet, gain_bounds
 from ..errors import InvalidInput
 from .spec import BatchPlan, RunSpec
+
+if TYPE_CHECKING:
+    from .aggregate import Aggregate
 
 __all__ = [
     "ROW_METRICS",
@@ -185,7 +188,7 @@ class BatchResult:
         """Column order of the rows."""
         return row_columns(self.grid_keys)
 
-    def aggregate(self):  # -> Aggregate (import kept local: aggregate imports nothing from here)
+    def aggregate(self) -> Aggregate:
         """Counts, success rate and percentiles of the rows."""
         from .aggregate import aggregate
 
@@ -197,8 +200,9 @@ def _blocks(runs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
 
 
 def _auto_block(n_runs: int, workers: int) -> int:
-    # about eight blocks per worker balances the load; 64 runs bounds a block's flight
-    return max(1, min(64, math.ceil(n_runs / (8 * max(1, workers)))))
+    # at the end one worker may wait for another's last block: about sixteen blocks per
+    # worker, of at most 32 runs (a few tenths of a second), keep that wait short
+    return max(1, min(32, math.ceil(n_runs / (16 * max(1, workers)))))
 
 
 def _run_local(runs: Sequence[RunSpec], threads: int, block: int | None, cancel: threading.Event,
@@ -282,8 +286,8 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         scheduler: Address of a Dask scheduler (``tcp://host:8786``) or a
             ``distributed.Client``; None flies in this process.
         threads: Threads in this process (default: one per core).
-        block: Runs per block (per Dask task); default about eight blocks per
-            worker thread, at most 64 runs.
+        block: Runs per block (per Dask task); default about sixteen blocks
+            per worker thread, at most 32 runs.
         progress: Called with (runs done, runs total) after each block, in
             the calling thread.
         cancel: Set it to stop: blocks in flight stop at their next slice,
