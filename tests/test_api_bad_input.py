@@ -322,3 +322,16 @@ def test_oversized_streamed_body_is_413(client):
     r = client.post("/api/runs", content=chunks(), headers={"content-type": "application/json"})
     assert r.status_code == 413
     assert client.post("/api/runs", json={"name": "paper-single-left"}).status_code == 201
+
+
+def test_values_limit_counts_the_distance_columns(client):
+    far = {"name": "far", "start": {"position": [0, 0, 10]}, "target": {"position": [5000, 0, 10]},
+           "obstacles": [{"id": f"O{i}", "position": [100 + 60 * i, 3, 10], "radius": 3} for i in range(64)],
+           "sim": {"duration": 600, "log_rate": 100}}
+    # 60001 samples x (26 columns + 64 distances) is over the 3M values of the default limits
+    _assert_422(client.post("/api/runs", json={"scenario": far}), "scenario.sim.log_rate")
+    far["sim"]["log_rate"] = 50
+    run = client.post("/api/runs", json={"scenario": far}).json()
+    assert run["outcome"] == "timeout"
+    _assert_422(client.get(f"/api/runs/{run['id']}/trajectory?rate=100"), "rate")
+    assert client.get(f"/api/runs/{run['id']}/trajectory?format=csv&rate=10").status_code == 200

@@ -79,6 +79,8 @@ class LimitsPublic(_Response):
     max_duration: float = Field(description="Longest simulated duration [s].")
     max_steps: int = Field(description="Most physics steps (duration / dt) in one run or step request.")
     max_samples: int = Field(description="Most trajectory samples in one run or export.")
+    max_values: int = Field(description="Most numbers, samples x (columns + obstacles), in one run "
+                                        "or export.")
     max_rate: float = Field(description="Highest trajectory sampling rate [Hz].")
 
 

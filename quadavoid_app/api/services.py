@@ -21,7 +21,7 @@ from typing import Any, Literal
 
 from fastapi.responses import JSONResponse, Response
 
-from ..core import LIMITS, Scenario, Trajectory, check_name, simulate
+from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory, check_name, simulate
 from ..errors import InvalidInput, NotFound
 from ..export import trajectory_csv, trajectory_json
 from ..scenario_io import (
@@ -59,7 +59,10 @@ class ApiLimits:
     max_steps: int = 3_000_000
     """Most physics steps in one headless run or one step request (about 1 s of CPU)."""
     max_samples: int = 100_000
-    """Most trajectory samples in one run or export (bounds memory: about 25 MB)."""
+    """Most trajectory samples in one run or export."""
+    max_values: int = 3_000_000
+    """Most numbers (samples x (columns + obstacles)) in one run's log or one export:
+    about 25 MB of memory, 30 MB of CSV, a second to write."""
     max_concurrent_runs: int = 2
     """Headless runs computing at once; more wait their turn."""
     max_session_step_rate: float = 10_000.0
@@ -156,12 +159,19 @@ class HeadlessRunner:
                 "raise sim.dt or shorten sim.duration",
             )
         samples = steps // sc.sim.log_every + 1
-        if samples > self.limits.max_samples:
-            raise InvalidInput(
-                f"{p}sim.log_rate",
-                f"gives {samples} trajectory samples, more than the limit of {self.limits.max_samples}",
-            )
+        self.check_size(samples, len(sc.obstacles), f"{p}sim.log_rate")
         return sc
+
+    def check_size(self, samples: int, n_obstacles: int, field: str = "rate") -> None:
+        """Refuse a trajectory of ``samples`` rows (and a distance column per obstacle) over the limits."""
+        values = samples * (len(TRAJECTORY_COLUMNS) + n_obstacles)
+        if samples > self.limits.max_samples or values > self.limits.max_values:
+            raise InvalidInput(
+                field,
+                f"gives {samples} trajectory samples ({values} values), more than the limit of "
+                f"{self.limits.max_samples} samples or {self.limits.max_values} values; "
+                "ask for a lower rate",
+            )
 
     def _simulate(self, sc: Scenario):
         with self._slots:
@@ -190,10 +200,7 @@ class HeadlessRunner:
                                            f"(1/dt for this run)")
             every = max(1, round(min(1.0 / dt / rate, 1e9)))  # a tiny rate gives one sample
         end = run.result.get("end_time") or sc.sim.duration
-        samples = int(end / (every * dt)) + 1
-        if samples > self.limits.max_samples:
-            raise InvalidInput("rate", f"gives {samples} samples for this run, more than the limit of "
-                                       f"{self.limits.max_samples}; ask for a lower rate")
+        self.check_size(int(end / (every * dt)) + 1, len(sc.obstacles))
         key = (run.id, every)
         traj = self._recall(key)
         if traj is None:

@@ -31,6 +31,7 @@ def read_health(session: SessionDep, store: StoreDep, settings: SettingsDep) -> 
             "max_duration": LIMITS.max_duration,
             "max_steps": lim.max_steps,
             "max_samples": lim.max_samples,
+            "max_values": lim.max_values,
             "max_rate": LIMITS.max_log_rate,
         },
     }

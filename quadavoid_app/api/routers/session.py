@@ -170,8 +170,6 @@ def read_trajectory(
             raise InvalidInput("rate", f"must not exceed the logged rate of {logged:g} Hz")
         every = max(1, round(min(logged / rate, 1e9)))  # a tiny rate gives one sample
     traj = every_nth(traj, every)
-    if len(traj) > runner.limits.max_samples:
-        raise InvalidInput("rate", f"gives {len(traj)} samples, more than the limit of "
-                                   f"{runner.limits.max_samples}; ask for a lower rate")
+    runner.check_size(len(traj), len(traj.obstacle_ids))
     return trajectory_response(traj, fmt, logged / every, filename=f"{sc.name}-live",
                                extra={"scenario": sc.name})
