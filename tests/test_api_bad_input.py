@@ -243,6 +243,7 @@ def test_unknown_names_and_ids_are_404(client, method, url, body):
     ("PATCH", "/api/session/controller", {"gain": 1}, "body.gain"),
     ("POST", "/api/session/load", {}, "body"),
     ("POST", "/api/session/load", {"scenario": _with("sim.dt", 0.00001)}, "scenario.sim.dt"),
+    ("POST", "/api/session/load", {"scenario": _with("sim.log_rate", 500)}, "scenario.sim.log_rate"),
 ])
 def test_bad_bodies_are_422_naming_the_field(client, session, method, url, body, field):
     before = session.scenario

@@ -14,7 +14,8 @@ from ..session import LiveSession
 from ..store import RunStore
 from .errors import install_error_handlers
 from .middleware import BodyGuard
-from .routers import health, pages, runs, scenarios, session
+from .routers import health, pages, runs, scenarios
+from .routers import session as session_routes
 from .services import ApiLimits, ApiSettings, HeadlessRunner
 
 __all__ = ["create_app", "default_static_dir"]
@@ -51,7 +52,7 @@ def default_static_dir() -> Path:
 
 
 def create_app(
-    live: LiveSession,
+    session: LiveSession,
     *,
     scenario_dir: str | os.PathLike[str],
     store: RunStore,
@@ -60,10 +61,10 @@ def create_app(
     limits: ApiLimits | None = None,
     static_dir: str | os.PathLike[str] | None = None,
 ) -> FastAPI:
-    """The API and landing page on ``live``.
+    """The API and landing page on the live ``session``.
 
     Args:
-        live: The live session (shared with the viewer).
+        session: The live session (shared with the viewer).
         scenario_dir: The scenarios folder; the only place files are written.
         store: Where headless runs are kept.
         viewer_url: The viewer's address, linked from the page and /api/health.
@@ -76,7 +77,7 @@ def create_app(
         limits = replace(limits, max_body=int(max_body))
     settings = ApiSettings(
         scenario_dir=Path(scenario_dir), viewer_url=viewer_url, limits=limits,
-        session_max_obstacles=int(getattr(live, "_max_obstacles", 32)),
+        session_max_obstacles=int(getattr(session, "_max_obstacles", 32)),
     )
     app = FastAPI(
         title="quadavoid",
@@ -89,7 +90,7 @@ def create_app(
             {"name": "session", "description": "The live session shown in the viewer."},
         ],
     )
-    app.state.session = live
+    app.state.session = session
     app.state.store = store
     app.state.runner = HeadlessRunner(store, limits)
     app.state.settings = settings
@@ -97,7 +98,7 @@ def create_app(
 
     install_error_handlers(app)
     app.add_middleware(BodyGuard, max_body=limits.max_body)
-    for module in (health, scenarios, runs, session, pages):
+    for module in (health, scenarios, runs, session_routes, pages):
         app.include_router(module.router)
     if app.state.static_dir.is_dir():
         app.mount("/static", StaticFiles(directory=app.state.static_dir), name="static")

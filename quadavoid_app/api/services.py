@@ -67,6 +67,9 @@ class ApiLimits:
     """Headless runs computing at once; more wait their turn."""
     max_session_step_rate: float = 10_000.0
     """Largest 1/dt in the live session in [Hz], so real time at 10x stays affordable."""
+    max_session_log_rate: float = 200.0
+    """Highest sampling rate of the live session's trajectory in [Hz]: it keeps up to
+    15 minutes of flight in memory."""
     max_scenarios: int = 1000
     """Most files in the scenarios folder."""
     trajectory_cache: int = 16

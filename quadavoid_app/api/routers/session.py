@@ -46,6 +46,9 @@ def _check_live(sc: Scenario, limits: ApiLimits, prefix: str) -> None:
     if 1.0 / sc.sim.dt > limits.max_session_step_rate:
         raise InvalidInput(f"{p}sim.dt", f"must be at least {1.0 / limits.max_session_step_rate:g} s "
                                          "in the live session")
+    if sc.sim.log_rate > limits.max_session_log_rate:
+        raise InvalidInput(f"{p}sim.log_rate", f"must be at most {limits.max_session_log_rate:g} Hz "
+                                               "in the live session")
 
 
 @router.get("", summary="Live state: t, mode, pose, guidance, obstacles, events", **_STATE)
