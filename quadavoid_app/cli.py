@@ -9,8 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn, Sequence
+from typing import Any, NoReturn
 
 from . import __version__
 from .errors import InvalidInput, QuadavoidError
@@ -88,7 +89,8 @@ def _summary(result: Any) -> str:
     lines.append(f"  min clearance {clear:.4f} m" if clear is not None else "  no obstacles")
     lines.append(f"  path length   {d['path_length']:.2f} m")
     if "max_speed" in d:
-        lines.append(f"  max speed     {d['max_speed']:.2f} m/s, max yaw rate {d['max_yaw_rate_deg']:.1f} deg/s")
+        lines.append(f"  max speed     {d['max_speed']:.2f} m/s, "
+                     f"max yaw rate {d['max_yaw_rate_deg']:.1f} deg/s")
     lines.append("  events:")
     lines.append(f"  {'t [s]':>8}  {'type':<11} {'obstacle':<8} detail")
     lines.extend(_format_event(e) for e in result.events)

@@ -16,8 +16,9 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -75,6 +76,10 @@ class SessionState:
     scenario: str
     version: int
     """Bumped by every edit, load and reset: redraw what depends on the scene."""
+    epoch: int
+    """Bumped by load and reset only: the flight started afresh."""
+    seq: int
+    """Increases with every snapshot: of two states, the larger seq is the newer."""
     t: float
     """Simulated time in [s]."""
     playing: bool
@@ -126,7 +131,8 @@ class SessionState:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready view, angles in degrees (``_deg`` fields)."""
         return {
-            "scenario": self.scenario, "version": self.version, "t": round(self.t, 4),
+            "scenario": self.scenario, "version": self.version, "epoch": self.epoch,
+            "seq": self.seq, "t": round(self.t, 4),
             "playing": self.playing, "time_scale": self.time_scale, "mode": self.mode,
             "outcome": self.outcome, "position": list(self.position),
             "velocity": list(self.velocity),
@@ -185,6 +191,8 @@ class LiveSession:
         self._playing = False
         self._time_scale = 1.0
         self._version = 0
+        self._epoch = 0
+        self._seq = 0
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._load(validate(scenario))
@@ -200,12 +208,14 @@ class LiveSession:
             log_capacity=max(4, 2 * scenario.sim.control_every // scenario.sim.log_every + 2),
             event_capacity=64, max_obstacles=self._max_obstacles,
         )
-        self._chunks: list[np.ndarray] = []
-        self._dist_chunks: list[np.ndarray] = []
+        self._fleet.observe()
+        self._samples = np.empty((256, L.N_LG))
+        self._dists = np.full((256, self._max_obstacles), np.nan)
         self._n_samples = 0
         self._events: list[Event] = []
         self._sim_debt = 0.0
         self._version += 1
+        self._epoch += 1
 
     @property
     def scenario(self) -> Scenario:
@@ -240,7 +250,8 @@ class LiveSession:
                 distance=float(of[L.OF_DT]), bearing=float(of[L.OF_PSI_MO]),
                 alpha=float(of[L.OF_ALPHA]), beta=float(of[L.OF_BETA]),
                 state=L.OBSTACLE_STATE_NAMES[int(oi[L.OI_STATE])],
-                group=int(oi[L.OI_GROUP]), colliding=bool(oi[L.OI_COLLIDING]),
+                group=int(oi[L.OI_GROUP]),
+                colliding=bool(of[L.OF_DT] < sc.vehicle.radius + ob.radius),
             ))
         track = int(ci[L.CI_TRACK])
         mode = int(ci[L.CI_MODE])
@@ -248,8 +259,10 @@ class LiveSession:
         focus = int(ci[L.CI_FOCUS])
         outcome = f.outcome(0)
         roll, pitch, yaw = float(x[L.X_PHI]), float(x[L.X_THETA]), float(x[L.X_PSI])
+        self._seq += 1
         return SessionState(
-            scenario=sc.name, version=self._version, t=f.time(0), playing=self._playing,
+            scenario=sc.name, version=self._version, epoch=self._epoch, seq=self._seq,
+            t=f.time(0), playing=self._playing,
             time_scale=self._time_scale, mode=L.MODE_NAMES[mode],
             outcome=outcome.value if outcome else None,
             position=(float(x[L.X_X]), float(x[L.X_Y]), float(x[L.X_Z])),
@@ -271,18 +284,55 @@ class LiveSession:
                           float(cf[L.CF_W4])),
         )
 
-    def trajectory(self) -> Trajectory:
-        """The flown trajectory since the last load or reset (bounded by ``history``)."""
+    def trajectory(self, since: float | None = None) -> Trajectory:
+        """The flown trajectory since the last load or reset (bounded by ``history``).
+
+        Args:
+            since: Only the samples at or after this simulated time [s].
+        """
         with self._lock:
             ids = tuple(o.id for o in self._scenario.obstacles)
-            if not self._chunks:
-                return Trajectory(np.zeros((0, L.N_LG)), np.zeros((0, len(ids))), ids)
-            m = len(ids)
-            samples = np.concatenate(self._chunks)
-            dists = np.concatenate([d[:, :m] if d.shape[1] >= m else
-                                    np.pad(d, ((0, 0), (0, m - d.shape[1])), constant_values=np.nan)
-                                    for d in self._dist_chunks])
-            return Trajectory(samples, dists, ids)
+            n = self._n_samples
+            start = 0
+            if since is not None and n:
+                start = int(np.searchsorted(self._samples[:n, L.LG_T], since, side="left"))
+            return Trajectory(self._samples[start:n].copy(),
+                              self._dists[start:n, :len(ids)].copy(), ids)
+
+    def _append_samples(self, samples: np.ndarray, dists: np.ndarray) -> None:
+        k = len(samples)
+        n = self._n_samples
+        limit = max(1, int(self._history * self._scenario.sim.log_rate))
+        if n + k > limit:
+            # drop the oldest quarter at once, so that shifting is rare
+            drop = max(n + k - limit, limit // 4)
+            drop = min(drop, n)
+            self._samples[: n - drop] = self._samples[drop:n]
+            self._dists[: n - drop] = self._dists[drop:n]
+            n -= drop
+        if n + k > len(self._samples):
+            cap = max(2 * len(self._samples), n + k)
+            grown = np.empty((cap, L.N_LG))
+            grown[:n] = self._samples[:n]
+            self._samples = grown
+            grown_d = np.full((cap, self._max_obstacles), np.nan)
+            grown_d[:n] = self._dists[:n]
+            self._dists = grown_d
+        self._samples[n:n + k] = samples
+        self._dists[n:n + k] = np.nan
+        self._dists[n:n + k, :dists.shape[1]] = dists
+        self._n_samples = n + k
+
+    def _remap_distances(self, old_ids: list[str], new_ids: list[str]) -> None:
+        """Keep each obstacle's logged distances in its column when obstacles come and go."""
+        if old_ids == new_ids or not self._n_samples:
+            return
+        n = self._n_samples
+        remapped = np.full((n, self._max_obstacles), np.nan)
+        for j, oid in enumerate(new_ids):
+            if oid in old_ids:
+                remapped[:, j] = self._dists[:n, old_ids.index(oid)]
+        self._dists[:n] = remapped
 
     # --- commands -----------------------------------------------------------------
 
@@ -347,9 +397,12 @@ class LiveSession:
         with self._lock:
             if len(new.obstacles) > self._max_obstacles:
                 raise InvalidInput("obstacles", f"the live session holds at most {self._max_obstacles}")
+            old_ids = [o.id for o in self._scenario.obstacles]
             self._fleet.set_obstacles(0, new)
             self._fleet.set_target(0, new.target)
             self._fleet.set_params(0, new)
+            self._fleet.observe()
+            self._remap_distances(old_ids, [o.id for o in new.obstacles])
             self._scenario = new
             self._version += 1
             state = self._snapshot()
@@ -409,13 +462,7 @@ class LiveSession:
         f.advance(self._scenario.sim.control_every)
         traj = f.drain_log(0)
         if len(traj):
-            self._chunks.append(traj.samples)
-            self._dist_chunks.append(traj.distances)
-            self._n_samples += len(traj)
-            limit = int(self._history * self._scenario.sim.log_rate)
-            while self._n_samples - len(self._chunks[0]) > limit:
-                self._n_samples -= len(self._chunks.pop(0))
-                self._dist_chunks.pop(0)
+            self._append_samples(traj.samples, traj.distances)
         events = f.drain_events(0)
         if events:
             self._events.extend(events)

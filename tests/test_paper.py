@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import SCENARIOS
 
 from quadavoid_app.core import simulate
 from quadavoid_app.scenario_io import load_scenario
-
-from conftest import SCENARIOS
 
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
 

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from conftest import SCENARIOS
 
 from quadavoid_app.core import simulate
 from quadavoid_app.scenario_io import load_scenario
-
-from conftest import SCENARIOS
 
 
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.json")), ids=lambda p: p.stem)

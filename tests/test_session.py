@@ -6,12 +6,11 @@ import threading
 import time
 
 import pytest
+from conftest import SCENARIOS
 
 from quadavoid_app.errors import InvalidInput, NotFound
 from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.session import LiveSession
-
-from conftest import SCENARIOS
 
 
 @pytest.fixture
@@ -42,6 +41,38 @@ def test_edit_is_seen_within_one_control_period(session):
     assert [e.type for e in st.events][-2:] == ["detect", "activate"]
 
 
+def test_paused_edit_shows_at_once(session):
+    st = session.state()
+    assert st.obstacle("O1").distance == pytest.approx(15.65, abs=0.01)  # observed at load
+    x, y, z = st.position
+    st = session.set_obstacle("O1", position=(x + 1.0, y, z))  # onto the paused vehicle
+    assert st.obstacle("O1").distance == pytest.approx(1.0)
+    assert st.obstacle("O1").colliding
+    assert st.t == 0.0
+
+
+def test_states_are_ordered_and_resets_counted(session):
+    a = session.state()
+    session.step(3)
+    b = session.state()
+    assert b.seq > a.seq and b.epoch == a.epoch
+    c = session.reset()
+    assert c.epoch == a.epoch + 1 and c.seq > b.seq
+
+
+def test_trajectory_since_and_distances_follow_their_obstacle(session):
+    session.add_obstacle((30.0, 2.0, 10.0), 1.0, obstacle_id="far")
+    session.step(100)
+    traj = session.trajectory()
+    assert len(traj) == 50 and traj.obstacle_ids == ("O1", "far")
+    assert len(session.trajectory(since=0.5)) == 25
+    far = traj.distances[:, 1].copy()
+    session.remove_obstacle("O1")
+    traj2 = session.trajectory()
+    assert traj2.obstacle_ids == ("far",)
+    assert traj2.distances[:, 0] == pytest.approx(far)
+
+
 def test_reset_restarts_the_edited_scenario(session):
     session.set_target((12.0, 22.0, 10.0))
     session.add_obstacle((20.0, 5.0, 10.0), 1.0)
@@ -69,7 +100,10 @@ def test_bad_edits_are_refused_and_change_nothing(session):
     with pytest.raises(InvalidInput):
         session.set_controller(d_active=20.0)
     after = session.state()
-    assert after.obstacles == before.obstacles and after.target == before.target
+    def shape(st):
+        return [(o.id, o.position, o.radius) for o in st.obstacles]
+    assert shape(after) == shape(before) and after.target == before.target
+    assert after.version == before.version
 
 
 def test_obstacle_dropped_on_the_vehicle_is_a_collision_and_the_numbers_stay_finite(session):
@@ -129,3 +163,12 @@ def test_commands_from_many_threads_keep_the_session_consistent(session):
     st = session.state()
     assert st.obstacle("O1").position == (8.29, 15.0, 10.0)
     assert st.t > 0
+
+
+def test_history_is_bounded():
+    s = LiveSession(load_scenario(str(SCENARIOS / "paper-single-left.json")), history=2.0)
+    s.step(700)  # 7 s
+    traj = s.trajectory()
+    assert 75 <= len(traj) <= 100  # at most 2 s at 50 Hz, oldest dropped a quarter at a time
+    assert traj.t[-1] == pytest.approx(6.98)
+    assert abs(traj.t[1] - traj.t[0] - 0.02) < 1e-9

@@ -7,14 +7,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import SCENARIOS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quadavoid_app.core import Fleet, Obstacle, Scenario, SimParams, simulate, validate
 from quadavoid_app.core import layout as L
 from quadavoid_app.scenario_io import load_scenario
-
-from conftest import SCENARIOS
 
 
 def paper(name):
@@ -45,7 +44,7 @@ def test_rotation_and_translation_keep_event_times(name, angle, shift):
     base = simulate(paper(name))
     moved = simulate(transform(paper(name), angle, shift))
     assert signature(moved) == signature(base)
-    for a, b in zip(base.events, moved.events):
+    for a, b in zip(base.events, moved.events, strict=True):
         assert abs(a.t - b.t) <= 0.02
     assert moved.outcome == base.outcome
     assert abs(moved.min_clearance - base.min_clearance) < 2e-3
@@ -57,7 +56,7 @@ def test_mirror_swaps_the_side(name):
     mirrored = simulate(transform(paper(name), 0.3, (5.0, 5.0), mirror=True))
     swap = {"left": "right", "right": "left", None: None}
     assert [(t, o, swap[s]) for t, o, s in signature(base)] == signature(mirrored)
-    for a, b in zip(base.events, mirrored.events):
+    for a, b in zip(base.events, mirrored.events, strict=True):
         assert abs(a.t - b.t) <= 0.02
 
 

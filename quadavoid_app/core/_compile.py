@@ -8,7 +8,8 @@ but handy under a debugger.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["jit", "jit_fastmath", "COMPILED"]
 

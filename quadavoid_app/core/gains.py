@@ -51,9 +51,12 @@ def gain_bounds(c: ControllerParams, v: VehicleParams) -> GainBounds:
     k1_turn = c.max_yaw_rate / math.sin(e_max)
     k2_max = (c.max_yaw_rate - c.k1 * math.sin(e_max)) / e_max
     if c.k1 > k1_speed:
-        warnings.append(f"controller.k1 = {c.k1:g} exceeds v_max/(D_active cos beta_min) = {k1_speed:.3g} (eq. 30)")
+        warnings.append(f"controller.k1 = {c.k1:g} exceeds v_max/(D_active cos beta_min) = "
+                        f"{k1_speed:.3g} (eq. 30)")
     if c.k1 >= k1_turn:
-        warnings.append(f"controller.k1 = {c.k1:g} is not below omega_max/sin(e_max) = {k1_turn:.3g} (eq. 31)")
+        warnings.append(f"controller.k1 = {c.k1:g} is not below omega_max/sin(e_max) = "
+                        f"{k1_turn:.3g} (eq. 31)")
     if c.k2 > k2_max:
-        warnings.append(f"controller.k2 = {c.k2:g} exceeds (omega_max - k1 sin e_max)/e_max = {k2_max:.3g} (eq. 32)")
+        warnings.append(f"controller.k2 = {c.k2:g} exceeds (omega_max - k1 sin e_max)/e_max = "
+                        f"{k2_max:.3g} (eq. 32)")
     return GainBounds(beta_min, e_max, k1_speed, k1_turn, k2_max, tuple(warnings))

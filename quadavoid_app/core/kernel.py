@@ -17,31 +17,177 @@ import numpy as np
 
 from ._compile import jit, jit_fastmath
 from .layout import (
-    CF_AFFX, CF_AFFY, CF_ALPHA, CF_ARRIVE_T, CF_BEST_D, CF_BEST_T, CF_BETA, CF_CLEAR, CF_E, CF_END_T,
-    CF_FOCUS_DT, CF_IVX, CF_IVY, CF_IVZ, CF_MIN_CLEAR, CF_OMEGA, CF_PATH, CF_PSI_CMD,
-    CF_PSI_M, CF_SPEED_CMD, CF_VSPX, CF_VSPY, CF_W1, CF_W2, CF_W3, CF_W4,
-    CI_COMPLETED, CI_EV_LOST, CI_FOCUS, CI_LOG_LOST, CI_MODE, CI_NEV, CI_NLOG,
-    CI_OUTCOME, CI_SIDE, CI_STEP, CI_TRACK,
-    EV_OBSTACLE, EV_SIDE, EV_T, EV_TYPE, EV_VALUE,
-    EVT_ACTIVATE, EVT_ARRIVE, EVT_COLLISION, EVT_COMPLETE, EVT_DETECT, EVT_LEAVE_CONE,
+    CF_AFFX,
+    CF_AFFY,
+    CF_ALPHA,
+    CF_ARRIVE_T,
+    CF_BEST_D,
+    CF_BEST_T,
+    CF_BETA,
+    CF_CLEAR,
+    CF_E,
+    CF_END_T,
+    CF_FOCUS_DT,
+    CF_IVX,
+    CF_IVY,
+    CF_IVZ,
+    CF_MIN_CLEAR,
+    CF_OMEGA,
+    CF_PATH,
+    CF_PSI_CMD,
+    CF_PSI_M,
+    CF_SPEED_CMD,
+    CF_VSPX,
+    CF_VSPY,
+    CF_W1,
+    CF_W2,
+    CF_W3,
+    CF_W4,
+    CI_COMPLETED,
+    CI_EV_LOST,
+    CI_FOCUS,
+    CI_LOG_LOST,
+    CI_MODE,
+    CI_NEV,
+    CI_NLOG,
+    CI_OUTCOME,
+    CI_SIDE,
+    CI_STEP,
+    CI_TRACK,
+    EV_OBSTACLE,
+    EV_SIDE,
+    EV_T,
+    EV_TYPE,
+    EV_VALUE,
+    EVT_ACTIVATE,
+    EVT_ARRIVE,
+    EVT_COLLISION,
+    EVT_COMPLETE,
+    EVT_DETECT,
+    EVT_LEAVE_CONE,
     EVT_STUCK,
-    LG_ALPHA, LG_BETA, LG_CLEARANCE, LG_DT, LG_E, LG_HEADING, LG_MODE, LG_OBSTACLE,
-    LG_OMEGA_CMD, LG_PITCH, LG_ROLL, LG_SPEED, LG_SPEED_CMD, LG_T, LG_VX, LG_VY, LG_VZ,
-    LG_W1, LG_W2, LG_W3, LG_W4, LG_X, LG_Y, LG_YAW, LG_YAW_RATE, LG_Z,
-    MODE_APPROACH, MODE_ARRIVED, MODE_AVOID, MODE_COAST, MODE_CRUISE,
-    OB_R, OB_X, OB_Y,
-    OBS_CLEARED, OBS_DETECTED, OBS_THREAT, OBS_TRACKED, OBS_UNSEEN,
-    OF_ALPHA, OF_BETA, OF_DT, OF_PSI_MO, OF_R,
-    OI_CLEARED, OI_COLLIDING, OI_DETECTED, OI_GROUP, OI_SIDE_MEM, OI_STATE,
-    OUT_ARRIVED, OUT_COLLIDED, OUT_NONE, OUT_STUCK, OUT_TIMEOUT,
-    P_ARRR, P_ARRV, P_B, P_CTRL_EVERY, P_D, P_DACT, P_DDET, P_DT, P_G, P_GUARD,
-    P_A_PHI, P_A_PSI, P_A_TH, P_G_PHI, P_G_TH, P_HALT, P_INV_M, P_IX, P_IY, P_IZ,
-    P_TAN_TILT, P_U_PHI, P_U_PSI, P_U_TH, P_K1, P_K2, P_KICLIMB, P_KIV, P_KPALT, P_KPATT,
-    P_KPCLIMB, P_KPHEAD, P_KPPOS, P_KPRATE, P_KPV, P_KPYAW, P_KPYAWRATE, P_L,
-    P_LOG_EVERY, P_MARGIN, P_MASS, P_MAXACC, P_MAXCLIMB, P_MAXU4, P_NSTEPS, P_RMC, P_STUCKP,
-    P_STUCKW, P_TILT, P_V0, P_VMAX, P_WMAX, P_WMAXYAW, P_WMIN,
-    SIDE_LEFT, SIDE_RIGHT,
-    X_DPHI, X_DPSI, X_DTHETA, X_PHI, X_PSI, X_THETA, X_VX, X_VY, X_VZ, X_X, X_Y, X_Z,
+    LG_ALPHA,
+    LG_BETA,
+    LG_CLEARANCE,
+    LG_DT,
+    LG_E,
+    LG_HEADING,
+    LG_MODE,
+    LG_OBSTACLE,
+    LG_OMEGA_CMD,
+    LG_PITCH,
+    LG_ROLL,
+    LG_SPEED,
+    LG_SPEED_CMD,
+    LG_T,
+    LG_VX,
+    LG_VY,
+    LG_VZ,
+    LG_W1,
+    LG_W2,
+    LG_W3,
+    LG_W4,
+    LG_X,
+    LG_Y,
+    LG_YAW,
+    LG_YAW_RATE,
+    LG_Z,
+    MODE_APPROACH,
+    MODE_ARRIVED,
+    MODE_AVOID,
+    MODE_COAST,
+    MODE_CRUISE,
+    OB_R,
+    OB_X,
+    OB_Y,
+    OBS_CLEARED,
+    OBS_DETECTED,
+    OBS_THREAT,
+    OBS_TRACKED,
+    OBS_UNSEEN,
+    OF_ALPHA,
+    OF_BETA,
+    OF_DT,
+    OF_PSI_MO,
+    OF_R,
+    OI_CLEARED,
+    OI_COLLIDING,
+    OI_DETECTED,
+    OI_GROUP,
+    OI_SIDE_MEM,
+    OI_STATE,
+    OUT_ARRIVED,
+    OUT_COLLIDED,
+    OUT_NONE,
+    OUT_STUCK,
+    OUT_TIMEOUT,
+    P_A_PHI,
+    P_A_PSI,
+    P_A_TH,
+    P_ARRR,
+    P_ARRV,
+    P_B,
+    P_CTRL_EVERY,
+    P_D,
+    P_DACT,
+    P_DDET,
+    P_DT,
+    P_G,
+    P_G_PHI,
+    P_G_TH,
+    P_GUARD,
+    P_HALT,
+    P_INV_M,
+    P_IX,
+    P_IY,
+    P_IZ,
+    P_K1,
+    P_K2,
+    P_KICLIMB,
+    P_KIV,
+    P_KPALT,
+    P_KPATT,
+    P_KPCLIMB,
+    P_KPHEAD,
+    P_KPPOS,
+    P_KPRATE,
+    P_KPV,
+    P_KPYAW,
+    P_KPYAWRATE,
+    P_L,
+    P_LOG_EVERY,
+    P_MARGIN,
+    P_MASS,
+    P_MAXACC,
+    P_MAXCLIMB,
+    P_MAXU4,
+    P_NSTEPS,
+    P_RMC,
+    P_STUCKP,
+    P_STUCKW,
+    P_TAN_TILT,
+    P_U_PHI,
+    P_U_PSI,
+    P_U_TH,
+    P_V0,
+    P_VMAX,
+    P_WMAX,
+    P_WMAXYAW,
+    P_WMIN,
+    SIDE_LEFT,
+    SIDE_RIGHT,
+    X_DPHI,
+    X_DPSI,
+    X_DTHETA,
+    X_PHI,
+    X_PSI,
+    X_THETA,
+    X_VX,
+    X_VY,
+    X_VZ,
+    X_X,
+    X_Y,
+    X_Z,
 )
 
 PI = math.pi
@@ -377,6 +523,41 @@ def _set_outcome(CF, CI, i, t, outcome):
 
 
 @jit
+def _observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect):
+    """Geometry of obstacle j as vehicle i sees it, into OF; returns (Dt, alpha, beta, R).
+
+    Beyond the sensor (not detected, farther than D_detect) only Dt is known:
+    the angles are NaN there, and the trigonometry is skipped.
+    """
+    R = P[i, P_RMC] + OBS[i, j, OB_R]
+    ox = OBS[i, j, OB_X]
+    oy = OBS[i, j, OB_Y]
+    dt = math.hypot(ox - px, oy - py)
+    if OI[i, j, OI_DETECTED] == 0 and dt > d_detect and dt > R:
+        psi_mo = math.nan
+        alpha = math.nan
+        beta = math.nan
+    else:
+        dt, psi_mo, alpha, beta = cone(px, py, psi_m, ox, oy, R)
+    OF[i, j, OF_DT] = dt
+    OF[i, j, OF_ALPHA] = alpha
+    OF[i, j, OF_BETA] = beta
+    OF[i, j, OF_PSI_MO] = psi_mo
+    OF[i, j, OF_R] = R
+    return dt, alpha, beta, R
+
+
+@jit
+def observe(X, P, OBS, NOBS, OI, OF):
+    """Refresh every vehicle's obstacle geometry (OF) where it stands, without
+    advancing time or deciding anything: for showing an edit made while paused."""
+    for i in range(X.shape[0]):
+        psi_m = wrap(X[i, X_PSI])
+        for j in range(NOBS[i]):
+            _observe_obstacle(OBS, OI, OF, P, i, j, X[i, X_X], X[i, X_Y], psi_m, P[i, P_DDET])
+
+
+@jit
 def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_i):
     """One outer-loop update: geometry, mode logic, speed and heading-rate set points."""
     px = X[i, X_X]
@@ -413,21 +594,7 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
     # --- per-obstacle geometry, detection, collision ---------------------------------
     min_clear = math.inf
     for j in range(m):
-        R = P[i, P_RMC] + OBS[i, j, OB_R]
-        if OI[i, j, OI_DETECTED] == 0:
-            dt = math.hypot(OBS[i, j, OB_X] - px, OBS[i, j, OB_Y] - py)
-        if OI[i, j, OI_DETECTED] == 0 and dt > d_detect and dt > R:
-            # beyond the sensor: only the distance is known (and needed)
-            psi_mo = math.nan
-            alpha = math.nan
-            beta = math.nan
-        else:
-            dt, psi_mo, alpha, beta = cone(px, py, psi_m, OBS[i, j, OB_X], OBS[i, j, OB_Y], R)
-        OF[i, j, OF_DT] = dt
-        OF[i, j, OF_ALPHA] = alpha
-        OF[i, j, OF_BETA] = beta
-        OF[i, j, OF_PSI_MO] = psi_mo
-        OF[i, j, OF_R] = R
+        dt, alpha, beta, R = _observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
         clear = dt - R
         if clear < min_clear:
             min_clear = clear

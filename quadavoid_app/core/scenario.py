@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
-from typing import Iterable
 
 from ..errors import InvalidInput
 from .params import ControllerParams, InnerLoopGains, SimParams, VehicleParams
@@ -97,7 +97,7 @@ class Scenario:
                 return ob
         raise KeyError(obstacle_id)
 
-    def with_obstacle(self, ob: Obstacle) -> "Scenario":
+    def with_obstacle(self, ob: Obstacle) -> Scenario:
         """This scenario with ``ob`` replacing the obstacle of the same id, or added."""
         obs = list(self.obstacles)
         for i, old in enumerate(obs):
@@ -106,12 +106,12 @@ class Scenario:
                 return replace(self, obstacles=tuple(obs))
         return replace(self, obstacles=tuple(obs) + (ob,))
 
-    def without_obstacle(self, obstacle_id: str) -> "Scenario":
+    def without_obstacle(self, obstacle_id: str) -> Scenario:
         """This scenario without the obstacle ``obstacle_id`` (KeyError if none)."""
         self.obstacle(obstacle_id)
         return replace(self, obstacles=tuple(o for o in self.obstacles if o.id != obstacle_id))
 
-    def with_target(self, position: Vec3) -> "Scenario":
+    def with_target(self, position: Vec3) -> Scenario:
         """This scenario with the target moved."""
         return replace(self, target=tuple(float(c) for c in position))  # type: ignore[arg-type]
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +32,7 @@ __all__ = [
 ]
 
 
-class Outcome(str, enum.Enum):
+class Outcome(enum.StrEnum):
     """How a run ended."""
 
     ARRIVED = "arrived"
@@ -374,6 +375,10 @@ class Fleet:
         """Advance every vehicle by up to ``n_steps`` physics steps."""
         kernel.advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS,
                        self.OI, self.OF, self.EV, self.LG, self.LD, int(n_steps))
+
+    def observe(self) -> None:
+        """Refresh the obstacle geometry where the vehicles stand, without advancing."""
+        kernel.observe(self.X, self.P, self.OBS, self.NOBS, self.OI, self.OF)
 
     def run(self) -> None:
         """Advance every vehicle until it ends (its outcome, or its duration)."""

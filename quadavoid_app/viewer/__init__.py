@@ -7,14 +7,13 @@ never to the API.
 """
 
 from .app import Viewer
-from .gui import ControlPanel, trajectory_csv
+from .gui import ControlPanel
 from .scene import COLLISION_COLOR, MODE_COLORS, STATE_COLORS, TRACKED_TANGENT_COLOR, SceneView
 
 __all__ = [
     "Viewer",
     "SceneView",
     "ControlPanel",
-    "trajectory_csv",
     "STATE_COLORS",
     "COLLISION_COLOR",
     "TRACKED_TANGENT_COLOR",

@@ -69,8 +69,7 @@ class Viewer:
         self._state_lock = threading.Lock()
         self._latest: SessionState | None = None
         self._trail_t = -math.inf
-        self._trail_state_t = -math.inf
-        self._trail_version = -1
+        self._trail_epoch = -1
         self.frames = 0
         """Scene frames drawn so far."""
         self._drawn = threading.Condition()
@@ -132,7 +131,7 @@ class Viewer:
         with self._state_lock:
             latest = self._latest
             # Publishes from several threads can arrive out of order: keep the newest.
-            if latest is None or (state.version, state.t) >= (latest.version, latest.t):
+            if latest is None or state.seq >= latest.seq:
                 self._latest = state
         self._wake.set()
 
@@ -144,12 +143,11 @@ class Viewer:
         self._wake.set()
 
     def _trail_update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:
-        # A load or reset bumps the version and sends the clock back: start the trail afresh.
-        restart = state.version > self._trail_version and state.t < self._trail_state_t - 1e-9
+        # A load or reset starts a new epoch: start the trail afresh.
+        restart = state.epoch != self._trail_epoch
         if restart:
             self._trail_t = -math.inf
-        self._trail_version = max(self._trail_version, state.version)
-        self._trail_state_t = state.t
+        self._trail_epoch = state.epoch
         t = traj.t
         start = int(np.searchsorted(t, self._trail_t, side="right"))
         if len(t):

@@ -8,8 +8,6 @@ Every refused input is caught and shown on the status line, naming the field.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import threading
 import time
@@ -23,12 +21,13 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from ..core import TRAJECTORY_COLUMNS, Trajectory, gain_bounds
+from ..core import Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
+from ..export import trajectory_csv
 from ..scenario_io import list_scenarios, load_scenario, save_scenario
 from ..session import LiveSession, SessionState
 
-__all__ = ["ControlPanel", "trajectory_csv", "TARGET"]
+__all__ = ["ControlPanel", "TARGET"]
 
 TARGET = "target"
 """The editor's name for the target, beside the obstacle ids."""
@@ -48,17 +47,6 @@ _CONTROLLER_FIELDS: tuple[tuple[str, str, float, float, float, bool], ...] = (
 )
 
 _OBSTACLE_COLORS = ("#e12d3c", "#3c82f0", "#28b45a", "#f5a014", "#8c46c8", "#14a0b4", "#c86414", "#646464")
-
-
-def trajectory_csv(traj: Trajectory) -> str:
-    """The trajectory as CSV text: a header row of SPEC 5 column names, one row per sample (degrees)."""
-    names = [c for c, _ in TRAJECTORY_COLUMNS]
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    writer.writerow(names)
-    for row in traj.rows(names):
-        writer.writerow(["" if v is None else v for v in row])
-    return out.getvalue()
 
 
 def _fmt(x: float, unit: str = "", digits: int = 2, degrees: bool = False) -> str:
@@ -289,7 +277,7 @@ class ControlPanel:
     def _on_download(self, event: viser.GuiEvent) -> None:
         traj = self._session.trajectory()
         name = f"{self._session.scenario.name}-trajectory.csv"
-        content = trajectory_csv(traj).encode()
+        content = trajectory_csv(traj).encode()  # the same export as the API and the CLI
         self.last_download = (name, content)
         client = getattr(event, "client", None)
         if client is not None:
