@@ -90,6 +90,7 @@ def serve(
     session = LiveSession(sc)
     store = RunStore.open(data_dir)
     viewer = None
+    app = None
     server: uvicorn.Server | None = None
     old_term = _catch_sigterm()
     try:
@@ -122,6 +123,9 @@ def serve(
                 viewer.stop()
             except Exception:  # stopping must go on to the session and the store
                 log.exception("viewer did not stop cleanly")
+        jobs = getattr(app.state, "jobs", None) if app is not None else None
+        if jobs is not None:  # batch jobs, when any were started
+            jobs.close()
         session.stop()
         store.close()
         _restore_sigterm(old_term)

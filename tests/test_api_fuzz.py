@@ -38,7 +38,8 @@ SESSION = LiveSession(load_scenario("paper-single-left", _ROOT / "scenarios"))
 STORE = RunStore.open(_ROOT / "data", capacity=50)
 APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE)
 
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
+# Batch jobs (issue 5) fly in the background for a long time by design; their own tests cover them.
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(path_regex="^/api/batches")
 
 
 @pytest.fixture(scope="module", autouse=True)

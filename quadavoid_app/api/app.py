@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import replace
 from pathlib import Path
@@ -19,6 +20,8 @@ from .routers import session as session_routes
 from .services import ApiLimits, ApiSettings, HeadlessRunner
 
 __all__ = ["create_app", "default_static_dir"]
+
+log = logging.getLogger("quadavoid.api")
 
 DESCRIPTION = """
 JSON API of quadavoid: Thanh, Phi and Hong's (IJARS 2018) collision-avoidance
@@ -88,6 +91,7 @@ def create_app(
             {"name": "scenarios", "description": "Scenario files (SPEC 5)."},
             {"name": "runs", "description": "Headless runs and their trajectories."},
             {"name": "session", "description": "The live session shown in the viewer."},
+            {"name": "batches", "description": "Many runs or a parameter sweep as a background job."},
         ],
     )
     app.state.session = session
@@ -100,6 +104,12 @@ def create_app(
     app.add_middleware(BodyGuard, max_body=limits.max_body)
     for module in (health, scenarios, runs, session_routes, pages):
         app.include_router(module.router)
+    try:  # batch jobs (issue 5); their manager is made on first use, see routers/batches.py
+        from .routers import batches
+    except ImportError:  # pragma: no cover - the batch extra is missing
+        log.warning("batch runs unavailable: %s", "quadavoid_app.api.routers.batches did not import")
+    else:
+        app.include_router(batches.router)
     if app.state.static_dir.is_dir():
         app.mount("/static", StaticFiles(directory=app.state.static_dir), name="static")
     return app
