@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -143,8 +144,6 @@ def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None) -> 
 
 
 def _error_text() -> str:
-    import sys
-
     exc = sys.exc_info()[1]
     return f"{type(exc).__name__}: {exc}" if exc is not None else "unknown error"
 
