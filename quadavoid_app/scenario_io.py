@@ -39,6 +39,7 @@ __all__ = [
     "scenario_from_dict",
     "scenario_to_dict",
     "load_scenario",
+    "load_named_scenario",
     "save_scenario",
     "delete_scenario",
     "list_scenarios",
@@ -52,6 +53,13 @@ MAX_FILE_BYTES = 1_000_000
 """Largest scenario file or body accepted, in bytes."""
 
 _V, _C, _G, _S = VehicleParams(), ControllerParams(), InnerLoopGains(), SimParams()
+
+
+def _deg(rad: float) -> float:
+    """Degrees for a file, rounded so that 3 deg comes back as 3, not 2.9999999999999996."""
+    return round(math.degrees(rad), 10)
+
+
 Vec3 = tuple[float, float, float]
 
 
@@ -82,11 +90,12 @@ class ControllerModel(_Strict):
     d_active: float = _C.d_active
     cruise_speed: float = _C.cruise_speed
     max_speed: float = _C.max_speed
-    max_yaw_rate_deg: float = math.degrees(_C.max_yaw_rate)
+    max_yaw_rate_deg: float = _deg(_C.max_yaw_rate)
     radius_min: float = _C.radius_min
     radius_max: float = _C.radius_max
-    completion_margin_deg: float = math.degrees(_C.completion_margin)
-    guard_margin_deg: float = math.degrees(_C.guard_margin)
+    completion_margin_deg: float = _deg(_C.completion_margin)
+    guard_margin_deg: float = _deg(_C.guard_margin)
+    max_accel: float = _C.max_accel
     kp_heading: float = _C.kp_heading
     stop_radius: float = _C.stop_radius
     arrive_radius: float = _C.arrive_radius
@@ -106,7 +115,7 @@ class VehicleModel(_Strict):
     rotor_inertia: float = _V.rotor_inertia
     rotor_speed_min: float = _V.rotor_speed_min
     rotor_speed_max: float = _V.rotor_speed_max
-    max_tilt_deg: float = math.degrees(_V.max_tilt)
+    max_tilt_deg: float = _deg(_V.max_tilt)
 
 
 class InnerModel(_Strict):
@@ -207,7 +216,8 @@ def model_to_scenario(m: ScenarioFile) -> Scenario:
         cruise_speed=c.cruise_speed, max_speed=c.max_speed,
         max_yaw_rate=math.radians(c.max_yaw_rate_deg), radius_min=c.radius_min,
         radius_max=c.radius_max, completion_margin=math.radians(c.completion_margin_deg),
-        guard_margin=math.radians(c.guard_margin_deg), kp_heading=c.kp_heading,
+        guard_margin=math.radians(c.guard_margin_deg), max_accel=c.max_accel,
+        kp_heading=c.kp_heading,
         stop_radius=c.stop_radius, arrive_radius=c.arrive_radius, arrive_speed=c.arrive_speed,
         stuck_window=c.stuck_window, stuck_progress=c.stuck_progress,
     )
@@ -246,7 +256,7 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
     c, v, g, s = sc.controller, sc.vehicle, sc.inner, sc.sim
     start: dict[str, Any] = {"position": list(sc.start), "speed": sc.start_speed}
     if sc.start_heading is not None:
-        start["heading_deg"] = math.degrees(sc.start_heading)
+        start["heading_deg"] = _deg(sc.start_heading)
     out: dict[str, Any] = {
         "name": sc.name,
         "title": sc.title,
@@ -257,10 +267,11 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
         "controller": {
             "k1": c.k1, "k2": c.k2, "d_detect": c.d_detect, "d_active": c.d_active,
             "cruise_speed": c.cruise_speed, "max_speed": c.max_speed,
-            "max_yaw_rate_deg": math.degrees(c.max_yaw_rate), "radius_min": c.radius_min,
+            "max_yaw_rate_deg": _deg(c.max_yaw_rate), "radius_min": c.radius_min,
             "radius_max": c.radius_max,
-            "completion_margin_deg": math.degrees(c.completion_margin),
-            "guard_margin_deg": math.degrees(c.guard_margin), "kp_heading": c.kp_heading,
+            "completion_margin_deg": _deg(c.completion_margin),
+            "guard_margin_deg": _deg(c.guard_margin), "max_accel": c.max_accel,
+            "kp_heading": c.kp_heading,
             "stop_radius": c.stop_radius, "arrive_radius": c.arrive_radius,
             "arrive_speed": c.arrive_speed, "stuck_window": c.stuck_window,
             "stuck_progress": c.stuck_progress,
@@ -270,7 +281,7 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
             "arm_length": v.arm_length, "thrust_coefficient": v.thrust_coefficient,
             "drag_coefficient": v.drag_coefficient, "rotor_inertia": v.rotor_inertia,
             "rotor_speed_min": v.rotor_speed_min, "rotor_speed_max": v.rotor_speed_max,
-            "max_tilt_deg": math.degrees(v.max_tilt),
+            "max_tilt_deg": _deg(v.max_tilt),
         },
         "inner": {k: getattr(g, k) for k in InnerModel.model_fields},
         "sim": {"dt": s.dt, "duration": s.duration, "control_rate": s.control_rate,
@@ -364,16 +375,26 @@ def read_json_file(path: Path) -> Any:
 
 
 def load_scenario(name_or_path: str, directory: Path | None = None) -> Scenario:
-    """A scenario by file path, or by name in ``directory`` (default folder)."""
+    """A scenario by file path, or by name in ``directory`` (default folder).
+
+    For the command line: a name that looks like a path is read as one. Names
+    from requests go through :func:`load_named_scenario`.
+    """
     directory = directory or default_scenario_dir()
     p = Path(name_or_path)
     if p.suffix == ".json" or os.sep in name_or_path or p.exists():
         if not p.is_file():
             raise NotFound("scenario file", name_or_path)
         return scenario_from_dict(read_json_file(p))
-    path = scenario_path(name_or_path, directory)
+    return load_named_scenario(name_or_path, directory)
+
+
+def load_named_scenario(name: str, directory: Path | None = None) -> Scenario:
+    """A scenario by plain name in ``directory`` only (never a path): for names from
+    requests and GUIs."""
+    path = scenario_path(name, directory or default_scenario_dir())
     if not path.is_file():
-        raise NotFound("scenario", name_or_path)
+        raise NotFound("scenario", name)
     return scenario_from_dict(read_json_file(path))
 
 

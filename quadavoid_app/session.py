@@ -31,6 +31,8 @@ from .errors import InvalidInput, NotFound
 __all__ = ["ObstacleView", "SessionState", "LiveSession"]
 
 Vec3 = tuple[float, float, float]
+MAX_HISTORY_SAMPLES = 100_000
+"""Most trajectory samples the live session keeps, whatever the log rate."""
 
 
 @dataclass(frozen=True)
@@ -180,7 +182,7 @@ class LiveSession:
         max_obstacles: int = 32,
         history: float = 900.0,
         max_events: int = 2000,
-        publish_rate: float = 40.0,
+        publish_rate: float = 60.0,
     ) -> None:
         self._lock = threading.RLock()
         self._subscribers: list[Callable[[SessionState], None]] = []
@@ -222,6 +224,11 @@ class LiveSession:
         """The current scenario, edits included."""
         with self._lock:
             return self._scenario
+
+    @property
+    def max_obstacles(self) -> int:
+        """Obstacle slots of the live session."""
+        return self._max_obstacles
 
     @property
     def lock(self) -> threading.RLock:
@@ -302,7 +309,7 @@ class LiveSession:
     def _append_samples(self, samples: np.ndarray, dists: np.ndarray) -> None:
         k = len(samples)
         n = self._n_samples
-        limit = max(1, int(self._history * self._scenario.sim.log_rate))
+        limit = max(1, min(MAX_HISTORY_SAMPLES, int(self._history * self._scenario.sim.log_rate)))
         if n + k > limit:
             # drop the oldest quarter at once, so that shifting is rare
             drop = max(n + k - limit, limit // 4)

@@ -79,7 +79,7 @@ CATALOGUE = [
     pytest.param(_without("start"), "start", id="missing-start"),
     pytest.param(_with("obstacles.0.radius", "big"), "obstacles[0].radius", id="wrong-type"),
     pytest.param(_with("target.position", [1, 2]), "target.position", id="short-vector"),
-    pytest.param(_with("sim.dt", 1e-6), "sim", id="too-many-steps"),
+    pytest.param(_with("sim.dt", 1e-6), "sim.dt", id="too-many-steps"),
     pytest.param(_with("sim", {"duration": 600.0, "log_rate": 1000.0}), "sim.log_rate",
                  id="too-many-samples"),
 ]
@@ -111,10 +111,7 @@ def _assert_422(r, field):
     assert isinstance(detail, str) and field in detail, (field, detail)
 
 
-COSTLY = ("too-many-steps", "too-many-samples")
-
-
-@pytest.mark.parametrize(("doc", "field"), [p for p in CATALOGUE if p.id not in COSTLY])
+@pytest.mark.parametrize(("doc", "field"), CATALOGUE)
 def test_put_scenario_rejects_and_keeps_the_old_file(client, scenario_dir, doc, field):
     good = _post_json(client, "/api/scenarios/bad", BASE, "PUT")
     assert good.status_code == 201, good.text
@@ -142,13 +139,6 @@ def test_session_load_rejects_an_inline_scenario(client, session, doc, field):
     before = session.state()
     _assert_422(_post_json(client, "/api/session/load", {"scenario": doc}), f"scenario.{field}")
     assert session.state().version == before.version and session.scenario.name == before.scenario
-
-
-@pytest.mark.parametrize(("doc", "field"), [p for p in CATALOGUE if p.id in COSTLY])
-def test_a_costly_scenario_saves_but_does_not_run_here(client, doc, field):
-    """Valid in a file (the CLI may run it), but over the server's limits."""
-    assert _post_json(client, "/api/scenarios/bad", doc, "PUT").status_code == 201
-    _assert_422(client.post("/api/runs", json={"name": "bad"}), field)
 
 
 def test_gains_that_break_the_bounds_are_a_warning(client):

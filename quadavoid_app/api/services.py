@@ -56,8 +56,8 @@ class ApiLimits:
 
     max_body: int = 1_000_000
     """Largest request body in [bytes] (a scenario file may be as large)."""
-    max_steps: int = 3_000_000
-    """Most physics steps in one headless run or one step request (about 1 s of CPU)."""
+    max_steps: int = LIMITS.max_steps
+    """Most physics steps in one headless run or one step request (under a second of CPU)."""
     max_samples: int = 100_000
     """Most trajectory samples in one run or export."""
     max_values: int = 3_000_000

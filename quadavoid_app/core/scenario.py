@@ -41,6 +41,10 @@ class Limits:
     """Highest trajectory sampling rate in [Hz]."""
     max_coordinate: float = 1.0e4
     """Largest |coordinate| in [m]."""
+    max_steps: int = 2_000_000
+    """Most physics steps in one run (duration / dt)."""
+    max_samples: int = 200_000
+    """Most logged samples in one run (duration x log_rate)."""
 
 
 LIMITS = Limits()
@@ -166,7 +170,7 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("start.heading_deg", "must be a finite number")
 
     c, v, s = sc.controller, sc.vehicle, sc.sim
-    for name in ("k1", "k2", "d_detect", "d_active", "cruise_speed", "max_speed",
+    for name in ("k1", "k2", "d_detect", "d_active", "cruise_speed", "max_speed", "max_accel",
                  "max_yaw_rate", "radius_min", "radius_max", "kp_heading",
                  "stop_radius", "arrive_radius", "arrive_speed", "stuck_window",
                  "stuck_progress"):
@@ -214,6 +218,11 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("sim.control_rate", "must be in (0, 1/dt] Hz")
     if not math.isfinite(s.log_rate) or not 0.0 < s.log_rate <= min(LIMITS.max_log_rate, 1.0 / s.dt):
         raise InvalidInput("sim.log_rate", f"must be in (0, min({LIMITS.max_log_rate:g}, 1/dt)] Hz")
+    if s.duration / s.dt > LIMITS.max_steps:
+        raise InvalidInput("sim.dt", f"duration / dt must be at most {LIMITS.max_steps} steps")
+    if s.duration * s.log_rate > LIMITS.max_samples:
+        raise InvalidInput("sim.log_rate",
+                           f"duration x log_rate must be at most {LIMITS.max_samples} samples")
 
     if len(sc.obstacles) > LIMITS.max_obstacles:
         raise InvalidInput("obstacles", f"at most {LIMITS.max_obstacles} obstacles")

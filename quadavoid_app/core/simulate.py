@@ -134,7 +134,7 @@ class Trajectory:
         return np.degrees(values) if name in _DEGREES else values
 
     def rows(self, columns: Sequence[str] | None = None) -> list[list[Any]]:
-        """Rows of export values (None for NaN) in the order of ``columns``."""
+        """Rows of export values (None where not finite) in the order of ``columns``."""
         names = list(columns or [c for c, _ in TRAJECTORY_COLUMNS])
         cols = [self.column(c) for c in names]
         out: list[list[Any]] = []
@@ -146,7 +146,7 @@ class Trajectory:
                     row.append(v)
                 else:
                     fv = float(v)
-                    row.append(None if math.isnan(fv) else round(fv, 6))
+                    row.append(round(fv, 6) if math.isfinite(fv) else None)
             out.append(row)
         return out
 

@@ -24,7 +24,7 @@ import viser.uplot as uplot
 from ..core import Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import trajectory_csv
-from ..scenario_io import list_scenarios, load_scenario, save_scenario
+from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
 from ..session import LiveSession, SessionState
 
 __all__ = ["ControlPanel", "TARGET"]
@@ -235,7 +235,7 @@ class ControlPanel:
         if name == self._session.scenario.name:
             return
         try:
-            self._session.load(load_scenario(name, self._dir))
+            self._session.load(load_named_scenario(name, self._dir))
             self.report(f"Loaded {name}")
         except QuadavoidError as exc:
             self._fail(exc, event)
