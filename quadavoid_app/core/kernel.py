@@ -357,17 +357,12 @@ def gain_law(e, dt, beta, k1, k2):
 
 
 @jit_fastmath
-def _deriv(s, u1, u2, u3, u4, om, P, i, out):
-    """Time derivative of the 12-state of eq. 1 with inputs held (zero-order hold).
+def _deriv(s, cphi, sphi, cth, sth, cpsi, spsi, u1, u2, u3, u4, om, P, i, out):
+    """Time derivative of the 12-state of eq. 1 with inputs held (zero-order hold),
+    given the cosines and sines of the state's Euler angles.
 
     The inertia ratios (Iy - Iz)/Ix, Jr/Ix, l/Ix, ... come precomputed in P.
     """
-    cphi = math.cos(s[X_PHI])
-    sphi = math.sin(s[X_PHI])
-    cth = math.cos(s[X_THETA])
-    sth = math.sin(s[X_THETA])
-    cpsi = math.cos(s[X_PSI])
-    spsi = math.sin(s[X_PSI])
     dphi = s[X_DPHI]
     dth = s[X_DTHETA]
     dpsi = s[X_DPSI]
@@ -387,6 +382,18 @@ def _deriv(s, u1, u2, u3, u4, om, P, i, out):
 
 
 @jit_fastmath
+def _rotate(c0, s0, d):
+    """(cos, sin) of a + d from (cos a, sin a), for the small step d [rad] of a
+    Runge-Kutta stage (dt times a rate: a milliradian or so). The series is exact
+    to rounding for |d| < 0.05 (error below d^8/40320) and spares three quarters
+    of the integrator's trigonometry."""
+    d2 = d * d
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+    sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+
+@jit_fastmath
 def _rk4(X, i, u1, u2, u3, u4, om, P, dt, k, tmp):
     """One classical Runge-Kutta step of eq. 1 for vehicle i (k: (4, 12), tmp: (12,)).
 
@@ -396,16 +403,22 @@ def _rk4(X, i, u1, u2, u3, u4, om, P, dt, k, tmp):
     an adaptive or implicit method would buy nothing.
     """
     s = X[i]
-    _deriv(s, u1, u2, u3, u4, om, P, i, k[0])
-    for n in range(12):
-        tmp[n] = s[n] + 0.5 * dt * k[0, n]
-    _deriv(tmp, u1, u2, u3, u4, om, P, i, k[1])
-    for n in range(12):
-        tmp[n] = s[n] + 0.5 * dt * k[1, n]
-    _deriv(tmp, u1, u2, u3, u4, om, P, i, k[2])
-    for n in range(12):
-        tmp[n] = s[n] + dt * k[2, n]
-    _deriv(tmp, u1, u2, u3, u4, om, P, i, k[3])
+    c_phi = math.cos(s[X_PHI])
+    s_phi = math.sin(s[X_PHI])
+    c_th = math.cos(s[X_THETA])
+    s_th = math.sin(s[X_THETA])
+    c_psi = math.cos(s[X_PSI])
+    s_psi = math.sin(s[X_PSI])
+    _deriv(s, c_phi, s_phi, c_th, s_th, c_psi, s_psi, u1, u2, u3, u4, om, P, i, k[0])
+    for stage in range(1, 4):
+        h = dt if stage == 3 else 0.5 * dt
+        prev = k[stage - 1]
+        for n in range(12):
+            tmp[n] = s[n] + h * prev[n]
+        cp, sp = _rotate(c_phi, s_phi, h * prev[X_PHI])
+        ct, st = _rotate(c_th, s_th, h * prev[X_THETA])
+        cs, ss = _rotate(c_psi, s_psi, h * prev[X_PSI])
+        _deriv(tmp, cp, sp, ct, st, cs, ss, u1, u2, u3, u4, om, P, i, k[stage])
     sixth = dt * (1.0 / 6.0)
     for n in range(12):
         s[n] += sixth * (k[0, n] + 2.0 * k[1, n] + 2.0 * k[2, n] + k[3, n])
