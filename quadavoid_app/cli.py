@@ -203,13 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     scenarios_option(ls)
     ls.set_defaults(func=_cmd_scenarios)
 
-    try:
-        from .batch.cli import add_batch_parser, run_batch_command
-    except ImportError:  # pragma: no cover - the batch package ships with the rest
-        pass
-    else:
-        b = add_batch_parser(sub)
-        b.set_defaults(func=run_batch_command)
+    from .batch.cli import add_batch_parser, run_batch_command
+
+    add_batch_parser(sub).set_defaults(func=run_batch_command)
     return p
 
 

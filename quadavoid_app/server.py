@@ -98,8 +98,8 @@ def serve(
         session.play()
         viewer = _start_viewer(session, host, viser_port, folder)
         app = create_app(session, scenario_dir=folder, store=store,
-                         viewer_url=viewer.url if viewer is not None else None)
-        app.state.scheduler = scheduler
+                         viewer_url=viewer.url if viewer is not None else None,
+                         scheduler=scheduler)
         shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
         lines = [f"quadavoid: live session {sc.name!r} playing",
                  f"  API and page: http://{shown}:{port}/   (docs: http://{shown}:{port}/docs)",

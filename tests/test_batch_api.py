@@ -14,7 +14,6 @@ with warnings.catch_warnings():
     from fastapi.testclient import TestClient
 
 from quadavoid_app.api import create_app
-from quadavoid_app.api.routers import batches
 from quadavoid_app.batch.jobs import JobManager
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import plan_batch
@@ -32,9 +31,7 @@ def make_app(tmp_path, scenario_dir):
     store = RunStore.open(tmp_path / "data")
     app = create_app(LiveSession(load_scenario("paper-single-left", scenario_dir)),
                      scenario_dir=scenario_dir, store=store)
-    if not any(getattr(r, "path", "").startswith("/api/batches") for r in app.routes):
-        app.include_router(batches.router)  # until create_app includes it
-    app.state.jobs = JobManager(store.path, scenario_dir=scenario_dir)
+    assert isinstance(app.state.jobs, JobManager)
     return app, store
 
 

@@ -11,11 +11,12 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
+from ..batch.jobs import JobManager
 from ..session import LiveSession
 from ..store import RunStore
 from .errors import install_error_handlers
 from .middleware import BodyGuard
-from .routers import health, pages, runs, scenarios
+from .routers import batches, health, pages, runs, scenarios
 from .routers import session as session_routes
 from .services import ApiLimits, ApiSettings, HeadlessRunner
 
@@ -63,6 +64,8 @@ def create_app(
     max_body: int | None = None,
     limits: ApiLimits | None = None,
     static_dir: str | os.PathLike[str] | None = None,
+    scheduler: str | None = None,
+    jobs: JobManager | None = None,
 ) -> FastAPI:
     """The API and landing page on the live ``session``.
 
@@ -74,13 +77,17 @@ def create_app(
         max_body: Largest request body in [bytes] (overrides ``limits.max_body``).
         limits: Bounds on requests (defaults: :class:`ApiLimits`).
         static_dir: The landing page's files (default :func:`default_static_dir`).
+        scheduler: Dask scheduler address for batch jobs (server configuration,
+            never from a request); None runs them in-process.
+        jobs: The batch job manager; by default one on the run store's SQLite
+            file, made now so that jobs a restart interrupted are marked at once.
     """
     limits = limits or ApiLimits()
     if max_body is not None:
         limits = replace(limits, max_body=int(max_body))
     settings = ApiSettings(
         scenario_dir=Path(scenario_dir), viewer_url=viewer_url, limits=limits,
-        session_max_obstacles=int(getattr(session, "_max_obstacles", 32)),
+        session_max_obstacles=session.max_obstacles,
     )
     app = FastAPI(
         title="quadavoid",
@@ -99,17 +106,14 @@ def create_app(
     app.state.runner = HeadlessRunner(store, limits)
     app.state.settings = settings
     app.state.static_dir = Path(static_dir) if static_dir is not None else default_static_dir()
+    app.state.scheduler = scheduler
+    app.state.jobs = jobs or JobManager(store.path, scenario_dir=settings.scenario_dir,
+                                        scheduler=scheduler)
 
     install_error_handlers(app)
     app.add_middleware(BodyGuard, max_body=limits.max_body)
-    for module in (health, scenarios, runs, session_routes, pages):
+    for module in (health, scenarios, runs, session_routes, batches, pages):
         app.include_router(module.router)
-    try:  # batch jobs (issue 5); their manager is made on first use, see routers/batches.py
-        from .routers import batches
-    except ImportError:  # pragma: no cover - the batch extra is missing
-        log.warning("batch runs unavailable: %s", "quadavoid_app.api.routers.batches did not import")
-    else:
-        app.include_router(batches.router)
     if app.state.static_dir.is_dir():
         app.mount("/static", StaticFiles(directory=app.state.static_dir), name="static")
     return app

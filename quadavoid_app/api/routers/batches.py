@@ -13,7 +13,6 @@ never part of a request.
 
 from __future__ import annotations
 
-import threading
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Depends, Path, Query, Request, Response, status
@@ -28,22 +27,9 @@ __all__ = ["router", "get_jobs", "JobsDep", "BatchPublic"]
 
 router = APIRouter(prefix="/api/batches", tags=["batches"], responses=ERROR_RESPONSES)
 
-_LOCK = threading.Lock()
-
-
 def get_jobs(request: Request) -> JobManager:
-    """The app's :class:`JobManager` (``app.state.jobs``); made on first use if the app has none,
-    on the run store's SQLite file with ``app.state.scheduler``."""
-    state = request.app.state
-    jobs = getattr(state, "jobs", None)
-    if jobs is None:
-        with _LOCK:
-            jobs = getattr(state, "jobs", None)
-            if jobs is None:
-                jobs = JobManager(state.store.path, scenario_dir=state.settings.scenario_dir,
-                                  scheduler=getattr(state, "scheduler", None))
-                state.jobs = jobs
-    return jobs
+    """The app's :class:`JobManager` (``app.state.jobs``, made by ``create_app``)."""
+    return request.app.state.jobs
 
 
 JobsDep = Annotated[JobManager, Depends(get_jobs)]
