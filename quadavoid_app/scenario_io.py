@@ -96,6 +96,7 @@ class ControllerModel(_Strict):
     completion_margin_deg: float = _deg(_C.completion_margin)
     guard_margin_deg: float = _deg(_C.guard_margin)
     max_accel: float = _C.max_accel
+    barrier_rate: float = _C.barrier_rate
     kp_heading: float = _C.kp_heading
     stop_radius: float = _C.stop_radius
     arrive_radius: float = _C.arrive_radius
@@ -217,6 +218,7 @@ def model_to_scenario(m: ScenarioFile) -> Scenario:
         max_yaw_rate=math.radians(c.max_yaw_rate_deg), radius_min=c.radius_min,
         radius_max=c.radius_max, completion_margin=math.radians(c.completion_margin_deg),
         guard_margin=math.radians(c.guard_margin_deg), max_accel=c.max_accel,
+        barrier_rate=c.barrier_rate,
         kp_heading=c.kp_heading,
         stop_radius=c.stop_radius, arrive_radius=c.arrive_radius, arrive_speed=c.arrive_speed,
         stuck_window=c.stuck_window, stuck_progress=c.stuck_progress,
@@ -271,6 +273,7 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
             "radius_max": c.radius_max,
             "completion_margin_deg": _deg(c.completion_margin),
             "guard_margin_deg": _deg(c.guard_margin), "max_accel": c.max_accel,
+            "barrier_rate": c.barrier_rate,
             "kp_heading": c.kp_heading,
             "stop_radius": c.stop_radius, "arrive_radius": c.arrive_radius,
             "arrive_speed": c.arrive_speed, "stuck_window": c.stuck_window,

@@ -144,3 +144,15 @@ def test_any_finite_input_gives_finite_numbers(scenarios):
             assert np.all(np.isfinite(traj.raw(name)))
         for ev in fleet.events(i):
             assert math.isfinite(ev.t)
+
+
+@pytest.mark.parametrize("k1, k2", [(0.4, 0.3), (0.3, 0.2), (0.5, 0.2)])
+def test_barrier_keeps_low_k2_out_of_the_sphere(k1, k2):
+    base = paper("paper-multi-18-24")
+    sc = replace(base, controller=replace(base.controller, k1=k1, k2=k2))
+    r = simulate(sc)
+    assert r.min_clearance >= 0.0
+    assert r.outcome.value != "collided"
+    # without the barrier the lagging 6-DOF vehicle grazes the sphere here
+    loose = replace(sc, controller=replace(sc.controller, barrier_rate=1e9))
+    assert simulate(loose).outcome.value == "collided"

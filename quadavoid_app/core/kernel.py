@@ -127,6 +127,7 @@ from .layout import (
     P_ARRR,
     P_ARRV,
     P_B,
+    P_BARRIER,
     P_CTRL_EVERY,
     P_D,
     P_DACT,
@@ -777,6 +778,13 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
     CF[i, CF_PSI_CMD] = wrap(CF[i, CF_PSI_CMD] + omega * ctrl_dt)
     if use_omega:
         v_cmd = min(P[i, P_VMAX], max(0.0, v_cmd))
+        # radial-speed barrier: while the heading is inside a detected sphere's cone
+        # (flying straight on would hit it), the speed towards it is at most
+        # barrier_rate x clearance, so the clearance can only shrink exponentially
+        for j in range(m):
+            ca = math.cos(alpha_j[j])
+            if active[j] != 0 and ca > 1e-9 and abs(alpha_j[j]) < half[j]:
+                v_cmd = min(v_cmd, P[i, P_BARRIER] * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R]) / ca)
         # speeding up is rate-limited; slowing down is not (the law's v is the safety)
         v_cmd = min(v_cmd, CF[i, CF_SPEED_CMD] + P[i, P_MAXACC] * ctrl_dt)
         CF[i, CF_VSPX] = v_cmd * math.cos(psi_m)

@@ -23,8 +23,9 @@ N_X = 12
     P_DT, P_CTRL_EVERY, P_LOG_EVERY, P_NSTEPS, P_HALT,
     # derived once per vehicle so the integrator never divides (see Fleet.set_params)
     P_INV_M, P_A_PHI, P_G_PHI, P_U_PHI, P_A_TH, P_G_TH, P_U_TH, P_A_PSI, P_U_PSI, P_TAN_TILT,
-) = range(55)
-N_P = 55
+    P_BARRIER,
+) = range(56)
+N_P = 56
 
 # --- controller float state CF[i, :] ----------------------------------------
 (

@@ -120,6 +120,9 @@ class ControllerParams:
     max_accel: float = 1.0
     """Largest rate at which the speed set point rises in [m/s^2]; it falls at once,
     since the slow-down near an obstacle is what keeps the vehicle out of it."""
+    barrier_rate: float = 2.0
+    """The speed towards a detected sphere is held below barrier_rate x clearance,
+    so lags in the inner loops cannot carry the vehicle into it (SPEC 3.1) in [1/s]."""
     kp_heading: float = 1.0
     """Kp_yaw of eq. 43: heading error to heading rate in [1/s]."""
     stop_radius: float = 1.0

@@ -171,6 +171,7 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
 
     c, v, s = sc.controller, sc.vehicle, sc.sim
     for name in ("k1", "k2", "d_detect", "d_active", "cruise_speed", "max_speed", "max_accel",
+                 "barrier_rate",
                  "max_yaw_rate", "radius_min", "radius_max", "kp_heading",
                  "stop_radius", "arrive_radius", "arrive_speed", "stuck_window",
                  "stuck_progress"):

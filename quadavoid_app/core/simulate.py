@@ -296,6 +296,7 @@ class Fleet:
         p[L.P_STUCKW] = c.stuck_window
         p[L.P_STUCKP] = c.stuck_progress
         p[L.P_MAXACC] = c.max_accel
+        p[L.P_BARRIER] = c.barrier_rate
         p[L.P_DT] = s.dt
         p[L.P_CTRL_EVERY] = s.control_every
         p[L.P_LOG_EVERY] = s.log_every
