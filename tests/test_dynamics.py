@@ -9,8 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from quadavoid_app.core import Fleet, Scenario
-from quadavoid_app.core import kernel
+from quadavoid_app.core import Fleet, Scenario, kernel
 from quadavoid_app.core import layout as L
 
 SC = Scenario("dyn", (0.0, 0.0, 10.0), (10.0, 0.0, 10.0), ())
