@@ -33,6 +33,7 @@ from .core import (
     validate,
 )
 from .errors import InvalidInput, NotFound
+from .validation import invalid_input
 
 __all__ = [
     "ScenarioFile",
@@ -168,37 +169,6 @@ class ScenarioFile(_Strict):
     sim: SimModel = Field(default_factory=SimModel)
 
 
-def _loc(loc: tuple[Any, ...]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out
-
-
-def _pydantic_error(exc: ValidationError, prefix: str = "") -> InvalidInput:
-    err = exc.errors()[0]
-    loc = tuple(err["loc"])
-    kind = err.get("type", "")
-    if kind in ("missing", "too_long", "too_short") and loc and isinstance(loc[-1], int):
-        loc = loc[:-1]  # an item missing from an [x, y, z] triple: name the triple
-        kind = "triple"
-    where = _loc(loc)
-    if prefix:
-        where = f"{prefix}.{where}" if where else prefix
-    if kind == "triple" or (kind in ("too_long", "too_short") and "position" in where):
-        msg = "must be a list of 3 numbers [x, y, z]"
-    elif kind == "extra_forbidden":
-        msg = "is not a known field"
-    elif kind == "missing":
-        msg = "is required"
-    else:
-        msg = err.get("msg", "is invalid")
-    return InvalidInput(where, msg)
-
-
 def parse_file_model(data: Any) -> ScenarioFile:
     """Parse a dict into :class:`ScenarioFile` (types, unknown fields) or raise InvalidInput."""
     if not isinstance(data, dict):
@@ -206,7 +176,7 @@ def parse_file_model(data: Any) -> ScenarioFile:
     try:
         return ScenarioFile.model_validate(data)
     except ValidationError as exc:
-        raise _pydantic_error(exc) from None
+        raise invalid_input(exc) from None
 
 
 def model_to_scenario(m: ScenarioFile) -> Scenario:

@@ -21,6 +21,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from ..errors import InvalidInput, NotFound, QuadavoidError
+from ..validation import error_field, error_message, field_path
 from .schemas import ErrorPublic
 
 __all__ = ["install_error_handlers", "field_path", "describe_validation_errors", "ERROR_RESPONSES"]
@@ -37,38 +38,11 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
 """The error answers every API route documents (for ``APIRouter(responses=...)``)."""
 
 
-def field_path(loc: Sequence[Any]) -> str:
-    """``("body", "obstacles", 0, "radius")`` -> ``body.obstacles[0].radius``."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out
-
-
-def _message(err: dict[str, Any]) -> str:
-    kind = err.get("type", "")
-    if kind == "extra_forbidden":
-        return "is not a known field"
-    if kind == "missing":
-        return "is required"
-    if kind == "json_invalid":
-        ctx = err.get("ctx") or {}
-        return f"is not valid JSON ({ctx.get('error', 'decode error')})"
-    msg = str(err.get("msg", "is invalid"))
-    return msg.removeprefix("Value error, ")
-
-
 def describe_validation_errors(errors: Sequence[dict[str, Any]]) -> tuple[str, list[dict[str, str]]]:
     """A readable detail naming each field, and the errors as ``{field, message}`` items."""
     items = []
     for err in errors:
-        loc = list(err.get("loc", ()))
-        if err.get("type") == "json_invalid":
-            loc = loc[:1]  # FastAPI puts the character offset here, not a field
-        items.append({"field": field_path(loc), "message": _message(err)})
+        items.append({"field": error_field(err), "message": error_message(err)})
     shown = [f"{i['field']}: {i['message']}" if i["field"] else i["message"] for i in items[:_MAX_LISTED]]
     if len(items) > _MAX_LISTED:
         shown.append(f"and {len(items) - _MAX_LISTED} more")

@@ -36,7 +36,6 @@ import itertools
 import json
 import math
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -54,6 +53,7 @@ from ..scenario_io import (
     scenario_from_dict,
     scenario_path,
 )
+from ..validation import invalid_input
 from .fields import FieldSpec, field_obstacles
 
 __all__ = [
@@ -192,31 +192,6 @@ def full_path(key: str) -> str:
     return key if "." in key or key in ScenarioFile.model_fields else f"controller.{key}"
 
 
-def _loc(loc: Sequence[Any]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + str(part)
-    return out
-
-
-def _invalid(exc: ValidationError) -> InvalidInput:
-    err = exc.errors()[0]
-    loc = list(err.get("loc", ()))
-    # unions report the member type tried ("str", "dict[str,any]"): drop those
-    loc = [p for p in loc if not (isinstance(p, str) and ("[" in p or p in ("str", "int", "tuple")))]
-    kind = err.get("type", "")
-    if kind == "extra_forbidden":
-        msg = "is not a known field"
-    elif kind == "missing":
-        msg = "is required"
-    else:
-        msg = str(err.get("msg", "is invalid")).removeprefix("Value error, ")
-    return InvalidInput(_loc(loc), msg)
-
-
 def parse_batch(data: Any) -> BatchFile:
     """Parse a batch description (types, unknown fields) or raise InvalidInput naming the field."""
     if not isinstance(data, dict):
@@ -224,7 +199,7 @@ def parse_batch(data: Any) -> BatchFile:
     try:
         batch = BatchFile.model_validate(data)
     except ValidationError as exc:
-        raise _invalid(exc) from None
+        raise invalid_input(exc) from None
     check_name(batch.name, "name")
     return batch
 
