@@ -61,3 +61,19 @@ def artifacts_dir() -> Path:
     d = ROOT / "test-artifacts"
     d.mkdir(exist_ok=True)
     return d
+
+
+@pytest.fixture
+def live_viewer(scenario_dir):
+    """A playing live session on the paper's three obstacles, drawn by a real Viewer."""
+    from quadavoid_app.scenario_io import load_scenario
+    from quadavoid_app.session import LiveSession
+    from quadavoid_app.viewer import Viewer
+
+    session = LiveSession(load_scenario("paper-multi-18-24", scenario_dir))
+    viewer = Viewer(session, port=free_port(), scenario_dir=scenario_dir)
+    viewer.start()
+    session.start()
+    yield session, viewer
+    session.stop()
+    viewer.stop()

@@ -17,11 +17,8 @@ import time
 import matplotlib.image
 import numpy as np
 import pytest
-from conftest import free_port
 
-from quadavoid_app.scenario_io import load_scenario
-from quadavoid_app.session import LiveSession
-from quadavoid_app.viewer import STATE_COLORS, Viewer
+from quadavoid_app.viewer import STATE_COLORS
 from quadavoid_app.viewer.scene import gizmo_scale
 
 pytestmark = pytest.mark.browser
@@ -58,19 +55,10 @@ def _project(camera, box, point) -> tuple[float, float]:
     return box["x"] + u * sx, box["y"] + v * sy
 
 
-@pytest.fixture
-def served(scenario_dir):
-    session = LiveSession(load_scenario("paper-multi-18-24", scenario_dir))
-    viewer = Viewer(session, port=free_port(), scenario_dir=scenario_dir)
-    viewer.start()
-    session.start()
-    yield session, viewer
-    session.stop()
-    viewer.stop()
 
 
-def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, served, artifacts_dir):
-    session, viewer = served
+def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live_viewer, artifacts_dir):
+    session, viewer = live_viewer
     session.step(600)  # 6 s: avoiding O1, all three cones drawn
     viewer.panel.vehicle_scale.value = 3.0
     assert viewer.wait_drawn()

@@ -15,12 +15,7 @@ import msgpack
 import pytest
 import viser
 import zstandard
-from conftest import free_port
 from websockets.sync.client import connect
-
-from quadavoid_app.scenario_io import load_scenario
-from quadavoid_app.session import LiveSession
-from quadavoid_app.viewer import Viewer
 
 CAMERA = {
     "type": "ViewerCameraMessage",
@@ -71,15 +66,6 @@ class Browser:
         self.ws.close()
 
 
-@pytest.fixture
-def live(scenario_dir):
-    session = LiveSession(load_scenario("paper-multi-18-24", scenario_dir))
-    viewer = Viewer(session, port=free_port(), scenario_dir=scenario_dir)
-    viewer.start()
-    session.start()
-    yield session, viewer
-    session.stop()
-    viewer.stop()
 
 
 def _created(messages: list[dict]) -> set[str]:
@@ -91,8 +77,8 @@ def _vehicle_pose_times(browser: Browser, seconds: float) -> list[float]:
             if any(m["type"] == "SetPositionMessage" and m.get("name") == "/vehicle" for m in msgs)]
 
 
-def test_pose_updates_arrive_at_25_hz_or_more(live):
-    session, viewer = live
+def test_pose_updates_arrive_at_25_hz_or_more(live_viewer):
+    session, viewer = live_viewer
     browser = Browser(viewer.url)
     try:
         browser.messages(0.7)  # the scene replay
@@ -108,8 +94,8 @@ def test_pose_updates_arrive_at_25_hz_or_more(live):
         browser.close()
 
 
-def test_an_injected_drag_moves_the_obstacle_in_the_session(live):
-    session, viewer = live
+def test_an_injected_drag_moves_the_obstacle_in_the_session(live_viewer):
+    session, viewer = live_viewer
     browser = Browser(viewer.url)
     try:
         browser.messages(0.7)
@@ -139,8 +125,8 @@ def test_an_injected_drag_moves_the_obstacle_in_the_session(live):
         browser.close()
 
 
-def test_a_drag_into_the_vehicle_is_a_collision_not_a_crash(live):
-    session, viewer = live
+def test_a_drag_into_the_vehicle_is_a_collision_not_a_crash(live_viewer):
+    session, viewer = live_viewer
     browser = Browser(viewer.url)
     try:
         browser.messages(0.5)
@@ -168,8 +154,8 @@ def test_a_drag_into_the_vehicle_is_a_collision_not_a_crash(live):
         browser.close()
 
 
-def test_two_browsers_at_once_and_a_reconnect_get_the_whole_scene(live):
-    session, viewer = live
+def test_two_browsers_at_once_and_a_reconnect_get_the_whole_scene(live_viewer):
+    session, viewer = live_viewer
     expected = {"/vehicle", "/obstacles/O1", "/obstacles/O1/boundary", "/obstacles/O1/body",
                 "/obstacles/O3", "/guidance/cones/O1", "/guidance/tangents", "/guidance/tracked",
                 "/vehicle_plane/detect", "/vehicle_plane/active", "/vehicle_plane/velocity",
@@ -198,8 +184,8 @@ def test_two_browsers_at_once_and_a_reconnect_get_the_whole_scene(live):
         c.close()
 
 
-def test_a_refused_drag_is_said_and_the_gizmo_goes_back(live):
-    session, viewer = live
+def test_a_refused_drag_is_said_and_the_gizmo_goes_back(live_viewer):
+    session, viewer = live_viewer
     browser = Browser(viewer.url)
     try:
         browser.messages(0.7)
