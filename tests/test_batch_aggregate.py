@@ -57,7 +57,7 @@ def test_rows_as_csv_and_parquet(tmp_path):
     assert len(back) == 6 and back[4]["error"] == "ValueError: boom" and back[4]["outcome"] == ""
     path = write_rows(tmp_path / "r.csv", ROWS, COLUMNS)
     assert path.read_text() == text
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
     table = pq.read_table(write_rows(tmp_path / "r.parquet", ROWS, COLUMNS))
     assert table.column("min_clearance").to_pylist() == [r["min_clearance"] for r in ROWS]
     assert table.column("controller.k1").type == "double"

@@ -45,7 +45,7 @@ def test_grid_with_progress_table_csv_and_heat_map(tmp_path, capsys):
 
 
 def test_parquet_rows_and_json_summary(tmp_path, capsys):
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
     out = tmp_path / "rows.parquet"
     data = {"base": "paper-single-left", "random": {"fields": 6, "obstacles": [1, 3], "radius": [0.5, 1.5]}}
     code = main(["batch", str(write(tmp_path, data)), "--scenarios", str(SCENARIOS), "--out", str(out),

@@ -217,11 +217,9 @@ def write_rows(path: str | Path, rows: Sequence[dict[str, Any]], columns: Sequen
         tmp.write_text(rows_csv(rows, columns), encoding="utf-8")
         tmp.replace(p)
         return p
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:  # pragma: no cover - pyarrow is optional
-        raise InvalidInput("--out", "writing .parquet needs pyarrow installed; use .csv") from None
+    import pyarrow as pa  # a dependency; imported here so CSV-only users never load it
+    import pyarrow.parquet as pq
+
     data = {c: [_cell(r.get(c)) for r in rows] for c in columns}
     table = pa.table({c: _column(v) for c, v in data.items()})
     tmp = p.with_name(p.name + ".tmp")
