@@ -186,3 +186,12 @@ def test_overrides_default_to_the_controller_section():
     out = apply_overrides(MINIMAL, {"k1": 0.5, "sim.duration": 60})
     assert out["controller"]["k1"] == 0.5 and out["sim"]["duration"] == 60
     assert "controller" not in MINIMAL
+
+
+def test_oversized_file_is_refused(tmp_path):
+    from quadavoid_app.scenario_io import MAX_FILE_BYTES
+
+    big = tmp_path / "big.json"
+    big.write_text('{"name": "big", "title": "' + "x" * MAX_FILE_BYTES + '"}')
+    with pytest.raises(InvalidInput, match="larger than"):
+        load_scenario(str(big))
