@@ -67,5 +67,5 @@ def error_field(err: dict[str, Any], prefix: str = "") -> str:
 
 def invalid_input(exc: ValidationError, prefix: str = "") -> InvalidInput:
     """The first error of ``exc`` as an :class:`InvalidInput` naming its field."""
-    err = exc.errors()[0]
+    err = dict(exc.errors()[0])
     return InvalidInput(error_field(err, prefix), error_message(err))

@@ -38,7 +38,7 @@ PERCENTILES = (0, 5, 50, 95, 100)
 OUTCOMES = ("arrived", "collided", "stuck", "timeout")
 
 
-def _percentiles(values: Sequence[float]) -> dict[str, float | None]:
+def _percentiles(values: Sequence[float | None]) -> dict[str, float | None]:
     vals = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if vals.size == 0:
         return {f"p{p}": None for p in PERCENTILES}

@@ -374,7 +374,7 @@ class ControlPanel:
             if tuple(names) != tuple(self.picker.options):
                 self.picker.options = names
             if self.picker.value != current:
-                self.picker.value = current
+                self.picker.value = current  # type: ignore[misc]  # viser types the generic handle's value read-only
 
     def update(self, state: SessionState, traj: Trajectory, *, scan: bool = False) -> None:
         """Bring readouts, plots and controls in line with the session (one thread only)."""
@@ -387,7 +387,7 @@ class ControlPanel:
             else:
                 self._sync_selected(state)
             if not math.isclose(self.time_scale.value, state.time_scale):
-                self.time_scale.value = round(state.time_scale, 1)
+                self.time_scale.value = round(state.time_scale, 1)  # type: ignore[misc]  # viser types the generic handle's value read-only
         self.readouts.content = self._readouts(state)
         self.events.content = self._events(state)
         self._update_plots(state, traj)
@@ -407,13 +407,13 @@ class ControlPanel:
         sc = self._session.scenario
         if sc.name != self._scenario_name:
             self._scenario_name = sc.name
-            self.save_name.value = f"{sc.name}-edited"
+            self.save_name.value = f"{sc.name}-edited"  # type: ignore[misc]  # viser types the generic handle's value read-only
         for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
             value = getattr(sc.controller, field)
             shown = float(min(max(math.degrees(value) if deg else value, lo), hi))
             slider = self.controller[field]
             if not math.isclose(slider.value, shown, rel_tol=1e-9, abs_tol=1e-12):
-                slider.value = shown
+                slider.value = shown  # type: ignore[misc]  # viser types the generic handle's value read-only
         bounds = gain_bounds(sc.controller, sc.vehicle)
         self.gains.content = ("Gains within eqs. 30-32." if bounds.ok else
                               "\n".join(f"⚠ {w}" for w in bounds.warnings))
@@ -424,7 +424,7 @@ class ControlPanel:
         with self._lock:
             request, self._select_request = self._select_request, None
         if request is not None and request in self.selected.options:
-            self.selected.value = request
+            self.selected.value = request  # type: ignore[misc]  # viser types the generic handle's value read-only
         self.edit_radius.min = sc.controller.radius_min
         self.edit_radius.max = sc.controller.radius_max
         self._sync_selected(state)
@@ -444,12 +444,12 @@ class ControlPanel:
             self.edit_radius.disabled = False
             self.remove_button.disabled = False
             if not math.isclose(self.edit_radius.value, ob.radius):
-                self.edit_radius.value = ob.radius
+                self.edit_radius.value = ob.radius  # type: ignore[misc]  # viser types the generic handle's value read-only
         xy = (round(pos[0], 3), round(pos[1], 3))
         if tuple(self.edit_xy.value) != xy:
-            self.edit_xy.value = xy
+            self.edit_xy.value = xy  # type: ignore[misc]  # viser types the generic handle's value read-only
         if self.edit_z.value != round(pos[2], 3):
-            self.edit_z.value = round(pos[2], 3)
+            self.edit_z.value = round(pos[2], 3)  # type: ignore[misc]  # viser types the generic handle's value read-only
 
     def _readouts(self, state: SessionState) -> str:
         lines = []

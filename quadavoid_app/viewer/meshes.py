@@ -59,7 +59,9 @@ def vehicle_mesh(arm_length: float = 0.23, radius: float = 0.35) -> trimesh.Trim
     nose.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (0.0, 1.0, 0.0)))
     nose.apply_translation((0.5 * body_size, 0.0, 0.0))
     parts.append(_painted(nose, _NOSE))
-    return trimesh.util.concatenate(parts)
+    mesh = trimesh.util.concatenate(parts)
+    assert isinstance(mesh, trimesh.Trimesh)
+    return mesh
 
 
 def unit_wedge() -> tuple[np.ndarray, np.ndarray]:

@@ -444,8 +444,8 @@ class SceneView:
         self.vehicle_plane.position = p
         if self._ranges != (state.d_detect, state.d_active):
             self._ranges = (state.d_detect, state.d_active)
-            self.detect_ring.points = unit_circle_segments() * state.d_detect
-            self.active_ring.points = unit_circle_segments() * state.d_active
+            self.detect_ring.points = (unit_circle_segments() * state.d_detect).astype(np.float32)
+            self.active_ring.points = (unit_circle_segments() * state.d_active).astype(np.float32)
         v = np.array(state.velocity, dtype=float)
         if float(np.linalg.norm(v)) > 1e-3:
             self.velocity.points = np.stack([np.zeros(3), v])[None]

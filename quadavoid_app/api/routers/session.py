@@ -36,7 +36,7 @@ from ..services import ApiLimits, scenario_from_request, trajectory_response
 router = APIRouter(prefix="/api/session", tags=["session"], responses=ERROR_RESPONSES)
 
 ObstacleId = Annotated[str, Path(description="Obstacle id.", examples=["O1"])]
-_STATE = {"response_model": SessionPublic, "response_model_exclude_unset": True}
+_STATE: dict[str, Any] = {"response_model": SessionPublic, "response_model_exclude_unset": True}
 _DEG_FIELDS = {"max_yaw_rate_deg": "max_yaw_rate", "completion_margin_deg": "completion_margin",
                "guard_margin_deg": "guard_margin"}
 
