@@ -35,6 +35,7 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check quadavoid_app tests benchmarks
+	$(BIN)/mypy quadavoid_app
 
 clean:
 	rm -rf $(VENV) .pytest_cache
