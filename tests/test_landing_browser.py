@@ -150,3 +150,14 @@ def test_landing_page_reports_api_errors(page, served, scenario_dir):
     page.wait_for_selector('body[data-state="error"]')
     assert "404" in page.text_content("#status")
     assert page.outside == []
+
+
+def test_api_docs_render_offline(page, served):
+    server, _ = served
+    page.goto(server.url + "/docs")
+    page.wait_for_selector(".swagger-ui .info .title", timeout=20_000)
+    assert "quadavoid" in page.inner_text(".swagger-ui .info .title")
+    page.wait_for_selector(".opblock-summary-path", timeout=10_000)
+    paths = [t.replace("\u200b", "") for t in page.locator(".opblock-summary-path").all_inner_texts()]
+    assert "/api/runs" in paths and "/api/session/obstacles/{obstacle_id}" in paths
+    assert not page.outside, page.outside

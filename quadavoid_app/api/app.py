@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from fastapi import FastAPI
+from fastapi_offline import FastAPIOffline
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
@@ -89,7 +90,8 @@ def create_app(
         scenario_dir=Path(scenario_dir), viewer_url=viewer_url, limits=limits,
         session_max_obstacles=session.max_obstacles,
     )
-    app = FastAPI(
+    # Swagger UI and ReDoc from fastapi-offline's package files, not a CDN: /docs works offline
+    app = FastAPIOffline(
         title="quadavoid",
         version=__version__,
         description=DESCRIPTION,
