@@ -34,7 +34,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_fleet.py
 
 lint: $(STAMP)
-	$(BIN)/ruff check quadavoid_app tests benchmarks
+	$(BIN)/ruff check quadavoid_app tests benchmarks examples
 	$(BIN)/mypy quadavoid_app
 
 clean:
