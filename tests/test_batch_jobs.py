@@ -111,7 +111,9 @@ def test_jobs_survive_a_restart_and_resume(db):
         final = jobs.get(job["id"])
         assert final["status"] == JobStatus.DONE
         assert [r["run"] for r in final["rows"]] == list(range(400))
-        assert final["rows"][: len(kept["rows"])] == kept["rows"]  # finished rows were kept, not re-flown
+        # finished rows were kept, not re-flown (blocks finish out of order: match by run)
+        by_run = {r["run"]: r for r in final["rows"]}
+        assert all(by_run[r["run"]] == r for r in kept["rows"])
         with pytest.raises(InvalidInput):
             jobs.resume(job["id"])  # done: nothing to resume
         jobs.resume(queued["id"])

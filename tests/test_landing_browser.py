@@ -70,8 +70,8 @@ def test_landing_page_runs_and_plots(page, served, artifacts_dir):
     page.wait_for_selector('#scenarios tbody tr[data-name="paper-single-left"]')
     names = page.eval_on_selector_all("#scenarios tbody tr", "rows => rows.map(r => r.dataset.name)")
     assert {"paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"} <= set(names)
+    page.wait_for_selector("#viewer-link", state="visible")  # filled from /api/health, in parallel
     assert page.get_attribute("#viewer-link", "href") == VIEWER_URL
-    assert page.is_visible("#viewer-link")
     assert page.get_attribute("#docs-link", "href") == "/docs"
     load_s = time.perf_counter() - t0
 
