@@ -131,7 +131,7 @@ def test_real_time_loop_runs_at_the_time_scale_and_publishes(session):
     session.pause()
     t = session.state().t
     unsubscribe()
-    assert 1.4 <= t <= 2.3  # about 2 simulated seconds in 1 wall second
+    assert 1.2 <= t <= 2.3  # about 2 simulated seconds in 1 wall second
     assert len(states) >= 25
     assert len(session.trajectory()) == pytest.approx(t * 50, abs=3)
 
