@@ -74,7 +74,7 @@ def _format_event(ev: Any) -> str:
     if ev.side:
         detail.append(f"side {ev.side}")
     if ev.distance is not None:
-        detail.append(f"{'clearance' if ev.type == 'collision' else 'Dt'} {ev.distance:.3f} m")
+        detail.append(f"Dt {ev.distance:.3f} m")
     if ev.alpha_deg is not None:
         detail.append(f"alpha {ev.alpha_deg:.1f} deg")
     return f"  {ev.t:8.2f}  {ev.type:<11} {ev.obstacle or '':<8} {', '.join(detail)}"

@@ -15,7 +15,6 @@ import logging
 import os
 import signal
 import socket
-import sys
 import threading
 import time
 from pathlib import Path
@@ -80,6 +79,7 @@ def serve(
     from .scenario_io import default_scenario_dir, load_scenario
     from .session import LiveSession
     from .store import RunStore
+    from .viewer.app import Viewer
 
     _check_port(host, port)
     folder = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
@@ -94,16 +94,17 @@ def serve(
     server: uvicorn.Server | None = None
     old_term = _catch_sigterm()
     try:
-        session.start()
-        session.play()
-        viewer = _start_viewer(session, host, viser_port, folder)
+        session.start()  # paused at t = 0: the first browser on the viewer starts the flight
+        viewer = Viewer(session, host=host, port=viser_port, scenario_dir=folder, autoplay=True)
+        viewer.start()
         app = create_app(session, scenario_dir=folder, store=store,
-                         viewer_url=viewer.url if viewer is not None else None,
+                         viewer_url=viewer.url,
                          scheduler=scheduler)
         shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
-        lines = [f"quadavoid: live session {sc.name!r} playing",
+        lines = [f"quadavoid: live session {sc.name!r}: it starts flying when you open the viewer "
+                 "(or POST /api/session/play)",
                  f"  API and page: http://{shown}:{port}/   (docs: http://{shown}:{port}/docs)",
-                 f"  3D viewer:    {viewer.url}" if viewer is not None else "  3D viewer:    not running",
+                 f"  3D viewer:    {viewer.url}",
                  "Press Ctrl-C to stop."]
         server = _AnnouncingServer(
             uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False),
@@ -146,17 +147,6 @@ def _check_port(host: str, port: int) -> None:
             probe.bind(address)
         except OSError as exc:
             raise QuadavoidError(f"could not listen on {host}:{port} ({exc.strerror})") from None
-
-
-def _start_viewer(session: Any, host: str, port: int, folder: Path) -> Any:
-    try:
-        from .viewer.app import Viewer
-    except ImportError as exc:
-        print(f"quadavoid: warning: the 3D viewer is not available ({exc})", file=sys.stderr)
-        return None
-    viewer = Viewer(session, host=host, port=port, scenario_dir=folder)
-    viewer.start()
-    return viewer
 
 
 def _catch_sigterm() -> Any:

@@ -96,7 +96,8 @@ def test_runs_survive_a_restart_and_signals_stop_it_cleanly(tmp_path, scenario_d
     csv_before = httpx.get(f"{first.url}/api/runs/{run['id']}/trajectory?format=csv").text
     assert csv_before.startswith("t,x,y,z,vx,vy,vz,roll,pitch,yaw,speed,yaw_rate,mode,obstacle,alpha,beta,e,")
     live = httpx.get(first.url + "/api/session").json()
-    assert live["playing"] and live["t"] > 0  # serve() plays the live session
+    assert not live["playing"] and live["t"] == 0  # waits for the first browser on the viewer
+    assert httpx.post(first.url + "/api/session/play").json()["playing"]
 
     code, out, err = first.stop(signal.SIGTERM)
     assert code == 0, err

@@ -203,3 +203,31 @@ def test_a_refused_drag_is_said_and_the_gizmo_goes_back(live_viewer):
         assert "target" in viewer.panel.status.content and "boundary sphere" in viewer.panel.status.content
     finally:
         browser.close()
+
+
+def test_the_first_browser_starts_a_paused_flight(scenario_dir):
+    from conftest import free_port
+
+    from quadavoid_app.scenario_io import load_scenario
+    from quadavoid_app.session import LiveSession
+    from quadavoid_app.viewer import Viewer
+
+    session = LiveSession(load_scenario("paper-single-left", scenario_dir))
+    viewer = Viewer(session, port=free_port(), scenario_dir=scenario_dir, autoplay=True)
+    viewer.start()
+    session.start()
+    try:
+        time.sleep(0.3)
+        assert not session.state().playing and session.state().t == 0.0  # nobody watching yet
+        first = Browser(viewer.url)
+        first.messages(1.0)
+        assert session.state().playing
+        session.pause()
+        second = Browser(viewer.url)  # only the first connection plays
+        second.messages(0.5)
+        assert not session.state().playing
+        first.close()
+        second.close()
+    finally:
+        session.stop()
+        viewer.stop()

@@ -411,3 +411,12 @@ def test_a_scenario_without_obstacles(scenario_dir):
     finally:
         viewer.stop()
         session.stop()
+
+
+def test_reload_file_drops_the_edits(single):
+    session, viewer = single
+    session.set_obstacle("O1", position=(6.0, 12.0, 10.0))
+    assert session.scenario.obstacle("O1").position == (6.0, 12.0, 10.0)
+    _click(viewer.panel.reload_button)
+    assert session.scenario.obstacle("O1").position == (8.0, 15.0, 10.0)
+    assert session.state().t == 0.0

@@ -622,7 +622,7 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
         if dt < R:
             if OI[i, j, OI_COLLIDING] == 0:
                 OI[i, j, OI_COLLIDING] = 1
-                _event(EV, CI, i, t, EVT_COLLISION, j, clear, 0)
+                _event(EV, CI, i, t, EVT_COLLISION, j, dt, 0)
                 _set_outcome(CF, CI, i, t, OUT_COLLIDED)
         else:
             OI[i, j, OI_COLLIDING] = 0

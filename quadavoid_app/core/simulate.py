@@ -60,7 +60,7 @@ class Event:
     obstacle: str | None = None
     """Id of the obstacle concerned, if any."""
     distance: float | None = None
-    """Dt at the event in [m] (detect, activate) or clearance (collision)."""
+    """Dt to the obstacle's centre at the event in [m] (detect, activate, collision)."""
     side: str | None = None
     """left or right (activate)."""
     alpha_deg: float | None = None

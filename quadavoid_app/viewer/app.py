@@ -52,11 +52,14 @@ class Viewer:
             ports if this one is busy: read :attr:`port` after :meth:`start`).
         scenario_dir: The scenarios folder of the picker and of "Save";
             default :func:`~quadavoid_app.scenario_io.default_scenario_dir`.
+        autoplay: Play the session when the first browser connects, if it is
+            still paused at t = 0 (what ``quadavoid serve`` wants).
     """
 
     def __init__(self, session: LiveSession, *, host: str = "127.0.0.1", port: int = 8080,
-                 scenario_dir: Path | None = None) -> None:
+                 scenario_dir: Path | None = None, autoplay: bool = False) -> None:
         self.session = session
+        self._autoplay = autoplay
         self._host = host
         self._port = port
         self._dir = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
@@ -141,6 +144,13 @@ class Viewer:
         # only that the picker should show files written since, and a fresh frame.
         if self.panel is not None:
             self.panel.request_scan()
+        if self._autoplay:
+            # the first browser starts a flight nobody has started yet, so a newcomer
+            # sees it fly from the start instead of finding it long arrived
+            self._autoplay = False
+            state = self.session.state()
+            if not state.playing and state.t == 0.0:
+                self.session.play()
         self._wake.set()
 
     def _trail_update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:

@@ -114,6 +114,8 @@ class ControlPanel:
         with gui.add_folder("Scenario"):
             self.picker = gui.add_dropdown("Scenario", (sc.name,), initial_value=sc.name,
                                            hint="Loads the scenario file (the folder is re-read every few s)")
+            self.reload_button = gui.add_button(
+                "Reload file", hint="Loads the picked scenario's file again, dropping the edits")
             self.save_name = gui.add_text("Save as", f"{sc.name}-edited")
             self.save_button = gui.add_button("Save scenario",
                                               hint="Writes the edited scene as a scenario file")
@@ -179,6 +181,7 @@ class ControlPanel:
 
         self.picker.on_update(self._on_pick)
         self.save_button.on_click(self._on_save)
+        self.reload_button.on_click(self._on_reload)
         self.run_buttons.on_click(self._on_run)
         self.time_scale.on_update(self._on_time_scale)
         self.download.on_click(self._on_download)
@@ -231,9 +234,14 @@ class ControlPanel:
     def _on_pick(self, event: viser.GuiEvent) -> None:
         if self._ours():
             return
+        if self.picker.value != self._session.scenario.name:
+            self._load_picked(event)
+
+    def _on_reload(self, event: viser.GuiEvent) -> None:
+        self._load_picked(event)
+
+    def _load_picked(self, event: viser.GuiEvent) -> None:
         name = self.picker.value
-        if name == self._session.scenario.name:
-            return
         try:
             self._session.load(load_named_scenario(name, self._dir))
             self.report(f"Loaded {name}")
