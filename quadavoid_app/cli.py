@@ -26,6 +26,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def _port(text: str) -> int:
+    """A TCP port number for argparse: 1 to 65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"{port} is not a port number (1 to 65535)")
+    return port
+
+
 def _parse_set(items: Sequence[str]) -> dict[str, Any]:
     """``["k1=0.5", "sim.duration=60"]`` -> ``{"k1": 0.5, "sim.duration": 60}`` (values as JSON)."""
     out: dict[str, Any] = {}
@@ -177,8 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", nargs="?", default=None,
                    help="file path or name in scenarios/ (default: paper-single-left)")
     s.add_argument("--host", default="127.0.0.1")
-    s.add_argument("--port", type=int, default=8000, help="API port")
-    s.add_argument("--viser-port", type=int, default=8080, help="3D viewer port")
+    s.add_argument("--port", type=_port, default=8000, help="API port")
+    s.add_argument("--viser-port", type=_port, default=8080, help="3D viewer port")
     s.add_argument("--data", type=Path, default=None, metavar="DIR",
                    help="where runs and batches are stored (default: $QUADAVOID_DATA or ./data)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",

@@ -405,6 +405,7 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; a scenario file is for everyone to read
         os.replace(tmp, path)
     except BaseException:
         try:

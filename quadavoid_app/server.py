@@ -105,6 +105,7 @@ def serve(
                  "(or POST /api/session/play)",
                  f"  API and page: http://{shown}:{port}/   (docs: http://{shown}:{port}/docs)",
                  f"  3D viewer:    {viewer.url}",
+                 f"  batch jobs:   {'Dask scheduler ' + scheduler if scheduler else 'in-process'}",
                  "Press Ctrl-C to stop."]
         server = _AnnouncingServer(
             uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False),

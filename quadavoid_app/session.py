@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .core import Fleet, Obstacle, Scenario, Trajectory, validate
+from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
 from .core.simulate import Event
 from .core.transforms import euler_to_quat_wxyz
@@ -123,6 +123,8 @@ class SessionState:
     obstacles: tuple[ObstacleView, ...]
     events: tuple[Event, ...]
     rotor_speeds: tuple[float, float, float, float]
+    warnings: tuple[str, ...] = ()
+    """Gain bounds (eqs. 30-32) that the current gains break."""
 
     def obstacle(self, obstacle_id: str) -> ObstacleView:
         for ob in self.obstacles:
@@ -149,7 +151,7 @@ class SessionState:
             "target": list(self.target), "d_detect": self.d_detect, "d_active": self.d_active,
             "obstacles": [o.to_dict() for o in self.obstacles],
             "events": [e.to_dict() for e in self.events],
-            "rotor_speeds": list(self.rotor_speeds),
+            "rotor_speeds": list(self.rotor_speeds), "warnings": list(self.warnings),
         }
 
 
@@ -211,6 +213,7 @@ class LiveSession:
             event_capacity=64, max_obstacles=self._max_obstacles,
         )
         self._fleet.observe()
+        self._warnings = gain_bounds(scenario.controller, scenario.vehicle).warnings
         self._samples = np.empty((256, L.N_LG))
         self._dists = np.full((256, self._max_obstacles), np.nan)
         self._n_samples = 0
@@ -289,6 +292,7 @@ class LiveSession:
             obstacles=tuple(obstacles), events=tuple(self._events),
             rotor_speeds=(float(cf[L.CF_W1]), float(cf[L.CF_W2]), float(cf[L.CF_W3]),
                           float(cf[L.CF_W4])),
+            warnings=self._warnings,
         )
 
     def trajectory(self, since: float | None = None) -> Trajectory:
@@ -411,6 +415,7 @@ class LiveSession:
             self._fleet.observe()
             self._remap_distances(old_ids, [o.id for o in new.obstacles])
             self._scenario = new
+            self._warnings = gain_bounds(new.controller, new.vehicle).warnings
             self._version += 1
             state = self._snapshot()
         self._publish(state)

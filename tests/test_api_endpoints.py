@@ -303,3 +303,20 @@ def test_session_edit_is_published_before_the_answer(client, session):
 def test_a_viewer_side_edit_shows_in_the_api(client, session):
     session.set_obstacle("O1", position=(6.0, 14.0, 10.0))  # what a drag in the viewer does
     assert client.get("/api/session").json()["obstacles"][0]["position"] == [6.0, 14.0, 10.0]
+
+
+def test_gains_that_break_the_bounds_are_reported_on_every_path(client):
+    import json as _json
+
+    doc = client.get("/api/scenarios/paper-single-left").json()
+    doc["name"] = "gainy"
+    doc["controller"]["k1"] = 5.0
+    r = client.put("/api/scenarios/gainy", json=doc)
+    assert r.status_code == 201
+    assert any("eq. 30" in w for w in _json.loads(r.headers["x-quadavoid-warnings"]))
+    assert "x-quadavoid-warnings" not in client.put(
+        "/api/scenarios/gainy", json=dict(doc, controller=dict(doc["controller"], k1=0.3))).headers
+    live = client.post("/api/session/load", json={"name": "paper-single-left"}).json()
+    assert live["warnings"] == []
+    live = client.patch("/api/session/controller", json={"k1": 5.0}).json()
+    assert any("eq. 30" in w for w in live["warnings"])

@@ -24,6 +24,8 @@ from schemathesis.checks import (
 )
 
 from quadavoid_app.api import create_app
+from quadavoid_app.batch import BatchLimits
+from quadavoid_app.batch.jobs import JobManager
 from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.session import LiveSession
 from quadavoid_app.store import RunStore
@@ -36,15 +38,19 @@ _ROOT = Path(tempfile.mkdtemp(prefix="quadavoid-fuzz-"))
 shutil.copytree(SCENARIOS, _ROOT / "scenarios")
 SESSION = LiveSession(load_scenario("paper-single-left", _ROOT / "scenarios"))
 STORE = RunStore.open(_ROOT / "data", capacity=50)
-APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE)
+# Batch jobs fly in the background: this manager keeps any one the fuzz starts small.
+JOBS = JobManager(STORE.path, scenario_dir=_ROOT / "scenarios", threads=1,
+                  limits=BatchLimits(max_runs=8, max_vehicle_steps=400_000, max_bases=2,
+                                     max_grid_values=4, max_fields=4))
+APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE, jobs=JOBS)
 
-# Batch jobs (issue 5) fly in the background for a long time by design; their own tests cover them.
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(path_regex="^/api/batches")
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _cleanup():
     yield
+    JOBS.close()
     STORE.close()
     shutil.rmtree(_ROOT, ignore_errors=True)
 

@@ -19,8 +19,7 @@ from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.server import BackgroundServer
 from quadavoid_app.session import LiveSession
 from quadavoid_app.store import RunStore
-
-viewer_app = pytest.importorskip("quadavoid_app.viewer.app")
+from quadavoid_app.viewer import app as viewer_app
 
 
 def _wait(cond, timeout: float, what: str) -> float:

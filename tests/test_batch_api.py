@@ -81,6 +81,9 @@ def test_start_poll_and_read_the_rows(server, scenario_dir):
     ({"base": "paper-single-left", "grid": {"k1": [0.3, -1.0]}}, "grid"),
     ({"base": "paper-single-left", "grdi": {}}, "body.grdi"),
     ({"base": "../secret"}, "base"),
+    ({"name": "../x", "base": "paper-single-left"}, "name"),
+    ({"name": "a\r\nX-Evil: 1", "base": "paper-single-left"}, "name"),
+    ({"base": "paper-single-left", "random": {"fields": 2, "seed": -1}}, "body.random.seed"),
     ({"base": "paper-single-left", "grid": {"k1": [0.1 + 0.0001 * i for i in range(150)],
                                             "k2": [0.2 + 0.001 * i for i in range(150)]}}, "grid"),
 ])

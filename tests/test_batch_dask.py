@@ -6,12 +6,11 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
+import distributed
 import pytest
 
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import plan_batch
-
-distributed = pytest.importorskip("distributed")
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]

@@ -80,6 +80,9 @@ def test_scenarios_lists_the_paper_files():
         (["run", "../etc/passwd"], "not found"),
         (["run"], "scenario"),
         (["frobnicate"], "frobnicate"),
+        (["serve", "--port", "99999"], "--port"),
+        (["serve", "--viser-port", "70000"], "--viser-port"),
+        (["serve", "--port", "abc"], "--port"),
     ],
 )
 def test_bad_input_is_one_clear_line(args, needle, tmp_path):

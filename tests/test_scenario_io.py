@@ -167,7 +167,8 @@ def test_save_is_atomic_and_a_rejected_write_keeps_the_old_file(scenario_dir, mo
 
 def test_save_load_delete(scenario_dir):
     sc = scenario_from_dict(MINIMAL)
-    save_scenario(sc, scenario_dir)
+    path = save_scenario(sc, scenario_dir)
+    assert path.stat().st_mode & 0o777 == 0o644
     assert load_scenario("mini", scenario_dir) == sc
     assert "mini" in [i["name"] for i in list_scenarios(scenario_dir)]
     delete_scenario("mini", scenario_dir)

@@ -172,3 +172,24 @@ def test_history_is_bounded():
     assert 75 <= len(traj) <= 100  # at most 2 s at 50 Hz, oldest dropped a quarter at a time
     assert traj.t[-1] == pytest.approx(6.98)
     assert abs(traj.t[1] - traj.t[0] - 0.02) < 1e-9
+
+
+def test_readouts_are_undefined_until_an_obstacle_is_in_focus(session):
+    st = session.state()
+    assert st.focus is None and st.alpha != st.alpha and st.e != st.e  # NaN, shown as "-"
+
+
+def test_moving_the_target_after_arrival_starts_a_new_flight(session):
+    session.set_time_scale(10.0)
+    for _ in range(30):
+        if session.step(100).outcome == "arrived":
+            break
+    assert session.state().outcome == "arrived"
+    session.set_target((20.0, 5.0, 10.0))
+    st = session.step(50)
+    assert st.outcome is None and st.mode in ("cruise", "approach")
+    for _ in range(40):
+        if session.step(100).outcome == "arrived":
+            break
+    assert session.state().outcome == "arrived"
+    assert [e.type for e in session.state().events].count("arrive") == 2

@@ -247,6 +247,9 @@ class SessionPublic(_Response):
     obstacles: list[ObstacleStatePublic]
     events: list[EventPublic]
     rotor_speeds: list[float]
+    epoch: int = Field(description="Bumped by load and reset only: the flight started afresh.")
+    seq: int = Field(description="Increases with every snapshot; the larger is the newer.")
+    warnings: list[str] = Field(description="Gain bounds of eqs. 30-32 the current gains break.")
 
 
 class SessionLoad(_Request):

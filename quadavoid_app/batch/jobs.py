@@ -36,6 +36,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from ..core import check_name
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from .aggregate import aggregate
 from .runner import row_columns, run_batch
@@ -254,6 +255,7 @@ class JobManager:
             raise QuadavoidError("the job manager is shutting down")
         if isinstance(description, BatchFile):
             batch = description
+            check_name(batch.name, "name")
         else:
             if len(json.dumps(description)) > self.limits.max_description_bytes:
                 raise InvalidInput("", f"the batch description is larger than "

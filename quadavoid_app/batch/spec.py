@@ -109,7 +109,7 @@ class RandomFieldsModel(_Strict):
     """Seeded random obstacle fields (see :mod:`.fields`)."""
 
     fields: int = Field(ge=1, description="Number of fields.", examples=[1000])
-    seed: int = Field(0, description="Seed; field k uses numpy's default_rng([seed, k]).")
+    seed: int = Field(0, ge=0, description="Seed (>= 0); field k uses numpy's default_rng([seed, k]).")
     obstacles: int | tuple[int, int] = Field(
         description="Obstacles per field, or [least, most] drawn uniformly.", examples=[[3, 6]])
     radius: tuple[float, float] = Field(

@@ -733,7 +733,11 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
                     CF[i, CF_ARRIVE_T] = t
             mode = MODE_ARRIVED
         elif mode == MODE_ARRIVED and d_t > 3.0 * P[i, P_ARRR]:
+            # the target moved (live session): a new flight, its outcome still to come
             mode = MODE_APPROACH if CI[i, CI_COMPLETED] != 0 else MODE_CRUISE
+            if CI[i, CI_OUTCOME] == OUT_ARRIVED:
+                CI[i, CI_OUTCOME] = OUT_NONE
+                CF[i, CF_ARRIVE_T] = -1.0
         blocked = False
         for j in range(m):
             if active[j] != 0 and segment_blocked(px, py, tx, ty, OBS[i, j, OB_X],

@@ -335,6 +335,7 @@ class Fleet:
         cf[L.CF_ARRIVE_T] = -1.0
         cf[L.CF_END_T] = -1.0
         cf[L.CF_PSI_M] = h
+        cf[L.CF_ALPHA] = cf[L.CF_BETA] = cf[L.CF_E] = cf[L.CF_FOCUS_DT] = math.nan  # no focus yet
         w = v.hover_rotor_speed
         cf[L.CF_W1] = cf[L.CF_W2] = cf[L.CF_W3] = cf[L.CF_W4] = w
         ci = self.CI[i]

@@ -6,11 +6,12 @@ Names are plain file names (``check_name``); a file is written only as
 
 from __future__ import annotations
 
+import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Response, status
 
-from ...core import check_name
+from ...core import check_name, gain_bounds
 from ...errors import InvalidInput, NotFound
 from ...scenario_io import (
     ScenarioFile,
@@ -53,7 +54,9 @@ def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
 def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_dir: ScenarioDirDep,
             limits: LimitsDep) -> dict[str, Any]:
     """Validate the whole scenario, then write ``<name>.json`` atomically: a rejected or failed
-    write leaves the old file whole. The body's ``name`` must be the path's."""
+    write leaves the old file whole. The body's ``name`` must be the path's. Gains that
+    break the bounds of eqs. 30-32 are saved, with the broken bounds listed as JSON in
+    the ``X-Quadavoid-Warnings`` header."""
     check_name(name)
     if body.name != name:
         raise InvalidInput("name", f"is {body.name!r} but the path says {name!r}")
@@ -63,6 +66,9 @@ def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_di
         raise InvalidInput("name", f"the scenarios folder holds at most {limits.max_scenarios} files")
     save_scenario(sc, scenario_dir)
     response.status_code = status.HTTP_200_OK if existed else status.HTTP_201_CREATED
+    warnings = gain_bounds(sc.controller, sc.vehicle).warnings
+    if warnings:  # saved all the same: the bounds of eqs. 30-32 are advice (SPEC 2)
+        response.headers["X-Quadavoid-Warnings"] = json.dumps(list(warnings))
     return parse_file_model(read_scenario(name, scenario_dir)).model_dump(mode="json")
 
 
