@@ -18,7 +18,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -61,7 +61,9 @@ def _deg(rad: float) -> float:
     return round(math.degrees(rad), 10)
 
 
-Vec3 = tuple[float, float, float]
+Num = Annotated[float, Field(strict=True)]
+"""A number in a file: an int or a float, never a bool or a string."""
+Vec3 = tuple[Num, Num, Num]
 
 
 class _Strict(BaseModel):
@@ -70,8 +72,8 @@ class _Strict(BaseModel):
 
 class StartModel(_Strict):
     position: Vec3 = Field(description="Start position [m].", examples=[[1, 1, 10]])
-    speed: float = Field(2.0, description="Initial speed along the start heading [m/s].")
-    heading_deg: float | None = Field(None, description="Initial heading [deg]; default: towards the target.")
+    speed: Num = Field(2.0, description="Initial speed along the start heading [m/s].")
+    heading_deg: Num | None = Field(None, description="Initial heading [deg]; default: towards the target.")
 
 
 class TargetModel(_Strict):
@@ -81,64 +83,64 @@ class TargetModel(_Strict):
 class ObstacleModel(_Strict):
     id: str = Field(description="Unique id.", examples=["O1"])
     position: Vec3 = Field(description="Centre [m].")
-    radius: float = Field(description="R_ob [m].")
+    radius: Num = Field(description="R_ob [m].")
 
 
 class ControllerModel(_Strict):
-    k1: float = _C.k1
-    k2: float = _C.k2
-    d_detect: float = _C.d_detect
-    d_active: float = _C.d_active
-    cruise_speed: float = _C.cruise_speed
-    max_speed: float = _C.max_speed
-    max_yaw_rate_deg: float = _deg(_C.max_yaw_rate)
-    radius_min: float = _C.radius_min
-    radius_max: float = _C.radius_max
-    completion_margin_deg: float = _deg(_C.completion_margin)
-    guard_margin_deg: float = _deg(_C.guard_margin)
-    max_accel: float = _C.max_accel
-    barrier_rate: float = _C.barrier_rate
-    kp_heading: float = _C.kp_heading
-    stop_radius: float = _C.stop_radius
-    arrive_radius: float = _C.arrive_radius
-    arrive_speed: float = _C.arrive_speed
-    stuck_window: float = _C.stuck_window
-    stuck_progress: float = _C.stuck_progress
+    k1: Num = _C.k1
+    k2: Num = _C.k2
+    d_detect: Num = _C.d_detect
+    d_active: Num = _C.d_active
+    cruise_speed: Num = _C.cruise_speed
+    max_speed: Num = _C.max_speed
+    max_yaw_rate_deg: Num = _deg(_C.max_yaw_rate)
+    radius_min: Num = _C.radius_min
+    radius_max: Num = _C.radius_max
+    completion_margin_deg: Num = _deg(_C.completion_margin)
+    guard_margin_deg: Num = _deg(_C.guard_margin)
+    max_accel: Num = _C.max_accel
+    barrier_rate: Num = _C.barrier_rate
+    kp_heading: Num = _C.kp_heading
+    stop_radius: Num = _C.stop_radius
+    arrive_radius: Num = _C.arrive_radius
+    arrive_speed: Num = _C.arrive_speed
+    stuck_window: Num = _C.stuck_window
+    stuck_progress: Num = _C.stuck_progress
 
 
 class VehicleModel(_Strict):
-    radius: float = _V.radius
-    mass: float = _V.mass
+    radius: Num = _V.radius
+    mass: Num = _V.mass
     inertia: Vec3 = _V.inertia
-    gravity: float = _V.gravity
-    arm_length: float = _V.arm_length
-    thrust_coefficient: float = _V.thrust_coefficient
-    drag_coefficient: float = _V.drag_coefficient
-    rotor_inertia: float = _V.rotor_inertia
-    rotor_speed_min: float = _V.rotor_speed_min
-    rotor_speed_max: float = _V.rotor_speed_max
-    max_tilt_deg: float = _deg(_V.max_tilt)
+    gravity: Num = _V.gravity
+    arm_length: Num = _V.arm_length
+    thrust_coefficient: Num = _V.thrust_coefficient
+    drag_coefficient: Num = _V.drag_coefficient
+    rotor_inertia: Num = _V.rotor_inertia
+    rotor_speed_min: Num = _V.rotor_speed_min
+    rotor_speed_max: Num = _V.rotor_speed_max
+    max_tilt_deg: Num = _deg(_V.max_tilt)
 
 
 class InnerModel(_Strict):
-    kp_velocity: float = _G.kp_velocity
-    ki_velocity: float = _G.ki_velocity
-    kp_attitude: float = _G.kp_attitude
-    kp_rate: float = _G.kp_rate
-    kp_yaw: float = _G.kp_yaw
-    kp_yaw_rate: float = _G.kp_yaw_rate
-    kp_altitude: float = _G.kp_altitude
-    kp_climb: float = _G.kp_climb
-    ki_climb: float = _G.ki_climb
-    max_climb_rate: float = _G.max_climb_rate
-    max_yaw_torque: float = _G.max_yaw_torque
+    kp_velocity: Num = _G.kp_velocity
+    ki_velocity: Num = _G.ki_velocity
+    kp_attitude: Num = _G.kp_attitude
+    kp_rate: Num = _G.kp_rate
+    kp_yaw: Num = _G.kp_yaw
+    kp_yaw_rate: Num = _G.kp_yaw_rate
+    kp_altitude: Num = _G.kp_altitude
+    kp_climb: Num = _G.kp_climb
+    ki_climb: Num = _G.ki_climb
+    max_climb_rate: Num = _G.max_climb_rate
+    max_yaw_torque: Num = _G.max_yaw_torque
 
 
 class SimModel(_Strict):
-    dt: float = _S.dt
-    duration: float = _S.duration
-    control_rate: float = _S.control_rate
-    log_rate: float = _S.log_rate
+    dt: Num = _S.dt
+    duration: Num = _S.duration
+    control_rate: Num = _S.control_rate
+    log_rate: Num = _S.log_rate
 
 
 class ScenarioFile(_Strict):

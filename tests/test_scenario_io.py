@@ -80,6 +80,8 @@ BAD = [
     ("controller.bogus", 1, "controller.bogus"),
     ("vehicle.inertia", [0.01, -0.01, 0.02], "vehicle.inertia[1]"),
     ("vehicle.mass", "heavy", "vehicle.mass"),
+    ("controller.k1", True, "controller.k1"),
+    ("obstacles.0.radius", "2", "obstacles[0].radius"),
 ]
 
 
