@@ -112,7 +112,7 @@ class ControllerParams:
     """R_ob_min: smallest obstacle radius accepted, used in eq. 28, in [m]. [T1]"""
     radius_max: float = 3.0
     """R_ob_max: largest obstacle radius accepted, used in eq. 29, in [m]. [T1]"""
-    completion_margin: float = math.radians(0.4)
+    completion_margin: float = math.radians(0.5)
     """delta: the guidance tracks beta +/- delta, just outside the cone edge,
     so that alpha leaves the cone in finite time (SPEC 3.1) in [rad]."""
     guard_margin: float = math.radians(3.0)
