@@ -181,30 +181,35 @@ def parse_file_model(data: Any) -> ScenarioFile:
         raise invalid_input(exc) from None
 
 
+def _section_to_params(section: BaseModel, cls: type) -> Any:
+    """A file section as its params dataclass: ``x_deg`` fields become ``x`` in radians."""
+    values: dict[str, Any] = {}
+    for name, value in section.model_dump().items():
+        if name.endswith("_deg"):
+            values[name.removesuffix("_deg")] = math.radians(value)
+        else:
+            values[name] = tuple(value) if isinstance(value, list) else value
+    return cls(**values)
+
+
+def _params_to_section(params: Any, model: type[BaseModel]) -> dict[str, Any]:
+    """A params dataclass as its file section: radians become degrees in ``x_deg`` fields."""
+    out: dict[str, Any] = {}
+    for name in model.model_fields:
+        if name.endswith("_deg"):
+            out[name] = _deg(getattr(params, name.removesuffix("_deg")))
+        else:
+            value = getattr(params, name)
+            out[name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
 def model_to_scenario(m: ScenarioFile) -> Scenario:
     """Convert a parsed file model to a validated Scenario (degrees -> radians)."""
-    c = m.controller
-    controller = ControllerParams(
-        k1=c.k1, k2=c.k2, d_detect=c.d_detect, d_active=c.d_active,
-        cruise_speed=c.cruise_speed, max_speed=c.max_speed,
-        max_yaw_rate=math.radians(c.max_yaw_rate_deg), radius_min=c.radius_min,
-        radius_max=c.radius_max, completion_margin=math.radians(c.completion_margin_deg),
-        guard_margin=math.radians(c.guard_margin_deg), max_accel=c.max_accel,
-        barrier_rate=c.barrier_rate,
-        kp_heading=c.kp_heading,
-        stop_radius=c.stop_radius, arrive_radius=c.arrive_radius, arrive_speed=c.arrive_speed,
-        stuck_window=c.stuck_window, stuck_progress=c.stuck_progress,
-    )
-    v = m.vehicle
-    vehicle = VehicleParams(
-        radius=v.radius, mass=v.mass, inertia=tuple(v.inertia), gravity=v.gravity,  # type: ignore[arg-type]
-        arm_length=v.arm_length, thrust_coefficient=v.thrust_coefficient,
-        drag_coefficient=v.drag_coefficient, rotor_inertia=v.rotor_inertia,
-        rotor_speed_min=v.rotor_speed_min, rotor_speed_max=v.rotor_speed_max,
-        max_tilt=math.radians(v.max_tilt_deg),
-    )
-    inner = InnerLoopGains(**m.inner.model_dump())
-    sim = SimParams(**m.sim.model_dump())
+    controller = _section_to_params(m.controller, ControllerParams)
+    vehicle = _section_to_params(m.vehicle, VehicleParams)
+    inner = _section_to_params(m.inner, InnerLoopGains)
+    sim = _section_to_params(m.sim, SimParams)
     heading = m.start.heading_deg
     sc = Scenario(
         name=m.name,
@@ -227,7 +232,6 @@ def scenario_from_dict(data: Any) -> Scenario:
 
 def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
     """The file form of ``sc`` (degrees); ``full=False`` leaves out sections at their defaults."""
-    c, v, g, s = sc.controller, sc.vehicle, sc.inner, sc.sim
     start: dict[str, Any] = {"position": list(sc.start), "speed": sc.start_speed}
     if sc.start_heading is not None:
         start["heading_deg"] = _deg(sc.start_heading)
@@ -238,29 +242,10 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
         "target": {"position": list(sc.target)},
         "obstacles": [{"id": o.id, "position": list(o.position), "radius": o.radius}
                       for o in sc.obstacles],
-        "controller": {
-            "k1": c.k1, "k2": c.k2, "d_detect": c.d_detect, "d_active": c.d_active,
-            "cruise_speed": c.cruise_speed, "max_speed": c.max_speed,
-            "max_yaw_rate_deg": _deg(c.max_yaw_rate), "radius_min": c.radius_min,
-            "radius_max": c.radius_max,
-            "completion_margin_deg": _deg(c.completion_margin),
-            "guard_margin_deg": _deg(c.guard_margin), "max_accel": c.max_accel,
-            "barrier_rate": c.barrier_rate,
-            "kp_heading": c.kp_heading,
-            "stop_radius": c.stop_radius, "arrive_radius": c.arrive_radius,
-            "arrive_speed": c.arrive_speed, "stuck_window": c.stuck_window,
-            "stuck_progress": c.stuck_progress,
-        },
-        "vehicle": {
-            "radius": v.radius, "mass": v.mass, "inertia": list(v.inertia), "gravity": v.gravity,
-            "arm_length": v.arm_length, "thrust_coefficient": v.thrust_coefficient,
-            "drag_coefficient": v.drag_coefficient, "rotor_inertia": v.rotor_inertia,
-            "rotor_speed_min": v.rotor_speed_min, "rotor_speed_max": v.rotor_speed_max,
-            "max_tilt_deg": _deg(v.max_tilt),
-        },
-        "inner": {k: getattr(g, k) for k in InnerModel.model_fields},
-        "sim": {"dt": s.dt, "duration": s.duration, "control_rate": s.control_rate,
-                "log_rate": s.log_rate},
+        "controller": _params_to_section(sc.controller, ControllerModel),
+        "vehicle": _params_to_section(sc.vehicle, VehicleModel),
+        "inner": _params_to_section(sc.inner, InnerModel),
+        "sim": _params_to_section(sc.sim, SimModel),
     }
     if not full:
         defaults = scenario_to_dict(Scenario(sc.name, sc.start, sc.target, ()), full=True)

@@ -198,3 +198,15 @@ def test_oversized_file_is_refused(tmp_path):
     big.write_text('{"name": "big", "title": "' + "x" * MAX_FILE_BYTES + '"}')
     with pytest.raises(InvalidInput, match="larger than"):
         load_scenario(str(big))
+
+
+def test_every_parameter_has_its_file_field():
+    from dataclasses import fields
+
+    from quadavoid_app.core import ControllerParams, InnerLoopGains, SimParams, VehicleParams
+    from quadavoid_app.scenario_io import ControllerModel, InnerModel, SimModel, VehicleModel
+
+    for params, model in ((ControllerParams, ControllerModel), (VehicleParams, VehicleModel),
+                          (InnerLoopGains, InnerModel), (SimParams, SimModel)):
+        in_file = {n.removesuffix("_deg") for n in model.model_fields}
+        assert in_file == {f.name for f in fields(params)}, params.__name__
