@@ -8,31 +8,38 @@ import numpy as np
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from quadavoid_app.core import kernel
+from quadavoid_app.core import geometry
+from quadavoid_app.core.guidance.laws import gain_law
 from quadavoid_app.core.layout import SIDE_LEFT, SIDE_RIGHT
 
 coord = st.floats(-1e3, 1e3, allow_nan=False)
 angle = st.floats(-20.0, 20.0, allow_nan=False)
 radius = st.floats(0.05, 50.0, allow_nan=False)
 
+# compile (or load from numba's cache) before hypothesis times its first example
+geometry.wrap(0.0)
+geometry.cone(0.0, 0.0, 0.0, 1.0, 1.0, 0.5)
+geometry.segment_blocked(0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 0.5)
+gain_law(0.1, 5.0, 0.2, 0.3, 0.4)
+
 
 @given(st.floats(-1e6, 1e6, allow_nan=False))
 def test_wrap_range_and_equivalence(a):
-    w = kernel.wrap(a)
+    w = geometry.wrap(a)
     assert -math.pi < w <= math.pi
     k = (a - w) / (2 * math.pi)
     assert abs(k - round(k)) < 1e-6
 
 
 def test_wrap_edges():
-    assert kernel.wrap(math.pi) == math.pi
-    assert kernel.wrap(-math.pi) == math.pi
-    assert kernel.wrap(0.0) == 0.0
+    assert geometry.wrap(math.pi) == math.pi
+    assert geometry.wrap(-math.pi) == math.pi
+    assert geometry.wrap(0.0) == 0.0
 
 
 @given(coord, coord, angle, coord, coord, radius)
 def test_cone_is_finite_and_bounded(px, py, psi, ox, oy, r):
-    dt, psi_mo, alpha, beta = kernel.cone(px, py, psi, ox, oy, r)
+    dt, psi_mo, alpha, beta = geometry.cone(px, py, psi, ox, oy, r)
     for v in (dt, psi_mo, alpha, beta):
         assert math.isfinite(v)
     assert dt >= 0.0
@@ -48,20 +55,20 @@ def test_cone_is_finite_and_bounded(px, py, psi, ox, oy, r):
 @given(coord, coord, angle, coord, coord, radius)
 @settings(max_examples=300)
 def test_inside_cone_iff_ray_hits_sphere(px, py, psi, ox, oy, r):
-    dt, psi_mo, alpha, beta = kernel.cone(px, py, psi, ox, oy, r)
+    dt, psi_mo, alpha, beta = geometry.cone(px, py, psi, ox, oy, r)
     assume(dt > r * 1.001)
     assume(abs(abs(alpha) - beta) > 1e-6)
     far = 4.0 * dt
-    hit = kernel.segment_blocked(px, py, px + far * math.cos(psi), py + far * math.sin(psi), ox, oy, r)
+    hit = geometry.segment_blocked(px, py, px + far * math.cos(psi), py + far * math.sin(psi), ox, oy, r)
     assert hit == (abs(alpha) < beta)
 
 
 def test_alpha_sign_convention():
     # heading north, obstacle to the north-east: the heading is left of the bearing, alpha > 0
-    dt, psi_mo, alpha, beta = kernel.cone(0.0, 0.0, math.pi / 2, 1.0, 5.0, 1.0)
+    dt, psi_mo, alpha, beta = geometry.cone(0.0, 0.0, math.pi / 2, 1.0, 5.0, 1.0)
     assert alpha > 0
     # obstacle dead ahead: alpha = 0 (the paper turns left then)
-    dt, psi_mo, alpha, beta = kernel.cone(0.0, 0.0, 0.0, 5.0, 0.0, 1.0)
+    dt, psi_mo, alpha, beta = geometry.cone(0.0, 0.0, 0.0, 5.0, 0.0, 1.0)
     assert alpha == 0.0
 
 
@@ -73,10 +80,14 @@ def _group(rel, half, active):
     upper = np.zeros(m)
     lm = np.zeros(m, dtype=np.int64)
     rm = np.zeros(m, dtype=np.int64)
-    n = kernel.group_cones(np.asarray(rel, float), np.asarray(half, float),
-                           np.asarray(active, np.int64), order, group, lower, upper, lm, rm)
+    n = geometry.group_cones(np.asarray(rel, float), np.asarray(half, float),
+                             np.asarray(active, np.int64), order, group, lower, upper, lm, rm)
     return n, group, lower[:n], upper[:n], lm[:n], rm[:n]
 
+
+_group([0.0, 0.1], [0.1, 0.1], [1, 1])  # compile before hypothesis times an example
+geometry.choose_side(np.zeros(1), np.zeros(1, np.int64), 0, np.zeros(1, np.int64),
+                     np.zeros(1, np.int64), np.full(1, 0.3))
 
 cones = st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(0.0, 1.5), st.booleans()),
                  min_size=1, max_size=12)
@@ -129,7 +140,7 @@ def test_choose_side_rules(alphas):
     full_rm[:n] = rm
     for g in range(n):
         members = alpha[group == g]
-        side = kernel.choose_side(alpha, group, g, full_lm, full_rm, beta)
+        side = geometry.choose_side(alpha, group, g, full_lm, full_rm, beta)
         if np.all(members >= 0):
             assert side == SIDE_LEFT
         elif np.all(members <= 0):
@@ -145,7 +156,7 @@ def test_choose_side_rules(alphas):
        st.floats(0.01, 2.0))
 def test_gain_law_gives_negative_lyapunov_derivative(e, dt, beta, k1, k2):
     # eq. 22 with the law of eqs. 24-25: e' = sin(e) v / (Dt cos beta) - omega = -k2 e
-    v, omega = kernel.gain_law(e, dt, beta, k1, k2)
+    v, omega = gain_law(e, dt, beta, k1, k2)
     assume(math.cos(beta) > 1e-3)
     e_dot = math.sin(e) * v / (dt * math.cos(beta)) - omega
     assert math.isclose(e_dot, -k2 * e, rel_tol=1e-9, abs_tol=1e-12)

@@ -1,0 +1,117 @@
+"""The mode machine: cruise, avoid, coast, approach, arrived (SPEC 3).
+
+Avoid follows one group's edge member on a side kept for the whole avoidance;
+coast holds the heading until the obstacle is behind (definition 5); activation
+is armed in every mode but avoid (SPEC 3.2).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._compile import jit
+from ..geometry import choose_side
+from ..layout import (
+    CI_COMPLETED,
+    CI_MODE,
+    CI_SIDE,
+    CI_TRACK,
+    EVT_ACTIVATE,
+    EVT_COMPLETE,
+    EVT_LEAVE_CONE,
+    MODE_APPROACH,
+    MODE_AVOID,
+    MODE_COAST,
+    MODE_CRUISE,
+    OF_DT,
+    OI_CLEARED,
+    OI_SIDE_MEM,
+    P_MARGIN,
+    SIDE_LEFT,
+    SIDE_RIGHT,
+)
+from .events import event
+from .monitor import check_arrival
+from .perceive import SF_ALPHA, SF_HALF, SI_ACTIVE, SI_GROUP, SI_LEFT, SI_RIGHT
+
+__all__ = ["decide"]
+
+
+@jit
+def decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed, scratch_f, scratch_i):
+    """The mode after this update, from the perception in the scratch rows.
+
+    Args:
+        m: Number of obstacles.
+        threat: Group whose merged cone holds the heading within D_active, or -1.
+        d_t: Distance to T in the plane in [m].
+        speed: Horizontal speed in [m/s].
+
+    Returns:
+        (mode, tracked obstacle or -1, side +1 left / -1 right).
+    """
+    alpha_j = scratch_f[SF_ALPHA]
+    half = scratch_f[SF_HALF]
+    active = scratch_i[SI_ACTIVE]
+    group = scratch_i[SI_GROUP]
+    left_member = scratch_i[SI_LEFT]
+    right_member = scratch_i[SI_RIGHT]
+    margin = P[i, P_MARGIN]
+    mode = CI[i, CI_MODE]
+    track = CI[i, CI_TRACK]
+    side = CI[i, CI_SIDE]
+
+    # avoid: keep the side, follow the group's edge member
+    if mode == MODE_AVOID:
+        if track < 0 or track >= m or group[track] < 0:
+            mode = MODE_APPROACH if CI[i, CI_COMPLETED] != 0 else MODE_CRUISE
+            track = -1
+        else:
+            g = group[track]
+            track = left_member[g] if side == SIDE_LEFT else right_member[g]
+            a = alpha_j[track]
+            b = half[track]
+            # alpha has left the cone once it passes beta by half the margin, so that
+            # the inner loop's jitter at the edge cannot toggle avoid and coast
+            b_exit = b + 0.5 * margin
+            if (side == SIDE_LEFT and a > b_exit) or (side == SIDE_RIGHT and a < -b_exit):
+                event(EV, CI, i, t, EVT_LEAVE_CONE, track, a, side)
+                mode = MODE_COAST
+
+    # coast: heading held until the obstacle is behind (definition 5)
+    if mode == MODE_COAST:
+        if track < 0 or track >= m:
+            mode = MODE_APPROACH
+            track = -1
+        elif math.cos(alpha_j[track]) < 0.0 or active[track] == 0:
+            event(EV, CI, i, t, EVT_COMPLETE, track, alpha_j[track], side)
+            g = group[track]
+            for j in range(m):
+                if (g >= 0 and group[j] == g) or j == track:
+                    OI[i, j, OI_CLEARED] = 1
+            CI[i, CI_COMPLETED] = 1
+            mode = MODE_APPROACH
+            track = -1
+
+    # activation, armed in every mode but avoid (SPEC 3.2)
+    if mode != MODE_AVOID and threat >= 0:
+        # side hysteresis: a side remembered for any member wins (SPEC 3.3)
+        side = 0
+        best = math.inf
+        for j in range(m):
+            if group[j] == threat and OI[i, j, OI_SIDE_MEM] != 0 and OF[i, j, OF_DT] < best:
+                side = OI[i, j, OI_SIDE_MEM]
+                best = OF[i, j, OF_DT]
+        if side == 0:
+            side = choose_side(alpha_j[:m], group, threat, left_member, right_member, half)
+        for j in range(m):
+            if group[j] == threat:
+                OI[i, j, OI_SIDE_MEM] = side
+                OI[i, j, OI_CLEARED] = 0
+        track = left_member[threat] if side == SIDE_LEFT else right_member[threat]
+        event(EV, CI, i, t, EVT_ACTIVATE, track, OF[i, track, OF_DT], side)
+        mode = MODE_AVOID
+
+    if mode != MODE_AVOID and mode != MODE_COAST:
+        mode = check_arrival(CF, CI, P, EV, i, t, mode, d_t, speed)
+    return mode, track, side

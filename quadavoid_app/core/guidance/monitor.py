@@ -1,0 +1,162 @@
+"""What the guidance reports: events, outcomes, collision, arrival, stuck, readouts."""
+
+from __future__ import annotations
+
+import math
+
+from .._compile import jit
+from ..layout import (
+    CF_ALPHA,
+    CF_ARRIVE_T,
+    CF_BEST_D,
+    CF_BEST_T,
+    CF_BETA,
+    CF_CLEAR,
+    CF_E,
+    CF_FOCUS_DT,
+    CF_MIN_CLEAR,
+    CI_COMPLETED,
+    CI_FOCUS,
+    CI_OUTCOME,
+    EVT_ARRIVE,
+    EVT_COLLISION,
+    EVT_STUCK,
+    MODE_APPROACH,
+    MODE_ARRIVED,
+    MODE_AVOID,
+    MODE_COAST,
+    MODE_CRUISE,
+    OBS_CLEARED,
+    OBS_DETECTED,
+    OBS_THREAT,
+    OBS_TRACKED,
+    OBS_UNSEEN,
+    OF_DT,
+    OF_R,
+    OI_CLEARED,
+    OI_COLLIDING,
+    OI_GROUP,
+    OI_STATE,
+    OUT_ARRIVED,
+    OUT_COLLIDED,
+    OUT_NONE,
+    OUT_STUCK,
+    P_ARRR,
+    P_ARRV,
+    P_STUCKP,
+    P_STUCKW,
+    SIDE_LEFT,
+    SIDE_RIGHT,
+)
+from .events import event, set_outcome
+from .perceive import SF_ALPHA, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
+
+__all__ = ["check_contact", "check_arrival", "check_stuck", "publish"]
+
+
+@jit
+def check_contact(CF, CI, OI, OF, EV, i, t, m):
+    """Collision with any boundary sphere (Dt < R) and the clearance min(Dt - R) [m]."""
+    min_clear = math.inf
+    for j in range(m):
+        dt = OF[i, j, OF_DT]
+        R = OF[i, j, OF_R]
+        clear = dt - R
+        if clear < min_clear:
+            min_clear = clear
+        if dt < R:
+            if OI[i, j, OI_COLLIDING] == 0:
+                OI[i, j, OI_COLLIDING] = 1
+                event(EV, CI, i, t, EVT_COLLISION, j, dt, 0)
+                set_outcome(CF, CI, i, t, OUT_COLLIDED)
+        else:
+            OI[i, j, OI_COLLIDING] = 0
+    CF[i, CF_CLEAR] = min_clear
+    if min_clear < CF[i, CF_MIN_CLEAR]:
+        CF[i, CF_MIN_CLEAR] = min_clear
+
+
+@jit
+def check_arrival(CF, CI, P, EV, i, t, mode, d_t, speed):
+    """Arrival on T (d_t [m] and speed [m/s] both small); returns the new mode.
+
+    A target moved after arrival (live session) starts a new flight whose
+    outcome is still to come.
+    """
+    if d_t < P[i, P_ARRR] and speed < P[i, P_ARRV]:
+        if mode != MODE_ARRIVED:
+            event(EV, CI, i, t, EVT_ARRIVE, -1, d_t, 0)
+            set_outcome(CF, CI, i, t, OUT_ARRIVED)
+            if CF[i, CF_ARRIVE_T] < 0.0:
+                CF[i, CF_ARRIVE_T] = t
+        return MODE_ARRIVED
+    if mode == MODE_ARRIVED and d_t > 3.0 * P[i, P_ARRR]:
+        if CI[i, CI_OUTCOME] == OUT_ARRIVED:
+            CI[i, CI_OUTCOME] = OUT_NONE
+            CF[i, CF_ARRIVE_T] = -1.0
+        return MODE_APPROACH if CI[i, CI_COMPLETED] != 0 else MODE_CRUISE
+    return mode
+
+
+@jit
+def check_stuck(CF, CI, P, EV, i, t, mode, d_t):
+    """Stuck: no progress of stuck_progress [m] towards T for stuck_window [s] (SPEC 3.3)."""
+    if mode != MODE_ARRIVED:
+        if d_t < CF[i, CF_BEST_D] - P[i, P_STUCKP]:
+            CF[i, CF_BEST_D] = d_t
+            CF[i, CF_BEST_T] = t
+        elif t - CF[i, CF_BEST_T] > P[i, P_STUCKW]:
+            event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
+            set_outcome(CF, CI, i, t, OUT_STUCK)
+            CF[i, CF_BEST_D] = d_t
+            CF[i, CF_BEST_T] = t
+    else:
+        CF[i, CF_BEST_D] = d_t
+        CF[i, CF_BEST_T] = t
+
+
+@jit
+def publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i):
+    """What is drawn and logged: each obstacle's state, and the readouts (alpha,
+    beta, e, Dt) of the tracked obstacle, else of the nearest detected one."""
+    alpha_j = scratch_f[SF_ALPHA]
+    half = scratch_f[SF_HALF]
+    lower = scratch_f[SF_LOWER]
+    upper = scratch_f[SF_UPPER]
+    active = scratch_i[SI_ACTIVE]
+    group = scratch_i[SI_GROUP]
+    for j in range(m):
+        if active[j] == 0:
+            st = OBS_UNSEEN
+        elif mode == MODE_AVOID and j == track:
+            st = OBS_TRACKED
+        elif group[j] >= 0 and lower[group[j]] < 0.0 < upper[group[j]]:
+            st = OBS_THREAT
+        elif OI[i, j, OI_CLEARED] != 0:
+            st = OBS_CLEARED
+        else:
+            st = OBS_DETECTED
+        OI[i, j, OI_STATE] = st
+        OI[i, j, OI_GROUP] = group[j]
+    tracking = (mode == MODE_AVOID or mode == MODE_COAST) and track >= 0
+    focus = track if tracking else -1
+    if focus < 0:
+        best = math.inf
+        for j in range(m):
+            if active[j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
+                best = OF[i, j, OF_DT] - OF[i, j, OF_R]
+                focus = j
+    CI[i, CI_FOCUS] = focus
+    if focus >= 0:
+        a = alpha_j[focus]
+        b = half[focus]
+        fside = side if tracking else (SIDE_LEFT if a >= 0.0 else SIDE_RIGHT)
+        CF[i, CF_ALPHA] = a
+        CF[i, CF_BETA] = fside * b
+        CF[i, CF_E] = fside * b - a if tracking else math.nan  # e exists while tracking
+        CF[i, CF_FOCUS_DT] = OF[i, focus, OF_DT]
+    else:
+        CF[i, CF_ALPHA] = math.nan
+        CF[i, CF_BETA] = math.nan
+        CF[i, CF_E] = math.nan
+        CF[i, CF_FOCUS_DT] = math.nan

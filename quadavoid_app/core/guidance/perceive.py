@@ -1,0 +1,146 @@
+"""Perception at one guidance update: each obstacle's cone, detection, groups.
+
+The stages share per-update scratch rows (one entry per obstacle or group);
+their indices are named here, where they are filled.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._compile import jit
+from ..geometry import cone, group_cones, wrap
+from ..layout import (
+    EVT_DETECT,
+    OB_R,
+    OB_X,
+    OB_Y,
+    OF_ALPHA,
+    OF_BETA,
+    OF_DT,
+    OF_PSI_MO,
+    OF_R,
+    OI_CLEARED,
+    OI_DETECTED,
+    OI_SIDE_MEM,
+    P_DACT,
+    P_DDET,
+    P_RMC,
+    X_PSI,
+    X_X,
+    X_Y,
+)
+from .events import event
+
+__all__ = ["observe_obstacle", "observe", "perceive"]
+
+# Float scratch rows: per obstacle j ...
+SF_REL = 0  # bearing relative to the heading, -alpha [rad] (positive: left)
+SF_HALF = 1  # cone half-angle beta [rad]
+SF_ALPHA = 4  # collision-detection angle alpha [rad]
+# ... and per group g
+SF_LOWER = 2  # right edge of the merged cone, relative to the heading [rad]
+SF_UPPER = 3  # left edge [rad]
+SF_GMIN_DT = 5  # nearest member's Dt [m]
+N_SF = 6
+# Int scratch rows: per obstacle j ...
+SI_ACTIVE = 0  # detected, so part of the grouping
+SI_ORDER = 1  # group_cones' sort order
+SI_GROUP = 2  # group of obstacle j, -1 for none
+# ... and per group g
+SI_LEFT = 3  # member whose left edge is the group's (N_1)
+SI_RIGHT = 4  # member whose right edge is the group's (P_n)
+N_SI = 5
+
+# A detected obstacle is forgotten (side memory cleared) this far beyond D_detect [m].
+DETECT_HYSTERESIS = 1.0
+
+
+@jit
+def observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect):
+    """Geometry of obstacle j as vehicle i sees it, into OF; returns (Dt, alpha, beta, R).
+
+    Beyond the sensor (not detected, farther than D_detect) only Dt is known:
+    the angles are NaN there, and the trigonometry is skipped.
+    """
+    R = P[i, P_RMC] + OBS[i, j, OB_R]
+    ox = OBS[i, j, OB_X]
+    oy = OBS[i, j, OB_Y]
+    dt = math.hypot(ox - px, oy - py)
+    if OI[i, j, OI_DETECTED] == 0 and dt > d_detect and dt > R:
+        psi_mo = math.nan
+        alpha = math.nan
+        beta = math.nan
+    else:
+        dt, psi_mo, alpha, beta = cone(px, py, psi_m, ox, oy, R)
+    OF[i, j, OF_DT] = dt
+    OF[i, j, OF_ALPHA] = alpha
+    OF[i, j, OF_BETA] = beta
+    OF[i, j, OF_PSI_MO] = psi_mo
+    OF[i, j, OF_R] = R
+    return dt, alpha, beta, R
+
+
+@jit
+def observe(X, P, OBS, NOBS, OI, OF):
+    """Refresh every vehicle's obstacle geometry (OF) where it stands, without
+    advancing time or deciding anything: for showing an edit made while paused."""
+    for i in range(X.shape[0]):
+        psi_m = wrap(X[i, X_PSI])
+        for j in range(NOBS[i]):
+            observe_obstacle(OBS, OI, OF, P, i, j, X[i, X_X], X[i, X_Y], psi_m, P[i, P_DDET])
+
+
+@jit
+def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scratch_i):
+    """Every obstacle's cone from (px, py) [m] at heading psi_m [rad], detection
+    (with its event), and the detected cones merged into groups.
+
+    Fills the scratch rows named above. Returns (number of groups, the group
+    whose merged cone holds the heading within D_active, or -1).
+    """
+    d_detect = P[i, P_DDET]
+    d_active = P[i, P_DACT]
+    m = NOBS[i]
+    rel = scratch_f[SF_REL]
+    half = scratch_f[SF_HALF]
+    lower = scratch_f[SF_LOWER]
+    upper = scratch_f[SF_UPPER]
+    alpha_j = scratch_f[SF_ALPHA]
+    gmin_dt = scratch_f[SF_GMIN_DT]
+    active = scratch_i[SI_ACTIVE]
+    order = scratch_i[SI_ORDER]
+    group = scratch_i[SI_GROUP]
+    left_member = scratch_i[SI_LEFT]
+    right_member = scratch_i[SI_RIGHT]
+
+    for j in range(m):
+        dt, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
+        if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
+            OI[i, j, OI_DETECTED] = 1
+            event(EV, CI, i, t, EVT_DETECT, j, dt, 0)
+        elif OI[i, j, OI_DETECTED] != 0 and dt > d_detect + DETECT_HYSTERESIS:
+            OI[i, j, OI_DETECTED] = 0
+            OI[i, j, OI_SIDE_MEM] = 0
+            OI[i, j, OI_CLEARED] = 0
+        rel[j] = -alpha
+        half[j] = beta
+        alpha_j[j] = alpha
+        active[j] = OI[i, j, OI_DETECTED]
+    for j in range(m, rel.shape[0]):
+        active[j] = 0
+
+    n_groups = group_cones(rel[:m], half[:m], active[:m], order, group, lower, upper,
+                           left_member, right_member)
+    for g in range(n_groups):
+        gmin_dt[g] = math.inf
+    for j in range(m):
+        g = group[j]
+        if g >= 0 and OF[i, j, OF_DT] < gmin_dt[g]:
+            gmin_dt[g] = OF[i, j, OF_DT]
+
+    threat = -1
+    for g in range(n_groups):
+        if lower[g] < 0.0 < upper[g] and gmin_dt[g] <= d_active:
+            threat = g
+    return n_groups, threat
