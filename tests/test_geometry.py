@@ -86,6 +86,7 @@ def _group(rel, half, active):
 
 
 _group([0.0, 0.1], [0.1, 0.1], [1, 1])  # compile before hypothesis times an example
+geometry.in_arc(0.0, -1.0, 1.0)
 geometry.choose_side(np.zeros(1), np.zeros(1, np.int64), 0, np.zeros(1, np.int64),
                      np.zeros(1, np.int64), np.full(1, 0.3))
 
@@ -93,9 +94,17 @@ cones = st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(0.0, 1.5), st.boolean
                  min_size=1, max_size=12)
 
 
+TAU = 2 * math.pi
+
+
+def _mod_close(a, b):
+    d = (a - b) % TAU
+    return min(d, TAU - d) < 1e-9
+
+
 @given(cones)
 @settings(max_examples=300)
-def test_group_cones_partition(items):
+def test_group_cones_partition_on_the_circle(items):
     rel = [c[0] for c in items]
     half = [c[1] for c in items]
     active = [int(c[2]) for c in items]
@@ -107,15 +116,48 @@ def test_group_cones_partition(items):
             continue
         g = group[j]
         assert 0 <= g < n
-        assert lower[g] - 1e-12 <= rel[j] - half[j]
-        assert rel[j] + half[j] <= upper[g] + 1e-12
+        width = upper[g] - lower[g]
+        assert 0.0 <= width <= TAU + 1e-12
+        if width < TAU:
+            # the member's arc lies within its group's arc, on the circle
+            start = (rel[j] - half[j] - lower[g]) % TAU
+            start = 0.0 if start > TAU - 1e-9 else start
+            assert start + 2 * half[j] <= width + 1e-9
     for g in range(n):
-        # the edge members define the group's edges
-        assert math.isclose(rel[lm[g]] + half[lm[g]], upper[g])
-        assert math.isclose(rel[rm[g]] - half[rm[g]], lower[g])
-        if g + 1 < n:
-            # groups are ordered and do not overlap: there is a gap between them
-            assert upper[g] < lower[g + 1]
+        if upper[g] - lower[g] < TAU:
+            # the edge members define the group's edges
+            assert _mod_close(rel[lm[g]] + half[lm[g]], upper[g])
+            assert _mod_close(rel[rm[g]] - half[rm[g]], lower[g])
+        for h in range(n):
+            if h != g:
+                # groups do not overlap anywhere on the circle, +/-180 deg included
+                assert (lower[h] - lower[g]) % TAU > upper[g] - lower[g]
+
+
+def test_cones_overlapping_across_180_deg_are_one_group():
+    # [108, 186] deg and [-179, -1] deg overlap between 181 and 186 deg
+    rel = np.radians([147.0, -90.0])
+    half = np.radians([39.0, 89.0])
+    n, group, lower, upper, lm, rm = _group(rel, half, [1, 1])
+    assert n == 1 and group[0] == group[1] == 0
+    assert math.isclose(math.degrees(upper[0] - lower[0]), 359.0 - 108.0)
+    assert geometry.in_arc(math.radians(189.0), lower[0], upper[0])
+    assert not geometry.in_arc(0.0, lower[0], upper[0])
+
+
+def test_cones_closing_the_circle_cover_every_direction():
+    rel = np.radians([0.0, 90.0, 180.0, -90.0])
+    n, group, lower, upper, lm, rm = _group(rel, np.radians([50.0] * 4), [1, 1, 1, 1])
+    assert n == 1
+    assert math.isclose(upper[0] - lower[0], TAU)
+
+
+@given(angle, coord, coord, radius)
+def test_alpha_tie_is_exactly_zero(psi, ox, oy, r):
+    # an obstacle dead ahead, however the scene is rotated: alpha = 0, so left (SPEC 3.4)
+    d = math.hypot(ox, oy) + r + 1.0
+    dt, psi_mo, alpha, beta = geometry.cone(0.0, 0.0, psi, d * math.cos(psi), d * math.sin(psi), r)
+    assert alpha == 0.0
 
 
 def test_paper_wall_merges():

@@ -112,7 +112,8 @@ class EventPublic(_Response):
     """An event of SPEC 5; fields that do not apply are absent."""
 
     t: float = Field(description="Simulated time [s].")
-    type: Literal["detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck"]
+    type: Literal["detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck",
+                  "follow", "leave_follow"]
     obstacle: str | None = None
     side: Literal["left", "right"] | None = None
     distance: float | None = Field(None, description="Dt [m] (detect, activate), clearance (collision).")
@@ -220,7 +221,7 @@ class SessionPublic(_Response):
     t: float = Field(description="Simulated time [s].")
     playing: bool
     time_scale: float
-    mode: Literal["cruise", "avoid", "coast", "approach", "arrived"]
+    mode: Literal["cruise", "avoid", "coast", "approach", "arrived", "follow"]
     outcome: str | None
     position: list[float]
     velocity: list[float]
@@ -304,6 +305,9 @@ class ControllerUpdate(_Request):
     arrive_speed: float | None = None
     stuck_window: float | None = None
     stuck_progress: float | None = None
+    stuck_radius: float | None = None
+    escape: Literal["follow", "none"] | None = None
+    follow_clearance: float | None = None
 
 
 class ObstacleBase(_Request):

@@ -8,7 +8,9 @@ but handy under a debugger.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 __all__ = ["jit", "jit_fastmath", "COMPILED"]
@@ -21,6 +23,25 @@ except ImportError:  # pragma: no cover
 
 COMPILED = _numba is not None
 
+_CORE = Path(__file__).resolve().parent
+# numba keys a cached function on its own file only, not on the files of the
+# functions it calls; the kernel spans several files, so every cache entry sits
+# in a directory named after the whole core's source, and an edit anywhere in
+# the core compiles afresh instead of loading a stale kernel.
+_SOURCE_HASH = hashlib.sha1(
+    b"".join(p.read_bytes() for p in sorted(_CORE.rglob("*.py")))).hexdigest()[:16]
+_CACHE_DIR = _CORE / "__pycache__" / f"kernel-{_SOURCE_HASH}"
+
+
+def _compile(fn: Callable[..., Any], **options: Any) -> Callable[..., Any]:
+    config = _numba.config
+    saved = config.CACHE_DIR
+    config.CACHE_DIR = str(_CACHE_DIR)  # read once, when the cache is attached
+    try:
+        return _numba.njit(cache=True, nogil=True, error_model="numpy", **options)(fn)
+    finally:
+        config.CACHE_DIR = saved
+
 
 def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Compile ``fn`` in nopython mode with an on-disk cache, if numba is there.
@@ -32,7 +53,7 @@ def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     """
     if _numba is None:  # pragma: no cover
         return fn
-    return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    return _compile(fn)
 
 
 def jit_fastmath(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -41,4 +62,4 @@ def jit_fastmath(fn: Callable[..., Any]) -> Callable[..., Any]:
     or infinity test."""
     if _numba is None:  # pragma: no cover
         return fn
-    return _numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=True)(fn)
+    return _compile(fn, fastmath=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .params import ControllerParams, VehicleParams
+from .params import ControllerParams, InnerLoopGains, VehicleParams
 
 __all__ = ["GainBounds", "gain_bounds"]
 
@@ -24,6 +24,15 @@ class GainBounds:
     """k1 < omega_max / sin(e_max) in [1/s] (eq. 31)."""
     k2_max: float
     """k2 <= (omega_max - k1 sin e_max) / e_max in [1/s] (eq. 32)."""
+    stopping_distance: float
+    """Distance to stop from the cruise speed v0 in [m]: v0 x (velocity-loop lag
+    1/kp_velocity) + v0^2 / (2 g tan(max_tilt))."""
+    turning_distance: float
+    """Distance flown while the heading turns away by 90 deg at omega_max from v0
+    in [m]: the turn radius v0 / omega_max."""
+    free_distance: float
+    """D_active - (R_mc + R_ob_max): what is left between activation and the
+    largest boundary sphere in [m]."""
     warnings: tuple[str, ...]
     """One sentence per broken bound; empty when the gains respect them all."""
 
@@ -33,8 +42,14 @@ class GainBounds:
         return not self.warnings
 
 
-def gain_bounds(c: ControllerParams, v: VehicleParams) -> GainBounds:
-    """Compute eqs. 26-32 for these parameters and say which bounds k1, k2 break."""
+def gain_bounds(c: ControllerParams, v: VehicleParams,
+                g: InnerLoopGains | None = None) -> GainBounds:
+    """Compute eqs. 26-32 for these parameters and say which bounds k1, k2 break.
+
+    Beyond the paper's bounds, warn when the vehicle can neither stop nor turn
+    away within D_active - R at the cruise speed: eqs. 26-32 bound the set points,
+    not the time the vehicle takes to follow them.
+    """
     warnings: list[str] = []
     r_min = v.radius + c.radius_min
     r_max = v.radius + c.radius_max
@@ -59,4 +74,15 @@ def gain_bounds(c: ControllerParams, v: VehicleParams) -> GainBounds:
     if c.k2 > k2_max:
         warnings.append(f"controller.k2 = {c.k2:g} exceeds (omega_max - k1 sin e_max)/e_max = "
                         f"{k2_max:.3g} (eq. 32)")
-    return GainBounds(beta_min, e_max, k1_speed, k1_turn, k2_max, tuple(warnings))
+    g = g or InnerLoopGains()
+    v0 = c.cruise_speed
+    stop = v0 / g.kp_velocity + v0 * v0 / (2.0 * v.gravity * math.tan(v.max_tilt))
+    turn = v0 / c.max_yaw_rate
+    free = c.d_active - r_max
+    if free < min(stop, turn):
+        warnings.append(
+            f"at cruise speed {v0:g} m/s the vehicle needs {stop:.2f} m to stop and "
+            f"{turn:.2f} m to turn away, more than the {max(free, 0.0):.2f} m between "
+            f"controller.d_active and the largest boundary sphere (R_mc + R_ob_max)")
+    return GainBounds(beta_min, e_max, k1_speed, k1_turn, k2_max, stop, turn, max(free, 0.0),
+                      tuple(warnings))

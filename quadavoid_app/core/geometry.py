@@ -15,11 +15,14 @@ import math
 from ._compile import jit
 from .layout import SIDE_LEFT, SIDE_RIGHT
 
-__all__ = ["wrap", "cone", "group_cones", "choose_side", "segment_blocked"]
+__all__ = ["wrap", "cone", "in_arc", "group_cones", "choose_side", "segment_blocked", "ray_hit"]
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
+# |alpha| below this is a tie (obstacle dead ahead) and counts as 0, so the
+# left turn of SPEC 3.4 does not depend on the rounding of a rotated scene [rad]
+ALPHA_TIE = 1e-9
 
 
 @jit
@@ -44,7 +47,7 @@ def cone(px, py, psi_m, ox, oy, boundary_radius):
     Returns:
         (Dt [m], psi_mo [rad], alpha [rad], beta [rad]): distance (eq. 13),
         bearing to the obstacle, collision-detection angle alpha = psi_m -
-        psi_mo (wrapped), and the half-angle beta = asin(R/Dt) of eq. 12, which
+        psi_mo (wrapped, exactly 0 within ALPHA_TIE), and the half-angle beta = asin(R/Dt) of eq. 12, which
         is pi/2 when the vehicle is on or inside the boundary sphere.
     """
     dx = ox - px
@@ -55,6 +58,8 @@ def cone(px, py, psi_m, ox, oy, boundary_radius):
     else:
         psi_mo = psi_m  # on the centre: alpha = 0, turn left (SPEC 3.4)
     alpha = wrap(psi_m - psi_mo)
+    if abs(alpha) < ALPHA_TIE:
+        alpha = 0.0
     if dt > boundary_radius:
         beta = math.asin(boundary_radius / dt)
     else:
@@ -63,8 +68,19 @@ def cone(px, py, psi_m, ox, oy, boundary_radius):
 
 
 @jit
+def in_arc(x, lo, hi):
+    """True if the direction x [rad] lies strictly inside the arc (lo, hi) [rad],
+    lo < hi, on the circle (any turn of 2 pi)."""
+    d = (x - lo) % TWO_PI
+    return 0.0 < d < hi - lo
+
+
+@jit
 def group_cones(rel, half, active, order, group, lower, upper, left_member, right_member):
-    """Merge overlapping cones, neighbours by bearing, into groups (eqs. 33-42).
+    """Merge overlapping cones into groups on the circle (eqs. 33-42).
+
+    Cones are merged as arcs of directions: two that overlap across +/-180 deg
+    are one group, as are any that overlap in a chain.
 
     Args:
         rel: (M,) bearing of each obstacle relative to the heading,
@@ -74,7 +90,10 @@ def group_cones(rel, half, active, order, group, lower, upper, left_member, righ
         order, group: (M,) int scratch; ``group[j]`` gets the group index of
             obstacle j, or -1 when it takes no part.
         lower, upper: (M,) out: right and left edge of group g (relative to
-            the heading) in [rad].
+            the heading) in [rad], lower[g] in [-3 pi/2, 5 pi/2) and
+            lower[g] < upper[g] <= lower[g] + 2 pi; test directions against
+            them with :func:`in_arc`. A group that closes the circle has
+            upper - lower = 2 pi.
         left_member, right_member: (M,) int out: the member of group g whose
             left edge is the group's left edge (N_1), and whose right edge is
             its right edge (P_n).
@@ -112,6 +131,31 @@ def group_cones(rel, half, active, order, group, lower, upper, left_member, righ
             left_member[g] = j
             right_member[g] = j
         group[j] = g
+    # across +/-180 deg: the last group runs on into the first ones (one turn up)
+    while n_groups > 1 and upper[n_groups - 1] - TWO_PI >= lower[0]:
+        last = n_groups - 1
+        if upper[0] + TWO_PI > upper[last]:
+            upper[last] = upper[0] + TWO_PI
+            left_member[last] = left_member[0]
+        if lower[0] + TWO_PI < lower[last]:
+            lower[last] = lower[0] + TWO_PI
+            right_member[last] = right_member[0]
+        for j in range(rel.shape[0]):
+            if group[j] == 0:
+                group[j] = last
+        for g in range(n_groups - 1):
+            lower[g] = lower[g + 1]
+            upper[g] = upper[g + 1]
+            left_member[g] = left_member[g + 1]
+            right_member[g] = right_member[g + 1]
+        for j in range(rel.shape[0]):
+            if group[j] > 0:
+                group[j] -= 1
+        n_groups -= 1
+    if n_groups > 0 and upper[n_groups - 1] - lower[n_groups - 1] > TWO_PI:
+        upper[n_groups - 1] = lower[n_groups - 1] + TWO_PI  # closed around the vehicle
+    if n_groups == 1 and upper[0] - TWO_PI >= lower[0]:
+        upper[0] = lower[0] + TWO_PI
     return n_groups
 
 
@@ -159,3 +203,20 @@ def segment_blocked(px, py, tx, ty, ox, oy, boundary_radius):
     return cx * cx + cy * cy < boundary_radius * boundary_radius
 
 
+
+
+@jit
+def ray_hit(dt, alpha, boundary_radius):
+    """Distance [m] along a ray at collision-detection angle alpha [rad] to the
+    boundary circle of radius R [m] whose centre is Dt [m] away; inf when the
+    ray misses it, 0 from on or inside it."""
+    if dt <= boundary_radius:
+        return 0.0
+    ca = math.cos(alpha)
+    if ca <= 0.0:
+        return math.inf
+    d_perp2 = dt * dt - (dt * ca) ** 2
+    r2 = boundary_radius * boundary_radius
+    if d_perp2 >= r2:
+        return math.inf
+    return dt * ca - math.sqrt(r2 - d_perp2)

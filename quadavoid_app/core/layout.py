@@ -24,23 +24,29 @@ N_X = 12
     # derived once per vehicle so the integrator never divides (see Fleet.set_params)
     P_INV_M, P_A_PHI, P_G_PHI, P_U_PHI, P_A_TH, P_G_TH, P_U_TH, P_A_PSI, P_U_PSI, P_TAN_TILT,
     P_BARRIER,
-) = range(56)
-N_P = 56
+    # the escape beyond the paper and the stuck rule (see core/guidance/escape.py, monitor.py)
+    P_ESCAPE, P_STUCKR, P_FOLLOWC,
+) = range(59)
+N_P = 59
 
 # --- controller float state CF[i, :] ----------------------------------------
 (
     CF_PSI_CMD, CF_VSPX, CF_VSPY, CF_OMEGA, CF_SPEED_CMD, CF_IVX, CF_IVY, CF_IVZ,
     CF_BEST_D, CF_BEST_T, CF_MIN_CLEAR, CF_PATH, CF_ARRIVE_T, CF_ALPHA, CF_BETA, CF_E,
     CF_FOCUS_DT, CF_CLEAR, CF_W1, CF_W2, CF_W3, CF_W4, CF_PSI_M, CF_END_T, CF_AFFX, CF_AFFY,
-) = range(26)
-N_CF = 26
+    CF_TRAIL_NEXT_T, CF_FOLLOW_D,
+) = range(28)
+# the trail: N_TRAIL past positions (x, y), one every stuck_window / N_TRAIL, a ring
+N_TRAIL = 40
+CF_TRAIL = 28
+N_CF = CF_TRAIL + 2 * N_TRAIL
 
 # --- controller int state CI[i, :] ------------------------------------------
 (
     CI_MODE, CI_TRACK, CI_SIDE, CI_OUTCOME, CI_COMPLETED, CI_STEP, CI_FOCUS, CI_NEV,
-    CI_NLOG, CI_EV_LOST, CI_LOG_LOST,
-) = range(11)
-N_CI = 11
+    CI_NLOG, CI_EV_LOST, CI_LOG_LOST, CI_TRAIL_N,
+) = range(12)
+N_CI = 12
 
 # --- obstacles OBS[i, j, :] and their guidance state ------------------------
 OB_X, OB_Y, OB_Z, OB_R = 0, 1, 2, 3
@@ -65,13 +71,19 @@ N_EV = 5
 N_LG = 26
 
 # --- enumerations -----------------------------------------------------------
-MODE_CRUISE, MODE_AVOID, MODE_COAST, MODE_APPROACH, MODE_ARRIVED = range(5)
-MODE_NAMES = ("cruise", "avoid", "coast", "approach", "arrived")
+MODE_CRUISE, MODE_AVOID, MODE_COAST, MODE_APPROACH, MODE_ARRIVED, MODE_FOLLOW = range(6)
+MODE_NAMES = ("cruise", "avoid", "coast", "approach", "arrived", "follow")
 
 OUT_NONE, OUT_ARRIVED, OUT_COLLIDED, OUT_STUCK, OUT_TIMEOUT = range(5)
 
-EVT_DETECT, EVT_ACTIVATE, EVT_LEAVE_CONE, EVT_COMPLETE, EVT_ARRIVE, EVT_COLLISION, EVT_STUCK = range(7)
-EVENT_NAMES = ("detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck")
+(
+    EVT_DETECT, EVT_ACTIVATE, EVT_LEAVE_CONE, EVT_COMPLETE, EVT_ARRIVE, EVT_COLLISION, EVT_STUCK,
+    EVT_FOLLOW, EVT_LEAVE_FOLLOW,
+) = range(9)
+EVENT_NAMES = ("detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck",
+               "follow", "leave_follow")
+
+ESCAPE_NAMES = ("none", "follow")
 
 # Drawn state of an obstacle, as the guidance sees it.
 OBS_UNSEEN, OBS_DETECTED, OBS_THREAT, OBS_TRACKED, OBS_CLEARED = range(5)

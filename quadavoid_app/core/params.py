@@ -132,9 +132,20 @@ class ControllerParams:
     arrive_speed: float = 0.1
     """... and slower than this in [m/s]."""
     stuck_window: float = 20.0
-    """Stuck when the distance to T has not shrunk by stuck_progress for this long in [s]."""
+    """Stuck when, for this long, the vehicle has come no closer to T by stuck_progress
+    and is back within stuck_radius of a place it held at least half as long ago
+    (it hovers, circles or oscillates) in [s]."""
     stuck_progress: float = 0.5
     """Least progress towards T that counts within stuck_window in [m]."""
+    stuck_radius: float = 1.0
+    """A place counts as revisited within this distance in [m]."""
+    escape: str = "follow"
+    """Beyond the paper: "follow" follows the obstacles' boundary, Bug-style, where the
+    paper's law alone would be stuck (no progress and revisiting for half of
+    stuck_window), until T is closer than ever and in the open; "none" is the paper's
+    law alone, and a local minimum ends stuck."""
+    follow_clearance: float = 0.5
+    """Clearance the boundary following holds from the nearest sphere in [m]."""
 
     @property
     def kp_position(self) -> float:

@@ -174,12 +174,17 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
                  "barrier_rate",
                  "max_yaw_rate", "radius_min", "radius_max", "kp_heading",
                  "stop_radius", "arrive_radius", "arrive_speed", "stuck_window",
-                 "stuck_progress"):
+                 "stuck_progress", "stuck_radius", "follow_clearance"):
         _positive(getattr(c, name), f"controller.{name}")
     for name in ("completion_margin", "guard_margin"):
         value = getattr(c, name)
         if not math.isfinite(value) or not 0.0 <= value < math.radians(45.0):
-            raise InvalidInput(f"controller.{name}", "must be between 0 and 45 degrees")
+            raise InvalidInput(f"controller.{name}_deg", "must be between 0 and 45 degrees")
+    if c.completion_margin <= 0.0:
+        # with no margin alpha only tends to beta and never leaves the cone (SPEC 3.1)
+        raise InvalidInput("controller.completion_margin_deg", "must be greater than 0 degrees")
+    if c.escape not in ("follow", "none"):
+        raise InvalidInput("controller.escape", 'must be "follow" or "none"')
     if c.d_active > c.d_detect:
         raise InvalidInput("controller.d_active", "must not exceed controller.d_detect")
     if c.radius_min > c.radius_max:

@@ -45,6 +45,11 @@ class Outcome(enum.StrEnum):
     """The duration ran out first."""
 
 
+def _sig(x: float) -> float:
+    """x to 6 significant digits: a collision micrometres deep stays negative."""
+    return float(f"{x:.6g}")
+
+
 _OUTCOMES = {L.OUT_ARRIVED: Outcome.ARRIVED, L.OUT_COLLIDED: Outcome.COLLIDED,
              L.OUT_STUCK: Outcome.STUCK, L.OUT_TIMEOUT: Outcome.TIMEOUT}
 
@@ -56,7 +61,8 @@ class Event:
     t: float
     """Simulated time in [s]."""
     type: str
-    """One of detect, activate, leave_cone, complete, arrive, collision, stuck."""
+    """One of detect, activate, leave_cone, complete, arrive, collision, stuck, follow,
+    leave_follow."""
     obstacle: str | None = None
     """Id of the obstacle concerned, if any."""
     distance: float | None = None
@@ -182,7 +188,7 @@ class RunResult:
             "scenario": self.scenario,
             "outcome": self.outcome.value,
             "arrival_time": None if self.arrival_time is None else round(self.arrival_time, 4),
-            "min_clearance": None if math.isinf(self.min_clearance) else round(self.min_clearance, 5),
+            "min_clearance": None if math.isinf(self.min_clearance) else _sig(self.min_clearance),
             "path_length": round(self.path_length, 4),
             "end_time": round(self.end_time, 4),
             "events": [e.to_dict() for e in self.events],
@@ -297,6 +303,9 @@ class Fleet:
         p[L.P_STUCKP] = c.stuck_progress
         p[L.P_MAXACC] = c.max_accel
         p[L.P_BARRIER] = c.barrier_rate
+        p[L.P_ESCAPE] = float(L.ESCAPE_NAMES.index(c.escape))
+        p[L.P_STUCKR] = c.stuck_radius
+        p[L.P_FOLLOWC] = c.follow_clearance
         p[L.P_DT] = s.dt
         p[L.P_CTRL_EVERY] = s.control_every
         p[L.P_LOG_EVERY] = s.log_every

@@ -43,7 +43,7 @@ _CONTROLLER_FIELDS: tuple[tuple[str, str, float, float, float, bool], ...] = (
     ("D_detect [m]", "d_detect", 1.0, 30.0, 0.5, False),
     ("D_active [m]", "d_active", 1.0, 30.0, 0.5, False),
     ("cruise v0 [m/s]", "cruise_speed", 0.1, 5.0, 0.1, False),
-    ("margin δ [deg]", "completion_margin", 0.0, 5.0, 0.05, True),
+    ("margin δ [deg]", "completion_margin", 0.05, 5.0, 0.05, True),
 )
 
 _OBSTACLE_COLORS = ("#e12d3c", "#3c82f0", "#28b45a", "#f5a014", "#8c46c8", "#14a0b4", "#c86414", "#646464")

@@ -18,11 +18,12 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import segment_blocked, wrap
+from ..geometry import TWO_PI, in_arc, segment_blocked, wrap
 from ..layout import (
     MODE_ARRIVED,
     MODE_AVOID,
     MODE_COAST,
+    MODE_FOLLOW,
     OB_X,
     OB_Y,
     OF_DT,
@@ -40,6 +41,7 @@ from ..layout import (
     SIDE_LEFT,
     SIDE_RIGHT,
 )
+from .escape import follow
 from .perceive import SF_ALPHA, SF_GMIN_DT, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
 __all__ = ["LAW_THANH2018", "gain_law", "thanh2018", "law"]
@@ -61,7 +63,13 @@ def gain_law(e, dt, beta, k1, k2):
 @jit
 def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
               scratch_f, scratch_i):
-    """The paper's law (Thanh, Phi, Hong 2018) with the closures of SPEC 3."""
+    """The paper's law (Thanh, Phi, Hong 2018) with the closures of SPEC 3.
+
+    Avoid: eqs. 11 and 24-25 on the tracked member. Coast: straight on at v0.
+    Approach (eqs. 43-49): where no detected obstacle blocks the segment to T, a
+    velocity set point straight at T (area 2); else the heading P-controller at
+    v0 (area 1) with the target bearing pushed out of any armed cone it lies in.
+    """
     alpha_j = scratch_f[SF_ALPHA]
     half = scratch_f[SF_HALF]
     lower = scratch_f[SF_LOWER]
@@ -106,13 +114,21 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     # pushed out of any armed cone it lies in (the guard of SPEC 3.2)
     rel_t = wrap(psi_t - psi_m)
     for g in range(n_groups):
-        if gmin_dt[g] <= P[i, P_DACT] and lower[g] < rel_t < upper[g]:
+        if gmin_dt[g] <= P[i, P_DACT] and in_arc(rel_t, lower[g], upper[g]):
+            # the side remembered by the group's nearest member; else the nearer edge,
+            # remembered from now on, so a group that splits for an update keeps it
             gside = 0
+            best = math.inf
             for j in range(m):
-                if group[j] == g and OI[i, j, OI_SIDE_MEM] != 0:
+                if group[j] == g and OI[i, j, OI_SIDE_MEM] != 0 and OF[i, j, OF_DT] < best:
                     gside = OI[i, j, OI_SIDE_MEM]
+                    best = OF[i, j, OF_DT]
+            d_lo = (rel_t - lower[g]) % TWO_PI
             if gside == 0:
-                gside = SIDE_LEFT if upper[g] - rel_t <= rel_t - lower[g] else SIDE_RIGHT
+                gside = SIDE_LEFT if upper[g] - lower[g] - d_lo <= d_lo else SIDE_RIGHT
+                for j in range(m):
+                    if group[j] == g:
+                        OI[i, j, OI_SIDE_MEM] = gside
             if gside == SIDE_LEFT:
                 rel_t = upper[g] + P[i, P_GUARD]
             else:
@@ -123,7 +139,10 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
 @jit
 def law(kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
         scratch_f, scratch_i):
-    """The set point of law ``kind`` (``LAW_*``); see the module's docstring."""
+    """The set point of law ``kind`` (``LAW_*``); see the module's docstring. The
+    escape's boundary following (:mod:`.escape`) is the same for every law."""
+    if mode == MODE_FOLLOW:
+        return follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i)
     # one branch per law; numba compiles the calls inline, with no indirection
     return thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
                      d_t, scratch_f, scratch_i)

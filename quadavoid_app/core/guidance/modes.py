@@ -1,4 +1,4 @@
-"""The mode machine: cruise, avoid, coast, approach, arrived (SPEC 3).
+"""The mode machine: cruise, avoid, coast, approach, arrived (SPEC 3), and follow.
 
 Avoid follows one group's edge member on a side kept for the whole avoidance;
 coast holds the heading until the obstacle is behind (definition 5); activation
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import choose_side
+from ..geometry import choose_side, wrap
 from ..layout import (
     CI_COMPLETED,
     CI_MODE,
@@ -20,16 +20,19 @@ from ..layout import (
     EVT_COMPLETE,
     EVT_LEAVE_CONE,
     MODE_APPROACH,
+    MODE_ARRIVED,
     MODE_AVOID,
     MODE_COAST,
     MODE_CRUISE,
     OF_DT,
     OI_CLEARED,
     OI_SIDE_MEM,
+    P_ESCAPE,
     P_MARGIN,
     SIDE_LEFT,
     SIDE_RIGHT,
 )
+from .escape import follow_mode
 from .events import event
 from .monitor import check_arrival
 from .perceive import SF_ALPHA, SF_HALF, SI_ACTIVE, SI_GROUP, SI_LEFT, SI_RIGHT
@@ -38,11 +41,13 @@ __all__ = ["decide"]
 
 
 @jit
-def decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed, scratch_f, scratch_i):
+def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups, d_t, speed,
+           scratch_f, scratch_i):
     """The mode after this update, from the perception in the scratch rows.
 
     Args:
         m: Number of obstacles.
+        px, py, psi_m: Position [m] and heading [rad].
         threat: Group whose merged cone holds the heading within D_active, or -1.
         d_t: Distance to T in the plane in [m].
         speed: Horizontal speed in [m/s].
@@ -60,6 +65,14 @@ def decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed, scratch_f, scratc
     mode = CI[i, CI_MODE]
     track = CI[i, CI_TRACK]
     side = CI[i, CI_SIDE]
+
+    # the escape beyond the paper (escape.py): engaged where the law would be stuck
+    if mode != MODE_ARRIVED:
+        rel_t = wrap(math.atan2(TGT[i, 1] - py, TGT[i, 0] - px) - psi_m)
+        mode, side, following = follow_mode(CF, CI, P, EV, i, t, mode, px, py, d_t, rel_t,
+                                            n_groups, side, P[i, P_ESCAPE] != 0.0, scratch_f)
+        if following:
+            return mode, -1, side
 
     # avoid: keep the side, follow the group's edge member
     if mode == MODE_AVOID:

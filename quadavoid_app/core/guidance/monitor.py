@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
+from ..geometry import in_arc
 from ..layout import (
     CF_ALPHA,
     CF_ARRIVE_T,
@@ -15,9 +16,12 @@ from ..layout import (
     CF_E,
     CF_FOCUS_DT,
     CF_MIN_CLEAR,
+    CF_TRAIL,
+    CF_TRAIL_NEXT_T,
     CI_COMPLETED,
     CI_FOCUS,
     CI_OUTCOME,
+    CI_TRAIL_N,
     EVT_ARRIVE,
     EVT_COLLISION,
     EVT_STUCK,
@@ -26,6 +30,7 @@ from ..layout import (
     MODE_AVOID,
     MODE_COAST,
     MODE_CRUISE,
+    N_TRAIL,
     OBS_CLEARED,
     OBS_DETECTED,
     OBS_THREAT,
@@ -44,6 +49,7 @@ from ..layout import (
     P_ARRR,
     P_ARRV,
     P_STUCKP,
+    P_STUCKR,
     P_STUCKW,
     SIDE_LEFT,
     SIDE_RIGHT,
@@ -51,7 +57,8 @@ from ..layout import (
 from .events import event, set_outcome
 from .perceive import SF_ALPHA, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
-__all__ = ["check_contact", "check_arrival", "check_stuck", "publish"]
+__all__ = ["check_contact", "check_arrival", "check_stuck", "no_progress", "revisiting",
+           "record_trail", "publish"]
 
 
 @jit
@@ -99,18 +106,60 @@ def check_arrival(CF, CI, P, EV, i, t, mode, d_t, speed):
 
 
 @jit
-def check_stuck(CF, CI, P, EV, i, t, mode, d_t):
-    """Stuck: no progress of stuck_progress [m] towards T for stuck_window [s] (SPEC 3.3)."""
-    if mode != MODE_ARRIVED:
-        if d_t < CF[i, CF_BEST_D] - P[i, P_STUCKP]:
-            CF[i, CF_BEST_D] = d_t
-            CF[i, CF_BEST_T] = t
-        elif t - CF[i, CF_BEST_T] > P[i, P_STUCKW]:
-            event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
-            set_outcome(CF, CI, i, t, OUT_STUCK)
-            CF[i, CF_BEST_D] = d_t
-            CF[i, CF_BEST_T] = t
-    else:
+def record_trail(CF, CI, P, i, t, px, py):
+    """Every stuck_window / N_TRAIL [s], push the position (px, py) [m] into the trail."""
+    if t < CF[i, CF_TRAIL_NEXT_T]:
+        return
+    k = CI[i, CI_TRAIL_N] % N_TRAIL
+    CF[i, CF_TRAIL + 2 * k] = px
+    CF[i, CF_TRAIL + 2 * k + 1] = py
+    CI[i, CI_TRAIL_N] += 1
+    CF[i, CF_TRAIL_NEXT_T] = t + P[i, P_STUCKW] / N_TRAIL
+
+
+@jit
+def revisiting(CF, CI, P, i, px, py, window):
+    """True if (px, py) [m] is within stuck_radius of a trail position at least
+    window / 2 [s] old, window at most stuck_window: the vehicle hovers, circles or
+    oscillates rather than travels."""
+    n = CI[i, CI_TRAIL_N]
+    dt_sample = P[i, P_STUCKW] / N_TRAIL
+    newest = int(0.5 * window / dt_sample)  # samples younger than window / 2 are skipped
+    r2 = P[i, P_STUCKR] * P[i, P_STUCKR]
+    for age in range(newest, min(n, N_TRAIL)):
+        k = (n - 1 - age) % N_TRAIL
+        dx = CF[i, CF_TRAIL + 2 * k] - px
+        dy = CF[i, CF_TRAIL + 2 * k + 1] - py
+        if dx * dx + dy * dy <= r2:
+            return True
+    return False
+
+
+@jit
+def no_progress(CF, P, i, t, d_t, window):
+    """True if the distance to T, d_t [m], has not improved on its best by
+    stuck_progress [m] for ``window`` [s]; keeps the best up to date."""
+    if d_t < CF[i, CF_BEST_D] - P[i, P_STUCKP]:
+        CF[i, CF_BEST_D] = d_t
+        CF[i, CF_BEST_T] = t
+        return False
+    return t - CF[i, CF_BEST_T] > window
+
+
+@jit
+def check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_t):
+    """Stuck (SPEC 3.3, made honest): for stuck_window [s] no progress of
+    stuck_progress [m] towards T, and revisiting (see :func:`revisiting`). A
+    detour that travels is never stuck, however long it takes."""
+    record_trail(CF, CI, P, i, t, px, py)
+    if mode == MODE_ARRIVED:
+        CF[i, CF_BEST_D] = d_t
+        CF[i, CF_BEST_T] = t
+        return
+    window = P[i, P_STUCKW]
+    if no_progress(CF, P, i, t, d_t, window) and revisiting(CF, CI, P, i, px, py, window):
+        event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
+        set_outcome(CF, CI, i, t, OUT_STUCK)
         CF[i, CF_BEST_D] = d_t
         CF[i, CF_BEST_T] = t
 
@@ -130,7 +179,7 @@ def publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i):
             st = OBS_UNSEEN
         elif mode == MODE_AVOID and j == track:
             st = OBS_TRACKED
-        elif group[j] >= 0 and lower[group[j]] < 0.0 < upper[group[j]]:
+        elif group[j] >= 0 and in_arc(0.0, lower[group[j]], upper[group[j]]):
             st = OBS_THREAT
         elif OI[i, j, OI_CLEARED] != 0:
             st = OBS_CLEARED

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import cone, group_cones, wrap
+from ..geometry import cone, group_cones, in_arc, wrap
 from ..layout import (
     EVT_DETECT,
     OB_R,
@@ -42,7 +42,8 @@ SF_ALPHA = 4  # collision-detection angle alpha [rad]
 SF_LOWER = 2  # right edge of the merged cone, relative to the heading [rad]
 SF_UPPER = 3  # left edge [rad]
 SF_GMIN_DT = 5  # nearest member's Dt [m]
-N_SF = 6
+SF_ALPHA_C = 6  # per obstacle: alpha of the course (velocity direction) [rad]
+N_SF = 7
 # Int scratch rows: per obstacle j ...
 SI_ACTIVE = 0  # detected, so part of the grouping
 SI_ORDER = 1  # group_cones' sort order
@@ -50,10 +51,14 @@ SI_GROUP = 2  # group of obstacle j, -1 for none
 # ... and per group g
 SI_LEFT = 3  # member whose left edge is the group's (N_1)
 SI_RIGHT = 4  # member whose right edge is the group's (P_n)
-N_SI = 5
+SI_ARMED = 5  # per obstacle: detected and not beyond T, so it can be avoided
+N_SI = 6
 
 # A detected obstacle is forgotten (side memory cleared) this far beyond D_detect [m].
 DETECT_HYSTERESIS = 1.0
+# Above this speed the course (velocity direction) is defined and the cone tests that
+# decide safety use it as well as the heading [m/s].
+COURSE_MIN_SPEED = 0.3
 
 
 @jit
@@ -92,12 +97,20 @@ def observe(X, P, OBS, NOBS, OI, OF):
 
 
 @jit
-def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scratch_i):
+def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, psi_c, moving, d_t,
+             scratch_f, scratch_i):
     """Every obstacle's cone from (px, py) [m] at heading psi_m [rad], detection
-    (with its event), and the detected cones merged into groups.
+    (with its event), and the armed cones merged into groups on the circle.
+
+    An obstacle is armed (can be avoided) when detected and not beyond T: an
+    obstacle whose nearest point is farther than T (Dt - R > d_t [m]) cannot be
+    in the way of the straight flight that ends on T.
+
+    Args:
+        psi_c: Course (velocity direction) [rad]; used when ``moving``.
 
     Fills the scratch rows named above. Returns (number of groups, the group
-    whose merged cone holds the heading within D_active, or -1).
+    whose merged cone holds the heading, or the course, within D_active, or -1).
     """
     d_detect = P[i, P_DDET]
     d_active = P[i, P_DACT]
@@ -107,15 +120,17 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
     lower = scratch_f[SF_LOWER]
     upper = scratch_f[SF_UPPER]
     alpha_j = scratch_f[SF_ALPHA]
+    alpha_c = scratch_f[SF_ALPHA_C]
     gmin_dt = scratch_f[SF_GMIN_DT]
     active = scratch_i[SI_ACTIVE]
+    armed = scratch_i[SI_ARMED]
     order = scratch_i[SI_ORDER]
     group = scratch_i[SI_GROUP]
     left_member = scratch_i[SI_LEFT]
     right_member = scratch_i[SI_RIGHT]
 
     for j in range(m):
-        dt, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
+        dt, alpha, beta, R = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
         if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
             OI[i, j, OI_DETECTED] = 1
             event(EV, CI, i, t, EVT_DETECT, j, dt, 0)
@@ -126,11 +141,14 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
         rel[j] = -alpha
         half[j] = beta
         alpha_j[j] = alpha
+        alpha_c[j] = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving else alpha
         active[j] = OI[i, j, OI_DETECTED]
+        armed[j] = 1 if active[j] != 0 and dt - R <= d_t else 0
     for j in range(m, rel.shape[0]):
         active[j] = 0
+        armed[j] = 0
 
-    n_groups = group_cones(rel[:m], half[:m], active[:m], order, group, lower, upper,
+    n_groups = group_cones(rel[:m], half[:m], armed[:m], order, group, lower, upper,
                            left_member, right_member)
     for g in range(n_groups):
         gmin_dt[g] = math.inf
@@ -139,8 +157,10 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
         if g >= 0 and OF[i, j, OF_DT] < gmin_dt[g]:
             gmin_dt[g] = OF[i, j, OF_DT]
 
+    rel_c = wrap(psi_c - psi_m)
     threat = -1
     for g in range(n_groups):
-        if lower[g] < 0.0 < upper[g] and gmin_dt[g] <= d_active:
+        if gmin_dt[g] <= d_active and (in_arc(0.0, lower[g], upper[g])
+                                       or (moving and in_arc(rel_c, lower[g], upper[g]))):
             threat = g
     return n_groups, threat

@@ -10,7 +10,7 @@ from ..layout import CF_PSI_M, CI_MODE, CI_SIDE, CI_TRACK, X_PSI, X_VX, X_VY, X_
 from .laws import LAW_THANH2018, law
 from .modes import decide
 from .monitor import check_contact, check_stuck, publish
-from .perceive import perceive
+from .perceive import COURSE_MIN_SPEED, perceive
 from .shaping import shape
 
 __all__ = ["guidance"]
@@ -35,17 +35,19 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     m = NOBS[i]
     d_t = math.hypot(TGT[i, 0] - px, TGT[i, 1] - py)
 
-    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m,
-                                scratch_f, scratch_i)
+    moving = speed > COURSE_MIN_SPEED
+    psi_c = math.atan2(X[i, X_VY], X[i, X_VX]) if moving else psi_m
+    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, psi_c,
+                                moving, d_t, scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
-    mode, track, side = decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed,
-                               scratch_f, scratch_i)
+    mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
+                               n_groups, d_t, speed, scratch_f, scratch_i)
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
         LAW_THANH2018, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
-    shape(CF, P, OF, i, m, psi_m, v_cmd, omega, along_heading, vx_sp, vy_sp,
+    shape(CF, P, OF, i, m, psi_m, moving, v_cmd, omega, along_heading, vx_sp, vy_sp,
           scratch_f, scratch_i)
-    check_stuck(CF, CI, P, EV, i, t, mode, d_t)
+    check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_t)
     publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode
     CI[i, CI_TRACK] = track

@@ -1,0 +1,129 @@
+"""Beyond the paper: the escape from a local minimum by following the boundary.
+
+The paper's law is local: in a U of overlapping spheres, or behind a wall
+wider than the sensor's view, it turns back and forth without getting closer
+to T, and a run ends ``stuck``. With ``controller.escape = "follow"`` the mode
+machine engages :func:`follow` where that would happen (no progress and
+revisiting for half the stuck window): the vehicle follows the boundary of
+the nearest detected sphere at ``follow_clearance``, on one side for the whole
+escape, Bug-style (Lumelsky and Stepanov, 1987), and hands back to the paper's
+law once T is closer than it has ever been and its bearing is outside every
+armed cone. Each hand-back is strictly closer to T than the last, so the
+escape cannot return to a minimum it has left.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .._compile import jit
+from ..geometry import in_arc, wrap
+from ..layout import (
+    CF_BEST_D,
+    CF_BEST_T,
+    CF_FOLLOW_D,
+    CI_COMPLETED,
+    EVT_FOLLOW,
+    EVT_LEAVE_FOLLOW,
+    MODE_APPROACH,
+    MODE_FOLLOW,
+    OF_DT,
+    OF_PSI_MO,
+    OF_R,
+    P_DACT,
+    P_FOLLOWC,
+    P_KPHEAD,
+    P_STUCKP,
+    P_STUCKW,
+    P_V0,
+    SIDE_LEFT,
+)
+from .events import event
+from .monitor import no_progress, revisiting
+from .perceive import SF_GMIN_DT, SF_LOWER, SF_UPPER, SI_ACTIVE
+
+__all__ = ["engage", "release", "follow", "follow_mode"]
+
+
+@jit
+def engage(CF, CI, P, EV, i, t, px, py, d_t, side):
+    """True (and the follow event) when the paper's law would be stuck here: for
+    half of stuck_window no progress towards T, and revisiting."""
+    window = 0.5 * P[i, P_STUCKW]
+    if not (no_progress(CF, P, i, t, d_t, window) and revisiting(CF, CI, P, i, px, py, window)):
+        return False
+    CF[i, CF_FOLLOW_D] = min(CF[i, CF_BEST_D], d_t)
+    CF[i, CF_BEST_T] = t  # the escape gets a whole stuck window of its own
+    event(EV, CI, i, t, EVT_FOLLOW, -1, d_t, side)
+    return True
+
+
+@jit
+def release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
+    """True (and the leave_follow event) when the escape hands back to the law: T
+    closer than when it began by stuck_progress, and the bearing to T, rel_t [rad]
+    from the heading, outside every armed group within D_active."""
+    if d_t >= CF[i, CF_FOLLOW_D] - P[i, P_STUCKP]:
+        return False
+    lower = scratch_f[SF_LOWER]
+    upper = scratch_f[SF_UPPER]
+    gmin_dt = scratch_f[SF_GMIN_DT]
+    for g in range(n_groups):
+        if gmin_dt[g] <= P[i, P_DACT] and in_arc(rel_t, lower[g], upper[g]):
+            return False
+    event(EV, CI, i, t, EVT_LEAVE_FOLLOW, -1, d_t, 0)
+    CI[i, CI_COMPLETED] = 1
+    return True
+
+
+@jit
+def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
+    """Set point of the boundary following: along the nearest detected sphere's
+    boundary, obstacle on the right when ``side`` is left (+1) and on the left
+    otherwise, steered towards follow_clearance; the law's interface of
+    :mod:`.laws` (a velocity set point, the body turning to face it)."""
+    active = scratch_i[SI_ACTIVE]
+    v0 = P[i, P_V0]
+    near = -1
+    best = math.inf
+    for j in range(m):
+        if active[j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
+            best = OF[i, j, OF_DT] - OF[i, j, OF_R]
+            near = j
+    if near < 0:
+        dx = TGT[i, 0] - px
+        dy = TGT[i, 1] - py
+        d = math.hypot(dx, dy)
+        ux = dx / d if d > 1e-9 else 0.0
+        uy = dy / d if d > 1e-9 else 0.0
+    else:
+        nx = math.cos(OF[i, near, OF_PSI_MO])  # towards the sphere's centre
+        ny = math.sin(OF[i, near, OF_PSI_MO])
+        if side == SIDE_LEFT:
+            ux, uy = -ny, nx
+        else:
+            ux, uy = ny, -nx
+        c_ref = P[i, P_FOLLOWC]
+        pull = min(1.0, max(-1.0, (best - c_ref) / c_ref))
+        ux += pull * nx
+        uy += pull * ny
+        u = math.hypot(ux, uy)
+        ux /= u
+        uy /= u
+    omega = P[i, P_KPHEAD] * wrap(math.atan2(uy, ux) - psi_m)
+    return v0, omega, False, v0 * ux, v0 * uy
+
+
+@jit
+def follow_mode(CF, CI, P, EV, i, t, mode, px, py, d_t, rel_t, n_groups, side, escape_on,
+                scratch_f):
+    """The escape's part of the mode machine: returns (mode, side, engaged)."""
+    if mode == MODE_FOLLOW:
+        if release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
+            return MODE_APPROACH, side, False
+        return MODE_FOLLOW, side, True
+    if escape_on:
+        fside = side if side != 0 else SIDE_LEFT
+        if engage(CF, CI, P, EV, i, t, px, py, d_t, fside):
+            return MODE_FOLLOW, fside, True
+    return mode, side, False

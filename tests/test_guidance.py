@@ -1,0 +1,176 @@
+"""The guidance's behaviour in the cases that broke it: each test reproduces one defect.
+
+Scenarios are built in code (plain dicts, as a scenario file would hold them) so
+each test shows the geometry it is about.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from quadavoid_app.core import Fleet, simulate
+from quadavoid_app.core import layout as L
+from quadavoid_app.core.simulate import Outcome
+from quadavoid_app.core.gains import gain_bounds
+from quadavoid_app.errors import InvalidInput
+from quadavoid_app.scenario_io import load_scenario, scenario_from_dict, scenario_to_dict
+from conftest import SCENARIOS
+
+
+def scenario(start, target, obstacles, duration=60.0, **controller):
+    data = {
+        "name": "t",
+        "start": {"position": [start[0], start[1], 10.0]},
+        "target": {"position": [target[0], target[1], 10.0]},
+        "obstacles": [{"id": f"O{k}", "position": [x, y, 10.0], "radius": r}
+                      for k, (x, y, r) in enumerate(obstacles)],
+        "sim": {"duration": duration},
+    }
+    if controller:
+        data["controller"] = controller
+    return scenario_from_dict(data)
+
+
+def events(result, kind):
+    return [e for e in result.events if e.type == kind]
+
+
+def u_shape(depth, half, start_x, step=1.5, radius=1.0, bottom_x=12.0):
+    """Overlapping spheres in a U open towards -x, the vehicle inside, T behind the bottom."""
+    obstacles = [(bottom_x, float(y), radius) for y in np.arange(-half, half + 1e-9, step)]
+    for x in np.arange(bottom_x - depth, bottom_x, step):
+        obstacles += [(float(x), -half, radius), (float(x), half, radius)]
+    return (start_x, 0.0), (20.0, 0.0), obstacles
+
+
+# --- 1 and 5: a target in front of an obstacle ------------------------------------------
+
+
+def test_target_in_front_of_an_obstacle_is_reached_without_avoiding():
+    # T at 20 m, the sphere behind it (boundary from 13.65 to 18.35 m): the straight
+    # flight stops at T before it gets near the sphere, so nothing is to be avoided
+    r = simulate(scenario((40.0, 0.0), (20.0, 0.0), [(16.0, 0.0, 2.0)], duration=120.0))
+    assert r.outcome.value == "arrived"
+    assert not events(r, "activate")
+    assert r.path_length < 1.1 * 20.0
+
+
+@pytest.mark.parametrize("speed, turn_deg", [(0.6, 176.0), (1.0, 179.0), (1.5, 172.0),
+                                             (2.0, 176.0)])
+def test_approach_next_to_a_sphere_does_not_dip_into_it(speed, turn_deg):
+    # Where the paper's law completes an avoidance the vehicle sits a millimetre off
+    # the boundary; if the line to T is clear there (here: T behind, nearly reversing
+    # the course), the approach takes over. Its set point must not carry it in.
+    R = 2.35
+    a = math.radians(turn_deg)
+    sc = scenario((0.0, R + 0.001), (6.0 * math.cos(a), R + 0.001 + 6.0 * math.sin(a)),
+                  [(0.0, 0.0, 2.0)], duration=20.0)
+    fleet = Fleet([sc], halt=True, log=False)
+    fleet.X[0, L.X_VX] = speed  # moving along the tangent, facing it
+    fleet.X[0, L.X_VY] = 0.0
+    fleet.X[0, L.X_PSI] = 0.0
+    fleet.CF[0, L.CF_PSI_CMD] = 0.0
+    fleet.CF[0, L.CF_VSPX] = speed
+    fleet.CF[0, L.CF_SPEED_CMD] = speed
+    fleet.CI[0, L.CI_MODE] = L.MODE_APPROACH
+    fleet.CI[0, L.CI_COMPLETED] = 1
+    fleet.OI[0, 0, L.OI_DETECTED] = 1
+    fleet.advance(8000)
+    assert fleet.outcome(0) != Outcome.COLLIDED
+    assert fleet.CF[0, L.CF_MIN_CLEAR] > 0.0
+
+
+# --- 2: merged cones across +/-180 deg ---------------------------------------------------
+
+
+@pytest.mark.parametrize("depth, half, start_x", [(8.0, 3.0, 5.0), (8.0, 4.0, 8.0),
+                                                  (12.0, 3.0, 6.0), (16.0, 6.0, -3.0)])
+def test_closed_u_shape_never_collides(depth, half, start_x):
+    start, target, obstacles = u_shape(depth, half, start_x)
+    r = simulate(scenario(start, target, obstacles, duration=90.0, escape="none"))
+    assert r.outcome.value in ("stuck", "arrived"), [e.to_dict() for e in r.events][-4:]
+    assert r.min_clearance > 0.0
+
+
+# --- 4: stuck only without progress ------------------------------------------------------
+
+
+def test_long_detour_along_a_wall_is_not_stuck():
+    # a wall of 9 touching spheres across the line: the detour around its end takes
+    # longer than the stuck window without getting any closer to T
+    wall = [(10.0, -8.0 + 2.0 * k, 1.0) for k in range(9)]
+    r = simulate(scenario((0.0, 0.0), (20.0, 0.0), wall, duration=120.0, escape="none"))
+    assert r.outcome.value == "arrived"
+
+
+@pytest.mark.parametrize("name", ["paper-multi-18-24", "paper-multi-20-22"])
+def test_slow_heading_gain_detour_is_not_stuck(name):
+    data = scenario_to_dict(load_scenario(str(SCENARIOS / f"{name}.json")))
+    data["controller"]["k2"] = 0.05
+    data["sim"]["duration"] = 120.0
+    r = simulate(scenario_from_dict(data))
+    assert r.outcome.value == "arrived"
+
+
+# --- 6: the alpha = 0 tie ----------------------------------------------------------------
+
+
+def test_obstacle_dead_ahead_is_passed_on_the_left_at_every_rotation():
+    sides = []
+    for k in range(72):
+        a = math.radians(5.0 * k)
+        c, s = math.cos(a), math.sin(a)
+        rot = (lambda x, y, c=c, s=s: (c * x - s * y, s * x + c * y))
+        ox, oy = rot(10.0, 0.0)
+        tx, ty = rot(20.0, 0.0)
+        sc = scenario((0.0, 0.0), (tx, ty), [(ox, oy, 1.0)], duration=3.0)
+        sc_data = scenario_to_dict(sc)
+        sc_data["start"]["heading_deg"] = 5.0 * k
+        fleet = Fleet([scenario_from_dict(sc_data)], halt=True, log=False)
+        fleet.advance(2600)  # detection at 8 m, activation at 6 m from 2 m/s
+        act = [e for e in fleet.events(0) if e.type == "activate"]
+        assert act, k
+        sides.append(act[0].side)
+    assert set(sides) == {"left"}
+
+
+# --- 7: a zero completion margin ---------------------------------------------------------
+
+
+def test_zero_completion_margin_is_refused_with_its_field():
+    data = scenario_to_dict(load_scenario(str(SCENARIOS / "paper-single-left.json")))
+    data["controller"]["completion_margin_deg"] = 0.0
+    with pytest.raises(InvalidInput) as err:
+        scenario_from_dict(data)
+    assert "completion_margin" in str(err.value)
+
+
+# --- 8: the gain warning knows the stopping distance -------------------------------------
+
+
+def test_gain_warning_when_the_vehicle_cannot_stop_within_d_active():
+    sc = scenario((0.0, 0.0), (30.0, 0.0), [(15.0, 0.0, 7.0)], duration=60.0,
+                  d_detect=8.0, d_active=8.0, radius_max=7.0)
+    warnings = gain_bounds(sc.controller, sc.vehicle).warnings
+    assert any("stop" in w for w in warnings), warnings
+    # the paper's own numbers leave room to stop: no such warning
+    paper = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    assert not any("stop" in w for w in gain_bounds(paper.controller, paper.vehicle).warnings)
+
+
+# --- 9: the clearance of a collided run --------------------------------------------------
+
+
+def test_collided_run_reports_a_negative_clearance():
+    # collisions are seen at the guidance rate, often micrometres in: the report
+    # keeps the sign and the size, where rounding to 0.01 mm gave -0.0
+    start, target, obstacles = u_shape(8.0, 3.0, 5.0)
+    r = simulate(scenario(start, target, obstacles, duration=30.0))
+    shallow = replace(r, min_clearance=-2.2e-6)
+    reported = shallow.to_dict()["min_clearance"]
+    assert reported < 0.0
+    assert math.isclose(reported, -2.2e-6, rel_tol=1e-3)
