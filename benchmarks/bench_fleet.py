@@ -56,7 +56,7 @@ def measure(runs: list[RunSpec], threads: int, repeats: int) -> tuple[list[float
     walls, cpus, steps = [], [], 0
     for _ in range(repeats):
         c0, t0 = time.process_time(), time.perf_counter()
-        result = run_batch(runs, threads=threads)
+        result = run_batch(runs, threads=threads, oracle=False)  # the flight alone
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         steps = result.vehicle_steps

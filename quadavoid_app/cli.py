@@ -91,14 +91,23 @@ def _format_event(ev: Any) -> str:
     return f"  {ev.t:8.2f}  {ev.type:<11} {ev.obstacle or '':<8} {', '.join(detail)}"
 
 
-def _summary(result: Any) -> str:
+def _summary(result: Any, scenario: Any = None) -> str:
     d = result.to_dict()
     lines = [f"{result.scenario}: {d['outcome']}"
              + (f" at t = {d['arrival_time']:.2f} s" if d["arrival_time"] is not None else
                 f" at t = {d['end_time']:.2f} s")]
     clear = d["min_clearance"]
     lines.append(f"  min clearance {clear:.4f} m" if clear is not None else "  no obstacles")
-    lines.append(f"  path length   {d['path_length']:.2f} m")
+    from .oracle import solvability  # scipy is loaded only for this line
+
+    found = solvability(scenario) if scenario is not None else None
+    if found is None:
+        lines.append(f"  path length   {d['path_length']:.2f} m")
+    elif found.shortest is None:
+        lines.append(f"  path length   {d['path_length']:.2f} m (no path to the target: unsolvable)")
+    else:
+        lines.append(f"  path length   {d['path_length']:.2f} m (shortest {found.shortest:.2f} m, "
+                     f"ratio {d['path_length'] / found.shortest:.2f})")
     if "max_speed" in d:
         lines.append(f"  max speed     {d['max_speed']:.2f} m/s, "
                      f"max yaw rate {d['max_yaw_rate_deg']:.1f} deg/s")
@@ -140,7 +149,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
     else:
-        print(_summary(result))
+        print(_summary(result, sc))
         if out_path is not None:
             print(f"  trajectory: {out_path} ({len(result.trajectory)} samples at {sc.sim.log_rate:g} Hz)")
         if plots:

@@ -61,6 +61,8 @@ _EVENT_STYLE: dict[str, tuple[str, str, str]] = {
     "arrive": ("*", "tab:red", "arrive"),
     "collision": ("X", "black", "collision"),
     "stuck": ("P", "tab:brown", "stuck"),
+    "follow": ("v", "tab:pink", "follow"),
+    "leave_follow": ("^", "tab:pink", "leave follow"),
 }
 # The events that bound the paper's areas, marked on every time plot.
 _AREA_EVENTS = ("activate", "leave_cone", "complete")

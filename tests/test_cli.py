@@ -43,7 +43,7 @@ def test_run_summary_and_exports(tmp_path):
     t = [float(r[header.index("t")]) for r in rows[1:]]
     assert abs((t[1] - t[0]) - 0.02) < 1e-9  # 50 Hz by default
     modes = {r[header.index("mode")] for r in rows[1:]}
-    assert modes <= {"cruise", "avoid", "coast", "approach", "arrived"} and "avoid" in modes
+    assert modes <= {"cruise", "avoid", "coast", "approach", "arrived", "follow"} and "avoid" in modes
     out_json = tmp_path / "traj.json"
     p = run("run", "paper-single-right", "--out", str(out_json), "--rate", "10")
     assert p.returncode == 0, p.stderr

@@ -17,7 +17,7 @@ from quadavoid_app.scenario_io import load_scenario, scenario_from_dict
 
 SPEC_COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "speed", "yaw_rate",
                 "mode", "obstacle", "alpha", "beta", "e", "clearance"]
-MODES = {"cruise", "avoid", "coast", "approach", "arrived"}
+MODES = {"cruise", "avoid", "coast", "approach", "arrived", "follow"}
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 
@@ -45,7 +45,9 @@ def test_csv_has_the_spec_columns_then_one_distance_per_obstacle(result):
     mode = header.index("mode")
     assert {r[mode] for r in rows[1:]} <= MODES
     t = [float(r[0]) for r in rows[1:]]
-    assert np.allclose(np.diff(t), 1 / 50)  # the default rate is 50 Hz
+    step = np.diff(t)
+    assert np.allclose(step[:-1], 1 / 50)  # the default rate is 50 Hz ...
+    assert 0.0 < step[-1] <= 1 / 50 + 1e-9  # ... and the last sample is the outcome's
 
 
 def test_csv_angles_are_degrees(result):

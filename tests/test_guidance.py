@@ -11,14 +11,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import SCENARIOS
 
 from quadavoid_app.core import Fleet, simulate
 from quadavoid_app.core import layout as L
-from quadavoid_app.core.simulate import Outcome
 from quadavoid_app.core.gains import gain_bounds
+from quadavoid_app.core.simulate import Outcome
 from quadavoid_app.errors import InvalidInput
 from quadavoid_app.scenario_io import load_scenario, scenario_from_dict, scenario_to_dict
-from conftest import SCENARIOS
 
 
 def scenario(start, target, obstacles, duration=60.0, **controller):

@@ -67,6 +67,14 @@ class Aggregate:
     """Percentiles (p0 ... p100) of the runs' least clearance Dt - R in [m]."""
     arrival_time: dict[str, float | None]
     """Percentiles of the arrival time of the runs that arrived in [s]."""
+    solvable: int | None = None
+    """Runs whose target the solvability oracle reaches (None: no oracle columns)."""
+    arrived_solvable: int | None = None
+    """Of those, the runs that arrived."""
+    arrival_on_solvable: float | None = None
+    """arrived_solvable / solvable."""
+    path_ratio: dict[str, float | None] | None = None
+    """Percentiles of flown / shortest path length over the runs that arrived."""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values."""
@@ -91,7 +99,22 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> Aggregate:
         success_rate=counts["arrived"] / len(rows) if rows else None,
         clearance=_percentiles([r.get("min_clearance") for r in ok]),
         arrival_time=_percentiles([r.get("arrival_time") for r in ok if r.get("outcome") == "arrived"]),
+        **_solvable_summary(ok),
     )
+
+
+def _solvable_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    judged = [r for r in rows if r.get("solvable") is not None]
+    if not judged:
+        return {}
+    solvable = [r for r in judged if r["solvable"]]
+    arrived = sum(1 for r in solvable if r.get("outcome") == "arrived")
+    return {
+        "solvable": len(solvable),
+        "arrived_solvable": arrived,
+        "arrival_on_solvable": arrived / len(solvable) if solvable else None,
+        "path_ratio": _percentiles([r.get("path_ratio") for r in judged]),
+    }
 
 
 @dataclass(frozen=True)
@@ -139,6 +162,12 @@ def format_aggregate(agg: Aggregate) -> str:
         f"{'arrival time [s]':<20}" + "".join(f"{_fmt(agg.arrival_time[f'p{p}'], '.3f'):>10}"
                                               for p in PERCENTILES),
     ]
+    if agg.solvable is not None and agg.path_ratio is not None:
+        share = "-" if agg.arrival_on_solvable is None else f"{100 * agg.arrival_on_solvable:.1f} %"
+        lines.insert(2, f"solvable (oracle): {agg.solvable}, of which arrived: "
+                        f"{agg.arrived_solvable} ({share})")
+        lines.append(f"{'path ratio':<20}" + "".join(f"{_fmt(agg.path_ratio[f'p{p}'], '.3f'):>10}"
+                                                     for p in PERCENTILES))
     return "\n".join(lines)
 
 

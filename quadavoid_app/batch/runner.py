@@ -20,6 +20,7 @@ recorded with its error, the others with their results.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
@@ -31,8 +32,9 @@ from concurrent.futures import wait as wait_futures
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from ..core import Fleet, gain_bounds
+from ..core import Fleet, Obstacle, Scenario, VehicleParams, gain_bounds
 from ..errors import InvalidInput
+from ..oracle import solvability
 from .spec import BatchPlan, RunSpec
 
 if TYPE_CHECKING:
@@ -48,7 +50,7 @@ __all__ = [
 ]
 
 ROW_METRICS = ("outcome", "arrival_time", "min_clearance", "path_length", "end_time", "steps",
-               "gains_ok", "error")
+               "gains_ok", "solvable", "shortest_path", "path_ratio", "error")
 """Columns every row ends with, after its run, scenario, parameters and field."""
 
 SLICE_STEPS = 2000
@@ -97,8 +99,34 @@ def _row(run: RunSpec, metrics: dict[str, Any] | None, error: str | None) -> dic
             steps=int(round(metrics["end_time"] / sc.sim.dt)),
         )
     row["gains_ok"] = gain_bounds(sc.controller, sc.vehicle).ok
+    row.update(solvable=None, shortest_path=None, path_ratio=None)
     row["error"] = error
     return row
+
+
+@functools.lru_cache(maxsize=4096)
+def _oracle(key: tuple[Any, ...]) -> tuple[bool, float | None]:
+    start, target, radius, obstacles = key
+    obs = tuple(Obstacle(f"O{k}", (x, y, 0.0), r) for k, (x, y, r) in enumerate(obstacles))
+    sc = Scenario(name="oracle", start=start, target=target, obstacles=obs,
+                  vehicle=VehicleParams(radius=radius))
+    found = solvability(sc)
+    return found.solvable, found.shortest
+
+
+def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
+    """Rows gain solvable, shortest_path [m] and path_ratio (flown / shortest); the
+    oracle runs once per distinct field."""
+    for run, row in zip(runs, rows, strict=True):
+        sc = run.scenario
+        key = (sc.start, sc.target, sc.vehicle.radius,
+               tuple((o.position[0], o.position[1], o.radius) for o in sc.obstacles))
+        solvable, shortest = _oracle(key)
+        row["solvable"] = solvable
+        row["shortest_path"] = shortest
+        flown = row.get("path_length")
+        row["path_ratio"] = (flown / shortest if shortest and flown is not None
+                             and row.get("outcome") == "arrived" else None)
 
 
 def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[str, Any]] | None:
@@ -117,11 +145,21 @@ def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[s
     return [_row(r, fleet.metrics(i), None) for i, r in enumerate(runs)]
 
 
-def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None) -> list[dict[str, Any]] | None:
+def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None,
+             oracle: bool = True) -> list[dict[str, Any]] | None:
     """Rows of ``runs`` flown together; a failure is isolated to its run.
 
-    Returns None when cancelled before the rows were complete.
+    With ``oracle``, each row gets the solvability oracle's columns (see
+    :mod:`quadavoid_app.oracle`). Returns None when cancelled before the rows
+    were complete.
     """
+    rows = _run_rows(runs, cancel)
+    if rows is not None and oracle:
+        _add_oracle(runs, rows)
+    return rows
+
+
+def _run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[str, Any]] | None:
     if not runs:
         return []
     if cancel is not None and cancel.is_set():
@@ -148,9 +186,9 @@ def _error_text() -> str:
     return f"{type(exc).__name__}: {exc}" if exc is not None else "unknown error"
 
 
-def _dask_task(runs: list[RunSpec]) -> list[dict[str, Any]]:
+def _dask_task(runs: list[RunSpec], oracle: bool = True) -> list[dict[str, Any]]:
     """What a Dask worker runs: one block, errors captured per run."""
-    rows = run_rows(runs)
+    rows = run_rows(runs, None, oracle)
     assert rows is not None  # no cancel event on a worker
     return rows
 
@@ -205,10 +243,10 @@ def _auto_block(n_runs: int, workers: int) -> int:
 
 
 def _run_local(runs: Sequence[RunSpec], threads: int, block: int | None, cancel: threading.Event,
-               deliver: Callable[[list[dict[str, Any]]], None]) -> None:
+               deliver: Callable[[list[dict[str, Any]]], None], oracle: bool = True) -> None:
     size = block or _auto_block(len(runs), threads)
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="quadavoid-batch") as pool:
-        pending = {pool.submit(run_rows, b, cancel) for b in _blocks(runs, size)}
+        pending = {pool.submit(run_rows, b, cancel, oracle) for b in _blocks(runs, size)}
         try:
             while pending:
                 done, pending = wait_futures(pending, return_when=FIRST_COMPLETED)
@@ -238,13 +276,13 @@ def _connect(address: Any):
 
 
 def _run_dask(runs: Sequence[RunSpec], address: Any, block: int | None, cancel: threading.Event,
-              deliver: Callable[[list[dict[str, Any]]], None]) -> None:
+              deliver: Callable[[list[dict[str, Any]]], None], oracle: bool = True) -> None:
     client, owned = _connect(address)
     pending: set[Any] = set()
     try:
         workers = sum(client.nthreads().values()) or 1
         blocks = _blocks(runs, block or _auto_block(len(runs), workers))
-        futures = client.map(_dask_task, blocks, pure=False)
+        futures = client.map(_dask_task, blocks, oracle=oracle, pure=False)
         by_future = dict(zip(futures, blocks, strict=True))
         pending = set(futures)
         while pending:
@@ -277,7 +315,7 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
               block: int | None = None, progress: ProgressFn | None = None,
               cancel: threading.Event | None = None, on_rows: RowsFn | None = None,
               skip: frozenset[int] | set[int] = frozenset(), name: str | None = None,
-              grid_keys: Sequence[str] | None = None) -> BatchResult:
+              grid_keys: Sequence[str] | None = None, oracle: bool = True) -> BatchResult:
     """Fly every run of ``plan`` and collect one row per run.
 
     Args:
@@ -294,6 +332,9 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         on_rows: Called with each finished block's rows (to persist them).
         skip: Run indices not to fly (finished before a restart).
         name, grid_keys: For a plain list of runs.
+        oracle: Give each row the solvability oracle's columns (solvable,
+            shortest_path, path_ratio); off, they are None (the throughput
+            benchmark measures the flight alone).
 
     Raises:
         InvalidInput: the scheduler cannot be reached.
@@ -321,9 +362,9 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         progress(done, total)
     if todo:
         if scheduler is None:
-            _run_local(todo, threads or default_threads(), block, cancel, deliver)
+            _run_local(todo, threads or default_threads(), block, cancel, deliver, oracle)
         else:
-            _run_dask(todo, scheduler, block, cancel, deliver)
+            _run_dask(todo, scheduler, block, cancel, deliver, oracle)
     collected.sort(key=lambda r: r["run"])
     return BatchResult(
         name=name, rows=tuple(collected), total=total, grid_keys=keys,

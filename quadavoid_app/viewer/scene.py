@@ -67,6 +67,7 @@ MODE_COLORS: dict[str, RGB] = {
     "coast": (245, 160, 20),
     "approach": (40, 180, 90),
     "arrived": (0, 120, 120),
+    "follow": (170, 60, 200),
 }
 """Trail colour by the guidance mode at each sample."""
 

@@ -1,0 +1,139 @@
+"""Solvability oracle: is T reachable in the plane, and how long is the shortest path?
+
+Outside the kernel, on a grid of ``resolution`` over the flight plane:
+
+- solvable: the start and T are connected through the plane outside the
+  boundary circles R = R_mc + R_ob widened by half a ``corridor`` (a path
+  that keeps a corridor of that width free), 8-connected cells
+  (``scipy.ndimage.label``);
+- shortest: the length of that path, found by Dijkstra over 16 neighbours
+  (steps of (1, 0), (1, 1) and (2, 1) cells; a step counts when both its
+  cells are free) with scipy's csgraph, then pulled tight against the
+  boundary circles themselves by cutting every corner that can be seen past
+  (segments tested exactly against the circles). It keeps the corridor's way
+  round the obstacles and is at most about corridor/2 x (angle turned) longer
+  than the tight path; around one sphere it is within 0.5 % of the exact
+  tangent-and-arc length (tests/test_oracle.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import label
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from .core import Scenario
+
+__all__ = ["Solvability", "solvability"]
+
+_STEPS = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]
+
+
+@dataclass(frozen=True)
+class Solvability:
+    """What the oracle found for one scenario."""
+
+    solvable: bool
+    """T is reachable from the start through the free plane."""
+    shortest: float | None
+    """Length of the shortest such path in [m]; None when T is not reachable."""
+    straight: float
+    """Straight-line distance from start to T in [m]."""
+
+
+def solvability(sc: Scenario, *, corridor: float = 0.3, resolution: float = 0.1,
+                margin: float = 4.0) -> Solvability:
+    """Shortest planar path from ``sc.start`` to ``sc.target`` around the obstacles.
+
+    Args:
+        sc: The scenario (its obstacles' x, y and radius, the vehicle's radius).
+        corridor: Width the path must keep free beyond the boundary circles in [m].
+        resolution: Grid step in [m].
+        margin: How far beyond the start, the target and the obstacles the grid
+            reaches in [m].
+    """
+    sx, sy = sc.start[0], sc.start[1]
+    tx, ty = sc.target[0], sc.target[1]
+    straight = math.hypot(tx - sx, ty - sy)
+    obs = np.array([(o.position[0], o.position[1], sc.vehicle.radius + o.radius)
+                    for o in sc.obstacles], dtype=float).reshape(-1, 3)
+    widen = 0.5 * corridor
+    xs = [sx, tx, *(obs[:, 0] - obs[:, 2]), *(obs[:, 0] + obs[:, 2])]
+    ys = [sy, ty, *(obs[:, 1] - obs[:, 2]), *(obs[:, 1] + obs[:, 2])]
+    x0, y0 = min(xs) - margin, min(ys) - margin
+    nx = int(math.ceil((max(xs) + margin - x0) / resolution)) + 1
+    ny = int(math.ceil((max(ys) + margin - y0) / resolution)) + 1
+    X, Y = np.meshgrid(x0 + resolution * np.arange(nx), y0 + resolution * np.arange(ny),
+                       indexing="ij")
+    free = np.ones((nx, ny), dtype=bool)
+    roomy = np.ones((nx, ny), dtype=bool)
+    for ox, oy, r in obs:
+        d2 = (X - ox) ** 2 + (Y - oy) ** 2
+        free &= d2 > r * r
+        roomy &= d2 > (r + widen) ** 2
+
+    start = (int(round((sx - x0) / resolution)), int(round((sy - y0) / resolution)))
+    goal = (int(round((tx - x0) / resolution)), int(round((ty - y0) / resolution)))
+    labels, _ = label(roomy, structure=np.ones((3, 3), dtype=int))
+    if labels[start] == 0 or labels[start] != labels[goal] or not (free[start] and free[goal]):
+        return Solvability(False, None, straight)
+    cells = _grid_path(roomy, start, goal)
+    points = np.column_stack([x0 + resolution * cells[:, 0], y0 + resolution * cells[:, 1]])
+    points[0] = (sx, sy)
+    points[-1] = (tx, ty)
+    return Solvability(True, max(_pull_string(points, obs), straight), straight)
+
+
+def _pull_string(points: np.ndarray, obs: np.ndarray) -> float:
+    """Length of the grid path with every corner it can see past cut off: from
+    each corner, straight on to the farthest later point in sight."""
+    length = 0.0
+    k = 0
+    last = len(points) - 1
+    while k < last:
+        seen = _in_sight(points[k], points[k + 1:], obs)
+        blocked = np.flatnonzero(~seen)
+        j = k + 1 + (blocked[0] - 1 if blocked.size else len(seen) - 1)
+        j = max(j, k + 1)
+        length += float(np.hypot(*(points[j] - points[k])))
+        k = j
+    return length
+
+
+def _in_sight(p: np.ndarray, qs: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """For each q in qs, True if the segment p-q stays outside every circle."""
+    if obs.size == 0:
+        return np.ones(len(qs), dtype=bool)
+    d = qs - p  # (Q, 2)
+    c = obs[:, :2] - p  # (M, 2)
+    dd = np.maximum((d * d).sum(axis=1), 1e-18)
+    s = np.clip((c @ d.T) / dd, 0.0, 1.0)  # (M, Q) nearest point's parameter
+    nearest = s[:, :, None] * d[None, :, :] - c[:, None, :]
+    dist2 = (nearest ** 2).sum(axis=2)
+    return np.all(dist2 >= (obs[:, 2:3] ** 2) * (1.0 - 1e-9), axis=0)
+
+
+def _grid_path(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
+    """Cells (i, j) of the shortest 16-neighbour grid path from start to goal."""
+    nx, ny = free.shape
+    index = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, lengths = [], [], []
+    for dx, dy in _STEPS:
+        a = (slice(max(0, -dx), nx - max(0, dx)), slice(max(0, -dy), ny - max(0, dy)))
+        b = (slice(max(0, dx), nx - max(0, -dx)), slice(max(0, dy), ny - max(0, -dy)))
+        ok = free[a] & free[b]
+        rows.append(index[a][ok])
+        cols.append(index[b][ok])
+        lengths.append(np.full(int(ok.sum()), math.hypot(dx, dy)))  # in cells
+    graph = coo_matrix((np.concatenate(lengths), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(nx * ny, nx * ny)).tocsr()
+    _, pred = dijkstra(graph, directed=False, indices=index[start], return_predecessors=True)
+    path = [index[goal]]
+    while path[-1] != index[start]:
+        path.append(pred[path[-1]])
+    cells = np.array(path[::-1])
+    return np.column_stack([cells // ny, cells % ny])
