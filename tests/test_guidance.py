@@ -174,3 +174,30 @@ def test_collided_run_reports_a_negative_clearance():
     reported = shallow.to_dict()["min_clearance"]
     assert reported < 0.0
     assert math.isclose(reported, -2.2e-6, rel_tol=1e-3)
+
+
+# --- the escape ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["paper-single-left", "paper-single-right",
+                                  "paper-multi-18-24", "paper-multi-20-22"])
+def test_paper_runs_never_engage_the_escape(name):
+    sc = load_scenario(str(SCENARIOS / name) + ".json")
+    data = scenario_to_dict(sc)
+    data["controller"]["escape"] = "none"
+    with_escape = simulate(sc)
+    without = simulate(scenario_from_dict(data))
+    assert "follow" not in [e.type for e in with_escape.events]
+    assert [e.to_dict() for e in with_escape.events] == [e.to_dict() for e in without.events]
+    assert with_escape.path_length == without.path_length
+
+
+def test_escape_leaves_a_u_shape_the_paper_law_is_stuck_in():
+    start, target, obstacles = u_shape(12.0, 3.0, 1.0)
+    stuck = simulate(scenario(start, target, obstacles, duration=120.0, escape="none"))
+    assert stuck.outcome.value == "stuck"
+    escaped = simulate(scenario(start, target, obstacles, duration=120.0, escape="follow"))
+    kinds = [e.type for e in escaped.events]
+    assert "follow" in kinds and "leave_follow" in kinds
+    assert escaped.outcome.value == "arrived"
+    assert escaped.min_clearance > 0.0

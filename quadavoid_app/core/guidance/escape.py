@@ -33,23 +33,31 @@ from ..layout import (
     P_DACT,
     P_FOLLOWC,
     P_KPHEAD,
-    P_STUCKP,
     P_STUCKW,
     P_V0,
     SIDE_LEFT,
+    SIDE_RIGHT,
 )
 from .events import event
 from .monitor import no_progress, revisiting
 from .perceive import SF_GMIN_DT, SF_LOWER, SF_UPPER, SI_ACTIVE
 
-__all__ = ["engage", "release", "follow", "follow_mode"]
+__all__ = ["BLEND", "ENGAGE_FRACTION", "RELEASE_PROGRESS", "engage", "release", "follow", "follow_mode"]
+
+# The escape hands back only this much closer to T than it began [m]: any step > 0
+# keeps each hand-back strictly closer than the last.
+RELEASE_PROGRESS = 0.1
+# The escape engages after this fraction of stuck_window without progress, revisiting.
+ENGAGE_FRACTION = 0.5
+# Spheres within this much of the nearest clearance shape the followed boundary [m].
+BLEND = 0.3
 
 
 @jit
 def engage(CF, CI, P, EV, i, t, px, py, d_t, side):
     """True (and the follow event) when the paper's law would be stuck here: for
-    half of stuck_window no progress towards T, and revisiting."""
-    window = 0.5 * P[i, P_STUCKW]
+    ENGAGE_FRACTION of stuck_window no progress towards T, and revisiting."""
+    window = ENGAGE_FRACTION * P[i, P_STUCKW]
     if not (no_progress(CF, P, i, t, d_t, window) and revisiting(CF, CI, P, i, px, py, window)):
         return False
     CF[i, CF_FOLLOW_D] = min(CF[i, CF_BEST_D], d_t)
@@ -63,7 +71,7 @@ def release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
     """True (and the leave_follow event) when the escape hands back to the law: T
     closer than when it began by stuck_progress, and the bearing to T, rel_t [rad]
     from the heading, outside every armed group within D_active."""
-    if d_t >= CF[i, CF_FOLLOW_D] - P[i, P_STUCKP]:
+    if d_t >= CF[i, CF_FOLLOW_D] - RELEASE_PROGRESS:
         return False
     lower = scratch_f[SF_LOWER]
     upper = scratch_f[SF_UPPER]
@@ -97,8 +105,23 @@ def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
         ux = dx / d if d > 1e-9 else 0.0
         uy = dy / d if d > 1e-9 else 0.0
     else:
-        nx = math.cos(OF[i, near, OF_PSI_MO])  # towards the sphere's centre
-        ny = math.sin(OF[i, near, OF_PSI_MO])
+        # the direction towards the obstacles: the spheres' directions weighted by how
+        # near each is to the nearest, so the boundary of overlapping or close spheres
+        # is followed as one smooth curve instead of chattering where two meet
+        nx = 0.0
+        ny = 0.0
+        for j in range(m):
+            if active[j] != 0:
+                w = math.exp(-(OF[i, j, OF_DT] - OF[i, j, OF_R] - best) / BLEND)
+                nx += w * math.cos(OF[i, j, OF_PSI_MO])
+                ny += w * math.sin(OF[i, j, OF_PSI_MO])
+        n = math.hypot(nx, ny)
+        if n < 1e-9:  # between two spheres exactly: the nearest one's direction
+            nx = math.cos(OF[i, near, OF_PSI_MO])
+            ny = math.sin(OF[i, near, OF_PSI_MO])
+        else:
+            nx /= n
+            ny /= n
         if side == SIDE_LEFT:
             ux, uy = -ny, nx
         else:
@@ -115,15 +138,18 @@ def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
 
 
 @jit
-def follow_mode(CF, CI, P, EV, i, t, mode, px, py, d_t, rel_t, n_groups, side, escape_on,
-                scratch_f):
+def follow_mode(CF, CI, P, OF, EV, i, t, mode, px, py, d_t, psi_t, rel_t, n_groups, side,
+                escape_on, near, scratch_f):
     """The escape's part of the mode machine: returns (mode, side, engaged)."""
     if mode == MODE_FOLLOW:
         if release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
             return MODE_APPROACH, side, False
         return MODE_FOLLOW, side, True
     if escape_on:
-        fside = side if side != 0 else SIDE_LEFT
-        if engage(CF, CI, P, EV, i, t, px, py, d_t, fside):
+        if engage(CF, CI, P, EV, i, t, px, py, d_t, 0):
+            # round the nearest sphere on the side T lies on, seen from here
+            fside = SIDE_LEFT
+            if near >= 0 and wrap(psi_t - OF[i, near, OF_PSI_MO]) < 0.0:
+                fside = SIDE_RIGHT
             return MODE_FOLLOW, fside, True
     return mode, side, False

@@ -25,6 +25,7 @@ from ..layout import (
     MODE_COAST,
     MODE_CRUISE,
     OF_DT,
+    OF_R,
     OI_CLEARED,
     OI_SIDE_MEM,
     P_ESCAPE,
@@ -68,9 +69,16 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
 
     # the escape beyond the paper (escape.py): engaged where the law would be stuck
     if mode != MODE_ARRIVED:
-        rel_t = wrap(math.atan2(TGT[i, 1] - py, TGT[i, 0] - px) - psi_m)
-        mode, side, following = follow_mode(CF, CI, P, EV, i, t, mode, px, py, d_t, rel_t,
-                                            n_groups, side, P[i, P_ESCAPE] != 0.0, scratch_f)
+        psi_t = math.atan2(TGT[i, 1] - py, TGT[i, 0] - px)
+        near = -1
+        best = math.inf
+        for j in range(m):
+            if active[j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
+                best = OF[i, j, OF_DT] - OF[i, j, OF_R]
+                near = j
+        mode, side, following = follow_mode(CF, CI, P, OF, EV, i, t, mode, px, py, d_t, psi_t,
+                                            wrap(psi_t - psi_m), n_groups, side,
+                                            P[i, P_ESCAPE] != 0.0, near, scratch_f)
         if following:
             return mode, -1, side
 
@@ -107,7 +115,10 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
             track = -1
 
     # activation, armed in every mode but avoid (SPEC 3.2)
-    if mode != MODE_AVOID and threat >= 0:
+    # (a coast that has just left this group's cone is not re-armed by it: its course
+    # lags the heading out of the cone for a moment, and would toggle avoid and coast)
+    coasting_past = mode == MODE_COAST and track >= 0 and group[track] == threat
+    if mode != MODE_AVOID and threat >= 0 and not coasting_past:
         # side hysteresis: a side remembered for any member wins (SPEC 3.3)
         side = 0
         best = math.inf

@@ -1,0 +1,97 @@
+"""Avoidance in clutter: outcomes over seeded random fields at three densities.
+
+For each density, ``--fields`` seeded fields (default 1000) between the
+paper's start and target (the region of examples/batch-random-fields.json,
+start and target kept 2 m clear of every boundary sphere, 90 s each) are
+flown with the escape on (``controller.escape = "follow"``) and off
+(``"none"``, the paper's law alone) through the batch runner. The
+solvability oracle (quadavoid_app/oracle.py: a path keeping a 0.3 m corridor)
+says which fields can be solved and how long their shortest path is.
+
+Printed per density and escape: runs, collisions, arrivals on the solvable
+fields, stuck and timeout, path ratio (flown / shortest, arrived runs)
+median and p95, arrival time median and p95. The targets: no collision
+anywhere; with the escape, arrival on at least 99.5 % of the solvable fields;
+path ratio median at most 1.3 on the 8-15 density.
+
+    .venv/bin/python benchmarks/bench_clutter.py [--fields 1000] [--threads 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from quadavoid_app.batch.aggregate import aggregate  # noqa: E402
+from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
+from quadavoid_app.batch.spec import load_batch_file, plan_batch  # noqa: E402
+
+DENSITIES = {
+    # name: (obstacles, radius [m], spacing [m]) as in the issue's fields
+    "3-6": ((3, 6), (0.5, 2.0), 0.5),
+    "8-15": ((8, 15), (0.5, 2.5), 0.3),
+    "30-50": ((30, 50), (0.2, 1.0), 0.8),
+}
+
+
+def batch(density: str, fields: int, escape: str, seed: int) -> dict:
+    base = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
+    b = copy.deepcopy(base)
+    count, radius, spacing = DENSITIES[density]
+    b["name"] = f"clutter-{density}-{escape}"
+    b["overrides"] = {"sim.duration": 90, "controller.escape": escape}
+    b["random"].update(fields=fields, seed=seed, obstacles=list(count), radius=list(radius),
+                       spacing=spacing, clearance=2.0)
+    return b
+
+
+def pct(agg_part: dict | None, p: int) -> str:
+    if not agg_part or agg_part.get(f"p{p}") is None:
+        return "-"
+    return f"{agg_part[f'p{p}']:.2f}"
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--fields", type=int, default=1000, help="fields per density")
+    p.add_argument("--threads", type=int, default=default_threads())
+    p.add_argument("--seed", type=int, default=2018)
+    p.add_argument("--density", choices=[*DENSITIES, "all"], default="all")
+    args = p.parse_args()
+    densities = list(DENSITIES) if args.density == "all" else [args.density]
+    print(f"fields per density: {args.fields}, seed {args.seed}, threads {args.threads}")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    head = ("| density | escape | runs | solvable | collided | arrived on solvable | stuck | "
+            "timeout | path ratio p50 | p95 | arrival time p50 [s] | p95 [s] |")
+    lines = [head, "|---" * 12 + "|"]
+    t0 = time.perf_counter()
+    for density in densities:
+        for escape in ("follow", "none"):
+            plan = plan_batch(batch(density, args.fields, escape, args.seed),
+                              scenario_dir=ROOT / "scenarios")
+            result = run_batch(plan, threads=args.threads)
+            agg = aggregate(result.rows).to_dict()
+            share = ("-" if agg["arrival_on_solvable"] is None
+                     else f"{agg['arrived_solvable']} ({100 * agg['arrival_on_solvable']:.1f} %)")
+            lines.append(
+                f"| {density} | {escape} | {agg['runs']} | {agg['solvable']} | {agg['collided']} | "
+                f"{share} | {agg['stuck']} | {agg['timeout']} | {pct(agg['path_ratio'], 50)} | "
+                f"{pct(agg['path_ratio'], 95)} | {pct(agg['arrival_time'], 50)} | "
+                f"{pct(agg['arrival_time'], 95)} |")
+            print(lines[-1], flush=True)
+    print()
+    print("\n".join(lines))
+    print(f"\nwall time {time.perf_counter() - t0:.0f} s; "
+          f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
