@@ -13,8 +13,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,dev]'
 	touch $(STAMP)
 
+# Inside the repository, runs and saved scenarios stay in ./data (ignored by git).
 run: $(STAMP)
-	$(BIN)/quadavoid serve
+	$(BIN)/quadavoid serve --data data
 
 # The browser tests drive Debian's Chromium; install it when we can (root with apt-get).
 browser:

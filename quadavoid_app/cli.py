@@ -56,25 +56,16 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
 def _load_with_overrides(name: str, overrides: dict[str, Any], scenario_dir: Path | None):
     from .scenario_io import (
         apply_overrides,
-        default_scenario_dir,
+        find_scenario_file,
         load_scenario,
         read_json_file,
         scenario_from_dict,
-        scenario_path,
     )
 
     if not overrides:
         return load_scenario(name, scenario_dir)
     p = Path(name)
-    if p.suffix == ".json" or p.exists():
-        data = read_json_file(p)
-    else:
-        path = scenario_path(name, scenario_dir or default_scenario_dir())
-        if not path.is_file():
-            from .errors import NotFound
-
-            raise NotFound("scenario", name)
-        data = read_json_file(path)
+    data = read_json_file(p if p.suffix == ".json" or p.exists() else find_scenario_file(name, scenario_dir))
     if not isinstance(data, dict):
         raise InvalidInput("", "a scenario must be a JSON object")
     return scenario_from_dict(apply_overrides(data, overrides))
@@ -115,7 +106,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from .core import simulate
 
-    sc = _load_with_overrides(args.scenario, _parse_set(args.set or []), args.scenarios)
+    sc = _load_with_overrides(args.scenario, _parse_set(args.set or []), scenario_dir(args))
     if args.rate is not None:
         from .core import LIMITS
 
@@ -149,20 +140,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from .scenario_io import default_scenario_dir, list_scenarios
+    from .paths import shipped_scenario_dir
+    from .scenario_io import list_scenarios
 
-    directory = args.scenarios or default_scenario_dir()
+    directory = scenario_dir(args)
     items = list_scenarios(directory)
     if args.json:
         print(json.dumps(items, indent=2))
         return 0
     if not items:
-        print(f"no scenarios in {directory}")
+        print(f"no scenarios in {directory} or {shipped_scenario_dir()}")
         return 0
     width = max(len(i["name"]) for i in items)
     for item in items:
         extra = f"  (error: {item['error']})" if "error" in item else ""
-        print(f"{item['name']:<{width}}  {item['obstacles']:>2} obstacles  {item['title']}{extra}")
+        mine = "  [yours, in place of the shipped one]" if "shadows" in item else (
+            "  [yours]" if item["source"] == "user" else "")
+        print(f"{item['name']:<{width}}  {item['obstacles']:>2} obstacles  {item['title']}{mine}{extra}")
+    print(f"\nyour scenarios: {directory}")
     return 0
 
 
@@ -170,8 +165,26 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from .server import serve
 
     serve(args.scenario, host=args.host, port=args.port, viser_port=args.viser_port,
-          scenario_dir=args.scenarios, data_dir=args.data, scheduler=args.scheduler)
+          scenario_dir=scenario_dir(args), data_dir=args.data, scheduler=args.scheduler)
     return 0
+
+
+def add_folder_options(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``--data`` and ``--scenario-dir``: where the user's files are (see :mod:`quadavoid_app.paths`)."""
+    sp.add_argument("--data", type=Path, default=None, metavar="DIR",
+                    help="your data folder: stored runs, batch jobs and scenarios/ "
+                         "(default: $QUADAVOID_DATA or ~/.local/share/quadavoid)")
+    sp.add_argument("--scenario-dir", "--scenarios", dest="scenario_dir", type=Path, default=None,
+                    metavar="DIR", help="your scenarios, listed beside the shipped ones; saves go here "
+                                        "(default: $QUADAVOID_SCENARIOS or scenarios/ in the data folder)")
+    return sp
+
+
+def scenario_dir(args: argparse.Namespace) -> Path:
+    """The user's scenarios folder for parsed ``args`` of :func:`add_folder_options`."""
+    from .paths import user_scenario_dir
+
+    return args.scenario_dir if args.scenario_dir is not None else user_scenario_dir(args.data)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -180,25 +193,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"quadavoid {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def scenarios_option(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("--scenarios", type=Path, default=None, metavar="DIR",
-                        help="scenario folder (default: $QUADAVOID_SCENARIOS or ./scenarios)")
-
     s = sub.add_parser("serve", help="live viewer and JSON API in one process")
     s.add_argument("scenario", nargs="?", default=None,
-                   help="file path or name in scenarios/ (default: paper-single-left)")
+                   help="file path or scenario name (default: paper-single-left)")
     s.add_argument("--host", default="127.0.0.1")
     s.add_argument("--port", type=_port, default=8000, help="API port")
     s.add_argument("--viser-port", type=_port, default=8080, help="3D viewer port")
-    s.add_argument("--data", type=Path, default=None, metavar="DIR",
-                   help="where runs and batches are stored (default: $QUADAVOID_DATA or ./data)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler for the API's batch jobs (default: in-process)")
-    scenarios_option(s)
+    add_folder_options(s)
     s.set_defaults(func=_cmd_serve)
 
     r = sub.add_parser("run", help="one headless run")
-    r.add_argument("scenario", help="file path or name in scenarios/")
+    r.add_argument("scenario", help="file path or scenario name (see `quadavoid scenarios`)")
     r.add_argument("--json", action="store_true", help="print the run result as JSON")
     r.add_argument("--out", metavar="FILE", help="write the trajectory (.csv or .json)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
@@ -206,17 +213,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="trajectory sampling rate (default: the scenario's, 50 Hz)")
     r.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files")
-    scenarios_option(r)
+    add_folder_options(r)
     r.set_defaults(func=_cmd_run)
 
-    ls = sub.add_parser("scenarios", help="list the scenario folder")
+    ls = sub.add_parser("scenarios", help="list the shipped scenarios and yours")
     ls.add_argument("--json", action="store_true")
-    scenarios_option(ls)
+    add_folder_options(ls)
     ls.set_defaults(func=_cmd_scenarios)
 
     from .batch.cli import add_batch_parser, run_batch_command
 
-    add_batch_parser(sub).set_defaults(func=run_batch_command)
+    add_folder_options(add_batch_parser(sub)).set_defaults(func=run_batch_command)
     return p
 
 

@@ -33,6 +33,7 @@ from .core import (
     validate,
 )
 from .errors import InvalidInput, NotFound
+from .paths import shipped_scenario_dir, user_scenario_dir
 from .validation import invalid_input
 
 __all__ = [
@@ -45,6 +46,7 @@ __all__ = [
     "delete_scenario",
     "list_scenarios",
     "scenario_path",
+    "find_scenario_file",
     "default_scenario_dir",
     "apply_overrides",
     "MAX_FILE_BYTES",
@@ -300,22 +302,43 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
 # --- the scenarios folder ---------------------------------------------------------
 
 
+# Two folders make the picker: the user's (``directory`` below, default
+# :func:`default_scenario_dir`), where every save goes, and the read-only one
+# shipped with the package. A user's file with the name of a shipped one
+# shadows it: reads take the user's, the listing shows it once, marked.
+
+
 def default_scenario_dir() -> Path:
-    """``$QUADAVOID_SCENARIOS``, else ``scenarios/`` of the working directory if it
-    exists, else the folder shipped beside the package."""
-    env = os.environ.get("QUADAVOID_SCENARIOS")
-    if env:
-        return Path(env)
-    here = Path.cwd() / "scenarios"
-    if here.is_dir():
-        return here
-    return Path(__file__).resolve().parent.parent / "scenarios"
+    """The user's scenarios folder: ``$QUADAVOID_SCENARIOS``, else ``scenarios/`` in the data folder."""
+    return user_scenario_dir()
+
+
+def _same_folder(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve()
+    except OSError:
+        return False
 
 
 def scenario_path(name: str, directory: Path) -> Path:
-    """The file of scenario ``name`` in ``directory`` (the name checked first)."""
+    """The file of scenario ``name`` in ``directory`` (the name checked first): where a save goes."""
     check_name(name)
     return directory / f"{name}.json"
+
+
+def find_scenario_file(name: str, directory: Path | None = None, field: str = "name") -> Path:
+    """The file scenario ``name`` is read from: the user's in ``directory``, else the shipped one.
+
+    Raises:
+        InvalidInput: ``name`` is not a valid scenario name (``field`` names it).
+        NotFound: Neither folder has it.
+    """
+    check_name(name, field)
+    for folder in (directory or default_scenario_dir(), shipped_scenario_dir()):
+        path = folder / f"{name}.json"
+        if path.is_file():
+            return path
+    raise NotFound("scenario", name)
 
 
 def read_json_file(path: Path) -> Any:
@@ -352,10 +375,7 @@ def load_scenario(name_or_path: str, directory: Path | None = None) -> Scenario:
 def load_named_scenario(name: str, directory: Path | None = None) -> Scenario:
     """A scenario by plain name in ``directory`` only (never a path): for names from
     requests and GUIs."""
-    path = scenario_path(name, directory or default_scenario_dir())
-    if not path.is_file():
-        raise NotFound("scenario", name)
-    return scenario_from_dict(read_json_file(path))
+    return scenario_from_dict(read_json_file(find_scenario_file(name, directory)))
 
 
 def iter_scenario_files(directory: Path) -> Iterator[Path]:
@@ -363,20 +383,32 @@ def iter_scenario_files(directory: Path) -> Iterator[Path]:
         yield from sorted(directory.glob("*.json"))
 
 
+def _summary(path: Path, source: str) -> dict[str, Any]:
+    try:
+        sc = scenario_from_dict(read_json_file(path))
+        if sc.name != path.stem:
+            raise InvalidInput("name", f"is {sc.name!r} but the file is {path.name}")
+        return {"name": sc.name, "title": sc.title, "obstacles": len(sc.obstacles), "source": source}
+    except (InvalidInput, NotFound) as exc:
+        return {"name": path.stem, "title": "", "obstacles": 0, "source": source, "error": str(exc)}
+
+
 def list_scenarios(directory: Path | None = None) -> list[dict[str, Any]]:
-    """Name, title and counts of every valid scenario in the folder; broken files
-    are listed with their ``error``."""
+    """Name, title, obstacle count and ``source`` (``"user"`` or ``"shipped"``) of every
+    scenario of the user's folder and the shipped one, by name; broken files are listed
+    with their ``error``, a user's file that shadows a shipped one with ``"shadows": "shipped"``."""
     directory = directory or default_scenario_dir()
-    out = []
-    for path in iter_scenario_files(directory):
-        try:
-            sc = scenario_from_dict(read_json_file(path))
-            if sc.name != path.stem:
-                raise InvalidInput("name", f"is {sc.name!r} but the file is {path.name}")
-            out.append({"name": sc.name, "title": sc.title, "obstacles": len(sc.obstacles)})
-        except (InvalidInput, NotFound) as exc:
-            out.append({"name": path.stem, "title": "", "obstacles": 0, "error": str(exc)})
-    return out
+    shipped = shipped_scenario_dir()
+    found: dict[str, dict[str, Any]] = {}
+    if not _same_folder(directory, shipped):
+        for path in iter_scenario_files(directory):
+            found[path.stem] = _summary(path, "user")
+    for path in iter_scenario_files(shipped):
+        if path.stem in found:
+            found[path.stem]["shadows"] = "shipped"
+        else:
+            found[path.stem] = _summary(path, "shipped")
+    return [found[name] for name in sorted(found)]
 
 
 def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
@@ -404,8 +436,12 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
 
 
 def delete_scenario(name: str, directory: Path | None = None) -> None:
-    """Remove scenario ``name`` from the folder (NotFound if absent)."""
-    path = scenario_path(name, directory or default_scenario_dir())
-    if not path.is_file():
+    """Remove the user's scenario ``name`` (NotFound if absent; a shipped one is read-only,
+    and comes back in the listing when the user's file that shadowed it goes)."""
+    directory = directory or default_scenario_dir()
+    path = scenario_path(name, directory)
+    if not path.is_file() or _same_folder(directory, shipped_scenario_dir()):
+        if (shipped_scenario_dir() / path.name).is_file():
+            raise InvalidInput("name", f"{name!r} is a shipped scenario, which cannot be deleted")
         raise NotFound("scenario", name)
     path.unlink()

@@ -68,27 +68,32 @@ def serve(
         host: Interface both servers listen on; 127.0.0.1 keeps them local.
         port: Port of the API and landing page.
         viser_port: Port of the 3D viewer (viser moves on to the next free one).
-        scenario_dir: The scenarios folder (default ``$QUADAVOID_SCENARIOS`` or ./scenarios).
-        data_dir: Where runs are stored (default ``$QUADAVOID_DATA`` or ./data).
+        scenario_dir: The user's scenarios folder, listed beside the shipped ones; saves go
+            there (default :func:`~quadavoid_app.paths.user_scenario_dir` of ``data_dir``).
+        data_dir: The user's data folder: runs and batch jobs (default
+            :func:`~quadavoid_app.paths.data_dir`, ``~/.local/share/quadavoid`` on Linux).
         scheduler: Dask scheduler address for batch jobs, kept on ``app.state`` for them.
 
     Raises:
         QuadavoidError: A bad scenario, an unusable data folder, or a port in use.
     """
     from .api import create_app
-    from .scenario_io import default_scenario_dir, load_scenario
+    from .paths import data_dir as default_data_dir
+    from .paths import user_scenario_dir
+    from .scenario_io import load_scenario
     from .session import LiveSession
     from .store import RunStore
     from .viewer.app import Viewer
 
     _check_port(host, port)
-    folder = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
+    data = Path(data_dir) if data_dir is not None else default_data_dir()
+    folder = Path(scenario_dir) if scenario_dir is not None else user_scenario_dir(data)
     if isinstance(scenario, Scenario):
         sc = scenario
     else:
         sc = load_scenario(os.fspath(scenario) if scenario is not None else DEFAULT_SCENARIO, folder)
     session = LiveSession(sc)
-    store = RunStore.open(data_dir)
+    store = RunStore.open(data)
     viewer = None
     app = None
     server: uvicorn.Server | None = None

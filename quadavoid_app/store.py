@@ -4,7 +4,8 @@ Each stored run holds the scenario it ran (file form, so it can be run
 again: runs are deterministic) and its run result (SPEC 5). The store is
 bounded: after every insert only the ``capacity`` most recent runs remain.
 SQLite is embedded, so there is nothing to start; the file lives in the
-data folder, ``$QUADAVOID_DATA`` or ``./data`` by default. WAL journaling
+data folder (:func:`~quadavoid_app.paths.data_dir`: ``$QUADAVOID_DATA``, else
+the per-user data folder). WAL journaling
 lets a reader (say the CLI) look while the server writes; one lock makes a
 store object safe to share between threads.
 """
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import NotFound, QuadavoidError
+from .paths import data_dir as default_data_dir
 
 __all__ = ["StoredRun", "RunStore", "default_data_dir", "DEFAULT_CAPACITY", "DB_FILE"]
 
@@ -31,12 +33,6 @@ DEFAULT_CAPACITY = 500
 DB_FILE = "runs.sqlite3"
 """Name of the database file in the data folder."""
 _SCHEMA_VERSION = 1
-
-
-def default_data_dir() -> Path:
-    """``$QUADAVOID_DATA`` if set, else ``data/`` under the working directory."""
-    env = os.environ.get("QUADAVOID_DATA")
-    return Path(env) if env else Path.cwd() / "data"
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,25 @@ CHROMIUM_ARGS = [
 ]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _private_user_folders(tmp_path_factory: pytest.TempPathFactory):
+    """Keep every test, and every process a test starts, out of the real per-user folders:
+    a throwaway data folder and HOME for the whole session."""
+    home = tmp_path_factory.mktemp("home")
+    saved = {k: os.environ.get(k) for k in ("QUADAVOID_DATA", "QUADAVOID_SCENARIOS", "HOME",
+                                            "XDG_DATA_HOME")}
+    os.environ["QUADAVOID_DATA"] = str(home / "quadavoid-data")
+    os.environ.pop("QUADAVOID_SCENARIOS", None)
+    os.environ["XDG_DATA_HOME"] = str(home / ".local" / "share")
+    os.environ["HOME"] = str(home)
+    yield home
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that was free a moment ago."""
     with socket.socket() as s:

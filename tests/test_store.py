@@ -100,8 +100,9 @@ def test_default_data_dir(monkeypatch, tmp_path):
     monkeypatch.setenv("QUADAVOID_DATA", str(tmp_path / "elsewhere"))
     assert default_data_dir() == tmp_path / "elsewhere"
     monkeypatch.delenv("QUADAVOID_DATA")
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "share"))
     monkeypatch.chdir(tmp_path)
-    assert default_data_dir() == tmp_path / "data"
+    assert default_data_dir() == tmp_path / "share" / "quadavoid"  # never the working directory
 
 
 def test_capacity_must_be_positive(tmp_path):

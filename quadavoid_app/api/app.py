@@ -13,6 +13,7 @@ from fastapi_offline import FastAPIOffline
 
 from .. import __version__
 from ..batch.jobs import JobManager
+from ..paths import static_dir as default_static_dir
 from ..session import LiveSession
 from ..store import RunStore
 from .errors import install_error_handlers
@@ -45,15 +46,6 @@ Errors are JSON with a readable `detail`: 404 unknown name or id, 422 invalid
 input (the detail names the field), 413 body over the limit (see `/api/health`).
 A body without a JSON content type (as `curl -d` sends it) is read as JSON.
 """
-
-
-def default_static_dir() -> Path:
-    """``$QUADAVOID_STATIC``, else ``static/`` beside the package, else under the working directory."""
-    env = os.environ.get("QUADAVOID_STATIC")
-    if env:
-        return Path(env)
-    beside = Path(__file__).resolve().parents[2] / "static"
-    return beside if beside.is_dir() else Path.cwd() / "static"
 
 
 def create_app(

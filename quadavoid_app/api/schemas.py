@@ -97,11 +97,17 @@ class HealthPublic(_Response):
 
 
 class ScenarioSummaryPublic(_Response):
-    """One file of the scenarios folder."""
+    """One scenario: a file of the user's scenarios folder or one shipped with quadavoid."""
 
     name: str = Field(examples=["paper-single-left"])
     title: str = ""
     obstacles: int = Field(0, description="Number of obstacles.")
+    source: Literal["user", "shipped"] = Field(
+        description="`user`: a file of the scenarios folder (PUT and DELETE act on these); "
+                    "`shipped`: read-only, installed with quadavoid.")
+    shadows: Literal["shipped"] | None = Field(
+        None, description="`shipped` when this user file takes the place of a shipped scenario "
+                          "of the same name (deleting it brings the shipped one back).")
     error: str | None = Field(None, description="Why the file does not load, for a broken file.")
 
 

@@ -21,18 +21,18 @@ from typing import Any, Literal
 
 from fastapi.responses import JSONResponse, Response
 
-from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory, check_name, simulate
-from ..errors import InvalidInput, NotFound
+from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory, simulate
+from ..errors import InvalidInput
 from ..export import trajectory_csv, trajectory_json
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
+    find_scenario_file,
     iter_scenario_files,
     model_to_scenario,
     parse_file_model,
     read_json_file,
     scenario_from_dict,
-    scenario_path,
 )
 from ..store import RunStore, StoredRun
 
@@ -98,12 +98,9 @@ class ScenarioRequest:
 
 
 def read_scenario(name: str, directory: Path, field: str = "name") -> dict[str, Any]:
-    """The raw JSON of scenario ``name`` in ``directory`` (never a path elsewhere)."""
-    check_name(name, field)
-    path = scenario_path(name, directory)
-    if not path.is_file():
-        raise NotFound("scenario", name)
-    return read_json_file(path)
+    """The raw JSON of scenario ``name``: the user's in ``directory``, else the shipped one
+    (never a path elsewhere)."""
+    return read_json_file(find_scenario_file(name, directory, field))
 
 
 def _prefixed(exc: InvalidInput, prefix: str) -> InvalidInput:

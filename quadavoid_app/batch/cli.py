@@ -52,8 +52,6 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="runs per block / Dask task (default: automatic)")
     b.add_argument("--json", action="store_true", help="print the aggregate as JSON")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
-    b.add_argument("--scenarios", type=Path, default=None, metavar="DIR",
-                   help="where base scenario names are found (default: $QUADAVOID_SCENARIOS or ./scenarios)")
     b.set_defaults(func=run_batch_command)
     return b
 
@@ -71,7 +69,9 @@ def run_batch_command(args: argparse.Namespace) -> int:
         raise InvalidInput("--out", "must end in .csv or .parquet")
     if args.worst < 0:
         raise InvalidInput("--worst", "must be 0 or more")
-    plan = expand(load_batch_file(args.file), scenario_dir=args.scenarios, limits=CLI_LIMITS)
+    from ..cli import scenario_dir
+
+    plan = expand(load_batch_file(args.file), scenario_dir=scenario_dir(args), limits=CLI_LIMITS)
     parts = [f"{len({r.base for r in plan.runs})} base scenario(s)"]
     if plan.grid_keys:
         parts.append(f"grid over {', '.join(plan.grid_keys)}")

@@ -49,9 +49,9 @@ from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
     default_scenario_dir,
+    find_scenario_file,
     read_json_file,
     scenario_from_dict,
-    scenario_path,
 )
 from ..validation import invalid_input
 from .fields import FieldSpec, field_obstacles
@@ -243,13 +243,7 @@ def _resolve_base(entry: str | dict[str, Any], where: str, scenario_dir: Path,
             raise NotFound("scenario file", entry)
         data = read_json_file(p)
     else:
-        try:
-            path = scenario_path(entry, scenario_dir)
-        except InvalidInput as exc:
-            raise InvalidInput(where, exc.message) from None
-        if not path.is_file():
-            raise NotFound("scenario", entry)
-        data = read_json_file(path)
+        data = read_json_file(find_scenario_file(entry, scenario_dir, where))
     if not isinstance(data, dict):
         raise InvalidInput(where, f"{entry}: a scenario must be a JSON object")
     return data

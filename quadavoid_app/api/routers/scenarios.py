@@ -34,9 +34,10 @@ NameParam = Annotated[str, Path(description="Plain file name: letters, digits, '
 
 
 @router.get("", response_model=list[ScenarioSummaryPublic], response_model_exclude_none=True,
-            summary="List the scenarios folder")
+            summary="List the shipped scenarios and the user's")
 def list_all(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
-    """Name, title and obstacle count of every file; a broken file is listed with its ``error``."""
+    """Name, title, obstacle count and source of every scenario, by name; a broken file is
+    listed with its ``error``. A user's file named like a shipped scenario takes its place."""
     return list_scenarios(scenario_dir)
 
 
@@ -53,7 +54,8 @@ def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
             responses={201: {"description": "Created", "model": ScenarioFile}})
 def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_dir: ScenarioDirDep,
             limits: LimitsDep) -> dict[str, Any]:
-    """Validate the whole scenario, then write ``<name>.json`` atomically: a rejected or failed
+    """Validate the whole scenario, then write ``<name>.json`` into the user's scenarios folder
+    atomically (a shipped scenario of that name stays, shadowed): a rejected or failed
     write leaves the old file whole. The body's ``name`` must be the path's. Gains that
     break the bounds of eqs. 30-32 are saved, with the broken bounds listed as JSON in
     the ``X-Quadavoid-Warnings`` header."""
@@ -74,6 +76,7 @@ def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_di
 
 @router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a scenario")
 def delete_one(name: NameParam, scenario_dir: ScenarioDirDep) -> Response:
+    """Delete the user's file; a shipped scenario is read-only (422)."""
     check_name(name)
     try:
         delete_scenario(name, scenario_dir)

@@ -1,0 +1,1 @@
+"""The scenarios shipped with quadavoid: package data, read-only once installed."""

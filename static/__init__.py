@@ -1,0 +1,1 @@
+"""The landing page's files, shipped with quadavoid as package data."""
