@@ -30,7 +30,10 @@ def _private_user_folders(tmp_path_factory: pytest.TempPathFactory):
     a throwaway data folder and HOME for the whole session."""
     home = tmp_path_factory.mktemp("home")
     saved = {k: os.environ.get(k) for k in ("QUADAVOID_DATA", "QUADAVOID_SCENARIOS", "HOME",
-                                            "XDG_DATA_HOME")}
+                                            "XDG_DATA_HOME", "PIP_CACHE_DIR")}
+    # pip (the wheel test) keeps using the real download cache
+    cache = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    os.environ.setdefault("PIP_CACHE_DIR", os.path.join(cache, "pip"))
     os.environ["QUADAVOID_DATA"] = str(home / "quadavoid-data")
     os.environ.pop("QUADAVOID_SCENARIOS", None)
     os.environ["XDG_DATA_HOME"] = str(home / ".local" / "share")
