@@ -19,7 +19,7 @@ from quadavoid_app.scenario_io import load_scenario
 ROOT = Path(__file__).resolve().parent.parent
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "out" / "01"
 
-scenario = load_scenario(str(ROOT / "scenarios" / "paper-single-left.json"))
+scenario = load_scenario("paper-single-left")  # shipped with the package (or yours of that name)
 # scenarios are frozen values: edits make new ones, validated like a file
 moved = validate(scenario.with_obstacle(Obstacle("O1", (7.0, 14.0, 10.0), 2.5)))
 moved = replace(moved, name="paper-single-left-moved")

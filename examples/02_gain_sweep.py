@@ -8,19 +8,14 @@ success rate and least clearance of each pair.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from quadavoid_app.batch import aggregate, plan_batch, run_batch
 
-ROOT = Path(__file__).resolve().parent.parent
-
-plan = plan_batch(
+plan = plan_batch(  # base names: your scenarios folder, then the shipped ones
     {
         "name": "sweep-from-python",
         "base": "paper-multi-18-24",
         "grid": {"controller.k1": [0.2, 0.3, 0.4], "controller.k2": [0.3, 0.4, 0.6]},
     },
-    scenario_dir=ROOT / "scenarios",
 )
 result = run_batch(plan)
 for row in result.rows:

@@ -47,6 +47,7 @@ __all__ = [
     "list_scenarios",
     "scenario_path",
     "find_scenario_file",
+    "scenario_folders",
     "default_scenario_dir",
     "apply_overrides",
     "MAX_FILE_BYTES",
@@ -326,6 +327,12 @@ def scenario_path(name: str, directory: Path) -> Path:
     return directory / f"{name}.json"
 
 
+def scenario_folders(directory: Path | None = None) -> tuple[Path, Path]:
+    """The folders files named by a scenario are looked up in, first first: the user's
+    (``directory``, default :func:`default_scenario_dir`) and the shipped one."""
+    return (directory or default_scenario_dir(), shipped_scenario_dir())
+
+
 def find_scenario_file(name: str, directory: Path | None = None, field: str = "name") -> Path:
     """The file scenario ``name`` is read from: the user's in ``directory``, else the shipped one.
 
@@ -334,7 +341,7 @@ def find_scenario_file(name: str, directory: Path | None = None, field: str = "n
         NotFound: Neither folder has it.
     """
     check_name(name, field)
-    for folder in (directory or default_scenario_dir(), shipped_scenario_dir()):
+    for folder in scenario_folders(directory):
         path = folder / f"{name}.json"
         if path.is_file():
             return path

@@ -33,18 +33,21 @@ def _check(cmd: list[str], **kw) -> subprocess.CompletedProcess[str]:
     return p
 
 
-@pytest.fixture(scope="module")
-def dist(tmp_path_factory) -> Path:
-    """The sdist and the wheel, built by ``python -m build`` from the working tree."""
-    out = tmp_path_factory.mktemp("dist")
-    src = tmp_path_factory.mktemp("src") / "quadavoid"
-    # a copy of the tracked files: the build must not see .venv, build/ or caches of the tree
+def _tree() -> list[str]:
+    """The files of the working tree that git does not ignore (no .venv, build/ or caches)."""
     files = _check(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
                    cwd=ROOT).stdout.split("\0")
-    for name in filter(None, files):
-        if (ROOT / name).is_file():
-            (src / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / name, src / name)
+    return [name for name in files if name and (ROOT / name).is_file()]
+
+
+@pytest.fixture(scope="module")
+def dist(tmp_path_factory) -> Path:
+    """The sdist and the wheel, built by ``python -m build`` from a copy of the working tree."""
+    out = tmp_path_factory.mktemp("dist")
+    src = tmp_path_factory.mktemp("src") / "quadavoid"
+    for name in _tree():
+        (src / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, src / name)
     _check([sys.executable, "-m", "build", "--outdir", str(out), str(src)], timeout=600)
     return out
 
@@ -57,15 +60,16 @@ def _one(folder: Path, pattern: str) -> Path:
 
 def test_the_wheel_holds_every_package_and_its_data(dist):
     names = set(zipfile.ZipFile(_one(dist, "*.whl")).namelist())
-    packages = {p.parent.relative_to(ROOT).as_posix() for p in (ROOT / "quadavoid_app").rglob("__init__.py")}
-    missing = {p for p in packages if f"{p}/__init__.py" not in names}
-    assert not missing, f"add {sorted(missing)} to [tool.setuptools] packages in pyproject.toml"
-    for p in (ROOT / "quadavoid_app").rglob("*.py"):
-        assert p.relative_to(ROOT).as_posix() in names
-    for folder, package in (("scenarios", "quadavoid_app/scenarios"), ("static", "quadavoid_app/static")):
-        for f in (ROOT / folder).iterdir():
-            if f.is_file() and f.suffix != ".pyc":
-                assert f"{package}/{f.name}" in names, f"{folder}/{f.name} is not in the wheel"
+    tree = _tree()
+    missing = sorted(n.removesuffix("/__init__.py").replace("/", ".") for n in tree
+                     if n.startswith("quadavoid_app/") and n.endswith("/__init__.py") and n not in names)
+    assert not missing, f"add {missing} to [tool.setuptools] packages in pyproject.toml"
+    for name in tree:
+        if name.startswith("quadavoid_app/") and name.endswith(".py"):
+            assert name in names
+        if name.startswith(("scenarios/", "static/")):  # every file, or a package-data glob misses it
+            assert f"quadavoid_app/{name}" in names, \
+                f"{name} is not in the wheel: add its kind to package-data in pyproject.toml"
     assert not [n for n in names if n.startswith(("tests/", "scenarios/", "static/"))]
     meta = zipfile.ZipFile(_one(dist, "*.whl")).read(f"quadavoid-{__version__}.dist-info/METADATA").decode()
     assert "License-Expression: MIT" in meta
@@ -74,8 +78,9 @@ def test_the_wheel_holds_every_package_and_its_data(dist):
 def test_the_sdist_can_rebuild_everything(dist):
     with tarfile.open(_one(dist, "*.tar.gz")) as tar:
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
-    for needed in ("pyproject.toml", "README.md", "scenarios/paper-single-left.json", "static/index.html",
-                   "static/app.js", "quadavoid_app/cli.py"):
+    for needed in ("pyproject.toml", "README.md", "Makefile", "scenarios/paper-single-left.json",
+                   "static/index.html", "static/app.js", "quadavoid_app/cli.py", "tests/conftest.py",
+                   "docs/method.md", "examples/01_headless_run.py"):
         assert needed in names
 
 
