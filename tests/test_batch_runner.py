@@ -107,14 +107,16 @@ def test_cancel_stops_promptly_and_keeps_finished_rows():
     cancel = threading.Event()
     out: dict = {}
 
+    first_rows = threading.Event()
+
     def fly():
-        out["result"] = run_batch(plan, cancel=cancel, block=8)
+        out["result"] = run_batch(plan, cancel=cancel, block=8, on_rows=lambda rows: first_rows.set())
         out["stopped"] = time.perf_counter()
 
     t = threading.Thread(target=fly)
     t.start()
-    time.sleep(0.5)
-    cancel.set()
+    assert first_rows.wait(60)  # a block has finished (however loaded the machine is) ...
+    cancel.set()  # ... and the others are in flight or waiting
     asked = time.perf_counter()
     t.join(10)
     assert not t.is_alive()
