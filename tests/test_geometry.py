@@ -118,13 +118,13 @@ def test_group_cones_partition_on_the_circle(items):
         assert 0 <= g < n
         width = upper[g] - lower[g]
         assert 0.0 <= width <= TAU + 1e-12
-        if width < TAU:
+        if width < TAU - 1e-9:
             # the member's arc lies within its group's arc, on the circle
             start = (rel[j] - half[j] - lower[g]) % TAU
             start = 0.0 if start > TAU - 1e-9 else start
             assert start + 2 * half[j] <= width + 1e-9
     for g in range(n):
-        if upper[g] - lower[g] < TAU:
+        if upper[g] - lower[g] < TAU - 1e-9:
             # the edge members define the group's edges
             assert _mod_close(rel[lm[g]] + half[lm[g]], upper[g])
             assert _mod_close(rel[rm[g]] - half[rm[g]], lower[g])

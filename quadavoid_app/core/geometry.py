@@ -90,7 +90,7 @@ def group_cones(rel, half, active, order, group, lower, upper, left_member, righ
         order, group: (M,) int scratch; ``group[j]`` gets the group index of
             obstacle j, or -1 when it takes no part.
         lower, upper: (M,) out: right and left edge of group g (relative to
-            the heading) in [rad], lower[g] in [-3 pi/2, 5 pi/2) and
+            the heading) in [rad], lower[g] in [0, 2 pi) and
             lower[g] < upper[g] <= lower[g] + 2 pi; test directions against
             them with :func:`in_arc`. A group that closes the circle has
             upper - lower = 2 pi.
@@ -105,10 +105,10 @@ def group_cones(rel, half, active, order, group, lower, upper, left_member, righ
     for j in range(rel.shape[0]):
         group[j] = -1
         if active[j] != 0:
-            # insertion sort by the right edge, so a wide cone joins its neighbours
+            # insertion sort by the right edge on the circle, so a wide cone joins its neighbours
             k = m
-            key = rel[j] - half[j]
-            while k > 0 and rel[order[k - 1]] - half[order[k - 1]] > key:
+            key = (rel[j] - half[j]) % TWO_PI
+            while k > 0 and (rel[order[k - 1]] - half[order[k - 1]]) % TWO_PI > key:
                 order[k] = order[k - 1]
                 k -= 1
             order[k] = j
@@ -116,8 +116,8 @@ def group_cones(rel, half, active, order, group, lower, upper, left_member, righ
     n_groups = 0
     for k in range(m):
         j = order[k]
-        lo = rel[j] - half[j]
-        hi = rel[j] + half[j]
+        lo = (rel[j] - half[j]) % TWO_PI  # each cone as the arc [lo, lo + 2 beta], lo in [0, 2 pi)
+        hi = lo + 2.0 * half[j]
         if n_groups > 0 and lo <= upper[n_groups - 1]:
             g = n_groups - 1
             if hi > upper[g]:
@@ -137,9 +137,6 @@ def group_cones(rel, half, active, order, group, lower, upper, left_member, righ
         if upper[0] + TWO_PI > upper[last]:
             upper[last] = upper[0] + TWO_PI
             left_member[last] = left_member[0]
-        if lower[0] + TWO_PI < lower[last]:
-            lower[last] = lower[0] + TWO_PI
-            right_member[last] = right_member[0]
         for j in range(rel.shape[0]):
             if group[j] == 0:
                 group[j] = last
