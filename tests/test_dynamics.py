@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from quadavoid_app.core import Fleet, Scenario, kernel
+from quadavoid_app.core import Fleet, Scenario, dynamics
 from quadavoid_app.core import layout as L
+from quadavoid_app.core.vecmath import sincos
 
 SC = Scenario("dyn", (0.0, 0.0, 10.0), (10.0, 0.0, 10.0), ())
 
@@ -20,13 +21,14 @@ def params():
 
 
 def integrate(x0, u, steps, dt=0.001):
-    P = params()
-    X = np.array([x0], dtype=float)
-    k = np.empty((4, 12))
-    tmp = np.empty(12)
+    body = dynamics.body_params(params().reshape(-1), 0, 1)
+    s = tuple(float(v) for v in x0)
     for _ in range(steps):
-        kernel._rk4(X, 0, *u, P, dt, k, tmp)
-    return X[0]
+        s_phi, c_phi = sincos(s[L.X_PHI])
+        s_th, c_th = sincos(s[L.X_THETA])
+        s_psi, c_psi = sincos(s[L.X_PSI])
+        s = dynamics.rk4(s, c_phi, s_phi, c_th, s_th, c_psi, s_psi, *u, body, dt)
+    return np.array(s)
 
 
 def reference_deriv(x, u, v=SC.vehicle):
@@ -106,7 +108,7 @@ def test_rk4_is_fourth_order():
 
 @given(st.floats(-math.pi, math.pi), st.floats(-0.05, 0.05))
 def test_rotated_cos_sin_are_exact_to_rounding(a, d):
-    c, s = kernel._rotate(math.cos(a), math.sin(a), d)
+    c, s = dynamics.rotate(math.cos(a), math.sin(a), d)
     assert c == pytest.approx(math.cos(a + d), abs=2e-16 * 8)
     assert s == pytest.approx(math.sin(a + d), abs=2e-16 * 8)
 

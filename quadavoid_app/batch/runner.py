@@ -3,7 +3,9 @@
 Every run goes through :class:`~quadavoid_app.core.Fleet`, the same kernel
 as a single run, so a batch of N runs gives exactly the metrics of N single
 runs. In-process, the runs are cut into blocks; a pool of threads (one per
-core) takes blocks from a queue and flies each as one fleet. The kernel
+core) takes blocks from a queue and flies each as one fleet, in lockstep
+(:mod:`~quadavoid_app.core.lockstep`: the vehicles of a block side by side
+in packed instructions, with the same guidance and the same numbers). The kernel
 releases the GIL, so the threads run on all cores at once, and since they
 call the serial kernel there is no numba threading layer to share with the
 live session or the API. Each block advances in slices of simulated time
@@ -32,6 +34,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from ..core import Fleet, gain_bounds
+from ..core.lockstep import LANES
 from ..errors import InvalidInput
 from .spec import BatchPlan, RunSpec
 
@@ -103,7 +106,7 @@ def _row(run: RunSpec, metrics: dict[str, Any] | None, error: str | None) -> dic
 
 def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[str, Any]] | None:
     """Fly ``runs`` as one fleet to their outcomes; None if cancelled first."""
-    fleet = Fleet([r.scenario for r in runs], halt=True, log=False)
+    fleet = Fleet([r.scenario for r in runs], halt=True, log=False, lockstep=True)
     n_total = max(r.scenario.sim.n_steps for r in runs) + 1
     flown = 0
     while flown < n_total:
@@ -199,9 +202,12 @@ def _blocks(runs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
 
 
 def _auto_block(n_runs: int, workers: int) -> int:
-    # at the end one worker may wait for another's last block: about sixteen blocks per
-    # worker, of at most 32 runs (a few tenths of a second), keep that wait short
-    return max(1, min(32, math.ceil(n_runs / (16 * max(1, workers)))))
+    # at the end one worker may wait for another's last block: about four blocks per worker
+    # keep that wait short; a block fills the lockstep lanes when there are runs enough,
+    # and holds at most eight sets of lanes (a few tenths of a second)
+    workers = max(1, workers)
+    fill = min(LANES, math.ceil(n_runs / workers))
+    return max(1, min(8 * LANES, max(fill, math.ceil(n_runs / (4 * workers)))))
 
 
 def _run_local(runs: Sequence[RunSpec], threads: int, block: int | None, cancel: threading.Event,
@@ -285,8 +291,8 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         scheduler: Address of a Dask scheduler (``tcp://host:8786``) or a
             ``distributed.Client``; None flies in this process.
         threads: Threads in this process (default: one per core).
-        block: Runs per block (per Dask task); default about sixteen blocks
-            per worker thread, at most 32 runs.
+        block: Runs per block (per Dask task); default about four blocks
+            per worker thread, of at most 256 runs.
         progress: Called with (runs done, runs total) after each block, in
             the calling thread.
         cancel: Set it to stop: blocks in flight stop at their next slice,

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["jit", "jit_fastmath", "COMPILED"]
+__all__ = ["jit", "jit_inline", "COMPILED"]
 
 _numba: Any
 try:  # numba is a declared dependency; the fallback keeps the source importable without it
@@ -35,10 +35,21 @@ def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
     return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
 
-def jit_fastmath(fn: Callable[..., Any]) -> Callable[..., Any]:
-    """As :func:`jit`, with LLVM's fast-math flags: for the rigid-body integrator
-    only, whose inputs are always finite, so reassociation cannot change a NaN
-    or infinity test."""
-    if _numba is None:  # pragma: no cover
-        return fn
-    return _numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=True)(fn)
+def jit_inline(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
+    """As :func:`jit`, and always inlined into its callers by LLVM (numba's
+    ``forceinline``): for the small functions of the physics step, so that a loop
+    over vehicles that calls them is one straight body LLVM can vectorise.
+
+    ``contract=True`` lets LLVM fuse a multiply and an add into one FMA
+    instruction (one rounding instead of two), and nothing else: no
+    reassociation, no assumption about NaN or infinity. The scalar and the
+    packed code fuse the same pairs, so a vehicle gets the same numbers alone
+    or in a block.
+    """
+    def wrap(f: Callable[..., Any]) -> Callable[..., Any]:
+        if _numba is None:  # pragma: no cover
+            return f
+        return _numba.njit(cache=True, nogil=True, error_model="numpy", forceinline=True,
+                           fastmath={"contract"} if contract else False)(f)
+
+    return wrap if fn is None else wrap(fn)

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from . import kernel
+from . import kernel, lockstep
 from . import layout as L
 from .gains import gain_bounds
 from .scenario import Scenario
@@ -210,6 +210,9 @@ class Fleet:
             by default enough for the whole duration.
         event_capacity: Events kept per vehicle before :meth:`drain_events`.
         max_obstacles: Obstacle slots per vehicle (room for live additions).
+        lockstep: Advance the vehicles side by side through the packed
+            physics of :mod:`.lockstep` (batches) instead of one after another;
+            the results are the same.
     """
 
     def __init__(
@@ -221,8 +224,10 @@ class Fleet:
         log_capacity: int | None = None,
         event_capacity: int | None = None,
         max_obstacles: int | None = None,
+        lockstep: bool = False,
     ) -> None:
         self.scenarios = list(scenarios)
+        self.lockstep = lockstep
         n = len(self.scenarios)
         m = max([len(s.obstacles) for s in self.scenarios] + [max_obstacles or 0, 1])
         self.halt = halt
@@ -375,8 +380,9 @@ class Fleet:
 
     def advance(self, n_steps: int) -> None:
         """Advance every vehicle by up to ``n_steps`` physics steps."""
-        kernel.advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS,
-                       self.OI, self.OF, self.EV, self.LG, self.LD, int(n_steps))
+        advance = lockstep.advance_lockstep if self.lockstep else kernel.advance
+        advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS,
+                self.OI, self.OF, self.EV, self.LG, self.LD, int(n_steps))
 
     def observe(self) -> None:
         """Refresh the obstacle geometry where the vehicles stand, without advancing."""

@@ -1,0 +1,95 @@
+"""The lockstep batch path: the same numbers as single runs, in packed instructions."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import ROOT, SCENARIOS
+
+from quadavoid_app.batch.runner import run_batch
+from quadavoid_app.batch.spec import load_batch_file, plan_batch
+from quadavoid_app.core import Fleet, simulate
+from quadavoid_app.core import layout as L
+from quadavoid_app.core import lockstep
+from quadavoid_app.scenario_io import load_scenario
+
+PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
+
+
+def paper_and_fields(n_fields):
+    batch = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
+    batch["random"]["fields"] = n_fields
+    fields = [r.scenario for r in plan_batch(batch, scenario_dir=SCENARIOS).runs]
+    return [load_scenario(n, SCENARIOS) for n in PAPER] + fields
+
+
+@pytest.fixture(scope="module")
+def flown():
+    """The four paper scenarios and 100 random fields: single runs and one lockstep fleet."""
+    scenarios = paper_and_fields(100)
+    fleet = Fleet(scenarios, halt=True, log=True, lockstep=True)
+    fleet.run()
+    return scenarios, [simulate(sc) for sc in scenarios], fleet
+
+
+def test_lockstep_rows_equal_single_runs(flown):
+    scenarios, singles, fleet = flown
+    avoided = 0
+    for i, single in enumerate(singles):
+        ours = fleet.result(i)
+        assert ours.outcome == single.outcome, scenarios[i].name
+        assert [e.to_dict() for e in ours.events] == [e.to_dict() for e in single.events]
+        assert ours.end_time == single.end_time
+        a, b = ours.trajectory.samples, single.trajectory.samples
+        assert a.shape == b.shape
+        assert np.max(np.abs(a[:, L.LG_X:L.LG_Z + 1] - b[:, L.LG_X:L.LG_Z + 1])) <= 1e-9
+        assert abs(ours.path_length - single.path_length) <= 1e-9
+        avoided += any(e.type == "activate" for e in single.events)
+    assert avoided >= 50  # the fields make the guidance work, not just fly straight
+
+
+def test_batch_runner_flies_in_lockstep_with_single_run_metrics():
+    plan = plan_batch({"base": "paper-single-left",
+                       "random": {"fields": 70, "seed": 11, "obstacles": [3, 6], "radius": [0.5, 2.0]}},
+                      scenario_dir=SCENARIOS)
+    rows = run_batch(plan, threads=2, block=40).rows  # more runs than lanes in each block
+    for run, row in zip(plan.runs, rows, strict=True):
+        single = simulate(run.scenario, log=False)
+        assert row["outcome"] == single.outcome.value
+        assert row["end_time"] == single.end_time
+        assert abs(row["path_length"] - single.path_length) <= 1e-9
+
+
+def test_slices_refills_and_live_vehicles_match_one_by_one():
+    """Uneven durations, slices that end mid-flight, vehicles that halt and vehicles
+    that fly on: lanes empty and refill at every point of a step's bookkeeping."""
+    base = paper_and_fields(3 * lockstep.LANES)
+    scenarios = [replace(sc, sim=replace(sc.sim, duration=2.0 + (k % 7) * 1.3)) for k, sc in enumerate(base)]
+    one = Fleet(scenarios, halt=True, log=True)
+    many = Fleet(scenarios, halt=True, log=True, lockstep=True)
+    for f in (one, many):
+        f.P[::5, L.P_HALT] = 0.0  # every fifth flies on past its outcome, as in the live session
+        for n in (1, 9, 137, 1000, 4000, 20000):
+            f.advance(n)
+    assert np.array_equal(one.CI, many.CI)
+    assert np.allclose(one.X, many.X, rtol=0, atol=1e-9)
+    assert np.allclose(one.CF, many.CF, rtol=0, atol=1e-9, equal_nan=True)
+    assert np.allclose(one.LG, many.LG, rtol=0, atol=1e-9, equal_nan=True)
+    assert np.array_equal(one.EV, many.EV)
+
+
+def test_no_vehicle_and_zero_steps_leave_the_fleet_alone():
+    f = Fleet([load_scenario(n, SCENARIOS) for n in PAPER[:2]], lockstep=True)
+    before = f.X.copy(), f.CI.copy()
+    f.advance(0)
+    assert np.array_equal(f.X, before[0]) and np.array_equal(f.CI, before[1])
+
+
+@pytest.mark.slow
+def test_the_lane_loop_compiles_to_packed_instructions():
+    packed, scalar = lockstep.packed_instructions()
+    # the step is about 700 floating-point operations: vectorised, most are packed (the
+    # scalar ones are the remainder loop for the last lanes, the same body unpacked)
+    assert packed > 400, (packed, scalar)
