@@ -1,22 +1,34 @@
-"""Batch throughput: vehicle-steps per second of full 6-DOF dynamics at 1 kHz.
+"""Batch throughput: vehicle-steps per second of full 6-DOF dynamics at 1 kHz, both paths.
 
 Flies N vehicles (N = 1, 100, 1000, optionally 10000) through the batch
-runner, the path ``quadavoid batch`` and the API's jobs take: the one kernel
-(core/kernel.py) on every core, each vehicle to its outcome. A vehicle-step
-is one physics step (RK4 of eq. 1 plus the inner loop; the guidance runs
-every tenth); only the steps actually flown count. Two workloads:
+runner, the path ``quadavoid batch`` and the API's jobs take, on every core,
+each vehicle to its outcome, twice in the same run: ``lockstep`` (the
+default: the vehicles of a block advance together, physics and inner loop in
+packed instructions, core/lockstep.py) and ``sequential`` (each vehicle
+through its own time loop, core/kernel.py: the batch path before lockstep).
+Both give the same rows. A vehicle-step is one physics step (RK4 of eq. 1
+plus the inner loop; the guidance runs every tenth); only the steps actually
+flown count. Workloads:
 
-- ``paper``: the four paper scenarios in turn (1 or 3 obstacles);
-- ``fields``: seeded random fields of 3 to 6 obstacles (examples/batch-random-fields.json).
+- ``fields``: seeded random fields of 3 to 6 obstacles (examples/batch-random-fields.json),
+  the workload of the 40 M vehicle-steps/s target;
+- ``obst-K`` (``--obstacles``): seeded fields of exactly K obstacles (0, 3, 30, 64) of
+  radius 0.3-0.8 m in a 28 m x 34 m area around the paper's path.
 
-Each figure is the median of ``--repeats`` timed runs after one warm-up
-(the kernel loads from numba's on-disk cache), printed with the range and
-the ratio to the target of 10 million vehicle-steps/s. The machine may be
-shared: the load average before and after is printed, and ``cpu/s`` is the
-rate per second of this process's CPU time (wall rate / cpu rate is the
-number of cores it actually got).
+Each figure is the median of ``--repeats`` timed runs after one warm-up (the
+kernel loads from numba's on-disk cache), with the range. The machine may be
+shared: the load average before and after is printed; ``cpu/s`` is the rate
+per second of this process's CPU time (wall rate / cpu rate is the number of
+cores it actually got), and ``x seq`` is lockstep over sequential, measured
+back to back.
+
+The share of a lockstep vehicle-step spent in the physics (RK4 with the
+inner loop) and in the inner loop alone is timed on a full block of lanes in
+one thread; the rest of the step's CPU time is the guidance (every tenth
+step), logging and the lanes' bookkeeping.
 
     .venv/bin/python benchmarks/bench_fleet.py [--repeats 5] [--max-n 10000] [--threads 2]
+        [--workloads fields,obst-0,obst-3,obst-30,obst-64]
 """
 
 from __future__ import annotations
@@ -26,23 +38,25 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec, load_batch_file, plan_batch  # noqa: E402
-from quadavoid_app.scenario_io import load_scenario  # noqa: E402
+from quadavoid_app.core import Fleet, lockstep  # noqa: E402
+from quadavoid_app.core import layout as L  # noqa: E402
+from quadavoid_app.core._compile import jit  # noqa: E402
+from quadavoid_app.core.inner_loop import inner_loop  # noqa: E402
+from quadavoid_app.core.vecmath import sincos  # noqa: E402
 
-TARGET = 10_000_000
-"""Vehicle-steps per second asked of a 2-core machine."""
-PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
-
-
-def paper_runs(n: int) -> list[RunSpec]:
-    scs = [load_scenario(name, ROOT / "scenarios") for name in PAPER]
-    return [RunSpec(index=i, scenario=scs[i % 4], base=scs[i % 4].name) for i in range(n)]
+TARGET = 40_000_000
+"""Vehicle-steps per second asked of a 2-core machine on the random fields."""
+ALL_WORKLOADS = ["fields", "obst-0", "obst-3", "obst-30", "obst-64"]
 
 
 def field_runs(n: int) -> list[RunSpec]:
@@ -51,17 +65,83 @@ def field_runs(n: int) -> list[RunSpec]:
     return list(plan_batch(batch, scenario_dir=ROOT / "scenarios").runs)
 
 
-def measure(runs: list[RunSpec], threads: int, repeats: int) -> tuple[list[float], list[float], int]:
+def obstacle_runs(n: int, k: int) -> list[RunSpec]:
+    if k == 0:
+        spec = {"base": "paper-single-left", "overrides": {"sim.duration": 60},
+                "grid": {"controller.k1": [0.3] * n}}
+        plan = plan_batch(spec, scenario_dir=ROOT / "scenarios")
+        return [replace(r, scenario=replace(r.scenario, obstacles=())) for r in plan.runs]
+    spec = {"base": "paper-single-left", "overrides": {"sim.duration": 60},
+            "random": {"fields": n, "seed": 13, "obstacles": [k, k], "radius": [0.3, 0.8],
+                       "spacing": 0.5, "clearance": 2.0, "region": [[-8, -4], [20, 30]]}}
+    return list(plan_batch(spec, scenario_dir=ROOT / "scenarios").runs)
+
+
+def runs_for(workload: str, n: int) -> list[RunSpec]:
+    return field_runs(n) if workload == "fields" else obstacle_runs(n, int(workload.split("-")[1]))
+
+
+def measure(runs: list[RunSpec], threads: int, repeats: int, lockstep_on: bool):
     assert all(r.scenario.sim.dt == 0.001 for r in runs), "the target is at 1 kHz"
-    walls, cpus, steps = [], [], 0
+    walls, cpus, steps, rows = [], [], 0, None
     for _ in range(repeats):
         c0, t0 = time.process_time(), time.perf_counter()
-        result = run_batch(runs, threads=threads)
+        result = run_batch(runs, threads=threads, lockstep=lockstep_on)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         steps = result.vehicle_steps
         assert result.complete and not any(r["error"] for r in result.rows)
-    return walls, cpus, steps
+        rows = result.rows
+    return walls, cpus, steps, rows
+
+
+@jit
+def _physics_only(buf, n_steps):
+    for _ in range(n_steps):
+        lockstep.physics_lanes(buf, lockstep.LANES)
+
+
+@jit
+def _inner_loop_only(buf, n_steps):
+    W = lockstep.LANES
+    for _ in range(n_steps):
+        for lane in range(W):
+            x0 = lockstep.ROW_X * W + lane
+            s = (buf[x0], buf[x0 + W], buf[x0 + 2 * W], buf[x0 + 3 * W], buf[x0 + 4 * W],
+                 buf[x0 + 5 * W], buf[x0 + 6 * W], buf[x0 + 7 * W], buf[x0 + 8 * W],
+                 buf[x0 + 9 * W], buf[x0 + 10 * W], buf[x0 + 11 * W])
+            s_phi, c_phi = sincos(s[L.X_PHI])
+            s_th, c_th = sincos(s[L.X_THETA])
+            s_psi, c_psi = sincos(s[L.X_PSI])
+            # the rotor speeds it stores depend on every input it returns
+            inner_loop(s, c_phi, c_th, c_psi, s_psi, buf, lockstep.ROW_CF * W + lane, buf,
+                       lockstep.ROW_P * W + lane, W, buf[lockstep.ROW_TZ * W + lane], 0.001)
+
+
+def physics_ns(runs: list[RunSpec], n_steps: int = 20000) -> tuple[float, float]:
+    """(physics, inner loop) CPU ns per vehicle-step on one full block of lanes in flight."""
+    fleet = Fleet([r.scenario for r in runs[:lockstep.LANES]], log=False)
+    fleet.advance(1000)  # in flight, set points from the guidance
+    W = lockstep.LANES
+    buf = np.zeros(lockstep.N_ROWS * W)
+    for lane in range(W):
+        i = lane % len(fleet.scenarios)
+        buf[lockstep.ROW_X * W + lane::W][:L.N_X] = fleet.X[i]
+        buf[lockstep.ROW_CF * W + lane::W][:L.N_CF] = fleet.CF[i]
+        buf[lockstep.ROW_P * W + lane::W][:L.N_P] = fleet.P[i]
+        buf[lockstep.ROW_TZ * W + lane] = fleet.TGT[i, 2]
+    _physics_only(buf.copy(), 10)
+    _inner_loop_only(buf.copy(), 10)
+    out = []
+    for fn in (_physics_only, _inner_loop_only):
+        times = []
+        for _ in range(3):
+            b = buf.copy()
+            t = time.thread_time()
+            fn(b, n_steps)
+            times.append(time.thread_time() - t)
+        out.append(1e9 * statistics.median(times) / (n_steps * W))
+    return out[0], out[1]
 
 
 def main() -> int:
@@ -69,33 +149,51 @@ def main() -> int:
     p.add_argument("--repeats", type=int, default=5, help="timed runs per figure (median reported)")
     p.add_argument("--max-n", type=int, default=1000, help="largest fleet (10000 adds a row)")
     p.add_argument("--threads", type=int, default=default_threads(), help="threads (default: every core)")
-    p.add_argument("--workload", choices=["paper", "fields", "both"], default="both")
+    p.add_argument("--workloads", default=",".join(ALL_WORKLOADS),
+                   help=f"comma-separated, of {', '.join(ALL_WORKLOADS)}")
     args = p.parse_args()
 
     sizes = [n for n in (1, 100, 1000, 10000) if n <= args.max_n]
-    workloads = ["paper", "fields"] if args.workload == "both" else [args.workload]
-    print(f"cores available: {default_threads()}, threads used: {args.threads}, repeats: {args.repeats}")
+    workloads = [w.strip() for w in args.workloads.split(",") if w.strip()]
+    packed, scalar = lockstep.packed_instructions()
+    print(f"cores available: {default_threads()}, threads used: {args.threads}, repeats: {args.repeats}, "
+          f"lanes: {lockstep.LANES}")
+    print(f"lane loop: {packed} packed double instructions (ymm/zmm), {scalar} scalar")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    run_batch(paper_runs(2), threads=1)  # warm-up: load the kernel from numba's cache
+    for on in (True, False):
+        run_batch(field_runs(2), threads=1, lockstep=on)  # warm-up: load both paths from numba's cache
 
-    head = (f"{'workload':<8} {'N':>6} {'steps':>11} {'wall [s]':>9} {'M steps/s':>10} "
-            f"{'(min-max)':>13} {'M cpu/s':>8} {'x target':>9}")
+    head = (f"{'workload':<8} {'N':>6} {'path':<10} {'steps':>11} {'wall [s]':>9} {'M steps/s':>10} "
+            f"{'(min-max)':>13} {'M cpu/s':>8} {'x seq':>6}")
     print(head)
     print("-" * len(head))
     for workload in workloads:
         for n in sizes:
-            runs = paper_runs(n) if workload == "paper" else field_runs(n)
+            runs = runs_for(workload, n)
             threads = min(args.threads, n)
             repeats = args.repeats if n <= 1000 else max(1, args.repeats // 2)
-            walls, cpus, steps = measure(runs, threads, repeats)
-            rates = [steps / w for w in walls]
-            med = statistics.median(rates)
-            cpu_rate = steps / statistics.median(cpus)
-            print(f"{workload:<8} {n:>6} {steps:>11} {statistics.median(walls):>9.3f} {med / 1e6:>10.2f} "
-                  f"{f'({min(rates) / 1e6:.2f}-{max(rates) / 1e6:.2f})':>13} {cpu_rate / 1e6:>8.2f} "
-                  f"{med / TARGET:>9.2f}")
+            medians = {}
+            rows = {}
+            for name, on in (("sequential", False), ("lockstep", True)):
+                walls, cpus, steps, rows[name] = measure(runs, threads, repeats, on)
+                rates = [steps / w for w in walls]
+                medians[name] = statistics.median(rates)
+                ratio = f"{medians[name] / medians['sequential']:.2f}"
+                print(f"{workload:<8} {n:>6} {name:<10} {steps:>11} {statistics.median(walls):>9.3f} "
+                      f"{medians[name] / 1e6:>10.2f} "
+                      f"{f'({min(rates) / 1e6:.2f}-{max(rates) / 1e6:.2f})':>13} "
+                      f"{steps / statistics.median(cpus) / 1e6:>8.2f} {ratio:>6}", flush=True)
+            assert rows["sequential"] == rows["lockstep"], "the two paths gave different rows"
+            if n == sizes[-1]:
+                phys, inner = physics_ns(runs)
+                total = 1e9 / (steps / statistics.median(cpus))  # lockstep CPU ns per vehicle-step
+                print(f"{'':<8} {'':>6} shares of a lockstep step ({total:.1f} cpu ns): physics "
+                      f"{phys:.1f} ns ({100 * phys / total:.0f}%, of which inner loop {inner:.1f} ns), "
+                      f"guidance, logging and bookkeeping {total - phys:.1f} ns "
+                      f"({100 * (total - phys) / total:.0f}%)", flush=True)
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    print(f"target: {TARGET / 1e6:.0f} M vehicle-steps/s on 2 cores; 'x target' is the median over it")
+    print(f"target: {TARGET / 1e6:.0f} M vehicle-steps/s on 2 cores (fields, N = 10000); "
+          "'x seq' is lockstep over sequential in this run")
     return 0
 
 

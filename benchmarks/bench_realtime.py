@@ -26,6 +26,8 @@ from quadavoid_app.core import simulate  # noqa: E402
 from quadavoid_app.scenario_io import load_scenario  # noqa: E402
 
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
+TARGET = 8000
+"""Real-time factor asked of one vehicle on one core at 1 kHz."""
 
 
 def main() -> int:
@@ -36,7 +38,7 @@ def main() -> int:
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     simulate(scenarios[0])  # warm-up
     head = (f"{'scenario':<20} {'outcome':>8} {'sim [s]':>8} {'wall [ms]':>10} {'real-time x':>12} "
-            f"{'(min-max)':>15} {'M steps/s':>10}")
+            f"{'(min-max)':>15} {'M steps/s':>10} {'x target':>9}")
     print(head)
     print("-" * len(head))
     for sc in scenarios:
@@ -51,8 +53,9 @@ def main() -> int:
         steps = round(sim_t / sc.sim.dt)
         print(f"{sc.name:<20} {res.outcome.value:>8} {sim_t:>8.2f} {1000 * wall:>10.2f} "
               f"{statistics.median(factors):>12.0f} {f'({min(factors):.0f}-{max(factors):.0f})':>15} "
-              f"{steps / wall / 1e6:>10.2f}")
+              f"{steps / wall / 1e6:>10.2f} {statistics.median(factors) / TARGET:>9.2f}")
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"target: {TARGET}x real time; 'x target' is the median over it")
     return 0
 
 

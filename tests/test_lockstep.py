@@ -10,9 +10,8 @@ from conftest import ROOT, SCENARIOS
 
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import load_batch_file, plan_batch
-from quadavoid_app.core import Fleet, simulate
+from quadavoid_app.core import Fleet, lockstep, simulate
 from quadavoid_app.core import layout as L
-from quadavoid_app.core import lockstep
 from quadavoid_app.scenario_io import load_scenario
 
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]

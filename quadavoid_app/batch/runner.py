@@ -104,9 +104,10 @@ def _row(run: RunSpec, metrics: dict[str, Any] | None, error: str | None) -> dic
     return row
 
 
-def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[str, Any]] | None:
+def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None,
+         lockstep: bool = True) -> list[dict[str, Any]] | None:
     """Fly ``runs`` as one fleet to their outcomes; None if cancelled first."""
-    fleet = Fleet([r.scenario for r in runs], halt=True, log=False, lockstep=True)
+    fleet = Fleet([r.scenario for r in runs], halt=True, log=False, lockstep=lockstep)
     n_total = max(r.scenario.sim.n_steps for r in runs) + 1
     flown = 0
     while flown < n_total:
@@ -120,24 +121,26 @@ def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[s
     return [_row(r, fleet.metrics(i), None) for i, r in enumerate(runs)]
 
 
-def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None) -> list[dict[str, Any]] | None:
+def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None,
+             lockstep: bool = True) -> list[dict[str, Any]] | None:
     """Rows of ``runs`` flown together; a failure is isolated to its run.
 
-    Returns None when cancelled before the rows were complete.
+    Returns None when cancelled before the rows were complete. ``lockstep=False``
+    flies the vehicles one after another instead (the same rows, for comparison).
     """
     if not runs:
         return []
     if cancel is not None and cancel.is_set():
         return None
     try:
-        return _fly(runs, cancel)
+        return _fly(runs, cancel, lockstep)
     except Exception:  # noqa: BLE001 - isolate the failing run below
         if len(runs) == 1:
             return [_row(runs[0], None, _error_text())]
     rows: list[dict[str, Any]] = []
     for run in runs:
         try:
-            out = _fly([run], cancel)
+            out = _fly([run], cancel, lockstep)
         except Exception:  # noqa: BLE001 - recorded in the row
             out = [_row(run, None, _error_text())]
         if out is None:
@@ -211,10 +214,10 @@ def _auto_block(n_runs: int, workers: int) -> int:
 
 
 def _run_local(runs: Sequence[RunSpec], threads: int, block: int | None, cancel: threading.Event,
-               deliver: Callable[[list[dict[str, Any]]], None]) -> None:
+               deliver: Callable[[list[dict[str, Any]]], None], lockstep: bool) -> None:
     size = block or _auto_block(len(runs), threads)
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="quadavoid-batch") as pool:
-        pending = {pool.submit(run_rows, b, cancel) for b in _blocks(runs, size)}
+        pending = {pool.submit(run_rows, b, cancel, lockstep) for b in _blocks(runs, size)}
         try:
             while pending:
                 done, pending = wait_futures(pending, return_when=FIRST_COMPLETED)
@@ -283,7 +286,7 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
               block: int | None = None, progress: ProgressFn | None = None,
               cancel: threading.Event | None = None, on_rows: RowsFn | None = None,
               skip: frozenset[int] | set[int] = frozenset(), name: str | None = None,
-              grid_keys: Sequence[str] | None = None) -> BatchResult:
+              grid_keys: Sequence[str] | None = None, lockstep: bool = True) -> BatchResult:
     """Fly every run of ``plan`` and collect one row per run.
 
     Args:
@@ -300,6 +303,8 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         on_rows: Called with each finished block's rows (to persist them).
         skip: Run indices not to fly (finished before a restart).
         name, grid_keys: For a plain list of runs.
+        lockstep: Fly each block in lockstep (default); False flies its
+            vehicles one after another, with the same rows (for benchmarks).
 
     Raises:
         InvalidInput: the scheduler cannot be reached.
@@ -327,7 +332,7 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         progress(done, total)
     if todo:
         if scheduler is None:
-            _run_local(todo, threads or default_threads(), block, cancel, deliver)
+            _run_local(todo, threads or default_threads(), block, cancel, deliver, lockstep)
         else:
             _run_dask(todo, scheduler, block, cancel, deliver)
     collected.sort(key=lambda r: r["run"])

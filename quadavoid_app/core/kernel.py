@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ._compile import jit
+from ._compile import jit, jit_inline
 from .inner_loop import physics_step
 from .layout import (
     CF_AFFX,
@@ -671,7 +671,7 @@ def _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch
     CI[i, CI_SIDE] = side
 
 
-@jit
+@jit_inline
 def _log(X, CF, CI, LG, LD, OF, NOBS, i, t):
     n = CI[i, CI_NLOG]
     if n >= LG.shape[1]:
@@ -709,7 +709,7 @@ def _log(X, CF, CI, LG, LD, OF, NOBS, i, t):
     CI[i, CI_NLOG] = n + 1
 
 
-@jit
+@jit_inline
 def updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step, ctrl_phase,
                 log_phase, scratch_f, scratch_i):
     """The guidance update and the sample due at ``step`` of vehicle i, before its physics.
@@ -728,7 +728,7 @@ def updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step, ctrl_
     return not halted
 
 
-@jit
+@jit_inline
 def time_out(X, CF, CI, P, LG, LD, OF, NOBS, i, step):
     """Vehicle i has flown its duration at ``step`` without an outcome: timeout."""
     t = step * P[i, P_DT]
@@ -737,7 +737,7 @@ def time_out(X, CF, CI, P, LG, LD, OF, NOBS, i, step):
         _log(X, CF, CI, LG, LD, OF, NOBS, i, t)
 
 
-@jit
+@jit_inline
 def next_phase(phase, period):
     """``(step + 1) % period`` from ``phase = step % period``, without a division."""
     phase += 1

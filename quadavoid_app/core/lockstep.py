@@ -193,7 +193,7 @@ def packed_instructions() -> tuple[int, int]:
 
     import numba
 
-    fresh = numba.njit(error_model="numpy")(physics_lanes.py_func)
+    fresh = numba.njit(error_model="numpy")(getattr(physics_lanes, "py_func", physics_lanes))
     fresh(np.zeros(N_ROWS * LANES), 0)
     asm = fresh.inspect_asm(fresh.signatures[0])
     arith = r"(?:add|sub|mul|div|sqrt|fmadd\w*|fmsub\w*|fnmadd\w*|fnmsub\w*|max|min|round\w*)"
