@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from quadavoid_app.core.kernel import wrap
+from quadavoid_app.core.geometry import wrap
 from quadavoid_app.core.vecmath import atan, sincos, wrap_angle
 
 
