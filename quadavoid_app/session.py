@@ -457,7 +457,7 @@ class LiveSession:
         with self._lock:
             return self._edit(self._scenario.with_target(position))
 
-    def set_controller(self, **changes: float) -> SessionState:
+    def set_controller(self, **changes: Any) -> SessionState:
         """Change controller parameters (ControllerParams field names, internal units)."""
         with self._lock:
             sc = self._scenario

@@ -124,9 +124,8 @@ def test_obstacle_dead_ahead_is_passed_on_the_left_at_every_rotation():
     for k in range(72):
         a = math.radians(5.0 * k)
         c, s = math.cos(a), math.sin(a)
-        rot = (lambda x, y, c=c, s=s: (c * x - s * y, s * x + c * y))
-        ox, oy = rot(10.0, 0.0)
-        tx, ty = rot(20.0, 0.0)
+        ox, oy = c * 10.0, s * 10.0
+        tx, ty = c * 20.0, s * 20.0
         sc = scenario((0.0, 0.0), (tx, ty), [(ox, oy, 1.0)], duration=3.0)
         sc_data = scenario_to_dict(sc)
         sc_data["start"]["heading_deg"] = 5.0 * k

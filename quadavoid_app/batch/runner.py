@@ -3,7 +3,9 @@
 Every run goes through :class:`~quadavoid_app.core.Fleet`, the same kernel
 as a single run, so a batch of N runs gives exactly the metrics of N single
 runs. In-process, the runs are cut into blocks; a pool of threads (one per
-core) takes blocks from a queue and flies each as one fleet. The kernel
+core) takes blocks from a queue and flies each as one fleet, in lockstep
+(:mod:`~quadavoid_app.core.lockstep`: the vehicles of a block side by side
+in packed instructions, with the same guidance and the same numbers). The kernel
 releases the GIL, so the threads run on all cores at once, and since they
 call the serial kernel there is no numba threading layer to share with the
 live session or the API. Each block advances in slices of simulated time
@@ -33,6 +35,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from ..core import Fleet, Obstacle, Scenario, VehicleParams, gain_bounds
+from ..core.lockstep import LANES
 from ..errors import InvalidInput
 from ..oracle import solvability
 from .spec import BatchPlan, RunSpec
@@ -129,9 +132,10 @@ def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
                              and row.get("outcome") == "arrived" else None)
 
 
-def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[str, Any]] | None:
+def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None,
+         lockstep: bool = True) -> list[dict[str, Any]] | None:
     """Fly ``runs`` as one fleet to their outcomes; None if cancelled first."""
-    fleet = Fleet([r.scenario for r in runs], halt=True, log=False)
+    fleet = Fleet([r.scenario for r in runs], halt=True, log=False, lockstep=lockstep)
     n_total = max(r.scenario.sim.n_steps for r in runs) + 1
     flown = 0
     while flown < n_total:
@@ -146,33 +150,35 @@ def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[s
 
 
 def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None,
-             oracle: bool = True) -> list[dict[str, Any]] | None:
+             lockstep: bool = True, oracle: bool = True) -> list[dict[str, Any]] | None:
     """Rows of ``runs`` flown together; a failure is isolated to its run.
 
     With ``oracle``, each row gets the solvability oracle's columns (see
     :mod:`quadavoid_app.oracle`). Returns None when cancelled before the rows
-    were complete.
+    were complete. ``lockstep=False`` flies the vehicles one after another
+    instead (the same rows, for comparison).
     """
-    rows = _run_rows(runs, cancel)
+    rows = _run_rows(runs, cancel, lockstep)
     if rows is not None and oracle:
         _add_oracle(runs, rows)
     return rows
 
 
-def _run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None) -> list[dict[str, Any]] | None:
+def _run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None,
+              lockstep: bool) -> list[dict[str, Any]] | None:
     if not runs:
         return []
     if cancel is not None and cancel.is_set():
         return None
     try:
-        return _fly(runs, cancel)
+        return _fly(runs, cancel, lockstep)
     except Exception:  # noqa: BLE001 - isolate the failing run below
         if len(runs) == 1:
             return [_row(runs[0], None, _error_text())]
     rows: list[dict[str, Any]] = []
     for run in runs:
         try:
-            out = _fly([run], cancel)
+            out = _fly([run], cancel, lockstep)
         except Exception:  # noqa: BLE001 - recorded in the row
             out = [_row(run, None, _error_text())]
         if out is None:
@@ -188,7 +194,7 @@ def _error_text() -> str:
 
 def _dask_task(runs: list[RunSpec], oracle: bool = True) -> list[dict[str, Any]]:
     """What a Dask worker runs: one block, errors captured per run."""
-    rows = run_rows(runs, None, oracle)
+    rows = run_rows(runs, None, oracle=oracle)
     assert rows is not None  # no cancel event on a worker
     return rows
 
@@ -237,16 +243,20 @@ def _blocks(runs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
 
 
 def _auto_block(n_runs: int, workers: int) -> int:
-    # at the end one worker may wait for another's last block: about sixteen blocks per
-    # worker, of at most 32 runs (a few tenths of a second), keep that wait short
-    return max(1, min(32, math.ceil(n_runs / (16 * max(1, workers)))))
+    # at the end one worker may wait for another's last block: about four blocks per worker
+    # keep that wait short; a block fills the lockstep lanes when there are runs enough,
+    # and holds at most eight sets of lanes (a few tenths of a second)
+    workers = max(1, workers)
+    fill = min(LANES, math.ceil(n_runs / workers))
+    return max(1, min(8 * LANES, max(fill, math.ceil(n_runs / (4 * workers)))))
 
 
 def _run_local(runs: Sequence[RunSpec], threads: int, block: int | None, cancel: threading.Event,
-               deliver: Callable[[list[dict[str, Any]]], None], oracle: bool = True) -> None:
+               deliver: Callable[[list[dict[str, Any]]], None], lockstep: bool,
+               oracle: bool = True) -> None:
     size = block or _auto_block(len(runs), threads)
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="quadavoid-batch") as pool:
-        pending = {pool.submit(run_rows, b, cancel, oracle) for b in _blocks(runs, size)}
+        pending = {pool.submit(run_rows, b, cancel, lockstep, oracle) for b in _blocks(runs, size)}
         try:
             while pending:
                 done, pending = wait_futures(pending, return_when=FIRST_COMPLETED)
@@ -315,7 +325,8 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
               block: int | None = None, progress: ProgressFn | None = None,
               cancel: threading.Event | None = None, on_rows: RowsFn | None = None,
               skip: frozenset[int] | set[int] = frozenset(), name: str | None = None,
-              grid_keys: Sequence[str] | None = None, oracle: bool = True) -> BatchResult:
+              grid_keys: Sequence[str] | None = None, lockstep: bool = True,
+              oracle: bool = True) -> BatchResult:
     """Fly every run of ``plan`` and collect one row per run.
 
     Args:
@@ -323,8 +334,8 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         scheduler: Address of a Dask scheduler (``tcp://host:8786``) or a
             ``distributed.Client``; None flies in this process.
         threads: Threads in this process (default: one per core).
-        block: Runs per block (per Dask task); default about sixteen blocks
-            per worker thread, at most 32 runs.
+        block: Runs per block (per Dask task); default about four blocks
+            per worker thread, of at most 256 runs.
         progress: Called with (runs done, runs total) after each block, in
             the calling thread.
         cancel: Set it to stop: blocks in flight stop at their next slice,
@@ -332,6 +343,8 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         on_rows: Called with each finished block's rows (to persist them).
         skip: Run indices not to fly (finished before a restart).
         name, grid_keys: For a plain list of runs.
+        lockstep: Fly each block in lockstep (default); False flies its
+            vehicles one after another, with the same rows (for benchmarks).
         oracle: Give each row the solvability oracle's columns (solvable,
             shortest_path, path_ratio); off, they are None (the throughput
             benchmark measures the flight alone).
@@ -362,7 +375,7 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         progress(done, total)
     if todo:
         if scheduler is None:
-            _run_local(todo, threads or default_threads(), block, cancel, deliver, oracle)
+            _run_local(todo, threads or default_threads(), block, cancel, deliver, lockstep, oracle)
         else:
             _run_dask(todo, scheduler, block, cancel, deliver, oracle)
     collected.sort(key=lambda r: r["run"])

@@ -36,8 +36,8 @@ N_P = 59
     CF_FOCUS_DT, CF_CLEAR, CF_W1, CF_W2, CF_W3, CF_W4, CF_PSI_M, CF_END_T, CF_AFFX, CF_AFFY,
     CF_TRAIL_NEXT_T, CF_FOLLOW_D,
 ) = range(28)
-# the trail: N_TRAIL past positions (x, y), one every stuck_window / N_TRAIL, a ring
-N_TRAIL = 40
+# the trail: N_TRAIL past positions (x, y), one every 2 stuck_window / N_TRAIL, a ring
+N_TRAIL = 80
 CF_TRAIL = 28
 N_CF = CF_TRAIL + 2 * N_TRAIL
 

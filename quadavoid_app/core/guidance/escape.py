@@ -4,7 +4,7 @@ The paper's law is local: in a U of overlapping spheres, or behind a wall
 wider than the sensor's view, it turns back and forth without getting closer
 to T, and a run ends ``stuck``. With ``controller.escape = "follow"`` the mode
 machine engages :func:`follow` where that would happen (no progress and
-revisiting for half the stuck window): the vehicle follows the boundary of
+revisiting for 3/4 of the stuck window): the vehicle follows the boundary of
 the nearest detected sphere at ``follow_clearance``, on one side for the whole
 escape, Bug-style (Lumelsky and Stepanov, 1987), and hands back to the paper's
 law once T is closer than it has ever been and its bearing is outside every
@@ -47,8 +47,10 @@ __all__ = ["BLEND", "ENGAGE_FRACTION", "RELEASE_PROGRESS", "engage", "release", 
 # The escape hands back only this much closer to T than it began [m]: any step > 0
 # keeps each hand-back strictly closer than the last.
 RELEASE_PROGRESS = 0.1
-# The escape engages after this fraction of stuck_window without progress, revisiting.
-ENGAGE_FRACTION = 0.5
+# The escape engages after this fraction of stuck_window without progress, revisiting,
+# before the paper's law alone would be declared stuck (half of it engaged on a
+# rotated paper run, whose avoidance crawls for 11 s).
+ENGAGE_FRACTION = 0.75
 # Spheres within this much of the nearest clearance shape the followed boundary [m].
 BLEND = 0.3
 

@@ -107,23 +107,24 @@ def check_arrival(CF, CI, P, EV, i, t, mode, d_t, speed):
 
 @jit
 def record_trail(CF, CI, P, i, t, px, py):
-    """Every stuck_window / N_TRAIL [s], push the position (px, py) [m] into the trail."""
+    """Every 2 stuck_window / N_TRAIL [s], push the position (px, py) [m] into the
+    trail, which so reaches two windows back."""
     if t < CF[i, CF_TRAIL_NEXT_T]:
         return
     k = CI[i, CI_TRAIL_N] % N_TRAIL
     CF[i, CF_TRAIL + 2 * k] = px
     CF[i, CF_TRAIL + 2 * k + 1] = py
     CI[i, CI_TRAIL_N] += 1
-    CF[i, CF_TRAIL_NEXT_T] = t + P[i, P_STUCKW] / N_TRAIL
+    CF[i, CF_TRAIL_NEXT_T] = t + 2.0 * P[i, P_STUCKW] / N_TRAIL
 
 
 @jit
 def revisiting(CF, CI, P, i, px, py, window):
     """True if (px, py) [m] is within stuck_radius of a trail position at least
-    window / 2 [s] old, window at most stuck_window: the vehicle hovers, circles or
-    oscillates rather than travels."""
+    window / 2 [s] old (the trail reaches 2 stuck_window back): the vehicle
+    hovers, circles or oscillates rather than travels."""
     n = CI[i, CI_TRAIL_N]
-    dt_sample = P[i, P_STUCKW] / N_TRAIL
+    dt_sample = 2.0 * P[i, P_STUCKW] / N_TRAIL
     newest = int(0.5 * window / dt_sample)  # samples younger than window / 2 are skipped
     r2 = P[i, P_STUCKR] * P[i, P_STUCKR]
     for age in range(newest, min(n, N_TRAIL)):
