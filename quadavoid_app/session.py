@@ -9,6 +9,24 @@ Neither imports the other.
 
 Edits are applied between control periods, so the guidance sees an edit at
 its next update, at most one control period later.
+
+A flight ends: at its outcome (arrived, collided, stuck or timeout) the
+session pauses, and Play flies again from the start.
+
+The timeline: the session keeps the flown history, bounded, and can show it.
+Every 1/:data:`FRAME_RATE` simulated seconds it records a frame (the
+vehicle's and the guidance's state arrays and the scenario then), at most
+``history * FRAME_RATE`` frames (15 minutes at 10 frames a second by
+default): when full, the oldest frame goes. The logged samples are capped
+the same way (``history`` seconds, at most :data:`MAX_HISTORY_SAMPLES`).
+:meth:`LiveSession.scrub` shows the state at an earlier time (paused); Play
+returns to the present; :meth:`LiveSession.branch` flies on from the scrubbed
+state (the scene as it is now), dropping the history after it. A stored run
+can be replayed read-only (:meth:`LiveSession.replay`): it is flown to its
+end at once and Play moves the time cursor through it.
+
+Every edit can be undone and redone (:meth:`LiveSession.undo`,
+:meth:`LiveSession.redo`); a drag is one edit.
 """
 
 from __future__ import annotations
@@ -16,23 +34,33 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
-from .core.simulate import Event
+from .core.simulate import Event, Outcome
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
 
-__all__ = ["ObstacleView", "SessionState", "LiveSession"]
+__all__ = ["ObstacleView", "SessionState", "LiveSession", "FRAME_RATE"]
 
 Vec3 = tuple[float, float, float]
 MAX_HISTORY_SAMPLES = 100_000
 """Most trajectory samples the live session keeps, whatever the log rate."""
+FRAME_RATE = 10.0
+"""Timeline frames recorded per simulated second."""
+MAX_UNDO = 200
+"""Edits that can be undone."""
+_GROUP_S = 1.0
+"""Edits of one group (a drag, one slider) closer than this in time are one undo step [s]."""
+_STATE_ARRAYS = ("X", "CF", "CI", "TGT", "OBS", "OI", "OF")
+"""The fleet's per-vehicle arrays that make up the state of a flight (a timeline frame)."""
+_PER_OBSTACLE = ("OBS", "OI", "OF")
 
 
 @dataclass(frozen=True)
@@ -125,6 +153,23 @@ class SessionState:
     rotor_speeds: tuple[float, float, float, float]
     warnings: tuple[str, ...] = ()
     """Gain bounds (eqs. 30-32) that the current gains break."""
+    title: str = ""
+    """The scenario's title."""
+    cursor: float | None = None
+    """The scrubbed time shown [s], or None: the present."""
+    live_t: float = 0.0
+    """The present: simulated time of the flight, whatever is shown [s]."""
+    history_start: float = 0.0
+    """Earliest time the timeline still holds [s]."""
+    replay: str | None = None
+    """The stored run replayed (read-only), if any."""
+    can_undo: bool = False
+    can_redo: bool = False
+
+    @property
+    def read_only(self) -> bool:
+        """A replay: edits are refused."""
+        return self.replay is not None
 
     def obstacle(self, obstacle_id: str) -> ObstacleView:
         for ob in self.obstacles:
@@ -152,7 +197,25 @@ class SessionState:
             "obstacles": [o.to_dict() for o in self.obstacles],
             "events": [e.to_dict() for e in self.events],
             "rotor_speeds": list(self.rotor_speeds), "warnings": list(self.warnings),
+            "title": self.title, "cursor": None if self.cursor is None else round(self.cursor, 4),
+            "live_t": round(self.live_t, 4), "history_start": round(self.history_start, 4),
+            "replay": self.replay, "read_only": self.read_only,
+            "can_undo": self.can_undo, "can_redo": self.can_redo,
         }
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """The state of the flight at one time: enough to draw it and to fly on from it."""
+
+    t: float
+    scenario: Scenario
+    arrays: dict[str, np.ndarray] = field(repr=False)
+    """Copies of the fleet's per-vehicle arrays (_STATE_ARRAYS), trimmed to the obstacles."""
+
+
+_OUTCOME_NAMES = {L.OUT_ARRIVED: Outcome.ARRIVED.value, L.OUT_COLLIDED: Outcome.COLLIDED.value,
+                  L.OUT_STUCK: Outcome.STUCK.value, L.OUT_TIMEOUT: Outcome.TIMEOUT.value}
 
 
 def _num(x: float) -> float | None:
@@ -169,7 +232,7 @@ class LiveSession:
     Args:
         scenario: The scenario to start with (validated here).
         max_obstacles: Obstacle slots, room for live additions.
-        history: Seconds of flown trajectory kept.
+        history: Seconds of flown history kept (trajectory samples and timeline frames).
         max_events: Events kept.
         publish_rate: States published to subscribers per wall-clock second [Hz].
     """
@@ -199,6 +262,9 @@ class LiveSession:
         self._seq = 0
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._undo: list[tuple[Scenario, str | None, float]] = []
+        self._redo: list[Scenario] = []
+        self._replay: str | None = None
         self._load(validate(scenario))
 
     # --- state --------------------------------------------------------------------
@@ -213,12 +279,16 @@ class LiveSession:
             event_capacity=64, max_obstacles=self._max_obstacles,
         )
         self._fleet.observe()
+        self._observed = False
         self._warnings = gain_bounds(scenario.controller, scenario.vehicle).warnings
         self._samples = np.empty((256, L.N_LG))
         self._dists = np.full((256, self._max_obstacles), np.nan)
         self._n_samples = 0
         self._events: list[Event] = []
         self._sim_debt = 0.0
+        self._frames: deque[_Frame] = deque(maxlen=max(2, int(self._history * FRAME_RATE)))
+        self._cursor: float | None = None
+        self._record_frame()
         self._version += 1
         self._epoch += 1
 
@@ -239,42 +309,62 @@ class LiveSession:
         return self._lock
 
     def state(self) -> SessionState:
-        """A consistent snapshot of everything."""
+        """A consistent snapshot of what is shown: the present, or the scrubbed time."""
         with self._lock:
             return self._snapshot()
 
     def _snapshot(self) -> SessionState:
+        if self._cursor is not None:
+            frame = self._frame_at(self._cursor)
+            a = frame.arrays
+            events = tuple(e for e in self._events if e.t <= frame.t + 1e-9)
+            return self._build_state(frame.scenario, a["X"], a["CF"], a["CI"], a["OF"], a["OI"],
+                                     a["TGT"], frame.t, events, observed=False)
         f = self._fleet
-        sc = self._scenario
-        x = f.X[0]
-        cf = f.CF[0]
-        ci = f.CI[0]
+        return self._build_state(self._scenario, f.X[0], f.CF[0], f.CI[0], f.OF[0], f.OI[0], f.TGT[0],
+                                 f.time(0), tuple(self._events), observed=self._observed)
+
+    def _build_state(self, sc: Scenario, x: np.ndarray, cf: np.ndarray, ci: np.ndarray, of_: np.ndarray,
+                     oi: np.ndarray, tgt: np.ndarray, t: float, events: tuple[Event, ...],
+                     observed: bool) -> SessionState:
         ids = [o.id for o in sc.obstacles]
         obstacles = []
         for j, ob in enumerate(sc.obstacles):
-            of = f.OF[0, j]
-            oi = f.OI[0, j]
+            of = of_[j]
             obstacles.append(ObstacleView(
                 id=ob.id, position=ob.position, radius=ob.radius,
                 boundary_radius=sc.vehicle.radius + ob.radius,
                 distance=float(of[L.OF_DT]), bearing=float(of[L.OF_PSI_MO]),
                 alpha=float(of[L.OF_ALPHA]), beta=float(of[L.OF_BETA]),
-                state=L.OBSTACLE_STATE_NAMES[int(oi[L.OI_STATE])],
-                group=int(oi[L.OI_GROUP]),
+                state=L.OBSTACLE_STATE_NAMES[int(oi[j, L.OI_STATE])],
+                group=int(oi[j, L.OI_GROUP]),
                 colliding=bool(of[L.OF_DT] < sc.vehicle.radius + ob.radius),
             ))
         track = int(ci[L.CI_TRACK])
         mode = int(ci[L.CI_MODE])
         tracked = ids[track] if 0 <= track < len(ids) and mode in (L.MODE_AVOID, L.MODE_COAST) else None
         focus = int(ci[L.CI_FOCUS])
-        outcome = f.outcome(0)
+        outcome = _OUTCOME_NAMES.get(int(ci[L.CI_OUTCOME]))
         roll, pitch, yaw = float(x[L.X_PHI]), float(x[L.X_THETA]), float(x[L.X_PSI])
+        alpha, beta, e = float(cf[L.CF_ALPHA]), float(cf[L.CF_BETA]), float(cf[L.CF_E])
+        distance = float(cf[L.CF_FOCUS_DT])
+        if observed and 0 <= focus < len(ids):
+            # An edit while paused: the geometry of the focus is fresh (observed where the
+            # vehicle stands), the guidance's own numbers are from before the edit.
+            of = of_[focus]
+            distance, alpha = float(of[L.OF_DT]), float(of[L.OF_ALPHA])
+            alone = sum(1 for o in obstacles if o.group == obstacles[focus].group) <= 1
+            if alone and math.isfinite(beta):
+                beta = math.copysign(float(of[L.OF_BETA]), beta)
+            if math.isfinite(e):
+                e = beta - alpha
         self._seq += 1
+        frames = self._frames
         return SessionState(
             scenario=sc.name, version=self._version, epoch=self._epoch, seq=self._seq,
-            t=f.time(0), playing=self._playing,
+            t=t, playing=self._playing,
             time_scale=self._time_scale, mode=L.MODE_NAMES[mode],
-            outcome=outcome.value if outcome else None,
+            outcome=outcome,
             position=(float(x[L.X_X]), float(x[L.X_Y]), float(x[L.X_Z])),
             velocity=(float(x[L.X_VX]), float(x[L.X_VY]), float(x[L.X_VZ])),
             euler=(roll, pitch, yaw),
@@ -284,22 +374,27 @@ class LiveSession:
             speed_cmd=float(cf[L.CF_SPEED_CMD]), tracked=tracked,
             side={1: "left", -1: "right"}.get(int(ci[L.CI_SIDE])) if tracked else None,
             focus=ids[focus] if 0 <= focus < len(ids) else None,
-            alpha=float(cf[L.CF_ALPHA]), beta=float(cf[L.CF_BETA]), e=float(cf[L.CF_E]),
-            distance=float(cf[L.CF_FOCUS_DT]), clearance=float(cf[L.CF_CLEAR]),
+            alpha=alpha, beta=beta, e=e,
+            distance=distance, clearance=float(cf[L.CF_CLEAR]),
             min_clearance=float(cf[L.CF_MIN_CLEAR]), start=sc.start,
-            target=tuple(float(c) for c in f.TGT[0]),  # type: ignore[arg-type]
+            target=tuple(float(c) for c in tgt),  # type: ignore[arg-type]
             d_detect=sc.controller.d_detect, d_active=sc.controller.d_active,
-            obstacles=tuple(obstacles), events=tuple(self._events),
+            obstacles=tuple(obstacles), events=events,
             rotor_speeds=(float(cf[L.CF_W1]), float(cf[L.CF_W2]), float(cf[L.CF_W3]),
                           float(cf[L.CF_W4])),
-            warnings=self._warnings,
+            warnings=self._warnings, title=sc.title,
+            cursor=None if self._cursor is None else t, live_t=self._fleet.time(0),
+            history_start=frames[0].t if frames else 0.0, replay=self._replay,
+            can_undo=bool(self._undo) and self._replay is None,
+            can_redo=bool(self._redo) and self._replay is None,
         )
 
-    def trajectory(self, since: float | None = None) -> Trajectory:
+    def trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
         """The flown trajectory since the last load or reset (bounded by ``history``).
 
         Args:
             since: Only the samples at or after this simulated time [s].
+            until: Only the samples at or before this simulated time [s].
         """
         with self._lock:
             ids = tuple(o.id for o in self._scenario.obstacles)
@@ -307,6 +402,9 @@ class LiveSession:
             start = 0
             if since is not None and n:
                 start = int(np.searchsorted(self._samples[:n, L.LG_T], since, side="left"))
+            if until is not None and n:
+                n = int(np.searchsorted(self._samples[:n, L.LG_T], until + 1e-9, side="right"))
+            start = min(start, n)
             return Trajectory(self._samples[start:n].copy(),
                               self._dists[start:n, :len(ids)].copy(), ids)
 
@@ -345,29 +443,158 @@ class LiveSession:
                 remapped[:, j] = self._dists[:n, old_ids.index(oid)]
         self._dists[:n] = remapped
 
-    # --- commands -----------------------------------------------------------------
+    # --- the timeline -------------------------------------------------------------
 
-    def load(self, scenario: Scenario) -> SessionState:
-        """Replace the scenario and start it afresh (paused)."""
+    def _record_frame(self) -> None:
+        f = self._fleet
+        m = len(self._scenario.obstacles)
+        arrays = {}
+        for name in _STATE_ARRAYS:
+            row = getattr(f, name)[0]
+            arrays[name] = (row[:m] if name in _PER_OBSTACLE else row).copy()
+        self._frames.append(_Frame(f.time(0), self._scenario, arrays))
+
+    def _frame_at(self, t: float) -> _Frame:
+        """The latest frame at or before ``t`` (the first one if ``t`` is earlier)."""
+        frames = self._frames
+        lo, hi = 0, len(frames) - 1
+        if t <= frames[0].t:
+            return frames[0]
+        while lo < hi:  # binary search on the (sorted) frame times
+            mid = (lo + hi + 1) // 2
+            if frames[mid].t <= t + 1e-9:
+                lo = mid
+            else:
+                hi = mid - 1
+        return frames[lo]
+
+    def timeline(self) -> tuple[float, float]:
+        """(earliest, latest) simulated time the timeline holds [s]."""
+        with self._lock:
+            return self._frames[0].t, self._fleet.time(0)
+
+    def scrub(self, t: float) -> SessionState:
+        """Show the flight as it was at time ``t`` (paused); the present at or after it."""
+        if not math.isfinite(t):
+            raise InvalidInput("t", "must be a finite time in seconds")
+        with self._lock:
+            self._playing = False
+            self._sim_debt = 0.0
+            live = self._fleet.time(0)
+            self._cursor = None if t >= live - 1e-9 else max(float(t), self._frames[0].t)
+            state = self._snapshot()
+        self._publish(state)
+        return state
+
+    def branch(self) -> SessionState:
+        """Fly on from the scrubbed time: the vehicle and the guidance as they were then,
+        the scene as it is now; the history after that time is dropped (paused)."""
+        with self._lock:
+            self._check_writable()
+            if self._cursor is None:
+                raise InvalidInput("t", "nothing to branch from: scrub the timeline to an earlier time first")
+            frame = self._frame_at(self._cursor)
+            f = self._fleet
+            f.set_obstacles(0, frame.scenario)  # the ids the frame's guidance memory refers to
+            for name in _STATE_ARRAYS:
+                row = getattr(f, name)[0]
+                saved = frame.arrays[name]
+                if name in _PER_OBSTACLE:
+                    row[:] = 0
+                    row[:len(saved)] = saved
+                else:
+                    row[:] = saved
+            f.CI[0, L.CI_NEV] = 0
+            f.CI[0, L.CI_NLOG] = 0
+            f.NOBS[0] = len(frame.scenario.obstacles)
+            current = self._scenario
+            f.set_obstacles(0, current)
+            f.set_target(0, current.target)
+            f.set_params(0, current)
+            f.observe()
+            while len(self._frames) > 1 and self._frames[-1].t > frame.t + 1e-9:
+                self._frames.pop()
+            n = self._n_samples
+            # the kernel logs the sample of time t at the start of the step from t: the
+            # branch logs it again
+            self._n_samples = int(np.searchsorted(self._samples[:n, L.LG_T], frame.t - 1e-9, side="left"))
+            self._events = [e for e in self._events if e.t <= frame.t + 1e-9]
+            self._cursor = None
+            self._playing = False
+            self._sim_debt = 0.0
+            self._version += 1
+            state = self._snapshot()
+        self._publish(state)
+        return state
+
+    def replay(self, scenario: Scenario, label: str) -> SessionState:
+        """Replay a stored run read-only: fly ``scenario`` to its end now, show its start.
+
+        Args:
+            scenario: The run's scenario (runs are deterministic: the same flight).
+            label: The run's id, shown as the replay's name.
+        """
         validate(scenario)
         with self._lock:
             self._playing = False
+            self._undo.clear()
+            self._redo.clear()
+            self._replay = None
+            self._load(scenario)
+            while self._fleet.outcome(0) is None:
+                self._advance_period()
+            self._replay = label
+            self._cursor = self._frames[0].t
+            state = self._snapshot()
+        self._publish(state)
+        return state
+
+    # --- commands -----------------------------------------------------------------
+
+    def _check_writable(self) -> None:
+        if self._replay is not None:
+            raise InvalidInput("session", f"the replay of run {self._replay} is read-only: "
+                                          "load a scenario to edit")
+
+    def load(self, scenario: Scenario) -> SessionState:
+        """Replace the scenario and start it afresh (paused); ends a replay."""
+        validate(scenario)
+        with self._lock:
+            self._playing = False
+            self._replay = None
+            self._undo.clear()
+            self._redo.clear()
             self._load(scenario)
             state = self._snapshot()
         self._publish(state)
         return state
 
     def reset(self) -> SessionState:
-        """Restart the current scenario, edits included, from its start (paused)."""
+        """Restart the current scenario, edits included, from its start (paused).
+
+        A replay goes back to its start instead."""
         with self._lock:
             self._playing = False
-            self._load(self._scenario)
+            if self._replay is not None:
+                self._cursor = self._frames[0].t
+            else:
+                self._load(self._scenario)
             state = self._snapshot()
         self._publish(state)
         return state
 
     def play(self) -> SessionState:
-        return self._set_playing(True)
+        """Play: from the present if the timeline was scrubbed; a flight that has ended
+        (or a replay at its end) starts again from the start."""
+        with self._lock:
+            if self._replay is not None:
+                if self._cursor is None:
+                    self._cursor = self._frames[0].t
+            elif self._cursor is not None:
+                self._cursor = None
+            elif self._fleet.outcome(0) is not None:
+                self._load(self._scenario)
+            return self._set_playing(True)
 
     def pause(self) -> SessionState:
         return self._set_playing(False)
@@ -381,13 +608,16 @@ class LiveSession:
         return state
 
     def step(self, periods: int = 1) -> SessionState:
-        """Advance by ``periods`` control periods (pauses first)."""
+        """Advance by ``periods`` control periods (pauses first; stops at the outcome)."""
         if not 1 <= periods <= 10_000:
             raise InvalidInput("periods", "must be between 1 and 10000")
         with self._lock:
+            self._check_writable()
             self._playing = False
+            self._cursor = None
             for _ in range(periods):
-                self._advance_period()
+                if self._advance_period():
+                    break
             state = self._snapshot()
         self._publish(state)
         return state
@@ -402,17 +632,38 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def _edit(self, new: Scenario) -> SessionState:
-        """Apply an edited scenario to the flying vehicle, keeping its state."""
+    def _edit(self, new: Scenario, group: str | None = None) -> SessionState:
+        """Apply an edited scenario to the flying vehicle, keeping its state (an undo step).
+
+        Args:
+            new: The edited scenario.
+            group: Edits of one group (one drag, one slider) in quick succession make one
+                undo step.
+        """
+        self._check_writable()
         validate(new, check_start=False)
+        with self._lock:
+            now = time.monotonic()
+            last = self._undo[-1] if self._undo else None
+            if group is None or last is None or last[1] != group or now - last[2] > _GROUP_S:
+                self._undo.append((self._scenario, group, now))
+                del self._undo[:-MAX_UNDO]
+            else:
+                self._undo[-1] = (last[0], group, now)
+            self._redo.clear()
+            return self._apply(new)
+
+    def _apply(self, new: Scenario) -> SessionState:
         with self._lock:
             if len(new.obstacles) > self._max_obstacles:
                 raise InvalidInput("obstacles", f"the live session holds at most {self._max_obstacles}")
+            self._cursor = None  # an edit is made to the present
             old_ids = [o.id for o in self._scenario.obstacles]
             self._fleet.set_obstacles(0, new)
             self._fleet.set_target(0, new.target)
             self._fleet.set_params(0, new)
             self._fleet.observe()
+            self._observed = True
             self._remap_distances(old_ids, [o.id for o in new.obstacles])
             self._scenario = new
             self._warnings = gain_bounds(new.controller, new.vehicle).warnings
@@ -421,9 +672,36 @@ class LiveSession:
         self._publish(state)
         return state
 
+    def undo(self) -> SessionState:
+        """Take back the last edit."""
+        with self._lock:
+            self._check_writable()
+            if not self._undo:
+                raise InvalidInput("undo", "nothing to undo")
+            previous = self._undo.pop()[0]
+            self._redo.append(self._scenario)
+            return self._apply(previous)
+
+    def redo(self) -> SessionState:
+        """Make the last undone edit again."""
+        with self._lock:
+            self._check_writable()
+            if not self._redo:
+                raise InvalidInput("redo", "nothing to redo")
+            self._undo.append((self._scenario, None, time.monotonic()))
+            return self._apply(self._redo.pop())
+
+    def set_title(self, title: str) -> SessionState:
+        """Change the scenario's title."""
+        title = str(title).strip()
+        if len(title) > 200:
+            raise InvalidInput("title", "at most 200 characters")
+        with self._lock:
+            return self._edit(replace(self._scenario, title=title), group="title")
+
     def set_obstacle(self, obstacle_id: str, position: Vec3 | None = None,
-                     radius: float | None = None) -> SessionState:
-        """Move and/or resize an obstacle."""
+                     radius: float | None = None, group: str | None = None) -> SessionState:
+        """Move and/or resize an obstacle (``group``: see :meth:`_edit`)."""
         with self._lock:
             sc = self._scenario
             try:
@@ -432,7 +710,7 @@ class LiveSession:
                 raise NotFound("obstacle", obstacle_id) from None
             new = Obstacle(old.id, tuple(float(c) for c in position) if position is not None
                            else old.position, float(radius) if radius is not None else old.radius)  # type: ignore[arg-type]
-            return self._edit(sc.with_obstacle(new))
+            return self._edit(sc.with_obstacle(new), group)
 
     def add_obstacle(self, position: Vec3, radius: float, obstacle_id: str | None = None) -> Obstacle:
         """Add an obstacle; returns it (with its id)."""
@@ -453,9 +731,9 @@ class LiveSession:
                 raise NotFound("obstacle", obstacle_id) from None
             return self._edit(new)
 
-    def set_target(self, position: Vec3) -> SessionState:
+    def set_target(self, position: Vec3, group: str | None = None) -> SessionState:
         with self._lock:
-            return self._edit(self._scenario.with_target(position))
+            return self._edit(self._scenario.with_target(position), group)
 
     def set_controller(self, **changes: float) -> SessionState:
         """Change controller parameters (ControllerParams field names, internal units)."""
@@ -465,13 +743,16 @@ class LiveSession:
                 controller = replace(sc.controller, **changes)
             except TypeError as exc:
                 raise InvalidInput("controller", str(exc)) from None
-            return self._edit(replace(sc, controller=controller))
+            return self._edit(replace(sc, controller=controller), group="controller:" + ",".join(sorted(changes)))
 
     # --- running ------------------------------------------------------------------
 
-    def _advance_period(self) -> None:
+    def _advance_period(self) -> bool:
+        """One control period; returns True if the flight reached its outcome in it (and pauses)."""
         f = self._fleet
+        before = f.outcome(0)
         f.advance(self._scenario.sim.control_every)
+        self._observed = False
         traj = f.drain_log(0)
         if len(traj):
             self._append_samples(traj.samples, traj.distances)
@@ -479,23 +760,42 @@ class LiveSession:
         if events:
             self._events.extend(events)
             del self._events[:-self._max_events]
+        t = f.time(0)
+        ended = before is None and f.outcome(0) is not None
+        if ended or t >= self._frames[-1].t + 1.0 / FRAME_RATE - 1e-9:
+            self._record_frame()
+        if ended:
+            self._playing = False
+        return ended
 
     def tick(self, wall_dt: float) -> bool:
         """Advance by ``wall_dt`` wall-clock seconds times the time scale, if playing.
 
-        Returns True if the simulation moved.
+        Returns True if the simulation (or a replay's time cursor) moved.
         """
         with self._lock:
             if not self._playing:
                 return False
+            step = min(wall_dt, 0.25) * self._time_scale
+            if self._replay is not None:
+                return self._tick_replay(step)
             period = self._scenario.sim.dt * self._scenario.sim.control_every
-            self._sim_debt += min(wall_dt, 0.25) * self._time_scale
+            self._sim_debt += step
             moved = False
-            while self._sim_debt >= period:
+            while self._playing and self._sim_debt >= period:
                 self._advance_period()
                 self._sim_debt -= period
                 moved = True
             return moved
+
+    def _tick_replay(self, step: float) -> bool:
+        cursor = (self._cursor if self._cursor is not None else self._frames[0].t) + step
+        if cursor >= self._fleet.time(0) - 1e-9:
+            self._cursor = None
+            self._playing = False
+        else:
+            self._cursor = cursor
+        return True
 
     def subscribe(self, fn: Callable[[SessionState], None]) -> Callable[[], None]:
         """Call ``fn(state)`` at every publish; returns a function that unsubscribes."""
@@ -540,9 +840,11 @@ class LiveSession:
         last_pub = 0.0
         while not self._stop.is_set():
             now = time.perf_counter()
+            was_playing = self._playing
             moved = self.tick(now - last)
             last = now
-            if moved and now - last_pub >= self._publish_period:
+            # publish at most publish_rate times a second, and always the state a flight ended in
+            if moved and (now - last_pub >= self._publish_period or (was_playing and not self._playing)):
                 last_pub = now
                 self._publish(self.state())
             self._stop.wait(0.004)
