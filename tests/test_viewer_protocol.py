@@ -145,11 +145,13 @@ def test_a_drag_into_the_vehicle_is_a_collision_not_a_crash(live_viewer):
         assert st.obstacle("O3").colliding
         texts = [m for m in browser.messages(0.8) if m["type"] == "GuiUpdateMessage"]
         assert any("COLLISION" in str(m) for m in texts)
-        # Still running: play on, then drag it off again.
-        session.play()
+        # The flight has ended (paused at its outcome); Play flies it again from the start.
+        assert st.outcome == "collided" and not st.playing
+        again = session.play()
+        assert again.epoch == st.epoch + 1 and again.outcome is None
         browser.messages(0.3)
         session.pause()
-        assert session.state().t > st.t
+        assert session.state().t > 0.0 and session.state().epoch == again.epoch
     finally:
         browser.close()
 

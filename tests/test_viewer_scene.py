@@ -17,7 +17,7 @@ from conftest import free_port
 from quadavoid_app.scenario_io import load_scenario, save_scenario
 from quadavoid_app.session import LiveSession
 from quadavoid_app.viewer import COLLISION_COLOR, STATE_COLORS, TRACKED_TANGENT_COLOR, Viewer
-from quadavoid_app.viewer.gui import TARGET
+from quadavoid_app.viewer.gui import NOTHING, TARGET
 from quadavoid_app.viewer.scene import tangent_length
 
 
@@ -402,12 +402,12 @@ def test_a_scenario_without_obstacles(scenario_dir):
         _step(session, viewer, 2.0)
         assert viewer.scene.obstacles == {}
         assert not viewer.scene.tangents.visible and not viewer.scene.tracked_tangent.visible
-        assert viewer.panel.selected.options == (TARGET,)
+        assert viewer.panel.selected.options == (NOTHING, TARGET)
         plot = viewer.panel.plot_distance
         assert len(plot.series) == len(plot.data) == 3  # t, D_active, D_detect
         _click(viewer.panel.remove_button)  # nothing to remove: said, not crashed
         assert viewer.wait_drawn()
-        _wait(lambda: "cannot be removed" in viewer.panel.status.content)
+        _wait(lambda: "select an obstacle to remove" in viewer.panel.status.content)
     finally:
         viewer.stop()
         session.stop()

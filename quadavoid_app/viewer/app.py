@@ -25,7 +25,7 @@ from ..core import Trajectory
 from ..core.layout import LG_MODE, MODE_NAMES
 from ..scenario_io import default_scenario_dir
 from ..session import LiveSession, SessionState
-from .gui import ControlPanel
+from .gui import CLICK_MODES, ENDINGS, ControlPanel
 from .scene import SceneView, TrailUpdate
 
 __all__ = ["Viewer"]
@@ -76,6 +76,9 @@ class Viewer:
         self._trail_epoch = -1
         self.frames = 0
         """Scene frames drawn so far."""
+        self._announced: tuple[int, str | None] | None = None
+        self.ended_messages: list[str] = []
+        """What the browsers were told when flights ended (newest last)."""
         self._drawn = threading.Condition()
         self._drawn_key: tuple[int, float] = (-1, -math.inf)
 
@@ -98,8 +101,11 @@ class Viewer:
             return
         self.server = viser.ViserServer(host=self._host, port=self._port, label="quadavoid", verbose=False)
         self.panel = ControlPanel(self.server, self.session, self._dir)
-        self.scene = SceneView(self.server, self.session, on_error=self.panel.report)
+        self.scene = SceneView(self.server, self.session, on_error=self.panel.report,
+                               on_select=self.panel.request_select)
+        self.panel.camera.on_click(self._on_camera)
         self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
         self._unsubscribe = self.session.subscribe(self._on_state)
         self._on_state(self.session.state())
         assert self._latest is not None
@@ -153,9 +159,36 @@ class Viewer:
                 self.session.play()
         self._wake.set()
 
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        if self.scene is not None:
+            self.scene.forget_client(client.client_id)
+
+    def _on_camera(self, event: viser.GuiEvent) -> None:
+        assert self.scene is not None and self.panel is not None
+        self.scene.set_camera(self.panel.camera.value, event.client)
+
+    def _announce_end(self, state: SessionState) -> None:
+        """Tell every browser once when a flight reaches its outcome (it has paused)."""
+        key = (state.epoch, state.outcome)
+        if state.outcome is None or state.cursor is not None or state.read_only:
+            return
+        if key == self._announced:
+            return
+        self._announced = key
+        assert self.server is not None
+        message = (f"The flight {ENDINGS.get(state.outcome, state.outcome)} at t = {state.t:.2f} s. "
+                   "Play flies it again from the start.")
+        color = "green" if state.outcome == "arrived" else "red"
+        for client in self.server.get_clients().values():
+            try:
+                client.add_notification("Flight ended", message, auto_close_seconds=10.0, color=color)
+            except Exception:  # a client that just left
+                pass
+        self.ended_messages.append(message)
+
     def _trail_update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:
-        # A load or reset starts a new epoch: start the trail afresh.
-        restart = state.epoch != self._trail_epoch
+        # A load or reset starts a new epoch, a branch cuts the history: start the trail afresh.
+        restart = state.epoch != self._trail_epoch or (len(traj) > 0 and float(traj.t[-1]) < self._trail_t)
         if restart:
             self._trail_t = -math.inf
         self._trail_epoch = state.epoch
@@ -172,15 +205,21 @@ class Viewer:
         assert self.server is not None and self.scene is not None and self.panel is not None
         trail = traj = None
         if panel:
-            traj = self.session.trajectory()
-            trail = self._trail_update(state, traj)
-        self.scene.vehicle_scale = float(self.panel.vehicle_scale.value)
+            full = self.session.trajectory()
+            trail = self._trail_update(state, full)
+            traj = full if state.cursor is None else self.session.trajectory(until=state.t)
+        p = self.panel
+        self.scene.vehicle_scale = float(p.vehicle_scale.value)
+        self.scene.selected = p.selected_object()
+        self.scene.layers = {name: bool(box.value) for name, box in p.layers.items()}
+        self.scene.click_places = CLICK_MODES.get(p.click_mode.value)
         with self.server.atomic():
             self.scene.update(state, trail)
         self.frames += 1
         if traj is not None:
             with self.server.atomic():
-                self.panel.update(state, traj)
+                p.update(state, traj)
+            self._announce_end(state)
             with self._drawn:
                 self._drawn_key = max(self._drawn_key, (state.version, state.t))
                 self._drawn.notify_all()

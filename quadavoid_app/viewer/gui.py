@@ -26,11 +26,23 @@ from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import trajectory_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
 from ..session import LiveSession, SessionState
+from .scene import CAMERA_PRESETS, LAYERS
 
-__all__ = ["ControlPanel", "TARGET"]
+__all__ = ["ControlPanel", "TARGET", "NOTHING", "CLICK_MODES"]
 
 TARGET = "target"
 """The editor's name for the target, beside the obstacle ids."""
+NOTHING = "(none)"
+"""The editor's choice when nothing is selected."""
+CLICK_MODES = {"selects": None, "adds an obstacle": "obstacle", "moves the target": "target"}
+"""What a click in the flight plane does, by the label of the choice."""
+_EVENTS_SHOWN = 8
+_CONFIRM_S = 6.0
+"""How long the "fly on from here" button waits for its confirmation [s]."""
+ENDINGS = {
+    "arrived": "arrived at T", "collided": "collided", "stuck": "is stuck (no progress to T)",
+    "timeout": "ran out of time",
+}
 
 _STATUS_SECONDS = 8.0
 _PLOT_POINTS = 400
@@ -116,12 +128,19 @@ class ControlPanel:
                                            hint="Loads the scenario file (the folder is re-read every few s)")
             self.reload_button = gui.add_button(
                 "Reload file", hint="Loads the picked scenario's file again, dropping the edits")
+            self.title = gui.add_text("Title", sc.title, hint="The scenario's title, saved with it")
             self.save_name = gui.add_text("Save as", f"{sc.name}-edited")
             self.save_button = gui.add_button("Save scenario",
                                               hint="Writes the edited scene as a scenario file")
 
         with gui.add_folder("Run"):
             self.run_buttons = gui.add_button_group("Run", ("Play", "Pause", "Step", "Reset"))
+            self.timeline = gui.add_slider(
+                "Time [s]", 0.0, 0.1, 0.01, 0.0,
+                hint="Scrub the flown history (it pauses); Play goes back to the present")
+            self.branch_button = gui.add_button(
+                "Fly on from here", disabled=True,
+                hint="Flies on from the scrubbed time with the scene as it is now (asks first)")
             self.time_scale = gui.add_slider("Time scale", 0.1, 10.0, 0.1, 1.0,
                                              marks=((0.1, "0.1x"), (1.0, "1x"), (5.0, "5x"), (10.0, "10x")))
             self.download = gui.add_button("Download trajectory (CSV)")
@@ -152,6 +171,7 @@ class ControlPanel:
             self.plot_distance = gui.add_uplot(empty, (uplot.Series(label="t [s]"), uplot.Series(label="Dt")),
                                                title="Dt [m]", scales=x_scale, aspect=2.0)
         self._distance_series: tuple[str, ...] | None = None
+        self._x_range: tuple[float, float] | None = None
 
         with gui.add_folder("Controller"):
             self.controller: dict[str, viser.GuiSliderHandle[float]] = {}
@@ -163,14 +183,22 @@ class ControlPanel:
                 self.controller[field] = slider
             self.gains = gui.add_markdown("")
 
-        with gui.add_folder("View", expand_by_default=False):
+        with gui.add_folder("View"):
+            self.camera = gui.add_button_group("Camera", CAMERA_PRESETS)
+            self.layers = {name: gui.add_checkbox(name, True) for name in LAYERS}
             self.vehicle_scale = gui.add_slider(
                 "vehicle drawn ×", 1.0, 5.0, 0.5, 1.0,
                 hint="Enlarges the vehicle mesh only; spheres and ranges stay true")
 
         with gui.add_folder("Edit"):
-            ids = tuple(o.id for o in sc.obstacles) + (TARGET,)
-            self.selected = gui.add_dropdown("Object", ids, initial_value=ids[0])
+            self.undo_button = gui.add_button("Undo", disabled=True, hint="Takes back the last edit")
+            self.redo_button = gui.add_button("Redo", disabled=True, hint="Makes the last undone edit again")
+            self.click_mode = gui.add_dropdown(
+                "Click in the plane", tuple(CLICK_MODES), initial_value="selects",
+                hint="A click on an object selects it (its handles appear); on empty ground "
+                     "it deselects, or places an obstacle or the target")
+            ids = (NOTHING,) + tuple(o.id for o in sc.obstacles) + (TARGET,)
+            self.selected = gui.add_dropdown("Object", ids, initial_value=NOTHING)
             self.edit_xy = gui.add_vector2("x, y [m]", (0.0, 0.0), step=0.1)
             self.edit_z = gui.add_number("height z [m]", 0.0, step=0.1)
             self.edit_radius = gui.add_slider("radius R_ob [m]", sc.controller.radius_min,
@@ -180,6 +208,12 @@ class ControlPanel:
             self.remove_button = gui.add_button("Remove obstacle", color="red")
 
         self.picker.on_update(self._on_pick)
+        self.title.on_update(self._on_title)
+        self.timeline.on_update(self._on_timeline)
+        self.branch_button.on_click(self._on_branch)
+        self.undo_button.on_click(self._on_undo)
+        self.redo_button.on_click(self._on_redo)
+        self._branch_armed: float | None = None
         self.save_button.on_click(self._on_save)
         self.reload_button.on_click(self._on_reload)
         self.run_buttons.on_click(self._on_run)
@@ -240,6 +274,70 @@ class ControlPanel:
     def _on_reload(self, event: viser.GuiEvent) -> None:
         self._load_picked(event)
 
+    def request_select(self, name: str | None) -> None:
+        """Select an obstacle, the target, or nothing (None) at the next update (any thread)."""
+        with self._lock:
+            self._select_request = name if name is not None else NOTHING
+        self._version = None
+
+    def _on_title(self, event: viser.GuiEvent) -> None:
+        if self._ours():
+            return
+        try:
+            self._session.set_title(self.title.value)
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+            self._revert()
+
+    def _on_timeline(self, event: viser.GuiEvent) -> None:
+        if self._ours():
+            return
+        try:
+            self._session.scrub(float(self.timeline.value))
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+
+    def _on_branch(self, event: viser.GuiEvent) -> None:
+        now = time.monotonic()
+        st = self._session.state()
+        if st.cursor is None:
+            self.report("⚠ scrub the timeline to an earlier time first", getattr(event, "client", None))
+            return
+        if self._branch_armed is None or now - self._branch_armed > _CONFIRM_S:
+            self._branch_armed = now
+            self.branch_button.label = f"Confirm: fly on from t = {st.t:.2f} s"
+            self.report(f"Press again to fly on from t = {st.t:.2f} s: the flight after it is dropped")
+            return
+        self._branch_armed = None
+        self.branch_button.label = "Fly on from here"
+        try:
+            self._session.branch()
+            self._session.play()
+            self.report(f"Flying on from t = {st.t:.2f} s (a new branch)")
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+
+    def _on_undo(self, event: viser.GuiEvent) -> None:
+        try:
+            self._session.undo()
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+
+    def _on_redo(self, event: viser.GuiEvent) -> None:
+        try:
+            self._session.redo()
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+
+    def _revert(self) -> None:
+        """Put the edit fields back on the session's values at once (a refused entry)."""
+        state = self._session.state()
+        with self._syncing():
+            self._sync_selected(state, force=True)
+            if self.title.value != self._session.scenario.title:
+                self.title.value = self._session.scenario.title
+        self._version = None
+
     def _load_picked(self, event: viser.GuiEvent) -> None:
         name = self.picker.value
         try:
@@ -247,7 +345,7 @@ class ControlPanel:
             self.report(f"Loaded {name}")
         except QuadavoidError as exc:
             self._fail(exc, event)
-            self.request_scan()  # puts the picker back on the scenario that is loaded
+            self.refresh_scenarios()  # puts the picker back on the scenario that is loaded, now
 
     def _on_save(self, event: viser.GuiEvent) -> None:
         name = self.save_name.value.strip()
@@ -317,6 +415,8 @@ class ControlPanel:
         x, y = (float(c) for c in self.edit_xy.value)
         z = float(self.edit_z.value)
         which = self.selected.value
+        if which == NOTHING:
+            return
         try:
             if which == TARGET:
                 self._session.set_target((x, y, z))
@@ -324,19 +424,19 @@ class ControlPanel:
                 self._session.set_obstacle(which, position=(x, y, z))
         except QuadavoidError as exc:
             self._fail(exc, event)
-            self._version = None
+            self._revert()
 
     def _on_edit_radius(self, event: viser.GuiEvent) -> None:
         if self._ours():
             return
         which = self.selected.value
-        if which == TARGET:
+        if which in (TARGET, NOTHING):
             return
         try:
-            self._session.set_obstacle(which, radius=float(self.edit_radius.value))
+            self._session.set_obstacle(which, radius=float(self.edit_radius.value), group=f"radius:{which}")
         except QuadavoidError as exc:
             self._fail(exc, event)
-            self._version = None
+            self._revert()
 
     def _on_add(self, event: viser.GuiEvent) -> None:
         st = self._session.state()
@@ -356,8 +456,9 @@ class ControlPanel:
 
     def _on_remove(self, event: viser.GuiEvent) -> None:
         which = self.selected.value
-        if which == TARGET:
-            self.report("⚠ the target cannot be removed", getattr(event, "client", None))
+        if which in (TARGET, NOTHING):
+            self.report("⚠ select an obstacle to remove" if which == NOTHING else
+                        "⚠ the target cannot be removed", getattr(event, "client", None))
             return
         try:
             self._session.remove_obstacle(which)
@@ -385,7 +486,12 @@ class ControlPanel:
                 self.picker.value = current  # type: ignore[misc]  # viser types the generic handle's value read-only
 
     def update(self, state: SessionState, traj: Trajectory, *, scan: bool = False) -> None:
-        """Bring readouts, plots and controls in line with the session (one thread only)."""
+        """Bring readouts, plots and controls in line with the session (one thread only).
+
+        Args:
+            state: What is shown (the present, or the scrubbed time).
+            traj: The flown trajectory up to ``state.t``.
+        """
         if scan or self._scan_requested:
             self.refresh_scenarios()
         with self._syncing():
@@ -396,9 +502,32 @@ class ControlPanel:
                 self._sync_selected(state)
             if not math.isclose(self.time_scale.value, state.time_scale):
                 self.time_scale.value = round(state.time_scale, 1)  # type: ignore[misc]  # viser types the generic handle's value read-only
+            self._sync_timeline(state)
         self.readouts.content = self._readouts(state)
         self.events.content = self._events(state)
         self._update_plots(state, traj)
+
+    def _sync_timeline(self, state: SessionState) -> None:
+        lo = round(state.history_start, 2)
+        hi = max(round(state.live_t, 2), lo + 0.01)
+        if self.timeline.min != lo:
+            self.timeline.min = lo
+        if self.timeline.max != hi:
+            self.timeline.max = hi
+        shown = min(max(round(state.t, 2), lo), hi)
+        if abs(self.timeline.value - shown) > 0.005:
+            self.timeline.value = shown  # type: ignore[misc]  # viser types the generic handle's value read-only
+        scrubbed = state.cursor is not None and not state.read_only
+        if self.branch_button.disabled == scrubbed:
+            self.branch_button.disabled = not scrubbed
+        if not scrubbed and self._branch_armed is not None:
+            self._branch_armed = None
+            self.branch_button.label = "Fly on from here"
+        editable = not state.read_only
+        if self.undo_button.disabled == (editable and state.can_undo):
+            self.undo_button.disabled = not (editable and state.can_undo)
+        if self.redo_button.disabled == (editable and state.can_redo):
+            self.redo_button.disabled = not (editable and state.can_redo)
 
     def _update_status(self) -> None:
         with self._lock:
@@ -416,6 +545,8 @@ class ControlPanel:
         if sc.name != self._scenario_name:
             self._scenario_name = sc.name
             self.save_name.value = f"{sc.name}-edited"  # type: ignore[misc]  # viser types the generic handle's value read-only
+        if self.title.value != sc.title:
+            self.title.value = sc.title  # type: ignore[misc]  # viser types the generic handle's value read-only
         for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
             value = getattr(sc.controller, field)
             shown = float(min(max(math.degrees(value) if deg else value, lo), hi))
@@ -425,34 +556,44 @@ class ControlPanel:
         bounds = gain_bounds(sc.controller, sc.vehicle)
         self.gains.content = ("Gains within eqs. 30-32." if bounds.ok else
                               "\n".join(f"⚠ {w}" for w in bounds.warnings))
-        ids = tuple(o.id for o in state.obstacles)
+        ids = tuple(o.id for o in sc.obstacles)
         if ids != self._obstacle_ids:
             self._obstacle_ids = ids
-            self.selected.options = ids + (TARGET,)
+            self.selected.options = (NOTHING,) + ids + (TARGET,)
         with self._lock:
             request, self._select_request = self._select_request, None
         if request is not None and request in self.selected.options:
             self.selected.value = request  # type: ignore[misc]  # viser types the generic handle's value read-only
+        if self.selected.value not in self.selected.options:
+            self.selected.value = NOTHING  # type: ignore[misc]  # viser types the generic handle's value read-only
         self.edit_radius.min = sc.controller.radius_min
         self.edit_radius.max = sc.controller.radius_max
-        self._sync_selected(state)
+        self._sync_selected(state, force=True)
 
-    def _sync_selected(self, state: SessionState) -> None:
+    def _sync_selected(self, state: SessionState, force: bool = False) -> None:
         which = self.selected.value
+        sc = self._session.scenario  # the editor edits the present, also while scrubbed
+        editable = not state.read_only
+        if which == NOTHING:
+            for h in (self.edit_xy, self.edit_z, self.edit_radius, self.remove_button):
+                h.disabled = True
+            return
         if which == TARGET:
-            pos = state.target
+            pos = sc.target
             self.edit_radius.disabled = True
             self.remove_button.disabled = True
         else:
             try:
-                ob = state.obstacle(which)
+                ob = sc.obstacle(which)
             except KeyError:
                 return
             pos = ob.position
-            self.edit_radius.disabled = False
-            self.remove_button.disabled = False
-            if not math.isclose(self.edit_radius.value, ob.radius):
-                self.edit_radius.value = ob.radius  # type: ignore[misc]  # viser types the generic handle's value read-only
+            self.edit_radius.disabled = not editable
+            self.remove_button.disabled = not editable
+            if force or not math.isclose(self.edit_radius.value, ob.radius):
+                if self.edit_radius.value != ob.radius:
+                    self.edit_radius.value = ob.radius  # type: ignore[misc]  # viser types the generic handle's value read-only
+        self.edit_xy.disabled = self.edit_z.disabled = not editable
         xy = (round(pos[0], 3), round(pos[1], 3))
         if tuple(self.edit_xy.value) != xy:
             self.edit_xy.value = xy  # type: ignore[misc]  # viser types the generic handle's value read-only
@@ -464,9 +605,17 @@ class ControlPanel:
         colliding = [o.id for o in state.obstacles if o.colliding]
         if colliding:
             lines.append(f"**⚠ COLLISION** inside the boundary sphere of {', '.join(colliding)}\n")
+        if state.replay is not None:
+            lines.append(f"Replay of run **{state.replay}** (read-only: load a scenario to edit)\n")
+        if state.cursor is not None:
+            lines.append(f"Showing t = {state.t:.2f} s of {state.live_t:.2f} s: Play returns to the present\n")
+        elif state.outcome and not state.playing:
+            lines.append(f"**The flight {ENDINGS.get(state.outcome, state.outcome)}** at "
+                         f"t = {state.t:.2f} s: Play flies it again from the start\n")
         run = "playing" if state.playing else "paused"
         outcome = f" · outcome **{state.outcome}**" if state.outcome else ""
-        lines.append(f"**{state.scenario}** · {run} at {state.time_scale:g}x{outcome}\n")
+        title = f" ({state.title})" if state.title else ""
+        lines.append(f"**{state.scenario}**{title} · {run} at {state.time_scale:g}x{outcome}\n")
         tracked = f"{state.tracked} ({state.side})" if state.tracked else "–"
         rows = [
             ("t", _fmt(state.t, " s")),
@@ -488,9 +637,13 @@ class ControlPanel:
 
     def _events(self, state: SessionState) -> str:
         if not state.events:
-            return ""
-        out = ["Events:"]
-        for ev in state.events[-6:]:
+            return "Events: none yet"
+        n = len(state.events)
+        shown = state.events[-_EVENTS_SHOWN:]
+        head = f"Events ({n}):" if n <= _EVENTS_SHOWN else \
+            f"Events: the last {len(shown)} of {n} (all of them in the CSV download and the API):"
+        out = [head]
+        for ev in shown:
             bits = [f"{ev.t:.2f} s {ev.type}"]
             if ev.obstacle:
                 bits.append(ev.obstacle)
@@ -504,7 +657,22 @@ class ControlPanel:
         return "\n".join(out)
 
     def _update_plots(self, state: SessionState, traj: Trajectory) -> None:
+        # The time axis spans the flight (to the present, or to its end); while scrubbed the
+        # lines stop at the time shown, which is the plots' cursor.
+        t_end = max(state.live_t, state.t, 0.1)
+        x_range = (float(state.history_start), float(t_end))
+        if x_range != self._x_range:
+            self._x_range = x_range
+            scales = {"x": uplot.Scale(time=False, auto=False, range=x_range)}
+            for plot in (self.plot_speed, self.plot_rate, self.plot_angles, self.plot_distance):
+                plot.scales = scales
         if len(traj) == 0:
+            # a new flight (reset, load): nothing flown yet, so nothing from the last one
+            self.plot_speed.data = (np.zeros(0),) * 3
+            self.plot_rate.data = (np.zeros(0),) * 3
+            self.plot_angles.data = (np.zeros(0),) * 4
+            self.plot_distance.data = (np.zeros(0),) * (3 + len(traj.obstacle_ids))
+            self._set_distance_series(traj.obstacle_ids)
             return
         idx = _decimate(traj)
         t = traj.t[idx]
@@ -516,16 +684,24 @@ class ControlPanel:
         beta = np.abs(deg(traj.raw("beta")[idx]))
         # alpha and beta exist while an obstacle is in focus: plot those samples only.
         focus = np.isfinite(alpha) & np.isfinite(beta)
-        if focus.any():
-            self.plot_angles.data = (t[focus], alpha[focus], beta[focus], -beta[focus])
+        self.plot_angles.data = (t[focus], alpha[focus], beta[focus], -beta[focus])
         ids = traj.obstacle_ids
-        if ids != self._distance_series:
-            series = [uplot.Series(label="t [s]")]
-            series += [uplot.Series(label=f"Dt {oid}", stroke=_OBSTACLE_COLORS[k % len(_OBSTACLE_COLORS)],
-                                    width=2) for k, oid in enumerate(ids)]
-            series += [uplot.Series(label="D_active", stroke="#f5a014", width=1, dash=(4.0, 4.0)),
-                       uplot.Series(label="D_detect", stroke="#3c82f0", width=1, dash=(4.0, 4.0))]
-            self.plot_distance.series = tuple(series)
-            self._distance_series = ids
+        self._set_distance_series(ids)
         dist = [_clean(traj.distances[idx, k]) for k in range(len(ids))]
         self.plot_distance.data = (t, *dist, np.full_like(t, state.d_active), np.full_like(t, state.d_detect))
+
+    def _set_distance_series(self, ids: tuple[str, ...]) -> None:
+        if ids == self._distance_series:
+            return
+        series = [uplot.Series(label="t [s]")]
+        series += [uplot.Series(label=f"Dt {oid}", stroke=_OBSTACLE_COLORS[k % len(_OBSTACLE_COLORS)],
+                                width=2) for k, oid in enumerate(ids)]
+        series += [uplot.Series(label="D_active", stroke="#f5a014", width=1, dash=(4.0, 4.0)),
+                   uplot.Series(label="D_detect", stroke="#3c82f0", width=1, dash=(4.0, 4.0))]
+        self.plot_distance.series = tuple(series)
+        self._distance_series = ids
+
+    def selected_object(self) -> str | None:
+        """The selected obstacle id or "target"; None when nothing is selected."""
+        which = self.selected.value
+        return None if which == NOTHING else which

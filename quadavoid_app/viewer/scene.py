@@ -14,13 +14,19 @@ Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
   vector and the collision label, following the vehicle without its tilt;
 - ``/guidance/cones/<id>``, ``/guidance/tangents``, ``/guidance/tracked``:
   cones, all tangent lines in one node, the tracked tangent highlighted;
-- ``/obstacles/<id>``: the drag gizmo of an obstacle, with ``body`` (R_ob),
-  ``boundary`` (R = R_mc + R_ob) and ``label`` as its children;
+- ``/obstacles/<id>``: the drag gizmo of an obstacle (its handles shown only
+  while it is selected), with ``body`` (R_ob), ``boundary`` (R = R_mc + R_ob)
+  and ``label`` as its children;
 - ``/target`` (gizmo with ``marker`` and ``label``), ``/start``, ``/trail/*``,
   ``/grid`` (metres, in the flight plane), ``/grid_labels/*``, ``/ground``.
 
-Only one thread calls :meth:`SceneView.update`; the gizmo callbacks run in
-viser's thread pool and only call session commands.
+Only one thread calls :meth:`SceneView.update`; the gizmo and click callbacks
+run in viser's thread pool and only call session commands or record a request.
+
+A click in the scene is resolved here, by geometry: the ray from the camera
+through the clicked pixel either meets a boundary sphere or the target (that
+object is selected), or it meets the flight plane (the point where a click
+places an obstacle or the target, or, when it places nothing, deselects).
 """
 
 from __future__ import annotations
@@ -39,6 +45,11 @@ from ..session import LiveSession, ObstacleView, SessionState
 from .meshes import unit_circle_segments, unit_wedge, vehicle_mesh
 
 __all__ = [
+    "CAMERA_PRESETS",
+    "LAYERS",
+    "camera_pose",
+    "ray_plane",
+    "ray_sphere",
     "STATE_COLORS",
     "COLLISION_COLOR",
     "TRACKED_TANGENT_COLOR",
@@ -83,6 +94,86 @@ _DRAG_STALE_S = 2.0
 _TRAIL_CHUNK = 200
 _LINE_PX = 2.5
 """Width of tangent lines, ranges and trail on screen in [px]."""
+_TARGET_PICK_RADIUS = 0.6
+"""A click this close to the target's marker [m] picks the target."""
+
+CAMERA_PRESETS = ("Frame all", "Top-down", "Follow")
+"""Camera presets of the View folder: the whole scene from the south, the
+whole scene from above (as the paper's figures), the vehicle followed."""
+LAYERS = ("cones", "tangent lines", "rings", "trail", "labels")
+"""What the layer panel shows or hides."""
+
+Vec3 = tuple[float, float, float]
+
+
+def ray_sphere(origin: Vec3, direction: Vec3, centre: Vec3, radius: float) -> float | None:
+    """Distance along the ray to its first meeting with the sphere, None if it misses."""
+    o = np.asarray(origin, float) - np.asarray(centre, float)
+    d = np.asarray(direction, float)
+    d = d / max(float(np.linalg.norm(d)), 1e-12)
+    b = float(o @ d)
+    c = float(o @ o) - radius * radius
+    disc = b * b - c
+    if disc < 0.0:
+        return None
+    s = -b - math.sqrt(disc)
+    if s < 0.0:
+        s = -b + math.sqrt(disc)
+    return s if s >= 0.0 else None
+
+
+def ray_plane(origin: Vec3, direction: Vec3, z: float) -> Vec3 | None:
+    """Where the ray meets the horizontal plane at height ``z``, None if it does not."""
+    dz = float(direction[2])
+    if abs(dz) < 1e-9:
+        return None
+    s = (z - float(origin[2])) / dz
+    if s <= 0.0:
+        return None
+    return (float(origin[0] + s * direction[0]), float(origin[1] + s * direction[1]), float(z))
+
+
+def scene_bounds(state: SessionState) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) corners of what a "Frame all" view shows [m]."""
+    pts = [np.array(state.start), np.array(state.target), np.array(state.position)]
+    for ob in state.obstacles:
+        c = np.array(ob.position)
+        pts += [c - ob.boundary_radius, c + ob.boundary_radius]
+    xyz = np.array(pts)
+    return xyz.min(axis=0), xyz.max(axis=0)
+
+
+def camera_pose(state: SessionState, preset: str, fov: float = math.radians(50.0),
+                aspect: float = 1.5) -> tuple[Vec3, Vec3]:
+    """(camera position, look-at point) of a preset, with room around the scene.
+
+    "Frame all" looks from the south, 55 deg above the flight plane; "Top-down"
+    straight down (x to the right, y up the screen); "Follow" from behind and
+    above the vehicle, 12 m away.
+    """
+    if preset == "Follow":
+        p = np.array(state.position)
+        yaw = state.euler[2]
+        back = -12.0 * np.array([math.cos(yaw), math.sin(yaw), 0.0]) * math.cos(math.radians(35.0))
+        eye = p + back + (0.0, 0.0, 12.0 * math.sin(math.radians(35.0)))
+        return tuple(float(c) for c in eye), tuple(float(c) for c in p)  # type: ignore[return-value]
+    lo, hi = scene_bounds(state)
+    centre = 0.5 * (lo + hi)
+    centre[2] = state.target[2]
+    half = 0.5 * (hi - lo)
+    # the look point sits right of the scene's centre, so that the scene is centred in the
+    # part of the page the control panel (on the right) leaves free
+    centre[0] += 0.15 * float(max(hi[0] - lo[0], hi[1] - lo[1]))
+    # far enough that the larger of width (through the aspect) and height fits, plus 15 %
+    need = max(float(half[1]), float(half[0]) / max(aspect, 0.3), 2.0)
+    dist = 1.15 * need / math.tan(0.5 * fov) + float(half[2])
+    if preset == "Top-down":
+        eye = centre + (0.0, -1e-3 * dist, dist)  # a hair south of straight down: +y is up the screen
+    else:
+        elev = math.radians(55.0)
+        dist *= 1.2  # seen at a slant, the far side recedes
+        eye = centre + (0.0, -dist * math.cos(elev), dist * math.sin(elev))
+    return tuple(float(c) for c in eye), tuple(float(c) for c in centre)  # type: ignore[return-value]
 
 
 def _yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
@@ -128,6 +219,7 @@ class _ObstacleNodes:
         self.gizmo = scene.add_transform_controls(
             name, scale=gizmo_scale(ob.boundary_radius), active_axes=(True, True, False),
             disable_rotations=True, depth_test=False, line_width=3.0, position=ob.position,
+            disable_axes=True, disable_sliders=True,  # handles only while selected
         )
         self.body = scene.add_icosphere(f"{name}/body", radius=ob.radius, color=_BODY_COLOR,
                                         subdivisions=3, cast_shadow=False)
@@ -146,6 +238,13 @@ class _ObstacleNodes:
     def remove(self) -> None:
         self.cone.remove()
         self.gizmo.remove()
+
+
+def show_handles(gizmo: viser.TransformControlsHandle, shown: bool) -> None:
+    """Show or hide a gizmo's drag handles (its children stay drawn)."""
+    if gizmo.disable_axes == shown:
+        gizmo.disable_axes = not shown
+        gizmo.disable_sliders = not shown
 
 
 class _Trail:
@@ -233,14 +332,28 @@ class SceneView:
     """
 
     def __init__(self, server: viser.ViserServer, session: LiveSession,
-                 on_error: Callable[[str, viser.ClientHandle | None], None] | None = None) -> None:
+                 on_error: Callable[[str, viser.ClientHandle | None], None] | None = None,
+                 on_select: Callable[[str | None], None] | None = None) -> None:
         self._server = server
         self._session = session
         self._on_error = on_error or (lambda msg, client: None)
+        self._on_select = on_select or (lambda name: None)
+        self.selected: str | None = None
+        """The object whose handles are shown: an obstacle id, "target", or None."""
+        self.layers: dict[str, bool] = {name: True for name in LAYERS}
+        """Which layers are drawn."""
+        self.click_places: str | None = None
+        """What a click in the flight plane places: "obstacle", "target" or None (it selects)."""
+        self._follow: set[int] = set()
+        """Clients whose camera follows the vehicle."""
+        self._framed: tuple[np.ndarray, np.ndarray] | None = None
+        """The box the cameras were last framed on."""
         self._scene = server.scene
         self._drag_lock = threading.Lock()
         self._dragging: dict[str, float] = {}
         """Gizmo name -> monotonic time of its last drag event, while a user drags it."""
+        self._drag_group: dict[str, str] = {}
+        self._drag_count = 0
         self._hold: dict[str, int] = {}
         """Gizmo name -> session version that must be drawn before the server moves it again."""
         self.obstacles: dict[str, _ObstacleNodes] = {}
@@ -276,11 +389,14 @@ class SceneView:
         self.start_label = s.add_label("/start/label", "S start", position=(0.0, 0.0, 0.7))
         self.target = s.add_transform_controls(
             "/target", scale=1.2, active_axes=(True, True, False), disable_rotations=True,
-            depth_test=False, line_width=3.0)
+            depth_test=False, line_width=3.0, disable_axes=True, disable_sliders=True)
         self.target_marker = s.add_icosphere("/target/marker", radius=0.3, color=_TARGET_COLOR,
                                              cast_shadow=False)
         self.target_label = s.add_label("/target/label", "T target", position=(0.0, 0.0, 0.7))
         self.target.on_update(self._on_target_drag)
+        s.on_click()(self.on_scene_click)
+        self.trail_frame = s.add_frame("/trail", show_axes=False)
+        self.cones_frame = s.add_frame("/guidance/cones", show_axes=False)
         self.trail = _Trail(s)
         self._grids: list[viser.GridHandle] = []
         self._grid_labels: list[viser.LabelHandle] = []
@@ -330,14 +446,11 @@ class SceneView:
         label("yaxis", "y [m]", float(lo[0]) - 0.8, float(hi[1]) + 2.0, 0.9)
         label("plane", f"grid in the flight plane z = {z:g} m", float(lo[0]) + 4.0, float(hi[1]) + 2.0, 0.7)
 
-        span = float(max(size))
-        # From the south, 55 deg above the flight plane; the look point sits right of the
-        # scene's centre so that the scene is centred in the part the control panel leaves free.
-        look = (float(centre[0]) + 0.12 * span, float(centre[1]), z)
-        d, elev = 0.65 * span, math.radians(55.0)
+        eye, look = camera_pose(state, "Frame all")
         self._server.initial_camera.look_at = look
-        self._server.initial_camera.position = (look[0], look[1] - d * math.cos(elev),
-                                                look[2] + d * math.sin(elev))
+        self._server.initial_camera.position = eye
+        self._server.initial_camera.up = (0.0, 0.0, 1.0)
+        self.frame_clients(state)  # a loaded scenario is framed in every open browser
         self.start.position = state.start
 
     def _rebuild_obstacles(self, state: SessionState) -> None:
@@ -383,16 +496,23 @@ class SceneView:
             return True
 
     def _drag(self, event: viser.TransformControlsEvent,
-              apply: Callable[[float, float], SessionState]) -> None:
-        """One drag event of a gizmo: send its (x, y) to the session, keep the height."""
+              apply: Callable[[float, float, str], SessionState]) -> None:
+        """One drag event of a gizmo: send its (x, y) to the session, keep the height.
+
+        The moves of one drag are one undo step (one edit group)."""
         name = event.target.name
         self._mark_drag(name, event.phase)
         if event.phase == "start":
+            with self._drag_lock:
+                self._drag_count += 1
+                self._drag_group[name] = f"drag:{name}:{self._drag_count}"
             return
+        with self._drag_lock:
+            group = self._drag_group.get(name, f"drag:{name}")
         x, y = (float(c) for c in event.target.position[:2])
         version = self._session.state().version
         try:
-            version = apply(x, y).version
+            version = apply(x, y, group).version
         except QuadavoidError as exc:
             # Said on the status line at every refused move, to the dragging browser once at the end.
             self._on_error(f"⚠ {exc}", event.client if event.phase == "end" else None)
@@ -400,12 +520,12 @@ class SceneView:
             self._end_drag(name, version)
 
     def _make_obstacle_drag(self, obstacle_id: str) -> Callable[[viser.TransformControlsEvent], None]:
-        def apply(x: float, y: float) -> SessionState:
+        def apply(x: float, y: float, group: str) -> SessionState:
             try:
                 z = self._session.scenario.obstacle(obstacle_id).position[2]
             except KeyError:
                 raise NotFound("obstacle", obstacle_id) from None  # removed while being dragged
-            return self._session.set_obstacle(obstacle_id, position=(x, y, z))
+            return self._session.set_obstacle(obstacle_id, position=(x, y, z), group=group)
 
         def on_drag(event: viser.TransformControlsEvent) -> None:
             self._drag(event, apply)
@@ -413,8 +533,8 @@ class SceneView:
         return on_drag
 
     def _on_target_drag(self, event: viser.TransformControlsEvent) -> None:
-        def apply(x: float, y: float) -> SessionState:
-            return self._session.set_target((x, y, self._session.scenario.target[2]))
+        def apply(x: float, y: float, group: str) -> SessionState:
+            return self._session.set_target((x, y, self._session.scenario.target[2]), group=group)
 
         self._drag(event, apply)
 
@@ -426,6 +546,106 @@ class SceneView:
         if not np.allclose(gizmo.position, position, atol=1e-9):
             gizmo.position = position
 
+    # --- clicks and cameras (viser's thread pool) -------------------------------------
+
+    def pick(self, origin: Vec3, direction: Vec3) -> str | None:
+        """The object a ray from the camera meets first: an obstacle id, "target", or None."""
+        st = self._session.state()
+        best: tuple[float, str] | None = None
+        for ob in st.obstacles:
+            s = ray_sphere(origin, direction, ob.position, ob.boundary_radius)
+            if s is not None and (best is None or s < best[0]):
+                best = (s, ob.id)
+        s = ray_sphere(origin, direction, st.target, _TARGET_PICK_RADIUS)
+        if s is not None and (best is None or s < best[0]):
+            best = (s, "target")
+        return best[1] if best else None
+
+    def on_scene_click(self, event: viser.SceneClickEvent) -> None:
+        """A click in the scene: place what the panel says, else select what was hit."""
+        origin, direction = event.ray_origin, event.ray_direction
+        try:
+            if self.click_places is not None:
+                st = self._session.state()
+                point = ray_plane(origin, direction, st.target[2])
+                if point is None:
+                    self._on_error("⚠ click in the flight plane (the grid) to place", event.client)
+                    return
+                point = (round(point[0], 3), round(point[1], 3), point[2])
+                if self.click_places == "target":
+                    self._session.set_target(point)
+                    self._on_select("target")
+                else:
+                    sc = self._session.scenario
+                    radius = min(max(1.0, sc.controller.radius_min), sc.controller.radius_max)
+                    ob = self._session.add_obstacle(point, radius)
+                    self._on_select(ob.id)
+                return
+            self._on_select(self.pick(origin, direction))
+        except QuadavoidError as exc:
+            self._on_error(f"⚠ {exc}", event.client)
+
+    def _clients(self, client: viser.ClientHandle | None) -> list[viser.ClientHandle]:
+        if client is not None:
+            return [client]
+        return list(self._server.get_clients().values())
+
+    def set_camera(self, preset: str, client: viser.ClientHandle | None = None,
+                   state: SessionState | None = None) -> None:
+        """Put the camera of ``client`` (of every browser when None) at a preset."""
+        if preset not in CAMERA_PRESETS:
+            raise ValueError(preset)
+        state = state or self._session.state()
+        for c in self._clients(client):
+            if preset == "Follow":
+                self._follow.add(c.client_id)
+            else:
+                self._follow.discard(c.client_id)
+            cam = c.camera
+            aspect = cam.image_width / cam.image_height if cam.image_height else 1.5
+            eye, look = camera_pose(state, preset, fov=cam.fov or math.radians(50.0), aspect=aspect)
+            with c.atomic():
+                cam.up_direction = (0.0, 0.0, 1.0)
+                cam.look_at = look
+                cam.position = eye
+        if preset != "Follow":
+            self._framed = scene_bounds(state)
+
+    def frame_clients(self, state: SessionState) -> None:
+        """Frame the whole scene in every browser (a scenario was loaded)."""
+        self._framed = scene_bounds(state)
+        for c in self._clients(None):
+            if c.client_id not in self._follow:
+                self.set_camera("Frame all", c, state)
+
+    def forget_client(self, client_id: int) -> None:
+        self._follow.discard(client_id)
+
+    def _follow_vehicle(self, state: SessionState) -> None:
+        if not self._follow:
+            return
+        clients = self._server.get_clients()
+        for cid in list(self._follow):
+            c = clients.get(cid)
+            if c is None:
+                self._follow.discard(cid)
+                continue
+            eye, look = camera_pose(state, "Follow")
+            if not np.allclose(c.camera.look_at, look, atol=0.01):
+                with c.atomic():
+                    c.camera.look_at = look
+                    c.camera.position = eye
+
+    def _keep_in_view(self, state: SessionState) -> None:
+        """Re-frame every browser when an obstacle or the target is placed outside the framed box."""
+        if self._framed is None:
+            return
+        lo, hi = self._framed
+        pts = [np.array(state.target)] + [np.array(o.position) for o in state.obstacles]
+        outside = any(np.any(p[:2] < lo[:2] - 1e-6) or np.any(p[:2] > hi[:2] + 1e-6) for p in pts)
+        if outside:
+            self.frame_clients(state)
+
     # --- per frame ----------------------------------------------------------------
 
     def update(self, state: SessionState, trail: TrailUpdate | None = None) -> None:
@@ -435,7 +655,14 @@ class SceneView:
             self._build_layout(state)
             self._layout_key = layout_key
         if tuple(o.id for o in state.obstacles) != self._obstacle_ids:
+            added = self._obstacle_ids is not None and bool(set(o.id for o in state.obstacles)
+                                                            - set(self._obstacle_ids))
             self._rebuild_obstacles(state)
+            if added:
+                self._keep_in_view(state)
+        self._show_selection()
+        self._show_layers()
+        self._follow_vehicle(state)
 
         p = np.array(state.position, dtype=float)
         self.vehicle.position = p
@@ -459,6 +686,22 @@ class SceneView:
         if trail is not None:
             self.trail.extend(trail)
         self.trail.set_head(p, state.mode)
+
+    def _show_selection(self) -> None:
+        show_handles(self.target, self.selected == "target")
+        for oid, nodes in self.obstacles.items():
+            show_handles(nodes.gizmo, self.selected == oid)
+
+    def _show_layers(self) -> None:
+        on = self.layers
+        self.cones_frame.visible = on["cones"]
+        self.trail_frame.visible = on["trail"]
+        self.detect_ring.visible = on["rings"]
+        self.active_ring.visible = on["rings"]
+        labels = [self.start_label, self.target_label, *self._grid_labels,
+                  *(n.label for n in self.obstacles.values())]
+        for h in labels:
+            h.visible = on["labels"]
 
     def _update_obstacles(self, state: SessionState, p: np.ndarray) -> None:
         segments: list[np.ndarray] = []
@@ -499,13 +742,13 @@ class SceneView:
                     tracked_segment = seg
                 segments.append(seg)
                 colors.append(color)
-        if segments:
+        if segments and self.layers["tangent lines"]:
             self.tangents.points = np.array(segments)
             self.tangents.colors = np.repeat(np.array(colors, dtype=np.uint8)[:, None, :], 2, axis=1)
             self.tangents.visible = True
         else:
             self.tangents.visible = False
-        if tracked_segment is not None:
+        if tracked_segment is not None and self.layers["tangent lines"]:
             self.tracked_tangent.points = tracked_segment[None]
             self.tracked_tangent.visible = True
         else:
