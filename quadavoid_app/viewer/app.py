@@ -80,7 +80,10 @@ class Viewer:
         self.ended_messages: list[str] = []
         """What the browsers were told when flights ended (newest last)."""
         self._drawn = threading.Condition()
-        self._drawn_key: tuple[int, float] = (-1, -math.inf)
+        self._drawn_key: tuple[int, float, bool] = (-1, -math.inf, False)
+        """(version, t, scrubbed) of the state the panel last showed."""
+        self._panel_frames = 0
+        self._panel_requested = False
 
     @property
     def port(self) -> int:
@@ -104,6 +107,7 @@ class Viewer:
         self.scene = SceneView(self.server, self.session, on_error=self.panel.report,
                                on_select=self.panel.request_select)
         self.panel.camera.on_click(self._on_camera)
+        self.panel.click_mode.on_update(self._on_click_mode)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
         self._unsubscribe = self.session.subscribe(self._on_state)
@@ -163,6 +167,10 @@ class Viewer:
         if self.scene is not None:
             self.scene.forget_client(client.client_id)
 
+    def _on_click_mode(self, event: viser.GuiEvent) -> None:
+        assert self.scene is not None and self.panel is not None
+        self.scene.click_places = CLICK_MODES.get(self.panel.click_mode.value)
+
     def _on_camera(self, event: viser.GuiEvent) -> None:
         assert self.scene is not None and self.panel is not None
         self.scene.set_camera(self.panel.camera.value, event.client)
@@ -210,27 +218,41 @@ class Viewer:
             traj = full if state.cursor is None else self.session.trajectory(until=state.t)
         p = self.panel
         self.scene.vehicle_scale = float(p.vehicle_scale.value)
-        self.scene.selected = p.selected_object()
         self.scene.layers = {name: bool(box.value) for name, box in p.layers.items()}
-        self.scene.click_places = CLICK_MODES.get(p.click_mode.value)
+        if traj is not None:  # the panel first: a selection made there shows in this frame
+            with self.server.atomic():
+                p.update(state, traj)
+        self.scene.selected = p.selected_object()
         with self.server.atomic():
             self.scene.update(state, trail)
         self.frames += 1
         if traj is not None:
-            with self.server.atomic():
-                p.update(state, traj)
             self._announce_end(state)
             with self._drawn:
-                self._drawn_key = max(self._drawn_key, (state.version, state.t))
+                self._drawn_key = (state.version, state.t, state.cursor is not None)
+                self._panel_frames += 1
                 self._drawn.notify_all()
 
     def wait_drawn(self, timeout: float = 5.0) -> bool:
-        """Wait until scene and panel show the session as it is now; False on timeout."""
+        """Wait until scene and panel show the session as it is now (drawn after this call,
+        so that what the panel's own callbacks asked for is shown too); False on timeout."""
         st = self.session.state()
-        key = (st.version, st.t)
-        self._wake.set()
+        version, t, scrubbed = st.version, st.t, st.cursor is not None
         with self._drawn:
-            return self._drawn.wait_for(lambda: self._drawn_key >= key, timeout)
+            n0 = self._panel_frames
+        self._panel_requested = True
+        self._wake.set()
+
+        def shown() -> bool:
+            v, dt, ds = self._drawn_key
+            if self._panel_frames <= n0 or v < version:
+                return False
+            if v > version:
+                return True
+            return ds == scrubbed and (dt == t if scrubbed else dt >= t)
+
+        with self._drawn:
+            return self._drawn.wait_for(shown, timeout)
 
     def _run(self) -> None:
         last_frame = last_panel = last_scan = 0.0
@@ -251,7 +273,8 @@ class Viewer:
                 state = self._latest
             if state is None:
                 continue
-            panel = now - last_panel >= _PANEL_S or state.version != drawn_version
+            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or self._panel_requested
+            self._panel_requested = False
             if state is drawn and not panel:
                 continue
             try:

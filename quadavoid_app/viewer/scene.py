@@ -604,10 +604,10 @@ class SceneView:
             cam = c.camera
             aspect = cam.image_width / cam.image_height if cam.image_height else 1.5
             eye, look = camera_pose(state, preset, fov=cam.fov or math.radians(50.0), aspect=aspect)
-            with c.atomic():
+            with c.atomic():  # position first: setting it drags the look-at point along
                 cam.up_direction = (0.0, 0.0, 1.0)
-                cam.look_at = look
                 cam.position = eye
+                cam.look_at = look
         if preset != "Follow":
             self._framed = scene_bounds(state)
 
@@ -633,8 +633,8 @@ class SceneView:
             eye, look = camera_pose(state, "Follow")
             if not np.allclose(c.camera.look_at, look, atol=0.01):
                 with c.atomic():
-                    c.camera.look_at = look
                     c.camera.position = eye
+                    c.camera.look_at = look
 
     def _keep_in_view(self, state: SessionState) -> None:
         """Re-frame every browser when an obstacle or the target is placed outside the framed box."""
