@@ -71,15 +71,23 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live
         _wait(lambda: client.camera.image_width > 0, what="the browser's camera")
         for close in page.locator(".mantine-Notification-closeButton").all():
             close.click()
-        time.sleep(2.0)  # SwiftShader draws the first frames slowly
         shot = artifacts_dir / "viewer.png"
-        page.screenshot(path=str(shot))
-
         box = page.locator("canvas").first.bounding_box()
-        img = matplotlib.image.imread(str(shot))[..., :3]
-        # The left 60 % of the canvas: the control panel floats over the right.
         top, left = int(box["y"]), int(box["x"])
-        canvas = img[top:top + int(box["height"]), left:left + int(0.6 * box["width"])]
+
+        def canvas_now() -> np.ndarray:
+            page.screenshot(path=str(shot))
+            img = matplotlib.image.imread(str(shot))[..., :3]
+            # The left 60 % of the canvas: the control panel floats over the right.
+            return img[top:top + int(box["height"]), left:left + int(0.6 * box["width"])]
+
+        # SwiftShader draws the first frames slowly, more so on a loaded machine: look again
+        # for a while before calling the canvas blank.
+        end = time.monotonic() + 15.0
+        canvas = canvas_now()
+        while canvas.std() <= 0.05 and time.monotonic() < end:
+            time.sleep(1.0)
+            canvas = canvas_now()
         assert canvas.std() > 0.05, "the canvas is blank"
         colours = np.unique((canvas[::3, ::3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
         assert len(colours) > 200, "too few colours for a rendered 3D scene"
@@ -105,6 +113,8 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live
                 np.allclose(client.camera.look_at, o3, atol=0.05)
 
         _wait(settled, what="the camera to move")
+        viewer.panel.selected.value = "O3"  # handles are drawn on the selected object only
+        assert viewer.wait_drawn()
         time.sleep(1.5)
         box = page.locator("canvas").first.bounding_box()
         s = gizmo_scale(session.state().obstacle("O3").boundary_radius)
@@ -131,5 +141,51 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live
         assert session.state().obstacle("O3").position == tuple(moved)
         time.sleep(1.0)
         page.screenshot(path=str(artifacts_dir / "viewer-after-drag.png"))
+    finally:
+        page.close()
+
+
+def test_timeline_slider_and_camera_preset_in_the_browser(browser, live_viewer, artifacts_dir):
+    session, viewer = live_viewer
+    session.pause()
+    session.step(500)  # 5 s flown
+    assert viewer.wait_drawn()
+    page = browser.new_page(viewport={"width": 1200, "height": 760})
+    try:
+        page.goto(viewer.url)
+        page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
+        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
+        client = next(iter(viewer.server.get_clients().values()))
+        # The time slider: focus its thumb and press Home, the start of the history.
+        thumb = page.get_by_role("slider").filter(has=page.locator("[aria-valuemax]")).first
+        sliders = page.locator("[role=slider]")
+        found = None
+        for k in range(sliders.count()):
+            el = sliders.nth(k)
+            if abs(float(el.get_attribute("aria-valuemax") or 0) - 5.0) < 0.02:
+                found = el
+                break
+        assert found is not None, "no slider spanning the 5 s flown"
+        del thumb
+        found.focus()
+        page.keyboard.press("Home")
+        _wait(lambda: session.state().cursor is not None and session.state().t < 0.5, timeout=10.0,
+              what="the session to show the scrubbed time")
+        assert viewer.wait_drawn()
+        assert np.allclose(viewer.scene.vehicle.position, session.state().position)
+        for _ in range(10):
+            page.keyboard.press("ArrowRight")
+        _wait(lambda: session.state().cursor is not None and 0.05 < session.state().t < 1.0,
+              what="the arrow keys to scrub forward")
+        # A camera preset: the browser reports its camera straight above the scene.
+        page.get_by_role("button", name="Top-down").click()
+
+        def from_above() -> bool:
+            eye, look = np.array(client.camera.position), np.array(client.camera.look_at)
+            return eye[2] - look[2] > 10.0 and float(np.hypot(*(eye - look)[:2])) < 0.2
+
+        _wait(from_above, what="the browser's camera to look straight down")
+        time.sleep(1.5)
+        page.screenshot(path=str(artifacts_dir / "viewer-top-down.png"))
     finally:
         page.close()

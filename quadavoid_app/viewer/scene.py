@@ -94,6 +94,8 @@ _DRAG_STALE_S = 2.0
 _TRAIL_CHUNK = 200
 _LINE_PX = 2.5
 """Width of tangent lines, ranges and trail on screen in [px]."""
+_LINE_LIFT = 0.04
+"""Tangent lines are drawn this far above the cones [m]."""
 _TARGET_PICK_RADIUS = 0.6
 """A click this close to the target's marker [m] picks the target."""
 
@@ -161,17 +163,17 @@ def camera_pose(state: SessionState, preset: str, fov: float = math.radians(50.0
     centre = 0.5 * (lo + hi)
     centre[2] = state.target[2]
     half = 0.5 * (hi - lo)
-    # the look point sits right of the scene's centre, so that the scene is centred in the
-    # part of the page the control panel (on the right) leaves free
-    centre[0] += 0.15 * float(max(hi[0] - lo[0], hi[1] - lo[1]))
-    # far enough that the larger of width (through the aspect) and height fits, plus 15 %
-    need = max(float(half[1]), float(half[0]) / max(aspect, 0.3), 2.0)
-    dist = 1.15 * need / math.tan(0.5 * fov) + float(half[2])
+    # The control panel covers the right third of the page: fit the scene in the left
+    # 65 %, and move the look point right so that the scene sits in the middle of that part.
+    tan = math.tan(0.5 * fov)
+    free = 0.65 * max(aspect, 0.3)
+    need = max(float(half[1]), float(half[0]) / free, 2.0)
+    dist = 1.08 * need / tan + float(half[2])
+    centre[0] += 0.175 * 2.0 * dist * tan * max(aspect, 0.3)
     if preset == "Top-down":
         eye = centre + (0.0, -1e-3 * dist, dist)  # a hair south of straight down: +y is up the screen
     else:
         elev = math.radians(55.0)
-        dist *= 1.2  # seen at a slant, the far side recedes
         eye = centre + (0.0, -dist * math.cos(elev), dist * math.sin(elev))
     return tuple(float(c) for c in eye), tuple(float(c) for c in centre)  # type: ignore[return-value]
 
@@ -737,7 +739,9 @@ class SceneView:
             for sign, side in ((1.0, "left"), (-1.0, "right")):
                 angle = ob.bearing + sign * ob.beta  # left edge psi_mo + beta, right edge psi_mo - beta
                 end = p + length * np.array([math.cos(angle), math.sin(angle), 0.0])
-                seg = np.stack([p, end])
+                # a hair above the cone's plane, so that the translucent cone does not wash
+                # the line's colour out
+                seg = np.stack([p, end]) + (0.0, 0.0, _LINE_LIFT)
                 if state.tracked == ob.id and state.side == side:
                     tracked_segment = seg
                 segments.append(seg)
