@@ -1,4 +1,4 @@
-"""The ``quadavoid`` command: serve, run, batch, scenarios (SPEC 5, Command line).
+"""The quadavoid command: serve, run, batch, scenarios.
 
 Errors in input are one line on stderr naming the field, exit status 2,
 never a traceback.
@@ -91,13 +91,58 @@ def _format_event(ev: Any) -> str:
     return f"  {ev.t:8.2f}  {ev.type:<11} {ev.obstacle or '':<8} {', '.join(detail)}"
 
 
-def _summary(result: Any) -> str:
+GRAZE_M = 0.0005
+"""A least clearance under this [m] (half a millimetre) is reported as grazing."""
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def distance_to_target(result: Any, scenario: Any) -> float | None:
+    """Horizontal distance from the last logged position to the target [m]."""
+    traj = result.trajectory
+    if len(traj) == 0:
+        return None
+    x, y = float(traj.raw("x")[-1]), float(traj.raw("y")[-1])
+    return float(((x - scenario.target[0]) ** 2 + (y - scenario.target[1]) ** 2) ** 0.5)
+
+
+def _closest_obstacle(result: Any, scenario: Any) -> str | None:
+    """The obstacle whose boundary sphere the flight came closest to."""
+    traj = result.trajectory
+    if len(traj) == 0 or not traj.obstacle_ids:
+        return None
+    import numpy as np
+
+    radii = np.array([scenario.obstacle(i).radius + scenario.vehicle.radius for i in traj.obstacle_ids])
+    gaps = traj.distances - radii
+    if not np.isfinite(gaps).any():
+        return None
+    return traj.obstacle_ids[int(np.nanargmin(np.nanmin(gaps, axis=0)))]
+
+
+def _summary(result: Any, scenario: Any, overrides: dict[str, Any] | None = None) -> str:
     d = result.to_dict()
-    lines = [f"{result.scenario}: {d['outcome']}"
-             + (f" at t = {d['arrival_time']:.2f} s" if d["arrival_time"] is not None else
-                f" at t = {d['end_time']:.2f} s")]
+    head = f"{result.scenario}: {d['outcome']}" + (
+        f" at t = {d['arrival_time']:.2f} s" if d["arrival_time"] is not None else f" at t = {d['end_time']:.2f} s")
+    if d["outcome"] != "arrived":
+        left = distance_to_target(result, scenario)
+        if left is not None:
+            head += f", {left:.2f} m from T"
+    lines = [head]
+    if overrides:
+        lines.append("  overrides     " + ", ".join(f"{k}={json.dumps(v)}" for k, v in overrides.items()))
     clear = d["min_clearance"]
-    lines.append(f"  min clearance {clear:.4f} m" if clear is not None else "  no obstacles")
+    if clear is None:
+        lines.append("  no obstacles")
+    else:
+        text = f"  least clearance {1000.0 * clear:.2f} mm (Dt - R at its smallest)"
+        if 0.0 <= clear < GRAZE_M:
+            near = _closest_obstacle(result, scenario)
+            text += (f": grazed the boundary sphere{' of ' + near if near else ''} "
+                     "(touched it, did not enter it)")
+        lines.append(text)
     lines.append(f"  path length   {d['path_length']:.2f} m")
     if "max_speed" in d:
         lines.append(f"  max speed     {d['max_speed']:.2f} m/s, "
@@ -115,7 +160,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from .core import simulate
 
-    sc = _load_with_overrides(args.scenario, _parse_set(args.set or []), args.scenarios)
+    overrides = _parse_set(args.set or [])
+    sc = _load_with_overrides(args.scenario, overrides, args.scenarios)
     if args.rate is not None:
         from .core import LIMITS
 
@@ -125,6 +171,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out_path = Path(args.out) if args.out else None
     if out_path is not None and out_path.suffix.lower() not in (".csv", ".json"):
         raise InvalidInput("--out", "must end in .csv or .json")
+    anim_path = Path(args.animate) if args.animate else None
+    if anim_path is not None and anim_path.suffix.lower() not in (".gif", ".mp4"):
+        raise InvalidInput("--animate", "must end in .gif or .mp4")
     result = simulate(sc)
     if out_path is not None:
         from .export import trajectory_csv, trajectory_json
@@ -137,14 +186,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     plots: list[str] = []
     if args.plot:
         plots = result.plot(args.plot, sc)
+    if anim_path is not None:
+        from .animation import animate_run
+
+        animate_run(result, sc, anim_path)
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
     else:
-        print(_summary(result))
+        print(_summary(result, sc, overrides))
         if out_path is not None:
             print(f"  trajectory: {out_path} ({len(result.trajectory)} samples at {sc.sim.log_rate:g} Hz)")
         if plots:
             print(f"  plots: {len(plots)} PNG files in {args.plot}")
+        if anim_path is not None:
+            print(f"  animation: {anim_path} (top-down, real time)")
     return 0
 
 
@@ -162,16 +217,41 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     width = max(len(i["name"]) for i in items)
     for item in items:
         extra = f"  (error: {item['error']})" if "error" in item else ""
-        print(f"{item['name']:<{width}}  {item['obstacles']:>2} obstacles  {item['title']}{extra}")
+        count = _plural(item["obstacles"], "obstacle")
+        print(f"{item['name']:<{width}}  {count:>12}  {item['title']}{extra}")
     return 0
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
     from .server import serve
 
+    if args.replay is not None and args.scenario is not None:
+        raise InvalidInput("--replay", "give a scenario or --replay RUN_ID, not both")
     serve(args.scenario, host=args.host, port=args.port, viser_port=args.viser_port,
-          scenario_dir=args.scenarios, data_dir=args.data, scheduler=args.scheduler)
+          scenario_dir=args.scenarios, data_dir=args.data, scheduler=args.scheduler, replay=args.replay)
     return 0
+
+
+def _did_you_mean(exc: QuadavoidError, args: argparse.Namespace) -> str:
+    """" (did you mean 'paper-single-left'?)" for a scenario name with a close match."""
+    from .errors import NotFound
+
+    if not (isinstance(exc, NotFound) and exc.kind.startswith("scenario")):
+        return ""
+    import difflib
+
+    from .scenario_io import default_scenario_dir
+
+    folder = getattr(args, "scenarios", None) or default_scenario_dir()
+    try:
+        names = sorted(p.stem for p in Path(folder).glob("*.json"))
+    except OSError:
+        return ""
+    wanted = Path(exc.name).stem
+    close = difflib.get_close_matches(wanted, names, n=3, cutoff=0.6)
+    if not close:
+        return f" (see 'quadavoid scenarios' for the {len(names)} in {folder})"
+    return " (did you mean " + " or ".join(repr(c) for c in close) + "?)"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -194,6 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where runs and batches are stored (default: $QUADAVOID_DATA or ./data)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler for the API's batch jobs (default: in-process)")
+    s.add_argument("--replay", default=None, metavar="RUN_ID",
+                   help="replay a stored run read-only (its timeline to scrub) instead of a scenario")
     scenarios_option(s)
     s.set_defaults(func=_cmd_serve)
 
@@ -206,6 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="trajectory sampling rate (default: the scenario's, 50 Hz)")
     r.add_argument("--plot", metavar="DIR", help="write the paper's figures as PNG files")
+    r.add_argument("--animate", metavar="FILE",
+                   help="write a top-down animation of the flight with its cones (.gif; .mp4 needs ffmpeg)")
     scenarios_option(r)
     r.set_defaults(func=_cmd_run)
 
@@ -227,7 +311,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except QuadavoidError as exc:
-        print(f"quadavoid: error: {exc}", file=sys.stderr)
+        print(f"quadavoid: error: {exc}{_did_you_mean(exc, args)}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"quadavoid: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)

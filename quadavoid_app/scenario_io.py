@@ -144,7 +144,7 @@ class SimModel(_Strict):
 
 
 class ScenarioFile(_Strict):
-    """A scenario file (SPEC 5). Only name, start, target and obstacles are required."""
+    """A scenario file. Only name, start, target and obstacles are required."""
 
     model_config = ConfigDict(
         extra="forbid",

@@ -59,6 +59,7 @@ def serve(
     scenario_dir: str | os.PathLike[str] | None = None,
     data_dir: str | os.PathLike[str] | None = None,
     scheduler: str | None = None,
+    replay: str | None = None,
 ) -> None:
     """Serve the live session, the viewer and the API until Ctrl-C or SIGTERM.
 
@@ -71,6 +72,7 @@ def serve(
         scenario_dir: The scenarios folder (default ``$QUADAVOID_SCENARIOS`` or ./scenarios).
         data_dir: Where runs are stored (default ``$QUADAVOID_DATA`` or ./data).
         scheduler: Dask scheduler address for batch jobs, kept on ``app.state`` for them.
+        replay: Id of a stored run to replay read-only instead of flying ``scenario``.
 
     Raises:
         QuadavoidError: A bad scenario, an unusable data folder, or a port in use.
@@ -87,8 +89,18 @@ def serve(
         sc = scenario
     else:
         sc = load_scenario(os.fspath(scenario) if scenario is not None else DEFAULT_SCENARIO, folder)
-    session = LiveSession(sc)
     store = RunStore.open(data_dir)
+    if replay is not None:
+        from .scenario_io import scenario_from_dict
+
+        try:
+            sc = scenario_from_dict(store.get(replay).scenario)
+        except QuadavoidError:
+            store.close()
+            raise
+    session = LiveSession(sc)
+    if replay is not None:
+        session.replay(sc, replay)
     viewer = None
     app = None
     server: uvicorn.Server | None = None
@@ -101,7 +113,9 @@ def serve(
                          viewer_url=viewer.url,
                          scheduler=scheduler)
         shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
-        lines = [f"quadavoid: live session {sc.name!r}: it starts flying when you open the viewer "
+        what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
+                else f"live session {sc.name!r}")
+        lines = [f"quadavoid: {what}: it starts flying when you open the viewer "
                  "(or POST /api/session/play)",
                  f"  API and page: http://{shown}:{port}/   (docs: http://{shown}:{port}/docs)",
                  f"  3D viewer:    {viewer.url}",

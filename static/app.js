@@ -7,6 +7,10 @@ const MODE_COLORS = {
 };
 const OBSTACLE_COLORS = ["#8c564b", "#9467bd", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"];
 const PLOT_CONFIG = { responsive: true, displaylogo: false };
+// Titles sit at the left and the toolbar stands upright at the right, so that the toolbar
+// never covers a title.
+const TITLE = (text) => ({ text, font: { size: 14 }, x: 0.01, xanchor: "left", xref: "container" });
+const MODEBAR = { orientation: "v" };
 
 const $ = (sel) => document.querySelector(sel);
 
@@ -96,6 +100,8 @@ async function loadRecent() {
     cell(tr, run.outcome, `outcome-${run.outcome}`);
     cell(tr, fmt(run.arrival_time));
     cell(tr, fmt(run.min_clearance, 3));
+    const replay = cell(tr, "");
+    replay.appendChild(button("Replay", "replay secondary", () => replayLive(run.id)));
     body.appendChild(tr);
   }
 }
@@ -124,6 +130,20 @@ async function flyLive(name) {
       `${name} is flying in the live session${$("#viewer-link").hidden ? "." : ": open the 3D viewer."}`);
   } catch (err) {
     setState("error", `Could not load ${name}: ${err.message}`);
+  }
+}
+
+async function replayLive(id) {
+  try {
+    await api("/api/session/replay", {
+      method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify({ run: id, play: true }),
+    });
+    const viewer = $("#viewer-link");
+    setState(document.body.dataset.state === "ready" ? "ready" : "idle",
+      `Run ${id} is replaying in the live session (read-only)${viewer.hidden ? "." : ": open the 3D viewer."}`);
+    if (!viewer.hidden) window.open(viewer.href, "quadavoid-viewer");
+  } catch (err) {
+    setState("error", `Could not replay run ${id}: ${err.message}`);
   }
 }
 
@@ -206,8 +226,8 @@ function timeLayout(title, ytitle, events, extra = {}) {
     line: { color: "#bbb", width: 1, dash: "dot" },
   }));
   return {
-    title: { text: title, font: { size: 14 } },
-    margin: { l: 55, r: 15, t: 40, b: 45 },
+    title: TITLE(title), modebar: MODEBAR,
+    margin: { l: 55, r: 30, t: 40, b: 45 },
     xaxis: { title: { text: "t [s]" } },
     yaxis: { title: { text: ytitle } },
     legend: { orientation: "h", y: -0.25 },
@@ -258,8 +278,8 @@ function renderFigures(run, scenario, traj) {
       marker: { symbol: "x", size: 8, color: "#555" } },
   ];
   Plotly.react("plot-path", path, {
-    title: { text: "Path in the plane (colour: mode; dashed: boundary R)", font: { size: 14 } },
-    margin: { l: 55, r: 15, t: 40, b: 45 }, shapes,
+    title: TITLE("Path in the plane (colour: mode; dashed: boundary R)"), modebar: MODEBAR,
+    margin: { l: 55, r: 30, t: 40, b: 45 }, shapes,
     xaxis: { title: { text: "x [m]" } }, yaxis: { title: { text: "y [m]" }, scaleanchor: "x", scaleratio: 1 },
     legend: { orientation: "h", y: -0.2 },
   }, PLOT_CONFIG);
@@ -298,7 +318,7 @@ function renderFigures(run, scenario, traj) {
     { x: [scenario.target.position[0]], y: [scenario.target.position[1]], z: [scenario.target.position[2]],
       type: "scatter3d", mode: "markers", name: "target T", marker: { size: 5, color: "#2ca02c" } },
   ], {
-    title: { text: "Path in 3D", font: { size: 14 } }, margin: { l: 0, r: 0, t: 40, b: 0 },
+    title: TITLE("Path in 3D"), modebar: MODEBAR, margin: { l: 0, r: 30, t: 40, b: 0 },
     legend: { orientation: "h", y: 0 },
     scene: { xaxis: { title: { text: "x [m]" } }, yaxis: { title: { text: "y [m]" } },
       zaxis: { title: { text: "z [m]" }, range: [zmid - 3, zmid + 3] },
@@ -350,8 +370,10 @@ function renderFigures(run, scenario, traj) {
     { x: t, y: col("pitch"), type: "scatter", mode: "lines", name: "pitch" },
     { x: t, y: col("yaw"), type: "scatter", mode: "lines", name: "yaw", yaxis: "y2" },
   ], timeLayout("Attitude", "roll, pitch [deg]", events, {
-    yaxis2: { title: { text: "yaw [deg]" }, overlaying: "y", side: "right" },
-    margin: { l: 55, r: 60, t: 40, b: 45 },
+    // ticks of its own (round numbers), not the left axis' positions carried over
+    yaxis2: { title: { text: "yaw [deg]" }, overlaying: "y", side: "right", tickmode: "auto", nticks: 6,
+      showgrid: false, zeroline: false },
+    margin: { l: 55, r: 90, t: 40, b: 45 },
   }), PLOT_CONFIG);
 }
 

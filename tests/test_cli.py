@@ -112,3 +112,43 @@ def test_plot_writes_the_figure_set(tmp_path):
     assert p.returncode == 0, p.stderr
     pngs = sorted(x.name for x in (tmp_path / "plots").glob("*.png"))
     assert len(pngs) >= 8
+
+
+# --- what a first session reads --------------------------------------------------------
+
+
+def test_a_mistyped_scenario_gets_a_suggestion():
+    p = run("run", "paper-singel-left")
+    assert p.returncode == 2
+    assert "did you mean 'paper-single-left'" in p.stderr
+
+
+def test_scenarios_list_counts_in_words():
+    p = run("scenarios")
+    assert p.returncode == 0, p.stderr
+    line = next(ln for ln in p.stdout.splitlines() if ln.startswith("paper-single-left "))
+    assert " 1 obstacle " in line and "1 obstacles" not in p.stdout
+
+
+def test_run_echoes_overrides_and_says_how_it_ended():
+    p = run("run", "paper-single-left", "--set", "k1=0.5", "--set", "sim.duration=12")
+    assert p.returncode == 0, p.stderr
+    assert "overrides     k1=0.5, sim.duration=12" in p.stdout
+    first = p.stdout.splitlines()[0]
+    assert first.startswith("paper-single-left: timeout at t = 12.00 s, ") and first.endswith(" m from T")
+    assert "least clearance" in p.stdout and " mm " in p.stdout  # millimetres, as in batch
+
+
+def test_a_grazing_run_says_so():
+    p = run("run", "paper-single-left", "--set", "k1=0.5")
+    assert p.returncode == 0, p.stderr
+    assert "grazed the boundary sphere of O1" in p.stdout
+
+
+def test_user_facing_text_names_no_internal_document():
+    for args in (("--help",), ("run", "--help"), ("serve", "--help"), ("batch", "--help"),
+                 ("scenarios", "--help")):
+        p = run(*args)
+        assert p.returncode == 0
+        assert "SPEC" not in p.stdout, args
+    assert "SPEC" not in (ROOT / "docs" / "viewer.md").read_text(encoding="utf-8")

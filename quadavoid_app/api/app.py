@@ -31,7 +31,7 @@ controller on 6-DOF quadcopter dynamics.
 
 - **scenarios**: the files of the scenarios folder; PUT validates and saves atomically.
 - **runs**: headless runs (not the live session). `POST /api/runs` with `{"name": ...}`
-  or `{"scenario": {...}}` returns the run result of SPEC 5 plus an `id`; the run is stored.
+  or `{"scenario": {...}}` returns the run result (outcome, times, clearance, events) plus an `id`; the run is stored.
 - **session**: the live session the 3D viewer shows; edits appear there at its next frame.
 - **trajectories** (`/api/runs/{id}/trajectory`, `/api/session/trajectory`):
   `?format=csv` is a header row and one row per sample; `?format=json` is
@@ -92,12 +92,14 @@ def create_app(
     )
     # Swagger UI and ReDoc from fastapi-offline's package files, not a CDN: /docs works offline
     app = FastAPIOffline(
+        redoc_url=None,  # our own /redoc (pages.py): the same files, and nothing from elsewhere
+        favicon_url="/favicon.ico",
         title="quadavoid",
         version=__version__,
         description=DESCRIPTION,
         openapi_tags=[
             {"name": "health", "description": "Status and limits."},
-            {"name": "scenarios", "description": "Scenario files (SPEC 5)."},
+            {"name": "scenarios", "description": "Scenario files."},
             {"name": "runs", "description": "Headless runs and their trajectories."},
             {"name": "session", "description": "The live session shown in the viewer."},
             {"name": "batches", "description": "Many runs or a parameter sweep as a background job."},

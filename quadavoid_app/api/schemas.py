@@ -5,7 +5,7 @@ client sends, ``XPublic`` for what it gets back. The scenario body is the
 scenario file's own model, :class:`~quadavoid_app.scenario_io.ScenarioFile`,
 so a file and a request are checked by the same rules. Bodies a client
 sends forbid unknown fields and non-finite numbers; responses allow extra
-fields (SPEC 5: more fields may be added).
+fields (more fields may be added).
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ class ScenarioSummaryPublic(_Response):
 
 
 class EventPublic(_Response):
-    """An event of SPEC 5; fields that do not apply are absent."""
+    """An event of the guidance; fields that do not apply are absent."""
 
     t: float = Field(description="Simulated time [s].")
     type: Literal["detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck"]
@@ -120,7 +120,7 @@ class EventPublic(_Response):
 
 
 class RunBase(_Response):
-    """The run result of SPEC 5."""
+    """The result of a run: outcome, times, clearance, events."""
 
     scenario: str
     outcome: Literal["arrived", "collided", "stuck", "timeout"]
@@ -183,7 +183,7 @@ class TrajectoryPublic(_Response):
     """A trajectory export (``format=json``); ``format=csv`` gives the same columns as CSV
     with a header row, then one ``dist_<id>`` column per obstacle."""
 
-    columns: list[str] = Field(description="SPEC 5 columns: t, x, y, z, vx, vy, vz, roll, pitch, yaw, "
+    columns: list[str] = Field(description="Columns: t, x, y, z, vx, vy, vz, roll, pitch, yaw, "
                                            "speed, yaw_rate, mode, obstacle, alpha, beta, e, "
                                            "clearance, and more.")
     units: list[str] = Field(description="Unit of each column (angles in degrees).")
@@ -250,6 +250,16 @@ class SessionPublic(_Response):
     epoch: int = Field(description="Bumped by load and reset only: the flight started afresh.")
     seq: int = Field(description="Increases with every snapshot; the larger is the newer.")
     warnings: list[str] = Field(description="Gain bounds of eqs. 30-32 the current gains break.")
+
+
+class SessionReplay(_Request):
+    """Replay a stored run in the live session, read-only (runs are deterministic)."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"run": "3f9a0c1b2d4e", "play": True}]})
+
+    run: str = Field(description="Run id from POST /api/runs.", min_length=1, max_length=64,
+                     pattern=r"^[0-9a-f]+$")
+    play: bool = Field(False, description="Start the replay right away.")
 
 
 class SessionLoad(_Request):

@@ -188,7 +188,12 @@ def paths_figure(items: Sequence[tuple[RunSpec, dict[str, Any], RunResult]]) -> 
         ax.set_aspect("equal", adjustable="datalim")
         clear = row.get("min_clearance")
         ctext = "-" if clear is None else f"{1000 * clear:.2f} mm"
-        ax.set_title(f"{_describe(run, row)}\n{res.outcome.value}, least clearance {ctext}", fontsize=8)
+        outcome = res.outcome.value
+        if outcome != "arrived" and len(traj):
+            # "timeout" alone hides a run that ended a few centimetres from T
+            left = math.hypot(float(traj.raw("x")[-1]) - sc.target[0], float(traj.raw("y")[-1]) - sc.target[1])
+            outcome += f" {left:.2f} m from T"
+        ax.set_title(f"{_describe(run, row)}\n{outcome}, least clearance {ctext}", fontsize=8)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.grid(True, lw=0.3)

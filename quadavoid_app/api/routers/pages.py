@@ -1,8 +1,12 @@
-"""The landing page at / and the plotting library it ships with (no network needed).
+"""The landing page at /, its favicon, the ReDoc page, and the plotting library the
+landing page ships with (no network needed).
 
 The page's own files come from ``static/`` (mounted at /static by the app);
 plotly.js comes from inside the plotly Python package, so nothing is
-vendored into this repository and the page works offline.
+vendored into this repository and the page works offline. ReDoc comes from
+fastapi-offline's package files; its page forbids images from elsewhere
+(ReDoc's bundle shows a logo from its makers' site), so /redoc reaches for
+nothing online either.
 """
 
 from __future__ import annotations
@@ -12,9 +16,15 @@ from functools import lru_cache
 from pathlib import Path
 
 from fastapi import APIRouter, Request
-from fastapi.responses import FileResponse, JSONResponse, Response
+from fastapi.openapi.docs import get_redoc_html
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 
 router = APIRouter(tags=["pages"], include_in_schema=False)
+
+OFFLINE_DOCS = "/static-offline-docs"
+"""Where fastapi-offline serves Swagger UI's and ReDoc's files."""
+_NOTHING_FROM_ELSEWHERE = ('<meta http-equiv="Content-Security-Policy" '
+                           "content=\"img-src 'self' data: blob:\">")
 
 
 @lru_cache(maxsize=1)
@@ -42,3 +52,21 @@ def plotly_bundle() -> Response:
         return JSONResponse({"detail": "plotly is not installed (pip install plotly)"}, status_code=404)
     return FileResponse(path, media_type="text/javascript",
                         headers={"Cache-Control": "public, max-age=86400"})
+
+
+@router.get("/favicon.ico")
+def favicon(request: Request) -> Response:
+    icon = request.app.state.static_dir / "favicon.ico"
+    if not icon.is_file():
+        return JSONResponse({"detail": "favicon.ico not found"}, status_code=404)
+    return FileResponse(icon, media_type="image/x-icon", headers={"Cache-Control": "public, max-age=86400"})
+
+
+@router.get("/redoc")
+def redoc(request: Request) -> HTMLResponse:
+    root = request.scope.get("root_path", "")
+    page = get_redoc_html(openapi_url=f"{root}/openapi.json", title=f"{request.app.title} - ReDoc",
+                          redoc_js_url=f"{root}{OFFLINE_DOCS}/redoc.standalone.js",
+                          redoc_favicon_url=f"{root}/favicon.ico", with_google_fonts=False)
+    html = page.body.decode().replace("<head>", "<head>\n" + _NOTHING_FROM_ELSEWHERE, 1)
+    return HTMLResponse(html)

@@ -33,8 +33,8 @@ _RUN_EXAMPLES = {
              status_code=status.HTTP_201_CREATED, summary="Run a scenario headless")
 def create_run(body: Annotated[RunCreate, Body(openapi_examples=_RUN_EXAMPLES)], response: Response,
                runner: RunnerDep, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
-    """Run to the end (arrival, collision, stuck or timeout) and return the run result of
-    SPEC 5 with the run's ``id``. The run is stored (the most recent few hundred are kept,
+    """Run to the end (arrival, collision, stuck or timeout) and return the run result
+    with the run's ``id``. The run is stored (the most recent few hundred are kept,
     across restarts)."""
     req = scenario_from_request(body.name, body.scenario, body.overrides, scenario_dir)
     stored = runner.run(req, prefix="scenario" if body.scenario is not None else "")
@@ -68,7 +68,7 @@ def read_run_scenario(run_id: RunId, store: StoreDep) -> dict[str, Any]:
 })
 def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
                         fmt: FormatQuery = "json", rate: RateQuery = None) -> Response:
-    """One row per sample with the columns of SPEC 5 (angles in degrees) and Dt to each
+    """One row per sample with the trajectory columns (angles in degrees) and Dt to each
     obstacle. ``rate`` replays the run at another sampling rate (runs are deterministic)."""
     run = store.get(run_id)
     traj, actual = runner.trajectory(run, rate)

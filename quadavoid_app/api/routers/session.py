@@ -17,7 +17,7 @@ from ...core import Scenario, check_name
 from ...errors import InvalidInput
 from ...export import every_nth
 from ...scenario_io import ScenarioFile, scenario_to_dict
-from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep
+from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
 from ..errors import ERROR_RESPONSES
 from ..schemas import (
     ControllerUpdate,
@@ -26,6 +26,7 @@ from ..schemas import (
     ObstacleUpdate,
     SessionLoad,
     SessionPublic,
+    SessionReplay,
     SessionStep,
     TargetUpdate,
     TimeScaleUpdate,
@@ -72,6 +73,21 @@ def load(body: SessionLoad, session: SessionDep, scenario_dir: ScenarioDirDep,
         state = session.load(req.scenario)
     except InvalidInput as exc:
         raise InvalidInput(f"{prefix}.{exc.field}" if prefix else exc.field, exc.message) from None
+    if body.play:
+        state = session.play()
+    return state.to_dict()
+
+
+@router.post("/replay", summary="Replay a stored run, read-only (the viewer's timeline scrubs it)", **_STATE)
+def replay(body: SessionReplay, session: SessionDep, store: StoreDep, limits: LimitsDep) -> dict[str, Any]:
+    """The run is flown again in the live session to its end at once (runs are deterministic),
+    and shown from its start; Play moves through it, edits are refused until a scenario is loaded."""
+    from ...scenario_io import scenario_from_dict
+
+    run = store.get(body.run)
+    sc = scenario_from_dict(run.scenario)
+    _check_live(sc, limits, "")
+    state = session.replay(sc, run.id)
     if body.play:
         state = session.play()
     return state.to_dict()

@@ -1,0 +1,65 @@
+"""``quadavoid run --animate``: a top-down animation of the flight, written with matplotlib."""
+
+from __future__ import annotations
+
+import pytest
+from conftest import SCENARIOS
+from PIL import Image
+from test_cli import run
+
+from quadavoid_app.animation import animate_run
+from quadavoid_app.core import simulate
+from quadavoid_app.errors import InvalidInput
+from quadavoid_app.scenario_io import load_scenario
+
+
+def test_run_writes_a_gif_of_the_flight(tmp_path):
+    out = tmp_path / "flight.gif"
+    p = run("run", "paper-single-left", "--set", "sim.duration=3", "--animate", str(out))
+    assert p.returncode == 0, p.stderr
+    assert f"animation: {out}" in p.stdout
+    with Image.open(out) as im:
+        assert im.format == "GIF"
+        assert im.n_frames == 31  # 3 s at 10 frames a second, both ends included
+        first = im.convert("RGB").copy()
+        im.seek(im.n_frames - 1)
+        last = im.convert("RGB").copy()
+    assert first.size == last.size and first.tobytes() != last.tobytes()  # it moves
+
+
+def test_cones_are_drawn_while_an_obstacle_is_detected(tmp_path):
+    sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    result = simulate(sc)
+    import numpy as np
+
+    frames = {}
+    for label, t in (("before", 1.0), ("during", 6.0)):
+        out = tmp_path / f"{label}.gif"
+        # one frame at time t: a trajectory cut at t
+        from dataclasses import replace
+
+        k = int(np.searchsorted(result.trajectory.t, t))
+        cut = replace(result, trajectory=replace(result.trajectory, samples=result.trajectory.samples[:k + 1],
+                                                 distances=result.trajectory.distances[:k + 1]))
+        animate_run(cut, sc, out, fps=1.0, speed=100.0)
+        with Image.open(out) as im:
+            im.seek(im.n_frames - 1)
+            frames[label] = np.asarray(im.convert("RGB"), dtype=int)
+    red = np.array([0xE1, 0x2D, 0x3C])
+    cyan = np.array([0x00, 0xBE, 0xFF])
+
+    def count(img, colour, tol=40):
+        return int((np.abs(img - colour).max(axis=2) < tol).sum())
+
+    assert count(frames["before"], cyan) == 0
+    assert count(frames["during"], cyan) > 20  # the tracked tangent line, thick
+    assert count(frames["during"], red) > count(frames["before"], red)  # the tracked cone
+
+
+def test_bad_animation_files_are_refused(tmp_path):
+    sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    result = simulate(sc)
+    with pytest.raises(InvalidInput, match="--animate"):
+        animate_run(result, sc, tmp_path / "flight.avi")
+    p = run("run", "paper-single-left", "--animate", str(tmp_path / "x.png"))
+    assert p.returncode == 2 and "--animate: must end in .gif or .mp4" in p.stderr
