@@ -161,3 +161,57 @@ def test_api_docs_render_offline(page, served):
     paths = [t.replace("\u200b", "") for t in page.locator(".opblock-summary-path").all_inner_texts()]
     assert "/api/runs" in paths and "/api/session/obstacles/{obstacle_id}" in paths
     assert not page.outside, page.outside
+
+
+def _nice(step: float) -> bool:
+    """1, 2, 2.5 or 5 times a power of ten."""
+    import math
+
+    e = math.floor(math.log10(step))
+    m = step / 10 ** e
+    return any(abs(m - n) < 1e-6 for n in (1.0, 2.0, 2.5, 5.0, 10.0))
+
+
+def test_figures_toolbar_ticks_and_replay(page, served):
+    server, session = served
+    page.goto(server.url + "/")
+    page.wait_for_selector('#scenarios tbody tr[data-name="paper-single-left"]')
+    page.click('#scenarios tbody tr[data-name="paper-single-left"] button.run')
+    page.wait_for_selector('body[data-state="ready"]', timeout=30_000)
+    run_id = page.text_content("#run-id")
+    # The toolbar shows on hover: it must not cover the figure's title.
+    for plot in PLOTS:
+        el = page.locator(f"#plot-{plot}")
+        el.scroll_into_view_if_needed()
+        el.hover()
+        page.wait_for_selector(f"#plot-{plot} .modebar", state="visible")
+        title = page.locator(f"#plot-{plot} .gtitle").bounding_box()
+        bar = page.locator(f"#plot-{plot} .modebar").bounding_box()
+        overlap = not (bar["x"] >= title["x"] + title["width"] or bar["x"] + bar["width"] <= title["x"]
+                       or bar["y"] >= title["y"] + title["height"] or bar["y"] + bar["height"] <= title["y"])
+        assert not overlap, plot
+    # The yaw axis has ticks of its own, at round numbers.
+    ticks = [float(t.replace("\u2212", "-")) for t in page.locator("#plot-attitude .y2tick text").all_text_contents()]
+    assert len(ticks) >= 3
+    steps = {round(b - a, 6) for a, b in zip(ticks, ticks[1:])}
+    assert len(steps) == 1 and _nice(steps.pop()), ticks
+    # Replay: the stored run, read-only, in the live session (the viewer's timeline scrubs it)
+    page.wait_for_selector(f'#recent tbody tr[data-id="{run_id}"] button.replay')
+    with page.expect_popup() as popup:
+        page.click(f'#recent tbody tr[data-id="{run_id}"] button.replay')
+    popup.value.close()
+    page.wait_for_function("document.getElementById('status').textContent.includes('replaying')")
+    st = session.state()
+    assert st.replay == run_id and st.read_only and st.scenario == "paper-single-left"
+    session.pause()
+    assert page.outside == [VIEWER_URL + "/"] or page.outside == [], page.outside  # only the viewer's tab
+    assert page.errors == [], page.errors
+
+
+def test_redoc_renders_offline(page, served):
+    server, _ = served
+    page.goto(server.url + "/redoc")
+    page.wait_for_selector("h1", timeout=30_000)
+    page.wait_for_function("document.body.innerText.includes('/api/session/replay')", timeout=30_000)
+    page.wait_for_timeout(1500)
+    assert not page.outside, page.outside
