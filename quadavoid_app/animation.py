@@ -71,8 +71,8 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
         raise InvalidInput("--animate", "must end in .gif or .mp4")
     if suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
         raise InvalidInput("--animate", "writing .mp4 needs ffmpeg on the PATH; write a .gif instead")
-    if not (math.isfinite(fps) and fps > 0 and math.isfinite(speed) and speed > 0):
-        raise InvalidInput("--animate", "fps and speed must be positive")
+    if not (math.isfinite(fps) and fps >= 1 and math.isfinite(speed) and speed > 0):
+        raise InvalidInput("--animate", "fps must be 1 or more and speed positive")
     traj = result.trajectory
     if len(traj) < 2:
         raise InvalidInput("--animate", "the run logged too few samples to animate")
@@ -130,7 +130,7 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
         k = min(int(np.searchsorted(t, times[frame], side="right")) - 1, len(t) - 1)
         k = max(k, 0)
         p = np.array([x[k], y[k]])
-        flown.set_segments(segs[:k])
+        flown.set_segments(list(segs[:k]))
         flown.set_color(seg_colours[:k])
         vehicle.set_data([p[0]], [p[1]])
         nose.set_data([p[0], p[0] + nose_len * math.cos(yaw[k])], [p[1], p[1] + nose_len * math.sin(yaw[k])])
@@ -144,7 +144,8 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
             psi = math.atan2(rel[1], rel[0])
             b = math.asin(R[j] / dt)
             length = math.sqrt(dt * dt - R[j] * R[j])
-            ends = [p + length * np.array([math.cos(psi + sg * b), math.sin(psi + sg * b)]) for sg in (1.0, -1.0)]
+            ends = [p + length * np.array([math.cos(psi + sg * b), math.sin(psi + sg * b)])
+                    for sg in (1.0, -1.0)]
             inside = abs(float(_wrap(yaw[k] - psi))) < b
             state = "tracked" if j == track else ("threat" if inside else "detected")
             polys.append(np.array([p, ends[0], ends[1]]))
@@ -165,8 +166,8 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
     anim = animation.FuncAnimation(fig, draw, frames=len(times), interval=1000.0 / fps, blit=False)
     out.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".gif":
-        writer: animation.AbstractMovieWriter = animation.PillowWriter(fps=fps)
+        writer: animation.AbstractMovieWriter = animation.PillowWriter(fps=round(fps))
     else:
-        writer = animation.FFMpegWriter(fps=fps, bitrate=1800)
+        writer = animation.FFMpegWriter(fps=round(fps), bitrate=1800)
     anim.save(str(out), writer=writer, dpi=dpi)
     return out

@@ -124,8 +124,8 @@ def _closest_obstacle(result: Any, scenario: Any) -> str | None:
 
 def _summary(result: Any, scenario: Any, overrides: dict[str, Any] | None = None) -> str:
     d = result.to_dict()
-    head = f"{result.scenario}: {d['outcome']}" + (
-        f" at t = {d['arrival_time']:.2f} s" if d["arrival_time"] is not None else f" at t = {d['end_time']:.2f} s")
+    when = d["arrival_time"] if d["arrival_time"] is not None else d["end_time"]
+    head = f"{result.scenario}: {d['outcome']} at t = {when:.2f} s"
     if d["outcome"] != "arrived":
         left = distance_to_target(result, scenario)
         if left is not None:

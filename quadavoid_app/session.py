@@ -743,7 +743,8 @@ class LiveSession:
                 controller = replace(sc.controller, **changes)
             except TypeError as exc:
                 raise InvalidInput("controller", str(exc)) from None
-            return self._edit(replace(sc, controller=controller), group="controller:" + ",".join(sorted(changes)))
+            group = "controller:" + ",".join(sorted(changes))
+            return self._edit(replace(sc, controller=controller), group=group)
 
     # --- running ------------------------------------------------------------------
 

@@ -191,9 +191,10 @@ def test_figures_toolbar_ticks_and_replay(page, served):
                        or bar["y"] >= title["y"] + title["height"] or bar["y"] + bar["height"] <= title["y"])
         assert not overlap, plot
     # The yaw axis has ticks of its own, at round numbers.
-    ticks = [float(t.replace("\u2212", "-")) for t in page.locator("#plot-attitude .y2tick text").all_text_contents()]
+    labels = page.locator("#plot-attitude .y2tick text").all_text_contents()
+    ticks = [float(t.replace("\u2212", "-")) for t in labels]
     assert len(ticks) >= 3
-    steps = {round(b - a, 6) for a, b in zip(ticks, ticks[1:])}
+    steps = {round(b - a, 6) for a, b in zip(ticks, ticks[1:], strict=False)}
     assert len(steps) == 1 and _nice(steps.pop()), ticks
     # Replay: the stored run, read-only, in the live session (the viewer's timeline scrubs it)
     page.wait_for_selector(f'#recent tbody tr[data-id="{run_id}"] button.replay')

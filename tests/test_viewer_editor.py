@@ -5,7 +5,6 @@ entries)."""
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -196,8 +195,8 @@ def test_camera_presets_and_framing_on_load(multi, scenario_dir):
         assert viewer.wait_drawn()
         lo, hi = scene_bounds(session.state())
         assert hi[0] >= 60.0
-        assert np.allclose(client.camera.look_at, camera_pose(session.state(), "Frame all", fov=client.camera.fov,
-                                                              aspect=1280 / 800)[1], atol=1e-6)
+        _, look = camera_pose(session.state(), "Frame all", fov=client.camera.fov, aspect=1280 / 800)
+        assert np.allclose(client.camera.look_at, look, atol=1e-6)
     finally:
         browser.close()
 
@@ -246,7 +245,8 @@ def test_handles_only_on_the_selected_object_and_click_to_select(multi):
     # empty ground deselects
     _click(session, viewer, *_down_at(-30.0, -30.0))
     assert viewer.panel.selected.value == NOTHING
-    assert not any(_handles_shown(n.gizmo) for n in scene.obstacles.values()) and not _handles_shown(scene.target)
+    assert not any(_handles_shown(n.gizmo) for n in scene.obstacles.values())
+    assert not _handles_shown(scene.target)
 
 
 def test_click_places_an_obstacle_or_the_target(multi):
@@ -311,7 +311,8 @@ def test_readouts_agree_with_the_scene_after_a_paused_drag(multi):
     assert focus is not None
     ob = st.obstacle(focus)
     p = np.array(st.position)
-    away = np.array(ob.position) + 2.2 * (np.array(ob.position) - p) / np.linalg.norm(np.array(ob.position) - p)
+    centre = np.array(ob.position)
+    away = centre + 2.2 * (centre - p) / np.linalg.norm(centre - p)
     session.set_obstacle(focus, position=tuple(away))
     assert viewer.wait_drawn()
     st = session.state()

@@ -114,7 +114,8 @@ def test_cone_and_tangents_are_the_guidance_numbers(single):
     for seg, sign in zip(pts, (1.0, -1.0), strict=True):
         angle = ob.bearing + sign * ob.beta
         assert np.allclose(seg[0, :2], p[:2], atol=1e-4)
-        assert np.allclose(seg[1, :2], (p + L * np.array([math.cos(angle), math.sin(angle), 0.0]))[:2], atol=1e-4)
+        end = p + L * np.array([math.cos(angle), math.sin(angle), 0.0])
+        assert np.allclose(seg[1, :2], end[:2], atol=1e-4)
         # drawn just above the translucent cone, so that the cone does not wash the colour out
         assert np.all(seg[:, 2] > nodes.cone.position[2] + 0.01) and np.all(seg[:, 2] < p[2] + 0.1)
     assert np.all(viewer.scene.tangents.colors == STATE_COLORS["threat"])

@@ -31,7 +31,8 @@ controller on 6-DOF quadcopter dynamics.
 
 - **scenarios**: the files of the scenarios folder; PUT validates and saves atomically.
 - **runs**: headless runs (not the live session). `POST /api/runs` with `{"name": ...}`
-  or `{"scenario": {...}}` returns the run result (outcome, times, clearance, events) plus an `id`; the run is stored.
+  or `{"scenario": {...}}` returns the run result (outcome, times, clearance, events) plus
+  an `id`; the run is stored.
 - **session**: the live session the 3D viewer shows; edits appear there at its next frame.
 - **trajectories** (`/api/runs/{id}/trajectory`, `/api/session/trajectory`):
   `?format=csv` is a header row and one row per sample; `?format=json` is

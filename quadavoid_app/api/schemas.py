@@ -255,7 +255,8 @@ class SessionPublic(_Response):
 class SessionReplay(_Request):
     """Replay a stored run in the live session, read-only (runs are deterministic)."""
 
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"run": "3f9a0c1b2d4e", "play": True}]})
+    model_config = ConfigDict(extra="forbid",
+                              json_schema_extra={"examples": [{"run": "3f9a0c1b2d4e", "play": True}]})
 
     run: str = Field(description="Run id from POST /api/runs.", min_length=1, max_length=64,
                      pattern=r"^[0-9a-f]+$")

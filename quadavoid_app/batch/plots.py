@@ -191,7 +191,8 @@ def paths_figure(items: Sequence[tuple[RunSpec, dict[str, Any], RunResult]]) -> 
         outcome = res.outcome.value
         if outcome != "arrived" and len(traj):
             # "timeout" alone hides a run that ended a few centimetres from T
-            left = math.hypot(float(traj.raw("x")[-1]) - sc.target[0], float(traj.raw("y")[-1]) - sc.target[1])
+            left = math.hypot(float(traj.raw("x")[-1]) - sc.target[0],
+                              float(traj.raw("y")[-1]) - sc.target[1])
             outcome += f" {left:.2f} m from T"
         ax.set_title(f"{_describe(run, row)}\n{outcome}, least clearance {ctext}", fontsize=8)
         ax.set_xlabel("x [m]")

@@ -17,6 +17,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import viser
@@ -186,7 +187,7 @@ class Viewer:
         assert self.server is not None
         message = (f"The flight {ENDINGS.get(state.outcome, state.outcome)} at t = {state.t:.2f} s. "
                    "Play flies it again from the start.")
-        color = "green" if state.outcome == "arrived" else "red"
+        color: Literal["green", "red"] = "green" if state.outcome == "arrived" else "red"
         for client in self.server.get_clients().values():
             try:
                 client.add_notification("Flight ended", message, auto_close_seconds=10.0, color=color)

@@ -335,7 +335,7 @@ class ControlPanel:
         with self._syncing():
             self._sync_selected(state, force=True)
             if self.title.value != self._session.scenario.title:
-                self.title.value = self._session.scenario.title
+                self.title.value = self._session.scenario.title  # type: ignore[misc]  # viser types the generic handle's value read-only
         self._version = None
 
     def _load_picked(self, event: viser.GuiEvent) -> None:
@@ -608,7 +608,8 @@ class ControlPanel:
         if state.replay is not None:
             lines.append(f"Replay of run **{state.replay}** (read-only: load a scenario to edit)\n")
         if state.cursor is not None:
-            lines.append(f"Showing t = {state.t:.2f} s of {state.live_t:.2f} s: Play returns to the present\n")
+            lines.append(f"Showing t = {state.t:.2f} s of {state.live_t:.2f} s: "
+                         "Play returns to the present\n")
         elif state.outcome and not state.playing:
             lines.append(f"**The flight {ENDINGS.get(state.outcome, state.outcome)}** at "
                          f"t = {state.t:.2f} s: Play flies it again from the start\n")

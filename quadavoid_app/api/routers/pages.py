@@ -68,5 +68,5 @@ def redoc(request: Request) -> HTMLResponse:
     page = get_redoc_html(openapi_url=f"{root}/openapi.json", title=f"{request.app.title} - ReDoc",
                           redoc_js_url=f"{root}{OFFLINE_DOCS}/redoc.standalone.js",
                           redoc_favicon_url=f"{root}/favicon.ico", with_google_fonts=False)
-    html = page.body.decode().replace("<head>", "<head>\n" + _NOTHING_FROM_ELSEWHERE, 1)
+    html = bytes(page.body).decode().replace("<head>", "<head>\n" + _NOTHING_FROM_ELSEWHERE, 1)
     return HTMLResponse(html)
