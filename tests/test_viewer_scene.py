@@ -368,9 +368,12 @@ def test_save_and_picker(single, scenario_dir):
     save_scenario(replace(other, name="from-api"), scenario_dir)
     panel.request_scan()
     assert viewer.wait_drawn()
-    _wait(lambda: "from-api" in panel.picker.options and "edited-one" in panel.picker.options)
+    _wait(lambda: {"from-api", "edited-one"} <= set(panel._names.values()))
+    # The picker shows each file's title beside its name.
+    label = panel.label_of("from-api")
+    assert label.startswith(f"from-api · {other.title[:20]}") and label in panel.picker.options
     # Picking one loads it.
-    panel.picker.value = "paper-multi-18-24"
+    panel.picker.value = panel.label_of("paper-multi-18-24")
     assert session.scenario.name == "paper-multi-18-24"
     assert viewer.wait_drawn()
     assert set(viewer.scene.obstacles) == {"O1", "O2", "O3"}
@@ -423,3 +426,25 @@ def test_reload_file_drops_the_edits(single):
     _click(viewer.panel.reload_button)
     assert session.scenario.obstacle("O1").position == (8.0, 15.0, 10.0)
     assert session.state().t == 0.0
+
+
+def test_save_rounds_to_millimetres_and_tells_the_count(single, scenario_dir):
+    session, viewer = single
+    panel = viewer.panel
+    assert viewer.wait_drawn()
+    title = session.scenario.title
+    session.set_obstacle("O1", position=(7.123456789, 15.000049, 10.0), radius=1.23456)
+    session.add_obstacle((14.98765432, 20.0000001, 10.0), 1.0)
+    panel.save_name.value = "four-things"
+    _click(panel.save_button)
+    saved = json.loads((scenario_dir / "four-things.json").read_text())
+    assert saved["obstacles"][0]["position"] == [7.123, 15.0, 10.0]
+    assert saved["obstacles"][0]["radius"] == 1.235
+    assert saved["obstacles"][1]["position"] == [14.988, 20.0, 10.0]
+    # the shipped title counted one obstacle: the saved file says it has two
+    assert saved["title"] == f"{title} (edited: 2 obstacles)"
+    # a title the user typed is saved as typed
+    panel.title.value = "two obstacles"
+    panel.save_name.value = "two-things"
+    _click(panel.save_button)
+    assert json.loads((scenario_dir / "two-things.json").read_text())["title"] == "two obstacles"

@@ -21,7 +21,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from ..core import Trajectory, gain_bounds
+from ..core import Scenario, Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import trajectory_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
@@ -37,6 +37,8 @@ NOTHING = "(none)"
 CLICK_MODES = {"selects": None, "adds an obstacle": "obstacle", "moves the target": "target"}
 """What a click in the flight plane does, by the label of the choice."""
 _EVENTS_SHOWN = 8
+_TITLE_CHARS = 48
+"""Longest title shown in the picker."""
 _CONFIRM_S = 6.0
 """How long the "fly on from here" button waits for its confirmation [s]."""
 ENDINGS = {
@@ -87,6 +89,22 @@ def _clean(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _picker_label(name: str, title: str) -> str:
+    if not title:
+        return name
+    short = title if len(title) <= _TITLE_CHARS else title[:_TITLE_CHARS - 1] + "…"
+    return f"{name} · {short}"
+
+
+def rounded(sc: Scenario) -> Scenario:
+    """The scenario with positions and radii rounded to the millimetre (as saved)."""
+    def mm(v: tuple[float, ...]) -> tuple[float, ...]:
+        return tuple(round(float(c), 3) for c in v)
+
+    obstacles = tuple(replace(o, position=mm(o.position), radius=round(float(o.radius), 3)) for o in sc.obstacles)
+    return replace(sc, start=mm(sc.start), target=mm(sc.target), obstacles=obstacles)  # type: ignore[arg-type]
+
+
 class ControlPanel:
     """The GUI of one viser server, driving one live session.
 
@@ -113,6 +131,10 @@ class ControlPanel:
         self.last_download: tuple[str, bytes] | None = None
         """Filename and content of the last CSV handed out (also kept when no browser asked)."""
         self.last_saved: Path | None = None
+        self._names: dict[str, str] = {}
+        """Picker label -> scenario name."""
+        self._entries: dict[str, dict[str, Any]] = {}
+        """The scenarios folder's listing by name, as last read."""
         self._build()
 
     # --- building -----------------------------------------------------------------
@@ -265,10 +287,18 @@ class ControlPanel:
 
     # --- callbacks (any thread) ---------------------------------------------------
 
+    def picked_name(self) -> str:
+        """The scenario name of the picker's choice (the picker shows "name · title")."""
+        return self._names.get(self.picker.value, self.picker.value)
+
+    def label_of(self, name: str) -> str:
+        """The picker's label of scenario ``name``."""
+        return next((label for label, n in self._names.items() if n == name), name)
+
     def _on_pick(self, event: viser.GuiEvent) -> None:
         if self._ours():
             return
-        if self.picker.value != self._session.scenario.name:
+        if self.picked_name() != self._session.scenario.name:
             self._load_picked(event)
 
     def _on_reload(self, event: viser.GuiEvent) -> None:
@@ -339,7 +369,7 @@ class ControlPanel:
         self._version = None
 
     def _load_picked(self, event: viser.GuiEvent) -> None:
-        name = self.picker.value
+        name = self.picked_name()
         try:
             self._session.load(load_named_scenario(name, self._dir))
             self.report(f"Loaded {name}")
@@ -350,7 +380,13 @@ class ControlPanel:
     def _on_save(self, event: viser.GuiEvent) -> None:
         name = self.save_name.value.strip()
         try:
-            sc = replace(self._session.scenario, name=name)
+            sc = self._session.scenario
+            title = sc.title
+            source = self._entries.get(sc.name)
+            if source is not None and title == source["title"] and len(sc.obstacles) != source["obstacles"]:
+                # the file's title counted its obstacles: say that this one differs
+                title = f"{title} (edited: {len(sc.obstacles)} obstacles)"
+            sc = rounded(replace(sc, name=name, title=title))
             self.last_saved = save_scenario(sc, self._dir)
             self.report(f"Saved {self.last_saved.name}")
             self.request_scan()
@@ -472,16 +508,19 @@ class ControlPanel:
         """Re-read the scenarios folder into the picker."""
         self._scan_requested = False
         try:
-            names = [e["name"] for e in list_scenarios(self._dir) if "error" not in e]
+            entries = {e["name"]: e for e in list_scenarios(self._dir) if "error" not in e}
         except OSError:
-            names = []
-        current = self._session.scenario.name
-        if current not in names:
-            names.append(current)
-        names = sorted(names)
+            entries = {}
+        self._entries = entries
+        sc = self._session.scenario
+        titles = {name: e["title"] for name, e in entries.items()}
+        titles.setdefault(sc.name, sc.title)
+        names = {_picker_label(name, titles[name]): name for name in sorted(titles)}
+        self._names = names
+        current = self.label_of(sc.name)
         with self._syncing():
             if tuple(names) != tuple(self.picker.options):
-                self.picker.options = names
+                self.picker.options = tuple(names)
             if self.picker.value != current:
                 self.picker.value = current  # type: ignore[misc]  # viser types the generic handle's value read-only
 
@@ -642,7 +681,7 @@ class ControlPanel:
         n = len(state.events)
         shown = state.events[-_EVENTS_SHOWN:]
         head = f"Events ({n}):" if n <= _EVENTS_SHOWN else \
-            f"Events: the last {len(shown)} of {n} (all of them in the CSV download and the API):"
+            f"Events: the last {len(shown)} of {n} (all of them in GET /api/session):"
         out = [head]
         for ev in shown:
             bits = [f"{ev.t:.2f} s {ev.type}"]

@@ -168,7 +168,7 @@ def camera_pose(state: SessionState, preset: str, fov: float = math.radians(50.0
     tan = math.tan(0.5 * fov)
     free = 0.65 * max(aspect, 0.3)
     need = max(float(half[1]), float(half[0]) / free, 2.0)
-    dist = 1.08 * need / tan + float(half[2])
+    dist = 1.2 * need / tan + float(half[2])
     centre[0] += 0.175 * 2.0 * dist * tan * max(aspect, 0.3)
     if preset == "Top-down":
         eye = centre + (0.0, -1e-3 * dist, dist)  # a hair south of straight down: +y is up the screen
