@@ -340,8 +340,7 @@ def test_a_refused_entry_reverts_at_once(multi):
     assert viewer.wait_drawn()
     panel = viewer.panel
     panel.selected.value = TARGET
-    assert viewer.wait_drawn()
-    assert tuple(panel.edit_xy.value) == session.scenario.target[:2]
+    _wait(lambda: tuple(panel.edit_xy.value) == session.scenario.target[:2], what="the target's fields")
     before = tuple(panel.edit_xy.value)
     o1 = session.scenario.obstacle("O1").position
     panel.edit_xy.value = (o1[0], o1[1])  # inside O1's boundary sphere: refused

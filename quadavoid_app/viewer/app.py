@@ -84,7 +84,7 @@ class Viewer:
         self._drawn_key: tuple[int, float, bool] = (-1, -math.inf, False)
         """(version, t, scrubbed) of the state the panel last showed."""
         self._panel_frames = 0
-        self._panel_requested = False
+        self._panel_requested = 0
 
     @property
     def port(self) -> int:
@@ -241,12 +241,13 @@ class Viewer:
         version, t, scrubbed = st.version, st.t, st.cursor is not None
         with self._drawn:
             n0 = self._panel_frames
-        self._panel_requested = True
+        self._panel_requested = 2  # two panel frames now, see shown()
         self._wake.set()
 
         def shown() -> bool:
             v, dt, ds = self._drawn_key
-            if self._panel_frames <= n0 or v < version:
+            # two frames: the first may have begun before this call
+            if self._panel_frames < n0 + 2 or v < version:
                 return False
             if v > version:
                 return True
@@ -274,8 +275,10 @@ class Viewer:
                 state = self._latest
             if state is None:
                 continue
-            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or self._panel_requested
-            self._panel_requested = False
+            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or self._panel_requested > 0
+            if panel and self._panel_requested > 0:
+                self._panel_requested -= 1
+                self._wake.set()
             if state is drawn and not panel:
                 continue
             try:
