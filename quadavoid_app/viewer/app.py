@@ -275,7 +275,8 @@ class Viewer:
                 state = self._latest
             if state is None:
                 continue
-            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or self._panel_requested > 0
+            requested = self._panel_requested > 0
+            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or requested
             if panel and self._panel_requested > 0:
                 self._panel_requested -= 1
                 self._wake.set()
