@@ -101,7 +101,7 @@ def rounded(sc: Scenario) -> Scenario:
     def mm(v: tuple[float, ...]) -> tuple[float, ...]:
         return tuple(round(float(c), 3) for c in v)
 
-    obstacles = tuple(replace(o, position=mm(o.position), radius=round(float(o.radius), 3))
+    obstacles = tuple(replace(o, position=mm(o.position), radius=round(float(o.radius), 3))  # type: ignore[arg-type]
                       for o in sc.obstacles)
     return replace(sc, start=mm(sc.start), target=mm(sc.target), obstacles=obstacles)  # type: ignore[arg-type]
 
