@@ -156,7 +156,8 @@ class SessionState:
     title: str = ""
     """The scenario's title."""
     cursor: float | None = None
-    """The scrubbed time shown [s], or None: the present."""
+    """The scrubbed time asked for [s], or None: the present. ``t`` is then the time of
+    the frame shown, the latest at or before it (frames are 1/FRAME_RATE apart)."""
     live_t: float = 0.0
     """The present: simulated time of the flight, whatever is shown [s]."""
     history_start: float = 0.0
@@ -383,7 +384,7 @@ class LiveSession:
             rotor_speeds=(float(cf[L.CF_W1]), float(cf[L.CF_W2]), float(cf[L.CF_W3]),
                           float(cf[L.CF_W4])),
             warnings=self._warnings, title=sc.title,
-            cursor=None if self._cursor is None else t, live_t=self._fleet.time(0),
+            cursor=self._cursor, live_t=self._fleet.time(0),
             history_start=frames[0].t if frames else 0.0, replay=self._replay,
             can_undo=bool(self._undo) and self._replay is None,
             can_redo=bool(self._redo) and self._replay is None,

@@ -63,3 +63,29 @@ def test_bad_animation_files_are_refused(tmp_path):
         animate_run(result, sc, tmp_path / "flight.avi")
     p = run("run", "paper-single-left", "--animate", str(tmp_path / "x.png"))
     assert p.returncode == 2 and "--animate: must end in .gif or .mp4" in p.stderr
+
+
+def test_worst_paths_say_how_far_from_t_a_run_ended():
+    from dataclasses import replace
+
+    from quadavoid_app.batch.plots import paths_figure
+    from quadavoid_app.batch.spec import RunSpec
+
+    sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    short = replace(sc, sim=replace(sc.sim, duration=12.0))  # out of time on the way
+    result = simulate(short)
+    assert result.outcome.value == "timeout"
+    fig = paths_figure([(RunSpec(index=0, scenario=short, base=sc.name), result.to_dict(), result)])
+    title = fig.axes[0].get_title()
+    x, y = result.trajectory.raw("x")[-1], result.trajectory.raw("y")[-1]
+    left = ((x - sc.target[0]) ** 2 + (y - sc.target[1]) ** 2) ** 0.5
+    assert f"timeout {left:.2f} m from T" in title
+
+
+def test_serve_replay_of_an_unknown_run_is_one_clear_line(tmp_path):
+    from conftest import free_port
+
+    p = run("serve", "--replay", "0123456789ab", "--data", str(tmp_path / "data"),
+            "--port", str(free_port()), "--viser-port", str(free_port()))
+    assert p.returncode == 2
+    assert "run '0123456789ab' not found" in p.stderr and "Traceback" not in p.stderr

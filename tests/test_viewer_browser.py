@@ -173,10 +173,11 @@ def test_timeline_slider_and_camera_preset_in_the_browser(browser, live_viewer, 
               what="the session to show the scrubbed time")
         assert viewer.wait_drawn()
         assert np.allclose(viewer.scene.vehicle.position, session.state().position)
-        for _ in range(10):
+        for _ in range(5):  # a frame (0.1 s) a press
             page.keyboard.press("ArrowRight")
-        _wait(lambda: session.state().cursor is not None and 0.05 < session.state().t < 1.0,
-              what="the arrow keys to scrub forward")
+            time.sleep(0.2)
+        _wait(lambda: session.state().cursor == pytest.approx(0.5), what="the arrow keys to scrub forward")
+        assert session.state().t == pytest.approx(0.5)
         # A camera preset: the browser reports its camera straight above the scene.
         page.get_by_role("button", name="Top-down").click()
 

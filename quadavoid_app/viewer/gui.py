@@ -25,7 +25,7 @@ from ..core import Scenario, Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import trajectory_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
-from ..session import LiveSession, SessionState
+from ..session import FRAME_RATE, LiveSession, SessionState
 from .scene import CAMERA_PRESETS, LAYERS
 
 __all__ = ["ControlPanel", "TARGET", "NOTHING", "CLICK_MODES"]
@@ -159,7 +159,7 @@ class ControlPanel:
         with gui.add_folder("Run"):
             self.run_buttons = gui.add_button_group("Run", ("Play", "Pause", "Step", "Reset"))
             self.timeline = gui.add_slider(
-                "Time [s]", 0.0, 0.1, 0.01, 0.0,
+                "Time [s]", 0.0, 0.1, 1.0 / FRAME_RATE, 0.0,
                 hint="Scrub the flown history (it pauses); Play goes back to the present")
             self.branch_button = gui.add_button(
                 "Fly on from here", disabled=True,
@@ -554,7 +554,8 @@ class ControlPanel:
             self.timeline.min = lo
         if self.timeline.max != hi:
             self.timeline.max = hi
-        shown = min(max(round(state.t, 2), lo), hi)
+        # the time asked for while scrubbed (not the frame's, which would fight the slider)
+        shown = min(max(round(state.cursor if state.cursor is not None else state.t, 2), lo), hi)
         if abs(self.timeline.value - shown) > 0.005:
             self.timeline.value = shown  # type: ignore[misc]  # viser types the generic handle's value read-only
         scrubbed = state.cursor is not None and not state.read_only
