@@ -18,7 +18,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -82,8 +82,68 @@ class TargetModel(_Strict):
 
 class ObstacleModel(_Strict):
     id: str = Field(description="Unique id.", examples=["O1"])
-    position: Vec3 = Field(description="Centre [m].")
-    radius: Num = Field(description="R_ob [m].")
+    shape: Literal["sphere", "cylinder", "mesh"] = Field(
+        "sphere", description="sphere (default), vertical cylinder, or mesh.")
+    position: Vec3 = Field(description="Sphere: centre; cylinder: centre of its base; "
+                                       "mesh: where its origin sits [m].")
+    radius: Num | None = Field(None, description="R_ob [m] (sphere, cylinder).")
+    base_z: Num | None = Field(None, description="Cylinder: altitude of its base [m] "
+                                                 "(position's z; either may be given).")
+    height: Num | None = Field(None, description="Cylinder: height [m].")
+    mesh: str | None = Field(None, description="Mesh: file relative to the scenarios folder, "
+                                               "STL, OBJ, PLY or GLB.", examples=["meshes/block.stl"])
+    yaw_deg: Num | None = Field(None, description="Mesh: rotation about +z [deg].")
+    scale: Num | None = Field(None, description="Mesh: uniform scale.")
+
+
+_SHAPE_FIELDS = {
+    "sphere": {"radius"},
+    "cylinder": {"radius", "base_z", "height"},
+    "mesh": {"mesh", "yaw_deg", "scale"},
+}
+_REQUIRED = {"sphere": ("radius",), "cylinder": ("radius", "height"), "mesh": ("mesh",)}
+
+
+def _obstacle(o: ObstacleModel, where: str, directory: Path | None) -> Obstacle:
+    """One file obstacle as a core value; a mesh is covered by :mod:`.shapes`."""
+    given = {k for k in ("radius", "base_z", "height", "mesh", "yaw_deg", "scale")
+             if getattr(o, k) is not None}
+    for k in sorted(given - _SHAPE_FIELDS[o.shape]):
+        raise InvalidInput(f"{where}.{k}", f"is not a field of a {o.shape}")
+    for k in _REQUIRED[o.shape]:
+        if getattr(o, k) is None:
+            raise InvalidInput(f"{where}.{k}", f"is required for a {o.shape}")
+    x, y, z = (float(c) for c in o.position)
+    if o.shape == "mesh":
+        from .shapes import mesh_covering  # trimesh and shapely only when a mesh is used
+
+        assert o.mesh is not None
+        cover = mesh_covering(o.mesh, directory or default_scenario_dir(), f"{where}.mesh")
+        scale = 1.0 if o.scale is None else o.scale
+        return Obstacle(o.id, (x, y, z), scale * max(c.radius for c in cover.columns), shape="mesh",
+                        mesh=o.mesh, yaw=math.radians(o.yaw_deg or 0.0), scale=scale,
+                        columns=cover.columns)
+    assert o.radius is not None
+    if o.shape == "cylinder":
+        if o.base_z is not None and o.base_z != z:
+            raise InvalidInput(f"{where}.base_z", "must equal position's z (the base), or be left out")
+        assert o.height is not None
+        return Obstacle(o.id, (x, y, z), o.radius, shape="cylinder", height=o.height)
+    return Obstacle(o.id, (x, y, z), o.radius)
+
+
+def _obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
+    out: dict[str, Any] = {"id": o.id}
+    if o.shape != "sphere":
+        out["shape"] = o.shape
+    out["position"] = list(o.position)
+    if o.shape == "mesh":
+        out.update(mesh=o.mesh, yaw_deg=_deg(o.yaw), scale=o.scale)
+    else:
+        out["radius"] = o.radius
+    if o.shape == "cylinder":
+        out.update(base_z=o.base_z, height=o.height)
+    return out
 
 
 class ControllerModel(_Strict):
@@ -204,8 +264,9 @@ def _params_to_section(params: Any, model: type[BaseModel]) -> dict[str, Any]:
     return out
 
 
-def model_to_scenario(m: ScenarioFile) -> Scenario:
-    """Convert a parsed file model to a validated Scenario (degrees -> radians)."""
+def model_to_scenario(m: ScenarioFile, directory: Path | None = None) -> Scenario:
+    """Convert a parsed file model to a validated Scenario (degrees -> radians);
+    mesh files resolve inside ``directory`` (default: the scenarios folder)."""
     controller = _section_to_params(m.controller, ControllerParams)
     vehicle = _section_to_params(m.vehicle, VehicleParams)
     inner = _section_to_params(m.inner, InnerLoopGains)
@@ -218,16 +279,16 @@ def model_to_scenario(m: ScenarioFile) -> Scenario:
         start_speed=m.start.speed,
         start_heading=None if heading is None else math.radians(heading),
         target=tuple(float(x) for x in m.target.position),  # type: ignore[arg-type]
-        obstacles=tuple(Obstacle(o.id, tuple(float(x) for x in o.position), o.radius)  # type: ignore[arg-type]
-                        for o in m.obstacles),
+        obstacles=tuple(_obstacle(o, f"obstacles[{k}]", directory) for k, o in enumerate(m.obstacles)),
         controller=controller, vehicle=vehicle, inner=inner, sim=sim,
     )
     return validate(sc)
 
 
-def scenario_from_dict(data: Any) -> Scenario:
-    """A validated Scenario from a file's JSON object, or InvalidInput naming the field."""
-    return model_to_scenario(parse_file_model(data))
+def scenario_from_dict(data: Any, directory: Path | None = None) -> Scenario:
+    """A validated Scenario from a file's JSON object, or InvalidInput naming the field;
+    mesh files resolve inside ``directory`` (default: the scenarios folder)."""
+    return model_to_scenario(parse_file_model(data), directory)
 
 
 def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
@@ -240,8 +301,7 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
         "title": sc.title,
         "start": start,
         "target": {"position": list(sc.target)},
-        "obstacles": [{"id": o.id, "position": list(o.position), "radius": o.radius}
-                      for o in sc.obstacles],
+        "obstacles": [_obstacle_to_dict(o) for o in sc.obstacles],
         "controller": _params_to_section(sc.controller, ControllerModel),
         "vehicle": _params_to_section(sc.vehicle, VehicleModel),
         "inner": _params_to_section(sc.inner, InnerModel),
@@ -345,7 +405,7 @@ def load_scenario(name_or_path: str, directory: Path | None = None) -> Scenario:
     if p.suffix == ".json" or os.sep in name_or_path or p.exists():
         if not p.is_file():
             raise NotFound("scenario file", name_or_path)
-        return scenario_from_dict(read_json_file(p))
+        return scenario_from_dict(read_json_file(p), p.parent)
     return load_named_scenario(name_or_path, directory)
 
 
@@ -355,7 +415,7 @@ def load_named_scenario(name: str, directory: Path | None = None) -> Scenario:
     path = scenario_path(name, directory or default_scenario_dir())
     if not path.is_file():
         raise NotFound("scenario", name)
-    return scenario_from_dict(read_json_file(path))
+    return scenario_from_dict(read_json_file(path), path.parent)
 
 
 def iter_scenario_files(directory: Path) -> Iterator[Path]:
@@ -370,7 +430,7 @@ def list_scenarios(directory: Path | None = None) -> list[dict[str, Any]]:
     out = []
     for path in iter_scenario_files(directory):
         try:
-            sc = scenario_from_dict(read_json_file(path))
+            sc = scenario_from_dict(read_json_file(path), directory)
             if sc.name != path.stem:
                 raise InvalidInput("name", f"is {sc.name!r} but the file is {path.name}")
             out.append({"name": sc.name, "title": sc.title, "obstacles": len(sc.obstacles)})

@@ -24,7 +24,7 @@ import numpy as np
 
 from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
-from .core.simulate import Event
+from .core.simulate import Event, n_rows
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
 
@@ -59,7 +59,12 @@ class ObstacleView:
     group: int
     """Index of its merged-cone group, -1 when not detected."""
     colliding: bool
-    """The vehicle is inside its boundary sphere."""
+    """The vehicle is inside its boundary (measured in 3D)."""
+    shape: str = "sphere"
+    """sphere, cylinder or mesh."""
+    sections: tuple[tuple[float, float, float], ...] = ()
+    """The circles (x, y, radius) [m] the guidance sees of it at the vehicle's
+    altitude: its section by that plane; none when the plane misses it."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -67,7 +72,8 @@ class ObstacleView:
             "boundary_radius": self.boundary_radius, "distance": _num(self.distance),
             "bearing_deg": _deg(self.bearing), "alpha_deg": _deg(self.alpha),
             "beta_deg": _deg(self.beta), "state": self.state, "group": self.group,
-            "colliding": self.colliding,
+            "colliding": self.colliding, "shape": self.shape,
+            "sections": [list(c) for c in self.sections],
         }
 
 
@@ -210,7 +216,8 @@ class LiveSession:
         self._fleet = Fleet(
             [scenario], halt=False, log=True,
             log_capacity=max(4, 2 * scenario.sim.control_every // scenario.sim.log_every + 2),
-            event_capacity=64, max_obstacles=self._max_obstacles,
+            event_capacity=64,
+            max_obstacles=self._max_obstacles + n_rows(scenario) - len(scenario.obstacles),
         )
         self._fleet.observe()
         self._warnings = gain_bounds(scenario.controller, scenario.vehicle).warnings
@@ -250,8 +257,11 @@ class LiveSession:
         cf = f.CF[0]
         ci = f.CI[0]
         ids = [o.id for o in sc.obstacles]
-        obstacles = []
-        for j, ob in enumerate(sc.obstacles):
+        obstacles: list[ObstacleView] = []
+        for k, ob in enumerate(sc.obstacles):
+            rows = f.obstacle_rows(0, k)
+            # a mesh shows its nearest column's geometry, and all its section circles
+            j = min(rows, key=lambda r: f.OF[0, r, L.OF_D3] - f.OF[0, r, L.OF_RB])
             of = f.OF[0, j]
             oi = f.OI[0, j]
             obstacles.append(ObstacleView(
@@ -261,12 +271,16 @@ class LiveSession:
                 alpha=float(of[L.OF_ALPHA]), beta=float(of[L.OF_BETA]),
                 state=L.OBSTACLE_STATE_NAMES[int(oi[L.OI_STATE])],
                 group=int(oi[L.OI_GROUP]),
-                colliding=bool(of[L.OF_DT] < sc.vehicle.radius + ob.radius),
+                colliding=bool(of[L.OF_D3] < of[L.OF_RB]),
+                shape=ob.shape,
+                sections=tuple((float(f.OBS[0, r, L.OB_X]), float(f.OBS[0, r, L.OB_Y]),
+                                float(f.OF[0, r, L.OF_R])) for r in rows if f.OF[0, r, L.OF_R] > 0.0),
             ))
         track = int(ci[L.CI_TRACK])
         mode = int(ci[L.CI_MODE])
+        track = f.row_owner(0, track)
         tracked = ids[track] if 0 <= track < len(ids) and mode in (L.MODE_AVOID, L.MODE_COAST) else None
-        focus = int(ci[L.CI_FOCUS])
+        focus = f.row_owner(0, int(ci[L.CI_FOCUS]))
         outcome = f.outcome(0)
         roll, pitch, yaw = float(x[L.X_PHI]), float(x[L.X_THETA]), float(x[L.X_PSI])
         self._seq += 1
@@ -408,6 +422,9 @@ class LiveSession:
         with self._lock:
             if len(new.obstacles) > self._max_obstacles:
                 raise InvalidInput("obstacles", f"the live session holds at most {self._max_obstacles}")
+            if n_rows(new) > self._fleet.OBS.shape[1]:
+                raise InvalidInput("obstacles", "the meshes' coverings do not fit the live session: "
+                                   "load the scenario afresh")
             old_ids = [o.id for o in self._scenario.obstacles]
             self._fleet.set_obstacles(0, new)
             self._fleet.set_target(0, new.target)
@@ -430,8 +447,8 @@ class LiveSession:
                 old = sc.obstacle(obstacle_id)
             except KeyError:
                 raise NotFound("obstacle", obstacle_id) from None
-            new = Obstacle(old.id, tuple(float(c) for c in position) if position is not None
-                           else old.position, float(radius) if radius is not None else old.radius)  # type: ignore[arg-type]
+            new = replace(old, position=tuple(float(c) for c in position) if position is not None
+                          else old.position, radius=float(radius) if radius is not None else old.radius)
             return self._edit(sc.with_obstacle(new))
 
     def add_obstacle(self, position: Vec3, radius: float, obstacle_id: str | None = None) -> Obstacle:

@@ -43,14 +43,23 @@ N_CF = 26
 N_CI = 11
 
 # --- obstacles OBS[i, j, :] and their guidance state ------------------------
-OB_X, OB_Y, OB_Z, OB_R = 0, 1, 2, 3
-N_OB = 4
+# One row per sphere or vertical cylinder; a mesh obstacle is packed as the
+# stack of cylinders that covers it (one row each, see quadavoid_app.shapes).
+OB_X, OB_Y, OB_Z, OB_R = 0, 1, 2, 3  # centre (sphere) or axis (cylinder) [m], R_ob [m]
+OB_SHAPE = 4  # SHAPE_SPHERE or SHAPE_CYLINDER
+OB_BASE, OB_TOP = 5, 6  # cylinder: altitude of its bottom and top faces [m]
+N_OB = 7
+
+SHAPE_SPHERE, SHAPE_CYLINDER = 0, 1
 
 OI_DETECTED, OI_SIDE_MEM, OI_STATE, OI_COLLIDING, OI_GROUP, OI_CLEARED = range(6)
 N_OI = 6
 
-OF_DT, OF_ALPHA, OF_BETA, OF_PSI_MO, OF_R = range(5)
-N_OF = 5
+# OF_DT, OF_R: distance to the section's centre in the plane and the section's
+# radius (what the planar law sees); OF_D3, OF_RB: range and boundary radius in
+# 3D, so that OF_D3 - OF_RB is the clearance (vehicle surface to obstacle surface).
+OF_DT, OF_ALPHA, OF_BETA, OF_PSI_MO, OF_R, OF_D3, OF_RB = range(7)
+N_OF = 7
 
 # --- events EV[i, k, :] -----------------------------------------------------
 EV_T, EV_TYPE, EV_OBSTACLE, EV_VALUE, EV_SIDE = range(5)

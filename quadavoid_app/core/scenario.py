@@ -14,9 +14,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 from ..errors import InvalidInput
+from .layout import SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .sections import clearance
 
 __all__ = [
+    "SHAPES",
+    "Column",
     "Obstacle",
     "Scenario",
     "validate",
@@ -52,16 +56,74 @@ LIMITS = Limits()
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
+SHAPES = ("sphere", "cylinder", "mesh")
+"""Obstacle shapes, as scenario files name them."""
+
+
+@dataclass(frozen=True)
+class Column:
+    """One vertical cylinder of the stack that covers a mesh, in the mesh's own
+    frame (before its yaw, scale and position)."""
+
+    x: float
+    """Axis x in [m]."""
+    y: float
+    """Axis y in [m]."""
+    radius: float
+    """Radius in [m]."""
+    z_lo: float
+    """Bottom face's height in [m]."""
+    z_hi: float
+    """Top face's height in [m]."""
+
+
+Row = tuple[int, float, float, float, float, float, float]
+"""One obstacle row of the kernel: (shape code, x, y, z, R_ob, base, top), see core.layout."""
+
+
 @dataclass(frozen=True)
 class Obstacle:
-    """A sphere-bounded obstacle."""
+    """An obstacle: a sphere (the paper's), a vertical cylinder, or a mesh."""
 
     id: str
     """Unique id within the scenario, e.g. ``"O1"``."""
     position: Vec3
-    """Centre in the world frame in [m]."""
+    """Sphere: centre; cylinder: centre of its bottom face (z is ``base_z``);
+    mesh: where its own origin sits; world frame, in [m]."""
     radius: float
-    """R_ob: radius of the obstacle itself in [m]."""
+    """R_ob in [m]: the sphere's or cylinder's radius; for a mesh, its largest
+    covering circle's (derived from ``columns``)."""
+    shape: str = "sphere"
+    """One of :data:`SHAPES`."""
+    height: float = 0.0
+    """Cylinder: its height in [m] (the axis runs from z up to z + height)."""
+    mesh: str = ""
+    """Mesh: its file, relative to the scenarios folder (``meshes/block.stl``)."""
+    yaw: float = 0.0
+    """Mesh: rotation about +z in [rad]."""
+    scale: float = 1.0
+    """Mesh: uniform scale factor."""
+    columns: tuple[Column, ...] = ()
+    """Mesh: the stack of cylinders covering it, in its own frame (quadavoid_app.shapes)."""
+
+    @property
+    def base_z(self) -> float:
+        """Cylinder: altitude of its bottom face in [m]."""
+        return self.position[2]
+
+    def rows(self) -> list[Row]:
+        """The kernel rows of this obstacle: one for a sphere or cylinder, one per
+        covering column for a mesh, in the world frame."""
+        x, y, z = self.position
+        if self.shape == "sphere":
+            return [(SHAPE_SPHERE, x, y, z, self.radius, z, z)]
+        if self.shape == "cylinder":
+            return [(SHAPE_CYLINDER, x, y, z + 0.5 * self.height, self.radius, z, z + self.height)]
+        c, s, k = math.cos(self.yaw), math.sin(self.yaw), self.scale
+        return [(SHAPE_CYLINDER, x + k * (c * col.x - s * col.y), y + k * (s * col.x + c * col.y),
+                 z + k * 0.5 * (col.z_lo + col.z_hi), k * col.radius, z + k * col.z_lo,
+                 z + k * col.z_hi)
+                for col in self.columns]
 
 
 @dataclass(frozen=True)
@@ -235,22 +297,47 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
             raise InvalidInput(f"{where}.id", f"duplicate obstacle id {ob.id!r}")
         seen.add(ob.id)
         _finite(ob.position, f"{where}.position")
-        _positive(ob.radius, f"{where}.radius")
-        if not c.radius_min <= ob.radius <= c.radius_max:
-            raise InvalidInput(
-                f"{where}.radius",
-                f"must be within [{c.radius_min:g}, {c.radius_max:g}] m "
-                "(controller.radius_min/radius_max widen it)",
-            )
-        boundary = v.radius + ob.radius
-        if check_start and _dist2d(sc.start, ob.position) <= boundary:
-            raise InvalidInput("start.position", f"is inside the boundary sphere of {ob.id}")
-        if _dist2d(sc.target, ob.position) <= boundary:
-            raise InvalidInput("target.position", f"is inside the boundary sphere of {ob.id}")
-    if _dist2d(sc.start, sc.target) <= c.arrive_radius:
+        _check_shape(ob, where, c)
+        rows = ob.rows()
+        if check_start and clearance(rows, sc.start, v.radius) <= 0.0:
+            raise InvalidInput("start.position", f"is inside the boundary of {ob.id}")
+        if clearance(rows, sc.target, v.radius) <= 0.0:
+            raise InvalidInput("target.position", f"is inside the boundary of {ob.id}")
+    if math.dist(sc.start, sc.target) <= c.arrive_radius:
         raise InvalidInput("target.position", "is on the start position")
     return sc
 
 
-def _dist2d(a: Vec3, b: Vec3) -> float:
-    return math.hypot(a[0] - b[0], a[1] - b[1])
+def _check_radius(radius: float, field_name: str, c: ControllerParams) -> None:
+    _positive(radius, field_name)
+    if not c.radius_min <= radius <= c.radius_max:
+        raise InvalidInput(
+            field_name,
+            f"must be within [{c.radius_min:g}, {c.radius_max:g}] m "
+            "(controller.radius_min/radius_max widen it)",
+        )
+
+
+def _check_shape(ob: Obstacle, where: str, c: ControllerParams) -> None:
+    """The fields of each shape (SPEC 7, Shapes)."""
+    if ob.shape not in SHAPES:
+        raise InvalidInput(f"{where}.shape", f"must be one of {', '.join(SHAPES)}")
+    if ob.shape != "mesh":
+        _check_radius(ob.radius, f"{where}.radius", c)
+    if ob.shape == "cylinder":
+        _positive(ob.height, f"{where}.height")
+        _finite((ob.height,), f"{where}.height")
+    if ob.shape == "mesh":
+        if not ob.columns:
+            raise InvalidInput(f"{where}.mesh", "has no covering (load it through the file layer)")
+        if not math.isfinite(ob.yaw):
+            raise InvalidInput(f"{where}.yaw_deg", "must be a finite number")
+        _positive(ob.scale, f"{where}.scale")
+        if ob.scale > 100.0:
+            raise InvalidInput(f"{where}.scale", "must be at most 100")
+        widest = max(ob.scale * col.radius for col in ob.columns)
+        if widest > c.radius_max:
+            raise InvalidInput(
+                f"{where}.scale",
+                f"makes the covering circles of {ob.mesh} up to {widest:.2f} m wide in radius, "
+                f"above controller.radius_max = {c.radius_max:g} m (widen it)")

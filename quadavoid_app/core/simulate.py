@@ -19,7 +19,8 @@ import numpy as np
 from . import kernel
 from . import layout as L
 from .gains import gain_bounds
-from .scenario import Scenario
+from .scenario import Row, Scenario
+from .sections import pack_rows
 
 __all__ = [
     "Outcome",
@@ -199,6 +200,11 @@ class RunResult:
         return plot_run(self, out_dir, scenario)
 
 
+def n_rows(sc: Scenario) -> int:
+    """Kernel obstacle rows of a scenario (a mesh takes one per covering column)."""
+    return sum(len(ob.rows()) for ob in sc.obstacles)
+
+
 class Fleet:
     """N vehicles, each flying its own scenario, advanced together.
 
@@ -224,7 +230,7 @@ class Fleet:
     ) -> None:
         self.scenarios = list(scenarios)
         n = len(self.scenarios)
-        m = max([len(s.obstacles) for s in self.scenarios] + [max_obstacles or 0, 1])
+        m = max([n_rows(s) for s in self.scenarios] + [max_obstacles or 0, 1])
         self.halt = halt
         self.X = np.zeros((n, L.N_X))
         self.CF = np.zeros((n, L.N_CF))
@@ -235,6 +241,8 @@ class Fleet:
         self.NOBS = np.zeros(n, dtype=np.int64)
         self.OI = np.zeros((n, m, L.N_OI), dtype=np.int64)
         self.OF = np.zeros((n, m, L.N_OF))
+        self.owner: list[list[int]] = [[] for _ in range(n)]
+        """owner[i][j]: the scenario obstacle that kernel row j of vehicle i belongs to."""
         if log:
             cap = log_capacity or max(int(s.sim.n_steps // s.sim.log_every) + 3 for s in self.scenarios)
         else:
@@ -329,7 +337,8 @@ class Fleet:
         cf[L.CF_VSPX] = x[L.X_VX]
         cf[L.CF_VSPY] = x[L.X_VY]
         cf[L.CF_SPEED_CMD] = sc.start_speed
-        cf[L.CF_BEST_D] = math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1])
+        cf[L.CF_BEST_D] = max(math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1]),
+                              abs(sc.target[2] - sc.start[2]))
         cf[L.CF_MIN_CLEAR] = math.inf
         cf[L.CF_CLEAR] = math.inf
         cf[L.CF_ARRIVE_T] = -1.0
@@ -350,26 +359,51 @@ class Fleet:
         self.TGT[i] = position
 
     def set_obstacles(self, i: int, sc: Scenario) -> None:
-        """Load vehicle i's obstacles from ``sc``, keeping the guidance memory of kept ids."""
-        old_ids = [o.id for o in self.scenarios[i].obstacles]
-        m = len(sc.obstacles)
+        """Load vehicle i's obstacles from ``sc``, keeping the guidance memory of kept ids.
+
+        Each obstacle is one kernel row or, for a mesh, one per covering column.
+        """
+        old_keys = self._row_keys(i)
+        rows: list[Row] = []
+        owner: list[int] = []
+        for k, ob in enumerate(sc.obstacles):
+            ob_rows = ob.rows()
+            rows += ob_rows
+            owner += [k] * len(ob_rows)
+        m = len(rows)
         if m > self.OBS.shape[1]:
-            raise ValueError(f"at most {self.OBS.shape[1]} obstacles in this fleet")
+            raise ValueError(f"at most {self.OBS.shape[1]} obstacle rows in this fleet")
         old_oi = self.OI[i].copy()
         self.OBS[i] = 0.0
         self.OI[i] = 0
-        for j, ob in enumerate(sc.obstacles):
-            self.OBS[i, j, :3] = ob.position
-            self.OBS[i, j, L.OB_R] = ob.radius
-            if ob.id in old_ids:
-                self.OI[i, j] = old_oi[old_ids.index(ob.id)]
+        pack_rows(rows, self.OBS[i])
+        self.owner[i] = owner
+        self.scenarios[i] = sc
+        keys = self._row_keys(i)
+        for j, key in enumerate(keys):
+            if key in old_keys:
+                self.OI[i, j] = old_oi[old_keys.index(key)]
         old_track = int(self.CI[i, L.CI_TRACK])
         if old_track >= 0:
-            tracked_id = old_ids[old_track] if old_track < len(old_ids) else None
-            ids = [o.id for o in sc.obstacles]
-            self.CI[i, L.CI_TRACK] = ids.index(tracked_id) if tracked_id in ids else -1
+            key = old_keys[old_track] if old_track < len(old_keys) else None
+            self.CI[i, L.CI_TRACK] = keys.index(key) if key in keys else -1
         self.NOBS[i] = m
-        self.scenarios[i] = sc
+
+    def _row_keys(self, i: int) -> list[tuple[str, int]]:
+        """(obstacle id, column) of each kernel row of vehicle i."""
+        ids = [o.id for o in self.scenarios[i].obstacles]
+        keys = []
+        for j, k in enumerate(self.owner[i]):
+            keys.append((ids[k], j - self.owner[i].index(k)))
+        return keys
+
+    def row_owner(self, i: int, j: int) -> int:
+        """The scenario obstacle (index) of kernel row j of vehicle i, -1 for none."""
+        return self.owner[i][j] if 0 <= j < len(self.owner[i]) else -1
+
+    def obstacle_rows(self, i: int, k: int) -> list[int]:
+        """The kernel rows of vehicle i's obstacle k."""
+        return [j for j, o in enumerate(self.owner[i]) if o == k]
 
     # --- running ------------------------------------------------------------------
 
@@ -402,8 +436,8 @@ class Fleet:
         out = []
         for row in self.EV[i, start:int(self.CI[i, L.CI_NEV])]:
             kind = L.EVENT_NAMES[int(row[L.EV_TYPE])]
-            j = int(row[L.EV_OBSTACLE])
-            ob = ids[j] if 0 <= j < len(ids) else None
+            k = self.row_owner(i, int(row[L.EV_OBSTACLE]))
+            ob = ids[k] if k >= 0 else None
             side = {1: "left", -1: "right"}.get(int(row[L.EV_SIDE]))
             value = float(row[L.EV_VALUE])
             if kind in ("detect", "activate", "collision"):
@@ -425,9 +459,18 @@ class Fleet:
     def trajectory(self, i: int) -> Trajectory:
         """Samples logged for vehicle i (since the last drain)."""
         n = int(self.CI[i, L.CI_NLOG])
-        m = len(self.scenarios[i].obstacles)
-        return Trajectory(self.LG[i, :n].copy(), self.LD[i, :n, :m].copy(),
-                          tuple(o.id for o in self.scenarios[i].obstacles))
+        obstacles = self.scenarios[i].obstacles
+        samples = self.LG[i, :n].copy()
+        rows = self.LD[i, :n, :len(self.owner[i])]
+        if len(self.owner[i]) == len(obstacles):
+            distances = rows.copy()
+        else:  # a mesh's distance is its nearest column's
+            distances = np.full((n, len(obstacles)), np.nan)
+            for k in range(len(obstacles)):
+                distances[:, k] = np.min(rows[:, self.obstacle_rows(i, k)], axis=1)
+            focus = samples[:, L.LG_OBSTACLE].astype(np.int64)
+            samples[:, L.LG_OBSTACLE] = [self.row_owner(i, j) for j in focus]
+        return Trajectory(samples, distances, tuple(o.id for o in obstacles))
 
     def drain_log(self, i: int) -> Trajectory:
         """Samples of vehicle i since the last drain; empties its buffer."""

@@ -44,7 +44,7 @@ def decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed, scratch_f, scratc
     Args:
         m: Number of obstacles.
         threat: Group whose merged cone holds the heading within D_active, or -1.
-        d_t: Distance to T in the plane in [m].
+        d_t: Distance to T in [m]: the larger of the planar distance and the altitude error.
         speed: Horizontal speed in [m/s].
 
     Returns:

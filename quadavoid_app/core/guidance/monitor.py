@@ -31,8 +31,10 @@ from ..layout import (
     OBS_THREAT,
     OBS_TRACKED,
     OBS_UNSEEN,
+    OF_D3,
     OF_DT,
     OF_R,
+    OF_RB,
     OI_CLEARED,
     OI_COLLIDING,
     OI_GROUP,
@@ -56,11 +58,12 @@ __all__ = ["check_contact", "check_arrival", "check_stuck", "publish"]
 
 @jit
 def check_contact(CF, CI, OI, OF, EV, i, t, m):
-    """Collision with any boundary sphere (Dt < R) and the clearance min(Dt - R) [m]."""
+    """Collision with any obstacle's boundary and the clearance min(Dt - R) [m], in 3D
+    (OF_D3 and OF_RB; in the paper's plane they are Dt and R)."""
     min_clear = math.inf
     for j in range(m):
-        dt = OF[i, j, OF_DT]
-        R = OF[i, j, OF_R]
+        dt = OF[i, j, OF_D3]
+        R = OF[i, j, OF_RB]
         clear = dt - R
         if clear < min_clear:
             min_clear = clear

@@ -10,16 +10,18 @@ import math
 
 from .._compile import jit
 from ..geometry import cone, group_cones, wrap
+from ..sections import section
 from ..layout import (
     EVT_DETECT,
-    OB_R,
     OB_X,
     OB_Y,
     OF_ALPHA,
     OF_BETA,
+    OF_D3,
     OF_DT,
     OF_PSI_MO,
     OF_R,
+    OF_RB,
     OI_CLEARED,
     OI_DETECTED,
     OI_SIDE_MEM,
@@ -29,6 +31,7 @@ from ..layout import (
     X_PSI,
     X_X,
     X_Y,
+    X_Z,
 )
 from .events import event
 
@@ -57,17 +60,22 @@ DETECT_HYSTERESIS = 1.0
 
 
 @jit
-def observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect):
-    """Geometry of obstacle j as vehicle i sees it, into OF; returns (Dt, alpha, beta, R).
+def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect):
+    """Geometry of obstacle j as vehicle i sees it at (px, py, pz) [m], into OF;
+    returns (range, alpha, beta, Rs).
 
-    Beyond the sensor (not detected, farther than D_detect) only Dt is known:
-    the angles are NaN there, and the trigonometry is skipped.
+    The planar law sees the obstacle's section at the vehicle's altitude
+    (:func:`~quadavoid_app.core.sections.section`), a circle of radius Rs; the
+    range compared with D_detect is the 3D one, and is infinite where the
+    plane misses the obstacle. Beyond the sensor (not detected, farther than
+    D_detect) the angles are NaN, and the trigonometry is skipped.
     """
-    R = P[i, P_RMC] + OBS[i, j, OB_R]
     ox = OBS[i, j, OB_X]
     oy = OBS[i, j, OB_Y]
     dt = math.hypot(ox - px, oy - py)
-    if OI[i, j, OI_DETECTED] == 0 and dt > d_detect and dt > R:
+    R, d3, RB = section(OBS, i, j, dt, pz, P[i, P_RMC])
+    rng = d3 if R > 0.0 else math.inf
+    if R <= 0.0 or (OI[i, j, OI_DETECTED] == 0 and rng > d_detect and dt > R):
         psi_mo = math.nan
         alpha = math.nan
         beta = math.nan
@@ -78,7 +86,9 @@ def observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect):
     OF[i, j, OF_BETA] = beta
     OF[i, j, OF_PSI_MO] = psi_mo
     OF[i, j, OF_R] = R
-    return dt, alpha, beta, R
+    OF[i, j, OF_D3] = d3
+    OF[i, j, OF_RB] = RB
+    return rng, alpha, beta, R
 
 
 @jit
@@ -88,12 +98,13 @@ def observe(X, P, OBS, NOBS, OI, OF):
     for i in range(X.shape[0]):
         psi_m = wrap(X[i, X_PSI])
         for j in range(NOBS[i]):
-            observe_obstacle(OBS, OI, OF, P, i, j, X[i, X_X], X[i, X_Y], psi_m, P[i, P_DDET])
+            observe_obstacle(OBS, OI, OF, P, i, j, X[i, X_X], X[i, X_Y], X[i, X_Z], psi_m,
+                             P[i, P_DDET])
 
 
 @jit
-def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scratch_i):
-    """Every obstacle's cone from (px, py) [m] at heading psi_m [rad], detection
+def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, scratch_f, scratch_i):
+    """Every obstacle's cone from (px, py, pz) [m] at heading psi_m [rad], detection
     (with its event), and the detected cones merged into groups.
 
     Fills the scratch rows named above. Returns (number of groups, the group
@@ -115,11 +126,12 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
     right_member = scratch_i[SI_RIGHT]
 
     for j in range(m):
-        dt, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
-        if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
+        rng, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m,
+                                               d_detect)
+        if OI[i, j, OI_DETECTED] == 0 and rng <= d_detect:
             OI[i, j, OI_DETECTED] = 1
-            event(EV, CI, i, t, EVT_DETECT, j, dt, 0)
-        elif OI[i, j, OI_DETECTED] != 0 and dt > d_detect + DETECT_HYSTERESIS:
+            event(EV, CI, i, t, EVT_DETECT, j, rng, 0)
+        elif OI[i, j, OI_DETECTED] != 0 and rng > d_detect + DETECT_HYSTERESIS:
             OI[i, j, OI_DETECTED] = 0
             OI[i, j, OI_SIDE_MEM] = 0
             OI[i, j, OI_CLEARED] = 0

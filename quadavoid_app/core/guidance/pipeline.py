@@ -6,7 +6,7 @@ import math
 
 from .._compile import jit
 from ..geometry import wrap
-from ..layout import CF_PSI_M, CI_MODE, CI_SIDE, CI_TRACK, X_PSI, X_VX, X_VY, X_X, X_Y
+from ..layout import CF_PSI_M, CI_MODE, CI_SIDE, CI_TRACK, X_PSI, X_VX, X_VY, X_X, X_Y, X_Z
 from .laws import LAW_THANH2018, law
 from .modes import decide
 from .monitor import check_contact, check_stuck, publish
@@ -26,6 +26,7 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     """
     px = X[i, X_X]
     py = X[i, X_Y]
+    pz = X[i, X_Z]
     speed = math.hypot(X[i, X_VX], X[i, X_VY])
     # The heading psi_m of eq. 3 is the body's yaw, as in the paper's figure 15: it is
     # measured, smooth at any speed, and defined at rest (SPEC 3.4); the velocity set
@@ -34,18 +35,20 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     CF[i, CF_PSI_M] = psi_m
     m = NOBS[i]
     d_t = math.hypot(TGT[i, 0] - px, TGT[i, 1] - py)
+    # arrival and progress also wait for the altitude loop: T may be above or below
+    d_reach = max(d_t, abs(TGT[i, 2] - pz))
 
-    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m,
+    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m,
                                 scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
-    mode, track, side = decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed,
+    mode, track, side = decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_reach, speed,
                                scratch_f, scratch_i)
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
         LAW_THANH2018, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
     shape(CF, P, OF, i, m, psi_m, v_cmd, omega, along_heading, vx_sp, vy_sp,
           scratch_f, scratch_i)
-    check_stuck(CF, CI, P, EV, i, t, mode, d_t)
+    check_stuck(CF, CI, P, EV, i, t, mode, d_reach)
     publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode
     CI[i, CI_TRACK] = track

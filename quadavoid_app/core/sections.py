@@ -1,0 +1,85 @@
+"""An obstacle's section by the horizontal plane at the vehicle's altitude.
+
+The paper's law is planar: it flies at one altitude and sees circles. Each
+obstacle row (sphere or vertical cylinder, see :mod:`.layout`) is cut by the
+plane z = pz, and the law sees the circle that results, or nothing. Range and
+clearance are measured in 3D, so a sphere far above the plane is no threat
+and an obstacle passed over is passed at its true distance.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._compile import jit
+from .layout import N_OB, OB_BASE, OB_R, OB_SHAPE, OB_TOP, OB_X, OB_Y, OB_Z, SHAPE_CYLINDER
+
+__all__ = ["section", "pack_rows", "clearance", "ALTITUDE_DEADBAND"]
+
+ALTITUDE_DEADBAND = 0.01
+"""A sphere's centre within this height of the plane [m] is taken as in it: the
+altitude loop's jitter (3.4 mm at most over the paper's four runs) then leaves
+the paper's planar geometry bit for bit. Conservative: the section radius is
+larger than the exact one by at most ALTITUDE_DEADBAND^2 / (2 R) (0.1 mm at
+R = 0.45 m) and the clearance smaller by at most ALTITUDE_DEADBAND^2 / (2 Dt)."""
+
+
+@jit
+def section(OBS, i, j, dt, pz, r_mc):
+    """Obstacle j of vehicle i cut at altitude pz [m], seen from planar distance dt [m].
+
+    Args:
+        dt: Distance in the plane from the vehicle to the obstacle's centre or axis [m].
+        pz: Vehicle altitude [m].
+        r_mc: Vehicle radius R_mc [m].
+
+    Returns:
+        (Rs, d3, RB): the section's radius [m] (0 when the plane misses the
+        boundary), the 3D range [m] and the 3D boundary radius R_ob + R_mc [m],
+        with d3 - RB the clearance between the vehicle's and the obstacle's surfaces.
+
+        Sphere: Rs = sqrt(RB^2 - dz^2) while |dz| < RB, d3 = |(dt, dz)|.
+        Cylinder: Rs = RB while pz is within [base - R_mc, top + R_mc]; d3 is
+        R_ob plus the distance to the solid cylinder (dt inside its height band).
+    """
+    r_ob = OBS[i, j, OB_R]
+    RB = r_mc + r_ob
+    if OBS[i, j, OB_SHAPE] == SHAPE_CYLINDER:
+        v = max(OBS[i, j, OB_BASE] - pz, pz - OBS[i, j, OB_TOP])  # > 0 above or below it
+        if v <= 0.0:
+            return RB, dt, RB
+        d3 = r_ob + math.hypot(max(0.0, dt - r_ob), v)
+        return (RB if v < r_mc else 0.0), d3, RB
+    dz = pz - OBS[i, j, OB_Z]
+    if abs(dz) < ALTITUDE_DEADBAND:
+        return RB, dt, RB  # in the plane: the paper's case, bit for bit
+    if abs(dz) >= RB:
+        return 0.0, math.hypot(dt, dz), RB
+    return math.sqrt(RB * RB - dz * dz), math.hypot(dt, dz), RB
+
+
+def pack_rows(rows, out):
+    """Write obstacle rows ``(shape, x, y, z, R_ob, base, top)`` into ``out`` (n, N_OB)."""
+    for j, (shape, x, y, z, r, base, top) in enumerate(rows):
+        out[j, OB_X] = x
+        out[j, OB_Y] = y
+        out[j, OB_Z] = z
+        out[j, OB_R] = r
+        out[j, OB_SHAPE] = shape
+        out[j, OB_BASE] = base
+        out[j, OB_TOP] = top
+
+
+def clearance(rows, point, r_mc):
+    """Least 3D clearance [m] between a vehicle of radius r_mc [m] at ``point`` and
+    the obstacle rows (negative inside); infinite for no rows."""
+    obs = np.zeros((1, max(1, len(rows)), N_OB))
+    pack_rows(rows, obs[0])
+    best = math.inf
+    for j in range(len(rows)):
+        dt = math.hypot(obs[0, j, OB_X] - point[0], obs[0, j, OB_Y] - point[1])
+        _, d3, RB = section(obs, 0, j, dt, float(point[2]), r_mc)
+        best = min(best, d3 - RB)
+    return best
