@@ -11,8 +11,8 @@ that covers it:
    polygon, or, where that circle strays more than ``COVER_TOL`` from the
    polygon or is wider than ``MAX_CIRCLE_RADIUS``, the piece is cut in two
    across its long axis and each half covered the same way (at most
-   ``MAX_CIRCLES`` circles a cut). The covering error of a cut is the
-   Hausdorff distance from the union of its circles to the polygon;
+   ``MAX_CIRCLES`` circles a cut). The covering error of a cut is the largest
+   distance from a point of one of its circles to the polygon;
 3. consecutive cuts whose coverings agree (same number of circles, centres
    and radii within ``MERGE_TOL``) become one column, whose circle encloses
    all of theirs and whose height band spans them.
@@ -133,9 +133,11 @@ def load_mesh(path: Path, label: str | None = None) -> trimesh.Trimesh:
 
 
 def _circle_error(cx: float, cy: float, r: float, piece: Polygon) -> float:
-    """How far the circle strays from the piece it encloses [m] (directed Hausdorff)."""
-    disc = shapely.Point(cx, cy).buffer(r, quad_segs=16)
-    return float(shapely.hausdorff_distance(disc, piece, densify=0.1))
+    """How far the circle strays from the piece it encloses [m]: the largest
+    distance from a point of the circle (64 points around it) to the piece."""
+    a = np.linspace(0.0, 2.0 * math.pi, 64, endpoint=False)
+    points = shapely.points(cx + r * np.cos(a), cy + r * np.sin(a))
+    return float(np.max(shapely.distance(points, piece)))
 
 
 def _enclosing(piece: Polygon) -> tuple[float, float, float]:
