@@ -66,8 +66,10 @@ def _load_with_overrides(name: str, overrides: dict[str, Any], scenario_dir: Pat
     if not overrides:
         return load_scenario(name, scenario_dir)
     p = Path(name)
+    folder = scenario_dir or default_scenario_dir()
     if p.suffix == ".json" or p.exists():
         data = read_json_file(p)
+        folder = p.parent
     else:
         path = scenario_path(name, scenario_dir or default_scenario_dir())
         if not path.is_file():
@@ -77,7 +79,7 @@ def _load_with_overrides(name: str, overrides: dict[str, Any], scenario_dir: Pat
         data = read_json_file(path)
     if not isinstance(data, dict):
         raise InvalidInput("", "a scenario must be a JSON object")
-    return scenario_from_dict(apply_overrides(data, overrides))
+    return scenario_from_dict(apply_overrides(data, overrides), folder)
 
 
 def _format_event(ev: Any) -> str:

@@ -171,7 +171,8 @@ def test_folder_limit(tmp_path, session, scenario_dir):
     from quadavoid_app.api import ApiLimits
 
     store = RunStore.open(tmp_path / "d2")
-    app = create_app(session, scenario_dir=scenario_dir, store=store, limits=ApiLimits(max_scenarios=5))
+    room = len(list(scenario_dir.glob("*.json"))) + 1  # the shipped files and one more
+    app = create_app(session, scenario_dir=scenario_dir, store=store, limits=ApiLimits(max_scenarios=room))
     with TestClient(app) as c:
         assert c.put("/api/scenarios/five", json=dict(BASE, name="five")).status_code == 201
         _assert_422(c.put("/api/scenarios/six", json=dict(BASE, name="six")), "name")

@@ -87,3 +87,51 @@ def test_radius_range_must_fit_the_controller():
         plan_batch({"base": "paper-single-left",
                     "random": {"fields": 2, "obstacles": 2, "radius": [0.05, 1.0]}}, scenario_dir=SCENARIOS)
     assert info.value.field == "random.radius"
+
+
+def test_forest_and_raised_sphere_fields():
+    forest = plan_batch({"base": "paper-single-left",
+                         "random": {"fields": 20, "seed": 3, "obstacles": [3, 6], "radius": [0.3, 1.5],
+                                    "shape": "cylinder", "height": [5, 30]}}, scenario_dir=SCENARIOS)
+    spheres = plan_batch({"base": "paper-single-left",
+                          "random": {"fields": 20, "seed": 3, "obstacles": [3, 6], "radius": [0.3, 1.5],
+                                     "dz": [-1.5, 1.5]}}, scenario_dir=SCENARIOS)
+    for f, s in zip(forest.runs, spheres.runs):
+        validate(f.scenario)
+        assert all(o.shape == "cylinder" and o.position[2] == 0.0 and 5 <= o.height <= 30
+                   for o in f.scenario.obstacles)
+        assert all(o.shape == "sphere" and abs(o.position[2] - TARGET[2]) <= 1.5 for o in s.scenario.obstacles)
+        # shapes and heights come from their own generator: the plan of the field is the same
+        assert [o.position[:2] for o in f.scenario.obstacles] == [o.position[:2] for o in s.scenario.obstacles]
+    with pytest.raises(InvalidInput) as info:
+        plan_batch({"base": "paper-single-left",
+                    "random": {"fields": 2, "obstacles": 2, "radius": [1, 1.5], "height": [0, 3],
+                               "shape": "cylinder"}}, scenario_dir=SCENARIOS)
+    assert info.value.field == "random.height"
+
+
+def test_shape_and_height_are_sweepable(tmp_path):
+    import json
+
+    (tmp_path / "tree.json").write_text(json.dumps({
+        "name": "tree", "start": {"position": [0, 0, 6]}, "target": {"position": [20, 0, 6]},
+        "obstacles": [{"id": "T", "shape": "cylinder", "position": [10, 0.2, 0], "radius": 1.0,
+                       "height": 4.0}]}))
+    p = plan_batch({"base": "tree", "grid": {"obstacles.0.height": [3.0, 12.0]}}, scenario_dir=tmp_path)
+    assert [r.scenario.obstacles[0].height for r in p.runs] == [3.0, 12.0]
+
+
+@pytest.mark.slow
+def test_a_thousand_forests_without_a_collision():
+    import json
+
+    from quadavoid_app.batch.runner import run_batch
+
+    root = SCENARIOS.parent
+    plan = plan_batch(json.loads((root / "examples" / "batch-forest.json").read_text()),
+                      scenario_dir=SCENARIOS)
+    rows = run_batch(plan).rows
+    assert len(rows) == 1000
+    assert not [r for r in rows if r["outcome"] == "collided"]
+    assert min(r["min_clearance"] for r in rows) >= 0.0
+    assert sum(r["outcome"] == "arrived" for r in rows) >= 990

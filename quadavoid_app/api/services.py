@@ -126,7 +126,7 @@ def scenario_from_request(name: str | None, model: ScenarioFile | None,
         if overrides:
             data = apply_overrides(data, overrides)
         parsed = parse_file_model(data)
-        sc = model_to_scenario(parsed)
+        sc = model_to_scenario(parsed, directory)
     except InvalidInput as exc:
         raise (_prefixed(exc, prefix) if prefix else exc) from None
     return ScenarioRequest(sc, parsed.model_dump(mode="json"))

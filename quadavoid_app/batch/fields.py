@@ -52,6 +52,13 @@ class FieldSpec:
     """Seed of the generator; field k uses ``default_rng([seed, k])``."""
     max_tries: int = 2000
     """Draws per obstacle before the field is declared impossible."""
+    shape: str = "sphere"
+    """``sphere``, ``cylinder`` (a forest of vertical cylinders standing on z = 0)
+    or ``mixed`` (each obstacle either, with even odds)."""
+    height: tuple[float, float] = (20.0, 20.0)
+    """Least and largest cylinder height in [m] (drawn uniformly)."""
+    dz: tuple[float, float] = (0.0, 0.0)
+    """Least and largest height of a sphere's centre above the flight plane in [m]."""
 
 
 def _region(spec: FieldSpec, start: Sequence[float],
@@ -111,12 +118,28 @@ def random_field(spec: FieldSpec, index: int, *, start: Sequence[float], target:
 def field_obstacles(spec: FieldSpec, index: int, scenario: dict[str, Any]) -> list[dict[str, Any]]:
     """Field ``index`` for a scenario in file form, as its ``obstacles`` list.
 
-    Obstacles are named O1..On and sit at the target's altitude.
+    Obstacles are named O1..On. Spheres sit at the target's altitude, raised
+    by a draw from ``spec.dz``; cylinders stand on z = 0 with a height drawn
+    from ``spec.height``. Shapes and heights come from a generator of their
+    own (``default_rng([seed, index, 1])``), so the plan of the field is the
+    same whatever its shapes.
     """
     start = scenario["start"]["position"]
     target = scenario["target"]["position"]
     r_mc = float(scenario.get("vehicle", {}).get("radius", VehicleParams().radius))
     z = float(target[2])
-    return [{"id": f"O{k + 1}", "position": [x, y, z], "radius": r}
-            for k, (x, y, r) in enumerate(random_field(spec, index, start=start, target=target,
-                                                       vehicle_radius=r_mc))]
+    placed = random_field(spec, index, start=start, target=target, vehicle_radius=r_mc)
+    if spec.shape == "sphere" and spec.dz == (0.0, 0.0):
+        return [{"id": f"O{k + 1}", "position": [x, y, z], "radius": r}
+                for k, (x, y, r) in enumerate(placed)]
+    rng = np.random.default_rng([int(spec.seed), int(index), 1])
+    out: list[dict[str, Any]] = []
+    for k, (x, y, r) in enumerate(placed):
+        cylinder = spec.shape == "cylinder" or (spec.shape == "mixed" and rng.random() < 0.5)
+        if cylinder:
+            out.append({"id": f"O{k + 1}", "shape": "cylinder", "position": [x, y, 0.0],
+                        "radius": r, "height": float(rng.uniform(*spec.height))})
+        else:
+            out.append({"id": f"O{k + 1}", "position": [x, y, z + float(rng.uniform(*spec.dz))],
+                        "radius": r})
+    return out

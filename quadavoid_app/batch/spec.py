@@ -38,7 +38,7 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -122,6 +122,13 @@ class RandomFieldsModel(_Strict):
     region: tuple[tuple[float, float], tuple[float, float]] | None = Field(
         None, description="[[x_min, y_min], [x_max, y_max]] of the obstacle centres [m]; "
                           "default: the box spanned by start and target.")
+    shape: Literal["sphere", "cylinder", "mixed"] = Field(
+        "sphere", description="sphere, cylinder (a forest standing on z = 0) or mixed.")
+    height: tuple[float, float] = Field(
+        (20.0, 20.0), description="[least, largest] cylinder height [m].")
+    dz: tuple[float, float] = Field(
+        (0.0, 0.0), description="[least, largest] height of a sphere's centre above the "
+                                "flight plane [m].")
 
 
 class BatchFile(_Strict):
@@ -228,8 +235,16 @@ def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
             raise InvalidInput("random.region", f"must be finite, within +/-{LIMITS.max_coordinate:g}")
         if not (x0 < x1 and y0 < y1):
             raise InvalidInput("random.region", "must be [[x_min, y_min], [x_max, y_max]] with min < max")
+    h_lo, h_hi = m.height
+    if not (math.isfinite(h_lo) and math.isfinite(h_hi) and 0.0 < h_lo <= h_hi <= LIMITS.max_coordinate):
+        raise InvalidInput("random.height", "must be [least, largest] with 0 < least <= largest")
+    dz_lo, dz_hi = m.dz
+    if not (math.isfinite(dz_lo) and math.isfinite(dz_hi) and dz_lo <= dz_hi
+            and max(abs(dz_lo), abs(dz_hi)) <= LIMITS.max_coordinate):
+        raise InvalidInput("random.dz", "must be [least, largest] with least <= largest, finite")
     return FieldSpec(fields=m.fields, obstacles=(lo, hi), radius=(r_lo, r_hi), spacing=m.spacing,
-                     clearance=m.clearance, region=m.region, seed=m.seed)
+                     clearance=m.clearance, region=m.region, seed=m.seed, shape=m.shape,
+                     height=(h_lo, h_hi), dz=(dz_lo, dz_hi))
 
 
 def _resolve_base(entry: str | dict[str, Any], where: str, scenario_dir: Path,
@@ -273,6 +288,8 @@ class _Prepared:
     grid: dict[str, list[Any]]
     fspec: FieldSpec | None
     n_runs: int
+    folder: Path | None = None
+    """Where mesh files resolve (the scenarios folder)."""
 
     @property
     def n_fields(self) -> int:
@@ -299,7 +316,7 @@ class _Prepared:
         if not point and self.fspec is None:
             return base.scenario
         try:
-            return scenario_from_dict(apply_overrides(data, point) if point else data)
+            return scenario_from_dict(apply_overrides(data, point) if point else data, self.folder)
         except InvalidInput as exc:
             where = "grid" if point else "random"
             what = f"{_describe(point)} on {base.name}" if point else f"field {f} of {base.name}"
@@ -352,13 +369,13 @@ def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
         where = f"base[{b}]" if isinstance(batch.base, list) else "base"
         data = _resolve_base(entry, where, folder, allow_paths)
         try:
-            sc = scenario_from_dict(data)
+            sc = scenario_from_dict(data, folder)
         except InvalidInput as exc:
             raise InvalidInput(f"{where}.{exc.field}" if exc.field else where, exc.message) from None
         if batch.overrides:
             try:
                 data = apply_overrides(data, {full_path(k): v for k, v in batch.overrides.items()})
-                sc = scenario_from_dict(data)
+                sc = scenario_from_dict(data, folder)
             except InvalidInput as exc:
                 raise InvalidInput("overrides", f"on {sc.name}: {exc}") from None
         if fspec is not None:
@@ -369,7 +386,7 @@ def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
                                    f"controller.radius_min/radius_max of {sc.name}")
         bases.append(_Base(sc.name, data, sc))
 
-    prepared = _Prepared(batch, tuple(bases), grid, fspec, n_runs)
+    prepared = _Prepared(batch, tuple(bases), grid, fspec, n_runs, folder)
     # duration and dt are the only fields that change a run's length: the total is exact
     sim_keys = [k for k in grid if k in ("sim.duration", "sim.dt")]
     sim_grid = [dict(zip(sim_keys, combo, strict=True))

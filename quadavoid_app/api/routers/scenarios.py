@@ -43,7 +43,7 @@ def list_all(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
 @router.get("/{name}", response_model=ScenarioFile, summary="One scenario, every default filled in")
 def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
     parsed = parse_file_model(read_scenario(name, scenario_dir))
-    model_to_scenario(parsed)
+    model_to_scenario(parsed, scenario_dir)
     if parsed.name != name:
         raise InvalidInput("name", f"is {parsed.name!r} in the file but the file is {name}.json")
     return parsed.model_dump(mode="json")
@@ -60,7 +60,7 @@ def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_di
     check_name(name)
     if body.name != name:
         raise InvalidInput("name", f"is {body.name!r} but the path says {name!r}")
-    sc = model_to_scenario(body)
+    sc = model_to_scenario(body, scenario_dir)
     existed = scenario_path(name, scenario_dir).is_file()
     if not existed and count_scenarios(scenario_dir) >= limits.max_scenarios:
         raise InvalidInput("name", f"the scenarios folder holds at most {limits.max_scenarios} files")
