@@ -47,6 +47,7 @@ __all__ = [
     "cover_mesh",
     "cover_polygon",
     "mesh_covering",
+    "loaded_mesh",
 ]
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb")
@@ -281,12 +282,36 @@ def cover_mesh(mesh: trimesh.Trimesh, dz: float = GRID_DZ, tol: float = COVER_TO
 
 
 @lru_cache(maxsize=64)
+def _loaded(path: str, mtime_ns: int, size: int, label: str) -> trimesh.Trimesh:
+    return load_mesh(Path(path), label)
+
+
+@lru_cache(maxsize=64)
 def _covering_cached(path: str, mtime_ns: int, size: int, label: str) -> MeshCovering:
-    return cover_mesh(load_mesh(Path(path), label))
+    return cover_mesh(_loaded(path, mtime_ns, size, label))
+
+
+_LAST_LOADED: dict[str, tuple[str, int, int, str]] = {}
+"""Mesh name -> the key of the file version last covered under that name (for drawing)."""
 
 
 def mesh_covering(name: str, directory: Path, field_name: str = "mesh") -> MeshCovering:
     """The covering of scenario mesh ``name``, computed once per file version."""
     path = resolve_mesh(name, directory, field_name)
     st = path.stat()
-    return _covering_cached(str(path), st.st_mtime_ns, st.st_size, f"{field_name} ({name})")
+    key = (str(path), st.st_mtime_ns, st.st_size, f"{field_name} ({name})")
+    cover = _covering_cached(*key)
+    _LAST_LOADED[name] = key
+    return cover
+
+
+def loaded_mesh(name: str) -> trimesh.Trimesh | None:
+    """The mesh last covered under ``name`` (for the viewer to draw), None if none
+    was or its file can no longer be read."""
+    key = _LAST_LOADED.get(name)
+    if key is None:
+        return None
+    try:
+        return _loaded(*key)
+    except (InvalidInput, OSError):
+        return None

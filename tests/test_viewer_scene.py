@@ -420,3 +420,32 @@ def test_reload_file_drops_the_edits(single):
     _click(viewer.panel.reload_button)
     assert session.scenario.obstacle("O1").position == (8.0, 15.0, 10.0)
     assert session.state().t == 0.0
+
+
+def test_real_shapes_and_the_sections_in_use_are_drawn(scenario_dir):
+    session, viewer = _viewer(scenario_dir, "city-block")
+    try:
+        st = _step(session, viewer, 3.0)
+        scene = viewer.scene
+        for ob in st.obstacles:
+            body = scene.obstacles[ob.id].body
+            assert len(body.vertices) >= 8 and body.opacity is not None and body.opacity < 1.0
+            assert not scene.obstacles[ob.id].boundary.visible
+        circles = [c for ob in st.obstacles for c in ob.sections]
+        assert circles and scene.sections.visible
+        drawn = np.asarray(scene.sections.points)
+        assert len(drawn) == 48 * len(circles)
+        assert np.allclose(drawn[:, :, 2], st.position[2])  # in the vehicle's plane
+        # the circle of each section: every drawn point at its radius from its centre
+        x, y, r = circles[0]
+        first = drawn[:48, 0, :2]
+        assert np.allclose(np.hypot(first[:, 0] - x, first[:, 1] - y), r, atol=1e-4)
+        # raising the vehicle's plane above the block: its sections go
+        block = session.scenario.obstacle("block")
+        session.set_obstacle("block", position=(block.position[0], block.position[1], -10.0))
+        assert viewer.wait_drawn()
+        st = session.state()
+        assert not [ob for ob in st.obstacles if ob.id == "block"][0].sections
+    finally:
+        viewer.stop()
+        session.stop()

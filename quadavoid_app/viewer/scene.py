@@ -14,8 +14,11 @@ Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
   vector and the collision label, following the vehicle without its tilt;
 - ``/guidance/cones/<id>``, ``/guidance/tangents``, ``/guidance/tracked``:
   cones, all tangent lines in one node, the tracked tangent highlighted;
-- ``/obstacles/<id>``: the drag gizmo of an obstacle, with ``body`` (R_ob),
-  ``boundary`` (R = R_mc + R_ob) and ``label`` as its children;
+- ``/obstacles/<id>``: the drag gizmo of an obstacle, with ``body`` (its real
+  shape: sphere R_ob, or a translucent cylinder or mesh), ``boundary``
+  (R = R_mc + R_ob, spheres only) and ``label`` as its children;
+- ``/guidance/sections``: the circles the guidance sees this instant, each
+  obstacle cut by the plane at the vehicle's altitude;
 - ``/target`` (gizmo with ``marker`` and ``label``), ``/start``, ``/trail/*``,
   ``/grid`` (metres, in the flight plane), ``/grid_labels/*``, ``/ground``.
 
@@ -36,7 +39,8 @@ import viser
 
 from ..errors import NotFound, QuadavoidError
 from ..session import LiveSession, ObstacleView, SessionState
-from .meshes import unit_circle_segments, unit_wedge, vehicle_mesh
+from ..core import Obstacle
+from .meshes import obstacle_body, section_segments, unit_circle_segments, unit_wedge, vehicle_mesh
 
 __all__ = [
     "STATE_COLORS",
@@ -79,6 +83,8 @@ _TARGET_COLOR: RGB = (255, 190, 0)
 _BOUNDARY_OPACITY = 0.3
 _COLLISION_OPACITY = 0.55
 _CONE_OPACITY = 0.3
+_SHAPE_OPACITY = 0.45
+"""Cylinders and meshes are drawn see-through, so the section circles inside show."""
 _DRAG_STALE_S = 2.0
 _TRAIL_CHUNK = 200
 _LINE_PX = 2.5
@@ -122,9 +128,11 @@ class TrailUpdate:
 class _ObstacleNodes:
     """The handles of one obstacle."""
 
-    def __init__(self, scene: viser.SceneApi, ob: ObstacleView) -> None:
+    def __init__(self, scene: viser.SceneApi, ob: ObstacleView, shape: Obstacle | None = None) -> None:
         name = f"/obstacles/{ob.id}"
         self.id = ob.id
+        self._scene = scene
+        self._name = name
         self.gizmo = scene.add_transform_controls(
             name, scale=gizmo_scale(ob.boundary_radius), active_axes=(True, True, False),
             disable_rotations=True, depth_test=False, line_width=3.0, position=ob.position,
@@ -137,11 +145,31 @@ class _ObstacleNodes:
         )
         self.label = scene.add_label(f"{name}/label", ob.id, position=(0.0, 0.0, ob.boundary_radius + 0.4),
                                      font_screen_scale=0.9)
+        self.shape_key: tuple | None = None
+        self.top = ob.boundary_radius
+        if shape is not None:
+            self.set_shape(shape)
         wv, wf = unit_wedge()
         self.cone = scene.add_mesh_simple(
             f"/guidance/cones/{ob.id}", wv, wf, color=STATE_COLORS["detected"], opacity=_CONE_OPACITY,
             side="double", cast_shadow=False, receive_shadow=False, visible=False,
         )
+
+    def set_shape(self, shape: Obstacle) -> None:
+        """Draw a cylinder's or mesh's real shape, translucent, in place of the spheres."""
+        key = (shape.shape, shape.radius, shape.height, shape.mesh, shape.yaw, shape.scale)
+        if key == self.shape_key:
+            return
+        self.shape_key = key
+        body = obstacle_body(shape)
+        if body is None:
+            return
+        vertices, faces = body
+        self.body = self._scene.add_mesh_simple(  # same name: replaces the sphere
+            f"{self._name}/body", vertices, faces, color=_BODY_COLOR, opacity=_SHAPE_OPACITY,
+            side="double", cast_shadow=False, receive_shadow=False)
+        self.boundary.visible = False
+        self.top = float(vertices[:, 2].max()) if len(vertices) else 0.0
 
     def remove(self) -> None:
         self.cone.remove()
@@ -269,6 +297,8 @@ class SceneView:
                                            position=(0.0, 0.0, 1.2), font_screen_scale=1.4, visible=False)
         self.tangents = s.add_line_segments("/guidance/tangents", np.zeros((1, 2, 3)), (0, 0, 0),
                                             thickness=_LINE_PX, thickness_units="screen", visible=False)
+        self.sections = s.add_line_segments("/guidance/sections", np.zeros((1, 2, 3)), (0, 0, 0),
+                                            thickness=2 * _LINE_PX, thickness_units="screen", visible=False)
         self.tracked_tangent = s.add_line_segments("/guidance/tracked", np.zeros((1, 2, 3)),
                                                    TRACKED_TANGENT_COLOR, thickness=3 * _LINE_PX,
                                                    thickness_units="screen", visible=False)
@@ -345,7 +375,7 @@ class SceneView:
             nodes.remove()
         self.obstacles = {}
         for ob in state.obstacles:
-            nodes = _ObstacleNodes(self._scene, ob)
+            nodes = _ObstacleNodes(self._scene, ob, self._shape(ob.id))
             nodes.gizmo.on_update(self._make_obstacle_drag(ob.id))
             self.obstacles[ob.id] = nodes
         self._obstacle_ids = tuple(o.id for o in state.obstacles)
@@ -460,18 +490,46 @@ class SceneView:
             self.trail.extend(trail)
         self.trail.set_head(p, state.mode)
 
+    def _shape(self, obstacle_id: str) -> Obstacle | None:
+        """The scenario's obstacle (its shape), None if it is gone meanwhile."""
+        try:
+            return self._session.scenario.obstacle(obstacle_id)
+        except KeyError:
+            return None
+
+    def _update_sections(self, state: SessionState, p: np.ndarray) -> None:
+        """The section circles in use this instant, in the plane of the vehicle."""
+        segments: list[np.ndarray] = []
+        colors: list[RGB] = []
+        for ob in state.obstacles:
+            seg = section_segments(list(ob.sections), float(p[2]))
+            segments.append(seg)
+            colors += [COLLISION_COLOR if ob.colliding else STATE_COLORS[ob.state]] * len(seg)
+        points = np.concatenate(segments) if segments else np.zeros((0, 2, 3))
+        if len(points):
+            self.sections.points = points
+            self.sections.colors = np.repeat(np.array(colors, dtype=np.uint8)[:, None, :], 2, axis=1)
+        self.sections.visible = bool(len(points))
+
     def _update_obstacles(self, state: SessionState, p: np.ndarray) -> None:
         segments: list[np.ndarray] = []
         colors: list[RGB] = []
         tracked_segment: np.ndarray | None = None
         colliding: list[str] = []
+        self._update_sections(state, p)
         for ob in state.obstacles:
             nodes = self.obstacles[ob.id]
             self._place_gizmo(nodes.gizmo, ob.position, state.version)
             nodes.gizmo.scale = gizmo_scale(ob.boundary_radius)
-            nodes.body.radius = ob.radius
-            nodes.boundary.radius = ob.boundary_radius
-            nodes.label.position = (0.0, 0.0, ob.boundary_radius + 0.4)
+            if ob.shape == "sphere":
+                nodes.body.radius = ob.radius
+                nodes.boundary.radius = ob.boundary_radius
+                nodes.label.position = (0.0, 0.0, ob.boundary_radius + 0.4)
+            else:
+                shape = self._shape(ob.id)
+                if shape is not None:
+                    nodes.set_shape(shape)
+                nodes.label.position = (0.0, 0.0, nodes.top + 0.4)
             if ob.colliding:
                 colliding.append(ob.id)
                 nodes.boundary.color = COLLISION_COLOR
