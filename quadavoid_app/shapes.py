@@ -48,6 +48,7 @@ __all__ = [
     "cover_polygon",
     "mesh_covering",
     "loaded_mesh",
+    "save_mesh",
 ]
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb")
@@ -315,3 +316,47 @@ def loaded_mesh(name: str) -> trimesh.Trimesh | None:
         return _loaded(*key)
     except (InvalidInput, OSError):
         return None
+
+
+MESH_FOLDER = "meshes"
+"""Uploaded meshes live in this folder of the scenarios folder."""
+
+
+def save_mesh(name: str, content: bytes, directory: Path, max_bytes: int = MAX_MESH_BYTES) -> tuple[Path, bool]:
+    """Check and write mesh ``content`` as ``<directory>/meshes/<name>``, atomically.
+
+    ``name`` is a plain file name with a mesh suffix. The bytes are loaded and
+    covered first (:func:`load_mesh`, :func:`cover_mesh`): a file that fails
+    is refused and the old one, if any, stays whole. Returns (path, created).
+    """
+    import os
+    import tempfile
+
+    from .core import check_name
+
+    check_name(name, "name")
+    suffix = Path(name).suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise InvalidInput("name", f"must end in one of {', '.join(MESH_SUFFIXES)}")
+    if not content:
+        raise InvalidInput("body", "is empty: send the mesh file's bytes")
+    if len(content) > max_bytes:
+        raise InvalidInput("body", f"is larger than {max_bytes} bytes")
+    folder = directory / MESH_FOLDER
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / name
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=suffix, dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(content)
+        cover_mesh(load_mesh(Path(tmp), f"{MESH_FOLDER}/{name}"))
+        os.chmod(tmp, 0o644)
+        created = not path.exists()
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path, created

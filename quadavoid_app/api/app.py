@@ -17,7 +17,7 @@ from ..session import LiveSession
 from ..store import RunStore
 from .errors import install_error_handlers
 from .middleware import BodyGuard
-from .routers import batches, health, pages, runs, scenarios
+from .routers import batches, health, meshes, pages, runs, scenarios
 from .routers import session as session_routes
 from .services import ApiLimits, ApiSettings, HeadlessRunner
 
@@ -98,6 +98,7 @@ def create_app(
         openapi_tags=[
             {"name": "health", "description": "Status and limits."},
             {"name": "scenarios", "description": "Scenario files (SPEC 5)."},
+            {"name": "meshes", "description": "Mesh files for mesh obstacles."},
             {"name": "runs", "description": "Headless runs and their trajectories."},
             {"name": "session", "description": "The live session shown in the viewer."},
             {"name": "batches", "description": "Many runs or a parameter sweep as a background job."},
@@ -114,7 +115,7 @@ def create_app(
 
     install_error_handlers(app)
     app.add_middleware(BodyGuard, max_body=limits.max_body)
-    for module in (health, scenarios, runs, session_routes, batches, pages):
+    for module in (health, scenarios, meshes, runs, session_routes, batches, pages):
         app.include_router(module.router)
     if app.state.static_dir.is_dir():
         app.mount("/static", StaticFiles(directory=app.state.static_dir), name="static")

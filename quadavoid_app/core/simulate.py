@@ -401,6 +401,10 @@ class Fleet:
         """The scenario obstacle (index) of kernel row j of vehicle i, -1 for none."""
         return self.owner[i][j] if 0 <= j < len(self.owner[i]) else -1
 
+    def is_mesh(self, i: int, k: int) -> bool:
+        """Vehicle i's obstacle k is a mesh (several kernel rows)."""
+        return self.scenarios[i].obstacles[k].shape == "mesh"
+
     def obstacle_rows(self, i: int, k: int) -> list[int]:
         """The kernel rows of vehicle i's obstacle k."""
         return [j for j, o in enumerate(self.owner[i]) if o == k]
@@ -434,10 +438,15 @@ class Fleet:
         """Events of vehicle i from index ``start`` of its buffer."""
         ids = [o.id for o in self.scenarios[i].obstacles]
         out = []
+        detected: set[int] = set()
         for row in self.EV[i, start:int(self.CI[i, L.CI_NEV])]:
             kind = L.EVENT_NAMES[int(row[L.EV_TYPE])]
             k = self.row_owner(i, int(row[L.EV_OBSTACLE]))
             ob = ids[k] if k >= 0 else None
+            if kind == "detect" and k >= 0 and self.is_mesh(i, k):
+                if k in detected:
+                    continue  # another column of the same mesh: the mesh was detected once
+                detected.add(k)
             side = {1: "left", -1: "right"}.get(int(row[L.EV_SIDE]))
             value = float(row[L.EV_VALUE])
             if kind in ("detect", "activate", "collision"):
