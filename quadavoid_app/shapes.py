@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -87,11 +88,13 @@ class MeshCovering:
     """Axis-aligned bounds (min, max) in the mesh's frame [m]."""
 
 
-def resolve_mesh(name: str, directory: Path, field_name: str = "mesh") -> Path:
-    """The file of mesh ``name`` (``meshes/block.stl``) inside the scenarios folder.
+def resolve_mesh(name: str, directory: Path | Sequence[Path], field_name: str = "mesh") -> Path:
+    """The file of mesh ``name`` (``meshes/block.stl``) inside a scenarios folder.
 
-    Only relative paths of plain names, with a mesh suffix, that stay inside
-    ``directory`` are accepted; anything else is refused naming ``field_name``.
+    ``directory`` is the scenarios folder, or the folders looked in, first
+    first (the user's, then the shipped one). Only relative paths of plain
+    names, with a mesh suffix, that stay inside the folder they are found in
+    are accepted; anything else is refused naming ``field_name``.
     """
     if not isinstance(name, str) or not name:
         raise InvalidInput(field_name, "must name a mesh file in the scenarios folder")
@@ -101,13 +104,15 @@ def resolve_mesh(name: str, directory: Path, field_name: str = "mesh") -> Path:
                            "scenarios folder (no '..', no leading '/', no backslashes)")
     if Path(name).suffix.lower() not in MESH_SUFFIXES:
         raise InvalidInput(field_name, f"{name!r} must end in one of {', '.join(MESH_SUFFIXES)}")
-    root = directory.resolve()
-    path = (root / name).resolve()
-    if not path.is_relative_to(root):
-        raise InvalidInput(field_name, f"{name!r} leaves the scenarios folder")
-    if not path.is_file():
-        raise InvalidInput(field_name, f"no mesh file {name!r} in the scenarios folder")
-    return path
+    for folder in [directory] if isinstance(directory, Path) else directory:
+        root = folder.resolve()
+        path = (root / name).resolve()
+        if (root / name).is_symlink() or path.exists():
+            if not path.is_relative_to(root):
+                raise InvalidInput(field_name, f"{name!r} leaves the scenarios folder")
+            if path.is_file():
+                return path
+    raise InvalidInput(field_name, f"no mesh file {name!r} in the scenarios folder")
 
 
 def load_mesh(path: Path, label: str | None = None) -> trimesh.Trimesh:
@@ -296,7 +301,7 @@ _LAST_LOADED: dict[str, tuple[str, int, int, str]] = {}
 """Mesh name -> the key of the file version last covered under that name (for drawing)."""
 
 
-def mesh_covering(name: str, directory: Path, field_name: str = "mesh") -> MeshCovering:
+def mesh_covering(name: str, directory: Path | Sequence[Path], field_name: str = "mesh") -> MeshCovering:
     """The covering of scenario mesh ``name``, computed once per file version."""
     path = resolve_mesh(name, directory, field_name)
     st = path.stat()

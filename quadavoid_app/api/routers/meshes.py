@@ -14,6 +14,7 @@ from fastapi import APIRouter, Path, Request, Response, status
 
 from ...core import check_name
 from ...errors import NotFound
+from ...scenario_io import scenario_folders
 from ...shapes import MESH_FOLDER, MESH_SUFFIXES, save_mesh
 from ..deps import LimitsDep, ScenarioDirDep
 from ..errors import ERROR_RESPONSES
@@ -26,10 +27,16 @@ MeshName = Annotated[str, Path(description="Plain file name ending in .stl, .obj
 
 @router.get("", summary="List the mesh files")
 def list_meshes(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
-    """Name (as a scenario refers to it) and size of every mesh file."""
-    folder = scenario_dir / MESH_FOLDER
-    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in MESH_SUFFIXES) if folder.is_dir() else []
-    return [{"name": p.name, "mesh": f"{MESH_FOLDER}/{p.name}", "bytes": p.stat().st_size} for p in files]
+    """Name (as a scenario refers to it), size and source (``user`` or ``shipped``) of every
+    mesh file; a user's file shadows a shipped one of the same name."""
+    found: dict[str, dict[str, Any]] = {}
+    for folder, source in zip(scenario_folders(scenario_dir), ("user", "shipped")):
+        meshes = folder / MESH_FOLDER
+        for p in sorted(meshes.iterdir()) if meshes.is_dir() else []:
+            if p.suffix.lower() in MESH_SUFFIXES and p.name not in found:
+                found[p.name] = {"name": p.name, "mesh": f"{MESH_FOLDER}/{p.name}",
+                                 "bytes": p.stat().st_size, "source": source}
+    return [found[n] for n in sorted(found)]
 
 
 @router.put("/{name}", summary="Upload or replace a mesh file",
