@@ -78,7 +78,7 @@ def main() -> int:
     ref = rates["spheres"]
     print(f"{'workload':<8} {'M steps/s':>10} {'(min-max)':>13} {'x target':>9} {'/ spheres':>10}")
     for name, r in rates.items():
-        ratio = statistics.median(a / b for a, b in zip(r, ref))
+        ratio = statistics.median(a / b for a, b in zip(r, ref, strict=True))
         med = statistics.median(r)
         print(f"{name:<8} {med / 1e6:>10.2f} {f'({min(r) / 1e6:.2f}-{max(r) / 1e6:.2f})':>13} "
               f"{med / TARGET:>9.2f} {ratio:>10.2f}")

@@ -447,8 +447,9 @@ class LiveSession:
                 old = sc.obstacle(obstacle_id)
             except KeyError:
                 raise NotFound("obstacle", obstacle_id) from None
-            new = replace(old, position=tuple(float(c) for c in position) if position is not None
-                          else old.position, radius=float(radius) if radius is not None else old.radius)
+            moved: Vec3 = old.position if position is None else (
+                float(position[0]), float(position[1]), float(position[2]))
+            new = replace(old, position=moved, radius=float(radius) if radius is not None else old.radius)
             return self._edit(sc.with_obstacle(new))
 
     def add_obstacle(self, position: Vec3, radius: float, obstacle_id: str | None = None) -> Obstacle:

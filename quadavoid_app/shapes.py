@@ -196,7 +196,7 @@ def cover_polygon(poly: Polygon | MultiPolygon, tol: float = COVER_TOL,
     poly = shapely.normalize(poly.simplify(1e-6))  # collinear vertices off, one vertex order
     pieces = [g for g in getattr(poly, "geoms", [poly]) if g.area > 1e-9]
     circles = [_enclosing(p) for p in pieces]
-    errors = [_circle_error(*c, p) for c, p in zip(circles, pieces)]
+    errors = [_circle_error(*c, p) for c, p in zip(circles, pieces, strict=True)]
     while len(pieces) < max_circles:
         worst = max(range(len(pieces)), key=lambda k: (circles[k][2] > max_radius, errors[k]))
         if errors[worst] <= tol and circles[worst][2] <= max_radius:
@@ -276,8 +276,8 @@ def cover_mesh(mesh: trimesh.Trimesh, dz: float = GRID_DZ, tol: float = COVER_TO
     for z_lo, z_hi, circles in levels:
         if open_ and z_lo - hi < 1e-9 and len(circles) == len(first) and all(
                 math.hypot(c[0] - f[0], c[1] - f[1]) + abs(c[2] - f[2]) <= MERGE_TOL
-                for c, f in zip(circles, first)):
-            open_ = [_encloses(o, c) for o, c in zip(open_, circles)]
+                for c, f in zip(circles, first, strict=True)):
+            open_ = [_encloses(o, c) for o, c in zip(open_, circles, strict=True)]
             hi = z_hi
             continue
         close()
@@ -327,7 +327,8 @@ MESH_FOLDER = "meshes"
 """Uploaded meshes live in this folder of the scenarios folder."""
 
 
-def save_mesh(name: str, content: bytes, directory: Path, max_bytes: int = MAX_MESH_BYTES) -> tuple[Path, bool]:
+def save_mesh(name: str, content: bytes, directory: Path,
+              max_bytes: int = MAX_MESH_BYTES) -> tuple[Path, bool]:
     """Check and write mesh ``content`` as ``<directory>/meshes/<name>``, atomically.
 
     ``name`` is a plain file name with a mesh suffix. The bytes are loaded and

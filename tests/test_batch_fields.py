@@ -96,13 +96,15 @@ def test_forest_and_raised_sphere_fields():
     spheres = plan_batch({"base": "paper-single-left",
                           "random": {"fields": 20, "seed": 3, "obstacles": [3, 6], "radius": [0.3, 1.5],
                                      "dz": [-1.5, 1.5]}}, scenario_dir=SCENARIOS)
-    for f, s in zip(forest.runs, spheres.runs):
+    for f, s in zip(forest.runs, spheres.runs, strict=True):
         validate(f.scenario)
         assert all(o.shape == "cylinder" and o.position[2] == 0.0 and 5 <= o.height <= 30
                    for o in f.scenario.obstacles)
-        assert all(o.shape == "sphere" and abs(o.position[2] - TARGET[2]) <= 1.5 for o in s.scenario.obstacles)
+        assert all(o.shape == "sphere" and abs(o.position[2] - TARGET[2]) <= 1.5
+                   for o in s.scenario.obstacles)
         # shapes and heights come from their own generator: the plan of the field is the same
-        assert [o.position[:2] for o in f.scenario.obstacles] == [o.position[:2] for o in s.scenario.obstacles]
+        plan = [o.position[:2] for o in f.scenario.obstacles]
+        assert plan == [o.position[:2] for o in s.scenario.obstacles]
     with pytest.raises(InvalidInput) as info:
         plan_batch({"base": "paper-single-left",
                     "random": {"fields": 2, "obstacles": 2, "radius": [1, 1.5], "height": [0, 3],

@@ -35,7 +35,7 @@ def test_a_box_mesh_is_covered_as_its_analytic_rectangle(tmp_path):
     cover = cover_mesh(load_mesh(_box_mesh(tmp_path)))
     circles, err = cover_polygon(rect(-2.0, -1.0, 2.0, 1.0))
     assert len(cover.columns) == len(circles)
-    for col, (x, y, r) in zip(cover.columns, circles):
+    for col, (x, y, r) in zip(cover.columns, circles, strict=True):
         assert (col.x, col.y, col.radius) == pytest.approx((x, y, r), abs=1e-6)
         assert (col.z_lo, col.z_hi) == pytest.approx((0.0, 6.0))
     assert cover.error == pytest.approx(err, abs=1e-6)

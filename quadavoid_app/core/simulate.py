@@ -385,8 +385,8 @@ class Fleet:
                 self.OI[i, j] = old_oi[old_keys.index(key)]
         old_track = int(self.CI[i, L.CI_TRACK])
         if old_track >= 0:
-            key = old_keys[old_track] if old_track < len(old_keys) else None
-            self.CI[i, L.CI_TRACK] = keys.index(key) if key in keys else -1
+            kept = old_track < len(old_keys) and old_keys[old_track] in keys
+            self.CI[i, L.CI_TRACK] = keys.index(old_keys[old_track]) if kept else -1
         self.NOBS[i] = m
 
     def _row_keys(self, i: int) -> list[tuple[str, int]]:

@@ -37,9 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from ..core import Obstacle
 from ..errors import NotFound, QuadavoidError
 from ..session import LiveSession, ObstacleView, SessionState
-from ..core import Obstacle
 from .meshes import obstacle_body, section_segments, unit_circle_segments, unit_wedge, vehicle_mesh
 
 __all__ = [
@@ -137,8 +137,8 @@ class _ObstacleNodes:
             name, scale=gizmo_scale(ob.boundary_radius), active_axes=(True, True, False),
             disable_rotations=True, depth_test=False, line_width=3.0, position=ob.position,
         )
-        self.body = scene.add_icosphere(f"{name}/body", radius=ob.radius, color=_BODY_COLOR,
-                                        subdivisions=3, cast_shadow=False)
+        self.body: viser.IcosphereHandle | viser.MeshHandle = scene.add_icosphere(
+            f"{name}/body", radius=ob.radius, color=_BODY_COLOR, subdivisions=3, cast_shadow=False)
         self.boundary = scene.add_icosphere(
             f"{name}/boundary", radius=ob.boundary_radius, color=STATE_COLORS[ob.state],
             subdivisions=3, opacity=_BOUNDARY_OPACITY, side="double", cast_shadow=False,
@@ -507,7 +507,7 @@ class SceneView:
             colors += [COLLISION_COLOR if ob.colliding else STATE_COLORS[ob.state]] * len(seg)
         points = np.concatenate(segments) if segments else np.zeros((0, 2, 3))
         if len(points):
-            self.sections.points = points
+            self.sections.points = points.astype(np.float32)
             self.sections.colors = np.repeat(np.array(colors, dtype=np.uint8)[:, None, :], 2, axis=1)
         self.sections.visible = bool(len(points))
 
@@ -521,7 +521,7 @@ class SceneView:
             nodes = self.obstacles[ob.id]
             self._place_gizmo(nodes.gizmo, ob.position, state.version)
             nodes.gizmo.scale = gizmo_scale(ob.boundary_radius)
-            if ob.shape == "sphere":
+            if ob.shape == "sphere" and isinstance(nodes.body, viser.IcosphereHandle):
                 nodes.body.radius = ob.radius
                 nodes.boundary.radius = ob.boundary_radius
                 nodes.label.position = (0.0, 0.0, ob.boundary_radius + 0.4)

@@ -30,7 +30,7 @@ def list_meshes(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
     """Name (as a scenario refers to it), size and source (``user`` or ``shipped``) of every
     mesh file; a user's file shadows a shipped one of the same name."""
     found: dict[str, dict[str, Any]] = {}
-    for folder, source in zip(scenario_folders(scenario_dir), ("user", "shipped")):
+    for folder, source in zip(scenario_folders(scenario_dir), ("user", "shipped"), strict=True):
         meshes = folder / MESH_FOLDER
         for p in sorted(meshes.iterdir()) if meshes.is_dir() else []:
             if p.suffix.lower() in MESH_SUFFIXES and p.name not in found:

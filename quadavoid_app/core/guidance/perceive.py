@@ -10,7 +10,6 @@ import math
 
 from .._compile import jit
 from ..geometry import cone, group_cones, wrap
-from ..sections import section
 from ..layout import (
     EVT_DETECT,
     OB_X,
@@ -33,6 +32,7 @@ from ..layout import (
     X_Y,
     X_Z,
 )
+from ..sections import section
 from .events import event
 
 __all__ = ["observe_obstacle", "observe", "perceive"]
