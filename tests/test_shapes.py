@@ -150,3 +150,20 @@ def test_city_block_flies_through_without_touching():
     assert r.min_clearance >= 0.0
     assert {e.obstacle for e in r.events if e.type == "activate"} >= {"block", "L1"}
     assert math.isfinite(r.path_length)
+
+
+def test_a_mesh_is_detected_once_not_once_a_column():
+    from quadavoid_app.session import LiveSession
+
+    sc = load_named_scenario("city-block", SCENARIOS)
+    r = simulate(sc)
+    detects = [e.obstacle for e in r.events if e.type == "detect"]
+    assert sorted(detects) == sorted(set(detects)) and set(detects) >= {"block", "L1"}
+    session = LiveSession(sc)
+    try:
+        for _ in range(40):  # drained in small pieces, as the live session does
+            session.step(50)
+        live = [e.obstacle for e in session.state().events if e.type == "detect"]
+        assert sorted(live) == sorted(set(live)) and set(live) >= {"block", "L1"}
+    finally:
+        session.stop()

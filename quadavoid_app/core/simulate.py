@@ -243,6 +243,8 @@ class Fleet:
         self.OF = np.zeros((n, m, L.N_OF))
         self.owner: list[list[int]] = [[] for _ in range(n)]
         """owner[i][j]: the scenario obstacle that kernel row j of vehicle i belongs to."""
+        self._mesh_seen: list[set[str]] = [set() for _ in range(n)]
+        """Meshes whose detection was reported (one event a mesh, not one a column)."""
         if log:
             cap = log_capacity or max(int(s.sim.n_steps // s.sim.log_every) + 3 for s in self.scenarios)
         else:
@@ -436,17 +438,21 @@ class Fleet:
 
     def events(self, i: int, start: int = 0) -> list[Event]:
         """Events of vehicle i from index ``start`` of its buffer."""
+        return self._events(i, start, set())
+
+    def _events(self, i: int, start: int, seen: set[str]) -> list[Event]:
+        """The events, a mesh's detection reported once while any of its columns stays
+        detected (``seen``: the meshes reported already)."""
         ids = [o.id for o in self.scenarios[i].obstacles]
         out = []
-        detected: set[int] = set()
         for row in self.EV[i, start:int(self.CI[i, L.CI_NEV])]:
             kind = L.EVENT_NAMES[int(row[L.EV_TYPE])]
             k = self.row_owner(i, int(row[L.EV_OBSTACLE]))
             ob = ids[k] if k >= 0 else None
-            if kind == "detect" and k >= 0 and self.is_mesh(i, k):
-                if k in detected:
+            if kind == "detect" and ob is not None and self.is_mesh(i, k):
+                if ob in seen:
                     continue  # another column of the same mesh: the mesh was detected once
-                detected.add(k)
+                seen.add(ob)
             side = {1: "left", -1: "right"}.get(int(row[L.EV_SIDE]))
             value = float(row[L.EV_VALUE])
             if kind in ("detect", "activate", "collision"):
@@ -461,7 +467,13 @@ class Fleet:
 
     def drain_events(self, i: int) -> list[Event]:
         """Events of vehicle i since the last drain; empties its buffer."""
-        out = self.events(i)
+        ids = [o.id for o in self.scenarios[i].obstacles]
+        seen = self._mesh_seen[i]
+        for k, ob_id in enumerate(ids):  # a mesh none of whose columns is detected now is forgotten
+            if ob_id in seen and not any(self.OI[i, j, L.OI_DETECTED] for j in self.obstacle_rows(i, k)):
+                seen.discard(ob_id)
+        seen &= set(ids)
+        out = self._events(i, 0, seen)
         self.CI[i, L.CI_NEV] = 0
         return out
 
