@@ -38,6 +38,7 @@ from .validation import invalid_input
 
 __all__ = [
     "ScenarioFile",
+    "dump_file_model",
     "scenario_from_dict",
     "scenario_to_dict",
     "load_scenario",
@@ -242,6 +243,14 @@ def parse_file_model(data: Any) -> ScenarioFile:
         return ScenarioFile.model_validate(data)
     except ValidationError as exc:
         raise invalid_input(exc) from None
+
+
+def dump_file_model(m: ScenarioFile) -> dict[str, Any]:
+    """The JSON form of a parsed file, every default filled in, and each obstacle with
+    its own shape's fields only (a sphere: id, shape, position, radius)."""
+    out = m.model_dump(mode="json")
+    out["obstacles"] = [{k: v for k, v in ob.items() if v is not None} for ob in out["obstacles"]]
+    return out
 
 
 def _section_to_params(section: BaseModel, cls: type) -> Any:

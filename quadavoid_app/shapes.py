@@ -24,6 +24,7 @@ which the shipped meshes do not have. Nothing here runs inside the kernel.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 from collections.abc import Sequence
@@ -193,7 +194,7 @@ def cover_polygon(poly: Polygon | MultiPolygon, tol: float = COVER_TOL,
     One minimum enclosing circle per piece; the worst piece is halved while its
     circle strays more than ``tol`` from it or is wider than ``max_radius``.
     """
-    poly = shapely.normalize(poly.simplify(1e-6))  # collinear vertices off, one vertex order
+    poly = shapely.normalize(poly.simplify(1e-6))  # as _cut does, for polygons from elsewhere
     pieces = [g for g in getattr(poly, "geoms", [poly]) if g.area > 1e-9]
     circles = [_enclosing(p) for p in pieces]
     errors = [_circle_error(*c, p) for c, p in zip(circles, pieces, strict=True)]
@@ -228,7 +229,9 @@ def _cut(mesh: trimesh.Trimesh, z: float) -> Polygon | MultiPolygon | None:
     polys = shapely.get_parts(shapely.polygonize(lines))
     if len(polys) == 0:
         return None
-    return shapely.union_all(polys)
+    # collinear vertices (where the side triangles meet the plane) off, one vertex order:
+    # the same outline at two heights is then the same polygon
+    return shapely.normalize(shapely.union_all(polys).simplify(1e-6))
 
 
 def _encloses(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -259,7 +262,7 @@ def cover_mesh(mesh: trimesh.Trimesh, dz: float = GRID_DZ, tol: float = COVER_TO
         poly = _cut(mesh, z0 + (k + 0.5) * step)
         if poly is None:
             continue
-        if last is None or not shapely.equals_exact(poly, last, tolerance=1e-9):  # prisms: once
+        if last is None or not shapely.equals_exact(poly, last, tolerance=1e-7):  # prisms: once
             circles, err = cover_polygon(poly, tol, max_radius)
             error = max(error, err)
         last = poly
@@ -292,21 +295,26 @@ def _loaded(path: str, mtime_ns: int, size: int, label: str) -> trimesh.Trimesh:
     return load_mesh(Path(path), label)
 
 
-@lru_cache(maxsize=64)
-def _covering_cached(path: str, mtime_ns: int, size: int, label: str) -> MeshCovering:
-    return cover_mesh(_loaded(path, mtime_ns, size, label))
-
-
+_COVERINGS: dict[str, MeshCovering] = {}
+"""Coverings by the SHA-256 of the mesh file's bytes: a copy of a file is not covered again."""
 _LAST_LOADED: dict[str, tuple[str, int, int, str]] = {}
 """Mesh name -> the key of the file version last covered under that name (for drawing)."""
 
 
 def mesh_covering(name: str, directory: Path | Sequence[Path], field_name: str = "mesh") -> MeshCovering:
-    """The covering of scenario mesh ``name``, computed once per file version."""
+    """The covering of scenario mesh ``name``, computed once per file content."""
     path = resolve_mesh(name, directory, field_name)
     st = path.stat()
     key = (str(path), st.st_mtime_ns, st.st_size, f"{field_name} ({name})")
-    cover = _covering_cached(*key)
+    if st.st_size > MAX_MESH_BYTES:
+        raise InvalidInput(key[3], f"is larger than {MAX_MESH_BYTES} bytes")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    cover = _COVERINGS.get(digest)
+    if cover is None:
+        cover = cover_mesh(_loaded(*key))
+        if len(_COVERINGS) >= 64:
+            _COVERINGS.pop(next(iter(_COVERINGS)))
+        _COVERINGS[digest] = cover
     _LAST_LOADED[name] = key
     return cover
 

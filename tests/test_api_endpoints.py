@@ -106,7 +106,8 @@ def test_broken_file_is_listed_with_its_error(client, scenario_dir):
 def test_read_scenario_fills_in_defaults(client):
     body = client.get("/api/scenarios/paper-single-left").json()
     assert body["name"] == "paper-single-left"
-    assert body["obstacles"] == [{"id": "O1", "position": [8.0, 15.0, 10.0], "radius": 2.0}]
+    assert body["obstacles"] == [{"id": "O1", "shape": "sphere", "position": [8.0, 15.0, 10.0],
+                                  "radius": 2.0}]
     assert body["controller"]["k1"] == 0.3 and body["sim"]["log_rate"] == 50.0
 
 

@@ -47,7 +47,8 @@ def test_a_covering_contains_its_polygon_within_the_stated_error(w, h, angle):
     poly = shapely.affinity.rotate(rect(0.0, 0.0, w, h), angle)
     circles, err = cover_polygon(poly)
     union = shapely.union_all([shapely.Point(x, y).buffer(r + 1e-6, quad_segs=32) for x, y, r in circles])
-    assert union.buffer(1e-3).contains(poly)
+    # a circle drawn as a 128-gon lies inside it by up to r (1 - cos(pi / 128)): 1 mm at r = 3 m
+    assert union.buffer(0.01).contains(poly)
     a = np.linspace(0.0, 2.0 * np.pi, 360)
     stray = max(float(np.max(shapely.distance(shapely.points(x + r * np.cos(a), y + r * np.sin(a)), poly)))
                 for x, y, r in circles)

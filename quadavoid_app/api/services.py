@@ -27,6 +27,7 @@ from ..export import trajectory_csv, trajectory_json
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
+    dump_file_model,
     find_scenario_file,
     iter_scenario_files,
     model_to_scenario,
@@ -126,7 +127,7 @@ def scenario_from_request(name: str | None, model: ScenarioFile | None,
         sc = model_to_scenario(parsed, directory)
     except InvalidInput as exc:
         raise (_prefixed(exc, prefix) if prefix else exc) from None
-    return ScenarioRequest(sc, parsed.model_dump(mode="json"))
+    return ScenarioRequest(sc, dump_file_model(parsed))
 
 
 def count_scenarios(directory: Path) -> int:

@@ -16,6 +16,7 @@ from ...errors import InvalidInput, NotFound
 from ...scenario_io import (
     ScenarioFile,
     delete_scenario,
+    dump_file_model,
     list_scenarios,
     model_to_scenario,
     parse_file_model,
@@ -41,16 +42,18 @@ def list_all(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
     return list_scenarios(scenario_dir)
 
 
-@router.get("/{name}", response_model=ScenarioFile, summary="One scenario, every default filled in")
+@router.get("/{name}", response_model=ScenarioFile, response_model_exclude_none=True,
+            summary="One scenario, every default filled in")
 def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
     parsed = parse_file_model(read_scenario(name, scenario_dir))
     model_to_scenario(parsed, scenario_dir)
     if parsed.name != name:
         raise InvalidInput("name", f"is {parsed.name!r} in the file but the file is {name}.json")
-    return parsed.model_dump(mode="json")
+    return dump_file_model(parsed)
 
 
-@router.put("/{name}", response_model=ScenarioFile, summary="Create or replace a scenario",
+@router.put("/{name}", response_model=ScenarioFile, response_model_exclude_none=True,
+            summary="Create or replace a scenario",
             responses={201: {"description": "Created", "model": ScenarioFile}})
 def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_dir: ScenarioDirDep,
             limits: LimitsDep) -> dict[str, Any]:
@@ -71,7 +74,7 @@ def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_di
     warnings = gain_bounds(sc.controller, sc.vehicle).warnings
     if warnings:  # saved all the same: the bounds of eqs. 30-32 are advice (SPEC 2)
         response.headers["X-Quadavoid-Warnings"] = json.dumps(list(warnings))
-    return parse_file_model(read_scenario(name, scenario_dir)).model_dump(mode="json")
+    return dump_file_model(parse_file_model(read_scenario(name, scenario_dir)))
 
 
 @router.delete("/{name}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a scenario")
