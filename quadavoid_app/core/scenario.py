@@ -299,10 +299,11 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         _finite(ob.position, f"{where}.position")
         _check_shape(ob, where, c)
         rows = ob.rows()
+        boundary = "boundary sphere" if ob.shape == "sphere" else "boundary"
         if check_start and clearance(rows, sc.start, v.radius) <= 0.0:
-            raise InvalidInput("start.position", f"is inside the boundary of {ob.id}")
+            raise InvalidInput("start.position", f"is inside the {boundary} of {ob.id}")
         if clearance(rows, sc.target, v.radius) <= 0.0:
-            raise InvalidInput("target.position", f"is inside the boundary of {ob.id}")
+            raise InvalidInput("target.position", f"is inside the {boundary} of {ob.id}")
     if math.dist(sc.start, sc.target) <= c.arrive_radius:
         raise InvalidInput("target.position", "is on the start position")
     return sc
