@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["jit", "jit_inline", "COMPILED"]
+__all__ = ["jit", "COMPILED"]
 
 _numba: Any
 try:  # numba is a declared dependency; the fallback keeps the source importable without it
@@ -22,34 +22,31 @@ except ImportError:  # pragma: no cover
 COMPILED = _numba is not None
 
 
-def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+def jit(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
     """Compile ``fn`` in nopython mode with an on-disk cache, if numba is there.
 
     ``error_model="numpy"``: a division by zero gives inf or nan as in numpy
     instead of raising, which drops a branch from every division (about 15 %
     of the kernel's time); the kernel guards its divisions itself. ``nogil``
     lets the live session, API requests and batches run side by side.
+
+    ``forceinline``: a compiled function called from another is inlined into
+    it by LLVM. A call that passes arrays otherwise costs numba an atomic
+    reference count per array on the way in and out (the staged guidance
+    passes a dozen arrays from stage to stage), and a loop over vehicles that
+    calls the physics step would not vectorise. Functions called from Python
+    are unaffected.
+
+    ``contract=True`` (``@jit(contract=True)``) lets LLVM fuse a multiply and
+    an add into one FMA instruction (one rounding instead of two), and nothing
+    else: no reassociation, no assumption about NaN or infinity. The scalar
+    and the packed code fuse the same pairs, so a vehicle gets the same
+    numbers alone or in a block.
     """
-    if _numba is None:  # pragma: no cover
-        return fn
-    return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
-
-
-def jit_inline(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
-    """As :func:`jit`, and always inlined into its callers by LLVM (numba's
-    ``forceinline``): for the small functions of the physics step, so that a loop
-    over vehicles that calls them is one straight body LLVM can vectorise.
-
-    ``contract=True`` lets LLVM fuse a multiply and an add into one FMA
-    instruction (one rounding instead of two), and nothing else: no
-    reassociation, no assumption about NaN or infinity. The scalar and the
-    packed code fuse the same pairs, so a vehicle gets the same numbers alone
-    or in a block.
-    """
-    def wrap(f: Callable[..., Any]) -> Callable[..., Any]:
+    def compile_(f: Callable[..., Any]) -> Callable[..., Any]:
         if _numba is None:  # pragma: no cover
             return f
         return _numba.njit(cache=True, nogil=True, error_model="numpy", forceinline=True,
                            fastmath={"contract"} if contract else False)(f)
 
-    return wrap if fn is None else wrap(fn)
+    return compile_ if fn is None else compile_(fn)

@@ -8,7 +8,7 @@ the lanes of a block (:mod:`.lockstep`), where LLVM vectorises it.
 
 from __future__ import annotations
 
-from ._compile import jit_inline
+from ._compile import jit
 from .layout import (
     P_A_PHI,
     P_A_PSI,
@@ -34,7 +34,7 @@ from .layout import (
 __all__ = ["body_params", "deriv", "rotate", "rk4"]
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def body_params(PA, p0, stride):
     """The constants eq. 1 needs, read from parameter storage ``PA[p0 + stride * P_k]``.
 
@@ -48,7 +48,7 @@ def body_params(PA, p0, stride):
             PA[p0 + stride * P_A_PSI], PA[p0 + stride * P_U_PSI])
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def deriv(s, c_phi, s_phi, c_th, s_th, c_psi, s_psi, u1, u2, u3, u4, om, body):
     """Time derivative of the 12-state ``s`` (eq. 1), inputs held (zero-order hold).
 
@@ -80,7 +80,7 @@ def deriv(s, c_phi, s_phi, c_th, s_th, c_psi, s_psi, u1, u2, u3, u4, om, body):
     )
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def rotate(c0, s0, d):
     """(cos, sin) of a + d from (cos a, sin a), for the small step d [rad] of a
     Runge-Kutta stage (dt times a rate: a milliradian or so). The series is exact
@@ -92,7 +92,7 @@ def rotate(c0, s0, d):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def _stage(s, h, k):
     """s + h k, term by term."""
     return (s[0] + h * k[0], s[1] + h * k[1], s[2] + h * k[2], s[3] + h * k[3],
@@ -100,7 +100,7 @@ def _stage(s, h, k):
             s[8] + h * k[8], s[9] + h * k[9], s[10] + h * k[10], s[11] + h * k[11])
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def _combine(s, sixth, k0, k1, k2, k3):
     """s + dt/6 (k0 + 2 k1 + 2 k2 + k3), term by term."""
     return (
@@ -119,7 +119,7 @@ def _combine(s, sixth, k0, k1, k2, k3):
     )
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def rk4(s, c_phi, s_phi, c_th, s_th, c_psi, s_psi, u1, u2, u3, u4, om, body, dt):
     """One classical Runge-Kutta step of eq. 1 of length dt [s]; returns the new state.
 

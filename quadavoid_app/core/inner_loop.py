@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from ._compile import jit_inline
+from ._compile import jit
 from .dynamics import body_params, rk4
 from .layout import (
     CF_AFFX,
@@ -80,12 +80,12 @@ CF_PHYSICS_OUT = (CF_IVX, CF_IVY, CF_IVZ, CF_W1, CF_W2, CF_W3, CF_W4, CF_PATH)
 """Integrators, rotor speeds and path length, written by the physics step only."""
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def _clip(x, lo, hi):
     return min(hi, max(lo, x))
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def inner_loop(s, c_phi, c_th, c_psi, s_psi, CA, c0, PA, p0, stride, z_target, dt):
     """Cascaded PID (velocity -> attitude -> rate, altitude, yaw) and rotor mixing (eq. 2).
 
@@ -186,7 +186,7 @@ def inner_loop(s, c_phi, c_th, c_psi, s_psi, CA, c0, PA, p0, stride, z_target, d
     )
 
 
-@jit_inline(contract=True)
+@jit(contract=True)
 def physics_step(XA, x0, CA, c0, PA, p0, stride, z_target):
     """One physics step of one vehicle: inner loop, then RK4 of eq. 1 with its inputs held.
 

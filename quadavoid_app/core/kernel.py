@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ._compile import jit, jit_inline
+from ._compile import jit
 from .geometry import wrap
 from .guidance import guidance as _guidance
 from .guidance import observe
@@ -95,7 +95,7 @@ from .layout import (
 __all__ = ["advance", "observe", "wrap"]
 
 
-@jit_inline
+@jit
 def _log(X, CF, CI, LG, LD, OF, NOBS, i, t):
     n = CI[i, CI_NLOG]
     if n >= LG.shape[1]:
@@ -133,7 +133,7 @@ def _log(X, CF, CI, LG, LD, OF, NOBS, i, t):
     CI[i, CI_NLOG] = n + 1
 
 
-@jit_inline
+@jit
 def updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step, ctrl_phase,
                 log_phase, scratch_f, scratch_i):
     """The guidance update and the sample due at ``step`` of vehicle i, before its physics.
@@ -152,7 +152,7 @@ def updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step, ctrl_
     return not halted
 
 
-@jit_inline
+@jit
 def time_out(X, CF, CI, P, LG, LD, OF, NOBS, i, step):
     """Vehicle i has flown its duration at ``step`` without an outcome: timeout."""
     t = step * P[i, P_DT]
@@ -161,7 +161,7 @@ def time_out(X, CF, CI, P, LG, LD, OF, NOBS, i, step):
         _log(X, CF, CI, LG, LD, OF, NOBS, i, t)
 
 
-@jit_inline
+@jit
 def next_phase(phase, period):
     """``(step + 1) % period`` from ``phase = step % period``, without a division."""
     phase += 1

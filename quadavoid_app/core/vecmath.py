@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from ._compile import jit_inline
+from ._compile import jit
 
 __all__ = ["sincos", "atan", "wrap_angle"]
 
@@ -67,7 +67,7 @@ _Q3 = 4.853903996359136964868e02
 _Q4 = 1.945506571482613964425e02
 
 
-@jit_inline
+@jit
 def sincos(x):
     """(sin x, cos x) for x in [rad], |x| < 1e5."""
     n = np.floor(x * _TWO_OVER_PI + 0.5)
@@ -91,7 +91,7 @@ def sincos(x):
     return sin_x, cos_x
 
 
-@jit_inline
+@jit
 def atan(x):
     """Arc tangent of x in [rad], in (-pi/2, pi/2)."""
     a = abs(x)
@@ -108,7 +108,7 @@ def atan(x):
     return -y if x < 0.0 else y
 
 
-@jit_inline
+@jit
 def wrap_angle(a):
     """Angle ``a`` wrapped to (-pi, pi] in [rad], without a branch or a libm call.
 

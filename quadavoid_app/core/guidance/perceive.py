@@ -102,18 +102,9 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
     d_detect = P[i, P_DDET]
     d_active = P[i, P_DACT]
     m = NOBS[i]
-    rel = scratch_f[SF_REL]
-    half = scratch_f[SF_HALF]
-    lower = scratch_f[SF_LOWER]
-    upper = scratch_f[SF_UPPER]
-    alpha_j = scratch_f[SF_ALPHA]
-    gmin_dt = scratch_f[SF_GMIN_DT]
-    active = scratch_i[SI_ACTIVE]
-    order = scratch_i[SI_ORDER]
-    group = scratch_i[SI_GROUP]
-    left_member = scratch_i[SI_LEFT]
-    right_member = scratch_i[SI_RIGHT]
-
+    # the scratch rows are indexed in place: a row taken as an array of its own is
+    # a view, and every view costs numba two atomic reference counts
+    n_active = 0
     for j in range(m):
         dt, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
         if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
@@ -123,24 +114,34 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
             OI[i, j, OI_DETECTED] = 0
             OI[i, j, OI_SIDE_MEM] = 0
             OI[i, j, OI_CLEARED] = 0
-        rel[j] = -alpha
-        half[j] = beta
-        alpha_j[j] = alpha
-        active[j] = OI[i, j, OI_DETECTED]
-    for j in range(m, rel.shape[0]):
-        active[j] = 0
+        scratch_f[SF_REL, j] = -alpha
+        scratch_f[SF_HALF, j] = beta
+        scratch_f[SF_ALPHA, j] = alpha
+        scratch_i[SI_ACTIVE, j] = OI[i, j, OI_DETECTED]
+        n_active += OI[i, j, OI_DETECTED] != 0
+    for j in range(m, scratch_i.shape[1]):
+        scratch_i[SI_ACTIVE, j] = 0
 
-    n_groups = group_cones(rel[:m], half[:m], active[:m], order, group, lower, upper,
-                           left_member, right_member)
+    if n_active == 0:
+        # nothing detected, no group: what group_cones would find, without its views
+        n_groups = 0
+        for j in range(m):
+            scratch_i[SI_GROUP, j] = -1
+    else:
+        n_groups = group_cones(scratch_f[SF_REL, :m], scratch_f[SF_HALF, :m],
+                               scratch_i[SI_ACTIVE, :m], scratch_i[SI_ORDER], scratch_i[SI_GROUP],
+                               scratch_f[SF_LOWER], scratch_f[SF_UPPER], scratch_i[SI_LEFT],
+                               scratch_i[SI_RIGHT])
     for g in range(n_groups):
-        gmin_dt[g] = math.inf
+        scratch_f[SF_GMIN_DT, g] = math.inf
     for j in range(m):
-        g = group[j]
-        if g >= 0 and OF[i, j, OF_DT] < gmin_dt[g]:
-            gmin_dt[g] = OF[i, j, OF_DT]
+        g = scratch_i[SI_GROUP, j]
+        if g >= 0 and OF[i, j, OF_DT] < scratch_f[SF_GMIN_DT, g]:
+            scratch_f[SF_GMIN_DT, g] = OF[i, j, OF_DT]
 
     threat = -1
     for g in range(n_groups):
-        if lower[g] < 0.0 < upper[g] and gmin_dt[g] <= d_active:
+        if (scratch_f[SF_LOWER, g] < 0.0 < scratch_f[SF_UPPER, g]
+                and scratch_f[SF_GMIN_DT, g] <= d_active):
             threat = g
     return n_groups, threat
