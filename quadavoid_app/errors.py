@@ -6,7 +6,7 @@ prints it as one line, the API turns it into a JSON ``detail``.
 
 from __future__ import annotations
 
-__all__ = ["QuadavoidError", "InvalidInput", "NotFound"]
+__all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy"]
 
 
 class QuadavoidError(Exception):
@@ -34,3 +34,11 @@ class NotFound(QuadavoidError):
         self.kind = kind
         self.name = name
         super().__init__(f"{kind} {name!r} not found")
+
+
+class Busy(QuadavoidError):
+    """The server has as much work of this kind as it takes; try again after ``retry_after`` [s]."""
+
+    def __init__(self, message: str, *, retry_after: int = 10) -> None:
+        self.retry_after = int(retry_after)
+        super().__init__(message)

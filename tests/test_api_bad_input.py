@@ -94,7 +94,7 @@ def session(scenario_dir):
 def client(tmp_path, scenario_dir, session):
     store = RunStore.open(tmp_path / "data")
     app = create_app(session, scenario_dir=scenario_dir, store=store, max_body=100_000)
-    with TestClient(app, raise_server_exceptions=False) as c:
+    with TestClient(app, base_url="http://127.0.0.1", raise_server_exceptions=False) as c:
         yield c
         assert c.get("/api/health").status_code == 200  # still serving after every bad request
     store.close()
@@ -172,7 +172,7 @@ def test_folder_limit(tmp_path, session, scenario_dir):
 
     store = RunStore.open(tmp_path / "d2")
     app = create_app(session, scenario_dir=scenario_dir, store=store, limits=ApiLimits(max_scenarios=5))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://127.0.0.1") as c:
         assert c.put("/api/scenarios/five", json=dict(BASE, name="five")).status_code == 201
         _assert_422(c.put("/api/scenarios/six", json=dict(BASE, name="six")), "name")
         # replacing a file is fine
@@ -288,7 +288,7 @@ def test_step_over_the_step_limit(tmp_path, scenario_dir, session):
 
     store = RunStore.open(tmp_path / "d3")
     app = create_app(session, scenario_dir=scenario_dir, store=store, limits=ApiLimits(max_steps=50_000))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://127.0.0.1") as c:
         _assert_422(c.post("/api/session/step", json={"periods": 6000}), "periods")
         assert c.post("/api/session/step", json={"periods": 40}).status_code == 200
     store.close()

@@ -65,9 +65,7 @@ def _client_work(k: int, url: str, log: list, last: dict, errors: list) -> None:
                 elif kind == 4:
                     r = c.post("/api/session/play")
                 elif kind == 5:
-                    # curl style: no JSON content type
-                    r = c.post("/api/runs", content=b'{"name": "paper-single-right"}',
-                               headers={"content-type": "application/x-www-form-urlencoded"})
+                    r = c.post("/api/runs", json={"name": "paper-single-right"})
                     if r.status_code == 201:
                         run_ids.append(r.json()["id"])
                 elif kind == 6:

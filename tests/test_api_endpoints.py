@@ -41,7 +41,7 @@ def session(scenario_dir):
 def client(tmp_path, scenario_dir, session):
     store = RunStore.open(tmp_path / "data")
     app = create_app(session, scenario_dir=scenario_dir, store=store, viewer_url="http://127.0.0.1:9")
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://127.0.0.1") as c:
         yield c
     store.close()
 
@@ -161,11 +161,17 @@ def test_run_by_name_returns_the_paper_events(client, scenario_dir):
 
 
 @pytest.mark.parametrize("content_type", [None, "application/x-www-form-urlencoded", "text/plain"])
-def test_run_body_without_a_json_content_type(client, content_type):
+def test_a_body_without_a_json_content_type_is_415(client, content_type):
+    # a web page may send these types to any site without asking first: never read them as JSON
     headers = {"content-type": content_type} if content_type else {}
+    before = len(client.get("/api/runs").json())
     r = client.post("/api/runs", content=b'{"name": "paper-single-right"}', headers=headers)
+    assert r.status_code == 415, r.text
+    assert "application/json" in r.json()["detail"]
+    assert len(client.get("/api/runs").json()) == before
+    r = client.post("/api/runs", content=b'{"name": "paper-single-right"}',
+                    headers={"content-type": "application/json; charset=utf-8"})
     assert r.status_code == 201, r.text
-    assert r.json()["events"][1]["side"] == "right"
 
 
 def test_run_inline_and_with_overrides(client):

@@ -42,7 +42,9 @@ STORE = RunStore.open(_ROOT / "data", capacity=50)
 JOBS = JobManager(STORE.path, scenario_dir=_ROOT / "scenarios", threads=1,
                   limits=BatchLimits(max_runs=8, max_vehicle_steps=400_000, max_bases=2,
                                      max_grid_values=4, max_fields=4))
-APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE, jobs=JOBS)
+# schemathesis's ASGI client calls itself "testserver"
+APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE, jobs=JOBS,
+                 allowed_hosts={"127.0.0.1", "localhost", "testserver"})
 
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 

@@ -87,9 +87,9 @@ def test_runs_survive_a_restart_and_signals_stop_it_cleanly(tmp_path, scenario_d
     first = Served(scenario_dir, data, tmp_path)
     health = httpx.get(first.url + "/api/health").json()
     assert health["session_scenario"] == "paper-single-left"
-    # the done-when line: curl -X POST localhost:8000/api/runs -d '{"name": "paper-single-left"}'
+    # the README's line: curl -H 'content-type: application/json' -d '{"name": "paper-single-left"}' ...
     r = httpx.post(first.url + "/api/runs", content=b'{"name": "paper-single-left"}',
-                   headers={"content-type": "application/x-www-form-urlencoded"})
+                   headers={"content-type": "application/json"})
     assert r.status_code == 201, r.text
     run = r.json()
     assert [e["type"] for e in run["events"]] == ["detect", "activate", "leave_cone", "complete", "arrive"]

@@ -38,7 +38,7 @@ def make_app(tmp_path, scenario_dir):
 @pytest.fixture
 def server(tmp_path, scenario_dir):
     app, store = make_app(tmp_path, scenario_dir)
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         yield client, app
     app.state.jobs.close()
     store.close()
@@ -116,7 +116,7 @@ def test_cancel_and_delete(server):
 
 def test_jobs_survive_a_server_restart(tmp_path, scenario_dir):
     app, store = make_app(tmp_path, scenario_dir)
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         job = client.post("/api/batches", json=LARGE).json()
         poll(client, job["id"], lambda b: b["progress"]["done"] >= 40)
     app.state.jobs.close()
@@ -124,7 +124,7 @@ def test_jobs_survive_a_server_restart(tmp_path, scenario_dir):
 
     app, store = make_app(tmp_path, scenario_dir)
     try:
-        with TestClient(app) as client:
+        with TestClient(app, base_url="http://127.0.0.1") as client:
             body = client.get(f"/api/batches/{job['id']}").json()
             assert body["status"] == "interrupted" and len(body["rows"]) >= 40
             assert client.post(f"/api/batches/{job['id']}/resume").status_code == 200

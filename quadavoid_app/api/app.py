@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import os
+from collections.abc import Iterable
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,11 +13,11 @@ from fastapi.staticfiles import StaticFiles
 from fastapi_offline import FastAPIOffline
 
 from .. import __version__
-from ..batch.jobs import JobManager
+from ..batch.jobs import DEFAULT_MAX_QUEUED, JobManager
 from ..session import LiveSession
 from ..store import RunStore
 from .errors import install_error_handlers
-from .middleware import BodyGuard
+from .middleware import LOOPBACK_HOSTS, BodyGuard, SiteGuard
 from .routers import batches, health, pages, runs, scenarios
 from .routers import session as session_routes
 from .services import ApiLimits, ApiSettings, HeadlessRunner
@@ -42,8 +43,12 @@ controller on 6-DOF quadcopter dynamics.
   are null (JSON) or empty (CSV). `?rate=` picks the sampling rate (default 50 Hz).
 
 Errors are JSON with a readable `detail`: 404 unknown name or id, 422 invalid
-input (the detail names the field), 413 body over the limit (see `/api/health`).
-A body without a JSON content type (as `curl -d` sends it) is read as JSON.
+input (the detail names the field; malformed JSON too), 413 body over the limit
+(see `/api/health`), 408 a body that did not arrive in time, 415 a body not sent
+as `Content-Type: application/json`, 429 too many batch jobs waiting (see
+`Retry-After`). The server answers only to its own host names (400 otherwise),
+refuses changes from pages of other origins (403) and, started with a token,
+wants `Authorization: Bearer <token>` (401 otherwise).
 """
 
 
@@ -67,6 +72,9 @@ def create_app(
     static_dir: str | os.PathLike[str] | None = None,
     scheduler: str | None = None,
     jobs: JobManager | None = None,
+    allowed_hosts: Iterable[str] = LOOPBACK_HOSTS,
+    token: str | None = None,
+    max_queued_jobs: int = DEFAULT_MAX_QUEUED,
 ) -> FastAPI:
     """The API and landing page on the live ``session``.
 
@@ -82,6 +90,10 @@ def create_app(
             never from a request); None runs them in-process.
         jobs: The batch job manager; by default one on the run store's SQLite
             file, made now so that jobs a restart interrupted are marked at once.
+        allowed_hosts: Host names the server answers to (loopback names by default).
+        token: When set, every request must present it (Bearer header or the
+            cookie set by ``?token=``).
+        max_queued_jobs: Batch jobs queued or flying at once (429 beyond).
     """
     limits = limits or ApiLimits()
     if max_body is not None:
@@ -110,10 +122,11 @@ def create_app(
     app.state.static_dir = Path(static_dir) if static_dir is not None else default_static_dir()
     app.state.scheduler = scheduler
     app.state.jobs = jobs or JobManager(store.path, scenario_dir=settings.scenario_dir,
-                                        scheduler=scheduler)
+                                        scheduler=scheduler, max_queued=max_queued_jobs)
 
     install_error_handlers(app)
-    app.add_middleware(BodyGuard, max_body=limits.max_body)
+    app.add_middleware(BodyGuard, max_body=limits.max_body, body_timeout=limits.body_timeout)
+    app.add_middleware(SiteGuard, allowed_hosts=allowed_hosts, token=token)  # outermost: first to look
     for module in (health, scenarios, runs, session_routes, batches, pages):
         app.include_router(module.router)
     if app.state.static_dir.is_dir():

@@ -4,6 +4,7 @@
 - :class:`~quadavoid_app.errors.InvalidInput` -> 422 ``{"detail": "<field>: <message>", "field": ...}``
 - a body that fails the request schema -> 422, the detail naming each field by
   its dotted path (``body.scenario.obstacles[0].radius: ...``)
+- :class:`~quadavoid_app.errors.Busy` -> 429 with ``Retry-After`` (too many batch jobs waiting)
 - anything unexpected -> 500 with a JSON detail (and a log line); the server
   goes on serving.
 
@@ -20,7 +21,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from ..errors import InvalidInput, NotFound, QuadavoidError
+from ..errors import Busy, InvalidInput, NotFound, QuadavoidError
 from ..validation import error_field, error_message, field_path
 from .schemas import ErrorPublic
 
@@ -31,9 +32,14 @@ log = logging.getLogger("quadavoid.api")
 _MAX_LISTED = 5
 
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    400: {"model": ErrorPublic, "description": "A host name this server does not answer to"},
+    401: {"model": ErrorPublic, "description": "Token missing or wrong (a server started with a token)"},
+    403: {"model": ErrorPublic, "description": "A change requested by a page of another origin"},
     404: {"model": ErrorPublic, "description": "Unknown name or id"},
+    408: {"model": ErrorPublic, "description": "The body did not arrive in time"},
     413: {"model": ErrorPublic, "description": "Body over the size limit"},
-    422: {"model": ErrorPublic, "description": "Invalid input: the detail names the field"},
+    415: {"model": ErrorPublic, "description": "A body not sent as application/json"},
+    422: {"model": ErrorPublic, "description": "Invalid input, or malformed JSON: the detail names the field"},
 }
 """The error answers every API route documents (for ``APIRouter(responses=...)``)."""
 
@@ -58,6 +64,12 @@ async def _invalid_input(request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=422)
 
 
+async def _busy(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, Busy)
+    return JSONResponse({"detail": str(exc)}, status_code=429,
+                        headers={"Retry-After": str(exc.retry_after)})
+
+
 async def _other_domain_error(request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": str(exc)}, status_code=422)
 
@@ -77,6 +89,7 @@ def install_error_handlers(app: FastAPI) -> None:
     """Register the handlers above on ``app``."""
     app.add_exception_handler(NotFound, _not_found)
     app.add_exception_handler(InvalidInput, _invalid_input)
+    app.add_exception_handler(Busy, _busy)
     app.add_exception_handler(QuadavoidError, _other_domain_error)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(Exception, _unexpected)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, replace
@@ -45,6 +46,7 @@ __all__ = [
     "HeadlessRunner",
     "run_public",
     "trajectory_response",
+    "attachment",
 ]
 
 log = logging.getLogger("quadavoid.api")
@@ -56,6 +58,8 @@ class ApiLimits:
 
     max_body: int = 1_000_000
     """Largest request body in [bytes] (a scenario file may be as large)."""
+    body_timeout: float = 10.0
+    """Longest wait for a request's whole body in [s] (408 after)."""
     max_steps: int = LIMITS.max_steps
     """Most physics steps in one headless run or one step request (under a second of CPU)."""
     max_samples: int = 100_000
@@ -240,14 +244,22 @@ def run_public(run: StoredRun) -> dict[str, Any]:
     }
 
 
+_UNSAFE_IN_FILENAME = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def attachment(filename: str) -> str:
+    """A well-formed ``Content-Disposition`` for a download: any character outside
+    ``A-Za-z0-9._-`` in the name becomes ``_`` (no quote, newline or non-ASCII can reach the header)."""
+    return f'attachment; filename="{_UNSAFE_IN_FILENAME.sub("_", filename)[:200] or "download"}"'
+
+
 def trajectory_response(traj: Trajectory, fmt: Literal["csv", "json"], rate: float, *,
                         filename: str, extra: dict[str, Any] | None = None) -> Response:
     """The trajectory as a CSV download or as the JSON of :class:`~.schemas.TrajectoryPublic`."""
     if fmt == "csv":
         return Response(
             trajectory_csv(traj), media_type="text/csv; charset=utf-8",
-            headers={"Content-Disposition": f'attachment; filename="{filename}.csv"',
-                     "X-Sample-Rate": f"{rate:g}"},
+            headers={"Content-Disposition": attachment(f"{filename}.csv"), "X-Sample-Rate": f"{rate:g}"},
         )
     body = trajectory_json(traj)
     body["rate"] = rate

@@ -37,12 +37,16 @@ from pathlib import Path
 from typing import Any
 
 from ..core import check_name
-from ..errors import InvalidInput, NotFound, QuadavoidError
+from ..errors import Busy, InvalidInput, NotFound, QuadavoidError
+from ..store import Database
 from .aggregate import aggregate
 from .runner import row_columns, run_batch
 from .spec import API_LIMITS, BatchFile, BatchLimits, check, parse_batch, plan_batch
 
-__all__ = ["JobStatus", "JobManager", "TERMINAL"]
+__all__ = ["JobStatus", "JobManager", "TERMINAL", "DEFAULT_MAX_QUEUED"]
+
+DEFAULT_MAX_QUEUED = 8
+"""Batch jobs queued or flying at once, by default."""
 
 log = logging.getLogger("quadavoid.batch")
 
@@ -108,8 +112,20 @@ class _Job:
     stopped: threading.Event
 
 
+def _setup(tx: sqlite3.Connection) -> None:
+    for stmt in _SCHEMA:
+        tx.execute(stmt)
+
+
 class JobManager:
     """Batch jobs flown in a background thread, kept in a SQLite file.
+
+    Every change of a job's status is one conditional update in one
+    transaction (``... WHERE status = <the status it leaves>``), so two
+    requests racing on a job cannot both win and a job is always finished,
+    cancellable or resumable: ``queued`` and ``running`` jobs can be
+    cancelled (a queued one at once), ``interrupted`` and ``cancelled`` ones
+    resumed.
 
     Args:
         db_path: The SQLite file (the server's, shared with the run store).
@@ -119,29 +135,26 @@ class JobManager:
         limits: Size limits per submitted batch.
         threads: Threads per job in-process (default: one per core).
         capacity: Finished jobs kept; older ones are dropped on submit.
+        max_queued: Most jobs waiting or flying at once; one more is refused
+            with :class:`~quadavoid_app.errors.Busy`.
     """
 
     def __init__(self, db_path: str | os.PathLike[str], *, scenario_dir: str | os.PathLike[str] | None = None,
                  scheduler: str | None = None, limits: BatchLimits = API_LIMITS,
-                 threads: int | None = None, capacity: int = 50) -> None:
+                 threads: int | None = None, capacity: int = 50,
+                 max_queued: int = DEFAULT_MAX_QUEUED) -> None:
+        if max_queued < 1:
+            raise ValueError("max_queued must be at least 1")
         self.db_path = Path(db_path)
         self.scenario_dir = Path(scenario_dir) if scenario_dir is not None else None
         self.scheduler = scheduler
         self.limits = limits
         self.threads = threads
         self.capacity = capacity
-        self._lock = threading.Lock()
-        self.db_path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            self._db = sqlite3.connect(self.db_path, timeout=10.0, isolation_level=None,
-                                       check_same_thread=False)
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA busy_timeout=10000")
-            for stmt in _SCHEMA:
-                self._db.execute(stmt)
-        except sqlite3.DatabaseError as exc:
-            raise QuadavoidError(f"{self.db_path}: not a usable job store ({exc})") from None
+        self.max_queued = max_queued
+        self._db = Database(self.db_path, what="job store", setup=_setup)
         self._jobs: dict[str, _Job] = {}
+        self._jobs_lock = threading.Lock()
         self._queue: queue.Queue[_Job | None] = queue.Queue()
         self._closing = False
         self._mark_interrupted()
@@ -150,58 +163,62 @@ class JobManager:
 
     # --- database ------------------------------------------------------------------
 
-    def _exec(self, sql: str, args: tuple[Any, ...] = ()) -> sqlite3.Cursor:
-        with self._lock:
-            return self._db.execute(sql, args)
-
     def _mark_interrupted(self) -> None:
-        ids = [r[0] for r in self._exec("SELECT id FROM batches WHERE status IN (?, ?)",
-                                        (JobStatus.QUEUED, JobStatus.RUNNING)).fetchall()]
+        ids = [r[0] for r in self._db.read("SELECT id FROM batches WHERE status IN (?, ?)",
+                                           (JobStatus.QUEUED, JobStatus.RUNNING))]
         for job_id in ids:
-            self._finish(job_id, JobStatus.INTERRUPTED, None)
+            self._finish(job_id, JobStatus.INTERRUPTED, None, (JobStatus.QUEUED, JobStatus.RUNNING))
         if ids:
             log.info("marked %d unfinished batch job(s) interrupted", len(ids))
 
     def _rows(self, job_id: str, offset: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
         sql = "SELECT row FROM batch_rows WHERE batch_id = ? ORDER BY run LIMIT ? OFFSET ?"
-        rows = self._exec(sql, (job_id, -1 if limit is None else int(limit), int(offset))).fetchall()
+        rows = self._db.read(sql, (job_id, -1 if limit is None else int(limit), int(offset)))
         return [json.loads(r[0]) for r in rows]
 
     def _done_runs(self, job_id: str) -> frozenset[int]:
-        return frozenset(r[0] for r in self._exec(
-            "SELECT run FROM batch_rows WHERE batch_id = ?", (job_id,)).fetchall())
+        return frozenset(r[0] for r in self._db.read("SELECT run FROM batch_rows WHERE batch_id = ?",
+                                                     (job_id,)))
 
     def _persist(self, job_id: str, rows: list[dict[str, Any]]) -> None:
         data = [(job_id, int(r["run"]), json.dumps({k: _clean(v) for k, v in r.items()}, allow_nan=False))
                 for r in rows]
-        with self._lock:
-            self._db.execute("BEGIN IMMEDIATE")
-            try:
-                self._db.executemany(
-                    "INSERT OR REPLACE INTO batch_rows (batch_id, run, row) VALUES (?, ?, ?)", data)
-                self._db.execute(
-                    "UPDATE batches SET done = (SELECT COUNT(*) FROM batch_rows WHERE batch_id = ?)"
-                    " WHERE id = ?", (job_id, job_id))
-                self._db.execute("COMMIT")
-            except BaseException:
-                self._db.execute("ROLLBACK")
-                raise
+        with self._db.write() as tx:
+            tx.executemany("INSERT OR REPLACE INTO batch_rows (batch_id, run, row) VALUES (?, ?, ?)", data)
+            tx.execute("UPDATE batches SET done = (SELECT COUNT(*) FROM batch_rows WHERE batch_id = ?)"
+                       " WHERE id = ?", (job_id, job_id))
 
-    def _finish(self, job_id: str, status: str, error: str | None) -> None:
-        agg = aggregate(self._rows(job_id)).to_dict()
-        self._exec(
-            "UPDATE batches SET status = ?, finished = ?, error = ?, aggregate = ?,"
-            " done = (SELECT COUNT(*) FROM batch_rows WHERE batch_id = ?) WHERE id = ?",
-            (status, time.time(), error, json.dumps(agg, allow_nan=False), job_id, job_id),
-        )
+    def _move(self, job_id: str, to: str, leaving: tuple[str, ...], sets: str = "",
+              args: tuple[Any, ...] = ()) -> bool:
+        """Set the status of a job that is in one of ``leaving``; False if it was not."""
+        marks = ", ".join("?" * len(leaving))
+        with self._db.write() as tx:
+            cur = tx.execute(f"UPDATE batches SET status = ?{sets} WHERE id = ? AND status IN ({marks})",
+                             (to, *args, job_id, *leaving))
+        return cur.rowcount == 1
 
-    def _prune(self) -> None:
-        old = [r[0] for r in self._exec(
+    def _finish(self, job_id: str, status: str, error: str | None, leaving: tuple[str, ...]) -> bool:
+        """Stop a job that is in one of ``leaving``, with its aggregate; False if it was not."""
+        agg = json.dumps(aggregate(self._rows(job_id)).to_dict(), allow_nan=False)
+        return self._move(job_id, status, leaving,
+                          ", finished = ?, error = ?, aggregate = ?,"
+                          " done = (SELECT COUNT(*) FROM batch_rows WHERE batch_id = batches.id)",
+                          (time.time(), error, agg))
+
+    def _prune(self, tx: sqlite3.Connection) -> None:
+        old = [r[0] for r in tx.execute(
             "SELECT id FROM batches WHERE status IN (?, ?, ?, ?) ORDER BY seq DESC LIMIT -1 OFFSET ?",
             (*sorted(TERMINAL), self.capacity)).fetchall()]
         for job_id in old:
-            self._exec("DELETE FROM batch_rows WHERE batch_id = ?", (job_id,))
-            self._exec("DELETE FROM batches WHERE id = ?", (job_id,))
+            tx.execute("DELETE FROM batch_rows WHERE batch_id = ?", (job_id,))
+            tx.execute("DELETE FROM batches WHERE id = ?", (job_id,))
+
+    def _check_room(self, tx: sqlite3.Connection) -> None:
+        waiting = tx.execute("SELECT COUNT(*) FROM batches WHERE status IN (?, ?)",
+                             (JobStatus.QUEUED, JobStatus.RUNNING)).fetchone()[0]
+        if waiting >= self.max_queued:
+            raise Busy(f"{waiting} batch jobs are queued or running, the most this server takes; "
+                       "cancel one or try again when one has finished", retry_after=10)
 
     # --- the worker thread ---------------------------------------------------------
 
@@ -212,17 +229,31 @@ class JobManager:
                 return
             try:
                 self._fly(job)
-            except Exception:  # noqa: BLE001 - never let the worker die
+            except Exception as exc:  # noqa: BLE001 - never let the worker die, nor the job hang
                 log.exception("batch job %s crashed", job.id)
+                self._stop_crashed(job.id, f"{type(exc).__name__}: {exc}")
             finally:
                 job.stopped.set()
-                self._jobs.pop(job.id, None)
+                with self._jobs_lock:
+                    if self._jobs.get(job.id) is job:
+                        del self._jobs[job.id]
+
+    def _stop_crashed(self, job_id: str, error: str) -> None:
+        for _ in range(3):  # the database may be what failed: try a little longer
+            try:
+                self._finish(job_id, JobStatus.FAILED, error, (JobStatus.QUEUED, JobStatus.RUNNING))
+                return
+            except Exception:  # noqa: BLE001
+                time.sleep(0.5)
+        log.error("batch job %s could not be marked failed; it shows as interrupted after a restart",
+                  job_id)
 
     def _fly(self, job: _Job) -> None:
         if job.cancel.is_set():
             return  # cancelled while queued: cancel() has recorded it
-        self._exec("UPDATE batches SET status = ?, started = COALESCE(started, ?) WHERE id = ?",
-                   (JobStatus.RUNNING, time.time(), job.id))
+        if not self._move(job.id, JobStatus.RUNNING, (JobStatus.QUEUED,),
+                          ", started = COALESCE(started, ?)", (time.time(),)):
+            return  # cancelled (or deleted) meanwhile
         error: str | None = None
         status = JobStatus.DONE
         try:
@@ -239,7 +270,7 @@ class JobManager:
         except Exception as exc:  # noqa: BLE001 - recorded on the job
             log.exception("batch job %s failed", job.id)
             status, error = JobStatus.FAILED, f"{type(exc).__name__}: {exc}"
-        self._finish(job.id, status, error)
+        self._finish(job.id, status, error, (JobStatus.RUNNING,))
 
     # --- commands ------------------------------------------------------------------
 
@@ -250,6 +281,7 @@ class JobManager:
             InvalidInput: the description is malformed, over a limit, or makes
                 an invalid scenario (the message names the field).
             NotFound: a base scenario does not exist.
+            Busy: ``max_queued`` jobs are already queued or running.
         """
         if self._closing:
             raise QuadavoidError("the job manager is shutting down")
@@ -263,19 +295,22 @@ class JobManager:
             batch = parse_batch(description)
         found = check(batch, scenario_dir=self.scenario_dir, allow_paths=False, limits=self.limits)
         job_id = secrets.token_hex(6)
-        self._exec(
-            "INSERT INTO batches (id, name, status, created, total, done, grid_keys, description)"
-            " VALUES (?, ?, ?, ?, ?, 0, ?, ?)",
-            (job_id, found.name, JobStatus.QUEUED, time.time(), found.total,
-             json.dumps(list(found.grid_keys)), json.dumps(found.description)),
-        )
+        with self._db.write() as tx:
+            self._check_room(tx)
+            tx.execute(
+                "INSERT INTO batches (id, name, status, created, total, done, grid_keys, description)"
+                " VALUES (?, ?, ?, ?, ?, 0, ?, ?)",
+                (job_id, found.name, JobStatus.QUEUED, time.time(), found.total,
+                 json.dumps(list(found.grid_keys)), json.dumps(found.description)),
+            )
+            self._prune(tx)
         self._enqueue(job_id, found.description, frozenset())
-        self._prune()
         return self.get(job_id, rows=False)
 
     def _enqueue(self, job_id: str, description: dict[str, Any], skip: frozenset[int]) -> None:
         job = _Job(job_id, description, skip, threading.Event(), threading.Event())
-        self._jobs[job_id] = job
+        with self._jobs_lock:
+            self._jobs[job_id] = job
         self._queue.put(job)
 
     def cancel(self, job_id: str, *, wait: float = 5.0) -> dict[str, Any]:
@@ -283,38 +318,53 @@ class JobManager:
 
         The rows finished so far are kept. Cancelling a stopped job changes nothing.
         """
-        self._status(job_id)
-        job = self._jobs.get(job_id)
+        status = self._status(job_id)
+        with self._jobs_lock:
+            job = self._jobs.get(job_id)
         if job is not None:
             job.cancel.set()
-            status = self._status(job_id)
-            if status == JobStatus.QUEUED:
-                self._finish(job_id, JobStatus.CANCELLED, None)
-            else:
-                job.stopped.wait(wait)
+        if status == JobStatus.QUEUED and self._finish(job_id, JobStatus.CANCELLED, None, (JobStatus.QUEUED,)):
+            return self.get(job_id, rows=False)
+        if job is not None:
+            job.stopped.wait(wait)
+        elif self._status(job_id) in (JobStatus.QUEUED, JobStatus.RUNNING):
+            # no worker holds it (it cannot happen, but must not leave a job stuck)
+            self._finish(job_id, JobStatus.CANCELLED, None, (JobStatus.QUEUED, JobStatus.RUNNING))
         return self.get(job_id, rows=False)
 
     def resume(self, job_id: str) -> dict[str, Any]:
-        """Queue an interrupted or cancelled job again; it flies only the runs it is missing."""
-        status = self._status(job_id)
-        if status not in (JobStatus.INTERRUPTED, JobStatus.CANCELLED):
-            raise InvalidInput("status", f"is {status}; only an interrupted or cancelled job can be resumed")
-        desc = json.loads(self._exec("SELECT description FROM batches WHERE id = ?", (job_id,)).fetchone()[0])
-        self._exec("UPDATE batches SET status = ?, finished = NULL, aggregate = NULL, error = NULL"
-                   " WHERE id = ?", (JobStatus.QUEUED, job_id))
-        self._enqueue(job_id, desc, self._done_runs(job_id))
+        """Queue an interrupted or cancelled job again; it flies only the runs it is missing.
+
+        Raises:
+            InvalidInput: the job is not interrupted or cancelled.
+            Busy: ``max_queued`` jobs are already queued or running.
+        """
+        resumable = (JobStatus.INTERRUPTED, JobStatus.CANCELLED)
+        with self._db.write() as tx:
+            row = tx.execute("SELECT status, description FROM batches WHERE id = ?", (job_id,)).fetchone()
+            if row is None:
+                raise NotFound("batch", job_id)
+            status = str(row[0])
+            if status not in resumable:
+                raise InvalidInput("status", f"is {status}; only an interrupted or cancelled job can be "
+                                   "resumed")
+            self._check_room(tx)
+            tx.execute("UPDATE batches SET status = ?, finished = NULL, aggregate = NULL, error = NULL"
+                       " WHERE id = ?", (JobStatus.QUEUED, job_id))
+        self._enqueue(job_id, json.loads(row[1]), self._done_runs(job_id))
         return self.get(job_id, rows=False)
 
     def delete(self, job_id: str) -> None:
         """Cancel a job if it flies, then forget it and its rows."""
         self.cancel(job_id)
-        self._exec("DELETE FROM batch_rows WHERE batch_id = ?", (job_id,))
-        self._exec("DELETE FROM batches WHERE id = ?", (job_id,))
+        with self._db.write() as tx:
+            tx.execute("DELETE FROM batch_rows WHERE batch_id = ?", (job_id,))
+            tx.execute("DELETE FROM batches WHERE id = ?", (job_id,))
 
     # --- reading -------------------------------------------------------------------
 
     def _status(self, job_id: str) -> str:
-        row = self._exec("SELECT status FROM batches WHERE id = ?", (job_id,)).fetchone()
+        row = self._db.read_one("SELECT status FROM batches WHERE id = ?", (job_id,))
         if row is None:
             raise NotFound("batch", job_id)
         return str(row[0])
@@ -322,9 +372,9 @@ class JobManager:
     def get(self, job_id: str, *, rows: bool = True, offset: int = 0,
             limit: int | None = None) -> dict[str, Any]:
         """A job's state; once stopped, its aggregate and (``rows``) its rows from ``offset``."""
-        r = self._exec(
+        r = self._db.read_one(
             "SELECT id, name, status, created, started, finished, total, done, grid_keys, aggregate, error"
-            " FROM batches WHERE id = ?", (job_id,)).fetchone()
+            " FROM batches WHERE id = ?", (job_id,))
         if r is None:
             raise NotFound("batch", job_id)
         grid_keys = json.loads(r[8])
@@ -349,9 +399,15 @@ class JobManager:
 
     def recent(self, limit: int = 50) -> list[dict[str, Any]]:
         """The most recent jobs, newest first, without rows."""
-        ids = [r[0] for r in self._exec("SELECT id FROM batches ORDER BY seq DESC LIMIT ?",
-                                        (max(0, int(limit)),)).fetchall()]
-        return [self.get(i, rows=False) for i in ids]
+        ids = [r[0] for r in self._db.read("SELECT id FROM batches ORDER BY seq DESC LIMIT ?",
+                                           (max(0, int(limit)),))]
+        out = []
+        for i in ids:
+            try:
+                out.append(self.get(i, rows=False))
+            except NotFound:  # deleted meanwhile
+                pass
+        return out
 
     # --- life ----------------------------------------------------------------------
 
@@ -360,16 +416,15 @@ class JobManager:
         if self._closing:
             return
         self._closing = True
-        for job in list(self._jobs.values()):
+        with self._jobs_lock:
+            flying = list(self._jobs.values())
+        for job in flying:
             job.cancel.set()
         self._queue.put(None)
         self._thread.join(timeout)
         # jobs still queued never started: interrupted, so that resume() can fly them later
-        for job_id in [r[0] for r in self._exec("SELECT id FROM batches WHERE status IN (?, ?)",
-                                                (JobStatus.QUEUED, JobStatus.RUNNING)).fetchall()]:
-            self._finish(job_id, JobStatus.INTERRUPTED, None)
-        with self._lock:
-            self._db.close()
+        self._mark_interrupted()
+        self._db.close()
 
     def __enter__(self) -> JobManager:
         return self

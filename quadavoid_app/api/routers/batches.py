@@ -22,6 +22,7 @@ from ...batch.aggregate import rows_csv
 from ...batch.jobs import JobManager
 from ...batch.spec import BatchFile
 from ..errors import ERROR_RESPONSES
+from ..services import attachment
 
 __all__ = ["router", "get_jobs", "JobsDep", "BatchPublic"]
 
@@ -99,7 +100,8 @@ _EXAMPLES = {
 def create_batch(body: Annotated[BatchFile, Body(openapi_examples=_EXAMPLES)], response: Response,
                  jobs: JobsDep) -> dict[str, Any]:
     """Check the description (sizes, limits, base scenarios, every swept value) and queue it;
-    answers at once. Runs are numbered base by base, then field by field, then grid point
+    answers at once (429 with ``Retry-After`` when the server already has as many jobs
+    queued or running as it takes). Runs are numbered base by base, then field by field, then grid point
     by grid point (first key slowest)."""
     job = jobs.submit(body)
     response.headers["Location"] = f"/api/batches/{job['id']}"
@@ -133,9 +135,8 @@ def read_batch_rows(batch_id: BatchId, jobs: JobsDep,
     job = jobs.get(batch_id, rows=False)
     rows = jobs.rows(batch_id)
     if fmt == "csv":
-        disposition = f'attachment; filename="{job["name"]}-{batch_id}.csv"'
         return Response(rows_csv(rows, job["columns"]), media_type="text/csv",
-                        headers={"Content-Disposition": disposition})
+                        headers={"Content-Disposition": attachment(f"{job['name']}-{batch_id}.csv")})
     return rows
 
 
