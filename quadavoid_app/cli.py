@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -170,7 +171,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     from .server import serve
 
     serve(args.scenario, host=args.host, port=args.port, viser_port=args.viser_port,
-          scenario_dir=args.scenarios, data_dir=args.data, scheduler=args.scheduler)
+          scenario_dir=args.scenarios, data_dir=args.data, scheduler=args.scheduler,
+          token=args.token or os.environ.get("QUADAVOID_TOKEN") or None,
+          allowed_hosts=args.allowed_host or (), max_queued_jobs=args.max_queued_jobs)
     return 0
 
 
@@ -194,6 +197,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where runs and batches are stored (default: $QUADAVOID_DATA or ./data)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler for the API's batch jobs (default: in-process)")
+    s.add_argument("--token", default=None, metavar="SECRET",
+                   help="secret every request must present; needed to listen beyond loopback "
+                        "(default: $QUADAVOID_TOKEN)")
+    s.add_argument("--allowed-host", action="append", metavar="NAME",
+                   help="another host name the server answers to, besides loopback (repeatable)")
+    s.add_argument("--max-queued-jobs", type=int, default=8, metavar="N",
+                   help="batch jobs queued or running at once; more are refused (429) (default: 8)")
     scenarios_option(s)
     s.set_defaults(func=_cmd_serve)
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -42,6 +43,7 @@ __all__ = [
     "load_scenario",
     "load_named_scenario",
     "save_scenario",
+    "remove_leftover_saves",
     "delete_scenario",
     "list_scenarios",
     "scenario_path",
@@ -401,6 +403,27 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
             pass
         raise
     return path
+
+
+_SAVE_TEMP = re.compile(r"\.[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\.[A-Za-z0-9_]{6,16}\.tmp\Z")
+"""Names of the temporary files :func:`save_scenario` writes before renaming them."""
+
+
+def remove_leftover_saves(directory: Path) -> list[Path]:
+    """Remove the temporary files of saves that were interrupted (a killed server); returns them."""
+    removed: list[Path] = []
+    try:
+        candidates = list(directory.iterdir())
+    except OSError:
+        return removed
+    for path in candidates:
+        if _SAVE_TEMP.match(path.name) and path.is_file() and not path.is_symlink():
+            try:
+                path.unlink()
+                removed.append(path)
+            except OSError:
+                pass
+    return removed
 
 
 def delete_scenario(name: str, directory: Path | None = None) -> None:

@@ -17,13 +17,17 @@ import signal
 import socket
 import threading
 import time
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 import uvicorn
 
+from .batch.jobs import DEFAULT_MAX_QUEUED
 from .core import Scenario
 from .errors import QuadavoidError
+from .security import AccessPolicy, is_loopback
 
 __all__ = ["serve", "BackgroundServer", "DEFAULT_SCENARIO"]
 
@@ -40,14 +44,50 @@ class _Terminate(BaseException):
 class _AnnouncingServer(uvicorn.Server):
     """A uvicorn server that prints the addresses once it listens."""
 
-    def __init__(self, config: uvicorn.Config, lines: list[str]) -> None:
+    def __init__(self, config: uvicorn.Config, banner: Callable[[tuple[str, int]], str]) -> None:
         super().__init__(config)
-        self._lines = lines
+        self._banner = banner
 
     async def startup(self, sockets: Any = None) -> None:
         await super().startup(sockets=sockets)
         if self.started:
-            print("\n".join(self._lines), flush=True)
+            bound = self.servers[0].sockets[0].getsockname()[:2]
+            print(self._banner((str(bound[0]), int(bound[1]))), flush=True)
+
+
+def _url(host: str, port: int, path: str = "/") -> str:
+    shown = f"[{host}]" if ":" in host else host
+    return f"http://{shown}:{port}{path}"
+
+
+def _banner(name: str, bound: tuple[str, int], viewer: Any, scheduler: str | None,
+            token: str | None) -> str:
+    host, port = bound
+    viewer_host = host
+    if host in ("0.0.0.0", "::"):
+        host = viewer_host = socket.gethostname()
+    link = f"?token={quote(token)}" if token else ""
+    lines = [f"quadavoid: live session {name!r}: it starts flying when you open the viewer "
+             "(or POST /api/session/play)",
+             f"  API and page: {_url(host, port, '/' + link)}   (docs: {_url(host, port, '/docs' + link)})",
+             f"  3D viewer:    {_url(viewer_host, viewer.port, '/' + link)}",
+             f"  batch jobs:   {'Dask scheduler ' + scheduler if scheduler else 'in-process'}"]
+    if bound[0] in ("0.0.0.0", "::"):
+        lines.append(f"  listening on every interface ({bound[0]}), port {port} and {viewer.port}")
+    if token:
+        lines.append("  the links carry the token once; scripts send 'Authorization: Bearer <token>'")
+    lines.append("Press Ctrl-C to stop.")
+    return "\n".join(lines)
+
+
+def _own_names() -> list[str]:
+    """This machine's names and addresses, which a server on every interface answers to."""
+    names = {socket.gethostname(), socket.getfqdn()}
+    try:
+        names |= {str(info[4][0]) for info in socket.getaddrinfo(socket.gethostname(), None)}
+    except OSError:
+        pass
+    return sorted(n for n in names if n)
 
 
 def serve(
@@ -59,6 +99,9 @@ def serve(
     scenario_dir: str | os.PathLike[str] | None = None,
     data_dir: str | os.PathLike[str] | None = None,
     scheduler: str | None = None,
+    token: str | None = None,
+    allowed_hosts: Iterable[str] = (),
+    max_queued_jobs: int = DEFAULT_MAX_QUEUED,
 ) -> None:
     """Serve the live session, the viewer and the API until Ctrl-C or SIGTERM.
 
@@ -67,22 +110,38 @@ def serve(
             (default :data:`DEFAULT_SCENARIO`).
         host: Interface both servers listen on; 127.0.0.1 keeps them local.
         port: Port of the API and landing page.
-        viser_port: Port of the 3D viewer (viser moves on to the next free one).
+        viser_port: Port of the 3D viewer.
         scenario_dir: The scenarios folder (default ``$QUADAVOID_SCENARIOS`` or ./scenarios).
         data_dir: Where runs are stored (default ``$QUADAVOID_DATA`` or ./data).
         scheduler: Dask scheduler address for batch jobs, kept on ``app.state`` for them.
+        token: Secret every request must present (API: ``Authorization: Bearer``;
+            viewer and page: the cookie the printed link sets). Required when
+            ``host`` is not a loopback address.
+        allowed_hosts: Host names to answer to besides the loopback names (and
+            ``host``, and this machine's names when ``host`` is a wildcard).
+        max_queued_jobs: Batch jobs queued or running at once (429 beyond).
 
     Raises:
-        QuadavoidError: A bad scenario, an unusable data folder, or a port in use.
+        QuadavoidError: A bad scenario, an unusable data folder, a port in use, or a
+            non-loopback ``host`` without a token.
     """
     from .api import create_app
-    from .scenario_io import default_scenario_dir, load_scenario
+    from .scenario_io import default_scenario_dir, load_scenario, remove_leftover_saves
     from .session import LiveSession
     from .store import RunStore
     from .viewer.app import Viewer
 
+    if not is_loopback(host) and not token:
+        raise QuadavoidError(f"listening on {host} lets other machines reach the server: "
+                             "give it a secret with --token (or $QUADAVOID_TOKEN)")
+    extra = list(allowed_hosts)
+    if host in ("0.0.0.0", "::", ""):
+        extra += _own_names()
+    policy = AccessPolicy.for_server(host, extra, token)
     _check_port(host, port)
     folder = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
+    for leftover in remove_leftover_saves(folder):
+        log.info("removed %s, left by an interrupted save", leftover)
     if isinstance(scenario, Scenario):
         sc = scenario
     else:
@@ -95,21 +154,15 @@ def serve(
     old_term = _catch_sigterm()
     try:
         session.start()  # paused at t = 0: the first browser on the viewer starts the flight
-        viewer = Viewer(session, host=host, port=viser_port, scenario_dir=folder, autoplay=True)
+        viewer = Viewer(session, host=host, port=viser_port, scenario_dir=folder, autoplay=True,
+                        policy=policy)
         viewer.start()
         app = create_app(session, scenario_dir=folder, store=store,
                          viewer_url=viewer.url,
-                         scheduler=scheduler)
-        shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
-        lines = [f"quadavoid: live session {sc.name!r}: it starts flying when you open the viewer "
-                 "(or POST /api/session/play)",
-                 f"  API and page: http://{shown}:{port}/   (docs: http://{shown}:{port}/docs)",
-                 f"  3D viewer:    {viewer.url}",
-                 f"  batch jobs:   {'Dask scheduler ' + scheduler if scheduler else 'in-process'}",
-                 "Press Ctrl-C to stop."]
+                         scheduler=scheduler, policy=policy, max_queued_jobs=max_queued_jobs)
         server = _AnnouncingServer(
             uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False),
-            lines,
+            lambda bound: _banner(sc.name, bound, viewer, scheduler, token),
         )
         try:
             server.run()

@@ -67,6 +67,9 @@ class Database:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             db = self._connection()
             db.execute("PRAGMA journal_mode=WAL")
+            check = db.execute("PRAGMA quick_check").fetchone()
+            if check is None or check[0] != "ok":
+                raise sqlite3.DatabaseError(f"damaged: {check[0] if check else 'no answer'}")
             if setup is not None:
                 with self.write() as tx:
                     setup(tx)

@@ -27,6 +27,7 @@ from quadavoid_app.api import create_app
 from quadavoid_app.batch import BatchLimits
 from quadavoid_app.batch.jobs import JobManager
 from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.security import AccessPolicy
 from quadavoid_app.session import LiveSession
 from quadavoid_app.store import RunStore
 
@@ -44,7 +45,7 @@ JOBS = JobManager(STORE.path, scenario_dir=_ROOT / "scenarios", threads=1,
                                      max_grid_values=4, max_fields=4))
 # schemathesis's ASGI client calls itself "testserver"
 APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE, jobs=JOBS,
-                 allowed_hosts={"127.0.0.1", "localhost", "testserver"})
+                 policy=AccessPolicy(frozenset({"127.0.0.1", "localhost", "testserver"})))
 
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 

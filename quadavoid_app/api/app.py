@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Iterable
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,10 +13,11 @@ from fastapi_offline import FastAPIOffline
 
 from .. import __version__
 from ..batch.jobs import DEFAULT_MAX_QUEUED, JobManager
+from ..security import AccessPolicy
 from ..session import LiveSession
 from ..store import RunStore
 from .errors import install_error_handlers
-from .middleware import LOOPBACK_HOSTS, BodyGuard, SiteGuard
+from .middleware import BodyGuard, SiteGuard
 from .routers import batches, health, pages, runs, scenarios
 from .routers import session as session_routes
 from .services import ApiLimits, ApiSettings, HeadlessRunner
@@ -72,8 +72,7 @@ def create_app(
     static_dir: str | os.PathLike[str] | None = None,
     scheduler: str | None = None,
     jobs: JobManager | None = None,
-    allowed_hosts: Iterable[str] = LOOPBACK_HOSTS,
-    token: str | None = None,
+    policy: AccessPolicy | None = None,
     max_queued_jobs: int = DEFAULT_MAX_QUEUED,
 ) -> FastAPI:
     """The API and landing page on the live ``session``.
@@ -90,9 +89,8 @@ def create_app(
             never from a request); None runs them in-process.
         jobs: The batch job manager; by default one on the run store's SQLite
             file, made now so that jobs a restart interrupted are marked at once.
-        allowed_hosts: Host names the server answers to (loopback names by default).
-        token: When set, every request must present it (Bearer header or the
-            cookie set by ``?token=``).
+        policy: Who may ask (host names, origin, token); default loopback names
+            and no token, see :mod:`quadavoid_app.security`.
         max_queued_jobs: Batch jobs queued or flying at once (429 beyond).
     """
     limits = limits or ApiLimits()
@@ -126,7 +124,7 @@ def create_app(
 
     install_error_handlers(app)
     app.add_middleware(BodyGuard, max_body=limits.max_body, body_timeout=limits.body_timeout)
-    app.add_middleware(SiteGuard, allowed_hosts=allowed_hosts, token=token)  # outermost: first to look
+    app.add_middleware(SiteGuard, policy=policy or AccessPolicy())  # outermost: first to look
     for module in (health, scenarios, runs, session_routes, batches, pages):
         app.include_router(module.router)
     if app.state.static_dir.is_dir():

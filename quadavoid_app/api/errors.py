@@ -39,7 +39,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     408: {"model": ErrorPublic, "description": "The body did not arrive in time"},
     413: {"model": ErrorPublic, "description": "Body over the size limit"},
     415: {"model": ErrorPublic, "description": "A body not sent as application/json"},
-    422: {"model": ErrorPublic, "description": "Invalid input, or malformed JSON: the detail names the field"},
+    422: {"model": ErrorPublic, "description": "Invalid input or malformed JSON: the detail names the field"},
 }
 """The error answers every API route documents (for ``APIRouter(responses=...)``)."""
 

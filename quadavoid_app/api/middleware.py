@@ -22,19 +22,17 @@ too deeply to parse.
 from __future__ import annotations
 
 import asyncio
-import hmac
 import json
 import re
-from itertools import accumulate
 from collections.abc import Iterable
-from http.cookies import SimpleCookie
+from itertools import accumulate
 from typing import Any
-from urllib.parse import parse_qsl, urlencode
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-__all__ = ["BodyGuard", "SiteGuard", "LOOPBACK_HOSTS", "TOKEN_COOKIE", "host_name", "is_loopback",
-           "token_matches"]
+from ..security import AccessPolicy
+
+__all__ = ["BodyGuard", "SiteGuard"]
 
 _BODY_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
 _STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"')
@@ -42,132 +40,43 @@ _BRACKETS = re.compile(r"[\[\]{}]")
 _NESTING_LIMIT = 64
 """Deepest JSON nesting read: deeper is refused before any parser recurses into it."""
 
-LOOPBACK_HOSTS = frozenset({"localhost", "127.0.0.1", "::1"})
-"""The names a local server answers to."""
-TOKEN_COOKIE = "quadavoid_token"
-"""The cookie that carries the token for browsers (set by ``?token=``)."""
-
-
-def host_name(host: str) -> str:
-    """The name part of a ``Host`` header or ``host:port`` string, lower case (IPv6 unbracketed)."""
-    host = host.strip().lower()
-    if host.startswith("["):  # [::1]:8000
-        return host[1:host.find("]")] if "]" in host else host
-    if host.count(":") == 1:
-        host = host.split(":", 1)[0]
-    return host.rstrip(".")
-
-
-def is_loopback(host: str) -> bool:
-    """Is ``host`` (a name or address) one only this machine can reach?"""
-    import ipaddress
-
-    name = host_name(host)
-    if name == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(name).is_loopback
-    except ValueError:
-        return False
-
-
-def token_matches(given: str | None, token: str) -> bool:
-    """Constant-time comparison of a presented token with the server's."""
-    return given is not None and hmac.compare_digest(given.encode(), token.encode())
-
-
-def request_token(headers: Iterable[tuple[bytes, bytes]]) -> str | None:
-    """The token a request presents: its ``Authorization: Bearer`` or its cookie."""
-    cookie: str | None = None
-    for k, v in headers:
-        k = k.lower()
-        if k == b"authorization":
-            scheme, _, value = v.decode("latin-1").partition(" ")
-            if scheme.lower() == "bearer":
-                return value.strip()
-        elif k == b"cookie":
-            jar: SimpleCookie = SimpleCookie()
-            try:
-                jar.load(v.decode("latin-1"))
-            except Exception:  # noqa: BLE001 - a malformed cookie header is no token
-                continue
-            if TOKEN_COOKIE in jar:
-                cookie = jar[TOKEN_COOKIE].value
-    return cookie
-
-
 class SiteGuard:
-    """Refuse foreign ``Host`` names, cross-origin writes and (with a token) strangers.
+    """Apply the server's :class:`~quadavoid_app.security.AccessPolicy` to every request, and
+    answer HEAD on GET routes.
 
     Args:
         app: The wrapped ASGI app.
-        allowed_hosts: Names the server answers to (default :data:`LOOPBACK_HOSTS`);
-            ``"*"`` turns the check off.
-        token: When set, the secret every request must present.
+        policy: The rules (default: loopback names, no token).
     """
 
-    def __init__(self, app: ASGIApp, *, allowed_hosts: Iterable[str] | None = None,
-                 token: str | None = None) -> None:
+    def __init__(self, app: ASGIApp, *, policy: AccessPolicy | None = None) -> None:
         self.app = app
-        hosts = {host_name(h) for h in (allowed_hosts if allowed_hosts is not None else LOOPBACK_HOSTS)}
-        self.any_host = "*" in hosts
-        self.allowed_hosts = frozenset(hosts - {"*"})
-        self.token = token or None
+        self.policy = policy or AccessPolicy()
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        headers: list[tuple[bytes, bytes]] = list(scope.get("headers", ()))
-        problem = self.refusal(scope.get("method", "GET"), headers)
+        method = str(scope.get("method", "GET"))
+        query = scope.get("query_string", b"").decode("latin-1")
+        problem = self.policy.refusal(method, scope.get("headers", ()), query)
         if problem is not None:
             status, detail = problem
-            await _answer(send, status, detail, extra=[(b"www-authenticate", b"Bearer")] if status == 401 else ())
+            extra = [(b"www-authenticate", b"Bearer")] if status == 401 else []
+            await _answer(send, status, detail, extra=extra)
             return
-        if self.token is not None and scope["type"] == "http" and scope.get("method") == "GET":
-            given = dict(parse_qsl(scope.get("query_string", b"").decode("latin-1"))).get("token")
-            if given is not None:  # the banner's link: keep the token in a cookie, drop it from the address
-                await self._set_cookie(scope, send)
-                return
-        if scope["type"] == "http" and scope.get("method") == "HEAD":
+        redirect = self.policy.cookie_redirect(method, str(scope.get("path", "/")), query)
+        if redirect is not None:  # the banner's link: keep the token in a cookie, not in the address
+            location, cookie = redirect
+            await send({"type": "http.response.start", "status": 303,
+                        "headers": [(b"location", location.encode()), (b"set-cookie", cookie.encode()),
+                                    (b"content-length", b"0"), (b"cache-control", b"no-store")]})
+            await send({"type": "http.response.body", "body": b""})
+            return
+        if method == "HEAD":
             await self.app(dict(scope, method="GET"), receive, _without_body(send))
             return
         await self.app(scope, receive, send)
-
-    def refusal(self, method: str, headers: list[tuple[bytes, bytes]], *,
-                query: bytes = b"") -> tuple[int, str] | None:
-        """Why a request must be refused, as (status, detail); None if it may pass."""
-        host = (_header(headers, b"host") or b"").decode("latin-1")
-        if not self.any_host and host_name(host) not in self.allowed_hosts:
-            return 400, (
-                f"this server does not answer to the host name {host_name(host)!r}; "
-                "start it with --allowed-host to add one")
-        origin = _header(headers, b"origin")
-        if origin is not None and (method in _BODY_METHODS or method == "GET" and _is_upgrade(headers)):
-            if origin.decode("latin-1").lower() not in (f"http://{host.lower()}", f"https://{host.lower()}"):
-                return 403, f"requests from the page at {origin.decode('latin-1')!r} are refused: " \
-                            "only this server's own pages may change its state"
-        if self.token is not None:
-            given = request_token(headers)
-            if given is None and query:
-                given = dict(parse_qsl(query.decode("latin-1"))).get("token")
-            if not token_matches(given, self.token):
-                return 401, ("this server wants its token: open the link it printed at start, "
-                             "or send 'Authorization: Bearer <token>'")
-        return None
-
-    async def _set_cookie(self, scope: Scope, send: Send) -> None:
-        rest = [(k, v) for k, v in parse_qsl(scope.get("query_string", b"").decode("latin-1")) if k != "token"]
-        location = str(scope.get("path", "/")) + (f"?{urlencode(rest)}" if rest else "")
-        cookie = f"{TOKEN_COOKIE}={self.token}; Path=/; HttpOnly; SameSite=Strict"
-        await send({"type": "http.response.start", "status": 303,
-                    "headers": [(b"location", location.encode()), (b"set-cookie", cookie.encode()),
-                                (b"content-length", b"0"), (b"cache-control", b"no-store")]})
-        await send({"type": "http.response.body", "body": b""})
-
-
-def _is_upgrade(headers: list[tuple[bytes, bytes]]) -> bool:
-    return (_header(headers, b"upgrade") or b"").lower() == b"websocket"
 
 
 def _without_body(send: Send) -> Send:

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, model_validator
 
-from ..scenario_io import ScenarioFile
+from ..scenario_io import Num, ScenarioFile
 
 __all__ = [
     "Vec3", "ErrorPublic", "FieldErrorPublic",
@@ -27,7 +27,8 @@ __all__ = [
     "TargetUpdate",
 ]
 
-Vec3 = tuple[float, float, float]
+Vec3 = tuple[Num, Num, Num]
+"""A point [m]: three numbers (never a bool or a string), as in a scenario file."""
 
 _EXAMPLE_SCENARIO: dict[str, Any] = {
     "name": "my-scene",
@@ -263,7 +264,7 @@ class SessionLoad(_Request):
 
     name: str | None = None
     scenario: ScenarioFile | None = None
-    play: bool = Field(False, description="Start playing right away.")
+    play: StrictBool = Field(False, description="Start playing right away.")
 
     @model_validator(mode="after")
     def _one_source(self) -> SessionLoad:
@@ -273,11 +274,11 @@ class SessionLoad(_Request):
 
 
 class SessionStep(_Request):
-    periods: int = Field(1, ge=1, le=10_000, description="Control periods to advance (pauses first).")
+    periods: StrictInt = Field(1, ge=1, le=10_000, description="Control periods to advance (pauses first).")
 
 
 class TimeScaleUpdate(_Request):
-    time_scale: float = Field(ge=0.1, le=10.0, description="Simulated seconds per wall-clock second.",
+    time_scale: Num = Field(ge=0.1, le=10.0, description="Simulated seconds per wall-clock second.",
                               examples=[2.0])
 
 
@@ -287,28 +288,28 @@ class ControllerUpdate(_Request):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
                               json_schema_extra={"examples": [{"k1": 0.4, "d_active": 5.0}]})
 
-    k1: float | None = None
-    k2: float | None = None
-    d_detect: float | None = None
-    d_active: float | None = None
-    cruise_speed: float | None = None
-    max_speed: float | None = None
-    max_yaw_rate_deg: float | None = None
-    radius_min: float | None = None
-    radius_max: float | None = None
-    completion_margin_deg: float | None = None
-    guard_margin_deg: float | None = None
-    kp_heading: float | None = None
-    stop_radius: float | None = None
-    arrive_radius: float | None = None
-    arrive_speed: float | None = None
-    stuck_window: float | None = None
-    stuck_progress: float | None = None
+    k1: Num | None = None
+    k2: Num | None = None
+    d_detect: Num | None = None
+    d_active: Num | None = None
+    cruise_speed: Num | None = None
+    max_speed: Num | None = None
+    max_yaw_rate_deg: Num | None = None
+    radius_min: Num | None = None
+    radius_max: Num | None = None
+    completion_margin_deg: Num | None = None
+    guard_margin_deg: Num | None = None
+    kp_heading: Num | None = None
+    stop_radius: Num | None = None
+    arrive_radius: Num | None = None
+    arrive_speed: Num | None = None
+    stuck_window: Num | None = None
+    stuck_progress: Num | None = None
 
 
 class ObstacleBase(_Request):
     position: Vec3 = Field(description="Centre [m].", examples=[[8, 15, 10]])
-    radius: float = Field(description="R_ob [m].", examples=[2.0])
+    radius: Num = Field(description="R_ob [m].", examples=[2.0])
 
 
 class ObstacleCreate(ObstacleBase):
@@ -328,7 +329,7 @@ class ObstacleUpdate(_Request):
                                                               {"position": [9, 15, 10], "radius": 2.5}]})
 
     position: Vec3 | None = Field(None, description="New centre [m].")
-    radius: float | None = Field(None, description="New R_ob [m].")
+    radius: Num | None = Field(None, description="New R_ob [m].")
 
     @model_validator(mode="after")
     def _something(self) -> ObstacleUpdate:

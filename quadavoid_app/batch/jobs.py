@@ -241,7 +241,9 @@ class JobManager:
     def _stop_crashed(self, job_id: str, error: str) -> None:
         for _ in range(3):  # the database may be what failed: try a little longer
             try:
-                self._finish(job_id, JobStatus.FAILED, error, (JobStatus.QUEUED, JobStatus.RUNNING))
+                # no aggregate: computing it may be what failed
+                self._move(job_id, JobStatus.FAILED, (JobStatus.QUEUED, JobStatus.RUNNING),
+                           ", finished = ?, error = ?", (time.time(), error))
                 return
             except Exception:  # noqa: BLE001
                 time.sleep(0.5)
@@ -323,7 +325,8 @@ class JobManager:
             job = self._jobs.get(job_id)
         if job is not None:
             job.cancel.set()
-        if status == JobStatus.QUEUED and self._finish(job_id, JobStatus.CANCELLED, None, (JobStatus.QUEUED,)):
+        if status == JobStatus.QUEUED and self._finish(job_id, JobStatus.CANCELLED, None,
+                                                       (JobStatus.QUEUED,)):
             return self.get(job_id, rows=False)
         if job is not None:
             job.stopped.wait(wait)

@@ -49,7 +49,7 @@ class Limits:
 
 LIMITS = Limits()
 
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\Z")  # \Z: "$" would let a final newline in
 
 
 @dataclass(frozen=True)

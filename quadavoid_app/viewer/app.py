@@ -7,10 +7,16 @@ thread, the one thread that writes scene and GUI handles: it redraws the
 scene at most 60 times a second, one ``server.atomic()`` per frame, and the
 readouts, plots and trail a few times a second. Browsers that connect later
 or reconnect get the whole scene replayed by viser.
+
+Viser itself listens on an ephemeral loopback port; the public port belongs
+to a :class:`~.gate.ViewerGate`, which refuses foreign host names, pages of
+other origins and (with a token) strangers before relaying to viser.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import math
 import threading
@@ -24,7 +30,9 @@ import viser
 from ..core import Trajectory
 from ..core.layout import LG_MODE, MODE_NAMES
 from ..scenario_io import default_scenario_dir
+from ..security import AccessPolicy
 from ..session import LiveSession, SessionState
+from .gate import ViewerGate
 from .gui import ControlPanel
 from .scene import SceneView, TrailUpdate
 
@@ -48,17 +56,21 @@ class Viewer:
     Args:
         session: The live session to draw and edit.
         host: Interface to listen on.
-        port: Port to listen on; 0 lets the OS choose (viser tries the next
-            ports if this one is busy: read :attr:`port` after :meth:`start`).
+        port: Port to listen on; 0 lets the OS choose (read :attr:`port` after
+            :meth:`start`). A busy port is an error at :meth:`start`.
         scenario_dir: The scenarios folder of the picker and of "Save";
             default :func:`~quadavoid_app.scenario_io.default_scenario_dir`.
         autoplay: Play the session when the first browser connects, if it is
             still paused at t = 0 (what ``quadavoid serve`` wants).
+        policy: Who may connect (default: loopback names, no token).
     """
 
     def __init__(self, session: LiveSession, *, host: str = "127.0.0.1", port: int = 8080,
-                 scenario_dir: Path | None = None, autoplay: bool = False) -> None:
+                 scenario_dir: Path | None = None, autoplay: bool = False,
+                 policy: AccessPolicy | None = None) -> None:
         self.session = session
+        self.policy = policy or AccessPolicy()
+        self.gate: ViewerGate | None = None
         self._autoplay = autoplay
         self._host = host
         self._port = port
@@ -81,8 +93,8 @@ class Viewer:
 
     @property
     def port(self) -> int:
-        """The port the viser server listens on (after :meth:`start`)."""
-        return self.server.get_port() if self.server is not None else self._port
+        """The viewer's public port (after :meth:`start`)."""
+        return self.gate.port if self.gate is not None else self._port
 
     @property
     def url(self) -> str:
@@ -96,7 +108,16 @@ class Viewer:
         """Start the viser server, build scene and GUI, and follow the session."""
         if self.server is not None:
             return
-        self.server = viser.ViserServer(host=self._host, port=self._port, label="quadavoid", verbose=False)
+        gate = ViewerGate(self._host, self._port, 0, self.policy)  # binds now: a busy port fails here
+        try:
+            # viser prints its own (internal) address whatever verbose says: only ours is shown
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.server = viser.ViserServer(host="127.0.0.1", port=0, label="quadavoid", verbose=False)
+        except BaseException:
+            gate.stop()
+            raise
+        gate.backend_port = self.server.get_port()
+        self.gate = gate.start()
         self.panel = ControlPanel(self.server, self.session, self._dir)
         self.scene = SceneView(self.server, self.session, on_error=self.panel.report)
         self.server.on_client_connect(self._on_connect)
@@ -118,6 +139,9 @@ class Viewer:
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+        if self.gate is not None:
+            self.gate.stop()
+            self.gate = None
         if self.server is not None:
             self.server.stop()
             self.server = None
