@@ -81,6 +81,9 @@ _COLLISION_OPACITY = 0.55
 _CONE_OPACITY = 0.3
 _DRAG_STALE_S = 2.0
 _TRAIL_CHUNK = 200
+_TRAIL_MAX_CHUNKS = 40
+"""Closed trail chunks kept: beyond, the two oldest merge into one at half the sample density,
+so a long session's trail (nodes, points and a new browser's first payload) stays bounded."""
 _LINE_PX = 2.5
 """Width of tangent lines, ranges and trail on screen in [px]."""
 
@@ -153,12 +156,15 @@ class _Trail:
 
     A closed chunk is never resent; the open one holds fewer than
     ``_TRAIL_CHUNK`` segments; the head joins the last logged sample to the
-    vehicle's current position every frame.
+    vehicle's current position every frame. At most ``_TRAIL_MAX_CHUNKS``
+    closed chunks are kept: the two oldest are then merged into one of every
+    other sample, so the oldest part of a long flight is drawn coarser.
     """
 
     def __init__(self, scene: viser.SceneApi) -> None:
         self._scene = scene
         self._closed: list[viser.LineSegmentsHandle] = []
+        self._closed_data: list[tuple[np.ndarray, np.ndarray]] = []
         self._xyz = np.zeros((0, 3))
         self._colors = np.zeros((0, 3), dtype=np.uint8)
         self._open: viser.LineSegmentsHandle | None = None
@@ -171,6 +177,7 @@ class _Trail:
         for h in self._closed:
             h.remove()
         self._closed.clear()
+        self._closed_data.clear()
         if self._open is not None:
             self._open.remove()
             self._open = None
@@ -194,12 +201,17 @@ class _Trail:
         self._colors = np.concatenate([self._colors, colors])
         self.n_samples += len(update.xyz)
         while len(self._xyz) > _TRAIL_CHUNK:
-            pts, cols = self._segments(self._xyz[:_TRAIL_CHUNK + 1], self._colors[:_TRAIL_CHUNK + 1])
-            self._n_chunks += 1
-            self._closed.append(self._scene.add_line_segments(
-                f"/trail/chunk{self._n_chunks}", pts, cols, thickness=3.0, thickness_units="screen"))
+            self._close_chunk(self._xyz[:_TRAIL_CHUNK + 1], self._colors[:_TRAIL_CHUNK + 1])
             self._xyz = self._xyz[_TRAIL_CHUNK:]
             self._colors = self._colors[_TRAIL_CHUNK:]
+        while len(self._closed) > _TRAIL_MAX_CHUNKS:
+            (xa, ca), (xb, cb) = self._closed_data[0], self._closed_data[1]
+            for h in self._closed[:2]:
+                h.remove()
+            del self._closed[:2], self._closed_data[:2]
+            xyz, colors = np.concatenate([xa, xb[1:]]), np.concatenate([ca, cb[1:]])
+            keep = np.unique(np.r_[np.arange(0, len(xyz), 2), len(xyz) - 1])  # both ends stay joined
+            self._close_chunk(xyz[keep], colors[keep], oldest=True)
         if len(self._xyz) >= 2:
             pts, cols = self._segments(self._xyz, self._colors)
             if self._open is None:
@@ -211,6 +223,20 @@ class _Trail:
                 self._open.visible = True
         elif self._open is not None:
             self._open.visible = False
+
+    def _close_chunk(self, xyz: np.ndarray, colors: np.ndarray, *, oldest: bool = False) -> None:
+        pts, cols = self._segments(xyz, colors)
+        self._n_chunks += 1
+        handle = self._scene.add_line_segments(f"/trail/chunk{self._n_chunks}", pts, cols, thickness=3.0,
+                                               thickness_units="screen")
+        at = 0 if oldest else len(self._closed)
+        self._closed.insert(at, handle)
+        self._closed_data.insert(at, (xyz.copy(), colors.copy()))
+
+    @property
+    def n_points(self) -> int:
+        """Points held by the closed and open chunks."""
+        return sum(len(x) for x, _ in self._closed_data) + len(self._xyz)
 
     def set_head(self, position: np.ndarray, mode: str) -> None:
         if self.n_samples == 0:

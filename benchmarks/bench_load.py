@@ -1,0 +1,452 @@
+"""The server under load and over a long session, as a user meets it: a real ``quadavoid serve``.
+
+Load: ``--clients`` threads, each its own HTTP client, mix for ``--seconds``
+the requests people make (live state reads, obstacle and target moves,
+headless runs, trajectory exports, scenario reads, batch submit / read /
+cancel / resume) while one websocket client watches the 3D viewer. Printed:
+requests per second and latency percentiles per request type, the answers
+by status (any 5xx is a defect; 429 is the batch queue saying "later"), the
+batch jobs' states at the end (after cancelling what still flies: every job
+must be finished, cancelled or resumable, none stuck), the viewer's pose
+updates per second during the load (mean, worst 1 s window, worst gap) and
+the server's RSS over time.
+
+Soak (``--soak-hours H``): the live session plays at 10x with a viewer
+client connected, for H simulated hours (6 wall minutes each); printed: RSS
+against simulated time and its growth per simulated hour after the first
+hour, and the bytes a newly connecting browser receives in its first two
+seconds, at the start and at the end. ``--fast`` advances the session with
+step requests instead of real time (same trail and history code, minutes
+become seconds; the pytest guard uses it).
+
+Loopback only, bounded in count and time. The machine may be shared: the
+load average is printed next to the figures.
+
+    .venv/bin/python benchmarks/bench_load.py [--clients 16] [--seconds 60] [--soak-hours 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import random
+import shutil
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections import Counter, defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+BATCH = {"base": "paper-single-left", "overrides": {"sim.duration": 25.0},
+         "grid": {"k1": [0.2, 0.3, 0.4, 0.5]}}
+TERMINAL = {"done", "cancelled", "failed", "interrupted"}
+RESUMABLE = {"cancelled", "interrupted"}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def rss_mb(pid: int) -> float:
+    """Resident set size of process ``pid`` in [MB] (Linux /proc)."""
+    with open(f"/proc/{pid}/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+class Server:
+    """``quadavoid serve`` in a subprocess on free loopback ports, with its own folders."""
+
+    def __init__(self, workdir: Path) -> None:
+        self.port, self.viewer_port = _free_port(), _free_port()
+        scenarios = workdir / "scenarios"
+        if not scenarios.exists():
+            shutil.copytree(ROOT / "scenarios", scenarios)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "quadavoid_app.cli", "serve", "--port", str(self.port),
+             "--viser-port", str(self.viewer_port), "--scenarios", str(scenarios),
+             "--data", str(workdir / "data")],
+            cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.viewer_url = f"http://127.0.0.1:{self.viewer_port}"
+        end = time.monotonic() + 90
+        while time.monotonic() < end:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"the server exited: {self.proc.communicate()}")
+            try:
+                if httpx.get(self.url + "/api/health", timeout=2).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.2)
+        self.stop()
+        raise RuntimeError("the server did not answer within 90 s")
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(30)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        for stream in (self.proc.stdout, self.proc.stderr):
+            if stream is not None:
+                stream.close()
+
+
+class PoseWatcher:
+    """A websocket client on the viewer that notes when each vehicle pose update arrives."""
+
+    def __init__(self, viewer_url: str) -> None:
+        import msgpack
+        import viser
+        import zstandard
+        from websockets.sync.client import connect
+
+        self._msgpack = msgpack
+        self._zstd = zstandard.ZstdDecompressor()
+        self.ws = connect(viewer_url.replace("http", "ws"), subprotocols=[f"viser-v{viser.__version__}"],
+                          max_size=None, max_queue=None, open_timeout=20, close_timeout=2)
+        camera = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [0.0, -30.0, 30.0],
+                  "image_height": 800, "image_width": 1280, "fov": 1.0, "near": 0.01, "far": 1000.0,
+                  "look_at": [0.0, 0.0, 0.0], "up_direction": [0.0, 0.0, 1.0]}
+        self.ws.send(msgpack.packb(camera, use_bin_type=True))
+        self.times: list[float] = []
+        self.bytes = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                frame = self.ws.recv(timeout=0.5)
+            except TimeoutError:
+                continue
+            except Exception:  # noqa: BLE001 - closed
+                return
+            self.bytes += len(frame)
+            raw_len = int.from_bytes(frame[0:8], "little")
+            zlen = int.from_bytes(frame[8:16], "little")
+            inner = self._zstd.decompress(frame[16:16 + zlen], max_output_size=raw_len)
+            msgs = self._msgpack.unpackb(inner, raw=False, strict_map_key=False)["messages"]
+            if any(m.get("type") == "SetPositionMessage" and m.get("name") == "/vehicle" for m in msgs):
+                self.times.append(time.monotonic())
+
+    def close(self) -> None:
+        self._stop.set()
+        with contextlib.suppress(Exception):
+            self.ws.close()
+        self._thread.join(5)
+
+    def rates(self, t0: float, t1: float) -> dict[str, float]:
+        """Pose updates per second over [t0, t1]: mean, worst whole second, worst gap [s]."""
+        ts = [t for t in self.times if t0 <= t <= t1]
+        if len(ts) < 2:
+            return {"mean_hz": 0.0, "worst_1s_hz": 0.0, "worst_gap_s": t1 - t0}
+        windows = Counter(int(t - t0) for t in ts)
+        whole = range(int(t1 - t0))
+        gaps = [b - a for a, b in zip(ts, ts[1:], strict=False)]
+        return {"mean_hz": len(ts) / (t1 - t0), "worst_1s_hz": float(min(windows.get(s, 0) for s in whole)),
+                "worst_gap_s": max(gaps)}
+
+
+def first_payload_bytes(viewer_url: str, seconds: float = 2.0) -> int:
+    """Bytes a newly connecting browser receives in its first ``seconds``."""
+    w = PoseWatcher(viewer_url)
+    time.sleep(seconds)
+    w.close()
+    return w.bytes
+
+
+@dataclass
+class LoadReport:
+    seconds: float
+    latencies: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    statuses: dict[str, Counter] = field(default_factory=lambda: defaultdict(Counter))
+    errors: list[str] = field(default_factory=list)
+    jobs: Counter = field(default_factory=Counter)
+    stuck: list[str] = field(default_factory=list)
+    unresumable: list[str] = field(default_factory=list)
+    pose: dict[str, float] = field(default_factory=dict)
+    rss: list[tuple[float, float]] = field(default_factory=list)
+
+    @property
+    def server_errors(self) -> int:
+        return sum(n for c in self.statuses.values() for s, n in c.items() if s >= 500)
+
+    @property
+    def requests(self) -> int:
+        return sum(len(v) for v in self.latencies.values())
+
+
+def _client(k: int, url: str, until: float, report: LoadReport, lock: threading.Lock, seed: int) -> None:
+    rng = random.Random(seed + k)
+    batches: list[str] = []
+    runs: list[str] = []
+    kinds = (["state"] * 6 + ["obstacle"] * 4 + ["target"] + ["scenario"] * 2 + ["run"] + ["export"] * 2
+             + ["live_export"] + ["batch_submit", "batch_read", "batch_cancel", "batch_resume"])
+    with httpx.Client(base_url=url, timeout=60.0) as c:
+        r = c.post("/api/session/obstacles", json={"id": f"W{k}", "position": [40.0 + 4 * k, -20.0, 10.0],
+                                                    "radius": 1.0})
+        while time.monotonic() < until:
+            kind = rng.choice(kinds)
+            t0 = time.perf_counter()
+            try:
+                if kind == "state":
+                    r = c.get("/api/session")
+                elif kind == "obstacle":
+                    r = c.put(f"/api/session/obstacles/W{k}",
+                              json={"position": [40.0 + 4 * k, -20.0 + rng.uniform(-3, 3), 10.0]})
+                elif kind == "target":
+                    r = c.put("/api/session/target",
+                              json={"position": [11.0 + rng.uniform(-1, 1), 23.0, 10.0]})
+                elif kind == "scenario":
+                    r = c.get(rng.choice(["/api/scenarios", "/api/scenarios/paper-multi-18-24"]))
+                elif kind == "run":
+                    name = rng.choice(["paper-single-left", "paper-single-right"])
+                    r = c.post("/api/runs", json={"name": name})
+                    if r.status_code == 201:
+                        runs.append(r.json()["id"])
+                elif kind == "export":
+                    if not runs:
+                        continue
+                    r = c.get(f"/api/runs/{rng.choice(runs)}/trajectory",
+                              params={"format": rng.choice(["csv", "json"])})
+                elif kind == "live_export":
+                    r = c.get("/api/session/trajectory", params={"format": "csv", "rate": 10})
+                elif kind == "batch_submit":
+                    r = c.post("/api/batches", json=BATCH)
+                    if r.status_code == 202:
+                        batches.append(r.json()["id"])
+                elif kind in ("batch_read", "batch_cancel", "batch_resume"):
+                    if not batches:
+                        continue
+                    b = rng.choice(batches)
+                    if kind == "batch_read":
+                        r = c.get(f"/api/batches/{b}")
+                    else:
+                        r = c.post(f"/api/batches/{b}/{kind.split('_')[1]}")
+                else:  # pragma: no cover
+                    continue
+            except httpx.HTTPError as exc:
+                with lock:
+                    report.errors.append(f"{kind}: {type(exc).__name__}: {exc}")
+                continue
+            dt = time.perf_counter() - t0
+            with lock:
+                report.latencies[kind].append(dt)
+                report.statuses[kind][r.status_code] += 1
+                if r.status_code >= 500:
+                    report.errors.append(f"{kind}: {r.status_code} {r.text[:200]}")
+
+
+def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> LoadReport:
+    """``clients`` mixed clients for ``seconds`` against ``server``; then settle the batch jobs."""
+    report = LoadReport(seconds)
+    lock = threading.Lock()
+    httpx.post(server.url + "/api/session/play", timeout=30)
+    watcher = PoseWatcher(server.viewer_url)
+    time.sleep(2.0)  # the viewer's first payload, before the clock starts
+    stop_rss = threading.Event()
+    t_start = time.monotonic()
+
+    def sample_rss() -> None:
+        while not stop_rss.is_set():
+            report.rss.append((time.monotonic() - t_start, rss_mb(server.pid)))
+            stop_rss.wait(2.0)
+
+    sampler = threading.Thread(target=sample_rss, daemon=True)
+    sampler.start()
+    until = t_start + seconds
+    threads = [threading.Thread(target=_client, args=(k, server.url, until, report, lock, seed))
+               for k in range(clients)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    t_end = time.monotonic()
+    report.pose = watcher.rates(t_start, min(t_end, until))
+    watcher.close()
+    stop_rss.set()
+    sampler.join()
+    # every job must now be finished, cancellable or resumable: cancel what still waits or flies
+    with httpx.Client(base_url=server.url, timeout=60.0) as c:
+        jobs = c.get("/api/batches", params={"limit": 200}).json()
+        for job in jobs:
+            if job["status"] not in TERMINAL:
+                r = c.post(f"/api/batches/{job['id']}/cancel")
+                if r.status_code != 200:
+                    report.errors.append(f"final cancel: {r.status_code} {r.text[:200]}")
+        for job in c.get("/api/batches", params={"limit": 200}).json():
+            report.jobs[job["status"]] += 1
+            if job["status"] not in TERMINAL:
+                report.stuck.append(f"{job['id']} {job['status']}")
+        listed = c.get("/api/batches", params={"limit": 200}).json()
+        resumable = [j for j in listed if j["status"] in RESUMABLE]
+        if resumable:  # one of them, to show it really resumes
+            r = c.post(f"/api/batches/{resumable[0]['id']}/resume")
+            if r.status_code != 200:
+                report.unresumable.append(f"{resumable[0]['id']}: {r.status_code} {r.text[:200]}")
+            else:
+                c.post(f"/api/batches/{resumable[0]['id']}/cancel")
+    return report
+
+
+def print_load(report: LoadReport) -> None:
+    print(f"\nload: {report.requests} requests in {report.seconds:.0f} s = "
+          f"{report.requests / report.seconds:.1f} req/s")
+    head = f"{'request':<14} {'count':>6} {'req/s':>7} {'p50 ms':>8} {'p95 ms':>8} {'p99 ms':>8}  statuses"
+    print(head)
+    print("-" * len(head))
+    allat: list[float] = []
+    for kind in sorted(report.latencies):
+        lat = sorted(report.latencies[kind])
+        allat += lat
+        q = statistics.quantiles(lat, n=100) if len(lat) >= 2 else [lat[0]] * 99
+        st = " ".join(f"{s}:{n}" for s, n in sorted(report.statuses[kind].items()))
+        print(f"{kind:<14} {len(lat):>6} {len(lat) / report.seconds:>7.1f} {q[49] * 1e3:>8.0f} "
+              f"{q[94] * 1e3:>8.0f} {q[98] * 1e3:>8.0f}  {st}")
+    if len(allat) >= 2:
+        q = statistics.quantiles(sorted(allat), n=100)
+        print(f"{'all':<14} {len(allat):>6} {len(allat) / report.seconds:>7.1f} {q[49] * 1e3:>8.0f} "
+              f"{q[94] * 1e3:>8.0f} {q[98] * 1e3:>8.0f}")
+    print(f"5xx answers: {report.server_errors}; transport errors: "
+          f"{sum(1 for e in report.errors if 'Error' in e.split(':')[1])}")
+    for e in report.errors[:5]:
+        print("  ", e)
+    print(f"batch jobs at the end: {dict(report.jobs)}; stuck: {len(report.stuck)}; "
+          f"resume refused: {len(report.unresumable)}")
+    p = report.pose
+    print(f"viewer pose updates during the load: mean {p['mean_hz']:.1f} Hz, worst second "
+          f"{p['worst_1s_hz']:.0f} Hz, worst gap {p['worst_gap_s'] * 1e3:.0f} ms")
+    if report.rss:
+        print("server RSS [MB] over the load: " + ", ".join(f"{t:.0f}s {m:.0f}" for t, m in report.rss[::5]))
+
+
+@dataclass
+class SoakReport:
+    samples: list[tuple[float, float]]
+    """(simulated time [s], RSS [MB])."""
+    first_payload: tuple[int, int]
+    """Bytes a new browser receives in its first 2 s, at the start and at the end."""
+
+    def growth_per_hour(self, after: float = 3600.0) -> float:
+        """Least-squares slope of RSS over simulated time after ``after`` s, in [MB per simulated hour]."""
+        pts = [(t, m) for t, m in self.samples if t >= after]
+        if len(pts) < 3:
+            return float("nan")
+        ts = [t for t, _ in pts]
+        ms = [m for _, m in pts]
+        mt, mm = statistics.fmean(ts), statistics.fmean(ms)
+        slope = sum((t - mt) * (m - mm) for t, m in pts) / sum((t - mt) ** 2 for t in ts)
+        return slope * 3600.0
+
+
+def run_soak(server: Server, sim_hours: float, *, fast: bool, sample_every: float = 120.0) -> SoakReport:
+    """Play the live session for ``sim_hours`` simulated hours (10x real time, or stepped)."""
+    c = httpx.Client(base_url=server.url, timeout=120.0)
+    watcher = PoseWatcher(server.viewer_url)  # a browser stays connected all along
+    start_payload = first_payload_bytes(server.viewer_url)
+    samples: list[tuple[float, float]] = []
+    end = sim_hours * 3600.0
+    try:
+        if fast:
+            c.post("/api/session/pause")
+            state = c.get("/api/session").json()
+            next_sample = 0.0
+            while state["t"] < end:
+                # 60 simulated seconds a request, then a quarter second for the viewer to draw it
+                state = c.post("/api/session/step", json={"periods": 6000}).json()
+                time.sleep(0.25)
+                if state["t"] >= next_sample:
+                    samples.append((state["t"], rss_mb(server.pid)))
+                    next_sample += sample_every
+        else:
+            c.put("/api/session/time-scale", json={"time_scale": 10.0})
+            c.post("/api/session/play")
+            t = 0.0
+            while t < end:
+                time.sleep(sample_every / 10.0)
+                t = c.get("/api/session").json()["t"]
+                samples.append((t, rss_mb(server.pid)))
+        end_payload = first_payload_bytes(server.viewer_url)
+    finally:
+        watcher.close()
+        c.close()
+    return SoakReport(samples, (start_payload, end_payload))
+
+
+def print_soak(report: SoakReport) -> None:
+    print("\nsoak: RSS [MB] against simulated time")
+    for t, m in report.samples[:: max(1, len(report.samples) // 12)]:
+        print(f"  {t / 60:7.1f} min  {m:7.1f}")
+    print(f"growth after the first simulated hour: {report.growth_per_hour():.2f} MB per simulated hour "
+          "(target < 5)")
+    a, b = report.first_payload
+    print(f"a new browser's first 2 s: {a / 1e6:.2f} MB at the start, {b / 1e6:.2f} MB at the end")
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--clients", type=int, default=16)
+    p.add_argument("--seconds", type=float, default=60.0)
+    p.add_argument("--soak-hours", type=float, default=0.0, help="simulated hours of the soak (0: none)")
+    p.add_argument("--fast", action="store_true", help="soak by stepping instead of 10x real time")
+    p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    args = p.parse_args()
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory(prefix="quadavoid-load-") as tmp:
+        if args.seconds > 0:
+            server = Server(Path(tmp) / "load")
+            try:
+                report = run_load(server, args.clients, args.seconds)
+            finally:
+                server.stop()
+            print_load(report)
+            out["load"] = {"requests": report.requests, "server_errors": report.server_errors,
+                           "stuck": len(report.stuck), "pose": report.pose, "jobs": dict(report.jobs),
+                           "p95_ms": {k: statistics.quantiles(v, n=100)[94] * 1e3
+                                      for k, v in report.latencies.items() if len(v) >= 2}}
+        if args.soak_hours > 0:
+            server = Server(Path(tmp) / "soak")
+            try:
+                soak = run_soak(server, args.soak_hours, fast=args.fast)
+            finally:
+                server.stop()
+            print_soak(soak)
+            out["soak"] = {"growth_mb_per_sim_hour": soak.growth_per_hour(), "samples": soak.samples,
+                           "first_payload": soak.first_payload}
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
