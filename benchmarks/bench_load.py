@@ -75,7 +75,7 @@ def rss_mb(pid: int) -> float:
 class Server:
     """``quadavoid serve`` in a subprocess on free loopback ports, with its own folders."""
 
-    def __init__(self, workdir: Path) -> None:
+    def __init__(self, workdir: Path, env: dict[str, str] | None = None) -> None:
         self.port, self.viewer_port = _free_port(), _free_port()
         scenarios = workdir / "scenarios"
         if not scenarios.exists():
@@ -84,7 +84,8 @@ class Server:
             [sys.executable, "-m", "quadavoid_app.cli", "serve", "--port", str(self.port),
              "--viser-port", str(self.viewer_port), "--scenarios", str(scenarios),
              "--data", str(workdir / "data")],
-            cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            cwd=workdir, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            env={**os.environ, **(env or {})},
         )
         self.url = f"http://127.0.0.1:{self.port}"
         self.viewer_url = f"http://127.0.0.1:{self.viewer_port}"
@@ -417,19 +418,26 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--soak-hours", type=float, default=0.0, help="simulated hours of the soak (0: none)")
     p.add_argument("--fast", action="store_true", help="soak by stepping instead of 10x real time")
+    p.add_argument("--compare-nice", action="store_true",
+                   help="run the load twice: background threads at normal priority, then lowered")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     args = p.parse_args()
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="quadavoid-load-") as tmp:
-        if args.seconds > 0:
-            server = Server(Path(tmp) / "load")
+        rounds = [("0", "background threads at normal priority"), ("10", "background threads niced")] \
+            if args.compare_nice else [(None, "")]
+        for nice, what in rounds if args.seconds > 0 else []:
+            env = {"QUADAVOID_BACKGROUND_NICE": nice} if nice else None
+            server = Server(Path(tmp) / f"load{nice}", env=env)
             try:
                 report = run_load(server, args.clients, args.seconds)
             finally:
                 server.stop()
+            if what:
+                print(f"\n=== {what} ===")
             print_load(report)
-            out["load"] = {"requests": report.requests, "server_errors": report.server_errors,
+            out[f"load{nice or ''}"] = {"requests": report.requests, "server_errors": report.server_errors,
                            "stuck": len(report.stuck), "pose": report.pose, "jobs": dict(report.jobs),
                            "p95_ms": {k: statistics.quantiles(v, n=100)[94] * 1e3
                                       for k, v in report.latencies.items() if len(v) >= 2}}

@@ -2,7 +2,8 @@
 
 Headless runs never touch the live session: each is a fresh
 :func:`~quadavoid_app.core.simulate` in a worker thread (the kernel releases
-the GIL), at most ``max_concurrent_runs`` at once. A stored run keeps its
+the GIL), at most ``max_concurrent_runs`` at once, at a lower priority than
+the live session (:mod:`quadavoid_app.priority`). A stored run keeps its
 scenario in file form with every default filled in, so a trajectory at
 another sampling rate is the same run again with ``sim.log_rate`` changed
 (runs are deterministic) rather than a stored copy per rate; a small cache
@@ -16,6 +17,7 @@ import math
 import re
 import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -25,6 +27,7 @@ from fastapi.responses import JSONResponse, Response
 from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory, check_name, simulate
 from ..errors import InvalidInput, NotFound
 from ..export import trajectory_csv, trajectory_json
+from ..priority import lower_this_thread
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
@@ -151,7 +154,9 @@ class HeadlessRunner:
     def __init__(self, store: RunStore, limits: ApiLimits) -> None:
         self.store = store
         self.limits = limits
-        self._slots = threading.BoundedSemaphore(limits.max_concurrent_runs)
+        # at most max_concurrent_runs at once, in threads of lower priority than the live session's
+        self._pool = ThreadPoolExecutor(limits.max_concurrent_runs, thread_name_prefix="quadavoid-run",
+                                        initializer=lower_this_thread)
         self._cache: OrderedDict[tuple[str, int], Trajectory] = OrderedDict()
         self._cache_lock = threading.Lock()
 
@@ -181,8 +186,11 @@ class HeadlessRunner:
             )
 
     def _simulate(self, sc: Scenario):
-        with self._slots:
-            return simulate(sc)
+        return self._pool.submit(simulate, sc).result()
+
+    def close(self) -> None:
+        """Stop the run threads (after the runs in flight)."""
+        self._pool.shutdown(wait=True)
 
     def run(self, req: ScenarioRequest, prefix: str = "") -> StoredRun:
         """Run ``req`` headless, store it, and return the stored run."""

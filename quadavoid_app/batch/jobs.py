@@ -38,6 +38,7 @@ from typing import Any
 
 from ..core import check_name
 from ..errors import Busy, InvalidInput, NotFound, QuadavoidError
+from ..priority import lower_this_thread
 from ..store import Database
 from .aggregate import aggregate
 from .runner import row_columns, run_batch
@@ -223,6 +224,7 @@ class JobManager:
     # --- the worker thread ---------------------------------------------------------
 
     def _work(self) -> None:
+        lower_this_thread()  # and the threads it starts: the live session comes first
         while True:
             job = self._queue.get()
             if job is None:
