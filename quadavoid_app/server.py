@@ -181,6 +181,8 @@ def serve(
         jobs = getattr(app.state, "jobs", None) if app is not None else None
         if jobs is not None:  # batch jobs, when any were started
             jobs.close()
+        if app is not None:
+            app.state.runner.close()
         session.stop()
         store.close()
         _restore_sigterm(old_term)
