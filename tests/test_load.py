@@ -39,8 +39,9 @@ def test_a_long_live_session_memory_flattens(tmp_path):
         soak = bench.run_soak(server, 1.0, fast=True, sample_every=120.0)
     finally:
         server.stop()
-    # the trajectory history (15 min) and the viewer's trail (capped) are full after half an hour
+    # the trajectory history (15 min) and the viewer's trail (capped) are full after half an hour;
+    # stepped, an unbounded trail grew 4.5 MB per simulated hour here and its payload to 5.8 MB
     growth = soak.growth_per_hour(after=1800.0)
-    assert growth < 5.0, soak.samples
+    assert growth < 3.0, soak.samples
     start, end = soak.first_payload
     assert end < 2_000_000, soak.first_payload
