@@ -4,7 +4,8 @@ Each stored run holds the scenario it ran (file form, so it can be run
 again: runs are deterministic) and its run result (SPEC 5). The store is
 bounded: after every insert only the ``capacity`` most recent runs remain.
 SQLite is embedded, so there is nothing to start; the file lives in the
-data folder, ``$QUADAVOID_DATA`` or ``./data`` by default.
+data folder (:func:`~quadavoid_app.paths.data_dir`: ``$QUADAVOID_DATA``, else
+the per-user data folder).
 
 :class:`Database` is how every part of the server uses that file (the run
 store and the batch jobs): one connection per thread, WAL journaling so
@@ -31,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import NotFound, QuadavoidError
+from .paths import data_dir as default_data_dir
 
 __all__ = ["Database", "StoredRun", "RunStore", "default_data_dir", "DEFAULT_CAPACITY", "DB_FILE"]
 
@@ -124,12 +126,6 @@ class Database:
                 db.close()
             except sqlite3.Error:
                 pass
-
-
-def default_data_dir() -> Path:
-    """``$QUADAVOID_DATA`` if set, else ``data/`` under the working directory."""
-    env = os.environ.get("QUADAVOID_DATA")
-    return Path(env) if env else Path.cwd() / "data"
 
 
 @dataclass(frozen=True)

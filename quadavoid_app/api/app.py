@@ -13,6 +13,7 @@ from fastapi_offline import FastAPIOffline
 
 from .. import __version__
 from ..batch.jobs import DEFAULT_MAX_QUEUED, JobManager
+from ..paths import static_dir as default_static_dir
 from ..security import AccessPolicy
 from ..session import LiveSession
 from ..store import RunStore
@@ -50,15 +51,6 @@ as `Content-Type: application/json`, 429 too many batch jobs waiting (see
 refuses changes from pages of other origins (403) and, started with a token,
 wants `Authorization: Bearer <token>` (401 otherwise).
 """
-
-
-def default_static_dir() -> Path:
-    """``$QUADAVOID_STATIC``, else ``static/`` beside the package, else under the working directory."""
-    env = os.environ.get("QUADAVOID_STATIC")
-    if env:
-        return Path(env)
-    beside = Path(__file__).resolve().parents[2] / "static"
-    return beside if beside.is_dir() else Path.cwd() / "static"
 
 
 def create_app(
