@@ -121,7 +121,7 @@ def test_api_lists_both_folders_and_writes_only_the_users(tmp_path, mine):
     app = create_app(LiveSession(load_named_scenario("paper-single-left", mine)), scenario_dir=mine,
                      store=store)
     try:
-        with TestClient(app) as c:
+        with TestClient(app, base_url="http://127.0.0.1") as c:  # a name the server answers to
             items = c.get("/api/scenarios").json()
             assert {i["name"] for i in items} >= PAPER and {i["source"] for i in items} == {"shipped"}
             doc = c.get("/api/scenarios/paper-multi-18-24").json()

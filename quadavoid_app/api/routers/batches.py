@@ -22,11 +22,16 @@ from ...batch.aggregate import rows_csv
 from ...batch.jobs import JobManager
 from ...batch.spec import BatchFile
 from ..errors import ERROR_RESPONSES
+from ..schemas import ErrorPublic
 from ..services import attachment
 
 __all__ = ["router", "get_jobs", "JobsDep", "BatchPublic"]
 
-router = APIRouter(prefix="/api/batches", tags=["batches"], responses=ERROR_RESPONSES)
+router = APIRouter(prefix="/api/batches", tags=["batches"], responses={
+    **ERROR_RESPONSES,
+    429: {"model": ErrorPublic, "description": "As many jobs queued or running as the server takes; "
+                                               "see Retry-After"},
+})
 
 def get_jobs(request: Request) -> JobManager:
     """The app's :class:`JobManager` (``app.state.jobs``, made by ``create_app``)."""
