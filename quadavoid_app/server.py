@@ -67,7 +67,7 @@ def _banner(name: str, bound: tuple[str, int], viewer: Any, scheduler: str | Non
     if host in ("0.0.0.0", "::"):
         host = viewer_host = socket.gethostname()
     link = f"?token={quote(token)}" if token else ""
-    lines = [f"quadavoid: live session {name!r}: it starts flying when you open the viewer "
+    lines = [f"quadavoid: {name}: it starts flying when you open the viewer "
              "(or POST /api/session/play)",
              f"  API and page: {_url(host, port, '/' + link)}   (docs: {_url(host, port, '/docs' + link)})",
              f"  3D viewer:    {_url(viewer_host, viewer.port, '/' + link)}",
@@ -99,6 +99,7 @@ def serve(
     scenario_dir: str | os.PathLike[str] | None = None,
     data_dir: str | os.PathLike[str] | None = None,
     scheduler: str | None = None,
+    replay: str | None = None,
     token: str | None = None,
     allowed_hosts: Iterable[str] = (),
     max_queued_jobs: int = DEFAULT_MAX_QUEUED,
@@ -116,6 +117,7 @@ def serve(
         data_dir: The user's data folder: runs and batch jobs (default
             :func:`~quadavoid_app.paths.data_dir`, ``~/.local/share/quadavoid`` on Linux).
         scheduler: Dask scheduler address for batch jobs, kept on ``app.state`` for them.
+        replay: Id of a stored run to replay read-only instead of flying ``scenario``.
         token: Secret every request must present (API: ``Authorization: Bearer``;
             viewer and page: the cookie the printed link sets). Required when
             ``host`` is not a loopback address.
@@ -151,8 +153,18 @@ def serve(
         sc = scenario
     else:
         sc = load_scenario(os.fspath(scenario) if scenario is not None else DEFAULT_SCENARIO, folder)
-    session = LiveSession(sc)
     store = RunStore.open(data)
+    if replay is not None:
+        from .scenario_io import scenario_from_dict
+
+        try:
+            sc = scenario_from_dict(store.get(replay).scenario)
+        except QuadavoidError:
+            store.close()
+            raise
+    session = LiveSession(sc)
+    if replay is not None:
+        session.replay(sc, replay)
     viewer = None
     app = None
     server: uvicorn.Server | None = None
@@ -165,9 +177,11 @@ def serve(
         app = create_app(session, scenario_dir=folder, store=store,
                          viewer_url=viewer.url,
                          scheduler=scheduler, policy=policy, max_queued_jobs=max_queued_jobs)
+        what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
+                else f"live session {sc.name!r}")
         server = _AnnouncingServer(
             uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False),
-            lambda bound: _banner(sc.name, bound, viewer, scheduler, token),
+            lambda bound: _banner(what, bound, viewer, scheduler, token),
         )
         try:
             server.run()

@@ -23,6 +23,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import viser
@@ -33,7 +34,7 @@ from ..scenario_io import default_scenario_dir
 from ..security import AccessPolicy
 from ..session import LiveSession, SessionState
 from .gate import ViewerGate
-from .gui import ControlPanel
+from .gui import CLICK_MODES, ENDINGS, ControlPanel
 from .scene import SceneView, TrailUpdate
 
 __all__ = ["Viewer"]
@@ -88,8 +89,14 @@ class Viewer:
         self._trail_epoch = -1
         self.frames = 0
         """Scene frames drawn so far."""
+        self._announced: tuple[int, str | None] | None = None
+        self.ended_messages: list[str] = []
+        """What the browsers were told when flights ended (newest last)."""
         self._drawn = threading.Condition()
-        self._drawn_key: tuple[int, float] = (-1, -math.inf)
+        self._drawn_key: tuple[int, float, bool] = (-1, -math.inf, False)
+        """(version, t, scrubbed) of the state the panel last showed."""
+        self._panel_frames = 0
+        self._panel_requested = 0
 
     @property
     def port(self) -> int:
@@ -119,8 +126,12 @@ class Viewer:
         gate.backend_port = self.server.get_port()
         self.gate = gate.start()
         self.panel = ControlPanel(self.server, self.session, self._dir)
-        self.scene = SceneView(self.server, self.session, on_error=self.panel.report)
+        self.scene = SceneView(self.server, self.session, on_error=self.panel.report,
+                               on_select=self.panel.request_select)
+        self.panel.camera.on_click(self._on_camera)
+        self.panel.click_mode.on_update(self._on_click_mode)
         self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
         self._unsubscribe = self.session.subscribe(self._on_state)
         self._on_state(self.session.state())
         assert self._latest is not None
@@ -177,9 +188,40 @@ class Viewer:
                 self.session.play()
         self._wake.set()
 
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        if self.scene is not None:
+            self.scene.forget_client(client.client_id)
+
+    def _on_click_mode(self, event: viser.GuiEvent) -> None:
+        assert self.scene is not None and self.panel is not None
+        self.scene.click_places = CLICK_MODES.get(self.panel.click_mode.value)
+
+    def _on_camera(self, event: viser.GuiEvent) -> None:
+        assert self.scene is not None and self.panel is not None
+        self.scene.set_camera(self.panel.camera.value, event.client)
+
+    def _announce_end(self, state: SessionState) -> None:
+        """Tell every browser once when a flight reaches its outcome (it has paused)."""
+        key = (state.epoch, state.outcome)
+        if state.outcome is None or state.cursor is not None or state.read_only:
+            return
+        if key == self._announced:
+            return
+        self._announced = key
+        assert self.server is not None
+        message = (f"The flight {ENDINGS.get(state.outcome, state.outcome)} at t = {state.t:.2f} s. "
+                   "Play flies it again from the start.")
+        color: Literal["green", "red"] = "green" if state.outcome == "arrived" else "red"
+        for client in self.server.get_clients().values():
+            try:
+                client.add_notification("Flight ended", message, auto_close_seconds=10.0, color=color)
+            except Exception:  # a client that just left
+                pass
+        self.ended_messages.append(message)
+
     def _trail_update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:
-        # A load or reset starts a new epoch: start the trail afresh.
-        restart = state.epoch != self._trail_epoch
+        # A load or reset starts a new epoch, a branch cuts the history: start the trail afresh.
+        restart = state.epoch != self._trail_epoch or (len(traj) > 0 and float(traj.t[-1]) < self._trail_t)
         if restart:
             self._trail_t = -math.inf
         self._trail_epoch = state.epoch
@@ -196,26 +238,47 @@ class Viewer:
         assert self.server is not None and self.scene is not None and self.panel is not None
         trail = traj = None
         if panel:
-            traj = self.session.trajectory()
-            trail = self._trail_update(state, traj)
-        self.scene.vehicle_scale = float(self.panel.vehicle_scale.value)
+            full = self.session.trajectory()
+            trail = self._trail_update(state, full)
+            traj = full if state.cursor is None else self.session.trajectory(until=state.t)
+        p = self.panel
+        self.scene.vehicle_scale = float(p.vehicle_scale.value)
+        self.scene.layers = {name: bool(box.value) for name, box in p.layers.items()}
+        if traj is not None:  # the panel first: a selection made there shows in this frame
+            with self.server.atomic():
+                p.update(state, traj)
+        self.scene.selected = p.selected_object()
         with self.server.atomic():
             self.scene.update(state, trail)
         self.frames += 1
         if traj is not None:
-            with self.server.atomic():
-                self.panel.update(state, traj)
+            self._announce_end(state)
             with self._drawn:
-                self._drawn_key = max(self._drawn_key, (state.version, state.t))
+                self._drawn_key = (state.version, state.t, state.cursor is not None)
+                self._panel_frames += 1
                 self._drawn.notify_all()
 
     def wait_drawn(self, timeout: float = 5.0) -> bool:
-        """Wait until scene and panel show the session as it is now; False on timeout."""
+        """Wait until scene and panel show the session as it is now (drawn after this call,
+        so that what the panel's own callbacks asked for is shown too); False on timeout."""
         st = self.session.state()
-        key = (st.version, st.t)
-        self._wake.set()
+        version, t, scrubbed = st.version, st.t, st.cursor is not None
         with self._drawn:
-            return self._drawn.wait_for(lambda: self._drawn_key >= key, timeout)
+            n0 = self._panel_frames
+        self._panel_requested = 2  # two panel frames now, see shown()
+        self._wake.set()
+
+        def shown() -> bool:
+            v, dt, ds = self._drawn_key
+            # two frames: the first may have begun before this call
+            if self._panel_frames < n0 + 2 or v < version:
+                return False
+            if v > version:
+                return True
+            return ds == scrubbed and (dt == t if scrubbed else dt >= t)
+
+        with self._drawn:
+            return self._drawn.wait_for(shown, timeout)
 
     def _run(self) -> None:
         last_frame = last_panel = last_scan = 0.0
@@ -236,7 +299,11 @@ class Viewer:
                 state = self._latest
             if state is None:
                 continue
-            panel = now - last_panel >= _PANEL_S or state.version != drawn_version
+            requested = self._panel_requested > 0
+            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or requested
+            if panel and self._panel_requested > 0:
+                self._panel_requested -= 1
+                self._wake.set()
             if state is drawn and not panel:
                 continue
             try:
