@@ -2,7 +2,8 @@
 
 Both carry the columns of :data:`~quadavoid_app.core.TRAJECTORY_COLUMNS` in
 export units (degrees for angles), one row per logged sample, followed by
-the distance Dt to each obstacle. Non-finite numbers (an angle with no
+the distance Dt to each obstacle and, when any obstacle moves, every
+obstacle's centre (``O1_x``, ``O1_y``, ``O1_z`` [m]). Non-finite numbers (an angle with no
 obstacle in view, the clearance of a scene without obstacles) are empty
 cells in CSV and ``null`` in JSON, so the JSON is always strict JSON.
 """
@@ -61,7 +62,17 @@ def _column_lists(traj: Trajectory, names: Sequence[str], distances: bool) -> li
     if distances:
         for j in range(len(traj.obstacle_ids)):
             cols.append(_numbers(traj.distances[:, j]))
+        if traj.obstacle_positions is not None:
+            for j in range(len(traj.obstacle_ids)):
+                for c in range(3):
+                    cols.append(_numbers(traj.obstacle_positions[:, j, c]))
     return cols
+
+
+def _position_names(traj: Trajectory) -> list[str]:
+    if traj.obstacle_positions is None:
+        return []
+    return [f"{i}_{c}" for i in traj.obstacle_ids for c in "xyz"]
 
 
 def trajectory_csv(traj: Trajectory, columns: Sequence[str] | None = None, *,
@@ -75,7 +86,8 @@ def trajectory_csv(traj: Trajectory, columns: Sequence[str] | None = None, *,
         distances: Append a ``dist_<id>`` column per obstacle (Dt in [m]).
     """
     names = export_columns(columns)
-    header = names + ([DISTANCE_PREFIX + i for i in traj.obstacle_ids] if distances else [])
+    header = names + ([DISTANCE_PREFIX + i for i in traj.obstacle_ids] + _position_names(traj)
+                      if distances else [])
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
@@ -96,6 +108,9 @@ def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> d
          "distances": [[15.65, ...], ...],        # Dt [m] per sample, per obstacle
          "samples": 1020}
 
+    plus, when any obstacle moves, ``"obstacle_positions"``: per sample, per
+    obstacle, its centre [x, y, z] [m].
+
     ``mode`` and ``obstacle`` cells are strings (``obstacle`` is "" when none
     is in focus); every other cell is a number or null.
     """
@@ -104,7 +119,7 @@ def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> d
     dist_cols = [_numbers(traj.distances[:, j]) for j in range(len(traj.obstacle_ids))]
     n = len(traj)
     dist_rows = [list(r) for r in zip(*dist_cols, strict=True)] if dist_cols else [[] for _ in range(n)]
-    return {
+    out: dict[str, Any] = {
         "columns": names,
         "units": [_UNITS[c] for c in names],
         "rows": [list(r) for r in zip(*cols, strict=True)] if cols else [],
@@ -112,6 +127,10 @@ def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> d
         "distances": dist_rows,
         "samples": len(traj),
     }
+    if traj.obstacle_positions is not None:
+        pos = np.round(traj.obstacle_positions, _DECIMALS)
+        out["obstacle_positions"] = pos.tolist()
+    return out
 
 
 def every_nth(traj: Trajectory, n: int) -> Trajectory:
@@ -120,4 +139,5 @@ def every_nth(traj: Trajectory, n: int) -> Trajectory:
         raise ValueError("n must be a positive integer")
     if n == 1:
         return traj
-    return Trajectory(traj.samples[::n], traj.distances[::n], traj.obstacle_ids)
+    positions = None if traj.obstacle_positions is None else traj.obstacle_positions[::n]
+    return Trajectory(traj.samples[::n], traj.distances[::n], traj.obstacle_ids, positions)

@@ -23,9 +23,11 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .core import (
+    LAWS,
     ControllerParams,
     InnerLoopGains,
     Obstacle,
+    ObstaclePath,
     Scenario,
     SimParams,
     VehicleParams,
@@ -80,10 +82,22 @@ class TargetModel(_Strict):
     position: Vec3 = Field(description="Target position T [m]; its z is the altitude held.")
 
 
+class PathModel(_Strict):
+    waypoints: list[Vec3] = Field(description="Polyline of at least two points [m]; the "
+                                  "obstacle starts at the first (or at its position, the "
+                                  "polyline shifted there).")
+    speed: Num = Field(description="Speed along the polyline [m/s], >= 0.")
+    loop: bool = Field(True, description="Round again from the last waypoint to the first; "
+                                         "false: stop at the last.")
+
+
 class ObstacleModel(_Strict):
     id: str = Field(description="Unique id.", examples=["O1"])
-    position: Vec3 = Field(description="Centre [m].")
+    position: Vec3 | None = Field(None, description="Centre at t = 0 [m]; with a path it "
+                                  "defaults to the first waypoint.")
     radius: Num = Field(description="R_ob [m].")
+    velocity: Vec3 | None = Field(None, description="Constant velocity [m/s].")
+    path: PathModel | None = Field(None, description="A polyline to follow at constant speed.")
 
 
 class ControllerModel(_Strict):
@@ -106,6 +120,10 @@ class ControllerModel(_Strict):
     arrive_speed: Num = _C.arrive_speed
     stuck_window: Num = _C.stuck_window
     stuck_progress: Num = _C.stuck_progress
+    law: str = Field(_C.law, description="Guidance law: " + ", ".join(LAWS) + ".")
+    apf_repulsion: Num = _C.apf_repulsion
+    vo_horizon: Num = _C.vo_horizon
+    vo_margin: Num = _C.vo_margin
 
 
 class VehicleModel(_Strict):
@@ -218,11 +236,42 @@ def model_to_scenario(m: ScenarioFile) -> Scenario:
         start_speed=m.start.speed,
         start_heading=None if heading is None else math.radians(heading),
         target=tuple(float(x) for x in m.target.position),  # type: ignore[arg-type]
-        obstacles=tuple(Obstacle(o.id, tuple(float(x) for x in o.position), o.radius)  # type: ignore[arg-type]
-                        for o in m.obstacles),
+        obstacles=tuple(_obstacle(o, k) for k, o in enumerate(m.obstacles)),
         controller=controller, vehicle=vehicle, inner=inner, sim=sim,
     )
     return validate(sc)
+
+
+def _vec(v: Any) -> tuple[float, float, float]:
+    return tuple(float(x) for x in v)  # type: ignore[return-value]
+
+
+def _obstacle(o: ObstacleModel, k: int) -> Obstacle:
+    path = None
+    if o.path is not None:
+        if len(o.path.waypoints) < 2:
+            raise InvalidInput(f"obstacles[{k}].path.waypoints", "must hold at least 2 points")
+        path = ObstaclePath(tuple(_vec(w) for w in o.path.waypoints), float(o.path.speed),
+                            o.path.loop)
+    if o.position is not None:
+        position = _vec(o.position)
+    elif path is not None:
+        position = path.waypoints[0]
+    else:
+        raise InvalidInput(f"obstacles[{k}].position", "is required (or a path)")
+    velocity = None if o.velocity is None else _vec(o.velocity)
+    return Obstacle(o.id, position, o.radius, velocity=velocity, path=path)
+
+
+def obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
+    """The file form of one obstacle."""
+    out: dict[str, Any] = {"id": o.id, "position": list(o.position), "radius": o.radius}
+    if o.velocity is not None:
+        out["velocity"] = list(o.velocity)
+    if o.path is not None:
+        out["path"] = {"waypoints": [list(w) for w in o.path.waypoints],
+                       "speed": o.path.speed, "loop": o.path.loop}
+    return out
 
 
 def scenario_from_dict(data: Any) -> Scenario:
@@ -240,8 +289,7 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
         "title": sc.title,
         "start": start,
         "target": {"position": list(sc.target)},
-        "obstacles": [{"id": o.id, "position": list(o.position), "radius": o.radius}
-                      for o in sc.obstacles],
+        "obstacles": [obstacle_to_dict(o) for o in sc.obstacles],
         "controller": _params_to_section(sc.controller, ControllerModel),
         "vehicle": _params_to_section(sc.vehicle, VehicleModel),
         "inner": _params_to_section(sc.inner, InnerModel),

@@ -24,8 +24,10 @@ N_X = 12
     # derived once per vehicle so the integrator never divides (see Fleet.set_params)
     P_INV_M, P_A_PHI, P_G_PHI, P_U_PHI, P_A_TH, P_G_TH, P_U_TH, P_A_PSI, P_U_PSI, P_TAN_TILT,
     P_BARRIER,
-) = range(56)
-N_P = 56
+    # the guidance law (LAW_* of guidance.laws) and the other laws' parameters
+    P_LAW, P_APF_REP, P_VO_TAU, P_VO_MARGIN,
+) = range(60)
+N_P = 60
 
 # --- controller float state CF[i, :] ----------------------------------------
 (
@@ -43,8 +45,17 @@ N_CF = 26
 N_CI = 11
 
 # --- obstacles OBS[i, j, :] and their guidance state ------------------------
+# Where obstacle j is now (at the last guidance update) and how fast it moves ...
 OB_X, OB_Y, OB_Z, OB_R = 0, 1, 2, 3
-N_OB = 4
+OB_VX, OB_VY, OB_VZ = 4, 5, 6
+# ... and its motion (guidance.motion): MOTION_*; its position at t = 0; for a path,
+# the speed [m/s], 1 to loop, the number of waypoints and the waypoints as offsets
+# from the first, (dx, dy, dz) from column OB_WP on
+OB_MOTION, OB_X0, OB_Y0, OB_Z0, OB_SPEED, OB_LOOP, OB_NWP, OB_WP = 7, 8, 9, 10, 11, 12, 13, 14
+MAX_WAYPOINTS = 8
+N_OB = OB_WP + 3 * MAX_WAYPOINTS
+
+MOTION_STATIC, MOTION_VELOCITY, MOTION_PATH = range(3)
 
 OI_DETECTED, OI_SIDE_MEM, OI_STATE, OI_COLLIDING, OI_GROUP, OI_CLEARED = range(6)
 N_OI = 6

@@ -14,6 +14,14 @@ Sources:
           poles at about 20 rad/s with damping 0.9, velocity loop about 2.5
           rad/s, altitude about 2 rad/s), so the inner loops are ten times
           faster than the guidance they serve; see docs/method.md.
+    [CG98] A. Chakravarthy, D. Ghose, "Obstacle avoidance in a dynamic
+          environment: a collision cone approach", IEEE Trans. SMC-A 28(5),
+          1998: the cone of a moving obstacle holds the relative velocity.
+    [K86] O. Khatib, "Real-time obstacle avoidance for manipulators and
+          mobile robots", IJRR 5(1), 1986: attractive and repulsive (FIRAS)
+          potentials.
+    [FS98] P. Fiorini, Z. Shiller, "Motion planning in dynamic environments
+          using velocity obstacles", IJRR 17(7), 1998.
 """
 
 from __future__ import annotations
@@ -22,11 +30,16 @@ import math
 from dataclasses import dataclass, fields
 
 __all__ = [
+    "LAWS",
     "VehicleParams",
     "InnerLoopGains",
     "ControllerParams",
     "SimParams",
 ]
+
+
+LAWS = ("thanh2018", "thanh2018-relative", "apf", "vo")
+"""Guidance laws by name (``controller.law``), in the order of their kernel numbers."""
 
 
 @dataclass(frozen=True)
@@ -135,6 +148,20 @@ class ControllerParams:
     """Stuck when the distance to T has not shrunk by stuck_progress for this long in [s]."""
     stuck_progress: float = 0.5
     """Least progress towards T that counts within stuck_window in [m]."""
+    law: str = "thanh2018"
+    """The guidance law, one of :data:`LAWS`: ``thanh2018`` the paper's law [T1];
+    ``thanh2018-relative`` the same law on the velocity relative to each
+    obstacle [CG98]; ``apf`` a potential field [K86]; ``vo`` velocity obstacles [FS98]."""
+    apf_repulsion: float = 4.0
+    """eta of the FIRAS repulsion [K86], v_rep = eta (1/rho - 1/rho_0) / rho^2 along the
+    outward normal, rho the clearance Dt - R and rho_0 = D_detect, in [m^3/s];
+    the attraction is v0 towards T (a conic well), so both are velocities."""
+    vo_horizon: float = 5.0
+    """tau: a velocity is in an obstacle's velocity obstacle [FS98] when it meets the
+    boundary circle within tau, in [s]."""
+    vo_margin: float = 0.3
+    """The VO law's boundary circles are widened by this much, so that the inner loop's
+    lag behind a velocity that grazes one does not carry the vehicle into it, in [m]."""
 
     @property
     def kp_position(self) -> float:

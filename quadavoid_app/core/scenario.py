@@ -14,10 +14,12 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 from ..errors import InvalidInput
-from .params import ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .layout import MAX_WAYPOINTS
+from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
 
 __all__ = [
     "Obstacle",
+    "ObstaclePath",
     "Scenario",
     "validate",
     "check_name",
@@ -45,6 +47,8 @@ class Limits:
     """Most physics steps in one run (duration / dt)."""
     max_samples: int = 200_000
     """Most logged samples in one run (duration x log_rate)."""
+    max_obstacle_speed: float = 100.0
+    """Largest obstacle speed (each velocity component, or along a path) in [m/s]."""
 
 
 LIMITS = Limits()
@@ -53,15 +57,39 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
 @dataclass(frozen=True)
+class ObstaclePath:
+    """A polyline an obstacle follows at constant speed, from its first waypoint."""
+
+    waypoints: tuple[Vec3, ...]
+    """At least two points in [m]; the obstacle's ``position`` is where it is at t = 0
+    and the polyline is shifted so that its first point lies there."""
+    speed: float
+    """Speed along the polyline in [m/s], >= 0."""
+    loop: bool = True
+    """After the last waypoint, go on to the first and round again; else stop there."""
+
+
+@dataclass(frozen=True)
 class Obstacle:
-    """A sphere-bounded obstacle."""
+    """A sphere-bounded obstacle, at rest or moving (deterministically in simulated time)."""
 
     id: str
     """Unique id within the scenario, e.g. ``"O1"``."""
     position: Vec3
-    """Centre in the world frame in [m]."""
+    """Centre in the world frame at t = 0 in [m]."""
     radius: float
     """R_ob: radius of the obstacle itself in [m]."""
+    velocity: Vec3 | None = None
+    """Constant velocity in [m/s]; None (and no path) for an obstacle at rest."""
+    path: ObstaclePath | None = None
+    """A polyline to follow instead of a constant velocity."""
+
+    @property
+    def moving(self) -> bool:
+        """True if the obstacle ever moves."""
+        if self.path is not None:
+            return self.path.speed > 0.0
+        return self.velocity is not None and any(v != 0.0 for v in self.velocity)
 
 
 @dataclass(frozen=True)
@@ -186,6 +214,12 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("controller.radius_min", "must not exceed controller.radius_max")
     if c.cruise_speed > c.max_speed:
         raise InvalidInput("controller.cruise_speed", "must not exceed controller.max_speed")
+    if c.law not in LAWS:
+        raise InvalidInput("controller.law", f"must be one of {', '.join(LAWS)} (got {c.law!r})")
+    _positive(c.apf_repulsion, "controller.apf_repulsion")
+    _positive(c.vo_horizon, "controller.vo_horizon")
+    if not math.isfinite(c.vo_margin) or c.vo_margin < 0.0:
+        raise InvalidInput("controller.vo_margin", "must be a finite number >= 0")
 
     for name in ("radius", "mass", "gravity", "arm_length", "thrust_coefficient",
                  "drag_coefficient", "rotor_inertia", "rotor_speed_max", "max_tilt"):
@@ -236,6 +270,7 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         seen.add(ob.id)
         _finite(ob.position, f"{where}.position")
         _positive(ob.radius, f"{where}.radius")
+        _check_motion(ob, where)
         if not c.radius_min <= ob.radius <= c.radius_max:
             raise InvalidInput(
                 f"{where}.radius",
@@ -250,6 +285,31 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
     if _dist2d(sc.start, sc.target) <= c.arrive_radius:
         raise InvalidInput("target.position", "is on the start position")
     return sc
+
+
+def _check_motion(ob: Obstacle, where: str) -> None:
+    if ob.velocity is not None and ob.path is not None:
+        raise InvalidInput(f"{where}.velocity", "give either a velocity or a path, not both")
+    if ob.velocity is not None:
+        if len(ob.velocity) != 3:
+            raise InvalidInput(f"{where}.velocity", "must be [vx, vy, vz] in m/s")
+        for v in ob.velocity:
+            if not math.isfinite(v) or abs(v) > LIMITS.max_obstacle_speed:
+                raise InvalidInput(f"{where}.velocity", "must be finite numbers within "
+                                   f"+/-{LIMITS.max_obstacle_speed:g} m/s")
+    if ob.path is not None:
+        wps = ob.path.waypoints
+        if not 2 <= len(wps) <= MAX_WAYPOINTS:
+            raise InvalidInput(f"{where}.path.waypoints",
+                               f"must hold 2 to {MAX_WAYPOINTS} points [x, y, z]")
+        for k, wp in enumerate(wps):
+            if len(wp) != 3:
+                raise InvalidInput(f"{where}.path.waypoints[{k}]", "must be [x, y, z] in m")
+            _finite(wp, f"{where}.path.waypoints[{k}]")
+        sp = ob.path.speed
+        if not math.isfinite(sp) or not 0.0 <= sp <= LIMITS.max_obstacle_speed:
+            raise InvalidInput(f"{where}.path.speed",
+                               f"must be a finite number in [0, {LIMITS.max_obstacle_speed:g}] m/s")
 
 
 def _dist2d(a: Vec3, b: Vec3) -> float:

@@ -19,7 +19,9 @@ import numpy as np
 from . import kernel
 from . import layout as L
 from .gains import gain_bounds
-from .scenario import Scenario
+from .guidance.motion import obstacle_track
+from .params import LAWS
+from .scenario import Obstacle, Scenario
 
 __all__ = [
     "Outcome",
@@ -111,6 +113,8 @@ class Trajectory:
     """(n, M) Dt to each obstacle in [m]."""
     obstacle_ids: tuple[str, ...]
     """Ids of the M obstacles, in the order of ``distances``' columns."""
+    obstacle_positions: np.ndarray | None = None
+    """(n, M, 3) centre of each obstacle at each sample in [m]; None when none moves."""
 
     def __len__(self) -> int:
         return int(self.samples.shape[0])
@@ -197,6 +201,32 @@ class RunResult:
         from ..plots import plot_run  # matplotlib stays out of the core
 
         return plot_run(self, out_dir, scenario)
+
+
+def pack_obstacle(row: np.ndarray, ob: Obstacle, t: float) -> None:
+    """Write obstacle ``ob`` into its OBS row (layout.OB_*), placed where it is at time t [s]."""
+    row[:] = 0.0
+    row[L.OB_X0:L.OB_Z0 + 1] = ob.position
+    row[L.OB_R] = ob.radius
+    if ob.path is not None and ob.moving:
+        row[L.OB_MOTION] = L.MOTION_PATH
+        row[L.OB_SPEED] = ob.path.speed
+        row[L.OB_LOOP] = 1.0 if ob.path.loop else 0.0
+        row[L.OB_NWP] = len(ob.path.waypoints)
+        first = np.asarray(ob.path.waypoints[0], dtype=float)
+        for k, wp in enumerate(ob.path.waypoints):
+            row[L.OB_WP + 3 * k:L.OB_WP + 3 * k + 3] = np.asarray(wp, dtype=float) - first
+    elif ob.velocity is not None and ob.moving:
+        row[L.OB_MOTION] = L.MOTION_VELOCITY
+        row[L.OB_VX:L.OB_VZ + 1] = ob.velocity
+    row[L.OB_X:L.OB_Z + 1] = obstacle_positions(row, np.array([t]))[0]
+
+
+def obstacle_positions(row: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions [m] (len(times), 3) of the obstacle packed in OBS row ``row`` at ``times`` [s]."""
+    out = np.empty((len(times), 1, 3))
+    obstacle_track(row.reshape(1, 1, -1), 0, 1, np.asarray(times, dtype=float), out)
+    return out[:, 0, :]
 
 
 class Fleet:
@@ -297,6 +327,10 @@ class Fleet:
         p[L.P_STUCKP] = c.stuck_progress
         p[L.P_MAXACC] = c.max_accel
         p[L.P_BARRIER] = c.barrier_rate
+        p[L.P_LAW] = LAWS.index(c.law)
+        p[L.P_APF_REP] = c.apf_repulsion
+        p[L.P_VO_TAU] = c.vo_horizon
+        p[L.P_VO_MARGIN] = c.vo_margin
         p[L.P_DT] = s.dt
         p[L.P_CTRL_EVERY] = s.control_every
         p[L.P_LOG_EVERY] = s.log_every
@@ -359,8 +393,7 @@ class Fleet:
         self.OBS[i] = 0.0
         self.OI[i] = 0
         for j, ob in enumerate(sc.obstacles):
-            self.OBS[i, j, :3] = ob.position
-            self.OBS[i, j, L.OB_R] = ob.radius
+            pack_obstacle(self.OBS[i, j], ob, self.time(i))
             if ob.id in old_ids:
                 self.OI[i, j] = old_oi[old_ids.index(ob.id)]
         old_track = int(self.CI[i, L.CI_TRACK])
@@ -425,9 +458,14 @@ class Fleet:
     def trajectory(self, i: int) -> Trajectory:
         """Samples logged for vehicle i (since the last drain)."""
         n = int(self.CI[i, L.CI_NLOG])
-        m = len(self.scenarios[i].obstacles)
+        obstacles = self.scenarios[i].obstacles
+        m = len(obstacles)
+        positions = None
+        if any(o.moving for o in obstacles):
+            positions = np.empty((n, m, 3))
+            obstacle_track(self.OBS, i, m, self.LG[i, :n, L.LG_T].copy(), positions)
         return Trajectory(self.LG[i, :n].copy(), self.LD[i, :n, :m].copy(),
-                          tuple(o.id for o in self.scenarios[i].obstacles))
+                          tuple(o.id for o in obstacles), positions)
 
     def drain_log(self, i: int) -> Trajectory:
         """Samples of vehicle i since the last drain; empties its buffer."""

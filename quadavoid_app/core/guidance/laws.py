@@ -6,11 +6,28 @@ Every law has the signature of :func:`thanh2018`::
         scratch_f, scratch_i) -> (v_cmd, omega, along_heading, vx_sp, vy_sp)
 
 with ``v_cmd`` the speed set point [m/s] and ``omega`` the heading-rate set
-point [rad/s]. When ``along_heading`` is true the velocity set point is laid
-along the heading at ``v_cmd`` (after shaping); otherwise (vx_sp, vy_sp)
-[m/s] is the velocity set point itself. :func:`law` picks the law by its
-number (``LAW_*``); the limits and the barrier of :mod:`.shaping` apply to
-whatever a law returns.
+point [rad/s]. When ``along_heading`` is true the velocity set point is
+(vx_sp, vy_sp) [m/s], the velocity of the frame the law flies in (zero: the
+world; an obstacle's velocity for the relative law), plus ``v_cmd`` (after
+shaping) along the heading; otherwise (vx_sp, vy_sp) is the velocity set
+point itself. :func:`law` picks the law by its number (``LAW_*``, the order
+of :data:`..params.LAWS`); the limits and the barrier of :mod:`.shaping`
+apply to whatever a law returns.
+
+The laws beside the paper's (sources in :mod:`..params`):
+
+- :func:`thanh2018_relative`: the paper's law in the frame of the tracked
+  obstacle, with every cone built on the relative velocity (perception does
+  that, :mod:`.perceive`); the same numbers as :func:`thanh2018` when every
+  obstacle is at rest.
+- :func:`apf`: a potential field, attraction to T and FIRAS repulsion within
+  D_detect, its direction flown with the heading rate of eq. 25's form.
+- :func:`vo`: velocity obstacles: of the velocities up to v0, the one outside
+  every detected obstacle's velocity obstacle (horizon tau) closest to the
+  preferred velocity towards T, flown as APF's direction is.
+
+APF and VO have no cones to follow: they run without the mode machine's avoid
+and coast, so they report detect, collision, arrive and stuck, and nothing else.
 """
 
 from __future__ import annotations
@@ -23,13 +40,17 @@ from ..layout import (
     MODE_ARRIVED,
     MODE_AVOID,
     MODE_COAST,
+    OB_VX,
+    OB_VY,
     OB_X,
     OB_Y,
     OF_DT,
     OF_R,
     OI_SIDE_MEM,
+    P_APF_REP,
     P_ARRR,
     P_DACT,
+    P_DDET,
     P_GUARD,
     P_K1,
     P_K2,
@@ -37,15 +58,36 @@ from ..layout import (
     P_KPPOS,
     P_MARGIN,
     P_V0,
+    P_VO_MARGIN,
+    P_VO_TAU,
     SIDE_LEFT,
     SIDE_RIGHT,
 )
 from .perceive import SF_ALPHA, SF_GMIN_DT, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
-__all__ = ["LAW_THANH2018", "gain_law", "thanh2018", "law"]
+__all__ = [
+    "LAW_THANH2018", "LAW_RELATIVE", "LAW_APF", "LAW_VO", "CONE_LAWS",
+    "gain_law", "thanh2018", "thanh2018_relative", "apf_repulsion", "apf", "vo_time_to_collision",
+    "vo", "law",
+]
 
 LAW_THANH2018 = 0
 """The paper's law: eqs. 11-25 in avoidance, 43-49 on the approach."""
+LAW_RELATIVE = 1
+"""The paper's law on relative velocities (Chakravarthy and Ghose 1998)."""
+LAW_APF = 2
+"""Artificial potential field (Khatib 1986)."""
+LAW_VO = 3
+"""Velocity obstacles (Fiorini and Shiller 1998)."""
+CONE_LAWS = (LAW_THANH2018, LAW_RELATIVE)
+"""The laws that follow cones through the mode machine's avoid and coast."""
+
+# Rest of the ball the APF repulsion is taken at when the clearance is below it [m]
+# (inside the boundary circle the FIRAS term is unbounded).
+APF_MIN_CLEARANCE = 0.05
+# The VO law's sampling of the velocities reachable in one guidance period.
+VO_HEADINGS = 24
+VO_SPEEDS = 4
 
 
 @jit
@@ -121,9 +163,198 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
 
 
 @jit
+def thanh2018_relative(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
+                       d_t, scratch_f, scratch_i):
+    """The paper's law flown in the frame of the tracked obstacle (Chakravarthy and Ghose 1998).
+
+    Perception has built every cone on the velocity relative to its obstacle
+    (alpha is the relative course's angle to the bearing); here the relative
+    velocity is laid along the heading at the speed of eq. 24, so the set point
+    is the obstacle's velocity plus that: eqs. 11-25 hold in the obstacle's frame.
+    """
+    v_cmd, omega, along, vx, vy = thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode,
+                                            track, side, n_groups, d_t, scratch_f, scratch_i)
+    if along and (mode == MODE_AVOID or mode == MODE_COAST) and track >= 0:
+        return v_cmd, omega, True, OBS[i, track, OB_VX], OBS[i, track, OB_VY]
+    return v_cmd, omega, along, vx, vy
+
+
+@jit
+def apf_repulsion(px, py, ox, oy, R, rho0, eta):
+    """FIRAS repulsion (Khatib 1986) of one boundary circle, as a velocity [m/s].
+
+    rho = |p - o| - R is the clearance [m]; within rho0 [m] the term is
+    eta (1/rho - 1/rho0) / rho^2 [m/s] along the outward normal (p - o) / |p - o|,
+    and 0 beyond. Returns (vx, vy).
+    """
+    dx = px - ox
+    dy = py - oy
+    d = math.hypot(dx, dy)
+    rho = d - R
+    if rho >= rho0 or d < 1e-12:
+        return 0.0, 0.0
+    rho = max(rho, APF_MIN_CLEARANCE)
+    mag = eta * (1.0 / rho - 1.0 / rho0) / (rho * rho)
+    return mag * dx / d, mag * dy / d
+
+
+@jit
+def apf(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
+        scratch_f, scratch_i):
+    """Potential field (Khatib 1986): attraction v0 towards T (shrinking within
+    stop_radius as on the paper's approach), plus the repulsion of every
+    detected obstacle within D_detect; its direction is flown with the heading
+    rate k1 sin(e) + k2 e of eq. 25 (e the heading error), its magnitude up to v0
+    and slowed by cos(e) while the heading turns onto it."""
+    active = scratch_i[SI_ACTIVE]
+    v0 = P[i, P_V0]
+    tx = TGT[i, 0]
+    ty = TGT[i, 1]
+    s = min(v0, P[i, P_KPPOS] * d_t)
+    fx = 0.0
+    fy = 0.0
+    if d_t > 1e-9:
+        fx = s * (tx - px) / d_t
+        fy = s * (ty - py) / d_t
+    for j in range(m):
+        if active[j] != 0:
+            R = OF[i, j, OF_R]
+            rx, ry = apf_repulsion(px, py, OBS[i, j, OB_X], OBS[i, j, OB_Y], R,
+                                   P[i, P_DDET] - R, P[i, P_APF_REP])
+            fx += rx
+            fy += ry
+    f = math.hypot(fx, fy)
+    if d_t <= P[i, P_ARRR] + 0.25 or mode == MODE_ARRIVED:
+        return f, 0.0, False, fx, fy  # on T: hold position, as the approach does
+    if f < 1e-9:
+        return 0.0, 0.0, True, 0.0, 0.0
+    e = wrap(math.atan2(fy, fx) - psi_m)
+    _, omega = gain_law(e, 0.0, 0.0, P[i, P_K1], P[i, P_K2])
+    return min(f, v0) * max(0.0, math.cos(e)), omega, True, 0.0, 0.0
+
+
+@jit
+def vo_time_to_collision(dx, dy, wx, wy, R):
+    """When the relative velocity (wx, wy) [m/s] carries the vehicle into the circle of
+    radius R [m] centred (dx, dy) [m] away from it: the time [s], 0 if inside and
+    closing, inf if never. A velocity is in the velocity obstacle (Fiorini and
+    Shiller 1998) with horizon tau when this time is at most tau."""
+    c = dx * dx + dy * dy - R * R
+    b = dx * wx + dy * wy  # closing rate times the distance
+    if b <= 0.0:
+        return math.inf
+    if c <= 0.0:
+        return 0.0
+    a = wx * wx + wy * wy
+    disc = b * b - a * c
+    if disc < 0.0:
+        return math.inf
+    return (b - math.sqrt(disc)) / a
+
+
+@jit
+def vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
+       scratch_f, scratch_i):
+    """Velocity obstacles (Fiorini and Shiller 1998); see the module's docstring.
+
+    Candidates: VO_HEADINGS headings evenly round the circle, each with speeds
+    evenly in (0, v0] and the preferred velocity's projection on it, and rest.
+    Admissible: outside the VO (horizon tau, circles widened by vo_margin) of
+    every detected obstacle. The admissible candidate closest to the preferred
+    velocity v0 towards T wins; with none, the one whose first contact is
+    latest. The winner is flown as APF's is: heading rate k1 sin(e) + k2 e of
+    eq. 25's form, speed slowed by cos(e), so that each guidance period asks
+    only what the shaping's speed and turn limits allow. Within stop_radius of
+    T, with the preferred velocity itself admissible, it is the set point (as
+    on the approach).
+    """
+    active = scratch_i[SI_ACTIVE]
+    v0 = P[i, P_V0]
+    tau = P[i, P_VO_TAU]
+    margin = P[i, P_VO_MARGIN]
+    tx = TGT[i, 0]
+    ty = TGT[i, 1]
+    s = min(v0, P[i, P_KPPOS] * d_t)
+    pvx = 0.0
+    pvy = 0.0
+    if d_t > 1e-9:
+        pvx = s * (tx - px) / d_t
+        pvy = s * (ty - py) / d_t
+    if _vo_first_hit(OBS, OF, active, i, m, px, py, pvx, pvy, margin) > tau:
+        best_vx = pvx
+        best_vy = pvy
+    else:
+        best_cost = math.inf
+        best_vx = 0.0
+        best_vy = 0.0
+        best_hit = _vo_first_hit(OBS, OF, active, i, m, px, py, 0.0, 0.0, margin)
+        hit_vx = 0.0
+        hit_vy = 0.0
+        if best_hit > tau:
+            best_cost = pvx * pvx + pvy * pvy
+        for a in range(VO_HEADINGS):
+            h = psi_m + 2.0 * math.pi * a / VO_HEADINGS
+            ch = math.cos(h)
+            sh = math.sin(h)
+            for b in range(VO_SPEEDS + 1):
+                if b < VO_SPEEDS:
+                    sp = v0 * (b + 1) / VO_SPEEDS
+                else:
+                    sp = min(v0, max(0.0, pvx * ch + pvy * sh))
+                vx = sp * ch
+                vy = sp * sh
+                hit = _vo_first_hit(OBS, OF, active, i, m, px, py, vx, vy, margin)
+                if hit > tau:
+                    cost = (vx - pvx) ** 2 + (vy - pvy) ** 2
+                    if cost < best_cost:
+                        best_cost = cost
+                        best_vx = vx
+                        best_vy = vy
+                elif best_cost == math.inf and hit > best_hit:
+                    best_hit = hit
+                    hit_vx = vx
+                    hit_vy = vy
+        if best_cost == math.inf:
+            best_vx = hit_vx
+            best_vy = hit_vy
+    f = math.hypot(best_vx, best_vy)
+    if P[i, P_KPPOS] * d_t < v0 or mode == MODE_ARRIVED:  # within stop_radius
+        if best_vx == pvx and best_vy == pvy:
+            return s, 0.0, False, pvx, pvy
+    if f < 1e-9:
+        return 0.0, 0.0, True, 0.0, 0.0
+    e = wrap(math.atan2(best_vy, best_vx) - psi_m)
+    _, omega = gain_law(e, 0.0, 0.0, P[i, P_K1], P[i, P_K2])
+    return f * max(0.0, math.cos(e)), omega, True, 0.0, 0.0
+
+
+@jit
+def _vo_first_hit(OBS, OF, active, i, m, px, py, vx, vy, margin):
+    """Earliest time [s] the vehicle at velocity (vx, vy) meets a detected obstacle's
+    boundary circle widened by margin [m]."""
+    first = math.inf
+    for j in range(m):
+        if active[j] != 0:
+            t_hit = vo_time_to_collision(OBS[i, j, OB_X] - px, OBS[i, j, OB_Y] - py,
+                                         vx - OBS[i, j, OB_VX], vy - OBS[i, j, OB_VY],
+                                         OF[i, j, OF_R] + margin)
+            first = min(first, t_hit)
+    return first
+
+
+@jit
 def law(kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
         scratch_f, scratch_i):
     """The set point of law ``kind`` (``LAW_*``); see the module's docstring."""
     # one branch per law; numba compiles the calls inline, with no indirection
+    if kind == LAW_RELATIVE:
+        return thanh2018_relative(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
+                                  n_groups, d_t, scratch_f, scratch_i)
+    if kind == LAW_APF:
+        return apf(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
+                   scratch_f, scratch_i)
+    if kind == LAW_VO:
+        return vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
+                  scratch_f, scratch_i)
     return thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
                      d_t, scratch_f, scratch_i)

@@ -13,6 +13,8 @@ from ..geometry import cone, group_cones, wrap
 from ..layout import (
     EVT_DETECT,
     OB_R,
+    OB_VX,
+    OB_VY,
     OB_X,
     OB_Y,
     OF_ALPHA,
@@ -32,7 +34,7 @@ from ..layout import (
 )
 from .events import event
 
-__all__ = ["observe_obstacle", "observe", "perceive"]
+__all__ = ["observe_obstacle", "observe", "relative_alpha", "perceive"]
 
 # Float scratch rows: per obstacle j ...
 SF_REL = 0  # bearing relative to the heading, -alpha [rad] (positive: left)
@@ -92,9 +94,31 @@ def observe(X, P, OBS, NOBS, OI, OF):
 
 
 @jit
-def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scratch_i):
+def relative_alpha(alpha, psi_m, psi_mo, vx, vy, ovx, ovy):
+    """alpha [rad] of the cone on the relative velocity (Chakravarthy and Ghose 1998):
+    the angle of the course of (vx - ovx, vy - ovy) [m/s] to the bearing psi_mo.
+
+    For an obstacle at rest (or no relative motion) it is the heading's alpha, as given.
+    """
+    if ovx == 0.0 and ovy == 0.0:
+        return alpha
+    wx = vx - ovx
+    wy = vy - ovy
+    if wx * wx + wy * wy < 1e-12:
+        return alpha
+    return wrap(math.atan2(wy, wx) - psi_mo)
+
+
+@jit
+def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, relative, vx, vy,
+             scratch_f, scratch_i):
     """Every obstacle's cone from (px, py) [m] at heading psi_m [rad], detection
     (with its event), and the detected cones merged into groups.
+
+    With ``relative``, the cone of a moving obstacle is tested against the
+    velocity relative to it, the vehicle's being (vx, vy) [m/s]; alpha is
+    then the relative course's angle to the bearing, expressed, like the
+    heading's, as an offset the grouping and the law use unchanged.
 
     Fills the scratch rows named above. Returns (number of groups, the group
     whose merged cone holds the heading within D_active, or -1).
@@ -116,6 +140,10 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
 
     for j in range(m):
         dt, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
+        if relative and alpha == alpha:  # not NaN: within the sensor
+            alpha = relative_alpha(alpha, psi_m, OF[i, j, OF_PSI_MO], vx, vy,
+                                   OBS[i, j, OB_VX], OBS[i, j, OB_VY])
+            OF[i, j, OF_ALPHA] = alpha
         if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
             OI[i, j, OI_DETECTED] = 1
             event(EV, CI, i, t, EVT_DETECT, j, dt, 0)

@@ -6,10 +6,28 @@ import math
 
 from .._compile import jit
 from ..geometry import wrap
-from ..layout import CF_PSI_M, CI_MODE, CI_SIDE, CI_TRACK, X_PSI, X_VX, X_VY, X_X, X_Y
-from .laws import LAW_THANH2018, law
+from ..layout import (
+    CF_PSI_M,
+    CF_VSPX,
+    CF_VSPY,
+    CI_MODE,
+    CI_SIDE,
+    CI_TRACK,
+    MODE_APPROACH,
+    MODE_AVOID,
+    MODE_COAST,
+    MODE_CRUISE,
+    P_LAW,
+    X_PSI,
+    X_VX,
+    X_VY,
+    X_X,
+    X_Y,
+)
+from .laws import LAW_APF, LAW_RELATIVE, LAW_VO, law
 from .modes import decide
-from .monitor import check_contact, check_stuck, publish
+from .monitor import check_arrival, check_contact, check_stuck, publish
+from .motion import move_obstacles
 from .perceive import perceive
 from .shaping import shape
 
@@ -18,8 +36,10 @@ __all__ = ["guidance"]
 
 @jit
 def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_i):
-    """One outer-loop update of vehicle i at time t [s]: perceive, monitor contact,
-    decide the mode, the law's set point, shape it, monitor progress, publish.
+    """One outer-loop update of vehicle i at time t [s]: move the obstacles to t,
+    perceive, monitor contact, decide the mode, the law's set point, shape it,
+    monitor progress, publish. The laws without cones (APF, VO) skip the mode
+    machine's avoid and coast: they cruise until they arrive.
 
     ``scratch_f`` (N_SF, M) and ``scratch_i`` (N_SI, M) are per-update work rows
     (see :mod:`.perceive`), M at least the number of obstacles.
@@ -35,13 +55,27 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     m = NOBS[i]
     d_t = math.hypot(TGT[i, 0] - px, TGT[i, 1] - py)
 
+    kind = int(P[i, P_LAW])
+
+    move_obstacles(OBS, NOBS, i, t)
+    # the relative law's cones hold the velocity relative to each obstacle, the vehicle's
+    # being the set point it was last given
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m,
+                                kind == LAW_RELATIVE, CF[i, CF_VSPX], CF[i, CF_VSPY],
                                 scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
-    mode, track, side = decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed,
-                               scratch_f, scratch_i)
+    if kind == LAW_APF or kind == LAW_VO:
+        mode = CI[i, CI_MODE]
+        if mode == MODE_AVOID or mode == MODE_COAST or mode == MODE_APPROACH:
+            mode = MODE_CRUISE
+        mode = check_arrival(CF, CI, P, EV, i, t, mode, d_t, speed)
+        track = -1
+        side = 0
+    else:
+        mode, track, side = decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_t, speed,
+                                   scratch_f, scratch_i)
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
-        LAW_THANH2018, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
+        kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
     shape(CF, P, OF, i, m, psi_m, v_cmd, omega, along_heading, vx_sp, vy_sp,
           scratch_f, scratch_i)

@@ -57,8 +57,12 @@ def shape(CF, P, OF, i, m, psi_m, v_cmd, omega, along_heading, vx_sp, vy_sp,
                 v_cmd = min(v_cmd, P[i, P_BARRIER] * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R]) / ca)
         # speeding up is rate-limited; slowing down is not (the law's v is the safety)
         v_cmd = min(v_cmd, CF[i, CF_SPEED_CMD] + P[i, P_MAXACC] * ctrl_dt)
-        vx_sp = v_cmd * math.cos(psi_m)
-        vy_sp = v_cmd * math.sin(psi_m)
+        if vx_sp == 0.0 and vy_sp == 0.0:  # the world frame
+            vx_sp = v_cmd * math.cos(psi_m)
+            vy_sp = v_cmd * math.sin(psi_m)
+        else:  # a moving frame (the relative law): v_cmd along the heading within it
+            vx_sp += v_cmd * math.cos(psi_m)
+            vy_sp += v_cmd * math.sin(psi_m)
     CF[i, CF_VSPX] = vx_sp
     CF[i, CF_VSPY] = vy_sp
     CF[i, CF_OMEGA] = omega
