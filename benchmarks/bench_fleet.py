@@ -9,6 +9,9 @@ every tenth); only the steps actually flown count. Two workloads:
 - ``paper``: the four paper scenarios in turn (1 or 3 obstacles);
 - ``fields``: seeded random fields of 3 to 6 obstacles (examples/batch-random-fields.json).
 
+``--law`` flies another guidance law (default the paper's, ``thanh2018``);
+``--moving`` sets the fields' obstacles moving at up to 1 m/s (half v0).
+
 Each figure is the median of ``--repeats`` timed runs after one warm-up
 (the kernel loads from numba's on-disk cache), printed with the range and
 the ratio to the target of 10 million vehicle-steps/s. The machine may be
@@ -26,6 +29,7 @@ import os
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec, load_batch_file, plan_batch  # noqa: E402
+from quadavoid_app.core import LAWS  # noqa: E402
 from quadavoid_app.scenario_io import load_scenario  # noqa: E402
 
 TARGET = 10_000_000
@@ -40,14 +45,18 @@ TARGET = 10_000_000
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
 
 
-def paper_runs(n: int) -> list[RunSpec]:
+def paper_runs(n: int, law: str = "thanh2018") -> list[RunSpec]:
     scs = [load_scenario(name, ROOT / "scenarios") for name in PAPER]
+    scs = [replace(sc, controller=replace(sc.controller, law=law)) for sc in scs]
     return [RunSpec(index=i, scenario=scs[i % 4], base=scs[i % 4].name) for i in range(n)]
 
 
-def field_runs(n: int) -> list[RunSpec]:
+def field_runs(n: int, law: str = "thanh2018", moving: bool = False) -> list[RunSpec]:
     batch = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
     batch["random"]["fields"] = n
+    batch["overrides"]["controller.law"] = law
+    if moving:
+        batch["random"]["speed"] = (0.0, 1.0)
     return list(plan_batch(batch, scenario_dir=ROOT / "scenarios").runs)
 
 
@@ -70,11 +79,14 @@ def main() -> int:
     p.add_argument("--max-n", type=int, default=1000, help="largest fleet (10000 adds a row)")
     p.add_argument("--threads", type=int, default=default_threads(), help="threads (default: every core)")
     p.add_argument("--workload", choices=["paper", "fields", "both"], default="both")
+    p.add_argument("--law", choices=LAWS, default="thanh2018", help="guidance law flown")
+    p.add_argument("--moving", action="store_true", help="fields: obstacles moving up to 1 m/s")
     args = p.parse_args()
 
     sizes = [n for n in (1, 100, 1000, 10000) if n <= args.max_n]
     workloads = ["paper", "fields"] if args.workload == "both" else [args.workload]
-    print(f"cores available: {default_threads()}, threads used: {args.threads}, repeats: {args.repeats}")
+    print(f"cores available: {default_threads()}, threads used: {args.threads}, repeats: {args.repeats}, "
+          f"law: {args.law}{', moving obstacles' if args.moving else ''}")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     run_batch(paper_runs(2), threads=1)  # warm-up: load the kernel from numba's cache
 
@@ -84,7 +96,8 @@ def main() -> int:
     print("-" * len(head))
     for workload in workloads:
         for n in sizes:
-            runs = paper_runs(n) if workload == "paper" else field_runs(n)
+            runs = (paper_runs(n, args.law) if workload == "paper"
+                    else field_runs(n, args.law, args.moving))
             threads = min(args.threads, n)
             repeats = args.repeats if n <= 1000 else max(1, args.repeats // 2)
             walls, cpus, steps = measure(runs, threads, repeats)

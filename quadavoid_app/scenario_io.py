@@ -23,7 +23,6 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .core import (
-    LAWS,
     ControllerParams,
     InnerLoopGains,
     Obstacle,
@@ -120,7 +119,7 @@ class ControllerModel(_Strict):
     arrive_speed: Num = _C.arrive_speed
     stuck_window: Num = _C.stuck_window
     stuck_progress: Num = _C.stuck_progress
-    law: str = Field(_C.law, description="Guidance law: " + ", ".join(LAWS) + ".")
+    law: str = _C.law
     apf_repulsion: Num = _C.apf_repulsion
     vo_horizon: Num = _C.vo_horizon
     vo_margin: Num = _C.vo_margin

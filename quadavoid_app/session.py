@@ -24,7 +24,7 @@ import numpy as np
 
 from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
-from .core.simulate import Event
+from .core.simulate import Event, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
 
@@ -255,7 +255,8 @@ class LiveSession:
             of = f.OF[0, j]
             oi = f.OI[0, j]
             obstacles.append(ObstacleView(
-                id=ob.id, position=ob.position, radius=ob.radius,
+                id=ob.id, position=tuple(float(c) for c in f.OBS[0, j, L.OB_X:L.OB_Z + 1]),  # type: ignore[arg-type]
+                radius=ob.radius,
                 boundary_radius=sc.vehicle.radius + ob.radius,
                 distance=float(of[L.OF_DT]), bearing=float(of[L.OF_PSI_MO]),
                 alpha=float(of[L.OF_ALPHA]), beta=float(of[L.OF_BETA]),
@@ -430,8 +431,14 @@ class LiveSession:
                 old = sc.obstacle(obstacle_id)
             except KeyError:
                 raise NotFound("obstacle", obstacle_id) from None
-            new = Obstacle(old.id, tuple(float(c) for c in position) if position is not None
-                           else old.position, float(radius) if radius is not None else old.radius)  # type: ignore[arg-type]
+            pos = old.position
+            if position is not None:
+                # a moving obstacle is dropped where it is now and moves on from there:
+                # its position at t = 0 is the drop less the way it has come since
+                d = obstacle_displacement(old, self._fleet.time(0)) if old.moving else (0.0, 0.0, 0.0)
+                pos = tuple(float(c) - dc for c, dc in zip(position, d, strict=True))  # type: ignore[assignment]
+            new = replace(old, position=pos,
+                          radius=float(radius) if radius is not None else old.radius)
             return self._edit(sc.with_obstacle(new))
 
     def add_obstacle(self, position: Vec3, radius: float, obstacle_id: str | None = None) -> Obstacle:
@@ -457,7 +464,7 @@ class LiveSession:
         with self._lock:
             return self._edit(self._scenario.with_target(position))
 
-    def set_controller(self, **changes: float) -> SessionState:
+    def set_controller(self, **changes: Any) -> SessionState:
         """Change controller parameters (ControllerParams field names, internal units)."""
         with self._lock:
             sc = self._scenario

@@ -231,6 +231,7 @@ def test_unknown_names_and_ids_are_404(client, method, url, body):
     ("PATCH", "/api/session/controller", {"k2": -0.1}, "k2"),
     ("PATCH", "/api/session/controller", {"max_yaw_rate_deg": 0}, "max_yaw_rate_deg"),
     ("PATCH", "/api/session/controller", {"gain": 1}, "body.gain"),
+    ("PATCH", "/api/session/controller", {"law": "rrt"}, "law"),
     ("POST", "/api/session/load", {}, "body"),
     ("POST", "/api/session/load", {"scenario": _with("sim.dt", 0.00001)}, "scenario.sim.dt"),
     ("POST", "/api/session/load", {"scenario": _with("sim.log_rate", 500)}, "scenario.sim.log_rate"),

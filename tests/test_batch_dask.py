@@ -64,3 +64,20 @@ def test_api_jobs_on_the_cluster_equal_in_process(cluster, plan, tmp_path):
         done = jobs.get(job["id"])
     assert done["status"] == "done"
     assert done["rows"] == list(run_batch(plan, threads=2).rows)
+
+
+LAWS_BATCH = {"base": "paper-single-left", "overrides": {"sim.duration": 40},
+              "grid": {"random.speed": [[0, 0], [0, 1.0]],
+                       "controller.law": ["thanh2018", "thanh2018-relative", "apf", "vo"]},
+              "random": {"fields": 2, "seed": 11, "obstacles": [2, 4], "radius": [0.5, 1.5],
+                         "clearance": 2.0, "region": [[-2, 3], [14, 21]]}}
+
+
+def test_a_laws_batch_gives_the_same_rows_twice_and_on_dask(cluster):
+    plan = plan_batch(LAWS_BATCH, scenario_dir=SCENARIOS)
+    assert len(plan) == 16
+    first = run_batch(plan, threads=2)
+    again = run_batch(plan, threads=1)
+    remote = run_batch(plan, scheduler=cluster.scheduler_address, block=5)
+    assert first.rows == again.rows == remote.rows
+    assert {r["controller.law"] for r in first.rows} == {"thanh2018", "thanh2018-relative", "apf", "vo"}

@@ -193,3 +193,22 @@ def test_moving_the_target_after_arrival_starts_a_new_flight(session):
             break
     assert session.state().outcome == "arrived"
     assert [e.type for e in session.state().events].count("arrive") == 2
+
+
+def test_a_dragged_moving_obstacle_is_dropped_where_it_is_and_moves_on():
+    from quadavoid_app.scenario_io import scenario_from_dict
+    sc = scenario_from_dict({"name": "m", "start": {"position": [0, 0, 10]},
+                             "target": {"position": [40, 0, 10]},
+                             "obstacles": [{"id": "O1", "position": [10, 30, 10], "radius": 1.0,
+                                            "velocity": [0.5, 0.0, 0.0]}]})
+    s = LiveSession(sc)
+    try:
+        st = s.step(200)  # 2 s
+        assert st.obstacle("O1").position[0] == pytest.approx(11.0, abs=0.01)  # at t = 1.99
+        s.set_obstacle("O1", position=(20.0, 25.0, 10.0))
+        assert s.state().obstacle("O1").position == pytest.approx((20.0, 25.0, 10.0))
+        st = s.step(100)  # 1 s on: moving on at 0.5 m/s from the drop
+        assert st.obstacle("O1").position == pytest.approx((20.495, 25.0, 10.0), abs=1e-9)  # t = 2.99
+        assert s.scenario.obstacle("O1").velocity == (0.5, 0.0, 0.0)
+    finally:
+        s.stop()

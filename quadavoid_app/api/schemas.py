@@ -304,6 +304,10 @@ class ControllerUpdate(_Request):
     arrive_speed: float | None = None
     stuck_window: float | None = None
     stuck_progress: float | None = None
+    law: str | None = Field(None, description="Guidance law: thanh2018, thanh2018-relative, apf or vo.")
+    apf_repulsion: float | None = None
+    vo_horizon: float | None = None
+    vo_margin: float | None = None
 
 
 class ObstacleBase(_Request):

@@ -28,6 +28,8 @@ __all__ = [
     "grid_table",
     "format_aggregate",
     "format_grid",
+    "LAW_KEY",
+    "format_laws",
     "rows_csv",
     "write_rows",
 ]
@@ -187,6 +189,49 @@ def format_grid(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
         out.append("  ".join(f"{str(v):>10}" for v in c.point)
                    + f"{a.runs:>7}{rate:>9}{_fmt(_mm(a.clearance['p0']), '.2f'):>18}")
     return "\n".join(out)
+
+
+LAW_KEY = "controller.law"
+"""The grid key of the guidance law: a sweep over it gets :func:`format_laws`'s tables."""
+
+
+def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
+    """One table per point of the other swept keys (one table without), one line per law.
+
+    Columns: runs, collisions, arrivals (over the solvable runs when the rows
+    say which are), stuck, timeouts, median path length, median arrival time
+    and the least clearance. Empty when the sweep is not over the law.
+    """
+    if LAW_KEY not in keys:
+        return ""
+    others = [k for k in keys if k != LAW_KEY]
+    tables: dict[tuple[Any, ...], dict[Any, list[dict[str, Any]]]] = {}
+    for r in rows:
+        hk = tuple(point_key(r.get(k)) for k in others)
+        tables.setdefault(hk, {}).setdefault(r.get(LAW_KEY), []).append(r)
+    solvable = any("solvable" in r for r in rows)
+    arrived_head = "arrived/solvable" if solvable else "arrived"
+    head = (f"{'law':<20}{'runs':>6}{'collided':>10}{arrived_head:>18}{'stuck':>7}{'timeout':>9}"
+            f"{'path p50 [m]':>14}{'arrival p50 [s]':>17}{'least clear [mm]':>18}")
+    out: list[str] = []
+    for hk, by_law in tables.items():
+        if others:
+            out.append(", ".join(f"{_short(k)} = {v}" for k, v in zip(others, hk, strict=True)))
+        out.append(head)
+        for law, group in by_law.items():
+            a = aggregate(group)
+            if solvable:
+                ok = [r for r in group if r.get("solvable")]
+                arrived = f"{sum(r.get('outcome') == 'arrived' for r in ok)}/{len(ok)}"
+            else:
+                arrived = str(a.arrived)
+            paths = [r["path_length"] for r in group if r.get("path_length") is not None]
+            path = _fmt(float(np.median(paths)) if paths else None, ".2f")
+            out.append(f"{str(law):<20}{a.runs:>6}{a.collided:>10}{arrived:>18}{a.stuck:>7}"
+                       f"{a.timeout:>9}{path:>14}{_fmt(a.arrival_time['p50'], '.2f'):>17}"
+                       f"{_fmt(_mm(a.clearance['p0']), '.1f'):>18}")
+        out.append("")
+    return "\n".join(out).rstrip()
 
 
 def _cell(v: Any) -> Any:

@@ -12,6 +12,11 @@ flight plane by rejection sampling, so that
 Field ``k`` of a generator with seed ``s`` draws from
 ``numpy.random.default_rng([s, k])``: one field can be rebuilt alone from
 ``(seed, index)``, and the fields do not depend on how many are asked for.
+
+With ``speed`` the obstacles move, each at a constant horizontal velocity
+(speed uniform in the range, direction uniform), drawn from a second stream
+``default_rng([s, k, 1])`` after the placement: the moving field ``k`` starts
+from the very positions of the static field ``k``.
 """
 
 from __future__ import annotations
@@ -52,6 +57,8 @@ class FieldSpec:
     """Seed of the generator; field k uses ``default_rng([seed, k])``."""
     max_tries: int = 2000
     """Draws per obstacle before the field is declared impossible."""
+    speed: tuple[float, float] | None = None
+    """Least and largest obstacle speed in [m/s]; None: the obstacles are at rest."""
 
 
 def _region(spec: FieldSpec, start: Sequence[float],
@@ -117,6 +124,13 @@ def field_obstacles(spec: FieldSpec, index: int, scenario: dict[str, Any]) -> li
     target = scenario["target"]["position"]
     r_mc = float(scenario.get("vehicle", {}).get("radius", VehicleParams().radius))
     z = float(target[2])
-    return [{"id": f"O{k + 1}", "position": [x, y, z], "radius": r}
-            for k, (x, y, r) in enumerate(random_field(spec, index, start=start, target=target,
-                                                       vehicle_radius=r_mc))]
+    placed = random_field(spec, index, start=start, target=target, vehicle_radius=r_mc)
+    out: list[dict[str, Any]] = [{"id": f"O{k + 1}", "position": [x, y, z], "radius": r}
+                                 for k, (x, y, r) in enumerate(placed)]
+    if spec.speed is not None:
+        rng = np.random.default_rng([int(spec.seed), int(index), 1])
+        for ob in out:
+            v = float(rng.uniform(*spec.speed))
+            h = float(rng.uniform(0.0, 2.0 * math.pi))
+            ob["velocity"] = [v * math.cos(h), v * math.sin(h), 0.0]
+    return out

@@ -22,7 +22,9 @@ of seeded random obstacle fields::
 - ``grid``: dotted path -> list of values; the runs are the Cartesian
   product, the first key varying slowest.
 - ``random``: a generator of obstacle fields (:mod:`.fields`). Each field
-  replaces the base's obstacles; the base keeps its start and target.
+  replaces the base's obstacles; the base keeps its start and target. The
+  grid may sweep ``random.speed`` (``[[0, 0], [0, 1]]``: each field at rest,
+  then the same field moving), so that laws meet the very same fields.
 
 Runs are numbered base by base, then field by field, then grid point by grid
 point. Every run's scenario is validated before anything flies: a grid point
@@ -122,6 +124,9 @@ class RandomFieldsModel(_Strict):
     region: tuple[tuple[float, float], tuple[float, float]] | None = Field(
         None, description="[[x_min, y_min], [x_max, y_max]] of the obstacle centres [m]; "
                           "default: the box spanned by start and target.")
+    speed: tuple[float, float] | None = Field(
+        None, description="[least, largest] obstacle speed [m/s]: each obstacle moves at a "
+                          "constant horizontal velocity in a uniform direction; default: at rest.")
 
 
 class BatchFile(_Strict):
@@ -212,6 +217,23 @@ def load_batch_file(path: str | os.PathLike[str]) -> BatchFile:
     return parse_batch(read_json_file(p))
 
 
+RANDOM_SPEED = "random.speed"
+"""The one grid key that sweeps the field generator rather than the scenario."""
+
+
+def _speed_range(value: Any, where: str) -> tuple[float, float] | None:
+    """[least, largest] obstacle speed [m/s] checked; None for [0, 0] (at rest)."""
+    ok = (isinstance(value, (list, tuple)) and len(value) == 2
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value))
+    if ok:
+        lo, hi = float(value[0]), float(value[1])
+        ok = math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo <= hi <= LIMITS.max_obstacle_speed
+    if not ok:
+        raise InvalidInput(where, "must be [least, largest] obstacle speed with 0 <= least <= "
+                           f"largest <= {LIMITS.max_obstacle_speed:g} m/s")
+    return None if hi == 0.0 else (lo, hi)
+
+
 def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
     if m.fields > limits.max_fields:
         raise InvalidInput("random.fields", f"at most {limits.max_fields} fields")
@@ -228,8 +250,9 @@ def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
             raise InvalidInput("random.region", f"must be finite, within +/-{LIMITS.max_coordinate:g}")
         if not (x0 < x1 and y0 < y1):
             raise InvalidInput("random.region", "must be [[x_min, y_min], [x_max, y_max]] with min < max")
+    speed = None if m.speed is None else _speed_range(m.speed, "random.speed")
     return FieldSpec(fields=m.fields, obstacles=(lo, hi), radius=(r_lo, r_hi), spacing=m.spacing,
-                     clearance=m.clearance, region=m.region, seed=m.seed)
+                     clearance=m.clearance, region=m.region, seed=m.seed, speed=speed)
 
 
 def _resolve_base(entry: str | dict[str, Any], where: str, scenario_dir: Path,
@@ -286,16 +309,20 @@ class _Prepared:
         keys = list(self.grid)
         return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*self.grid.values())]
 
-    def field_data(self, base: _Base, f: int) -> dict[str, Any]:
+    def field_data(self, base: _Base, f: int, point: dict[str, Any] | None = None) -> dict[str, Any]:
         if self.fspec is None:
             return base.data
+        fspec = self.fspec
+        if point and RANDOM_SPEED in point:
+            fspec = replace(fspec, speed=_speed_range(point[RANDOM_SPEED], f"grid.{RANDOM_SPEED}"))
         try:
-            obstacles = field_obstacles(self.fspec, f, base.data)
+            obstacles = field_obstacles(fspec, f, base.data)
         except InvalidInput as exc:
             raise InvalidInput(exc.field, f"{base.name}: {exc.message}") from None
         return {**base.data, "obstacles": obstacles}
 
     def scenario(self, base: _Base, f: int, data: dict[str, Any], point: dict[str, Any]) -> Scenario:
+        point = {k: v for k, v in point.items() if k != RANDOM_SPEED}
         if not point and self.fspec is None:
             return base.scenario
         try:
@@ -335,6 +362,11 @@ def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
             raise InvalidInput(f"grid.{key}", "must list at least one value")
         if len(values) > limits.max_grid_values:
             raise InvalidInput(f"grid.{key}", f"at most {limits.max_grid_values} values")
+        if path == RANDOM_SPEED:
+            if batch.random is None:
+                raise InvalidInput(f"grid.{key}", "sweeps the random fields: give random too")
+            for v in values:
+                _speed_range(v, f"grid.{key}")
         grid[path] = list(values)
     if len(grid) > limits.max_grid_axes:
         raise InvalidInput("grid", f"at most {limits.max_grid_axes} swept parameters")
@@ -405,6 +437,8 @@ def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: b
         for f in range(prep.n_fields):
             data = prep.field_data(base, f)
             for point in points:
+                if RANDOM_SPEED in point:
+                    data = prep.field_data(base, f, point)
                 runs.append(RunSpec(
                     index=len(runs), scenario=prep.scenario(base, f, data, point), base=base.name,
                     params=dict(point),
@@ -448,9 +482,8 @@ def check(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: bo
     probes = [dict(first)] + [{**first, k: v} for k, values in prep.grid.items() for v in values[1:]]
     for base in prep.bases:
         for f in range(min(prep.n_fields, PROBE_FIELDS)):
-            data = prep.field_data(base, f)
             for point in probes:
-                prep.scenario(base, f, data, point)
+                prep.scenario(base, f, prep.field_data(base, f, point), point)
     return BatchCheck(name=batch.name, total=prep.n_runs, grid_keys=tuple(prep.grid),
                       description=prep.description)
 

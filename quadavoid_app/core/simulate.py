@@ -11,7 +11,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,7 @@ __all__ = [
     "RunResult",
     "Fleet",
     "simulate",
+    "obstacle_displacement",
     "TRAJECTORY_COLUMNS",
 ]
 
@@ -220,6 +221,14 @@ def pack_obstacle(row: np.ndarray, ob: Obstacle, t: float) -> None:
         row[L.OB_MOTION] = L.MOTION_VELOCITY
         row[L.OB_VX:L.OB_VZ + 1] = ob.velocity
     row[L.OB_X:L.OB_Z + 1] = obstacle_positions(row, np.array([t]))[0]
+
+
+def obstacle_displacement(ob: Obstacle, t: float) -> tuple[float, float, float]:
+    """How far obstacle ``ob`` has moved from its position at t = 0 by time t [s], in [m]:
+    a drop at time t at point q puts its t = 0 position at q minus this."""
+    row = np.zeros(L.N_OB)
+    pack_obstacle(row, replace(ob, position=(0.0, 0.0, 0.0)), t)
+    return float(row[L.OB_X]), float(row[L.OB_Y]), float(row[L.OB_Z])
 
 
 def obstacle_positions(row: np.ndarray, times: np.ndarray) -> np.ndarray:

@@ -111,7 +111,7 @@ def set_time_scale(body: TimeScaleUpdate, session: SessionDep) -> dict[str, Any]
 @router.patch("/controller", summary="Change controller parameters mid-flight", **_STATE)
 def set_controller(body: ControllerUpdate, session: SessionDep) -> dict[str, Any]:
     """Fields as in a scenario file (degrees); the guidance uses them from its next update."""
-    changes: dict[str, float] = {}
+    changes: dict[str, Any] = {}
     for name, value in body.model_dump(exclude_none=True).items():
         if name in _DEG_FIELDS:
             changes[_DEG_FIELDS[name]] = math.radians(value)

@@ -1,0 +1,115 @@
+"""The laws beside the paper's: their closed-form pieces, and what they do on moving obstacles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import SCENARIOS
+
+from quadavoid_app.core import LAWS, simulate
+from quadavoid_app.core.guidance.laws import apf_repulsion, vo_time_to_collision
+from quadavoid_app.core.guidance.perceive import relative_alpha
+from quadavoid_app.errors import InvalidInput
+from quadavoid_app.scenario_io import load_scenario, scenario_from_dict, scenario_to_dict
+
+
+def scenario(law, obstacles, duration=60.0):
+    return scenario_from_dict({
+        "name": "t", "start": {"position": [0, 0, 10]}, "target": {"position": [40, 0, 10]},
+        "obstacles": obstacles, "controller": {"law": law}, "sim": {"duration": duration}})
+
+
+# --- closed forms ------------------------------------------------------------------------
+
+def test_apf_repulsion_points_away_with_the_firas_magnitude():
+    eta, rho0, R = 4.0, 6.0, 1.5
+    px, py, ox, oy = 3.0, 4.0, 0.0, 0.0  # 5 m from the centre, clearance 3.5 m
+    vx, vy = apf_repulsion(px, py, ox, oy, R, rho0, eta)
+    rho = 5.0 - R
+    expected = eta * (1.0 / rho - 1.0 / rho0) / rho ** 2
+    assert math.hypot(vx, vy) == pytest.approx(expected, rel=1e-12)
+    assert (vx / math.hypot(vx, vy), vy / math.hypot(vx, vy)) == pytest.approx((0.6, 0.8))
+    # nothing beyond the influence distance, and growing as the clearance shrinks
+    assert apf_repulsion(10.0, 0.0, 0.0, 0.0, R, rho0, eta) == (0.0, 0.0)
+    near = math.hypot(*apf_repulsion(2.0, 0.0, 0.0, 0.0, R, rho0, eta))
+    assert near > math.hypot(vx, vy)
+
+
+def test_vo_membership_of_a_velocity():
+    # obstacle 10 m ahead on x, boundary radius 2 m
+    ttc = vo_time_to_collision(10.0, 0.0, 2.0, 0.0, 2.0)
+    assert ttc == pytest.approx(4.0)  # reaches the circle 8 m away at 2 m/s
+    assert vo_time_to_collision(10.0, 0.0, -2.0, 0.0, 2.0) == math.inf  # moving away
+    # grazing: the ray's closest approach is just outside / just inside the circle
+    tan = math.tan(math.asin(2.0 / 10.0))
+    assert vo_time_to_collision(10.0, 0.0, 1.0, tan * 1.001, 2.0) == math.inf
+    assert vo_time_to_collision(10.0, 0.0, 1.0, tan * 0.999, 2.0) < math.inf
+    # an obstacle coming head-on makes standing still a collision at the closing speed
+    assert vo_time_to_collision(10.0, 0.0, 0.0 - (-1.0), 0.0, 2.0) == pytest.approx(8.0)
+
+
+def test_relative_cone_reduces_to_the_static_one_at_rest():
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        alpha, psi, psi_mo = rng.uniform(-math.pi, math.pi, 3)
+        vx, vy = rng.uniform(-3, 3, 2)
+        assert relative_alpha(alpha, psi, psi_mo, vx, vy, 0.0, 0.0) == alpha
+    # an obstacle moving with the vehicle's velocity component across the bearing
+    # turns the relative course: vehicle (2, 0), obstacle (0, -2): relative (2, 2), 45 deg
+    assert relative_alpha(0.0, 0.0, 0.0, 2.0, 0.0, 0.0, -2.0) == pytest.approx(math.pi / 4)
+
+
+def test_the_relative_law_is_the_paper_law_when_every_obstacle_is_at_rest():
+    for name in ("paper-single-left", "paper-multi-18-24"):
+        sc = load_scenario(str(SCENARIOS / f"{name}.json"))
+        data = scenario_to_dict(sc)
+        data["controller"]["law"] = "thanh2018-relative"
+        a = simulate(sc)
+        b = simulate(scenario_from_dict(data))
+        assert np.array_equal(a.trajectory.samples, b.trajectory.samples, equal_nan=True)
+        assert [e.to_dict() for e in a.events] == [e.to_dict() for e in b.events]
+
+
+# --- moving obstacles -------------------------------------------------------------------
+
+HEAD_ON = [{"id": "O1", "position": [26, 0.3, 10], "radius": 1.0, "velocity": [-1.0, 0, 0]}]
+CROSSING = [{"id": "O1", "position": [18, -9, 10], "radius": 1.0, "velocity": [0, 1.0, 0]}]
+
+
+@pytest.mark.parametrize("obstacles", [HEAD_ON, CROSSING], ids=["head-on", "crossing"])
+def test_static_assumption_collides_where_the_relative_cone_does_not(obstacles):
+    static = simulate(scenario("thanh2018", obstacles))
+    relative = simulate(scenario("thanh2018-relative", obstacles))
+    assert static.outcome == "collided"
+    assert "collision" in [e.type for e in static.events]
+    assert relative.outcome == "arrived"
+    assert relative.min_clearance > 0.0
+    assert "collision" not in [e.type for e in relative.events]
+
+
+@pytest.mark.parametrize("law", ["apf", "vo"])
+def test_laws_without_cones_report_only_what_they_know(law):
+    r = simulate(scenario(law, [{"id": "O1", "position": [20, 0.3, 10], "radius": 1.5}]))
+    assert r.outcome == "arrived"
+    assert r.min_clearance > 0.0
+    types = {e.type for e in r.events}
+    assert types <= {"detect", "collision", "arrive", "stuck"}
+    assert "detect" in types
+
+
+def test_every_law_flies_the_paper_scenario():
+    sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    for law in LAWS:
+        data = scenario_to_dict(sc)
+        data["controller"]["law"] = law
+        r = simulate(scenario_from_dict(data))
+        assert r.outcome == "arrived", law
+        assert r.min_clearance > 0.0, law
+
+
+def test_unknown_law_names_the_field():
+    with pytest.raises(InvalidInput) as exc:
+        scenario("rrt", [])
+    assert exc.value.field == "controller.law"

@@ -1,0 +1,103 @@
+"""Moving obstacles: positions a function of simulated time, in the kernel and in results."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from quadavoid_app.core import Fleet, simulate
+from quadavoid_app.errors import InvalidInput
+from quadavoid_app.export import trajectory_csv, trajectory_json
+from quadavoid_app.scenario_io import scenario_from_dict, scenario_to_dict
+
+
+def scenario(obstacles, duration=20.0):
+    return scenario_from_dict({
+        "name": "m", "start": {"position": [0, 0, 10]}, "target": {"position": [40, 0, 10]},
+        "obstacles": obstacles, "sim": {"duration": duration}})
+
+
+FAR = 30.0  # obstacles kept far off the vehicle's line, so the runs are about motion only
+
+
+def test_constant_velocity_positions_over_a_run():
+    sc = scenario([{"id": "O1", "position": [10, FAR, 10], "radius": 1.0, "velocity": [0.5, -0.25, 0.1]}])
+    r = simulate(sc)
+    pos = r.trajectory.obstacle_positions
+    t = r.trajectory.t
+    assert pos is not None and pos.shape == (len(t), 1, 3)
+    expected = np.stack([10 + 0.5 * t, FAR - 0.25 * t, 10 + 0.1 * t], axis=1)
+    assert np.allclose(pos[:, 0, :], expected, atol=1e-12)
+
+
+def test_path_loops_and_stops():
+    square = [[0, FAR, 10], [4, FAR, 10], [4, FAR + 4, 10], [0, FAR + 4, 10]]
+    loop = scenario([{"id": "O1", "radius": 1.0, "path": {"waypoints": square, "speed": 2.0}}])
+    once = scenario([{"id": "O1", "radius": 1.0,
+                      "path": {"waypoints": square, "speed": 2.0, "loop": False}}])
+    assert loop.obstacles[0].position == (0.0, FAR, 10.0)  # the first waypoint by default
+    f = Fleet([loop, once], log=True)
+    f.run()
+    for i in range(2):
+        tr = f.trajectory(i)
+        at = {round(t, 2): p for t, p in zip(tr.t, tr.obstacle_positions[:, 0, :], strict=True)}
+        assert np.allclose(at[1.0], [2, FAR, 10])
+        assert np.allclose(at[3.0], [4, FAR + 2, 10])
+        # a lap is 16 m: at 8 s the loop is back at the start, the other has stopped at the end
+        assert np.allclose(at[8.0], [0, FAR, 10] if i == 0 else [0, FAR + 4, 10])
+        assert np.allclose(at[9.0], [2, FAR, 10] if i == 0 else [0, FAR + 4, 10])
+
+
+def test_a_path_shifted_to_the_obstacle_position():
+    sc = scenario([{"id": "O1", "position": [10, FAR, 10], "radius": 1.0,
+                    "path": {"waypoints": [[0, 0, 0], [0, 10, 0]], "speed": 1.0, "loop": False}}])
+    r = simulate(sc)
+    k = int(np.searchsorted(r.trajectory.t, 4.0))
+    assert np.allclose(r.trajectory.obstacle_positions[k, 0], [10, FAR + 4, 10])
+
+
+def test_static_results_carry_no_positions_and_exports_carry_moving_ones():
+    static = simulate(scenario([{"id": "O1", "position": [10, FAR, 10], "radius": 1.0}]))
+    assert static.trajectory.obstacle_positions is None
+    assert "O1_x" not in trajectory_csv(static.trajectory).splitlines()[0]
+    moving = simulate(scenario([{"id": "O1", "position": [10, FAR, 10], "radius": 1.0,
+                                 "velocity": [1, 0, 0]}]))
+    header = trajectory_csv(moving.trajectory).splitlines()[0].split(",")
+    assert header[-3:] == ["O1_x", "O1_y", "O1_z"]
+    js = trajectory_json(moving.trajectory)
+    json.dumps(js, allow_nan=False)
+    assert js["obstacle_positions"][0][0] == [10, FAR, 10]
+    assert len(js["obstacle_positions"]) == js["samples"]
+
+
+def test_round_trip_of_moving_obstacles():
+    sc = scenario([{"id": "O1", "position": [10, FAR, 10], "radius": 1.0, "velocity": [1, 0, 0]},
+                   {"id": "O2", "radius": 1.0, "path": {"waypoints": [[5, -FAR, 10], [6, -FAR, 10]],
+                                                        "speed": 0.5, "loop": False}}])
+    again = scenario_from_dict(json.loads(json.dumps(scenario_to_dict(sc))))
+    assert again == sc
+
+
+def test_the_same_moving_run_twice_is_the_same():
+    obs = [{"id": "O1", "position": [20, -6, 10], "radius": 1.0, "velocity": [0, 0.8, 0]}]
+    a, b = simulate(scenario(obs, 40)), simulate(scenario(obs, 40))
+    assert np.array_equal(a.trajectory.samples, b.trajectory.samples, equal_nan=True)
+
+
+@pytest.mark.parametrize(("obstacle", "field"), [
+    ({"path": {"waypoints": [[0, 0, 10]], "speed": 1.0}}, "obstacles[0].path.waypoints"),
+    ({"path": {"waypoints": [[0, 9, 10], [1, 9, 10]], "speed": -1.0}}, "obstacles[0].path.speed"),
+    ({"velocity": [1.0, math.inf, 0.0]}, "obstacles[0].velocity"),
+    ({"velocity": [1.0, math.nan, 0.0]}, "obstacles[0].velocity"),
+    ({"velocity": [1.0, 0.0, 0.0], "path": {"waypoints": [[0, 9, 10], [1, 9, 10]], "speed": 1.0}},
+     "obstacles[0].velocity"),
+    ({"path": {"waypoints": [[0, 9, 10]] * 9, "speed": 1.0}}, "obstacles[0].path.waypoints"),
+])
+def test_bad_motion_names_the_field(obstacle, field):
+    ob = {"id": "O1", "position": [10, 9, 10], "radius": 1.0, **obstacle}
+    with pytest.raises(InvalidInput) as exc:
+        scenario([ob])
+    assert exc.value.field == field
