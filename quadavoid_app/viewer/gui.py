@@ -21,7 +21,7 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from ..core import Trajectory, gain_bounds
+from ..core import LAWS, Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import trajectory_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
@@ -154,6 +154,11 @@ class ControlPanel:
         self._distance_series: tuple[str, ...] | None = None
 
         with gui.add_folder("Controller"):
+            self.law = gui.add_dropdown("Law", LAWS, initial_value=sc.controller.law,
+                                        hint="thanh2018: the paper's law; thanh2018-relative: its "
+                                             "cones on relative velocities; apf: potential field; "
+                                             "vo: velocity obstacles")
+            self.law.on_update(self._on_law)
             self.controller: dict[str, viser.GuiSliderHandle[float]] = {}
             for label, field, lo, hi, step, deg in _CONTROLLER_FIELDS:
                 value = getattr(sc.controller, field)
@@ -306,6 +311,14 @@ class ControlPanel:
 
         return cb
 
+    def _on_law(self, event: viser.GuiEvent) -> None:
+        if self._ours() or self.law.value == self._session.scenario.controller.law:
+            return
+        try:
+            self._session.set_controller(law=self.law.value)
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+
     def _on_select(self, event: viser.GuiEvent) -> None:
         if self._ours():
             return
@@ -416,6 +429,8 @@ class ControlPanel:
         if sc.name != self._scenario_name:
             self._scenario_name = sc.name
             self.save_name.value = f"{sc.name}-edited"  # type: ignore[misc]  # viser types the generic handle's value read-only
+        if self.law.value != sc.controller.law:
+            self.law.value = sc.controller.law  # type: ignore[misc]  # viser types the generic handle's value read-only
         for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
             value = getattr(sc.controller, field)
             shown = float(min(max(math.degrees(value) if deg else value, lo), hi))
@@ -466,7 +481,8 @@ class ControlPanel:
             lines.append(f"**⚠ COLLISION** inside the boundary sphere of {', '.join(colliding)}\n")
         run = "playing" if state.playing else "paused"
         outcome = f" · outcome **{state.outcome}**" if state.outcome else ""
-        lines.append(f"**{state.scenario}** · {run} at {state.time_scale:g}x{outcome}\n")
+        law = self._session.scenario.controller.law
+        lines.append(f"**{state.scenario}** · law {law} · {run} at {state.time_scale:g}x{outcome}\n")
         tracked = f"{state.tracked} ({state.side})" if state.tracked else "–"
         rows = [
             ("t", _fmt(state.t, " s")),

@@ -40,7 +40,8 @@ def list_all(scenario_dir: ScenarioDirDep) -> list[dict[str, Any]]:
     return list_scenarios(scenario_dir)
 
 
-@router.get("/{name}", response_model=ScenarioFile, summary="One scenario, every default filled in")
+@router.get("/{name}", response_model=ScenarioFile, response_model_exclude_none=True,
+            summary="One scenario, every default filled in")
 def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
     parsed = parse_file_model(read_scenario(name, scenario_dir))
     model_to_scenario(parsed)
@@ -49,7 +50,8 @@ def read_one(name: NameParam, scenario_dir: ScenarioDirDep) -> dict[str, Any]:
     return parsed.model_dump(mode="json")
 
 
-@router.put("/{name}", response_model=ScenarioFile, summary="Create or replace a scenario",
+@router.put("/{name}", response_model=ScenarioFile, response_model_exclude_none=True,
+            summary="Create or replace a scenario",
             responses={201: {"description": "Created", "model": ScenarioFile}})
 def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_dir: ScenarioDirDep,
             limits: LimitsDep) -> dict[str, Any]:

@@ -56,7 +56,8 @@ def read_state(session: SessionDep) -> dict[str, Any]:
     return session.state().to_dict()
 
 
-@router.get("/scenario", response_model=ScenarioFile, summary="The current scenario, live edits included")
+@router.get("/scenario", response_model=ScenarioFile, response_model_exclude_none=True,
+            summary="The current scenario, live edits included")
 def read_scenario(session: SessionDep) -> dict[str, Any]:
     """The scene as it is now, in file form: PUT it to /api/scenarios/{name} to keep it."""
     return scenario_to_dict(session.scenario)
