@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
+from .core import LAWS, Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
 from .core.simulate import Event, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
@@ -69,6 +69,29 @@ class ObstacleView:
             "beta_deg": _deg(self.beta), "state": self.state, "group": self.group,
             "colliding": self.colliding,
         }
+
+
+GHOST_PATH_SAMPLES = 20_000
+"""Most logged ghost positions kept for its trail (the oldest quarter goes first)."""
+
+
+@dataclass(frozen=True)
+class GhostView:
+    """The ghost: a second vehicle flying another law through the same scene."""
+
+    law: str
+    position: Vec3
+    quat_wxyz: tuple[float, float, float, float]
+    mode: str
+    outcome: str | None
+    speed: float
+    """Horizontal speed in [m/s]."""
+    min_clearance: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"law": self.law, "position": list(self.position), "quat_wxyz": list(self.quat_wxyz),
+                "mode": self.mode, "outcome": self.outcome, "speed": _num(self.speed),
+                "min_clearance": _num(self.min_clearance)}
 
 
 @dataclass(frozen=True)
@@ -125,6 +148,8 @@ class SessionState:
     rotor_speeds: tuple[float, float, float, float]
     warnings: tuple[str, ...] = ()
     """Gain bounds (eqs. 30-32) that the current gains break."""
+    ghost: GhostView | None = None
+    """The second vehicle, if one flies another law alongside."""
 
     def obstacle(self, obstacle_id: str) -> ObstacleView:
         for ob in self.obstacles:
@@ -152,6 +177,7 @@ class SessionState:
             "obstacles": [o.to_dict() for o in self.obstacles],
             "events": [e.to_dict() for e in self.events],
             "rotor_speeds": list(self.rotor_speeds), "warnings": list(self.warnings),
+            "ghost": self.ghost.to_dict() if self.ghost is not None else None,
         }
 
 
@@ -199,6 +225,8 @@ class LiveSession:
         self._seq = 0
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._ghost_law: str | None = None
+        self._ghost: Fleet | None = None
         self._load(validate(scenario))
 
     # --- state --------------------------------------------------------------------
@@ -213,6 +241,14 @@ class LiveSession:
             event_capacity=64, max_obstacles=self._max_obstacles,
         )
         self._fleet.observe()
+        self._ghost = None
+        if self._ghost_law is not None:
+            self._ghost = Fleet(
+                [self._ghost_scenario(scenario)], halt=False, log=True,
+                log_capacity=max(4, 2 * scenario.sim.control_every // scenario.sim.log_every + 2),
+                event_capacity=64, max_obstacles=self._max_obstacles)
+            self._ghost.observe()
+        self._ghost_path: list[tuple[float, float, float]] = []
         self._warnings = gain_bounds(scenario.controller, scenario.vehicle).warnings
         self._samples = np.empty((256, L.N_LG))
         self._dists = np.full((256, self._max_obstacles), np.nan)
@@ -221,6 +257,36 @@ class LiveSession:
         self._sim_debt = 0.0
         self._version += 1
         self._epoch += 1
+
+    def _ghost_scenario(self, scenario: Scenario) -> Scenario:
+        assert self._ghost_law is not None
+        return replace(scenario, controller=replace(scenario.controller, law=self._ghost_law))
+
+    @property
+    def ghost_law(self) -> str | None:
+        """The law the ghost flies, None without a ghost."""
+        with self._lock:
+            return self._ghost_law
+
+    def ghost_path(self) -> np.ndarray:
+        """(n, 3) the ghost's logged positions [m] since the flight began (the latest
+        GHOST_PATH_SAMPLES at most); empty without a ghost."""
+        with self._lock:
+            return np.array(self._ghost_path, dtype=float).reshape(-1, 3)
+
+    def set_ghost(self, law: str | None) -> SessionState:
+        """Fly a ghost: a second vehicle with law ``law`` through the same scene at the same
+        time (None removes it). Both start afresh from the start (paused), so that their
+        paths can be compared from the same instant."""
+        if law is not None and law not in LAWS:
+            raise InvalidInput("law", f"must be one of {', '.join(LAWS)} or null (got {law!r})")
+        with self._lock:
+            self._ghost_law = law
+            self._playing = False
+            self._load(self._scenario)
+            state = self._snapshot()
+        self._publish(state)
+        return state
 
     @property
     def scenario(self) -> Scenario:
@@ -294,6 +360,24 @@ class LiveSession:
             rotor_speeds=(float(cf[L.CF_W1]), float(cf[L.CF_W2]), float(cf[L.CF_W3]),
                           float(cf[L.CF_W4])),
             warnings=self._warnings,
+            ghost=self._ghost_view(),
+        )
+
+    def _ghost_view(self) -> GhostView | None:
+        g = self._ghost
+        if g is None or self._ghost_law is None:
+            return None
+        x = g.X[0]
+        roll, pitch, yaw = float(x[L.X_PHI]), float(x[L.X_THETA]), float(x[L.X_PSI])
+        outcome = g.outcome(0)
+        return GhostView(
+            law=self._ghost_law,
+            position=(float(x[L.X_X]), float(x[L.X_Y]), float(x[L.X_Z])),
+            quat_wxyz=tuple(float(q) for q in euler_to_quat_wxyz(roll, pitch, yaw)),  # type: ignore[arg-type]
+            mode=L.MODE_NAMES[int(g.CI[0, L.CI_MODE])],
+            outcome=outcome.value if outcome else None,
+            speed=float(math.hypot(x[L.X_VX], x[L.X_VY])),
+            min_clearance=float(g.CF[0, L.CF_MIN_CLEAR]),
         )
 
     def trajectory(self, since: float | None = None) -> Trajectory:
@@ -414,6 +498,12 @@ class LiveSession:
             self._fleet.set_target(0, new.target)
             self._fleet.set_params(0, new)
             self._fleet.observe()
+            if self._ghost is not None:
+                ghost = self._ghost_scenario(new)
+                self._ghost.set_obstacles(0, ghost)
+                self._ghost.set_target(0, ghost.target)
+                self._ghost.set_params(0, ghost)
+                self._ghost.observe()
             self._remap_distances(old_ids, [o.id for o in new.obstacles])
             self._scenario = new
             self._warnings = gain_bounds(new.controller, new.vehicle).warnings
@@ -479,6 +569,14 @@ class LiveSession:
     def _advance_period(self) -> None:
         f = self._fleet
         f.advance(self._scenario.sim.control_every)
+        if self._ghost is not None:
+            self._ghost.advance(self._scenario.sim.control_every)
+            self._ghost.drain_events(0)
+            g = self._ghost.drain_log(0)
+            xyz = g.samples[:, [L.LG_X, L.LG_Y, L.LG_Z]]
+            self._ghost_path.extend(tuple(map(float, row)) for row in xyz)  # type: ignore[misc]
+            if len(self._ghost_path) > GHOST_PATH_SAMPLES:
+                del self._ghost_path[:len(self._ghost_path) // 4]
         traj = f.drain_log(0)
         if len(traj):
             self._append_samples(traj.samples, traj.distances)

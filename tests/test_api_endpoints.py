@@ -320,3 +320,16 @@ def test_gains_that_break_the_bounds_are_reported_on_every_path(client):
     assert live["warnings"] == []
     live = client.patch("/api/session/controller", json={"k1": 5.0}).json()
     assert any("eq. 30" in w for w in live["warnings"])
+
+
+def test_session_law_and_ghost(client, session):
+    r = client.patch("/api/session/controller", json={"law": "thanh2018-relative"})
+    assert r.status_code == 200, r.text
+    assert session.scenario.controller.law == "thanh2018-relative"
+    s = client.put("/api/session/ghost", json={"law": "vo"}).json()
+    assert s["ghost"]["law"] == "vo" and s["ghost"]["position"] == s["position"]
+    s = client.post("/api/session/step", json={"periods": 300}).json()
+    assert s["ghost"]["mode"] == "cruise" and s["ghost"]["outcome"] is None
+    bad = client.put("/api/session/ghost", json={"law": "rrt"})
+    assert bad.status_code == 422 and "law" in bad.text
+    assert client.put("/api/session/ghost", json={"law": None}).json()["ghost"] is None

@@ -212,3 +212,39 @@ def test_a_dragged_moving_obstacle_is_dropped_where_it_is_and_moves_on():
         assert s.scenario.obstacle("O1").velocity == (0.5, 0.0, 0.0)
     finally:
         s.stop()
+
+
+def test_a_ghost_flies_another_law_through_the_same_scene(session):
+    assert session.state().ghost is None
+    st = session.set_ghost("vo")
+    assert st.t == 0.0 and st.ghost is not None and st.ghost.law == "vo"
+    assert st.ghost.position == st.position  # both from the start
+    st = session.step(1500)  # 15 s: the paper's law has turned left round O1
+    g = st.ghost
+    assert g is not None and g.mode in ("cruise", "arrived")
+    gap = sum((a - b) ** 2 for a, b in zip(g.position, st.position, strict=True)) ** 0.5
+    assert gap > 0.5  # the two paths have diverged
+    # an edit reaches both vehicles; a reset keeps the ghost and starts both afresh
+    session.set_target((11.0, 23.0, 10.0))
+    st = session.reset()
+    assert st.ghost is not None and st.ghost.position == st.position
+    assert session.set_ghost(None).ghost is None
+    with pytest.raises(InvalidInput) as exc:
+        session.set_ghost("rrt")
+    assert exc.value.field == "law"
+
+
+def test_the_ghost_flies_as_a_headless_run_of_its_law():
+    from dataclasses import replace
+
+    from quadavoid_app.core import simulate
+    sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    s = LiveSession(sc)
+    try:
+        s.set_ghost("apf")
+        st = s.step(2500)
+        alone = simulate(replace(sc, controller=replace(sc.controller, law="apf")))
+        assert st.ghost is not None and st.ghost.outcome == alone.outcome.value
+        assert st.ghost.min_clearance == pytest.approx(alone.min_clearance, abs=1e-9)
+    finally:
+        s.stop()

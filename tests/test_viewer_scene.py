@@ -420,3 +420,24 @@ def test_reload_file_drops_the_edits(single):
     _click(viewer.panel.reload_button)
     assert session.scenario.obstacle("O1").position == (8.0, 15.0, 10.0)
     assert session.state().t == 0.0
+
+
+def test_law_and_ghost_pickers_and_the_ghost_in_the_scene(single):
+    session, viewer = single
+    panel = viewer.panel
+    panel.law.value = "apf"
+    assert session.scenario.controller.law == "apf"
+    panel.ghost.value = "thanh2018"
+    assert session.ghost_law == "thanh2018"
+    st = _step(session, viewer, 10.0)
+    assert st.ghost is not None
+    body, label, trail = viewer.scene._ghost_nodes
+    assert np.allclose(body.position, st.ghost.position)
+    assert label.text.startswith("ghost: thanh2018")
+    assert trail.visible and len(trail.points) > 10
+    readouts = viewer.panel._readouts(st)
+    assert "law apf" in readouts and "ghost (translucent, purple trail): law thanh2018" in readouts
+    panel.ghost.value = "none"
+    assert session.ghost_law is None
+    _step(session, viewer, 0.1)
+    assert viewer.scene._ghost_nodes is None

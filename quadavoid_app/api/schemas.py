@@ -218,6 +218,16 @@ class ObstacleStatePublic(_Response):
     colliding: bool
 
 
+class GhostPublic(_Response):
+    law: str
+    position: list[float]
+    quat_wxyz: list[float]
+    mode: str
+    outcome: str | None
+    speed: float | None
+    min_clearance: float | None
+
+
 class SessionPublic(_Response):
     """A snapshot of the live session (angles in degrees)."""
 
@@ -256,6 +266,7 @@ class SessionPublic(_Response):
     epoch: int = Field(description="Bumped by load and reset only: the flight started afresh.")
     seq: int = Field(description="Increases with every snapshot; the larger is the newer.")
     warnings: list[str] = Field(description="Gain bounds of eqs. 30-32 the current gains break.")
+    ghost: GhostPublic | None = Field(None, description="The second vehicle flying another law, if any.")
 
 
 class SessionLoad(_Request):
@@ -314,6 +325,14 @@ class ControllerUpdate(_Request):
     apf_repulsion: float | None = None
     vo_horizon: float | None = None
     vo_margin: float | None = None
+
+
+class GhostUpdate(_Request):
+    """The ghost: a second vehicle flying another law through the same scene."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"law": "vo"}]})
+
+    law: str | None = Field(description="thanh2018, thanh2018-relative, apf or vo; null: no ghost.")
 
 
 class ObstacleBase(_Request):

@@ -8,7 +8,13 @@ which flies many vehicles side by side through the same parts.
 
 Conventions: world frame x east, y north, z up; headings counter-clockwise
 from +x in [rad], wrapped to (-pi, pi]; omega > 0 turns left. Obstacle
-geometry is planar (eq. 13 uses x and y only).
+geometry is planar (eq. 13 uses x and y only); moving obstacles are put where
+they are at each guidance update, by the guidance itself (:mod:`.guidance.motion`).
+
+numba's on-disk cache checks a function's own file only: after a change to the
+guidance alone, a cached :func:`advance` (or :func:`.lockstep.advance_lockstep`)
+would still fly the old guidance. Delete the cache (``__pycache__/*.nbi`` and
+``*.nbc``) after such a change, or change this file too.
 """
 
 from __future__ import annotations

@@ -49,6 +49,10 @@ _CONTROLLER_FIELDS: tuple[tuple[str, str, float, float, float, bool], ...] = (
 _OBSTACLE_COLORS = ("#e12d3c", "#3c82f0", "#28b45a", "#f5a014", "#8c46c8", "#14a0b4", "#c86414", "#646464")
 
 
+NO_GHOST = "none"
+"""The ghost picker's entry for no ghost."""
+
+
 def _fmt(x: float, unit: str = "", digits: int = 2, degrees: bool = False) -> str:
     if x is None or not math.isfinite(x):
         return "–"
@@ -159,6 +163,10 @@ class ControlPanel:
                                              "cones on relative velocities; apf: potential field; "
                                              "vo: velocity obstacles")
             self.law.on_update(self._on_law)
+            self.ghost = gui.add_dropdown("Ghost law", (NO_GHOST, *LAWS), initial_value=NO_GHOST,
+                                          hint="a second vehicle, drawn translucent, flying this "
+                                               "law through the same scene from the start")
+            self.ghost.on_update(self._on_ghost)
             self.controller: dict[str, viser.GuiSliderHandle[float]] = {}
             for label, field, lo, hi, step, deg in _CONTROLLER_FIELDS:
                 value = getattr(sc.controller, field)
@@ -319,6 +327,15 @@ class ControlPanel:
         except QuadavoidError as exc:
             self._fail(exc, event)
 
+    def _on_ghost(self, event: viser.GuiEvent) -> None:
+        law = None if self.ghost.value == NO_GHOST else self.ghost.value
+        if self._ours() or law == self._session.ghost_law:
+            return
+        try:
+            self._session.set_ghost(law)
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+
     def _on_select(self, event: viser.GuiEvent) -> None:
         if self._ours():
             return
@@ -431,6 +448,9 @@ class ControlPanel:
             self.save_name.value = f"{sc.name}-edited"  # type: ignore[misc]  # viser types the generic handle's value read-only
         if self.law.value != sc.controller.law:
             self.law.value = sc.controller.law  # type: ignore[misc]  # viser types the generic handle's value read-only
+        ghost = state.ghost.law if state.ghost is not None else NO_GHOST
+        if self.ghost.value != ghost:
+            self.ghost.value = ghost  # type: ignore[misc]  # viser types the generic handle's value read-only
         for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
             value = getattr(sc.controller, field)
             shown = float(min(max(math.degrees(value) if deg else value, lo), hi))
@@ -483,6 +503,11 @@ class ControlPanel:
         outcome = f" · outcome **{state.outcome}**" if state.outcome else ""
         law = self._session.scenario.controller.law
         lines.append(f"**{state.scenario}** · law {law} · {run} at {state.time_scale:g}x{outcome}\n")
+        g = state.ghost
+        if g is not None:
+            lines.append(f"ghost (translucent, purple trail): law {g.law} · {g.mode}"
+                         + (f" · outcome **{g.outcome}**" if g.outcome else "")
+                         + f" · least clearance {_fmt(g.min_clearance, ' m')}\n")
         tracked = f"{state.tracked} ({state.side})" if state.tracked else "–"
         rows = [
             ("t", _fmt(state.t, " s")),

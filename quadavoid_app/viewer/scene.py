@@ -30,6 +30,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
@@ -71,6 +72,9 @@ MODE_COLORS: dict[str, RGB] = {
 """Trail colour by the guidance mode at each sample."""
 
 _BODY_COLOR: RGB = (185, 185, 192)
+_GHOST_COLOR: RGB = (150, 90, 220)
+"""The ghost vehicle (another law) and its trail."""
+_GHOST_TRAIL_POINTS = 4000
 _DETECT_COLOR: RGB = (60, 130, 240)
 _ACTIVE_COLOR: RGB = (245, 160, 20)
 _VELOCITY_COLOR: RGB = (30, 30, 30)
@@ -282,6 +286,9 @@ class SceneView:
         self.target_label = s.add_label("/target/label", "T target", position=(0.0, 0.0, 0.7))
         self.target.on_update(self._on_target_drag)
         self.trail = _Trail(s)
+        self._ghost_nodes: tuple[Any, Any, Any] | None = None
+        self._ghost_epoch = -1
+        self._ghost_drawn = 0
         self._grids: list[viser.GridHandle] = []
         self._grid_labels: list[viser.LabelHandle] = []
         self.vehicle_scale = 1.0
@@ -455,10 +462,49 @@ class SceneView:
 
         self._place_gizmo(self.target, state.target, state.version)
         self._update_obstacles(state, p)
+        self._update_ghost(state)
 
         if trail is not None:
             self.trail.extend(trail)
         self.trail.set_head(p, state.mode)
+
+    def _update_ghost(self, state: SessionState) -> None:
+        """The ghost vehicle (another law, same scene): translucent, with its own trail."""
+        g = state.ghost
+        if g is None:
+            if self._ghost_nodes is not None:
+                for node in self._ghost_nodes:
+                    node.remove()
+                self._ghost_nodes = None
+            return
+        if self._ghost_nodes is None or self._ghost_epoch != state.epoch:
+            if self._ghost_nodes is not None:
+                for node in self._ghost_nodes:
+                    node.remove()
+            sc = self._session.scenario
+            mesh = vehicle_mesh(sc.vehicle.arm_length, sc.vehicle.radius)
+            body = self._scene.add_mesh_simple("/ghost", np.asarray(mesh.vertices, dtype=np.float32),
+                                               np.asarray(mesh.faces, dtype=np.uint32), color=_GHOST_COLOR,
+                                               opacity=0.4, cast_shadow=False, receive_shadow=False)
+            label = self._scene.add_label("/ghost/label", "", position=(0.0, 0.0, 0.8),
+                                          font_screen_scale=0.8)
+            trail = self._scene.add_line_segments("/ghost_trail", np.zeros((1, 2, 3), dtype=np.float32),
+                                                  _GHOST_COLOR, thickness=2.0, visible=False)
+            self._ghost_nodes = (body, label, trail)
+            self._ghost_epoch = state.epoch
+            self._ghost_drawn = 0
+        body, label, trail = self._ghost_nodes
+        body.position = g.position
+        body.wxyz = g.quat_wxyz
+        body.scale = float(self.vehicle_scale)
+        label.text = f"ghost: {g.law}" + (f" ({g.outcome})" if g.outcome else "")
+        path = self._session.ghost_path()
+        if len(path) >= 2 and len(path) != self._ghost_drawn:
+            self._ghost_drawn = len(path)
+            pts = path[:: max(1, len(path) // _GHOST_TRAIL_POINTS)].astype(np.float32)
+            pts = np.vstack([pts, path[-1:].astype(np.float32)])
+            trail.points = np.stack([pts[:-1], pts[1:]], axis=1)
+            trail.visible = True
 
     def _update_obstacles(self, state: SessionState, p: np.ndarray) -> None:
         segments: list[np.ndarray] = []
