@@ -17,7 +17,7 @@ from conftest import free_port
 from quadavoid_app.scenario_io import load_scenario, save_scenario
 from quadavoid_app.session import LiveSession
 from quadavoid_app.viewer import COLLISION_COLOR, STATE_COLORS, TRACKED_TANGENT_COLOR, Viewer
-from quadavoid_app.viewer.gui import TARGET
+from quadavoid_app.viewer.gui import NOTHING, TARGET
 from quadavoid_app.viewer.scene import tangent_length
 
 
@@ -113,8 +113,11 @@ def test_cone_and_tangents_are_the_guidance_numbers(single):
     p = np.array(st.position)
     for seg, sign in zip(pts, (1.0, -1.0), strict=True):
         angle = ob.bearing + sign * ob.beta
-        assert np.allclose(seg[0], p, atol=1e-4)
-        assert np.allclose(seg[1], p + L * np.array([math.cos(angle), math.sin(angle), 0.0]), atol=1e-4)
+        assert np.allclose(seg[0, :2], p[:2], atol=1e-4)
+        end = p + L * np.array([math.cos(angle), math.sin(angle), 0.0])
+        assert np.allclose(seg[1, :2], end[:2], atol=1e-4)
+        # drawn just above the translucent cone, so that the cone does not wash the colour out
+        assert np.all(seg[:, 2] > nodes.cone.position[2] + 0.01) and np.all(seg[:, 2] < p[2] + 0.1)
     assert np.all(viewer.scene.tangents.colors == STATE_COLORS["threat"])
     # The tangent points lie on the boundary circle: drawn from the guidance's numbers, they agree
     # with the geometry of eqs. 4-10.
@@ -365,9 +368,12 @@ def test_save_and_picker(single, scenario_dir):
     save_scenario(replace(other, name="from-api"), scenario_dir)
     panel.request_scan()
     assert viewer.wait_drawn()
-    _wait(lambda: "from-api" in panel.picker.options and "edited-one" in panel.picker.options)
+    _wait(lambda: {"from-api", "edited-one"} <= set(panel._names.values()))
+    # The picker shows each file's title beside its name.
+    label = panel.label_of("from-api")
+    assert label.startswith(f"from-api · {other.title[:20]}") and label in panel.picker.options
     # Picking one loads it.
-    panel.picker.value = "paper-multi-18-24"
+    panel.picker.value = panel.label_of("paper-multi-18-24")
     assert session.scenario.name == "paper-multi-18-24"
     assert viewer.wait_drawn()
     assert set(viewer.scene.obstacles) == {"O1", "O2", "O3"}
@@ -402,12 +408,12 @@ def test_a_scenario_without_obstacles(scenario_dir):
         _step(session, viewer, 2.0)
         assert viewer.scene.obstacles == {}
         assert not viewer.scene.tangents.visible and not viewer.scene.tracked_tangent.visible
-        assert viewer.panel.selected.options == (TARGET,)
+        assert viewer.panel.selected.options == (NOTHING, TARGET)
         plot = viewer.panel.plot_distance
         assert len(plot.series) == len(plot.data) == 3  # t, D_active, D_detect
         _click(viewer.panel.remove_button)  # nothing to remove: said, not crashed
         assert viewer.wait_drawn()
-        _wait(lambda: "cannot be removed" in viewer.panel.status.content)
+        _wait(lambda: "select an obstacle to remove" in viewer.panel.status.content)
     finally:
         viewer.stop()
         session.stop()
@@ -422,22 +428,23 @@ def test_reload_file_drops_the_edits(single):
     assert session.state().t == 0.0
 
 
-def test_law_and_ghost_pickers_and_the_ghost_in_the_scene(single):
+def test_save_rounds_to_millimetres_and_tells_the_count(single, scenario_dir):
     session, viewer = single
     panel = viewer.panel
-    panel.law.value = "apf"
-    assert session.scenario.controller.law == "apf"
-    panel.ghost.value = "thanh2018"
-    assert session.ghost_law == "thanh2018"
-    st = _step(session, viewer, 10.0)
-    assert st.ghost is not None
-    body, label, trail = viewer.scene._ghost_nodes
-    assert np.allclose(body.position, st.ghost.position)
-    assert label.text.startswith("ghost: thanh2018")
-    assert trail.visible and len(trail.points) > 10
-    readouts = viewer.panel._readouts(st)
-    assert "law apf" in readouts and "ghost (translucent, purple trail): law thanh2018" in readouts
-    panel.ghost.value = "none"
-    assert session.ghost_law is None
-    _step(session, viewer, 0.1)
-    assert viewer.scene._ghost_nodes is None
+    assert viewer.wait_drawn()
+    title = session.scenario.title
+    session.set_obstacle("O1", position=(7.123456789, 15.000049, 10.0), radius=1.23456)
+    session.add_obstacle((14.98765432, 20.0000001, 10.0), 1.0)
+    panel.save_name.value = "four-things"
+    _click(panel.save_button)
+    saved = json.loads((scenario_dir / "four-things.json").read_text())
+    assert saved["obstacles"][0]["position"] == [7.123, 15.0, 10.0]
+    assert saved["obstacles"][0]["radius"] == 1.235
+    assert saved["obstacles"][1]["position"] == [14.988, 20.0, 10.0]
+    # the shipped title counted one obstacle: the saved file says it has two
+    assert saved["title"] == f"{title} (edited: 2 obstacles)"
+    # a title the user typed is saved as typed
+    panel.title.value = "two obstacles"
+    panel.save_name.value = "two-things"
+    _click(panel.save_button)
+    assert json.loads((scenario_dir / "two-things.json").read_text())["title"] == "two obstacles"

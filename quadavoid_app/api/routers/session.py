@@ -17,16 +17,16 @@ from ...core import Scenario, check_name
 from ...errors import InvalidInput
 from ...export import every_nth
 from ...scenario_io import ScenarioFile, scenario_to_dict
-from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep
+from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
 from ..errors import ERROR_RESPONSES
 from ..schemas import (
     ControllerUpdate,
-    GhostUpdate,
     ObstacleCreate,
     ObstaclePublic,
     ObstacleUpdate,
     SessionLoad,
     SessionPublic,
+    SessionReplay,
     SessionStep,
     TargetUpdate,
     TimeScaleUpdate,
@@ -79,6 +79,21 @@ def load(body: SessionLoad, session: SessionDep, scenario_dir: ScenarioDirDep,
     return state.to_dict()
 
 
+@router.post("/replay", summary="Replay a stored run, read-only (the viewer's timeline scrubs it)", **_STATE)
+def replay(body: SessionReplay, session: SessionDep, store: StoreDep, limits: LimitsDep) -> dict[str, Any]:
+    """The run is flown again in the live session to its end at once (runs are deterministic),
+    and shown from its start; Play moves through it, edits are refused until a scenario is loaded."""
+    from ...scenario_io import scenario_from_dict
+
+    run = store.get(body.run)
+    sc = scenario_from_dict(run.scenario)
+    _check_live(sc, limits, "")
+    state = session.replay(sc, run.id)
+    if body.play:
+        state = session.play()
+    return state.to_dict()
+
+
 @router.post("/play", summary="Play in real time", **_STATE)
 def play(session: SessionDep) -> dict[str, Any]:
     return session.play().to_dict()
@@ -103,12 +118,6 @@ def step(session: SessionDep, limits: LimitsDep,
     if periods * session.scenario.sim.control_every > limits.max_steps:
         raise InvalidInput("periods", f"would take more than {limits.max_steps} physics steps")
     return session.step(periods).to_dict()
-
-
-@router.put("/ghost", summary="Fly a ghost: a second vehicle with another law (null: none)", **_STATE)
-def set_ghost(body: GhostUpdate, session: SessionDep) -> dict[str, Any]:
-    """Both vehicles start afresh from the start (paused) and fly the same scene at the same time."""
-    return session.set_ghost(body.law).to_dict()
 
 
 @router.put("/time-scale", summary="Simulated seconds per wall-clock second", **_STATE)
