@@ -326,3 +326,9 @@ def test_gains_that_break_the_bounds_are_reported_on_every_path(client):
     assert live["warnings"] == []
     live = client.patch("/api/session/controller", json={"k1": 5.0}).json()
     assert any("eq. 30" in w for w in live["warnings"])
+
+
+def test_session_law(client, session):
+    r = client.patch("/api/session/controller", json={"law": "thanh2018-relative"})
+    assert r.status_code == 200, r.text
+    assert session.scenario.controller.law == "thanh2018-relative"

@@ -322,6 +322,10 @@ class ControllerUpdate(_Request):
     arrive_speed: Num | None = None
     stuck_window: Num | None = None
     stuck_progress: Num | None = None
+    law: str | None = Field(None, description="Guidance law: thanh2018, thanh2018-relative, apf or vo.")
+    apf_repulsion: Num | None = None
+    vo_horizon: Num | None = None
+    vo_margin: Num | None = None
 
 
 class ObstacleBase(_Request):

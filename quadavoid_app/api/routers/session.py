@@ -57,7 +57,8 @@ def read_state(session: SessionDep) -> dict[str, Any]:
     return session.state().to_dict()
 
 
-@router.get("/scenario", response_model=ScenarioFile, summary="The current scenario, live edits included")
+@router.get("/scenario", response_model=ScenarioFile, response_model_exclude_none=True,
+            summary="The current scenario, live edits included")
 def read_scenario(session: SessionDep) -> dict[str, Any]:
     """The scene as it is now, in file form: PUT it to /api/scenarios/{name} to keep it."""
     return scenario_to_dict(session.scenario)
@@ -127,7 +128,7 @@ def set_time_scale(body: TimeScaleUpdate, session: SessionDep) -> dict[str, Any]
 @router.patch("/controller", summary="Change controller parameters mid-flight", **_STATE)
 def set_controller(body: ControllerUpdate, session: SessionDep) -> dict[str, Any]:
     """Fields as in a scenario file (degrees); the guidance uses them from its next update."""
-    changes: dict[str, float] = {}
+    changes: dict[str, Any] = {}
     for name, value in body.model_dump(exclude_none=True).items():
         if name in _DEG_FIELDS:
             changes[_DEG_FIELDS[name]] = math.radians(value)

@@ -13,6 +13,8 @@ from ..geometry import cone, group_cones, wrap
 from ..layout import (
     EVT_DETECT,
     OB_R,
+    OB_VX,
+    OB_VY,
     OB_X,
     OB_Y,
     OF_ALPHA,
@@ -32,7 +34,7 @@ from ..layout import (
 )
 from .events import event
 
-__all__ = ["observe_obstacle", "observe", "perceive"]
+__all__ = ["observe_obstacle", "observe", "relative_alpha", "perceive"]
 
 # Float scratch rows: per obstacle j ...
 SF_REL = 0  # bearing relative to the heading, -alpha [rad] (positive: left)
@@ -92,9 +94,31 @@ def observe(X, P, OBS, NOBS, OI, OF):
 
 
 @jit
-def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scratch_i):
+def relative_alpha(alpha, psi_m, psi_mo, vx, vy, ovx, ovy):
+    """alpha [rad] of the cone on the relative velocity (Chakravarthy and Ghose 1998):
+    the angle of the course of (vx - ovx, vy - ovy) [m/s] to the bearing psi_mo.
+
+    For an obstacle at rest (or no relative motion) it is the heading's alpha, as given.
+    """
+    if ovx == 0.0 and ovy == 0.0:
+        return alpha
+    wx = vx - ovx
+    wy = vy - ovy
+    if wx * wx + wy * wy < 1e-12:
+        return alpha
+    return wrap(math.atan2(wy, wx) - psi_mo)
+
+
+@jit
+def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, relative, vx, vy,
+             scratch_f, scratch_i):
     """Every obstacle's cone from (px, py) [m] at heading psi_m [rad], detection
     (with its event), and the detected cones merged into groups.
+
+    With ``relative``, the cone of a moving obstacle is tested against the
+    velocity relative to it, the vehicle's being (vx, vy) [m/s]; alpha is
+    then the relative course's angle to the bearing, expressed, like the
+    heading's, as an offset the grouping and the law use unchanged.
 
     Fills the scratch rows named above. Returns (number of groups, the group
     whose merged cone holds the heading within D_active, or -1).
@@ -102,20 +126,15 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
     d_detect = P[i, P_DDET]
     d_active = P[i, P_DACT]
     m = NOBS[i]
-    rel = scratch_f[SF_REL]
-    half = scratch_f[SF_HALF]
-    lower = scratch_f[SF_LOWER]
-    upper = scratch_f[SF_UPPER]
-    alpha_j = scratch_f[SF_ALPHA]
-    gmin_dt = scratch_f[SF_GMIN_DT]
-    active = scratch_i[SI_ACTIVE]
-    order = scratch_i[SI_ORDER]
-    group = scratch_i[SI_GROUP]
-    left_member = scratch_i[SI_LEFT]
-    right_member = scratch_i[SI_RIGHT]
-
+    # the scratch rows are indexed in place: a row taken as an array of its own is
+    # a view, and every view costs numba two atomic reference counts
+    n_active = 0
     for j in range(m):
         dt, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
+        if relative and alpha == alpha:  # not NaN: within the sensor
+            alpha = relative_alpha(alpha, psi_m, OF[i, j, OF_PSI_MO], vx, vy,
+                                   OBS[i, j, OB_VX], OBS[i, j, OB_VY])
+            OF[i, j, OF_ALPHA] = alpha
         if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
             OI[i, j, OI_DETECTED] = 1
             event(EV, CI, i, t, EVT_DETECT, j, dt, 0)
@@ -123,24 +142,34 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, scratch_f, scrat
             OI[i, j, OI_DETECTED] = 0
             OI[i, j, OI_SIDE_MEM] = 0
             OI[i, j, OI_CLEARED] = 0
-        rel[j] = -alpha
-        half[j] = beta
-        alpha_j[j] = alpha
-        active[j] = OI[i, j, OI_DETECTED]
-    for j in range(m, rel.shape[0]):
-        active[j] = 0
+        scratch_f[SF_REL, j] = -alpha
+        scratch_f[SF_HALF, j] = beta
+        scratch_f[SF_ALPHA, j] = alpha
+        scratch_i[SI_ACTIVE, j] = OI[i, j, OI_DETECTED]
+        n_active += OI[i, j, OI_DETECTED] != 0
+    for j in range(m, scratch_i.shape[1]):
+        scratch_i[SI_ACTIVE, j] = 0
 
-    n_groups = group_cones(rel[:m], half[:m], active[:m], order, group, lower, upper,
-                           left_member, right_member)
+    if n_active == 0:
+        # nothing detected, no group: what group_cones would find, without its views
+        n_groups = 0
+        for j in range(m):
+            scratch_i[SI_GROUP, j] = -1
+    else:
+        n_groups = group_cones(scratch_f[SF_REL, :m], scratch_f[SF_HALF, :m],
+                               scratch_i[SI_ACTIVE, :m], scratch_i[SI_ORDER], scratch_i[SI_GROUP],
+                               scratch_f[SF_LOWER], scratch_f[SF_UPPER], scratch_i[SI_LEFT],
+                               scratch_i[SI_RIGHT])
     for g in range(n_groups):
-        gmin_dt[g] = math.inf
+        scratch_f[SF_GMIN_DT, g] = math.inf
     for j in range(m):
-        g = group[j]
-        if g >= 0 and OF[i, j, OF_DT] < gmin_dt[g]:
-            gmin_dt[g] = OF[i, j, OF_DT]
+        g = scratch_i[SI_GROUP, j]
+        if g >= 0 and OF[i, j, OF_DT] < scratch_f[SF_GMIN_DT, g]:
+            scratch_f[SF_GMIN_DT, g] = OF[i, j, OF_DT]
 
     threat = -1
     for g in range(n_groups):
-        if lower[g] < 0.0 < upper[g] and gmin_dt[g] <= d_active:
+        if (scratch_f[SF_LOWER, g] < 0.0 < scratch_f[SF_UPPER, g]
+                and scratch_f[SF_GMIN_DT, g] <= d_active):
             threat = g
     return n_groups, threat
