@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -225,7 +226,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     if args.replay is not None and args.scenario is not None:
         raise InvalidInput("--replay", "give a scenario or --replay RUN_ID, not both")
     serve(args.scenario, host=args.host, port=args.port, viser_port=args.viser_port,
-          scenario_dir=scenario_dir(args), data_dir=args.data, scheduler=args.scheduler, replay=args.replay)
+          scenario_dir=scenario_dir(args), data_dir=args.data, scheduler=args.scheduler, replay=args.replay,
+          token=args.token or os.environ.get("QUADAVOID_TOKEN") or None,
+          allowed_hosts=args.allowed_host or (), max_queued_jobs=args.max_queued_jobs)
     return 0
 
 
@@ -283,6 +286,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--viser-port", type=_port, default=8080, help="3D viewer port")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler for the API's batch jobs (default: in-process)")
+    s.add_argument("--token", default=None, metavar="SECRET",
+                   help="secret every request must present; needed to listen beyond loopback "
+                        "(default: $QUADAVOID_TOKEN)")
+    s.add_argument("--allowed-host", action="append", metavar="NAME",
+                   help="another host name the server answers to, besides loopback (repeatable)")
+    s.add_argument("--max-queued-jobs", type=int, default=8, metavar="N",
+                   help="batch jobs queued or running at once; more are refused (429) (default: 8)")
     s.add_argument("--replay", default=None, metavar="RUN_ID",
                    help="replay a stored run read-only (its timeline to scrub) instead of a scenario")
     add_folder_options(s)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -26,6 +27,7 @@ from .core import (
     ControllerParams,
     InnerLoopGains,
     Obstacle,
+    ObstaclePath,
     Scenario,
     SimParams,
     VehicleParams,
@@ -44,6 +46,7 @@ __all__ = [
     "load_scenario",
     "load_named_scenario",
     "save_scenario",
+    "remove_leftover_saves",
     "delete_scenario",
     "list_scenarios",
     "scenario_path",
@@ -84,12 +87,22 @@ class TargetModel(_Strict):
     position: Vec3 = Field(description="Target position T [m]; its z is the altitude held.")
 
 
+class PathModel(_Strict):
+    waypoints: list[Vec3] = Field(description="Polyline of at least two points [m]; the "
+                                  "obstacle starts at the first (or at its position, the "
+                                  "polyline shifted there).")
+    speed: Num = Field(description="Speed along the polyline [m/s], >= 0.")
+    loop: bool = Field(True, description="Round again from the last waypoint to the first; "
+                                         "false: stop at the last.")
+
+
 class ObstacleModel(_Strict):
     id: str = Field(description="Unique id.", examples=["O1"])
     shape: Literal["sphere", "cylinder", "mesh"] = Field(
         "sphere", description="sphere (default), vertical cylinder, or mesh.")
-    position: Vec3 = Field(description="Sphere: centre; cylinder: centre of its base; "
-                                       "mesh: where its origin sits [m].")
+    position: Vec3 | None = Field(None, description="At t = 0; sphere: centre; cylinder: "
+                                  "centre of its base; mesh: where its origin sits [m]. With "
+                                  "a path it defaults to the first waypoint.")
     radius: Num | None = Field(None, description="R_ob [m] (sphere, cylinder).")
     base_z: Num | None = Field(None, description="Cylinder: altitude of its base [m] "
                                                  "(position's z; either may be given).")
@@ -98,6 +111,10 @@ class ObstacleModel(_Strict):
                                                "STL, OBJ, PLY or GLB.", examples=["meshes/block.stl"])
     yaw_deg: Num | None = Field(None, description="Mesh: rotation about +z [deg].")
     scale: Num | None = Field(None, description="Mesh: uniform scale.")
+    velocity: Vec3 | None = Field(None, description="Constant velocity [m/s] (any shape; a "
+                                  "mesh moves whole).")
+    path: PathModel | None = Field(None, description="A polyline to follow at constant speed "
+                                   "(any shape; a mesh moves whole).")
 
 
 _SHAPE_FIELDS = {
@@ -106,6 +123,22 @@ _SHAPE_FIELDS = {
     "mesh": {"mesh", "yaw_deg", "scale"},
 }
 _REQUIRED = {"sphere": ("radius",), "cylinder": ("radius", "height"), "mesh": ("mesh",)}
+
+
+def _vec(v: Any) -> tuple[float, float, float]:
+    return tuple(float(x) for x in v)  # type: ignore[return-value]
+
+
+def _motion(o: ObstacleModel, where: str) -> dict[str, Any]:
+    """The motion fields of one file obstacle as Obstacle keywords."""
+    path = None
+    if o.path is not None:
+        if len(o.path.waypoints) < 2:
+            raise InvalidInput(f"{where}.path.waypoints", "must hold at least 2 points")
+        path = ObstaclePath(tuple(_vec(w) for w in o.path.waypoints), float(o.path.speed),
+                            o.path.loop)
+    velocity = None if o.velocity is None else _vec(o.velocity)
+    return {"velocity": velocity, "path": path}
 
 
 def _obstacle(o: ObstacleModel, where: str, directory: Path | None) -> Obstacle:
@@ -117,7 +150,13 @@ def _obstacle(o: ObstacleModel, where: str, directory: Path | None) -> Obstacle:
     for k in _REQUIRED[o.shape]:
         if getattr(o, k) is None:
             raise InvalidInput(f"{where}.{k}", f"is required for a {o.shape}")
-    x, y, z = (float(c) for c in o.position)
+    motion = _motion(o, where)
+    if o.position is not None:
+        x, y, z = _vec(o.position)
+    elif motion["path"] is not None:
+        x, y, z = motion["path"].waypoints[0]
+    else:
+        raise InvalidInput(f"{where}.position", "is required (or a path)")
     if o.shape == "mesh":
         from .shapes import mesh_covering  # trimesh and shapely only when a mesh is used
 
@@ -126,17 +165,18 @@ def _obstacle(o: ObstacleModel, where: str, directory: Path | None) -> Obstacle:
         scale = 1.0 if o.scale is None else o.scale
         return Obstacle(o.id, (x, y, z), scale * max(c.radius for c in cover.columns), shape="mesh",
                         mesh=o.mesh, yaw=math.radians(o.yaw_deg or 0.0), scale=scale,
-                        columns=cover.columns)
+                        columns=cover.columns, **motion)
     assert o.radius is not None
     if o.shape == "cylinder":
         if o.base_z is not None and o.base_z != z:
             raise InvalidInput(f"{where}.base_z", "must equal position's z (the base), or be left out")
         assert o.height is not None
-        return Obstacle(o.id, (x, y, z), o.radius, shape="cylinder", height=o.height)
-    return Obstacle(o.id, (x, y, z), o.radius)
+        return Obstacle(o.id, (x, y, z), o.radius, shape="cylinder", height=o.height, **motion)
+    return Obstacle(o.id, (x, y, z), o.radius, **motion)
 
 
-def _obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
+def obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
+    """The file form of one obstacle (only the fields its shape and motion have)."""
     out: dict[str, Any] = {"id": o.id}
     if o.shape != "sphere":
         out["shape"] = o.shape
@@ -147,6 +187,11 @@ def _obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
         out["radius"] = o.radius
     if o.shape == "cylinder":
         out.update(base_z=o.base_z, height=o.height)
+    if o.velocity is not None:
+        out["velocity"] = list(o.velocity)
+    if o.path is not None:
+        out["path"] = {"waypoints": [list(w) for w in o.path.waypoints],
+                       "speed": o.path.speed, "loop": o.path.loop}
     return out
 
 
@@ -170,6 +215,10 @@ class ControllerModel(_Strict):
     arrive_speed: Num = _C.arrive_speed
     stuck_window: Num = _C.stuck_window
     stuck_progress: Num = _C.stuck_progress
+    law: str = _C.law
+    apf_repulsion: Num = _C.apf_repulsion
+    vo_horizon: Num = _C.vo_horizon
+    vo_margin: Num = _C.vo_margin
 
 
 class VehicleModel(_Strict):
@@ -313,7 +362,7 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
         "title": sc.title,
         "start": start,
         "target": {"position": list(sc.target)},
-        "obstacles": [_obstacle_to_dict(o) for o in sc.obstacles],
+        "obstacles": [obstacle_to_dict(o) for o in sc.obstacles],
         "controller": _params_to_section(sc.controller, ControllerModel),
         "vehicle": _params_to_section(sc.vehicle, VehicleModel),
         "inner": _params_to_section(sc.inner, InnerModel),
@@ -509,6 +558,27 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
             pass
         raise
     return path
+
+
+_SAVE_TEMP = re.compile(r"\.[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\.[A-Za-z0-9_]{6,16}\.tmp\Z")
+"""Names of the temporary files :func:`save_scenario` writes before renaming them."""
+
+
+def remove_leftover_saves(directory: Path) -> list[Path]:
+    """Remove the temporary files of saves that were interrupted (a killed server); returns them."""
+    removed: list[Path] = []
+    try:
+        candidates = list(directory.iterdir())
+    except OSError:
+        return removed
+    for path in candidates:
+        if _SAVE_TEMP.match(path.name) and path.is_file() and not path.is_symlink():
+            try:
+                path.unlink()
+                removed.append(path)
+            except OSError:
+                pass
+    return removed
 
 
 def delete_scenario(name: str, directory: Path | None = None) -> None:

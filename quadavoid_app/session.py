@@ -43,7 +43,7 @@ import numpy as np
 
 from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
-from .core.simulate import Event, Outcome, n_rows
+from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
 
@@ -225,6 +225,14 @@ _OUTCOME_NAMES = {L.OUT_ARRIVED: Outcome.ARRIVED.value, L.OUT_COLLIDED: Outcome.
                   L.OUT_STUCK: Outcome.STUCK.value, L.OUT_TIMEOUT: Outcome.TIMEOUT.value}
 
 
+def _position_at(ob: Obstacle, t: float) -> Vec3:
+    """Where obstacle ``ob`` is at time t [s] (its position for one at rest)."""
+    if not ob.moving:
+        return ob.position
+    d = obstacle_displacement(ob, t)
+    return (ob.position[0] + d[0], ob.position[1] + d[1], ob.position[2] + d[2])
+
+
 def _num(x: float) -> float | None:
     return None if not math.isfinite(x) else x
 
@@ -342,14 +350,16 @@ class LiveSession:
         for k, ob in enumerate(sc.obstacles):
             ob_rows = ob.rows()
             owner += [k] * len(ob_rows)
-            row_xy += [(r[1], r[2]) for r in ob_rows]
+            # a moving obstacle's section circles are where it is at t, every row alike
+            dx, dy, _ = obstacle_displacement(ob, t) if ob.moving else (0.0, 0.0, 0.0)
+            row_xy += [(r[1] + dx, r[2] + dy) for r in ob_rows]
         for k, ob in enumerate(sc.obstacles):
             rows = [r for r, o in enumerate(owner) if o == k]
             # a mesh shows its nearest column's geometry, and all its section circles
             j = min(rows, key=lambda r: of_[r, L.OF_D3] - of_[r, L.OF_RB])
             of = of_[j]
             obstacles.append(ObstacleView(
-                id=ob.id, position=ob.position, radius=ob.radius,
+                id=ob.id, position=_position_at(ob, t), radius=ob.radius,
                 boundary_radius=sc.vehicle.radius + ob.radius,
                 distance=float(of[L.OF_DT]), bearing=float(of[L.OF_PSI_MO]),
                 alpha=float(of[L.OF_ALPHA]), beta=float(of[L.OF_BETA]),
@@ -733,9 +743,14 @@ class LiveSession:
                 old = sc.obstacle(obstacle_id)
             except KeyError:
                 raise NotFound("obstacle", obstacle_id) from None
-            moved: Vec3 = old.position if position is None else (
-                float(position[0]), float(position[1]), float(position[2]))
-            new = replace(old, position=moved, radius=float(radius) if radius is not None else old.radius)
+            pos = old.position
+            if position is not None:
+                # a moving obstacle is dropped where it is now and moves on from there:
+                # its position at t = 0 is the drop less the way it has come since
+                d = obstacle_displacement(old, self._fleet.time(0)) if old.moving else (0.0, 0.0, 0.0)
+                pos = tuple(float(c) - dc for c, dc in zip(position, d, strict=True))  # type: ignore[assignment]
+            new = replace(old, position=pos,
+                          radius=float(radius) if radius is not None else old.radius)
             return self._edit(sc.with_obstacle(new), group)
 
     def add_obstacle(self, position: Vec3, radius: float, obstacle_id: str | None = None) -> Obstacle:
@@ -761,7 +776,7 @@ class LiveSession:
         with self._lock:
             return self._edit(self._scenario.with_target(position), group)
 
-    def set_controller(self, **changes: float) -> SessionState:
+    def set_controller(self, **changes: Any) -> SessionState:
         """Change controller parameters (ControllerParams field names, internal units)."""
         with self._lock:
             sc = self._scenario

@@ -27,6 +27,7 @@ from quadavoid_app.api import create_app
 from quadavoid_app.batch import BatchLimits
 from quadavoid_app.batch.jobs import JobManager
 from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.security import AccessPolicy
 from quadavoid_app.session import LiveSession
 from quadavoid_app.store import RunStore
 
@@ -42,7 +43,9 @@ STORE = RunStore.open(_ROOT / "data", capacity=50)
 JOBS = JobManager(STORE.path, scenario_dir=_ROOT / "scenarios", threads=1,
                   limits=BatchLimits(max_runs=8, max_vehicle_steps=400_000, max_bases=2,
                                      max_grid_values=4, max_fields=4))
-APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE, jobs=JOBS)
+# schemathesis's ASGI client calls itself "testserver"
+APP = create_app(SESSION, scenario_dir=_ROOT / "scenarios", store=STORE, jobs=JOBS,
+                 policy=AccessPolicy(frozenset({"127.0.0.1", "localhost", "testserver"})))
 
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 

@@ -34,7 +34,7 @@ def client(tmp_path, scenario_dir):
     store = RunStore.open(tmp_path / "data")
     app = create_app(session, scenario_dir=scenario_dir, store=store,
                      limits=ApiLimits(max_body=200_000))
-    with TestClient(app) as c:
+    with TestClient(app, base_url="http://127.0.0.1") as c:
         yield c
     store.close()
     session.stop()

@@ -2,7 +2,8 @@
 
 Headless runs never touch the live session: each is a fresh
 :func:`~quadavoid_app.core.simulate` in a worker thread (the kernel releases
-the GIL), at most ``max_concurrent_runs`` at once. A stored run keeps its
+the GIL), at most ``max_concurrent_runs`` at once, at a lower priority than
+the live session (:mod:`quadavoid_app.priority`). A stored run keeps its
 scenario in file form with every default filled in, so a trajectory at
 another sampling rate is the same run again with ``sim.log_rate`` changed
 (runs are deterministic) rather than a stored copy per rate; a small cache
@@ -13,8 +14,10 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -24,6 +27,7 @@ from fastapi.responses import JSONResponse, Response
 from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory, simulate
 from ..errors import InvalidInput
 from ..export import trajectory_csv, trajectory_json
+from ..priority import lower_this_thread
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
@@ -46,6 +50,7 @@ __all__ = [
     "HeadlessRunner",
     "run_public",
     "trajectory_response",
+    "attachment",
 ]
 
 log = logging.getLogger("quadavoid.api")
@@ -57,6 +62,8 @@ class ApiLimits:
 
     max_body: int = 1_000_000
     """Largest request body in [bytes] (a scenario file may be as large)."""
+    body_timeout: float = 10.0
+    """Longest wait for a request's whole body in [s] (408 after)."""
     max_steps: int = LIMITS.max_steps
     """Most physics steps in one headless run or one step request (under a second of CPU)."""
     max_samples: int = 100_000
@@ -145,7 +152,9 @@ class HeadlessRunner:
     def __init__(self, store: RunStore, limits: ApiLimits) -> None:
         self.store = store
         self.limits = limits
-        self._slots = threading.BoundedSemaphore(limits.max_concurrent_runs)
+        # at most max_concurrent_runs at once, in threads of lower priority than the live session's
+        self._pool = ThreadPoolExecutor(limits.max_concurrent_runs, thread_name_prefix="quadavoid-run",
+                                        initializer=lower_this_thread)
         self._cache: OrderedDict[tuple[str, int], Trajectory] = OrderedDict()
         self._cache_lock = threading.Lock()
 
@@ -175,8 +184,11 @@ class HeadlessRunner:
             )
 
     def _simulate(self, sc: Scenario):
-        with self._slots:
-            return simulate(sc)
+        return self._pool.submit(simulate, sc).result()
+
+    def close(self) -> None:
+        """Stop the run threads (after the runs in flight)."""
+        self._pool.shutdown(wait=True)
 
     def run(self, req: ScenarioRequest, prefix: str = "") -> StoredRun:
         """Run ``req`` headless, store it, and return the stored run."""
@@ -238,14 +250,22 @@ def run_public(run: StoredRun) -> dict[str, Any]:
     }
 
 
+_UNSAFE_IN_FILENAME = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def attachment(filename: str) -> str:
+    """A well-formed ``Content-Disposition`` for a download: any character outside
+    ``A-Za-z0-9._-`` in the name becomes ``_`` (no quote, newline or non-ASCII can reach the header)."""
+    return f'attachment; filename="{_UNSAFE_IN_FILENAME.sub("_", filename)[:200] or "download"}"'
+
+
 def trajectory_response(traj: Trajectory, fmt: Literal["csv", "json"], rate: float, *,
                         filename: str, extra: dict[str, Any] | None = None) -> Response:
     """The trajectory as a CSV download or as the JSON of :class:`~.schemas.TrajectoryPublic`."""
     if fmt == "csv":
         return Response(
             trajectory_csv(traj), media_type="text/csv; charset=utf-8",
-            headers={"Content-Disposition": f'attachment; filename="{filename}.csv"',
-                     "X-Sample-Rate": f"{rate:g}"},
+            headers={"Content-Disposition": attachment(f"{filename}.csv"), "X-Sample-Rate": f"{rate:g}"},
         )
     body = trajectory_json(traj)
     body["rate"] = rate

@@ -12,6 +12,11 @@ flight plane by rejection sampling, so that
 Field ``k`` of a generator with seed ``s`` draws from
 ``numpy.random.default_rng([s, k])``: one field can be rebuilt alone from
 ``(seed, index)``, and the fields do not depend on how many are asked for.
+
+With ``speed`` the obstacles move, each at a constant horizontal velocity
+(speed uniform in the range, direction uniform), drawn from a second stream
+``default_rng([s, k, 1])`` after the placement: the moving field ``k`` starts
+from the very positions of the static field ``k``.
 """
 
 from __future__ import annotations
@@ -59,6 +64,8 @@ class FieldSpec:
     """Least and largest cylinder height in [m] (drawn uniformly)."""
     dz: tuple[float, float] = (0.0, 0.0)
     """Least and largest height of a sphere's centre above the flight plane in [m]."""
+    speed: tuple[float, float] | None = None
+    """Least and largest obstacle speed in [m/s]; None: the obstacles are at rest."""
 
 
 def _region(spec: FieldSpec, start: Sequence[float],
@@ -121,25 +128,31 @@ def field_obstacles(spec: FieldSpec, index: int, scenario: dict[str, Any]) -> li
     Obstacles are named O1..On. Spheres sit at the target's altitude, raised
     by a draw from ``spec.dz``; cylinders stand on z = 0 with a height drawn
     from ``spec.height``. Shapes and heights come from a generator of their
-    own (``default_rng([seed, index, 1])``), so the plan of the field is the
-    same whatever its shapes.
+    own (``default_rng([seed, index, 2])``), so the plan of the field is the
+    same whatever its shapes; velocities (``spec.speed``) from a third, so the
+    same shapes stand still or move.
     """
     start = scenario["start"]["position"]
     target = scenario["target"]["position"]
     r_mc = float(scenario.get("vehicle", {}).get("radius", VehicleParams().radius))
     z = float(target[2])
     placed = random_field(spec, index, start=start, target=target, vehicle_radius=r_mc)
-    if spec.shape == "sphere" and spec.dz == (0.0, 0.0):
-        return [{"id": f"O{k + 1}", "position": [x, y, z], "radius": r}
-                for k, (x, y, r) in enumerate(placed)]
-    rng = np.random.default_rng([int(spec.seed), int(index), 1])
     out: list[dict[str, Any]] = []
+    shapes = (np.random.default_rng([int(spec.seed), int(index), 2])
+              if spec.shape != "sphere" or spec.dz != (0.0, 0.0) else None)
     for k, (x, y, r) in enumerate(placed):
-        cylinder = spec.shape == "cylinder" or (spec.shape == "mixed" and rng.random() < 0.5)
-        if cylinder:
+        if shapes is None:
+            out.append({"id": f"O{k + 1}", "position": [x, y, z], "radius": r})
+        elif spec.shape == "cylinder" or (spec.shape == "mixed" and shapes.random() < 0.5):
             out.append({"id": f"O{k + 1}", "shape": "cylinder", "position": [x, y, 0.0],
-                        "radius": r, "height": float(rng.uniform(*spec.height))})
+                        "radius": r, "height": float(shapes.uniform(*spec.height))})
         else:
-            out.append({"id": f"O{k + 1}", "position": [x, y, z + float(rng.uniform(*spec.dz))],
+            out.append({"id": f"O{k + 1}", "position": [x, y, z + float(shapes.uniform(*spec.dz))],
                         "radius": r})
+    if spec.speed is not None:
+        rng = np.random.default_rng([int(spec.seed), int(index), 1])
+        for ob in out:
+            v = float(rng.uniform(*spec.speed))
+            h = float(rng.uniform(0.0, 2.0 * math.pi))
+            ob["velocity"] = [v * math.cos(h), v * math.sin(h), 0.0]
     return out

@@ -14,14 +14,15 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 from ..errors import InvalidInput
-from .layout import SHAPE_CYLINDER, SHAPE_SPHERE
-from .params import ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
+from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
 from .sections import clearance
 
 __all__ = [
     "SHAPES",
     "Column",
     "Obstacle",
+    "ObstaclePath",
     "Scenario",
     "validate",
     "check_name",
@@ -49,11 +50,26 @@ class Limits:
     """Most physics steps in one run (duration / dt)."""
     max_samples: int = 200_000
     """Most logged samples in one run (duration x log_rate)."""
+    max_obstacle_speed: float = 100.0
+    """Largest obstacle speed (each velocity component, or along a path) in [m/s]."""
 
 
 LIMITS = Limits()
 
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\Z")  # \Z: "$" would let a final newline in
+
+
+@dataclass(frozen=True)
+class ObstaclePath:
+    """A polyline an obstacle follows at constant speed, from its first waypoint."""
+
+    waypoints: tuple[Vec3, ...]
+    """At least two points in [m]; the obstacle's ``position`` is where it is at t = 0
+    and the polyline is shifted so that its first point lies there."""
+    speed: float
+    """Speed along the polyline in [m/s], >= 0."""
+    loop: bool = True
+    """After the last waypoint, go on to the first and round again; else stop there."""
 
 
 SHAPES = ("sphere", "cylinder", "mesh")
@@ -83,13 +99,14 @@ Row = tuple[int, float, float, float, float, float, float]
 
 @dataclass(frozen=True)
 class Obstacle:
-    """An obstacle: a sphere (the paper's), a vertical cylinder, or a mesh."""
+    """An obstacle: a sphere (the paper's), a vertical cylinder, or a mesh, at rest or
+    moving (deterministically in simulated time; every part of it alike)."""
 
     id: str
     """Unique id within the scenario, e.g. ``"O1"``."""
     position: Vec3
     """Sphere: centre; cylinder: centre of its bottom face (z is ``base_z``);
-    mesh: where its own origin sits; world frame, in [m]."""
+    mesh: where its own origin sits; world frame at t = 0, in [m]."""
     radius: float
     """R_ob in [m]: the sphere's or cylinder's radius; for a mesh, its largest
     covering circle's (derived from ``columns``)."""
@@ -105,6 +122,17 @@ class Obstacle:
     """Mesh: uniform scale factor."""
     columns: tuple[Column, ...] = ()
     """Mesh: the stack of cylinders covering it, in its own frame (quadavoid_app.shapes)."""
+    velocity: Vec3 | None = None
+    """Constant velocity in [m/s]; None (and no path) for an obstacle at rest."""
+    path: ObstaclePath | None = None
+    """A polyline to follow instead of a constant velocity."""
+
+    @property
+    def moving(self) -> bool:
+        """True if the obstacle ever moves."""
+        if self.path is not None:
+            return self.path.speed > 0.0
+        return self.velocity is not None and any(v != 0.0 for v in self.velocity)
 
     @property
     def base_z(self) -> float:
@@ -248,6 +276,12 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("controller.radius_min", "must not exceed controller.radius_max")
     if c.cruise_speed > c.max_speed:
         raise InvalidInput("controller.cruise_speed", "must not exceed controller.max_speed")
+    if c.law not in LAWS:
+        raise InvalidInput("controller.law", f"must be one of {', '.join(LAWS)} (got {c.law!r})")
+    _positive(c.apf_repulsion, "controller.apf_repulsion")
+    _positive(c.vo_horizon, "controller.vo_horizon")
+    if not math.isfinite(c.vo_margin) or c.vo_margin < 0.0:
+        raise InvalidInput("controller.vo_margin", "must be a finite number >= 0")
 
     for name in ("radius", "mass", "gravity", "arm_length", "thrust_coefficient",
                  "drag_coefficient", "rotor_inertia", "rotor_speed_max", "max_tilt"):
@@ -298,6 +332,7 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         seen.add(ob.id)
         _finite(ob.position, f"{where}.position")
         _check_shape(ob, where, c)
+        _check_motion(ob, where)
         rows = ob.rows()
         boundary = "boundary sphere" if ob.shape == "sphere" else "boundary"
         if check_start and clearance(rows, sc.start, v.radius) <= 0.0:
@@ -342,3 +377,29 @@ def _check_shape(ob: Obstacle, where: str, c: ControllerParams) -> None:
                 f"{where}.scale",
                 f"makes the covering circles of {ob.mesh} up to {widest:.2f} m wide in radius, "
                 f"above controller.radius_max = {c.radius_max:g} m (widen it)")
+
+
+def _check_motion(ob: Obstacle, where: str) -> None:
+    if ob.velocity is not None and ob.path is not None:
+        raise InvalidInput(f"{where}.velocity", "give either a velocity or a path, not both")
+    if ob.velocity is not None:
+        if len(ob.velocity) != 3:
+            raise InvalidInput(f"{where}.velocity", "must be [vx, vy, vz] in m/s")
+        for v in ob.velocity:
+            if not math.isfinite(v) or abs(v) > LIMITS.max_obstacle_speed:
+                raise InvalidInput(f"{where}.velocity", "must be finite numbers within "
+                                   f"+/-{LIMITS.max_obstacle_speed:g} m/s")
+    if ob.path is not None:
+        wps = ob.path.waypoints
+        if not 2 <= len(wps) <= MAX_WAYPOINTS:
+            raise InvalidInput(f"{where}.path.waypoints",
+                               f"must hold 2 to {MAX_WAYPOINTS} points [x, y, z]")
+        for k, wp in enumerate(wps):
+            if len(wp) != 3:
+                raise InvalidInput(f"{where}.path.waypoints[{k}]", "must be [x, y, z] in m")
+            _finite(wp, f"{where}.path.waypoints[{k}]")
+        sp = ob.path.speed
+        if not math.isfinite(sp) or not 0.0 <= sp <= LIMITS.max_obstacle_speed:
+            raise InvalidInput(f"{where}.path.speed",
+                               f"must be a finite number in [0, {LIMITS.max_obstacle_speed:g}] m/s")
+

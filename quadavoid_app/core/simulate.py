@@ -19,8 +19,9 @@ import numpy as np
 from . import kernel, lockstep
 from . import layout as L
 from .gains import gain_bounds
-from .scenario import Row, Scenario
-from .sections import pack_rows
+from .guidance.motion import obstacle_track
+from .params import LAWS
+from .scenario import Obstacle, Row, Scenario
 
 __all__ = [
     "Outcome",
@@ -29,6 +30,7 @@ __all__ = [
     "RunResult",
     "Fleet",
     "simulate",
+    "obstacle_displacement",
     "TRAJECTORY_COLUMNS",
 ]
 
@@ -112,6 +114,8 @@ class Trajectory:
     """(n, M) Dt to each obstacle in [m]."""
     obstacle_ids: tuple[str, ...]
     """Ids of the M obstacles, in the order of ``distances``' columns."""
+    obstacle_positions: np.ndarray | None = None
+    """(n, M, 3) centre of each obstacle at each sample in [m]; None when none moves."""
 
     def __len__(self) -> int:
         return int(self.samples.shape[0])
@@ -203,6 +207,59 @@ class RunResult:
 def n_rows(sc: Scenario) -> int:
     """Kernel obstacle rows of a scenario (a mesh takes one per covering column)."""
     return sum(len(ob.rows()) for ob in sc.obstacles)
+
+
+def _pack_motion(row: np.ndarray, ob: Obstacle) -> None:
+    """Obstacle ``ob``'s motion into an OBS row (layout.OB_MOTION on); the row's
+    position at t = 0 (OB_X0..OB_Z0) is the caller's."""
+    if ob.path is not None and ob.moving:
+        row[L.OB_MOTION] = L.MOTION_PATH
+        row[L.OB_SPEED] = ob.path.speed
+        row[L.OB_LOOP] = 1.0 if ob.path.loop else 0.0
+        row[L.OB_NWP] = len(ob.path.waypoints)
+        first = np.asarray(ob.path.waypoints[0], dtype=float)
+        for k, wp in enumerate(ob.path.waypoints):
+            row[L.OB_WP + 3 * k:L.OB_WP + 3 * k + 3] = np.asarray(wp, dtype=float) - first
+    elif ob.velocity is not None and ob.moving:
+        row[L.OB_MOTION] = L.MOTION_VELOCITY
+        row[L.OB_VX:L.OB_VZ + 1] = ob.velocity
+
+
+def pack_obstacle(out: np.ndarray, ob: Obstacle, t: float) -> int:
+    """Write obstacle ``ob``'s kernel rows into ``out`` (at least its rows, N_OB), placed
+    where they are at time t [s]: one row for a sphere or cylinder, one per covering
+    column for a mesh, every row with the obstacle's motion, so that all of it moves
+    alike (a cylinder's bottom and top faces with it). Returns the number of rows."""
+    rows = ob.rows()
+    for j, (shape, x, y, z, r, base, top) in enumerate(rows):
+        row = out[j]
+        row[:] = 0.0
+        _pack_motion(row, ob)
+        row[L.OB_X0:L.OB_Z0 + 1] = (x, y, z)
+        row[L.OB_R] = r
+        row[L.OB_SHAPE] = shape
+        now = obstacle_positions(row, np.array([t]))[0]
+        row[L.OB_X:L.OB_Z + 1] = now
+        lift = now[2] - z
+        row[L.OB_BASE] = base + lift
+        row[L.OB_TOP] = top + lift
+    return len(rows)
+
+
+def obstacle_displacement(ob: Obstacle, t: float) -> tuple[float, float, float]:
+    """How far obstacle ``ob`` has moved from its position at t = 0 by time t [s], in [m]:
+    a drop at time t at point q puts its t = 0 position at q minus this."""
+    row = np.zeros(L.N_OB)
+    _pack_motion(row, ob)
+    x, y, z = obstacle_positions(row, np.array([t]))[0]
+    return float(x), float(y), float(z)
+
+
+def obstacle_positions(row: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions [m] (len(times), 3) of the obstacle packed in OBS row ``row`` at ``times`` [s]."""
+    out = np.empty((len(times), 1, 3))
+    obstacle_track(row.reshape(1, 1, -1), 0, 1, np.asarray(times, dtype=float), out)
+    return out[:, 0, :]
 
 
 class Fleet:
@@ -312,6 +369,10 @@ class Fleet:
         p[L.P_STUCKP] = c.stuck_progress
         p[L.P_MAXACC] = c.max_accel
         p[L.P_BARRIER] = c.barrier_rate
+        p[L.P_LAW] = LAWS.index(c.law)
+        p[L.P_APF_REP] = c.apf_repulsion
+        p[L.P_VO_TAU] = c.vo_horizon
+        p[L.P_VO_MARGIN] = c.vo_margin
         p[L.P_DT] = s.dt
         p[L.P_CTRL_EVERY] = s.control_every
         p[L.P_LOG_EVERY] = s.log_every
@@ -383,7 +444,9 @@ class Fleet:
         old_oi = self.OI[i].copy()
         self.OBS[i] = 0.0
         self.OI[i] = 0
-        pack_rows(rows, self.OBS[i])
+        j = 0
+        for ob in sc.obstacles:
+            j += pack_obstacle(self.OBS[i, j:], ob, self.time(i))
         self.owner[i] = owner
         self.scenarios[i] = sc
         keys = self._row_keys(i)
@@ -497,7 +560,18 @@ class Fleet:
                 distances[:, k] = np.min(rows[:, self.obstacle_rows(i, k)], axis=1)
             focus = samples[:, L.LG_OBSTACLE].astype(np.int64)
             samples[:, L.LG_OBSTACLE] = [self.row_owner(i, j) for j in focus]
-        return Trajectory(samples, distances, tuple(o.id for o in obstacles))
+        positions = None
+        if any(o.moving for o in obstacles):
+            # where each obstacle's ``position`` is (a mesh's origin, a cylinder's
+            # bottom centre), one per scenario obstacle, not per kernel row
+            m = len(obstacles)
+            track = np.zeros((1, m, L.N_OB))
+            for k, ob in enumerate(obstacles):
+                _pack_motion(track[0, k], ob)
+                track[0, k, L.OB_X0:L.OB_Z0 + 1] = ob.position
+            positions = np.empty((n, m, 3))
+            obstacle_track(track, 0, m, samples[:, L.LG_T].copy(), positions)
+        return Trajectory(samples, distances, tuple(o.id for o in obstacles), positions)
 
     def drain_log(self, i: int) -> Trajectory:
         """Samples of vehicle i since the last drain; empties its buffer."""
