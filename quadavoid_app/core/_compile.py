@@ -8,7 +8,10 @@ but handy under a debugger.
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 __all__ = ["jit", "COMPILED"]
@@ -20,6 +23,31 @@ except ImportError:  # pragma: no cover
     _numba = None
 
 COMPILED = _numba is not None
+
+_CORE = Path(__file__).resolve().parent
+
+
+def _cache_dir() -> Path:
+    """Where the compiled kernel is cached: a folder named after the whole core's source.
+
+    numba keys a cached function on its own file only, not on the files of the
+    functions it inlines; the kernel spans several files, so an edit in one of them
+    could otherwise load a stale compiled kernel. The folder sits in the package's
+    ``__pycache__`` when that is writable, else in the user's cache folder
+    (``$NUMBA_CACHE_DIR`` or ``$XDG_CACHE_HOME/quadavoid``, ``~/.cache/quadavoid``).
+    """
+    digest = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(_CORE.rglob("*.py"))))
+    name = f"kernel-{digest.hexdigest()[:16]}"
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"]) / name
+    local = _CORE / "__pycache__"
+    if os.access(local if local.exists() else _CORE, os.W_OK):
+        return local / name
+    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return user / "quadavoid" / name
+
+
+_CACHE_DIR = _cache_dir() if COMPILED else None
 
 
 def jit(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
@@ -46,7 +74,13 @@ def jit(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
     def compile_(f: Callable[..., Any]) -> Callable[..., Any]:
         if _numba is None:  # pragma: no cover
             return f
-        return _numba.njit(cache=True, nogil=True, error_model="numpy", forceinline=True,
-                           fastmath={"contract"} if contract else False)(f)
+        config = _numba.config
+        saved = config.CACHE_DIR
+        config.CACHE_DIR = str(_CACHE_DIR)  # read once, when the function's cache is made
+        try:
+            return _numba.njit(cache=True, nogil=True, error_model="numpy", forceinline=True,
+                               fastmath={"contract"} if contract else False)(f)
+        finally:
+            config.CACHE_DIR = saved
 
     return compile_ if fn is None else compile_(fn)

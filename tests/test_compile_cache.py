@@ -1,0 +1,32 @@
+"""The compiled kernel's on-disk cache is keyed on the whole core's source."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from quadavoid_app.core import _compile, kernel
+
+pytestmark = pytest.mark.skipif(not _compile.COMPILED, reason="numba is not installed")
+
+
+def test_the_kernel_is_cached_in_a_folder_named_after_the_core_source():
+    path = Path(kernel.advance._cache._cache_path)
+    assert path.is_relative_to(_compile._CACHE_DIR)
+    assert _compile._CACHE_DIR.name.startswith("kernel-")
+
+
+def test_an_edit_anywhere_in_the_core_names_another_folder(tmp_path, monkeypatch):
+    core = tmp_path / "core"
+    core.mkdir()
+    (core / "a.py").write_text("x = 1\n")
+    (core / "sub").mkdir()
+    (core / "sub" / "b.py").write_text("y = 2\n")
+    monkeypatch.setattr(_compile, "_CORE", core)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    before = _compile._cache_dir()
+    (core / "sub" / "b.py").write_text("y = 3\n")
+    after = _compile._cache_dir()
+    assert before != after
+    assert before.parent == after.parent == tmp_path / "cache"
