@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -137,3 +138,36 @@ def test_a_thousand_forests_without_a_collision():
     assert not [r for r in rows if r["outcome"] == "collided"]
     assert min(r["min_clearance"] for r in rows) >= 0.0
     assert sum(r["outcome"] == "arrived" for r in rows) >= 990
+
+
+def test_shape_and_height_are_swept_over_the_very_same_fields():
+    root = Path(__file__).resolve().parents[1]
+    data = json.loads((root / "examples" / "batch-forest.json").read_text())
+    data["random"]["fields"] = 3
+    data["grid"] = {"random.shape": ["sphere", "cylinder"], "random.height": [[5, 5], [20, 20]]}
+    plan = plan_batch(data)
+    assert len(plan.runs) == 3 * 2 * 2
+    by_field: dict[int, list] = {}
+    for run in plan.runs:
+        by_field.setdefault(run.field_index, []).append(run)
+    for runs in by_field.values():
+        shapes = {(r.params["random.shape"], tuple(r.params["random.height"])):
+                  [o.shape for o in r.scenario.obstacles] for r in runs}
+        assert set(shapes[("sphere", (5, 5))]) == {"sphere"}
+        assert set(shapes[("cylinder", (20, 20))]) == {"cylinder"}
+        xy = {tuple((round(o.position[0], 9), round(o.position[1], 9)) for o in r.scenario.obstacles)
+              for r in runs}
+        assert len(xy) == 1  # one layout, four ways
+        heights = {r.params["random.height"][0]: {o.height for o in r.scenario.obstacles}
+                   for r in runs if r.params["random.shape"] == "cylinder"}
+        assert heights == {5: {5.0}, 20: {20.0}}
+
+
+@pytest.mark.parametrize("grid, field", [({"random.shape": ["cube"]}, "grid.random.shape"),
+                                         ({"random.height": [[0, 5]]}, "grid.random.height")])
+def test_a_bad_swept_generator_value_names_its_field(grid, field):
+    data = {"base": "paper-single-left", "random": {"fields": 2, "obstacles": [3, 4], "radius": [0.5, 1.0]},
+            "grid": grid}
+    with pytest.raises(InvalidInput) as err:
+        plan_batch(data)
+    assert err.value.field == field

@@ -23,8 +23,11 @@ of seeded random obstacle fields::
   product, the first key varying slowest.
 - ``random``: a generator of obstacle fields (:mod:`.fields`). Each field
   replaces the base's obstacles; the base keeps its start and target. The
-  grid may sweep ``random.speed`` (``[[0, 0], [0, 1]]``: each field at rest,
-  then the same field moving), so that laws meet the very same fields.
+  grid may sweep the generator's ``random.speed`` (``[[0, 0], [0, 1]]``: each
+  field at rest, then the same field moving), ``random.shape`` (``["sphere",
+  "cylinder"]``: the same layout as spheres, then as a forest) and
+  ``random.height`` (``[[5, 5], [20, 20]]``), so that laws and shapes meet the
+  very same fields.
 
 Runs are numbered base by base, then field by field, then grid point by grid
 point. Every run's scenario is validated before anything flies: a grid point
@@ -225,7 +228,11 @@ def load_batch_file(path: str | os.PathLike[str]) -> BatchFile:
 
 
 RANDOM_SPEED = "random.speed"
-"""The one grid key that sweeps the field generator rather than the scenario."""
+RANDOM_SHAPE = "random.shape"
+RANDOM_HEIGHT = "random.height"
+GENERATOR_KEYS = (RANDOM_SPEED, RANDOM_SHAPE, RANDOM_HEIGHT)
+"""The grid keys that sweep the field generator rather than the scenario."""
+FIELD_SHAPES = ("sphere", "cylinder", "mixed")
 
 
 def _speed_range(value: Any, where: str) -> tuple[float, float] | None:
@@ -239,6 +246,30 @@ def _speed_range(value: Any, where: str) -> tuple[float, float] | None:
         raise InvalidInput(where, "must be [least, largest] obstacle speed with 0 <= least <= "
                            f"largest <= {LIMITS.max_obstacle_speed:g} m/s")
     return None if hi == 0.0 else (lo, hi)
+
+
+def _height_range(value: Any, where: str) -> tuple[float, float]:
+    """[least, largest] cylinder height [m] checked."""
+    ok = (isinstance(value, (list, tuple)) and len(value) == 2
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value))
+    if ok:
+        lo, hi = float(value[0]), float(value[1])
+        ok = math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi <= LIMITS.max_coordinate
+    if not ok:
+        raise InvalidInput(where, "must be [least, largest] height with 0 < least <= largest "
+                           f"<= {LIMITS.max_coordinate:g} m")
+    return lo, hi
+
+
+def _generator_change(key: str, value: Any, where: str) -> dict[str, Any]:
+    """The FieldSpec fields a grid value of a generator key sets, checked."""
+    if key == RANDOM_SPEED:
+        return {"speed": _speed_range(value, where)}
+    if key == RANDOM_HEIGHT:
+        return {"height": _height_range(value, where)}
+    if not (isinstance(value, str) and value in FIELD_SHAPES):
+        raise InvalidInput(where, f"must be one of {', '.join(FIELD_SHAPES)}")
+    return {"shape": value}
 
 
 def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
@@ -257,9 +288,7 @@ def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
             raise InvalidInput("random.region", f"must be finite, within +/-{LIMITS.max_coordinate:g}")
         if not (x0 < x1 and y0 < y1):
             raise InvalidInput("random.region", "must be [[x_min, y_min], [x_max, y_max]] with min < max")
-    h_lo, h_hi = m.height
-    if not (math.isfinite(h_lo) and math.isfinite(h_hi) and 0.0 < h_lo <= h_hi <= LIMITS.max_coordinate):
-        raise InvalidInput("random.height", "must be [least, largest] with 0 < least <= largest")
+    h_lo, h_hi = _height_range(m.height, "random.height")
     dz_lo, dz_hi = m.dz
     if not (math.isfinite(dz_lo) and math.isfinite(dz_hi) and dz_lo <= dz_hi
             and max(abs(dz_lo), abs(dz_hi)) <= LIMITS.max_coordinate):
@@ -324,8 +353,9 @@ class _Prepared:
         if self.fspec is None:
             return base.data
         fspec = self.fspec
-        if point and RANDOM_SPEED in point:
-            fspec = replace(fspec, speed=_speed_range(point[RANDOM_SPEED], f"grid.{RANDOM_SPEED}"))
+        for key in GENERATOR_KEYS:
+            if point and key in point:
+                fspec = replace(fspec, **_generator_change(key, point[key], f"grid.{key}"))
         try:
             obstacles = field_obstacles(fspec, f, base.data)
         except InvalidInput as exc:
@@ -333,7 +363,7 @@ class _Prepared:
         return {**base.data, "obstacles": obstacles}
 
     def scenario(self, base: _Base, f: int, data: dict[str, Any], point: dict[str, Any]) -> Scenario:
-        point = {k: v for k, v in point.items() if k != RANDOM_SPEED}
+        point = {k: v for k, v in point.items() if k not in GENERATOR_KEYS}
         if not point and self.fspec is None:
             return base.scenario
         try:
@@ -373,11 +403,11 @@ def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
             raise InvalidInput(f"grid.{key}", "must list at least one value")
         if len(values) > limits.max_grid_values:
             raise InvalidInput(f"grid.{key}", f"at most {limits.max_grid_values} values")
-        if path == RANDOM_SPEED:
+        if path in GENERATOR_KEYS:
             if batch.random is None:
                 raise InvalidInput(f"grid.{key}", "sweeps the random fields: give random too")
             for v in values:
-                _speed_range(v, f"grid.{key}")
+                _generator_change(path, v, f"grid.{key}")
         grid[path] = list(values)
     if len(grid) > limits.max_grid_axes:
         raise InvalidInput("grid", f"at most {limits.max_grid_axes} swept parameters")
@@ -448,7 +478,7 @@ def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: b
         for f in range(prep.n_fields):
             data = prep.field_data(base, f)
             for point in points:
-                if RANDOM_SPEED in point:
+                if any(key in point for key in GENERATOR_KEYS):
                     data = prep.field_data(base, f, point)
                 runs.append(RunSpec(
                     index=len(runs), scenario=prep.scenario(base, f, data, point), base=base.name,
