@@ -17,7 +17,7 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -47,6 +47,7 @@ __all__ = [
     "load_named_scenario",
     "save_scenario",
     "remove_leftover_saves",
+    "write_atomically",
     "delete_scenario",
     "list_scenarios",
     "scenario_path",
@@ -543,13 +544,28 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
     path = scenario_path(sc.name, directory)
     text = json.dumps(scenario_to_dict(sc, full=False), indent=2) + "\n"
     directory.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{sc.name}.", suffix=".tmp", dir=directory)
+    write_atomically(path, text.encode("utf-8"))
+    return path
+
+
+def write_atomically(path: Path, content: bytes, *, suffix: str = ".tmp",
+                     check: Callable[[Path], object] | None = None) -> None:
+    """Write ``content`` to ``path`` so that a reader sees the old file or the new one, whole.
+
+    The bytes go to a temporary file beside ``path`` (``.<name>.<random><suffix>``),
+    flushed to disk, then ``check(temporary path)`` when given (it raises to refuse
+    the content), then the file is renamed over ``path``. Whatever fails, the
+    temporary file is removed and the old file stays as it was.
+    """
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(content)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; a scenario file is for everyone to read
+        if check is not None:
+            check(Path(tmp))
+        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; the files are for everyone to read
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -557,7 +573,6 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
         except FileNotFoundError:
             pass
         raise
-    return path
 
 
 _SAVE_TEMP = re.compile(r"\.[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\.[A-Za-z0-9_]{6,16}\.tmp\Z")

@@ -343,10 +343,8 @@ def save_mesh(name: str, content: bytes, directory: Path,
     covered first (:func:`load_mesh`, :func:`cover_mesh`): a file that fails
     is refused and the old one, if any, stays whole. Returns (path, created).
     """
-    import os
-    import tempfile
-
     from .core import check_name
+    from .scenario_io import write_atomically
 
     check_name(name, "name")
     suffix = Path(name).suffix.lower()
@@ -359,18 +357,8 @@ def save_mesh(name: str, content: bytes, directory: Path,
     folder = directory / MESH_FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / name
-    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=suffix, dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(content)
-        cover_mesh(load_mesh(Path(tmp), f"{MESH_FOLDER}/{name}"))
-        os.chmod(tmp, 0o644)
-        created = not path.exists()
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    created = not path.exists()
+    # the temporary file keeps the mesh's suffix: trimesh reads the format from it
+    write_atomically(path, content, suffix=suffix,
+                     check=lambda tmp: cover_mesh(load_mesh(tmp, f"{MESH_FOLDER}/{name}")))
     return path, created
