@@ -91,6 +91,17 @@ VO_SPEEDS = 4
 
 
 @jit
+def target_velocity(v0, kp_pos, px, py, tx, ty, d_t):
+    """The straight-line set point towards T (eqs. 43-49, area 2): speed v0 [m/s],
+    shrinking as kp_pos * d_t within the stop radius, along the line from (px, py)
+    to T (tx, ty) at distance d_t [m]. Returns (speed, vx, vy) [m/s]; zero on T."""
+    s = min(v0, kp_pos * d_t)
+    if d_t > 1e-9:
+        return s, s * (tx - px) / d_t, s * (ty - py) / d_t
+    return s, 0.0, 0.0
+
+
+@jit
 def gain_law(e, dt, beta, k1, k2):
     """The Lyapunov guidance law (eqs. 24-25).
 
@@ -132,13 +143,7 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     psi_t = math.atan2(ty - py, tx - px)
     if not blocked or mode == MODE_ARRIVED:
         # area 2: straight line, position P-controller, speed v0 shrinking within stop_radius
-        s = min(v0, P[i, P_KPPOS] * d_t)
-        if d_t > 1e-9:
-            vx = s * (tx - px) / d_t
-            vy = s * (ty - py) / d_t
-        else:
-            vx = 0.0
-            vy = 0.0
+        s, vx, vy = target_velocity(v0, P[i, P_KPPOS], px, py, tx, ty, d_t)
         # the body turns to face T with the heading P-controller of eq. 43
         omega = 0.0
         if d_t > P[i, P_ARRR] + 0.25:
@@ -210,12 +215,7 @@ def apf(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups
     v0 = P[i, P_V0]
     tx = TGT[i, 0]
     ty = TGT[i, 1]
-    s = min(v0, P[i, P_KPPOS] * d_t)
-    fx = 0.0
-    fy = 0.0
-    if d_t > 1e-9:
-        fx = s * (tx - px) / d_t
-        fy = s * (ty - py) / d_t
+    s, fx, fy = target_velocity(v0, P[i, P_KPPOS], px, py, tx, ty, d_t)
     for j in range(m):
         if active[j] != 0:
             R = OF[i, j, OF_R]
@@ -274,12 +274,7 @@ def vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
     margin = P[i, P_VO_MARGIN]
     tx = TGT[i, 0]
     ty = TGT[i, 1]
-    s = min(v0, P[i, P_KPPOS] * d_t)
-    pvx = 0.0
-    pvy = 0.0
-    if d_t > 1e-9:
-        pvx = s * (tx - px) / d_t
-        pvy = s * (ty - py) / d_t
+    s, pvx, pvy = target_velocity(v0, P[i, P_KPPOS], px, py, tx, ty, d_t)
     if _vo_first_hit(OBS, OF, active, i, m, px, py, pvx, pvy, margin) > tau:
         best_vx = pvx
         best_vy = pvy
