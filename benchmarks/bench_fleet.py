@@ -28,7 +28,10 @@ one thread; the rest of the step's CPU time is the guidance (every tenth
 step), logging and the lanes' bookkeeping.
 
     .venv/bin/python benchmarks/bench_fleet.py [--repeats 5] [--max-n 10000] [--threads 2]
-        [--workloads fields,obst-0,obst-3,obst-30,obst-64]
+        [--workloads fields,obst-0,obst-3,obst-30,obst-64] [--law vo] [--moving]
+
+``--law`` flies another guidance law (default the paper's, ``thanh2018``);
+``--moving`` sets the fields' obstacles moving at up to 1 m/s (half v0).
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ sys.path.insert(0, str(ROOT))
 
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec, load_batch_file, plan_batch  # noqa: E402
-from quadavoid_app.core import Fleet, lockstep  # noqa: E402
+from quadavoid_app.core import LAWS, Fleet, lockstep  # noqa: E402
 from quadavoid_app.core import layout as L  # noqa: E402
 from quadavoid_app.core._compile import jit  # noqa: E402
 from quadavoid_app.core.inner_loop import inner_loop  # noqa: E402
@@ -59,9 +62,12 @@ TARGET = 40_000_000
 ALL_WORKLOADS = ["fields", "obst-0", "obst-3", "obst-30", "obst-64"]
 
 
-def field_runs(n: int) -> list[RunSpec]:
+def field_runs(n: int, law: str = "thanh2018", moving: bool = False) -> list[RunSpec]:
     batch = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
     batch["random"]["fields"] = n
+    batch["overrides"]["controller.law"] = law
+    if moving:
+        batch["random"]["speed"] = (0.0, 1.0)
     return list(plan_batch(batch, scenario_dir=ROOT / "scenarios").runs)
 
 
@@ -77,8 +83,12 @@ def obstacle_runs(n: int, k: int) -> list[RunSpec]:
     return list(plan_batch(spec, scenario_dir=ROOT / "scenarios").runs)
 
 
-def runs_for(workload: str, n: int) -> list[RunSpec]:
-    return field_runs(n) if workload == "fields" else obstacle_runs(n, int(workload.split("-")[1]))
+def runs_for(workload: str, n: int, law: str = "thanh2018", moving: bool = False) -> list[RunSpec]:
+    if workload == "fields":
+        return field_runs(n, law, moving)
+    runs = obstacle_runs(n, int(workload.split("-")[1]))
+    return [replace(r, scenario=replace(r.scenario, controller=replace(r.scenario.controller, law=law)))
+            for r in runs]
 
 
 def measure(runs: list[RunSpec], threads: int, repeats: int, lockstep_on: bool):
@@ -152,13 +162,15 @@ def main() -> int:
     p.add_argument("--threads", type=int, default=default_threads(), help="threads (default: every core)")
     p.add_argument("--workloads", default=",".join(ALL_WORKLOADS),
                    help=f"comma-separated, of {', '.join(ALL_WORKLOADS)}")
+    p.add_argument("--law", choices=LAWS, default="thanh2018", help="guidance law flown")
+    p.add_argument("--moving", action="store_true", help="fields: obstacles moving at up to 1 m/s")
     args = p.parse_args()
 
     sizes = [n for n in (1, 100, 1000, 10000) if n <= args.max_n]
     workloads = [w.strip() for w in args.workloads.split(",") if w.strip()]
     packed, scalar = lockstep.packed_instructions()
     print(f"cores available: {default_threads()}, threads used: {args.threads}, repeats: {args.repeats}, "
-          f"lanes: {lockstep.LANES}")
+          f"lanes: {lockstep.LANES}, law: {args.law}{', moving obstacles' if args.moving else ''}")
     print(f"lane loop: {packed} packed double instructions (ymm/zmm), {scalar} scalar")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for on in (True, False):
@@ -170,7 +182,7 @@ def main() -> int:
     print("-" * len(head))
     for workload in workloads:
         for n in sizes:
-            runs = runs_for(workload, n)
+            runs = runs_for(workload, n, args.law, args.moving)
             threads = min(args.threads, n)
             repeats = args.repeats if n <= 1000 else max(1, args.repeats // 2)
             medians = {}

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -65,10 +66,12 @@ def _load_with_overrides(name: str, overrides: dict[str, Any], scenario_dir: Pat
     if not overrides:
         return load_scenario(name, scenario_dir)
     p = Path(name)
-    data = read_json_file(p if p.suffix == ".json" or p.exists() else find_scenario_file(name, scenario_dir))
+    by_path = p.suffix == ".json" or p.exists()
+    data = read_json_file(p if by_path else find_scenario_file(name, scenario_dir))
+    folder = p.parent if by_path else scenario_dir
     if not isinstance(data, dict):
         raise InvalidInput("", "a scenario must be a JSON object")
-    return scenario_from_dict(apply_overrides(data, overrides))
+    return scenario_from_dict(apply_overrides(data, overrides), folder)
 
 
 def _format_event(ev: Any) -> str:
@@ -136,8 +139,10 @@ def _summary(result: Any, scenario: Any, overrides: dict[str, Any] | None = None
         lines.append(text)
     from .oracle import solvability  # scipy is loaded only for this line
 
-    found = solvability(scenario)
-    if found.shortest is None:
+    found = None if any(o.moving for o in scenario.obstacles) else solvability(scenario)
+    if found is None:
+        lines.append(f"  path length   {d['path_length']:.2f} m")
+    elif found.shortest is None:
         lines.append(f"  path length   {d['path_length']:.2f} m (no path to the target: unsolvable)")
     else:
         lines.append(f"  path length   {d['path_length']:.2f} m (shortest {found.shortest:.2f} m, "
@@ -230,7 +235,9 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     if args.replay is not None and args.scenario is not None:
         raise InvalidInput("--replay", "give a scenario or --replay RUN_ID, not both")
     serve(args.scenario, host=args.host, port=args.port, viser_port=args.viser_port,
-          scenario_dir=scenario_dir(args), data_dir=args.data, scheduler=args.scheduler, replay=args.replay)
+          scenario_dir=scenario_dir(args), data_dir=args.data, scheduler=args.scheduler, replay=args.replay,
+          token=args.token or os.environ.get("QUADAVOID_TOKEN") or None,
+          allowed_hosts=args.allowed_host or (), max_queued_jobs=args.max_queued_jobs)
     return 0
 
 
@@ -288,6 +295,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--viser-port", type=_port, default=8080, help="3D viewer port")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="Dask scheduler for the API's batch jobs (default: in-process)")
+    s.add_argument("--token", default=None, metavar="SECRET",
+                   help="secret every request must present; needed to listen beyond loopback "
+                        "(default: $QUADAVOID_TOKEN)")
+    s.add_argument("--allowed-host", action="append", metavar="NAME",
+                   help="another host name the server answers to, besides loopback (repeatable)")
+    s.add_argument("--max-queued-jobs", type=int, default=8, metavar="N",
+                   help="batch jobs queued or running at once; more are refused (429) (default: 8)")
     s.add_argument("--replay", default=None, metavar="RUN_ID",
                    help="replay a stored run read-only (its timeline to scrub) instead of a scenario")
     add_folder_options(s)

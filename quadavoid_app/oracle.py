@@ -2,8 +2,13 @@
 
 Outside the kernel, on a grid of ``resolution`` over the flight plane:
 
+- the plane is the start's altitude, and each obstacle is the circle it cuts
+  there (:func:`plane_circles`: a sphere's section, a cylinder's or a mesh
+  column's boundary circle R = R_mc + R_ob where the plane meets it), as the
+  planar law sees it; the oracle is for obstacles at rest, and says nothing
+  about a field where any obstacle moves;
 - solvable: the start and T are connected through the plane outside the
-  boundary circles R = R_mc + R_ob widened by half a ``corridor`` (a path
+  boundary circles widened by half a ``corridor`` (a path
   that keeps a corridor of that width free), 8-connected cells
   (``scipy.ndimage.label``);
 - shortest: the length of that path, found by Dijkstra over 16 neighbours
@@ -19,6 +24,7 @@ Outside the kernel, on a grid of ``resolution`` over the flight plane:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,8 +33,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .core import Scenario
+from .core.layout import N_OB
+from .core.sections import pack_rows, section
 
-__all__ = ["Solvability", "solvability"]
+__all__ = ["Solvability", "plane_circles", "solvability", "solvability_of_circles"]
 
 _STEPS = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]
 
@@ -45,22 +53,61 @@ class Solvability:
     """Straight-line distance from start to T in [m]."""
 
 
+def plane_circles(sc: Scenario) -> tuple[tuple[float, float, float], ...]:
+    """The boundary circles (x, y, R) [m] the obstacles cut in the plane of the
+    start's altitude, with the vehicle's radius included; obstacles the plane
+    misses are left out.
+
+    Raises:
+        ValueError: an obstacle moves (the oracle is for obstacles at rest).
+    """
+    moving = [o.id for o in sc.obstacles if o.moving]
+    if moving:
+        raise ValueError(f"the solvability oracle needs obstacles at rest; {moving[0]} moves")
+    rows = [row for o in sc.obstacles for row in o.rows()]
+    if not rows:
+        return ()
+    packed = np.zeros((1, len(rows), N_OB))
+    pack_rows(rows, packed[0])
+    z = float(sc.start[2])
+    r_mc = float(sc.vehicle.radius)
+    circles = []
+    for j, (_, x, y, *_rest) in enumerate(rows):
+        radius, _, _ = section(packed, 0, j, 0.0, z, r_mc)
+        if radius > 0.0:
+            circles.append((float(x), float(y), float(radius)))
+    return tuple(circles)
+
+
 def solvability(sc: Scenario, *, corridor: float = 0.3, resolution: float = 0.1,
                 margin: float = 4.0) -> Solvability:
-    """Shortest planar path from ``sc.start`` to ``sc.target`` around the obstacles.
+    """Shortest planar path from ``sc.start`` to ``sc.target`` around the obstacles'
+    circles in the flight plane (:func:`plane_circles`); see the module's docstring.
 
     Args:
-        sc: The scenario (its obstacles' x, y and radius, the vehicle's radius).
+        sc: The scenario, its obstacles at rest.
         corridor: Width the path must keep free beyond the boundary circles in [m].
         resolution: Grid step in [m].
         margin: How far beyond the start, the target and the obstacles the grid
             reaches in [m].
+
+    Raises:
+        ValueError: an obstacle moves.
     """
-    sx, sy = sc.start[0], sc.start[1]
-    tx, ty = sc.target[0], sc.target[1]
+    return solvability_of_circles(sc.start[:2], sc.target[:2], plane_circles(sc),
+                                  corridor=corridor, resolution=resolution, margin=margin)
+
+
+def solvability_of_circles(start: Sequence[float], target: Sequence[float],
+                           circles: Sequence[tuple[float, float, float]], *,
+                           corridor: float = 0.3, resolution: float = 0.1,
+                           margin: float = 4.0) -> Solvability:
+    """As :func:`solvability`, from the start (x, y) and T (x, y) [m] and the
+    boundary circles (x, y, R) [m] themselves."""
+    sx, sy = float(start[0]), float(start[1])
+    tx, ty = float(target[0]), float(target[1])
     straight = math.hypot(tx - sx, ty - sy)
-    obs = np.array([(o.position[0], o.position[1], sc.vehicle.radius + o.radius)
-                    for o in sc.obstacles], dtype=float).reshape(-1, 3)
+    obs = np.array(circles, dtype=float).reshape(-1, 3)
     widen = 0.5 * corridor
     xs = [sx, tx, *(obs[:, 0] - obs[:, 2]), *(obs[:, 0] + obs[:, 2])]
     ys = [sy, ty, *(obs[:, 1] - obs[:, 2]), *(obs[:, 1] + obs[:, 2])]

@@ -15,8 +15,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -26,6 +27,7 @@ from .core import (
     ControllerParams,
     InnerLoopGains,
     Obstacle,
+    ObstaclePath,
     Scenario,
     SimParams,
     VehicleParams,
@@ -38,11 +40,14 @@ from .validation import invalid_input
 
 __all__ = [
     "ScenarioFile",
+    "dump_file_model",
     "scenario_from_dict",
     "scenario_to_dict",
     "load_scenario",
     "load_named_scenario",
     "save_scenario",
+    "remove_leftover_saves",
+    "write_atomically",
     "delete_scenario",
     "list_scenarios",
     "scenario_path",
@@ -83,10 +88,112 @@ class TargetModel(_Strict):
     position: Vec3 = Field(description="Target position T [m]; its z is the altitude held.")
 
 
+class PathModel(_Strict):
+    waypoints: list[Vec3] = Field(description="Polyline of at least two points [m]; the "
+                                  "obstacle starts at the first (or at its position, the "
+                                  "polyline shifted there).")
+    speed: Num = Field(description="Speed along the polyline [m/s], >= 0.")
+    loop: bool = Field(True, description="Round again from the last waypoint to the first; "
+                                         "false: stop at the last.")
+
+
 class ObstacleModel(_Strict):
     id: str = Field(description="Unique id.", examples=["O1"])
-    position: Vec3 = Field(description="Centre [m].")
-    radius: Num = Field(description="R_ob [m].")
+    shape: Literal["sphere", "cylinder", "mesh"] = Field(
+        "sphere", description="sphere (default), vertical cylinder, or mesh.")
+    position: Vec3 | None = Field(None, description="At t = 0; sphere: centre; cylinder: "
+                                  "centre of its base; mesh: where its origin sits [m]. With "
+                                  "a path it defaults to the first waypoint.")
+    radius: Num | None = Field(None, description="R_ob [m] (sphere, cylinder).")
+    base_z: Num | None = Field(None, description="Cylinder: altitude of its base [m] "
+                                                 "(position's z; either may be given).")
+    height: Num | None = Field(None, description="Cylinder: height [m].")
+    mesh: str | None = Field(None, description="Mesh: file relative to the scenarios folder, "
+                                               "STL, OBJ, PLY or GLB.", examples=["meshes/block.stl"])
+    yaw_deg: Num | None = Field(None, description="Mesh: rotation about +z [deg].")
+    scale: Num | None = Field(None, description="Mesh: uniform scale.")
+    velocity: Vec3 | None = Field(None, description="Constant velocity [m/s] (any shape; a "
+                                  "mesh moves whole).")
+    path: PathModel | None = Field(None, description="A polyline to follow at constant speed "
+                                   "(any shape; a mesh moves whole).")
+
+
+_SHAPE_FIELDS = {
+    "sphere": {"radius"},
+    "cylinder": {"radius", "base_z", "height"},
+    "mesh": {"mesh", "yaw_deg", "scale"},
+}
+_REQUIRED = {"sphere": ("radius",), "cylinder": ("radius", "height"), "mesh": ("mesh",)}
+
+
+def _vec(v: Any) -> tuple[float, float, float]:
+    return tuple(float(x) for x in v)  # type: ignore[return-value]
+
+
+def _motion(o: ObstacleModel, where: str) -> dict[str, Any]:
+    """The motion fields of one file obstacle as Obstacle keywords."""
+    path = None
+    if o.path is not None:
+        if len(o.path.waypoints) < 2:
+            raise InvalidInput(f"{where}.path.waypoints", "must hold at least 2 points")
+        path = ObstaclePath(tuple(_vec(w) for w in o.path.waypoints), float(o.path.speed),
+                            o.path.loop)
+    velocity = None if o.velocity is None else _vec(o.velocity)
+    return {"velocity": velocity, "path": path}
+
+
+def _obstacle(o: ObstacleModel, where: str, directory: Path | None) -> Obstacle:
+    """One file obstacle as a core value; a mesh is covered by :mod:`.shapes`."""
+    given = {k for k in ("radius", "base_z", "height", "mesh", "yaw_deg", "scale")
+             if getattr(o, k) is not None}
+    for k in sorted(given - _SHAPE_FIELDS[o.shape]):
+        raise InvalidInput(f"{where}.{k}", f"is not a field of a {o.shape}")
+    for k in _REQUIRED[o.shape]:
+        if getattr(o, k) is None:
+            raise InvalidInput(f"{where}.{k}", f"is required for a {o.shape}")
+    motion = _motion(o, where)
+    if o.position is not None:
+        x, y, z = _vec(o.position)
+    elif motion["path"] is not None:
+        x, y, z = motion["path"].waypoints[0]
+    else:
+        raise InvalidInput(f"{where}.position", "is required (or a path)")
+    if o.shape == "mesh":
+        from .shapes import mesh_covering  # trimesh and shapely only when a mesh is used
+
+        assert o.mesh is not None
+        cover = mesh_covering(o.mesh, scenario_folders(directory), f"{where}.mesh")
+        scale = 1.0 if o.scale is None else o.scale
+        return Obstacle(o.id, (x, y, z), scale * max(c.radius for c in cover.columns), shape="mesh",
+                        mesh=o.mesh, yaw=math.radians(o.yaw_deg or 0.0), scale=scale,
+                        columns=cover.columns, **motion)
+    assert o.radius is not None
+    if o.shape == "cylinder":
+        if o.base_z is not None and o.base_z != z:
+            raise InvalidInput(f"{where}.base_z", "must equal position's z (the base), or be left out")
+        assert o.height is not None
+        return Obstacle(o.id, (x, y, z), o.radius, shape="cylinder", height=o.height, **motion)
+    return Obstacle(o.id, (x, y, z), o.radius, **motion)
+
+
+def obstacle_to_dict(o: Obstacle) -> dict[str, Any]:
+    """The file form of one obstacle (only the fields its shape and motion have)."""
+    out: dict[str, Any] = {"id": o.id}
+    if o.shape != "sphere":
+        out["shape"] = o.shape
+    out["position"] = list(o.position)
+    if o.shape == "mesh":
+        out.update(mesh=o.mesh, yaw_deg=_deg(o.yaw), scale=o.scale)
+    else:
+        out["radius"] = o.radius
+    if o.shape == "cylinder":
+        out.update(base_z=o.base_z, height=o.height)
+    if o.velocity is not None:
+        out["velocity"] = list(o.velocity)
+    if o.path is not None:
+        out["path"] = {"waypoints": [list(w) for w in o.path.waypoints],
+                       "speed": o.path.speed, "loop": o.path.loop}
+    return out
 
 
 class ControllerModel(_Strict):
@@ -109,6 +216,10 @@ class ControllerModel(_Strict):
     arrive_speed: Num = _C.arrive_speed
     stuck_window: Num = _C.stuck_window
     stuck_progress: Num = _C.stuck_progress
+    law: str = _C.law
+    apf_repulsion: Num = _C.apf_repulsion
+    vo_horizon: Num = _C.vo_horizon
+    vo_margin: Num = _C.vo_margin
     stuck_radius: Num = _C.stuck_radius
     escape: Literal["follow", "none"] = "follow"
     follow_clearance: Num = _C.follow_clearance
@@ -187,6 +298,14 @@ def parse_file_model(data: Any) -> ScenarioFile:
         raise invalid_input(exc) from None
 
 
+def dump_file_model(m: ScenarioFile) -> dict[str, Any]:
+    """The JSON form of a parsed file, every default filled in, and each obstacle with
+    its own shape's fields only (a sphere: id, shape, position, radius)."""
+    out = m.model_dump(mode="json")
+    out["obstacles"] = [{k: v for k, v in ob.items() if v is not None} for ob in out["obstacles"]]
+    return out
+
+
 def _section_to_params(section: BaseModel, cls: type) -> Any:
     """A file section as its params dataclass: ``x_deg`` fields become ``x`` in radians."""
     values: dict[str, Any] = {}
@@ -210,8 +329,9 @@ def _params_to_section(params: Any, model: type[BaseModel]) -> dict[str, Any]:
     return out
 
 
-def model_to_scenario(m: ScenarioFile) -> Scenario:
-    """Convert a parsed file model to a validated Scenario (degrees -> radians)."""
+def model_to_scenario(m: ScenarioFile, directory: Path | None = None) -> Scenario:
+    """Convert a parsed file model to a validated Scenario (degrees -> radians);
+    mesh files resolve inside ``directory`` (default: the scenarios folder)."""
     controller = _section_to_params(m.controller, ControllerParams)
     vehicle = _section_to_params(m.vehicle, VehicleParams)
     inner = _section_to_params(m.inner, InnerLoopGains)
@@ -224,16 +344,16 @@ def model_to_scenario(m: ScenarioFile) -> Scenario:
         start_speed=m.start.speed,
         start_heading=None if heading is None else math.radians(heading),
         target=tuple(float(x) for x in m.target.position),  # type: ignore[arg-type]
-        obstacles=tuple(Obstacle(o.id, tuple(float(x) for x in o.position), o.radius)  # type: ignore[arg-type]
-                        for o in m.obstacles),
+        obstacles=tuple(_obstacle(o, f"obstacles[{k}]", directory) for k, o in enumerate(m.obstacles)),
         controller=controller, vehicle=vehicle, inner=inner, sim=sim,
     )
     return validate(sc)
 
 
-def scenario_from_dict(data: Any) -> Scenario:
-    """A validated Scenario from a file's JSON object, or InvalidInput naming the field."""
-    return model_to_scenario(parse_file_model(data))
+def scenario_from_dict(data: Any, directory: Path | None = None) -> Scenario:
+    """A validated Scenario from a file's JSON object, or InvalidInput naming the field;
+    mesh files resolve inside ``directory`` (default: the scenarios folder)."""
+    return model_to_scenario(parse_file_model(data), directory)
 
 
 def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
@@ -246,8 +366,7 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
         "title": sc.title,
         "start": start,
         "target": {"position": list(sc.target)},
-        "obstacles": [{"id": o.id, "position": list(o.position), "radius": o.radius}
-                      for o in sc.obstacles],
+        "obstacles": [obstacle_to_dict(o) for o in sc.obstacles],
         "controller": _params_to_section(sc.controller, ControllerModel),
         "vehicle": _params_to_section(sc.vehicle, VehicleModel),
         "inner": _params_to_section(sc.inner, InnerModel),
@@ -378,14 +497,14 @@ def load_scenario(name_or_path: str, directory: Path | None = None) -> Scenario:
     if p.suffix == ".json" or os.sep in name_or_path or p.exists():
         if not p.is_file():
             raise NotFound("scenario file", name_or_path)
-        return scenario_from_dict(read_json_file(p))
+        return scenario_from_dict(read_json_file(p), p.parent)
     return load_named_scenario(name_or_path, directory)
 
 
 def load_named_scenario(name: str, directory: Path | None = None) -> Scenario:
     """A scenario by plain name in ``directory`` only (never a path): for names from
     requests and GUIs."""
-    return scenario_from_dict(read_json_file(find_scenario_file(name, directory)))
+    return scenario_from_dict(read_json_file(find_scenario_file(name, directory)), directory)
 
 
 def iter_scenario_files(directory: Path) -> Iterator[Path]:
@@ -395,7 +514,7 @@ def iter_scenario_files(directory: Path) -> Iterator[Path]:
 
 def _summary(path: Path, source: str) -> dict[str, Any]:
     try:
-        sc = scenario_from_dict(read_json_file(path))
+        sc = scenario_from_dict(read_json_file(path), path.parent)
         if sc.name != path.stem:
             raise InvalidInput("name", f"is {sc.name!r} but the file is {path.name}")
         return {"name": sc.name, "title": sc.title, "obstacles": len(sc.obstacles), "source": source}
@@ -428,13 +547,28 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
     path = scenario_path(sc.name, directory)
     text = json.dumps(scenario_to_dict(sc, full=False), indent=2) + "\n"
     directory.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{sc.name}.", suffix=".tmp", dir=directory)
+    write_atomically(path, text.encode("utf-8"))
+    return path
+
+
+def write_atomically(path: Path, content: bytes, *, suffix: str = ".tmp",
+                     check: Callable[[Path], object] | None = None) -> None:
+    """Write ``content`` to ``path`` so that a reader sees the old file or the new one, whole.
+
+    The bytes go to a temporary file beside ``path`` (``.<name>.<random><suffix>``),
+    flushed to disk, then ``check(temporary path)`` when given (it raises to refuse
+    the content), then the file is renamed over ``path``. Whatever fails, the
+    temporary file is removed and the old file stays as it was.
+    """
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(content)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; a scenario file is for everyone to read
+        if check is not None:
+            check(Path(tmp))
+        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; the files are for everyone to read
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -442,7 +576,27 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
         except FileNotFoundError:
             pass
         raise
-    return path
+
+
+_SAVE_TEMP = re.compile(r"\.[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\.[A-Za-z0-9_]{6,16}\.tmp\Z")
+"""Names of the temporary files :func:`save_scenario` writes before renaming them."""
+
+
+def remove_leftover_saves(directory: Path) -> list[Path]:
+    """Remove the temporary files of saves that were interrupted (a killed server); returns them."""
+    removed: list[Path] = []
+    try:
+        candidates = list(directory.iterdir())
+    except OSError:
+        return removed
+    for path in candidates:
+        if _SAVE_TEMP.match(path.name) and path.is_file() and not path.is_symlink():
+            try:
+                path.unlink()
+                removed.append(path)
+            except OSError:
+                pass
+    return removed
 
 
 def delete_scenario(name: str, directory: Path | None = None) -> None:

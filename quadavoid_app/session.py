@@ -43,7 +43,7 @@ import numpy as np
 
 from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
-from .core.simulate import Event, Outcome
+from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
 
@@ -87,7 +87,12 @@ class ObstacleView:
     group: int
     """Index of its merged-cone group, -1 when not detected."""
     colliding: bool
-    """The vehicle is inside its boundary sphere."""
+    """The vehicle is inside its boundary (measured in 3D)."""
+    shape: str = "sphere"
+    """sphere, cylinder or mesh."""
+    sections: tuple[tuple[float, float, float], ...] = ()
+    """The circles (x, y, radius) [m] the guidance sees of it at the vehicle's
+    altitude: its section by that plane; none when the plane misses it."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -95,7 +100,8 @@ class ObstacleView:
             "boundary_radius": self.boundary_radius, "distance": _num(self.distance),
             "bearing_deg": _deg(self.bearing), "alpha_deg": _deg(self.alpha),
             "beta_deg": _deg(self.beta), "state": self.state, "group": self.group,
-            "colliding": self.colliding,
+            "colliding": self.colliding, "shape": self.shape,
+            "sections": [list(c) for c in self.sections],
         }
 
 
@@ -219,6 +225,14 @@ _OUTCOME_NAMES = {L.OUT_ARRIVED: Outcome.ARRIVED.value, L.OUT_COLLIDED: Outcome.
                   L.OUT_STUCK: Outcome.STUCK.value, L.OUT_TIMEOUT: Outcome.TIMEOUT.value}
 
 
+def _position_at(ob: Obstacle, t: float) -> Vec3:
+    """Where obstacle ``ob`` is at time t [s] (its position for one at rest)."""
+    if not ob.moving:
+        return ob.position
+    d = obstacle_displacement(ob, t)
+    return (ob.position[0] + d[0], ob.position[1] + d[1], ob.position[2] + d[2])
+
+
 def _num(x: float) -> float | None:
     return None if not math.isfinite(x) else x
 
@@ -277,7 +291,8 @@ class LiveSession:
         self._fleet = Fleet(
             [scenario], halt=False, log=True,
             log_capacity=max(4, 2 * scenario.sim.control_every // scenario.sim.log_every + 2),
-            event_capacity=64, max_obstacles=self._max_obstacles,
+            event_capacity=64,
+            max_obstacles=self._max_obstacles + n_rows(scenario) - len(scenario.obstacles),
         )
         self._fleet.observe()
         self._observed = False
@@ -329,22 +344,38 @@ class LiveSession:
                      oi: np.ndarray, tgt: np.ndarray, t: float, events: tuple[Event, ...],
                      observed: bool) -> SessionState:
         ids = [o.id for o in sc.obstacles]
-        obstacles = []
-        for j, ob in enumerate(sc.obstacles):
+        obstacles: list[ObstacleView] = []
+        owner: list[int] = []  # kernel row -> obstacle (a mesh has one row per covering column)
+        row_xy: list[tuple[float, float]] = []
+        for k, ob in enumerate(sc.obstacles):
+            ob_rows = ob.rows()
+            owner += [k] * len(ob_rows)
+            # a moving obstacle's section circles are where it is at t, every row alike
+            dx, dy, _ = obstacle_displacement(ob, t) if ob.moving else (0.0, 0.0, 0.0)
+            row_xy += [(r[1] + dx, r[2] + dy) for r in ob_rows]
+        for k, ob in enumerate(sc.obstacles):
+            rows = [r for r, o in enumerate(owner) if o == k]
+            # a mesh shows its nearest column's geometry, and all its section circles
+            j = min(rows, key=lambda r: of_[r, L.OF_D3] - of_[r, L.OF_RB])
             of = of_[j]
             obstacles.append(ObstacleView(
-                id=ob.id, position=ob.position, radius=ob.radius,
+                id=ob.id, position=_position_at(ob, t), radius=ob.radius,
                 boundary_radius=sc.vehicle.radius + ob.radius,
                 distance=float(of[L.OF_DT]), bearing=float(of[L.OF_PSI_MO]),
                 alpha=float(of[L.OF_ALPHA]), beta=float(of[L.OF_BETA]),
                 state=L.OBSTACLE_STATE_NAMES[int(oi[j, L.OI_STATE])],
                 group=int(oi[j, L.OI_GROUP]),
-                colliding=bool(of[L.OF_DT] < sc.vehicle.radius + ob.radius),
+                colliding=bool(of[L.OF_D3] < of[L.OF_RB]),
+                shape=ob.shape,
+                sections=tuple((float(row_xy[r][0]), float(row_xy[r][1]), float(of_[r, L.OF_R]))
+                               for r in rows if of_[r, L.OF_R] > 0.0),
             ))
         track = int(ci[L.CI_TRACK])
         mode = int(ci[L.CI_MODE])
+        track = owner[track] if 0 <= track < len(owner) else -1
         tracked = ids[track] if 0 <= track < len(ids) and mode in (L.MODE_AVOID, L.MODE_COAST) else None
-        focus = int(ci[L.CI_FOCUS])
+        focus_row = int(ci[L.CI_FOCUS])
+        focus = owner[focus_row] if 0 <= focus_row < len(owner) else -1
         outcome = _OUTCOME_NAMES.get(int(ci[L.CI_OUTCOME]))
         roll, pitch, yaw = float(x[L.X_PHI]), float(x[L.X_THETA]), float(x[L.X_PSI])
         alpha, beta, e = float(cf[L.CF_ALPHA]), float(cf[L.CF_BETA]), float(cf[L.CF_E])
@@ -352,7 +383,7 @@ class LiveSession:
         if observed and 0 <= focus < len(ids):
             # An edit while paused: the geometry of the focus is fresh (observed where the
             # vehicle stands), the guidance's own numbers are from before the edit.
-            of = of_[focus]
+            of = of_[focus_row]
             distance, alpha = float(of[L.OF_DT]), float(of[L.OF_ALPHA])
             alone = sum(1 for o in obstacles if o.group == obstacles[focus].group) <= 1
             if alone and math.isfinite(beta):
@@ -658,6 +689,9 @@ class LiveSession:
         with self._lock:
             if len(new.obstacles) > self._max_obstacles:
                 raise InvalidInput("obstacles", f"the live session holds at most {self._max_obstacles}")
+            if n_rows(new) > self._fleet.OBS.shape[1]:
+                raise InvalidInput("obstacles", "the meshes' coverings do not fit the live session: "
+                                   "load the scenario afresh")
             self._cursor = None  # an edit is made to the present
             old_ids = [o.id for o in self._scenario.obstacles]
             self._fleet.set_obstacles(0, new)
@@ -709,8 +743,14 @@ class LiveSession:
                 old = sc.obstacle(obstacle_id)
             except KeyError:
                 raise NotFound("obstacle", obstacle_id) from None
-            new = Obstacle(old.id, tuple(float(c) for c in position) if position is not None
-                           else old.position, float(radius) if radius is not None else old.radius)  # type: ignore[arg-type]
+            pos = old.position
+            if position is not None:
+                # a moving obstacle is dropped where it is now and moves on from there:
+                # its position at t = 0 is the drop less the way it has come since
+                d = obstacle_displacement(old, self._fleet.time(0)) if old.moving else (0.0, 0.0, 0.0)
+                pos = tuple(float(c) - dc for c, dc in zip(position, d, strict=True))  # type: ignore[assignment]
+            new = replace(old, position=pos,
+                          radius=float(radius) if radius is not None else old.radius)
             return self._edit(sc.with_obstacle(new), group)
 
     def add_obstacle(self, position: Vec3, radius: float, obstacle_id: str | None = None) -> Obstacle:

@@ -46,3 +46,43 @@ def test_u_shape_is_solvable_around_its_outside():
     found = solvability(scenario(start, target, obstacles))
     assert found.solvable
     assert found.shortest > found.straight + 3.0
+
+
+def test_the_plane_cuts_spheres_cylinders_and_leaves_out_what_it_misses():
+    from quadavoid_app.oracle import plane_circles
+    from quadavoid_app.scenario_io import scenario_from_dict
+
+    sc = scenario_from_dict({
+        "name": "t",
+        "start": {"position": [0.0, 0.0, 10.0]},
+        "target": {"position": [20.0, 0.0, 10.0]},
+        "obstacles": [
+            {"id": "low", "position": [10.0, 0.0, 9.0], "radius": 2.0},  # centre 1 m below
+            {"id": "high", "position": [10.0, 5.0, 20.0], "radius": 2.0},  # plane misses it
+            {"id": "post", "shape": "cylinder", "position": [5.0, -4.0, 0.0], "radius": 1.0,
+             "height": 30.0},
+        ],
+    })
+    circles = sorted(plane_circles(sc))
+    RB = 2.0 + sc.vehicle.radius
+    assert len(circles) == 2
+    (px, py, pr), (sx, sy, sr) = circles
+    assert (px, py) == (5.0, -4.0) and math.isclose(pr, 1.0 + sc.vehicle.radius)
+    assert (sx, sy) == (10.0, 0.0) and math.isclose(sr, math.sqrt(RB * RB - 1.0))
+    assert solvability(sc).shortest > 20.0
+
+
+def test_a_moving_obstacle_is_refused_by_name():
+    import pytest
+
+    from quadavoid_app.scenario_io import scenario_from_dict
+
+    sc = scenario_from_dict({
+        "name": "t",
+        "start": {"position": [0.0, 0.0, 10.0]},
+        "target": {"position": [20.0, 0.0, 10.0]},
+        "obstacles": [{"id": "drifter", "position": [10.0, 0.0, 10.0], "radius": 1.0,
+                       "velocity": [0.0, 0.5, 0.0]}],
+    })
+    with pytest.raises(ValueError, match="drifter"):
+        solvability(sc)

@@ -34,10 +34,10 @@ from concurrent.futures import wait as wait_futures
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from ..core import Fleet, Obstacle, Scenario, VehicleParams, gain_bounds
+from ..core import Fleet, gain_bounds
 from ..core.lockstep import LANES
 from ..errors import InvalidInput
-from ..oracle import solvability
+from ..oracle import plane_circles, solvability_of_circles
 from .spec import BatchPlan, RunSpec
 
 if TYPE_CHECKING:
@@ -108,23 +108,21 @@ def _row(run: RunSpec, metrics: dict[str, Any] | None, error: str | None) -> dic
 
 
 @functools.lru_cache(maxsize=4096)
-def _oracle(key: tuple[Any, ...]) -> tuple[bool, float | None]:
-    start, target, radius, obstacles = key
-    obs = tuple(Obstacle(f"O{k}", (x, y, 0.0), r) for k, (x, y, r) in enumerate(obstacles))
-    sc = Scenario(name="oracle", start=start, target=target, obstacles=obs,
-                  vehicle=VehicleParams(radius=radius))
-    found = solvability(sc)
+def _oracle(start: tuple[float, float], target: tuple[float, float],
+            circles: tuple[tuple[float, float, float], ...]) -> tuple[bool, float | None]:
+    found = solvability_of_circles(start, target, circles)
     return found.solvable, found.shortest
 
 
 def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
     """Rows gain solvable, shortest_path [m] and path_ratio (flown / shortest); the
-    oracle runs once per distinct field."""
+    oracle runs once per distinct field, and only where every obstacle is at rest
+    (else the three stay None)."""
     for run, row in zip(runs, rows, strict=True):
         sc = run.scenario
-        key = (sc.start, sc.target, sc.vehicle.radius,
-               tuple((o.position[0], o.position[1], o.radius) for o in sc.obstacles))
-        solvable, shortest = _oracle(key)
+        if any(o.moving for o in sc.obstacles):
+            continue
+        solvable, shortest = _oracle(sc.start[:2], sc.target[:2], plane_circles(sc))
         row["solvable"] = solvable
         row["shortest_path"] = shortest
         flown = row.get("path_length")

@@ -22,7 +22,12 @@ of seeded random obstacle fields::
 - ``grid``: dotted path -> list of values; the runs are the Cartesian
   product, the first key varying slowest.
 - ``random``: a generator of obstacle fields (:mod:`.fields`). Each field
-  replaces the base's obstacles; the base keeps its start and target.
+  replaces the base's obstacles; the base keeps its start and target. The
+  grid may sweep the generator's ``random.speed`` (``[[0, 0], [0, 1]]``: each
+  field at rest, then the same field moving), ``random.shape`` (``["sphere",
+  "cylinder"]``: the same layout as spheres, then as a forest) and
+  ``random.height`` (``[[5, 5], [20, 20]]``), so that laws and shapes meet the
+  very same fields.
 
 Runs are numbered base by base, then field by field, then grid point by grid
 point. Every run's scenario is validated before anything flies: a grid point
@@ -38,7 +43,7 @@ import math
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -122,6 +127,16 @@ class RandomFieldsModel(_Strict):
     region: tuple[tuple[float, float], tuple[float, float]] | None = Field(
         None, description="[[x_min, y_min], [x_max, y_max]] of the obstacle centres [m]; "
                           "default: the box spanned by start and target.")
+    shape: Literal["sphere", "cylinder", "mixed"] = Field(
+        "sphere", description="sphere, cylinder (a forest standing on z = 0) or mixed.")
+    height: tuple[float, float] = Field(
+        (20.0, 20.0), description="[least, largest] cylinder height [m].")
+    dz: tuple[float, float] = Field(
+        (0.0, 0.0), description="[least, largest] height of a sphere's centre above the "
+                                "flight plane [m].")
+    speed: tuple[float, float] | None = Field(
+        None, description="[least, largest] obstacle speed [m/s]: each obstacle moves at a "
+                          "constant horizontal velocity in a uniform direction; default: at rest.")
 
 
 class BatchFile(_Strict):
@@ -212,6 +227,51 @@ def load_batch_file(path: str | os.PathLike[str]) -> BatchFile:
     return parse_batch(read_json_file(p))
 
 
+RANDOM_SPEED = "random.speed"
+RANDOM_SHAPE = "random.shape"
+RANDOM_HEIGHT = "random.height"
+GENERATOR_KEYS = (RANDOM_SPEED, RANDOM_SHAPE, RANDOM_HEIGHT)
+"""The grid keys that sweep the field generator rather than the scenario."""
+FIELD_SHAPES = ("sphere", "cylinder", "mixed")
+
+
+def _speed_range(value: Any, where: str) -> tuple[float, float] | None:
+    """[least, largest] obstacle speed [m/s] checked; None for [0, 0] (at rest)."""
+    ok = (isinstance(value, (list, tuple)) and len(value) == 2
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value))
+    if ok:
+        lo, hi = float(value[0]), float(value[1])
+        ok = math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo <= hi <= LIMITS.max_obstacle_speed
+    if not ok:
+        raise InvalidInput(where, "must be [least, largest] obstacle speed with 0 <= least <= "
+                           f"largest <= {LIMITS.max_obstacle_speed:g} m/s")
+    return None if hi == 0.0 else (lo, hi)
+
+
+def _height_range(value: Any, where: str) -> tuple[float, float]:
+    """[least, largest] cylinder height [m] checked."""
+    ok = (isinstance(value, (list, tuple)) and len(value) == 2
+          and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value))
+    if ok:
+        lo, hi = float(value[0]), float(value[1])
+        ok = math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi <= LIMITS.max_coordinate
+    if not ok:
+        raise InvalidInput(where, "must be [least, largest] height with 0 < least <= largest "
+                           f"<= {LIMITS.max_coordinate:g} m")
+    return lo, hi
+
+
+def _generator_change(key: str, value: Any, where: str) -> dict[str, Any]:
+    """The FieldSpec fields a grid value of a generator key sets, checked."""
+    if key == RANDOM_SPEED:
+        return {"speed": _speed_range(value, where)}
+    if key == RANDOM_HEIGHT:
+        return {"height": _height_range(value, where)}
+    if not (isinstance(value, str) and value in FIELD_SHAPES):
+        raise InvalidInput(where, f"must be one of {', '.join(FIELD_SHAPES)}")
+    return {"shape": value}
+
+
 def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
     if m.fields > limits.max_fields:
         raise InvalidInput("random.fields", f"at most {limits.max_fields} fields")
@@ -228,8 +288,15 @@ def _field_spec(m: RandomFieldsModel, limits: BatchLimits) -> FieldSpec:
             raise InvalidInput("random.region", f"must be finite, within +/-{LIMITS.max_coordinate:g}")
         if not (x0 < x1 and y0 < y1):
             raise InvalidInput("random.region", "must be [[x_min, y_min], [x_max, y_max]] with min < max")
+    h_lo, h_hi = _height_range(m.height, "random.height")
+    dz_lo, dz_hi = m.dz
+    if not (math.isfinite(dz_lo) and math.isfinite(dz_hi) and dz_lo <= dz_hi
+            and max(abs(dz_lo), abs(dz_hi)) <= LIMITS.max_coordinate):
+        raise InvalidInput("random.dz", "must be [least, largest] with least <= largest, finite")
+    speed = None if m.speed is None else _speed_range(m.speed, "random.speed")
     return FieldSpec(fields=m.fields, obstacles=(lo, hi), radius=(r_lo, r_hi), spacing=m.spacing,
-                     clearance=m.clearance, region=m.region, seed=m.seed)
+                     clearance=m.clearance, region=m.region, seed=m.seed, shape=m.shape,
+                     height=(h_lo, h_hi), dz=(dz_lo, dz_hi), speed=speed)
 
 
 def _resolve_base(entry: str | dict[str, Any], where: str, scenario_dir: Path,
@@ -267,6 +334,8 @@ class _Prepared:
     grid: dict[str, list[Any]]
     fspec: FieldSpec | None
     n_runs: int
+    folder: Path | None = None
+    """Where mesh files resolve (the scenarios folder)."""
 
     @property
     def n_fields(self) -> int:
@@ -280,20 +349,25 @@ class _Prepared:
         keys = list(self.grid)
         return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*self.grid.values())]
 
-    def field_data(self, base: _Base, f: int) -> dict[str, Any]:
+    def field_data(self, base: _Base, f: int, point: dict[str, Any] | None = None) -> dict[str, Any]:
         if self.fspec is None:
             return base.data
+        fspec = self.fspec
+        for key in GENERATOR_KEYS:
+            if point and key in point:
+                fspec = replace(fspec, **_generator_change(key, point[key], f"grid.{key}"))
         try:
-            obstacles = field_obstacles(self.fspec, f, base.data)
+            obstacles = field_obstacles(fspec, f, base.data)
         except InvalidInput as exc:
             raise InvalidInput(exc.field, f"{base.name}: {exc.message}") from None
         return {**base.data, "obstacles": obstacles}
 
     def scenario(self, base: _Base, f: int, data: dict[str, Any], point: dict[str, Any]) -> Scenario:
+        point = {k: v for k, v in point.items() if k not in GENERATOR_KEYS}
         if not point and self.fspec is None:
             return base.scenario
         try:
-            return scenario_from_dict(apply_overrides(data, point) if point else data)
+            return scenario_from_dict(apply_overrides(data, point) if point else data, self.folder)
         except InvalidInput as exc:
             where = "grid" if point else "random"
             what = f"{_describe(point)} on {base.name}" if point else f"field {f} of {base.name}"
@@ -329,6 +403,11 @@ def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
             raise InvalidInput(f"grid.{key}", "must list at least one value")
         if len(values) > limits.max_grid_values:
             raise InvalidInput(f"grid.{key}", f"at most {limits.max_grid_values} values")
+        if path in GENERATOR_KEYS:
+            if batch.random is None:
+                raise InvalidInput(f"grid.{key}", "sweeps the random fields: give random too")
+            for v in values:
+                _generator_change(path, v, f"grid.{key}")
         grid[path] = list(values)
     if len(grid) > limits.max_grid_axes:
         raise InvalidInput("grid", f"at most {limits.max_grid_axes} swept parameters")
@@ -346,13 +425,13 @@ def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
         where = f"base[{b}]" if isinstance(batch.base, list) else "base"
         data = _resolve_base(entry, where, folder, allow_paths)
         try:
-            sc = scenario_from_dict(data)
+            sc = scenario_from_dict(data, folder)
         except InvalidInput as exc:
             raise InvalidInput(f"{where}.{exc.field}" if exc.field else where, exc.message) from None
         if batch.overrides:
             try:
                 data = apply_overrides(data, {full_path(k): v for k, v in batch.overrides.items()})
-                sc = scenario_from_dict(data)
+                sc = scenario_from_dict(data, folder)
             except InvalidInput as exc:
                 raise InvalidInput("overrides", f"on {sc.name}: {exc}") from None
         if fspec is not None:
@@ -363,7 +442,7 @@ def _prepare(batch: BatchFile, scenario_dir: Path | None, allow_paths: bool,
                                    f"controller.radius_min/radius_max of {sc.name}")
         bases.append(_Base(sc.name, data, sc))
 
-    prepared = _Prepared(batch, tuple(bases), grid, fspec, n_runs)
+    prepared = _Prepared(batch, tuple(bases), grid, fspec, n_runs, folder)
     # duration and dt are the only fields that change a run's length: the total is exact
     sim_keys = [k for k in grid if k in ("sim.duration", "sim.dt")]
     sim_grid = [dict(zip(sim_keys, combo, strict=True))
@@ -399,6 +478,8 @@ def expand(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: b
         for f in range(prep.n_fields):
             data = prep.field_data(base, f)
             for point in points:
+                if any(key in point for key in GENERATOR_KEYS):
+                    data = prep.field_data(base, f, point)
                 runs.append(RunSpec(
                     index=len(runs), scenario=prep.scenario(base, f, data, point), base=base.name,
                     params=dict(point),
@@ -442,9 +523,8 @@ def check(batch: BatchFile, *, scenario_dir: Path | None = None, allow_paths: bo
     probes = [dict(first)] + [{**first, k: v} for k, values in prep.grid.items() for v in values[1:]]
     for base in prep.bases:
         for f in range(min(prep.n_fields, PROBE_FIELDS)):
-            data = prep.field_data(base, f)
             for point in probes:
-                prep.scenario(base, f, data, point)
+                prep.scenario(base, f, prep.field_data(base, f, point), point)
     return BatchCheck(name=batch.name, total=prep.n_runs, grid_keys=tuple(prep.grid),
                       description=prep.description)
 

@@ -9,11 +9,12 @@ but handy under a debugger.
 from __future__ import annotations
 
 import hashlib
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["jit", "jit_inline", "COMPILED"]
+__all__ = ["jit", "COMPILED"]
 
 _numba: Any
 try:  # numba is a declared dependency; the fallback keeps the source importable without it
@@ -24,52 +25,62 @@ except ImportError:  # pragma: no cover
 COMPILED = _numba is not None
 
 _CORE = Path(__file__).resolve().parent
-# numba keys a cached function on its own file only, not on the files of the
-# functions it calls; the kernel spans several files, so every cache entry sits
-# in a directory named after the whole core's source, and an edit anywhere in
-# the core compiles afresh instead of loading a stale kernel.
-_SOURCE_HASH = hashlib.sha1(
-    b"".join(p.read_bytes() for p in sorted(_CORE.rglob("*.py")))).hexdigest()[:16]
-_CACHE_DIR = _CORE / "__pycache__" / f"kernel-{_SOURCE_HASH}"
 
 
-def _compile(fn: Callable[..., Any], **options: Any) -> Callable[..., Any]:
-    config = _numba.config
-    saved = config.CACHE_DIR
-    config.CACHE_DIR = str(_CACHE_DIR)  # read once, when the cache is attached
-    try:
-        return _numba.njit(cache=True, nogil=True, error_model="numpy", **options)(fn)
-    finally:
-        config.CACHE_DIR = saved
+def _cache_dir() -> Path:
+    """Where the compiled kernel is cached: a folder named after the whole core's source.
+
+    numba keys a cached function on its own file only, not on the files of the
+    functions it inlines; the kernel spans several files, so an edit in one of them
+    could otherwise load a stale compiled kernel. The folder sits in the package's
+    ``__pycache__`` when that is writable, else in the user's cache folder
+    (``$NUMBA_CACHE_DIR`` or ``$XDG_CACHE_HOME/quadavoid``, ``~/.cache/quadavoid``).
+    """
+    digest = hashlib.sha1(b"".join(p.read_bytes() for p in sorted(_CORE.rglob("*.py"))))
+    name = f"kernel-{digest.hexdigest()[:16]}"
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"]) / name
+    local = _CORE / "__pycache__"
+    if os.access(local if local.exists() else _CORE, os.W_OK):
+        return local / name
+    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return user / "quadavoid" / name
 
 
-def jit(fn: Callable[..., Any]) -> Callable[..., Any]:
+_CACHE_DIR = _cache_dir() if COMPILED else None
+
+
+def jit(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
     """Compile ``fn`` in nopython mode with an on-disk cache, if numba is there.
 
     ``error_model="numpy"``: a division by zero gives inf or nan as in numpy
     instead of raising, which drops a branch from every division (about 15 %
     of the kernel's time); the kernel guards its divisions itself. ``nogil``
     lets the live session, API requests and batches run side by side.
+
+    ``forceinline``: a compiled function called from another is inlined into
+    it by LLVM. A call that passes arrays otherwise costs numba an atomic
+    reference count per array on the way in and out (the staged guidance
+    passes a dozen arrays from stage to stage), and a loop over vehicles that
+    calls the physics step would not vectorise. Functions called from Python
+    are unaffected.
+
+    ``contract=True`` (``@jit(contract=True)``) lets LLVM fuse a multiply and
+    an add into one FMA instruction (one rounding instead of two), and nothing
+    else: no reassociation, no assumption about NaN or infinity. The scalar
+    and the packed code fuse the same pairs, so a vehicle gets the same
+    numbers alone or in a block.
     """
-    if _numba is None:  # pragma: no cover
-        return fn
-    return _compile(fn)
-
-
-def jit_inline(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
-    """As :func:`jit`, and always inlined into its callers by LLVM (numba's
-    ``forceinline``): for the small functions of the physics step, so that a loop
-    over vehicles that calls them is one straight body LLVM can vectorise.
-
-    ``contract=True`` lets LLVM fuse a multiply and an add into one FMA
-    instruction (one rounding instead of two), and nothing else: no
-    reassociation, no assumption about NaN or infinity. The scalar and the
-    packed code fuse the same pairs, so a vehicle gets the same numbers alone
-    or in a block.
-    """
-    def wrap(f: Callable[..., Any]) -> Callable[..., Any]:
+    def compile_(f: Callable[..., Any]) -> Callable[..., Any]:
         if _numba is None:  # pragma: no cover
             return f
-        return _compile(f, forceinline=True, fastmath={"contract"} if contract else False)
+        config = _numba.config
+        saved = config.CACHE_DIR
+        config.CACHE_DIR = str(_CACHE_DIR)  # read once, when the function's cache is made
+        try:
+            return _numba.njit(cache=True, nogil=True, error_model="numpy", forceinline=True,
+                               fastmath={"contract"} if contract else False)(f)
+        finally:
+            config.CACHE_DIR = saved
 
-    return wrap if fn is None else wrap(fn)
+    return compile_ if fn is None else compile_(fn)

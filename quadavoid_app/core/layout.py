@@ -24,10 +24,12 @@ N_X = 12
     # derived once per vehicle so the integrator never divides (see Fleet.set_params)
     P_INV_M, P_A_PHI, P_G_PHI, P_U_PHI, P_A_TH, P_G_TH, P_U_TH, P_A_PSI, P_U_PSI, P_TAN_TILT,
     P_BARRIER,
+    # the guidance law (LAW_* of guidance.laws) and the other laws' parameters
+    P_LAW, P_APF_REP, P_VO_TAU, P_VO_MARGIN,
     # the escape beyond the paper and the stuck rule (see core/guidance/escape.py, monitor.py)
     P_ESCAPE, P_STUCKR, P_FOLLOWC,
-) = range(59)
-N_P = 59
+) = range(63)
+N_P = 63
 
 # --- controller float state CF[i, :] ----------------------------------------
 (
@@ -49,14 +51,34 @@ N_CF = CF_TRAIL + 2 * N_TRAIL
 N_CI = 12
 
 # --- obstacles OBS[i, j, :] and their guidance state ------------------------
+# One row per sphere or vertical cylinder; a mesh obstacle is packed as the
+# stack of cylinders that covers it (one row each, see quadavoid_app.shapes).
+# Where obstacle j is now (at the last guidance update) and how fast it moves:
+# centre (sphere) or axis (cylinder) [m], R_ob [m], velocity [m/s] ...
 OB_X, OB_Y, OB_Z, OB_R = 0, 1, 2, 3
-N_OB = 4
+OB_VX, OB_VY, OB_VZ = 4, 5, 6
+# ... and its motion (guidance.motion): MOTION_*; its position at t = 0; for a path,
+# the speed [m/s], 1 to loop, the number of waypoints ...
+OB_MOTION, OB_X0, OB_Y0, OB_Z0, OB_SPEED, OB_LOOP, OB_NWP = 7, 8, 9, 10, 11, 12, 13
+# ... its shape: SHAPE_SPHERE or SHAPE_CYLINDER, and a cylinder's bottom and top faces,
+# altitudes [m] now (guidance.motion moves them with OB_Z) ...
+OB_SHAPE, OB_BASE, OB_TOP = 14, 15, 16
+# ... and for a path the waypoints as offsets from the first, (dx, dy, dz) from OB_WP on
+OB_WP = 17
+MAX_WAYPOINTS = 8
+N_OB = OB_WP + 3 * MAX_WAYPOINTS
+
+MOTION_STATIC, MOTION_VELOCITY, MOTION_PATH = range(3)
+SHAPE_SPHERE, SHAPE_CYLINDER = 0, 1
 
 OI_DETECTED, OI_SIDE_MEM, OI_STATE, OI_COLLIDING, OI_GROUP, OI_CLEARED = range(6)
 N_OI = 6
 
-OF_DT, OF_ALPHA, OF_BETA, OF_PSI_MO, OF_R = range(5)
-N_OF = 5
+# OF_DT, OF_R: distance to the section's centre in the plane and the section's
+# radius (what the planar law sees); OF_D3, OF_RB: range and boundary radius in
+# 3D, so that OF_D3 - OF_RB is the clearance (vehicle surface to obstacle surface).
+OF_DT, OF_ALPHA, OF_BETA, OF_PSI_MO, OF_R, OF_D3, OF_RB = range(7)
+N_OF = 7
 
 # --- events EV[i, k, :] -----------------------------------------------------
 EV_T, EV_TYPE, EV_OBSTACLE, EV_VALUE, EV_SIDE = range(5)

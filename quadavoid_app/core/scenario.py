@@ -14,10 +14,15 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 from ..errors import InvalidInput
-from .params import ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
+from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .sections import clearance
 
 __all__ = [
+    "SHAPES",
+    "Column",
     "Obstacle",
+    "ObstaclePath",
     "Scenario",
     "validate",
     "check_name",
@@ -45,23 +50,108 @@ class Limits:
     """Most physics steps in one run (duration / dt)."""
     max_samples: int = 200_000
     """Most logged samples in one run (duration x log_rate)."""
+    max_obstacle_speed: float = 100.0
+    """Largest obstacle speed (each velocity component, or along a path) in [m/s]."""
 
 
 LIMITS = Limits()
 
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\Z")  # \Z: "$" would let a final newline in
+
+
+@dataclass(frozen=True)
+class ObstaclePath:
+    """A polyline an obstacle follows at constant speed, from its first waypoint."""
+
+    waypoints: tuple[Vec3, ...]
+    """At least two points in [m]; the obstacle's ``position`` is where it is at t = 0
+    and the polyline is shifted so that its first point lies there."""
+    speed: float
+    """Speed along the polyline in [m/s], >= 0."""
+    loop: bool = True
+    """After the last waypoint, go on to the first and round again; else stop there."""
+
+
+SHAPES = ("sphere", "cylinder", "mesh")
+"""Obstacle shapes, as scenario files name them."""
+
+
+@dataclass(frozen=True)
+class Column:
+    """One vertical cylinder of the stack that covers a mesh, in the mesh's own
+    frame (before its yaw, scale and position)."""
+
+    x: float
+    """Axis x in [m]."""
+    y: float
+    """Axis y in [m]."""
+    radius: float
+    """Radius in [m]."""
+    z_lo: float
+    """Bottom face's height in [m]."""
+    z_hi: float
+    """Top face's height in [m]."""
+
+
+Row = tuple[int, float, float, float, float, float, float]
+"""One obstacle row of the kernel: (shape code, x, y, z, R_ob, base, top), see core.layout."""
 
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A sphere-bounded obstacle."""
+    """An obstacle: a sphere (the paper's), a vertical cylinder, or a mesh, at rest or
+    moving (deterministically in simulated time; every part of it alike)."""
 
     id: str
     """Unique id within the scenario, e.g. ``"O1"``."""
     position: Vec3
-    """Centre in the world frame in [m]."""
+    """Sphere: centre; cylinder: centre of its bottom face (z is ``base_z``);
+    mesh: where its own origin sits; world frame at t = 0, in [m]."""
     radius: float
-    """R_ob: radius of the obstacle itself in [m]."""
+    """R_ob in [m]: the sphere's or cylinder's radius; for a mesh, its largest
+    covering circle's (derived from ``columns``)."""
+    shape: str = "sphere"
+    """One of :data:`SHAPES`."""
+    height: float = 0.0
+    """Cylinder: its height in [m] (the axis runs from z up to z + height)."""
+    mesh: str = ""
+    """Mesh: its file, relative to the scenarios folder (``meshes/block.stl``)."""
+    yaw: float = 0.0
+    """Mesh: rotation about +z in [rad]."""
+    scale: float = 1.0
+    """Mesh: uniform scale factor."""
+    columns: tuple[Column, ...] = ()
+    """Mesh: the stack of cylinders covering it, in its own frame (quadavoid_app.shapes)."""
+    velocity: Vec3 | None = None
+    """Constant velocity in [m/s]; None (and no path) for an obstacle at rest."""
+    path: ObstaclePath | None = None
+    """A polyline to follow instead of a constant velocity."""
+
+    @property
+    def moving(self) -> bool:
+        """True if the obstacle ever moves."""
+        if self.path is not None:
+            return self.path.speed > 0.0
+        return self.velocity is not None and any(v != 0.0 for v in self.velocity)
+
+    @property
+    def base_z(self) -> float:
+        """Cylinder: altitude of its bottom face in [m]."""
+        return self.position[2]
+
+    def rows(self) -> list[Row]:
+        """The kernel rows of this obstacle: one for a sphere or cylinder, one per
+        covering column for a mesh, in the world frame."""
+        x, y, z = self.position
+        if self.shape == "sphere":
+            return [(SHAPE_SPHERE, x, y, z, self.radius, z, z)]
+        if self.shape == "cylinder":
+            return [(SHAPE_CYLINDER, x, y, z + 0.5 * self.height, self.radius, z, z + self.height)]
+        c, s, k = math.cos(self.yaw), math.sin(self.yaw), self.scale
+        return [(SHAPE_CYLINDER, x + k * (c * col.x - s * col.y), y + k * (s * col.x + c * col.y),
+                 z + k * 0.5 * (col.z_lo + col.z_hi), k * col.radius, z + k * col.z_lo,
+                 z + k * col.z_hi)
+                for col in self.columns]
 
 
 @dataclass(frozen=True)
@@ -191,6 +281,12 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("controller.radius_min", "must not exceed controller.radius_max")
     if c.cruise_speed > c.max_speed:
         raise InvalidInput("controller.cruise_speed", "must not exceed controller.max_speed")
+    if c.law not in LAWS:
+        raise InvalidInput("controller.law", f"must be one of {', '.join(LAWS)} (got {c.law!r})")
+    _positive(c.apf_repulsion, "controller.apf_repulsion")
+    _positive(c.vo_horizon, "controller.vo_horizon")
+    if not math.isfinite(c.vo_margin) or c.vo_margin < 0.0:
+        raise InvalidInput("controller.vo_margin", "must be a finite number >= 0")
 
     for name in ("radius", "mass", "gravity", "arm_length", "thrust_coefficient",
                  "drag_coefficient", "rotor_inertia", "rotor_speed_max", "max_tilt"):
@@ -240,22 +336,75 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
             raise InvalidInput(f"{where}.id", f"duplicate obstacle id {ob.id!r}")
         seen.add(ob.id)
         _finite(ob.position, f"{where}.position")
-        _positive(ob.radius, f"{where}.radius")
-        if not c.radius_min <= ob.radius <= c.radius_max:
-            raise InvalidInput(
-                f"{where}.radius",
-                f"must be within [{c.radius_min:g}, {c.radius_max:g}] m "
-                "(controller.radius_min/radius_max widen it)",
-            )
-        boundary = v.radius + ob.radius
-        if check_start and _dist2d(sc.start, ob.position) <= boundary:
-            raise InvalidInput("start.position", f"is inside the boundary sphere of {ob.id}")
-        if _dist2d(sc.target, ob.position) <= boundary:
-            raise InvalidInput("target.position", f"is inside the boundary sphere of {ob.id}")
-    if _dist2d(sc.start, sc.target) <= c.arrive_radius:
+        _check_shape(ob, where, c)
+        _check_motion(ob, where)
+        rows = ob.rows()
+        boundary = "boundary sphere" if ob.shape == "sphere" else "boundary"
+        if check_start and clearance(rows, sc.start, v.radius) <= 0.0:
+            raise InvalidInput("start.position", f"is inside the {boundary} of {ob.id}")
+        if clearance(rows, sc.target, v.radius) <= 0.0:
+            raise InvalidInput("target.position", f"is inside the {boundary} of {ob.id}")
+    if math.dist(sc.start, sc.target) <= c.arrive_radius:
         raise InvalidInput("target.position", "is on the start position")
     return sc
 
 
-def _dist2d(a: Vec3, b: Vec3) -> float:
-    return math.hypot(a[0] - b[0], a[1] - b[1])
+def _check_radius(radius: float, field_name: str, c: ControllerParams) -> None:
+    _positive(radius, field_name)
+    if not c.radius_min <= radius <= c.radius_max:
+        raise InvalidInput(
+            field_name,
+            f"must be within [{c.radius_min:g}, {c.radius_max:g}] m "
+            "(controller.radius_min/radius_max widen it)",
+        )
+
+
+def _check_shape(ob: Obstacle, where: str, c: ControllerParams) -> None:
+    """The fields of each shape (SPEC 7, Shapes)."""
+    if ob.shape not in SHAPES:
+        raise InvalidInput(f"{where}.shape", f"must be one of {', '.join(SHAPES)}")
+    if ob.shape != "mesh":
+        _check_radius(ob.radius, f"{where}.radius", c)
+    if ob.shape == "cylinder":
+        _positive(ob.height, f"{where}.height")
+        _finite((ob.height,), f"{where}.height")
+    if ob.shape == "mesh":
+        if not ob.columns:
+            raise InvalidInput(f"{where}.mesh", "has no covering (load it through the file layer)")
+        if not math.isfinite(ob.yaw):
+            raise InvalidInput(f"{where}.yaw_deg", "must be a finite number")
+        _positive(ob.scale, f"{where}.scale")
+        if ob.scale > 100.0:
+            raise InvalidInput(f"{where}.scale", "must be at most 100")
+        widest = max(ob.scale * col.radius for col in ob.columns)
+        if widest > c.radius_max:
+            raise InvalidInput(
+                f"{where}.scale",
+                f"makes the covering circles of {ob.mesh} up to {widest:.2f} m wide in radius, "
+                f"above controller.radius_max = {c.radius_max:g} m (widen it)")
+
+
+def _check_motion(ob: Obstacle, where: str) -> None:
+    if ob.velocity is not None and ob.path is not None:
+        raise InvalidInput(f"{where}.velocity", "give either a velocity or a path, not both")
+    if ob.velocity is not None:
+        if len(ob.velocity) != 3:
+            raise InvalidInput(f"{where}.velocity", "must be [vx, vy, vz] in m/s")
+        for v in ob.velocity:
+            if not math.isfinite(v) or abs(v) > LIMITS.max_obstacle_speed:
+                raise InvalidInput(f"{where}.velocity", "must be finite numbers within "
+                                   f"+/-{LIMITS.max_obstacle_speed:g} m/s")
+    if ob.path is not None:
+        wps = ob.path.waypoints
+        if not 2 <= len(wps) <= MAX_WAYPOINTS:
+            raise InvalidInput(f"{where}.path.waypoints",
+                               f"must hold 2 to {MAX_WAYPOINTS} points [x, y, z]")
+        for k, wp in enumerate(wps):
+            if len(wp) != 3:
+                raise InvalidInput(f"{where}.path.waypoints[{k}]", "must be [x, y, z] in m")
+            _finite(wp, f"{where}.path.waypoints[{k}]")
+        sp = ob.path.speed
+        if not math.isfinite(sp) or not 0.0 <= sp <= LIMITS.max_obstacle_speed:
+            raise InvalidInput(f"{where}.path.speed",
+                               f"must be a finite number in [0, {LIMITS.max_obstacle_speed:g}] m/s")
+

@@ -19,7 +19,9 @@ import numpy as np
 from . import kernel, lockstep
 from . import layout as L
 from .gains import gain_bounds
-from .scenario import Scenario
+from .guidance.motion import obstacle_track
+from .params import LAWS
+from .scenario import Obstacle, Row, Scenario
 
 __all__ = [
     "Outcome",
@@ -28,6 +30,7 @@ __all__ = [
     "RunResult",
     "Fleet",
     "simulate",
+    "obstacle_displacement",
     "TRAJECTORY_COLUMNS",
 ]
 
@@ -117,6 +120,8 @@ class Trajectory:
     """(n, M) Dt to each obstacle in [m]."""
     obstacle_ids: tuple[str, ...]
     """Ids of the M obstacles, in the order of ``distances``' columns."""
+    obstacle_positions: np.ndarray | None = None
+    """(n, M, 3) centre of each obstacle at each sample in [m]; None when none moves."""
 
     def __len__(self) -> int:
         return int(self.samples.shape[0])
@@ -205,6 +210,64 @@ class RunResult:
         return plot_run(self, out_dir, scenario)
 
 
+def n_rows(sc: Scenario) -> int:
+    """Kernel obstacle rows of a scenario (a mesh takes one per covering column)."""
+    return sum(len(ob.rows()) for ob in sc.obstacles)
+
+
+def _pack_motion(row: np.ndarray, ob: Obstacle) -> None:
+    """Obstacle ``ob``'s motion into an OBS row (layout.OB_MOTION on); the row's
+    position at t = 0 (OB_X0..OB_Z0) is the caller's."""
+    if ob.path is not None and ob.moving:
+        row[L.OB_MOTION] = L.MOTION_PATH
+        row[L.OB_SPEED] = ob.path.speed
+        row[L.OB_LOOP] = 1.0 if ob.path.loop else 0.0
+        row[L.OB_NWP] = len(ob.path.waypoints)
+        first = np.asarray(ob.path.waypoints[0], dtype=float)
+        for k, wp in enumerate(ob.path.waypoints):
+            row[L.OB_WP + 3 * k:L.OB_WP + 3 * k + 3] = np.asarray(wp, dtype=float) - first
+    elif ob.velocity is not None and ob.moving:
+        row[L.OB_MOTION] = L.MOTION_VELOCITY
+        row[L.OB_VX:L.OB_VZ + 1] = ob.velocity
+
+
+def pack_obstacle(out: np.ndarray, ob: Obstacle, t: float) -> int:
+    """Write obstacle ``ob``'s kernel rows into ``out`` (at least its rows, N_OB), placed
+    where they are at time t [s]: one row for a sphere or cylinder, one per covering
+    column for a mesh, every row with the obstacle's motion, so that all of it moves
+    alike (a cylinder's bottom and top faces with it). Returns the number of rows."""
+    rows = ob.rows()
+    for j, (shape, x, y, z, r, base, top) in enumerate(rows):
+        row = out[j]
+        row[:] = 0.0
+        _pack_motion(row, ob)
+        row[L.OB_X0:L.OB_Z0 + 1] = (x, y, z)
+        row[L.OB_R] = r
+        row[L.OB_SHAPE] = shape
+        now = obstacle_positions(row, np.array([t]))[0]
+        row[L.OB_X:L.OB_Z + 1] = now
+        lift = now[2] - z
+        row[L.OB_BASE] = base + lift
+        row[L.OB_TOP] = top + lift
+    return len(rows)
+
+
+def obstacle_displacement(ob: Obstacle, t: float) -> tuple[float, float, float]:
+    """How far obstacle ``ob`` has moved from its position at t = 0 by time t [s], in [m]:
+    a drop at time t at point q puts its t = 0 position at q minus this."""
+    row = np.zeros(L.N_OB)
+    _pack_motion(row, ob)
+    x, y, z = obstacle_positions(row, np.array([t]))[0]
+    return float(x), float(y), float(z)
+
+
+def obstacle_positions(row: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions [m] (len(times), 3) of the obstacle packed in OBS row ``row`` at ``times`` [s]."""
+    out = np.empty((len(times), 1, 3))
+    obstacle_track(row.reshape(1, 1, -1), 0, 1, np.asarray(times, dtype=float), out)
+    return out[:, 0, :]
+
+
 class Fleet:
     """N vehicles, each flying its own scenario, advanced together.
 
@@ -235,7 +298,7 @@ class Fleet:
         self.scenarios = list(scenarios)
         self.lockstep = lockstep
         n = len(self.scenarios)
-        m = max([len(s.obstacles) for s in self.scenarios] + [max_obstacles or 0, 1])
+        m = max([n_rows(s) for s in self.scenarios] + [max_obstacles or 0, 1])
         self.halt = halt
         self.X = np.zeros((n, L.N_X))
         self.CF = np.zeros((n, L.N_CF))
@@ -246,6 +309,10 @@ class Fleet:
         self.NOBS = np.zeros(n, dtype=np.int64)
         self.OI = np.zeros((n, m, L.N_OI), dtype=np.int64)
         self.OF = np.zeros((n, m, L.N_OF))
+        self.owner: list[list[int]] = [[] for _ in range(n)]
+        """owner[i][j]: the scenario obstacle that kernel row j of vehicle i belongs to."""
+        self._mesh_seen: list[set[str]] = [set() for _ in range(n)]
+        """Meshes whose detection was reported (one event a mesh, not one a column)."""
         if log:
             cap = log_capacity or max(int(s.sim.n_steps // s.sim.log_every) + 3 for s in self.scenarios)
         else:
@@ -308,6 +375,10 @@ class Fleet:
         p[L.P_STUCKP] = c.stuck_progress
         p[L.P_MAXACC] = c.max_accel
         p[L.P_BARRIER] = c.barrier_rate
+        p[L.P_LAW] = LAWS.index(c.law)
+        p[L.P_APF_REP] = c.apf_repulsion
+        p[L.P_VO_TAU] = c.vo_horizon
+        p[L.P_VO_MARGIN] = c.vo_margin
         p[L.P_ESCAPE] = float(L.ESCAPE_NAMES.index(c.escape))
         p[L.P_STUCKR] = c.stuck_radius
         p[L.P_FOLLOWC] = c.follow_clearance
@@ -343,7 +414,8 @@ class Fleet:
         cf[L.CF_VSPX] = x[L.X_VX]
         cf[L.CF_VSPY] = x[L.X_VY]
         cf[L.CF_SPEED_CMD] = sc.start_speed
-        cf[L.CF_BEST_D] = math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1])
+        cf[L.CF_BEST_D] = max(math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1]),
+                              abs(sc.target[2] - sc.start[2]))
         cf[L.CF_MIN_CLEAR] = math.inf
         cf[L.CF_CLEAR] = math.inf
         cf[L.CF_ARRIVE_T] = -1.0
@@ -364,26 +436,57 @@ class Fleet:
         self.TGT[i] = position
 
     def set_obstacles(self, i: int, sc: Scenario) -> None:
-        """Load vehicle i's obstacles from ``sc``, keeping the guidance memory of kept ids."""
-        old_ids = [o.id for o in self.scenarios[i].obstacles]
-        m = len(sc.obstacles)
+        """Load vehicle i's obstacles from ``sc``, keeping the guidance memory of kept ids.
+
+        Each obstacle is one kernel row or, for a mesh, one per covering column.
+        """
+        old_keys = self._row_keys(i)
+        rows: list[Row] = []
+        owner: list[int] = []
+        for k, ob in enumerate(sc.obstacles):
+            ob_rows = ob.rows()
+            rows += ob_rows
+            owner += [k] * len(ob_rows)
+        m = len(rows)
         if m > self.OBS.shape[1]:
-            raise ValueError(f"at most {self.OBS.shape[1]} obstacles in this fleet")
+            raise ValueError(f"at most {self.OBS.shape[1]} obstacle rows in this fleet")
         old_oi = self.OI[i].copy()
         self.OBS[i] = 0.0
         self.OI[i] = 0
-        for j, ob in enumerate(sc.obstacles):
-            self.OBS[i, j, :3] = ob.position
-            self.OBS[i, j, L.OB_R] = ob.radius
-            if ob.id in old_ids:
-                self.OI[i, j] = old_oi[old_ids.index(ob.id)]
+        j = 0
+        for ob in sc.obstacles:
+            j += pack_obstacle(self.OBS[i, j:], ob, self.time(i))
+        self.owner[i] = owner
+        self.scenarios[i] = sc
+        keys = self._row_keys(i)
+        for j, key in enumerate(keys):
+            if key in old_keys:
+                self.OI[i, j] = old_oi[old_keys.index(key)]
         old_track = int(self.CI[i, L.CI_TRACK])
         if old_track >= 0:
-            tracked_id = old_ids[old_track] if old_track < len(old_ids) else None
-            ids = [o.id for o in sc.obstacles]
-            self.CI[i, L.CI_TRACK] = ids.index(tracked_id) if tracked_id in ids else -1
+            kept = old_track < len(old_keys) and old_keys[old_track] in keys
+            self.CI[i, L.CI_TRACK] = keys.index(old_keys[old_track]) if kept else -1
         self.NOBS[i] = m
-        self.scenarios[i] = sc
+
+    def _row_keys(self, i: int) -> list[tuple[str, int]]:
+        """(obstacle id, column) of each kernel row of vehicle i."""
+        ids = [o.id for o in self.scenarios[i].obstacles]
+        keys = []
+        for j, k in enumerate(self.owner[i]):
+            keys.append((ids[k], j - self.owner[i].index(k)))
+        return keys
+
+    def row_owner(self, i: int, j: int) -> int:
+        """The scenario obstacle (index) of kernel row j of vehicle i, -1 for none."""
+        return self.owner[i][j] if 0 <= j < len(self.owner[i]) else -1
+
+    def is_mesh(self, i: int, k: int) -> bool:
+        """Vehicle i's obstacle k is a mesh (several kernel rows)."""
+        return self.scenarios[i].obstacles[k].shape == "mesh"
+
+    def obstacle_rows(self, i: int, k: int) -> list[int]:
+        """The kernel rows of vehicle i's obstacle k."""
+        return [j for j, o in enumerate(self.owner[i]) if o == k]
 
     # --- running ------------------------------------------------------------------
 
@@ -413,12 +516,21 @@ class Fleet:
 
     def events(self, i: int, start: int = 0) -> list[Event]:
         """Events of vehicle i from index ``start`` of its buffer."""
+        return self._events(i, start, set())
+
+    def _events(self, i: int, start: int, seen: set[str]) -> list[Event]:
+        """The events, a mesh's detection reported once while any of its columns stays
+        detected (``seen``: the meshes reported already)."""
         ids = [o.id for o in self.scenarios[i].obstacles]
         out = []
         for row in self.EV[i, start:int(self.CI[i, L.CI_NEV])]:
             kind = L.EVENT_NAMES[int(row[L.EV_TYPE])]
-            j = int(row[L.EV_OBSTACLE])
-            ob = ids[j] if 0 <= j < len(ids) else None
+            k = self.row_owner(i, int(row[L.EV_OBSTACLE]))
+            ob = ids[k] if k >= 0 else None
+            if kind == "detect" and ob is not None and self.is_mesh(i, k):
+                if ob in seen:
+                    continue  # another column of the same mesh: the mesh was detected once
+                seen.add(ob)
             side = {1: "left", -1: "right"}.get(int(row[L.EV_SIDE]))
             value = float(row[L.EV_VALUE])
             if kind in ("detect", "activate", "collision"):
@@ -433,16 +545,42 @@ class Fleet:
 
     def drain_events(self, i: int) -> list[Event]:
         """Events of vehicle i since the last drain; empties its buffer."""
-        out = self.events(i)
+        ids = [o.id for o in self.scenarios[i].obstacles]
+        seen = self._mesh_seen[i]
+        for k, ob_id in enumerate(ids):  # a mesh none of whose columns is detected now is forgotten
+            if ob_id in seen and not any(self.OI[i, j, L.OI_DETECTED] for j in self.obstacle_rows(i, k)):
+                seen.discard(ob_id)
+        seen &= set(ids)
+        out = self._events(i, 0, seen)
         self.CI[i, L.CI_NEV] = 0
         return out
 
     def trajectory(self, i: int) -> Trajectory:
         """Samples logged for vehicle i (since the last drain)."""
         n = int(self.CI[i, L.CI_NLOG])
-        m = len(self.scenarios[i].obstacles)
-        return Trajectory(self.LG[i, :n].copy(), self.LD[i, :n, :m].copy(),
-                          tuple(o.id for o in self.scenarios[i].obstacles))
+        obstacles = self.scenarios[i].obstacles
+        samples = self.LG[i, :n].copy()
+        rows = self.LD[i, :n, :len(self.owner[i])]
+        if len(self.owner[i]) == len(obstacles):
+            distances = rows.copy()
+        else:  # a mesh's distance is its nearest column's
+            distances = np.full((n, len(obstacles)), np.nan)
+            for k in range(len(obstacles)):
+                distances[:, k] = np.min(rows[:, self.obstacle_rows(i, k)], axis=1)
+            focus = samples[:, L.LG_OBSTACLE].astype(np.int64)
+            samples[:, L.LG_OBSTACLE] = [self.row_owner(i, j) for j in focus]
+        positions = None
+        if any(o.moving for o in obstacles):
+            # where each obstacle's ``position`` is (a mesh's origin, a cylinder's
+            # bottom centre), one per scenario obstacle, not per kernel row
+            m = len(obstacles)
+            track = np.zeros((1, m, L.N_OB))
+            for k, ob in enumerate(obstacles):
+                _pack_motion(track[0, k], ob)
+                track[0, k, L.OB_X0:L.OB_Z0 + 1] = ob.position
+            positions = np.empty((n, m, 3))
+            obstacle_track(track, 0, m, samples[:, L.LG_T].copy(), positions)
+        return Trajectory(samples, distances, tuple(o.id for o in obstacles), positions)
 
     def drain_log(self, i: int) -> Trajectory:
         """Samples of vehicle i since the last drain; empties its buffer."""

@@ -15,8 +15,11 @@ Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
 - ``/guidance/cones/<id>``, ``/guidance/tangents``, ``/guidance/tracked``:
   cones, all tangent lines in one node, the tracked tangent highlighted;
 - ``/obstacles/<id>``: the drag gizmo of an obstacle (its handles shown only
-  while it is selected), with ``body`` (R_ob), ``boundary`` (R = R_mc + R_ob)
+  while it is selected), with ``body`` (its real shape: sphere R_ob, or a
+  translucent cylinder or mesh), ``boundary`` (R = R_mc + R_ob, spheres only)
   and ``label`` as its children;
+- ``/guidance/sections``: the circles the guidance sees this instant, each
+  obstacle cut by the plane at the vehicle's altitude;
 - ``/target`` (gizmo with ``marker`` and ``label``), ``/start``, ``/trail/*``,
   ``/grid`` (metres, in the flight plane), ``/grid_labels/*``, ``/ground``.
 
@@ -40,9 +43,10 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from ..core import Obstacle
 from ..errors import NotFound, QuadavoidError
 from ..session import LiveSession, ObstacleView, SessionState
-from .meshes import unit_circle_segments, unit_wedge, vehicle_mesh
+from .meshes import obstacle_body, section_segments, unit_circle_segments, unit_wedge, vehicle_mesh
 
 __all__ = [
     "CAMERA_PRESETS",
@@ -91,8 +95,13 @@ _TARGET_COLOR: RGB = (255, 190, 0)
 _BOUNDARY_OPACITY = 0.3
 _COLLISION_OPACITY = 0.55
 _CONE_OPACITY = 0.3
+_SHAPE_OPACITY = 0.45
+"""Cylinders and meshes are drawn see-through, so the section circles inside show."""
 _DRAG_STALE_S = 2.0
 _TRAIL_CHUNK = 200
+_TRAIL_MAX_CHUNKS = 40
+"""Closed trail chunks kept: beyond, the two oldest merge into one at half the sample density,
+so a long session's trail (nodes, points and a new browser's first payload) stays bounded."""
 _LINE_PX = 2.5
 """Width of tangent lines, ranges and trail on screen in [px]."""
 _LINE_LIFT = 0.04
@@ -216,27 +225,49 @@ class TrailUpdate:
 class _ObstacleNodes:
     """The handles of one obstacle."""
 
-    def __init__(self, scene: viser.SceneApi, ob: ObstacleView) -> None:
+    def __init__(self, scene: viser.SceneApi, ob: ObstacleView, shape: Obstacle | None = None) -> None:
         name = f"/obstacles/{ob.id}"
         self.id = ob.id
+        self._scene = scene
+        self._name = name
         self.gizmo = scene.add_transform_controls(
             name, scale=gizmo_scale(ob.boundary_radius), active_axes=(True, True, False),
             disable_rotations=True, depth_test=False, line_width=3.0, position=ob.position,
             disable_axes=True, disable_sliders=True,  # handles only while selected
         )
-        self.body = scene.add_icosphere(f"{name}/body", radius=ob.radius, color=_BODY_COLOR,
-                                        subdivisions=3, cast_shadow=False)
+        self.body: viser.IcosphereHandle | viser.MeshHandle = scene.add_icosphere(
+            f"{name}/body", radius=ob.radius, color=_BODY_COLOR, subdivisions=3, cast_shadow=False)
         self.boundary = scene.add_icosphere(
             f"{name}/boundary", radius=ob.boundary_radius, color=STATE_COLORS[ob.state],
             subdivisions=3, opacity=_BOUNDARY_OPACITY, side="double", cast_shadow=False,
         )
         self.label = scene.add_label(f"{name}/label", ob.id, position=(0.0, 0.0, ob.boundary_radius + 0.4),
                                      font_screen_scale=0.9)
+        self.shape_key: tuple | None = None
+        self.top = ob.boundary_radius
+        if shape is not None:
+            self.set_shape(shape)
         wv, wf = unit_wedge()
         self.cone = scene.add_mesh_simple(
             f"/guidance/cones/{ob.id}", wv, wf, color=STATE_COLORS["detected"], opacity=_CONE_OPACITY,
             side="double", cast_shadow=False, receive_shadow=False, visible=False,
         )
+
+    def set_shape(self, shape: Obstacle) -> None:
+        """Draw a cylinder's or mesh's real shape, translucent, in place of the spheres."""
+        key = (shape.shape, shape.radius, shape.height, shape.mesh, shape.yaw, shape.scale)
+        if key == self.shape_key:
+            return
+        self.shape_key = key
+        body = obstacle_body(shape)
+        if body is None:
+            return
+        vertices, faces = body
+        self.body = self._scene.add_mesh_simple(  # same name: replaces the sphere
+            f"{self._name}/body", vertices, faces, color=_BODY_COLOR, opacity=_SHAPE_OPACITY,
+            side="double", cast_shadow=False, receive_shadow=False)
+        self.boundary.visible = False
+        self.top = float(vertices[:, 2].max()) if len(vertices) else 0.0
 
     def remove(self) -> None:
         self.cone.remove()
@@ -255,12 +286,15 @@ class _Trail:
 
     A closed chunk is never resent; the open one holds fewer than
     ``_TRAIL_CHUNK`` segments; the head joins the last logged sample to the
-    vehicle's current position every frame.
+    vehicle's current position every frame. At most ``_TRAIL_MAX_CHUNKS``
+    closed chunks are kept: the two oldest are then merged into one of every
+    other sample, so the oldest part of a long flight is drawn coarser.
     """
 
     def __init__(self, scene: viser.SceneApi) -> None:
         self._scene = scene
         self._closed: list[viser.LineSegmentsHandle] = []
+        self._closed_data: list[tuple[np.ndarray, np.ndarray]] = []
         self._xyz = np.zeros((0, 3))
         self._colors = np.zeros((0, 3), dtype=np.uint8)
         self._open: viser.LineSegmentsHandle | None = None
@@ -273,6 +307,7 @@ class _Trail:
         for h in self._closed:
             h.remove()
         self._closed.clear()
+        self._closed_data.clear()
         if self._open is not None:
             self._open.remove()
             self._open = None
@@ -296,12 +331,17 @@ class _Trail:
         self._colors = np.concatenate([self._colors, colors])
         self.n_samples += len(update.xyz)
         while len(self._xyz) > _TRAIL_CHUNK:
-            pts, cols = self._segments(self._xyz[:_TRAIL_CHUNK + 1], self._colors[:_TRAIL_CHUNK + 1])
-            self._n_chunks += 1
-            self._closed.append(self._scene.add_line_segments(
-                f"/trail/chunk{self._n_chunks}", pts, cols, thickness=3.0, thickness_units="screen"))
+            self._close_chunk(self._xyz[:_TRAIL_CHUNK + 1], self._colors[:_TRAIL_CHUNK + 1])
             self._xyz = self._xyz[_TRAIL_CHUNK:]
             self._colors = self._colors[_TRAIL_CHUNK:]
+        while len(self._closed) > _TRAIL_MAX_CHUNKS:
+            (xa, ca), (xb, cb) = self._closed_data[0], self._closed_data[1]
+            for h in self._closed[:2]:
+                h.remove()
+            del self._closed[:2], self._closed_data[:2]
+            xyz, colors = np.concatenate([xa, xb[1:]]), np.concatenate([ca, cb[1:]])
+            keep = np.unique(np.r_[np.arange(0, len(xyz), 2), len(xyz) - 1])  # both ends stay joined
+            self._close_chunk(xyz[keep], colors[keep], oldest=True)
         if len(self._xyz) >= 2:
             pts, cols = self._segments(self._xyz, self._colors)
             if self._open is None:
@@ -313,6 +353,20 @@ class _Trail:
                 self._open.visible = True
         elif self._open is not None:
             self._open.visible = False
+
+    def _close_chunk(self, xyz: np.ndarray, colors: np.ndarray, *, oldest: bool = False) -> None:
+        pts, cols = self._segments(xyz, colors)
+        self._n_chunks += 1
+        handle = self._scene.add_line_segments(f"/trail/chunk{self._n_chunks}", pts, cols, thickness=3.0,
+                                               thickness_units="screen")
+        at = 0 if oldest else len(self._closed)
+        self._closed.insert(at, handle)
+        self._closed_data.insert(at, (xyz.copy(), colors.copy()))
+
+    @property
+    def n_points(self) -> int:
+        """Points held by the closed and open chunks."""
+        return sum(len(x) for x, _ in self._closed_data) + len(self._xyz)
 
     def set_head(self, position: np.ndarray, mode: str) -> None:
         if self.n_samples == 0:
@@ -385,6 +439,8 @@ class SceneView:
                                            position=(0.0, 0.0, 1.2), font_screen_scale=1.4, visible=False)
         self.tangents = s.add_line_segments("/guidance/tangents", np.zeros((1, 2, 3)), (0, 0, 0),
                                             thickness=_LINE_PX, thickness_units="screen", visible=False)
+        self.sections = s.add_line_segments("/guidance/sections", np.zeros((1, 2, 3)), (0, 0, 0),
+                                            thickness=2 * _LINE_PX, thickness_units="screen", visible=False)
         self.tracked_tangent = s.add_line_segments("/guidance/tracked", np.zeros((1, 2, 3)),
                                                    TRACKED_TANGENT_COLOR, thickness=3 * _LINE_PX,
                                                    thickness_units="screen", visible=False)
@@ -461,7 +517,7 @@ class SceneView:
             nodes.remove()
         self.obstacles = {}
         for ob in state.obstacles:
-            nodes = _ObstacleNodes(self._scene, ob)
+            nodes = _ObstacleNodes(self._scene, ob, self._shape(ob.id))
             nodes.gizmo.on_update(self._make_obstacle_drag(ob.id))
             self.obstacles[ob.id] = nodes
         self._obstacle_ids = tuple(o.id for o in state.obstacles)
@@ -690,6 +746,27 @@ class SceneView:
             self.trail.extend(trail)
         self.trail.set_head(p, state.mode)
 
+    def _shape(self, obstacle_id: str) -> Obstacle | None:
+        """The scenario's obstacle (its shape), None if it is gone meanwhile."""
+        try:
+            return self._session.scenario.obstacle(obstacle_id)
+        except KeyError:
+            return None
+
+    def _update_sections(self, state: SessionState, p: np.ndarray) -> None:
+        """The section circles in use this instant, in the plane of the vehicle."""
+        segments: list[np.ndarray] = []
+        colors: list[RGB] = []
+        for ob in state.obstacles:
+            seg = section_segments(list(ob.sections), float(p[2]))
+            segments.append(seg)
+            colors += [COLLISION_COLOR if ob.colliding else STATE_COLORS[ob.state]] * len(seg)
+        points = np.concatenate(segments) if segments else np.zeros((0, 2, 3))
+        if len(points):
+            self.sections.points = points.astype(np.float32)
+            self.sections.colors = np.repeat(np.array(colors, dtype=np.uint8)[:, None, :], 2, axis=1)
+        self.sections.visible = bool(len(points))
+
     def _show_selection(self) -> None:
         show_handles(self.target, self.selected == "target")
         for oid, nodes in self.obstacles.items():
@@ -711,13 +788,20 @@ class SceneView:
         colors: list[RGB] = []
         tracked_segment: np.ndarray | None = None
         colliding: list[str] = []
+        self._update_sections(state, p)
         for ob in state.obstacles:
             nodes = self.obstacles[ob.id]
             self._place_gizmo(nodes.gizmo, ob.position, state.version)
             nodes.gizmo.scale = gizmo_scale(ob.boundary_radius)
-            nodes.body.radius = ob.radius
-            nodes.boundary.radius = ob.boundary_radius
-            nodes.label.position = (0.0, 0.0, ob.boundary_radius + 0.4)
+            if ob.shape == "sphere" and isinstance(nodes.body, viser.IcosphereHandle):
+                nodes.body.radius = ob.radius
+                nodes.boundary.radius = ob.boundary_radius
+                nodes.label.position = (0.0, 0.0, ob.boundary_radius + 0.4)
+            else:
+                shape = self._shape(ob.id)
+                if shape is not None:
+                    nodes.set_shape(shape)
+                nodes.label.position = (0.0, 0.0, nodes.top + 0.4)
             if ob.colliding:
                 colliding.append(ob.id)
                 nodes.boundary.color = COLLISION_COLOR

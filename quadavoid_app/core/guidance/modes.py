@@ -50,7 +50,7 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
         m: Number of obstacles.
         px, py, psi_m: Position [m] and heading [rad].
         threat: Group whose merged cone holds the heading within D_active, or -1.
-        d_t: Distance to T in the plane in [m].
+        d_t: Distance to T in [m]: the larger of the planar distance and the altitude error.
         speed: Horizontal speed in [m/s].
 
     Returns:

@@ -12,14 +12,17 @@ from .._compile import jit
 from ..geometry import cone, group_cones, in_arc, wrap
 from ..layout import (
     EVT_DETECT,
-    OB_R,
+    OB_VX,
+    OB_VY,
     OB_X,
     OB_Y,
     OF_ALPHA,
     OF_BETA,
+    OF_D3,
     OF_DT,
     OF_PSI_MO,
     OF_R,
+    OF_RB,
     OI_CLEARED,
     OI_DETECTED,
     OI_SIDE_MEM,
@@ -29,10 +32,12 @@ from ..layout import (
     X_PSI,
     X_X,
     X_Y,
+    X_Z,
 )
+from ..sections import section
 from .events import event
 
-__all__ = ["observe_obstacle", "observe", "perceive"]
+__all__ = ["observe_obstacle", "observe", "relative_alpha", "perceive"]
 
 # Float scratch rows: per obstacle j ...
 SF_REL = 0  # bearing relative to the heading, -alpha [rad] (positive: left)
@@ -62,17 +67,22 @@ COURSE_MIN_SPEED = 0.3
 
 
 @jit
-def observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect):
-    """Geometry of obstacle j as vehicle i sees it, into OF; returns (Dt, alpha, beta, R).
+def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect):
+    """Geometry of obstacle j as vehicle i sees it at (px, py, pz) [m], into OF;
+    returns (range, alpha, beta, Rs).
 
-    Beyond the sensor (not detected, farther than D_detect) only Dt is known:
-    the angles are NaN there, and the trigonometry is skipped.
+    The planar law sees the obstacle's section at the vehicle's altitude
+    (:func:`~quadavoid_app.core.sections.section`), a circle of radius Rs; the
+    range compared with D_detect is the 3D one, and is infinite where the
+    plane misses the obstacle. Beyond the sensor (not detected, farther than
+    D_detect) the angles are NaN, and the trigonometry is skipped.
     """
-    R = P[i, P_RMC] + OBS[i, j, OB_R]
     ox = OBS[i, j, OB_X]
     oy = OBS[i, j, OB_Y]
     dt = math.hypot(ox - px, oy - py)
-    if OI[i, j, OI_DETECTED] == 0 and dt > d_detect and dt > R:
+    R, d3, RB = section(OBS, i, j, dt, pz, P[i, P_RMC])
+    rng = d3 if R > 0.0 else math.inf
+    if R <= 0.0 or (OI[i, j, OI_DETECTED] == 0 and rng > d_detect and dt > R):
         psi_mo = math.nan
         alpha = math.nan
         beta = math.nan
@@ -83,7 +93,9 @@ def observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect):
     OF[i, j, OF_BETA] = beta
     OF[i, j, OF_PSI_MO] = psi_mo
     OF[i, j, OF_R] = R
-    return dt, alpha, beta, R
+    OF[i, j, OF_D3] = d3
+    OF[i, j, OF_RB] = RB
+    return rng, alpha, beta, R
 
 
 @jit
@@ -93,13 +105,30 @@ def observe(X, P, OBS, NOBS, OI, OF):
     for i in range(X.shape[0]):
         psi_m = wrap(X[i, X_PSI])
         for j in range(NOBS[i]):
-            observe_obstacle(OBS, OI, OF, P, i, j, X[i, X_X], X[i, X_Y], psi_m, P[i, P_DDET])
+            observe_obstacle(OBS, OI, OF, P, i, j, X[i, X_X], X[i, X_Y], X[i, X_Z], psi_m,
+                             P[i, P_DDET])
 
 
 @jit
-def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, psi_c, moving, d_t,
-             scratch_f, scratch_i):
-    """Every obstacle's cone from (px, py) [m] at heading psi_m [rad], detection
+def relative_alpha(alpha, psi_m, psi_mo, vx, vy, ovx, ovy):
+    """alpha [rad] of the cone on the relative velocity (Chakravarthy and Ghose 1998):
+    the angle of the course of (vx - ovx, vy - ovy) [m/s] to the bearing psi_mo.
+
+    For an obstacle at rest (or no relative motion) it is the heading's alpha, as given.
+    """
+    if ovx == 0.0 and ovy == 0.0:
+        return alpha
+    wx = vx - ovx
+    wy = vy - ovy
+    if wx * wx + wy * wy < 1e-12:
+        return alpha
+    return wrap(math.atan2(wy, wx) - psi_mo)
+
+
+@jit
+def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, moving, d_t,
+             relative, vx, vy, scratch_f, scratch_i):
+    """Every obstacle's cone from (px, py, pz) [m] at heading psi_m [rad], detection
     (with its event), and the armed cones merged into groups on the circle.
 
     An obstacle is armed (can be avoided) when detected and not beyond T: an
@@ -108,6 +137,11 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, psi_c, moving, d
 
     Args:
         psi_c: Course (velocity direction) [rad]; used when ``moving``.
+        relative: The cone of a moving obstacle is tested against the velocity
+            relative to it, the vehicle's being (vx, vy) [m/s]; alpha is then the
+            relative course's angle to the bearing, expressed, like the heading's,
+            as an offset the grouping and the law use unchanged (and the course's
+            alpha of that obstacle is the same).
 
     Fills the scratch rows named above. Returns (number of groups, the group
     whose merged cone holds the heading, or the course, within D_active, or -1).
@@ -115,52 +149,62 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, psi_c, moving, d
     d_detect = P[i, P_DDET]
     d_active = P[i, P_DACT]
     m = NOBS[i]
-    rel = scratch_f[SF_REL]
-    half = scratch_f[SF_HALF]
-    lower = scratch_f[SF_LOWER]
-    upper = scratch_f[SF_UPPER]
-    alpha_j = scratch_f[SF_ALPHA]
-    alpha_c = scratch_f[SF_ALPHA_C]
-    gmin_dt = scratch_f[SF_GMIN_DT]
-    active = scratch_i[SI_ACTIVE]
-    armed = scratch_i[SI_ARMED]
-    order = scratch_i[SI_ORDER]
-    group = scratch_i[SI_GROUP]
-    left_member = scratch_i[SI_LEFT]
-    right_member = scratch_i[SI_RIGHT]
-
+    # the scratch rows are indexed in place: a row taken as an array of its own is
+    # a view, and every view costs numba two atomic reference counts
+    n_armed = 0
     for j in range(m):
-        dt, alpha, beta, R = observe_obstacle(OBS, OI, OF, P, i, j, px, py, psi_m, d_detect)
-        if OI[i, j, OI_DETECTED] == 0 and dt <= d_detect:
+        rng, alpha, beta, R = observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m,
+                                               d_detect)
+        alpha_c = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving else alpha
+        if relative and alpha == alpha:  # not NaN: within the sensor
+            ovx = OBS[i, j, OB_VX]
+            ovy = OBS[i, j, OB_VY]
+            alpha = relative_alpha(alpha, psi_m, OF[i, j, OF_PSI_MO], vx, vy, ovx, ovy)
+            OF[i, j, OF_ALPHA] = alpha
+            if ovx != 0.0 or ovy != 0.0:
+                alpha_c = alpha
+        if OI[i, j, OI_DETECTED] == 0 and rng <= d_detect:
             OI[i, j, OI_DETECTED] = 1
-            event(EV, CI, i, t, EVT_DETECT, j, dt, 0)
-        elif OI[i, j, OI_DETECTED] != 0 and dt > d_detect + DETECT_HYSTERESIS:
+            event(EV, CI, i, t, EVT_DETECT, j, rng, 0)
+        elif OI[i, j, OI_DETECTED] != 0 and rng > d_detect + DETECT_HYSTERESIS:
             OI[i, j, OI_DETECTED] = 0
             OI[i, j, OI_SIDE_MEM] = 0
             OI[i, j, OI_CLEARED] = 0
-        rel[j] = -alpha
-        half[j] = beta
-        alpha_j[j] = alpha
-        alpha_c[j] = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving else alpha
-        active[j] = OI[i, j, OI_DETECTED]
-        armed[j] = 1 if active[j] != 0 and dt - R <= d_t else 0
-    for j in range(m, rel.shape[0]):
-        active[j] = 0
-        armed[j] = 0
+        scratch_f[SF_REL, j] = -alpha
+        scratch_f[SF_HALF, j] = beta
+        scratch_f[SF_ALPHA, j] = alpha
+        scratch_f[SF_ALPHA_C, j] = alpha_c
+        scratch_i[SI_ACTIVE, j] = OI[i, j, OI_DETECTED]
+        armed = OI[i, j, OI_DETECTED] != 0 and OF[i, j, OF_DT] - R <= d_t
+        scratch_i[SI_ARMED, j] = 1 if armed else 0
+        n_armed += armed
+    for j in range(m, scratch_i.shape[1]):
+        scratch_i[SI_ACTIVE, j] = 0
+        scratch_i[SI_ARMED, j] = 0
 
-    n_groups = group_cones(rel[:m], half[:m], armed[:m], order, group, lower, upper,
-                           left_member, right_member)
+    if n_armed == 0:
+        # nothing armed, no group: what group_cones would find, without its views
+        n_groups = 0
+        for j in range(m):
+            scratch_i[SI_GROUP, j] = -1
+    else:
+        n_groups = group_cones(scratch_f[SF_REL, :m], scratch_f[SF_HALF, :m],
+                               scratch_i[SI_ARMED, :m], scratch_i[SI_ORDER], scratch_i[SI_GROUP],
+                               scratch_f[SF_LOWER], scratch_f[SF_UPPER], scratch_i[SI_LEFT],
+                               scratch_i[SI_RIGHT])
     for g in range(n_groups):
-        gmin_dt[g] = math.inf
+        scratch_f[SF_GMIN_DT, g] = math.inf
     for j in range(m):
-        g = group[j]
-        if g >= 0 and OF[i, j, OF_DT] < gmin_dt[g]:
-            gmin_dt[g] = OF[i, j, OF_DT]
+        g = scratch_i[SI_GROUP, j]
+        if g >= 0 and OF[i, j, OF_DT] < scratch_f[SF_GMIN_DT, g]:
+            scratch_f[SF_GMIN_DT, g] = OF[i, j, OF_DT]
 
     rel_c = wrap(psi_c - psi_m)
     threat = -1
     for g in range(n_groups):
-        if gmin_dt[g] <= d_active and (in_arc(0.0, lower[g], upper[g])
-                                       or (moving and in_arc(rel_c, lower[g], upper[g]))):
+        lo = scratch_f[SF_LOWER, g]
+        hi = scratch_f[SF_UPPER, g]
+        if scratch_f[SF_GMIN_DT, g] <= d_active and (in_arc(0.0, lo, hi)
+                                                     or (moving and in_arc(rel_c, lo, hi))):
             threat = g
     return n_groups, threat

@@ -6,10 +6,30 @@ import math
 
 from .._compile import jit
 from ..geometry import wrap
-from ..layout import CF_PSI_M, CI_MODE, CI_SIDE, CI_TRACK, X_PSI, X_VX, X_VY, X_X, X_Y
-from .laws import LAW_THANH2018, law
+from ..layout import (
+    CF_PSI_M,
+    CF_VSPX,
+    CF_VSPY,
+    CI_MODE,
+    CI_SIDE,
+    CI_TRACK,
+    MODE_APPROACH,
+    MODE_AVOID,
+    MODE_COAST,
+    MODE_CRUISE,
+    MODE_FOLLOW,
+    P_LAW,
+    X_PSI,
+    X_VX,
+    X_VY,
+    X_X,
+    X_Y,
+    X_Z,
+)
+from .laws import LAW_APF, LAW_RELATIVE, LAW_VO, law
 from .modes import decide
-from .monitor import check_contact, check_stuck, publish
+from .monitor import check_arrival, check_contact, check_stuck, publish
+from .motion import move_obstacles
 from .perceive import COURSE_MIN_SPEED, perceive
 from .shaping import shape
 
@@ -18,14 +38,17 @@ __all__ = ["guidance"]
 
 @jit
 def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_i):
-    """One outer-loop update of vehicle i at time t [s]: perceive, monitor contact,
-    decide the mode, the law's set point, shape it, monitor progress, publish.
+    """One outer-loop update of vehicle i at time t [s]: move the obstacles to t,
+    perceive, monitor contact, decide the mode, the law's set point, shape it,
+    monitor progress, publish. The laws without cones (APF, VO) skip the mode
+    machine's avoid and coast: they cruise until they arrive.
 
     ``scratch_f`` (N_SF, M) and ``scratch_i`` (N_SI, M) are per-update work rows
     (see :mod:`.perceive`), M at least the number of obstacles.
     """
     px = X[i, X_X]
     py = X[i, X_Y]
+    pz = X[i, X_Z]
     speed = math.hypot(X[i, X_VX], X[i, X_VY])
     # The heading psi_m of eq. 3 is the body's yaw, as in the paper's figure 15: it is
     # measured, smooth at any speed, and defined at rest (SPEC 3.4); the velocity set
@@ -34,20 +57,40 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     CF[i, CF_PSI_M] = psi_m
     m = NOBS[i]
     d_t = math.hypot(TGT[i, 0] - px, TGT[i, 1] - py)
+    # arrival and progress also wait for the altitude loop: T may be above or below
+    d_reach = max(d_t, abs(TGT[i, 2] - pz))
 
+    kind = int(P[i, P_LAW])
     moving = speed > COURSE_MIN_SPEED
     psi_c = math.atan2(X[i, X_VY], X[i, X_VX]) if moving else psi_m
-    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, psi_m, psi_c,
-                                moving, d_t, scratch_f, scratch_i)
+
+    move_obstacles(OBS, NOBS, i, t)
+    # the relative law's cones hold the velocity relative to each obstacle, the vehicle's
+    # being the set point it was last given
+    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
+                                moving, d_t, kind == LAW_RELATIVE, CF[i, CF_VSPX],
+                                CF[i, CF_VSPY], scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
-    mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
-                               n_groups, d_t, speed, scratch_f, scratch_i)
+    if kind == LAW_APF or kind == LAW_VO:
+        mode = CI[i, CI_MODE]
+        if (mode == MODE_AVOID or mode == MODE_COAST or mode == MODE_APPROACH
+                or mode == MODE_FOLLOW):
+            mode = MODE_CRUISE
+        mode = check_arrival(CF, CI, P, EV, i, t, mode, d_reach, speed)
+        track = -1
+        side = 0
+    else:
+        mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
+                                   n_groups, d_reach, speed, scratch_f, scratch_i)
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
-        LAW_THANH2018, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
+        kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
-    shape(CF, P, OF, i, m, psi_m, moving, v_cmd, omega, along_heading, vx_sp, vy_sp,
-          scratch_f, scratch_i)
-    check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_t)
+    # the paper's avoid and coast fly the cone's edge at the speed of eq. 24, which
+    # slows with the clearance: their barrier is on the spheres they would run into
+    edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
+    shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_heading, vx_sp,
+          vy_sp, scratch_f, scratch_i)
+    check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_reach)
     publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode
     CI[i, CI_TRACK] = track

@@ -37,17 +37,20 @@ YAW_CLEARANCE = 0.5
 
 
 @jit
-def shape(CF, P, OF, i, m, psi_m, moving, v_cmd, omega, along_heading, vx_sp, vy_sp,
-          scratch_f, scratch_i):
+def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_heading,
+          vx_sp, vy_sp, scratch_f, scratch_i):
     """Limit a law's set point (see :mod:`.laws`) and hand it to the inner loop
     (CF_PSI_CMD, CF_OMEGA, CF_VSPX/Y, CF_SPEED_CMD, CF_AFFX/Y).
 
-    The same limits hold for every mode: the heading rate within omega_max, the
-    speed within v_max and rising at most max_accel, and the radial-speed
-    barrier: towards each detected sphere that the heading or the course (while
-    moving) runs into, and for a velocity set point towards every detected
-    sphere, the radial speed is at most barrier_rate x clearance, so the
-    clearance can only shrink exponentially.
+    The same limits hold for every mode and every law: the heading rate within
+    omega_max, the speed within v_max and rising at most max_accel, and the
+    radial-speed barrier: the set point's speed towards a detected sphere is at
+    most barrier_rate x clearance, so the clearance can only shrink
+    exponentially. It holds towards every detected sphere the set point closes
+    on (the heading's or the course's alpha within 90 deg), except while
+    ``edge_tracking`` (the paper's avoid and coast, which fly just outside a
+    cone's edge at the speed of eq. 24): then towards each sphere the heading
+    or the course (while moving) runs into.
     """
     alpha_j = scratch_f[SF_ALPHA]
     alpha_c = scratch_f[SF_ALPHA_C]
@@ -72,17 +75,25 @@ def shape(CF, P, OF, i, m, psi_m, moving, v_cmd, omega, along_heading, vx_sp, vy
         for j in range(m):
             if active[j] == 0:
                 continue
-            # towards a sphere the heading or the course would run into
-            ca = 0.0
-            if abs(alpha_j[j]) < half[j]:
+            if edge_tracking:
+                # towards a sphere the heading or the course would run into
+                ca = 0.0
+                if abs(alpha_j[j]) < half[j]:
+                    ca = math.cos(alpha_j[j])
+                if moving and abs(alpha_c[j]) < half[j]:
+                    ca = max(ca, math.cos(alpha_c[j]))
+            else:
+                # towards any sphere the heading or the course closes on
                 ca = math.cos(alpha_j[j])
-            if moving and abs(alpha_c[j]) < half[j]:
-                ca = max(ca, math.cos(alpha_c[j]))
+                if moving:
+                    ca = max(ca, math.cos(alpha_c[j]))
             limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
             if ca > 1e-9 and v_cmd * ca > limit:
                 v_cmd = limit / ca
-        vx_sp = v_cmd * math.cos(psi_m)
-        vy_sp = v_cmd * math.sin(psi_m)
+        # (vx_sp, vy_sp) is the velocity of the frame the law flies in: zero (the
+        # world) or, for the relative law, the tracked obstacle's
+        vx_sp += v_cmd * math.cos(psi_m)
+        vy_sp += v_cmd * math.sin(psi_m)
     else:
         s = math.hypot(vx_sp, vy_sp)
         if s > P[i, P_VMAX]:
