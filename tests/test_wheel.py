@@ -73,6 +73,8 @@ def test_the_wheel_holds_every_package_and_its_data(dist):
     assert not [n for n in names if n.startswith(("tests/", "scenarios/", "static/"))]
     meta = zipfile.ZipFile(_one(dist, "*.whl")).read(f"quadavoid-{__version__}.dist-info/METADATA").decode()
     assert "License-Expression: MIT" in meta
+    assert "License-File: LICENSE" in meta
+    assert f"quadavoid-{__version__}.dist-info/licenses/LICENSE" in names
 
 
 def test_the_sdist_can_rebuild_everything(dist):
@@ -80,7 +82,7 @@ def test_the_sdist_can_rebuild_everything(dist):
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
     for needed in ("pyproject.toml", "README.md", "Makefile", "scenarios/paper-single-left.json",
                    "static/index.html", "static/app.js", "quadavoid_app/cli.py", "tests/conftest.py",
-                   "docs/method.md", "examples/01_headless_run.py"):
+                   "docs/method.md", "examples/01_headless_run.py", "LICENSE"):
         assert needed in names
 
 
