@@ -175,6 +175,32 @@ def test_collided_run_reports_a_negative_clearance():
     assert math.isclose(reported, -2.2e-6, rel_tol=1e-3)
 
 
+# --- the barrier outside the cone's edge ----------------------------------------------
+
+
+def test_blocked_line_approach_slows_towards_a_sphere_it_closes_on():
+    # A forest of the example batch (field 50, exact): the vehicle stalls on one trunk's
+    # boundary (beta = 90 deg, so eq. 24's speed is 0), then takes the blocked-line
+    # approach at v0 with the heading swinging at the full yaw rate; its heading stays
+    # just outside the next trunk's cone, so the barrier on spheres the heading runs
+    # into never held, and it closed at 2 m/s to 9 cm before the merged group was
+    # activated, too late (collided at 27.35 s). The barrier now holds, outside avoid
+    # and coast, towards every sphere the set point closes on.
+    trunks = [((4.958335518614387, 14.158680078317982), 1.130831466244245, 21.323242946395794),
+              ((5.442537754538778, 10.722647098189135), 1.271214051283566, 15.010001828699933),
+              ((9.803179056060394, 13.467374329730003), 1.0572012838284564, 13.264975248110128)]
+    r = simulate(scenario_from_dict({
+        "name": "forest-50", "start": {"position": [1, 1, 10], "speed": 2.0},
+        "target": {"position": [11, 23, 10]},
+        "obstacles": [{"id": f"O{k + 1}", "shape": "cylinder", "position": [x, y, 0.0],
+                       "radius": radius, "height": height}
+                      for k, ((x, y), radius, height) in enumerate(trunks)],
+        "sim": {"duration": 60.0},
+    }))
+    assert r.outcome == Outcome.ARRIVED
+    assert r.min_clearance > 0.0
+
+
 # --- the escape ------------------------------------------------------------------------
 
 
