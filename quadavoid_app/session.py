@@ -27,6 +27,13 @@ end at once and Play moves the time cursor through it.
 
 Every edit can be undone and redone (:meth:`LiveSession.undo`,
 :meth:`LiveSession.redo`); a drag is one edit.
+
+The ghost (:meth:`LiveSession.set_ghost`): a second vehicle flying another
+law through the same scene at the same time, so that the two paths can be
+compared. It is the second vehicle of the same fleet: every edit reaches
+both, the timeline records both (scrub shows both at the scrubbed time, a
+branch flies both on from it, a reset restarts both), and each stops at its
+own outcome; the flight ends when both have theirs.
 """
 
 from __future__ import annotations
@@ -41,13 +48,13 @@ from typing import Any
 
 import numpy as np
 
-from .core import Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
+from .core import LAWS, Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
 from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
 
-__all__ = ["ObstacleView", "SessionState", "LiveSession", "FRAME_RATE"]
+__all__ = ["ObstacleView", "GhostView", "SessionState", "LiveSession", "FRAME_RATE"]
 
 Vec3 = tuple[float, float, float]
 MAX_HISTORY_SAMPLES = 100_000
@@ -59,7 +66,8 @@ MAX_UNDO = 200
 _GROUP_S = 1.0
 """Edits of one group (a drag, one slider) closer than this in time are one undo step [s]."""
 _STATE_ARRAYS = ("X", "CF", "CI", "TGT", "OBS", "OI", "OF")
-"""The fleet's per-vehicle arrays that make up the state of a flight (a timeline frame)."""
+"""The fleet's per-vehicle arrays that make up the state of a flight (a timeline frame):
+row 0 the vehicle, row 1 the ghost if one flies."""
 _PER_OBSTACLE = ("OBS", "OI", "OF")
 
 
@@ -102,6 +110,41 @@ class ObstacleView:
             "beta_deg": _deg(self.beta), "state": self.state, "group": self.group,
             "colliding": self.colliding, "shape": self.shape,
             "sections": [list(c) for c in self.sections],
+        }
+
+
+@dataclass(frozen=True)
+class GhostView:
+    """The ghost: a second vehicle flying another law through the same scene at the same time."""
+
+    law: str
+    """The law it flies, one of :data:`~quadavoid_app.core.LAWS`."""
+    position: Vec3
+    """[m]."""
+    velocity: Vec3
+    """[m/s]."""
+    quat_wxyz: tuple[float, float, float, float]
+    mode: str
+    outcome: str | None
+    end_t: float | None
+    """Time of its outcome [s]; None while it flies."""
+    speed: float
+    """Horizontal speed in [m/s]."""
+    yaw_rate: float
+    """Measured yaw rate in [rad/s]."""
+    clearance: float
+    """Least Dt - R now in [m]."""
+    min_clearance: float
+    """Least Dt - R so far in [m]."""
+    events: tuple[Event, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "law": self.law, "position": list(self.position), "velocity": list(self.velocity),
+            "quat_wxyz": list(self.quat_wxyz), "mode": self.mode, "outcome": self.outcome,
+            "end_t": self.end_t, "speed": self.speed, "yaw_rate_deg": math.degrees(self.yaw_rate),
+            "clearance": _num(self.clearance), "min_clearance": _num(self.min_clearance),
+            "events": [e.to_dict() for e in self.events],
         }
 
 
@@ -172,6 +215,12 @@ class SessionState:
     """The stored run replayed (read-only), if any."""
     can_undo: bool = False
     can_redo: bool = False
+    law: str = LAWS[0]
+    """The law the vehicle flies."""
+    ghost: GhostView | None = None
+    """The second vehicle, flying another law, if one flies."""
+    ended: bool = False
+    """The flight has ended: the vehicle (and the ghost) has its outcome."""
 
     @property
     def read_only(self) -> bool:
@@ -207,7 +256,8 @@ class SessionState:
             "title": self.title, "cursor": None if self.cursor is None else round(self.cursor, 4),
             "live_t": round(self.live_t, 4), "history_start": round(self.history_start, 4),
             "replay": self.replay, "read_only": self.read_only,
-            "can_undo": self.can_undo, "can_redo": self.can_redo,
+            "can_undo": self.can_undo, "can_redo": self.can_redo, "law": self.law,
+            "ghost": self.ghost.to_dict() if self.ghost is not None else None, "ended": self.ended,
         }
 
 
@@ -218,7 +268,73 @@ class _Frame:
     t: float
     scenario: Scenario
     arrays: dict[str, np.ndarray] = field(repr=False)
-    """Copies of the fleet's per-vehicle arrays (_STATE_ARRAYS), trimmed to the obstacles."""
+    """Copies of the fleet's arrays (_STATE_ARRAYS), one row a vehicle, trimmed to the
+    obstacle rows in use."""
+
+
+class _SampleLog:
+    """One vehicle's logged samples and distances to each obstacle, bounded.
+
+    Args:
+        width: Obstacle columns of the distances.
+    """
+
+    def __init__(self, width: int) -> None:
+        self._width = width
+        self.samples = np.empty((256, L.N_LG))
+        self.dists = np.full((256, width), np.nan)
+        self.n = 0
+
+    def append(self, traj: Trajectory, limit: int) -> None:
+        """Add drained samples, keeping at most ``limit`` (the oldest go first)."""
+        samples, dists = traj.samples, traj.distances
+        k = len(samples)
+        n = self.n
+        if n + k > limit:
+            # drop the oldest quarter at once, so that shifting is rare
+            drop = max(n + k - limit, limit // 4)
+            drop = min(drop, n)
+            self.samples[: n - drop] = self.samples[drop:n]
+            self.dists[: n - drop] = self.dists[drop:n]
+            n -= drop
+        if n + k > len(self.samples):
+            cap = max(2 * len(self.samples), n + k)
+            grown = np.empty((cap, L.N_LG))
+            grown[:n] = self.samples[:n]
+            self.samples = grown
+            grown_d = np.full((cap, self._width), np.nan)
+            grown_d[:n] = self.dists[:n]
+            self.dists = grown_d
+        self.samples[n:n + k] = samples
+        self.dists[n:n + k] = np.nan
+        self.dists[n:n + k, :dists.shape[1]] = dists
+        self.n = n + k
+
+    def cut(self, t: float) -> None:
+        """Drop the samples at and after time ``t`` [s]."""
+        n = self.n
+        self.n = int(np.searchsorted(self.samples[:n, L.LG_T], t - 1e-9, side="left"))
+
+    def remap(self, old_ids: list[str], new_ids: list[str]) -> None:
+        """Keep each obstacle's logged distances in its column when obstacles come and go."""
+        if old_ids == new_ids or not self.n:
+            return
+        n = self.n
+        remapped = np.full((n, self._width), np.nan)
+        for j, oid in enumerate(new_ids):
+            if oid in old_ids:
+                remapped[:, j] = self.dists[:n, old_ids.index(oid)]
+        self.dists[:n] = remapped
+
+    def trajectory(self, ids: tuple[str, ...], since: float | None, until: float | None) -> Trajectory:
+        n = self.n
+        start = 0
+        if since is not None and n:
+            start = int(np.searchsorted(self.samples[:n, L.LG_T], since, side="left"))
+        if until is not None and n:
+            n = int(np.searchsorted(self.samples[:n, L.LG_T], until + 1e-9, side="right"))
+        start = min(start, n)
+        return Trajectory(self.samples[start:n].copy(), self.dists[start:n, :len(ids)].copy(), ids)
 
 
 _OUTCOME_NAMES = {L.OUT_ARRIVED: Outcome.ARRIVED.value, L.OUT_COLLIDED: Outcome.COLLIDED.value,
@@ -280,6 +396,7 @@ class LiveSession:
         self._undo: list[tuple[Scenario, str | None, float]] = []
         self._redo: list[Scenario] = []
         self._replay: str | None = None
+        self._ghost_law: str | None = None
         self._load(validate(scenario))
 
     # --- state --------------------------------------------------------------------
@@ -288,8 +405,11 @@ class LiveSession:
         if len(scenario.obstacles) > self._max_obstacles:
             raise InvalidInput("obstacles", f"the live session holds at most {self._max_obstacles}")
         self._scenario = scenario
+        flown = self._flown(scenario)
+        # Alone, the vehicle flies on past its outcome (a step after it moves on); with a
+        # ghost each stops at its own, and the flight ends when both have theirs.
         self._fleet = Fleet(
-            [scenario], halt=False, log=True,
+            flown, halt=len(flown) > 1, log=True,
             log_capacity=max(4, 2 * scenario.sim.control_every // scenario.sim.log_every + 2),
             event_capacity=64,
             max_obstacles=self._max_obstacles + n_rows(scenario) - len(scenario.obstacles),
@@ -297,16 +417,39 @@ class LiveSession:
         self._fleet.observe()
         self._observed = False
         self._warnings = gain_bounds(scenario.controller, scenario.vehicle).warnings
-        self._samples = np.empty((256, L.N_LG))
-        self._dists = np.full((256, self._max_obstacles), np.nan)
-        self._n_samples = 0
+        self._log = _SampleLog(self._max_obstacles)
+        self._ghost_log = _SampleLog(self._max_obstacles)
         self._events: list[Event] = []
+        self._ghost_events: list[Event] = []
         self._sim_debt = 0.0
         self._frames: deque[_Frame] = deque(maxlen=max(2, int(self._history * FRAME_RATE)))
         self._cursor: float | None = None
         self._record_frame()
         self._version += 1
         self._epoch += 1
+
+    def _flown(self, scenario: Scenario) -> list[Scenario]:
+        """The scenario of each vehicle: the vehicle's, and the ghost's (its law) if one flies."""
+        if self._ghost_law is None:
+            return [scenario]
+        ghost = replace(scenario, controller=replace(scenario.controller, law=self._ghost_law))
+        return [scenario, ghost]
+
+    def _now(self) -> float:
+        """Simulated time of the flight [s]: of the vehicle still flying, when one has stopped."""
+        f = self._fleet
+        return max(f.time(i) for i in range(len(f.scenarios)))
+
+    def _all_done(self) -> bool:
+        """Every vehicle has its outcome: the flight has ended."""
+        f = self._fleet
+        return all(f.outcome(i) is not None for i in range(len(f.scenarios)))
+
+    @property
+    def ghost_law(self) -> str | None:
+        """The law the ghost flies; None without a ghost."""
+        with self._lock:
+            return self._ghost_law
 
     @property
     def scenario(self) -> Scenario:
@@ -332,17 +475,21 @@ class LiveSession:
     def _snapshot(self) -> SessionState:
         if self._cursor is not None:
             frame = self._frame_at(self._cursor)
-            a = frame.arrays
-            events = tuple(e for e in self._events if e.t <= frame.t + 1e-9)
-            return self._build_state(frame.scenario, a["X"], a["CF"], a["CI"], a["OF"], a["OI"],
-                                     a["TGT"], frame.t, events, observed=False)
-        f = self._fleet
-        return self._build_state(self._scenario, f.X[0], f.CF[0], f.CI[0], f.OF[0], f.OI[0], f.TGT[0],
-                                 f.time(0), tuple(self._events), observed=self._observed)
 
-    def _build_state(self, sc: Scenario, x: np.ndarray, cf: np.ndarray, ci: np.ndarray, of_: np.ndarray,
-                     oi: np.ndarray, tgt: np.ndarray, t: float, events: tuple[Event, ...],
-                     observed: bool) -> SessionState:
+            def until(events: list[Event]) -> tuple[Event, ...]:
+                return tuple(e for e in events if e.t <= frame.t + 1e-9)
+
+            return self._build_state(frame.scenario, frame.arrays, frame.t, until(self._events),
+                                     until(self._ghost_events), observed=False)
+        f = self._fleet
+        arrays = {name: getattr(f, name) for name in _STATE_ARRAYS}
+        return self._build_state(self._scenario, arrays, self._now(), tuple(self._events),
+                                 tuple(self._ghost_events), observed=self._observed)
+
+    def _build_state(self, sc: Scenario, a: dict[str, np.ndarray], t: float, events: tuple[Event, ...],
+                     ghost_events: tuple[Event, ...], observed: bool) -> SessionState:
+        """The state from the fleet's arrays ``a`` (row 0 the vehicle, row 1 the ghost) at time t."""
+        x, cf, ci, of_, oi, tgt = a["X"][0], a["CF"][0], a["CI"][0], a["OF"][0], a["OI"][0], a["TGT"][0]
         ids = [o.id for o in sc.obstacles]
         obstacles: list[ObstacleView] = []
         owner: list[int] = []  # kernel row -> obstacle (a mesh has one row per covering column)
@@ -415,10 +562,30 @@ class LiveSession:
             rotor_speeds=(float(cf[L.CF_W1]), float(cf[L.CF_W2]), float(cf[L.CF_W3]),
                           float(cf[L.CF_W4])),
             warnings=self._warnings, title=sc.title,
-            cursor=self._cursor, live_t=self._fleet.time(0),
+            cursor=self._cursor, live_t=self._now(),
             history_start=frames[0].t if frames else 0.0, replay=self._replay,
             can_undo=bool(self._undo) and self._replay is None,
             can_redo=bool(self._redo) and self._replay is None,
+            law=sc.controller.law,
+            ghost=self._ghost_view(a, ghost_events) if len(a["X"]) > 1 and self._ghost_law else None,
+            ended=all(int(c[L.CI_OUTCOME]) != L.OUT_NONE for c in a["CI"][:len(self._fleet.scenarios)]),
+        )
+
+    def _ghost_view(self, a: dict[str, np.ndarray], events: tuple[Event, ...]) -> GhostView:
+        assert self._ghost_law is not None
+        x, cf, ci = a["X"][1], a["CF"][1], a["CI"][1]
+        roll, pitch, yaw = float(x[L.X_PHI]), float(x[L.X_THETA]), float(x[L.X_PSI])
+        outcome = _OUTCOME_NAMES.get(int(ci[L.CI_OUTCOME]))
+        return GhostView(
+            law=self._ghost_law,
+            position=(float(x[L.X_X]), float(x[L.X_Y]), float(x[L.X_Z])),
+            velocity=(float(x[L.X_VX]), float(x[L.X_VY]), float(x[L.X_VZ])),
+            quat_wxyz=tuple(float(q) for q in euler_to_quat_wxyz(roll, pitch, yaw)),  # type: ignore[arg-type]
+            mode=L.MODE_NAMES[int(ci[L.CI_MODE])], outcome=outcome,
+            end_t=float(cf[L.CF_END_T]) if outcome is not None else None,
+            speed=float(math.hypot(x[L.X_VX], x[L.X_VY])), yaw_rate=float(x[L.X_DPSI]),
+            clearance=float(cf[L.CF_CLEAR]), min_clearance=float(cf[L.CF_MIN_CLEAR]),
+            events=events,
         )
 
     def trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
@@ -429,62 +596,26 @@ class LiveSession:
             until: Only the samples at or before this simulated time [s].
         """
         with self._lock:
-            ids = tuple(o.id for o in self._scenario.obstacles)
-            n = self._n_samples
-            start = 0
-            if since is not None and n:
-                start = int(np.searchsorted(self._samples[:n, L.LG_T], since, side="left"))
-            if until is not None and n:
-                n = int(np.searchsorted(self._samples[:n, L.LG_T], until + 1e-9, side="right"))
-            start = min(start, n)
-            return Trajectory(self._samples[start:n].copy(),
-                              self._dists[start:n, :len(ids)].copy(), ids)
+            return self._log.trajectory(tuple(o.id for o in self._scenario.obstacles), since, until)
 
-    def _append_samples(self, samples: np.ndarray, dists: np.ndarray) -> None:
-        k = len(samples)
-        n = self._n_samples
-        limit = max(1, min(MAX_HISTORY_SAMPLES, int(self._history * self._scenario.sim.log_rate)))
-        if n + k > limit:
-            # drop the oldest quarter at once, so that shifting is rare
-            drop = max(n + k - limit, limit // 4)
-            drop = min(drop, n)
-            self._samples[: n - drop] = self._samples[drop:n]
-            self._dists[: n - drop] = self._dists[drop:n]
-            n -= drop
-        if n + k > len(self._samples):
-            cap = max(2 * len(self._samples), n + k)
-            grown = np.empty((cap, L.N_LG))
-            grown[:n] = self._samples[:n]
-            self._samples = grown
-            grown_d = np.full((cap, self._max_obstacles), np.nan)
-            grown_d[:n] = self._dists[:n]
-            self._dists = grown_d
-        self._samples[n:n + k] = samples
-        self._dists[n:n + k] = np.nan
-        self._dists[n:n + k, :dists.shape[1]] = dists
-        self._n_samples = n + k
+    def ghost_trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
+        """The ghost's flown trajectory, as :meth:`trajectory` (empty without a ghost)."""
+        with self._lock:
+            return self._ghost_log.trajectory(tuple(o.id for o in self._scenario.obstacles), since, until)
 
-    def _remap_distances(self, old_ids: list[str], new_ids: list[str]) -> None:
-        """Keep each obstacle's logged distances in its column when obstacles come and go."""
-        if old_ids == new_ids or not self._n_samples:
-            return
-        n = self._n_samples
-        remapped = np.full((n, self._max_obstacles), np.nan)
-        for j, oid in enumerate(new_ids):
-            if oid in old_ids:
-                remapped[:, j] = self._dists[:n, old_ids.index(oid)]
-        self._dists[:n] = remapped
+    def _sample_limit(self) -> int:
+        return max(1, min(MAX_HISTORY_SAMPLES, int(self._history * self._scenario.sim.log_rate)))
 
     # --- the timeline -------------------------------------------------------------
 
     def _record_frame(self) -> None:
         f = self._fleet
-        m = len(self._scenario.obstacles)
+        m = n_rows(self._scenario)  # a mesh takes a kernel row per covering column
         arrays = {}
         for name in _STATE_ARRAYS:
-            row = getattr(f, name)[0]
-            arrays[name] = (row[:m] if name in _PER_OBSTACLE else row).copy()
-        self._frames.append(_Frame(f.time(0), self._scenario, arrays))
+            rows = getattr(f, name)
+            arrays[name] = (rows[:, :m] if name in _PER_OBSTACLE else rows).copy()
+        self._frames.append(_Frame(self._now(), self._scenario, arrays))
 
     def _frame_at(self, t: float) -> _Frame:
         """The latest frame at or before ``t`` (the first one if ``t`` is earlier)."""
@@ -503,7 +634,7 @@ class LiveSession:
     def timeline(self) -> tuple[float, float]:
         """(earliest, latest) simulated time the timeline holds [s]."""
         with self._lock:
-            return self._frames[0].t, self._fleet.time(0)
+            return self._frames[0].t, self._now()
 
     def scrub(self, t: float) -> SessionState:
         """Show the flight as it was at time ``t`` (paused); the present at or after it."""
@@ -512,45 +643,46 @@ class LiveSession:
         with self._lock:
             self._playing = False
             self._sim_debt = 0.0
-            live = self._fleet.time(0)
+            live = self._now()
             self._cursor = None if t >= live - 1e-9 else max(float(t), self._frames[0].t)
             state = self._snapshot()
         self._publish(state)
         return state
 
     def branch(self) -> SessionState:
-        """Fly on from the scrubbed time: the vehicle and the guidance as they were then,
-        the scene as it is now; the history after that time is dropped (paused)."""
+        """Fly on from the scrubbed time: the vehicle (and the ghost) and the guidance as
+        they were then, the scene as it is now; the history after that time is dropped (paused)."""
         with self._lock:
             self._check_writable()
             if self._cursor is None:
                 raise InvalidInput("t", "nothing to branch from: scrub the timeline to an earlier time first")
             frame = self._frame_at(self._cursor)
             f = self._fleet
-            f.set_obstacles(0, frame.scenario)  # the ids the frame's guidance memory refers to
+            for i, sc in enumerate(self._flown(frame.scenario)):
+                f.set_obstacles(i, sc)  # the ids the frame's guidance memory refers to
             for name in _STATE_ARRAYS:
-                row = getattr(f, name)[0]
+                rows = getattr(f, name)
                 saved = frame.arrays[name]
                 if name in _PER_OBSTACLE:
-                    row[:] = 0
-                    row[:len(saved)] = saved
+                    rows[:] = 0
+                    rows[:, :saved.shape[1]] = saved
                 else:
-                    row[:] = saved
-            f.CI[0, L.CI_NEV] = 0
-            f.CI[0, L.CI_NLOG] = 0
-            f.NOBS[0] = len(frame.scenario.obstacles)
-            current = self._scenario
-            f.set_obstacles(0, current)
-            f.set_target(0, current.target)
-            f.set_params(0, current)
+                    rows[:] = saved
+            f.CI[:, L.CI_NEV] = 0
+            f.CI[:, L.CI_NLOG] = 0
+            for i, sc in enumerate(self._flown(self._scenario)):
+                f.set_obstacles(i, sc)
+                f.set_target(i, sc.target)
+                f.set_params(i, sc)
             f.observe()
             while len(self._frames) > 1 and self._frames[-1].t > frame.t + 1e-9:
                 self._frames.pop()
-            n = self._n_samples
             # the kernel logs the sample of time t at the start of the step from t: the
             # branch logs it again
-            self._n_samples = int(np.searchsorted(self._samples[:n, L.LG_T], frame.t - 1e-9, side="left"))
+            self._log.cut(frame.t)
+            self._ghost_log.cut(frame.t)
             self._events = [e for e in self._events if e.t <= frame.t + 1e-9]
+            self._ghost_events = [e for e in self._ghost_events if e.t <= frame.t + 1e-9]
             self._cursor = None
             self._playing = False
             self._sim_debt = 0.0
@@ -571,12 +703,37 @@ class LiveSession:
             self._playing = False
             self._undo.clear()
             self._redo.clear()
-            self._replay = None
-            self._load(scenario)
-            while self._fleet.outcome(0) is None:
-                self._advance_period()
-            self._replay = label
-            self._cursor = self._frames[0].t
+            self._fly_replay(scenario, label)
+            state = self._snapshot()
+        self._publish(state)
+        return state
+
+    def _fly_replay(self, scenario: Scenario, label: str) -> None:
+        self._replay = None
+        self._load(scenario)
+        while not self._all_done():
+            self._advance_period()
+        self._replay = label
+        self._cursor = self._frames[0].t
+
+    def set_ghost(self, law: str | None) -> SessionState:
+        """Fly a ghost: a second vehicle with law ``law`` through the same scene at the same
+        time; None removes it. Both start afresh from the start (paused), so that the two
+        paths are compared from the same instant; a replay is flown again with it.
+
+        Raises:
+            InvalidInput: ``ghost.law`` is not one of :data:`~quadavoid_app.core.LAWS`.
+        """
+        if law is not None and (not isinstance(law, str) or law not in LAWS):
+            raise InvalidInput("ghost.law", f"must be one of {', '.join(LAWS)}, or null for no ghost "
+                                            f"(got {law!r})")
+        with self._lock:
+            self._ghost_law = law
+            self._playing = False
+            if self._replay is not None:
+                self._fly_replay(self._scenario, self._replay)
+            else:
+                self._load(self._scenario)
             state = self._snapshot()
         self._publish(state)
         return state
@@ -624,7 +781,7 @@ class LiveSession:
                     self._cursor = self._frames[0].t
             elif self._cursor is not None:
                 self._cursor = None
-            elif self._fleet.outcome(0) is not None:
+            elif self._all_done():
                 self._load(self._scenario)
             return self._set_playing(True)
 
@@ -694,12 +851,15 @@ class LiveSession:
                                    "load the scenario afresh")
             self._cursor = None  # an edit is made to the present
             old_ids = [o.id for o in self._scenario.obstacles]
-            self._fleet.set_obstacles(0, new)
-            self._fleet.set_target(0, new.target)
-            self._fleet.set_params(0, new)
+            new_ids = [o.id for o in new.obstacles]
+            for i, sc in enumerate(self._flown(new)):
+                self._fleet.set_obstacles(i, sc)
+                self._fleet.set_target(i, sc.target)
+                self._fleet.set_params(i, sc)
             self._fleet.observe()
             self._observed = True
-            self._remap_distances(old_ids, [o.id for o in new.obstacles])
+            self._log.remap(old_ids, new_ids)
+            self._ghost_log.remap(old_ids, new_ids)
             self._scenario = new
             self._warnings = gain_bounds(new.controller, new.vehicle).warnings
             self._version += 1
@@ -747,7 +907,7 @@ class LiveSession:
             if position is not None:
                 # a moving obstacle is dropped where it is now and moves on from there:
                 # its position at t = 0 is the drop less the way it has come since
-                d = obstacle_displacement(old, self._fleet.time(0)) if old.moving else (0.0, 0.0, 0.0)
+                d = obstacle_displacement(old, self._now()) if old.moving else (0.0, 0.0, 0.0)
                 pos = tuple(float(c) - dc for c, dc in zip(position, d, strict=True))  # type: ignore[assignment]
             new = replace(old, position=pos,
                           radius=float(radius) if radius is not None else old.radius)
@@ -790,20 +950,24 @@ class LiveSession:
     # --- running ------------------------------------------------------------------
 
     def _advance_period(self) -> bool:
-        """One control period; returns True if the flight reached its outcome in it (and pauses)."""
+        """One control period; returns True if the flight ended in it (and pauses)."""
         f = self._fleet
-        before = f.outcome(0)
+        before = self._all_done()
         f.advance(self._scenario.sim.control_every)
         self._observed = False
-        traj = f.drain_log(0)
-        if len(traj):
-            self._append_samples(traj.samples, traj.distances)
-        events = f.drain_events(0)
-        if events:
-            self._events.extend(events)
-            del self._events[:-self._max_events]
-        t = f.time(0)
-        ended = before is None and f.outcome(0) is not None
+        limit = self._sample_limit()
+        vehicles = ((self._log, self._events), (self._ghost_log, self._ghost_events))
+        for i in range(len(f.scenarios)):
+            log, kept = vehicles[i]
+            traj = f.drain_log(i)
+            if len(traj):
+                log.append(traj, limit)
+            events = f.drain_events(i)
+            if events:
+                kept.extend(events)
+                del kept[:-self._max_events]
+        t = self._now()
+        ended = not before and self._all_done()
         if ended or t >= self._frames[-1].t + 1.0 / FRAME_RATE - 1e-9:
             self._record_frame()
         if ended:
@@ -832,7 +996,7 @@ class LiveSession:
 
     def _tick_replay(self, step: float) -> bool:
         cursor = (self._cursor if self._cursor is not None else self._frames[0].t) + step
-        if cursor >= self._fleet.time(0) - 1e-9:
+        if cursor >= self._now() - 1e-9:
             self._cursor = None
             self._playing = False
         else:

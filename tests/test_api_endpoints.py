@@ -333,3 +333,22 @@ def test_session_law(client, session):
     r = client.patch("/api/session/controller", json={"law": "thanh2018-relative"})
     assert r.status_code == 200, r.text
     assert session.scenario.controller.law == "thanh2018-relative"
+
+
+def test_session_law_and_ghost(client, session):
+    r = client.patch("/api/session/controller", json={"law": "thanh2018-relative"})
+    assert r.status_code == 200, r.text
+    assert r.json()["law"] == "thanh2018-relative" and r.json()["ghost"] is None
+    s = client.put("/api/session/ghost", json={"law": "vo"}).json()
+    assert s["ghost"]["law"] == "vo" and s["ghost"]["position"] == s["position"] and s["t"] == 0.0
+    s = client.post("/api/session/step", json={"periods": 800}).json()
+    g = s["ghost"]
+    assert g["outcome"] is None and g["mode"] in ("cruise", "avoid", "coast", "approach")
+    assert math.dist(g["position"], s["position"]) > 0.5  # the two laws part ways round O1
+    assert set(g) >= {"velocity", "quat_wxyz", "speed", "yaw_rate_deg", "clearance", "min_clearance",
+                      "events", "end_t"}
+    assert client.get("/api/session").json()["ghost"]["position"] == g["position"]
+    bad = client.put("/api/session/ghost", json={"law": "rrt"})
+    assert bad.status_code == 422 and bad.json()["field"] == "law"
+    assert client.get("/api/session").json()["ghost"]["law"] == "vo"  # a refused change changes nothing
+    assert client.put("/api/session/ghost", json={"law": None}).json()["ghost"] is None

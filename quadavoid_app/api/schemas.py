@@ -219,6 +219,23 @@ class ObstacleStatePublic(_Response):
     colliding: bool
 
 
+class GhostPublic(_Response):
+    """The ghost: a second vehicle flying another law through the same scene at the same time."""
+
+    law: str = Field(description="The law it flies.")
+    position: list[float]
+    velocity: list[float]
+    quat_wxyz: list[float]
+    mode: Literal["cruise", "avoid", "coast", "approach", "arrived"]
+    outcome: Literal["arrived", "collided", "stuck", "timeout"] | None
+    end_t: float | None = Field(description="Time of its outcome [s]; null while it flies.")
+    speed: float
+    yaw_rate_deg: float
+    clearance: float | None
+    min_clearance: float | None
+    events: list[EventPublic]
+
+
 class SessionPublic(_Response):
     """A snapshot of the live session (angles in degrees)."""
 
@@ -257,6 +274,10 @@ class SessionPublic(_Response):
     epoch: int = Field(description="Bumped by load and reset only: the flight started afresh.")
     seq: int = Field(description="Increases with every snapshot; the larger is the newer.")
     warnings: list[str] = Field(description="Gain bounds of eqs. 30-32 the current gains break.")
+    law: str = Field(description="The law the vehicle flies (controller.law).")
+    ghost: GhostPublic | None = Field(description="The second vehicle flying another law; null: none.")
+    ended: bool = Field(description="The flight has ended: the vehicle, and the ghost if one flies, "
+                                    "has its outcome.")
 
 
 class SessionReplay(_Request):
@@ -326,6 +347,14 @@ class ControllerUpdate(_Request):
     apf_repulsion: Num | None = None
     vo_horizon: Num | None = None
     vo_margin: Num | None = None
+
+
+class GhostUpdate(_Request):
+    """The ghost: a second vehicle flying another law through the same scene at the same time."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"law": "vo"}, {"law": None}]})
+
+    law: str | None = Field(description="thanh2018, thanh2018-relative, apf or vo; null: no ghost.")
 
 
 class ObstacleBase(_Request):

@@ -21,6 +21,7 @@ from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
 from ..errors import ERROR_RESPONSES
 from ..schemas import (
     ControllerUpdate,
+    GhostUpdate,
     ObstacleCreate,
     ObstaclePublic,
     ObstacleUpdate,
@@ -118,6 +119,16 @@ def step(session: SessionDep, limits: LimitsDep,
     if periods * session.scenario.sim.control_every > limits.max_steps:
         raise InvalidInput("periods", f"would take more than {limits.max_steps} physics steps")
     return session.step(periods).to_dict()
+
+
+@router.put("/ghost", summary="Fly a ghost: a second vehicle with another law (null: none)", **_STATE)
+def set_ghost(body: GhostUpdate, session: SessionDep) -> dict[str, Any]:
+    """Both vehicles start afresh from the start (paused) and fly the same scene at the same time,
+    each its own law (the vehicle's is controller.law); every edit reaches both."""
+    try:
+        return session.set_ghost(body.law).to_dict()
+    except InvalidInput as exc:
+        raise InvalidInput(exc.field.removeprefix("ghost."), exc.message) from None
 
 
 @router.put("/time-scale", summary="Simulated seconds per wall-clock second", **_STATE)
