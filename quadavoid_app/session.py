@@ -217,6 +217,8 @@ class SessionState:
     can_redo: bool = False
     law: str = LAWS[0]
     """The law the vehicle flies."""
+    end_t: float | None = None
+    """Time of the vehicle's outcome [s]; None while it flies."""
     ghost: GhostView | None = None
     """The second vehicle, flying another law, if one flies."""
     ended: bool = False
@@ -257,7 +259,8 @@ class SessionState:
             "live_t": round(self.live_t, 4), "history_start": round(self.history_start, 4),
             "replay": self.replay, "read_only": self.read_only,
             "can_undo": self.can_undo, "can_redo": self.can_redo, "law": self.law,
-            "ghost": self.ghost.to_dict() if self.ghost is not None else None, "ended": self.ended,
+            "end_t": self.end_t, "ended": self.ended,
+            "ghost": self.ghost.to_dict() if self.ghost is not None else None,
         }
 
 
@@ -566,7 +569,7 @@ class LiveSession:
             history_start=frames[0].t if frames else 0.0, replay=self._replay,
             can_undo=bool(self._undo) and self._replay is None,
             can_redo=bool(self._redo) and self._replay is None,
-            law=sc.controller.law,
+            law=sc.controller.law, end_t=float(cf[L.CF_END_T]) if outcome is not None else None,
             ghost=self._ghost_view(a, ghost_events) if len(a["X"]) > 1 and self._ghost_law else None,
             ended=all(int(c[L.CI_OUTCOME]) != L.OUT_NONE for c in a["CI"][:len(self._fleet.scenarios)]),
         )

@@ -57,6 +57,20 @@ def _project(camera, box, point) -> tuple[float, float]:
 
 
 
+def _connect(page, viewer):
+    """Open the viewer in ``page`` and wait until the server lists the browser; its client."""
+    page.goto(viewer.url)
+    page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
+    _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
+    return next(iter(viewer.server.get_clients().values()))
+
+
+def _from_above(client) -> bool:
+    """The browser reports its camera straight above the scene (the Top-down preset)."""
+    eye, look = np.array(client.camera.position), np.array(client.camera.look_at)
+    return eye[2] - look[2] > 10.0 and float(np.hypot(*(eye - look)[:2])) < 0.2
+
+
 def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live_viewer, artifacts_dir):
     session, viewer = live_viewer
     session.step(600)  # 6 s: avoiding O1, all three cones drawn
@@ -64,10 +78,7 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live
     assert viewer.wait_drawn()
     page = browser.new_page(viewport={"width": 1200, "height": 760}, accept_downloads=True)
     try:
-        page.goto(viewer.url)
-        page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
-        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
-        client = next(iter(viewer.server.get_clients().values()))
+        client = _connect(page, viewer)
         _wait(lambda: client.camera.image_width > 0, what="the browser's camera")
         for close in page.locator(".mantine-Notification-closeButton").all():
             close.click()
@@ -152,10 +163,7 @@ def test_timeline_slider_and_camera_preset_in_the_browser(browser, live_viewer, 
     assert viewer.wait_drawn()
     page = browser.new_page(viewport={"width": 1200, "height": 760})
     try:
-        page.goto(viewer.url)
-        page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
-        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
-        client = next(iter(viewer.server.get_clients().values()))
+        client = _connect(page, viewer)
         # The time slider: focus its thumb and press Home, the start of the history.
         thumb = page.get_by_role("slider").filter(has=page.locator("[aria-valuemax]")).first
         sliders = page.locator("[role=slider]")
@@ -180,13 +188,71 @@ def test_timeline_slider_and_camera_preset_in_the_browser(browser, live_viewer, 
         assert session.state().t == pytest.approx(0.5)
         # A camera preset: the browser reports its camera straight above the scene.
         page.get_by_role("button", name="Top-down").click()
-
-        def from_above() -> bool:
-            eye, look = np.array(client.camera.position), np.array(client.camera.look_at)
-            return eye[2] - look[2] > 10.0 and float(np.hypot(*(eye - look)[:2])) < 0.2
-
-        _wait(from_above, what="the browser's camera to look straight down")
+        _wait(lambda: _from_above(client), what="the browser's camera to look straight down")
         time.sleep(1.5)
         page.screenshot(path=str(artifacts_dir / "viewer-top-down.png"))
+    finally:
+        page.close()
+
+
+def _pick(page, label: str, option: str) -> None:
+    """Choose ``option`` in the panel's dropdown ``label``, as a user does: open it, click."""
+    field = page.get_by_label(label, exact=True)
+    field.scroll_into_view_if_needed(timeout=60_000)
+    field.click(timeout=60_000)
+    page.get_by_role("option", name=option, exact=True).click(timeout=60_000)
+
+
+def _purple(img: np.ndarray) -> np.ndarray:
+    """Mask of the purple pixels (the ghost's colour; the browser draws lines lighter than
+    their sRGB value, so the hue is matched, not the value)."""
+    r, g, b = (img[..., k].astype(int) for k in range(3))
+    return (b > g + 40) & (r > g + 25)
+
+
+def test_law_picker_and_ghost_show_two_vehicles_whose_paths_diverge(browser, live_viewer, artifacts_dir):
+    session, viewer = live_viewer  # the paper's three obstacles, O1 O2 O3, target (18, 24)
+    session.pause()
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    try:
+        client = _connect(page, viewer)
+        _pick(page, "Law", "apf")
+        _wait(lambda: session.scenario.controller.law == "apf", what="the law picked in the browser")
+        _pick(page, "Ghost law", "thanh2018")
+        _wait(lambda: session.ghost_law == "thanh2018", what="the ghost picked in the browser")
+        st = session.state()
+        assert st.t == 0.0 and st.ghost is not None and st.ghost.position == st.position
+        session.set_time_scale(4.0)
+        page.get_by_role("button", name="Play").click()
+        _wait(lambda: session.state().t > 14.0, timeout=60.0, what="14 s of flight")
+        session.pause()
+        st = session.state()
+        assert viewer.wait_drawn()
+        # the paper's law turns left round O1, the potential field is pushed off it elsewhere
+        gap = float(np.hypot(*np.subtract(st.ghost.position, st.position)[:2]))
+        assert gap > 2.0, gap
+        page.get_by_role("button", name="Top-down").click()
+        _wait(lambda: _from_above(client), what="the browser's camera to look straight down")
+        time.sleep(2.0)
+        _wait(lambda: "ghost · thanh2018" in page.inner_text("body"), what="the readouts to name the ghost")
+        text = page.inner_text("body")
+        assert "vehicle · apf" in text and "law apf" in text
+        page.get_by_text("vehicle · apf").scroll_into_view_if_needed(timeout=30_000)  # the readouts
+        time.sleep(0.5)
+        shot = artifacts_dir / "viewer-ghost.png"
+        page.screenshot(path=str(shot))
+        img = (matplotlib.image.imread(str(shot)) * 255).astype(np.uint8)
+        # The ghost's trail is drawn in its own colour, where the session says the ghost flew:
+        # its pixels lie round the ghost's path and away from the vehicle's.
+        canvas = page.locator("canvas").first.bounding_box()
+        ghost_px = np.argwhere(_purple(img))
+        assert len(ghost_px) > 100, len(ghost_px)
+        cam = client.camera
+        traj, gtraj = session.trajectory(), session.ghost_trajectory()
+        end_v = _project(cam, canvas, (traj.raw("x")[-1], traj.raw("y")[-1], traj.raw("z")[-1]))
+        end_g = _project(cam, canvas, (gtraj.raw("x")[-1], gtraj.raw("y")[-1], gtraj.raw("z")[-1]))
+        assert math.dist(end_v, end_g) > 20.0  # two vehicles, apart on screen
+        d_ghost = np.hypot(ghost_px[:, 1] - end_g[0], ghost_px[:, 0] - end_g[1]).min()
+        assert d_ghost < 15.0, d_ghost  # the ghost's trail reaches the ghost
     finally:
         page.close()

@@ -17,8 +17,8 @@ from conftest import free_port
 from quadavoid_app.scenario_io import load_scenario, save_scenario
 from quadavoid_app.session import LiveSession
 from quadavoid_app.viewer import COLLISION_COLOR, STATE_COLORS, TRACKED_TANGENT_COLOR, Viewer
-from quadavoid_app.viewer.gui import NOTHING, TARGET
-from quadavoid_app.viewer.scene import tangent_length
+from quadavoid_app.viewer.gui import NO_GHOST, NOTHING, TARGET
+from quadavoid_app.viewer.scene import GHOST_COLOR, tangent_length
 
 
 def _viewer(scenario_dir, name):
@@ -477,3 +477,101 @@ def test_real_shapes_and_the_sections_in_use_are_drawn(scenario_dir):
     finally:
         viewer.stop()
         session.stop()
+
+
+# --- the law picker and the ghost ---------------------------------------------------
+
+
+def test_the_law_picker_sets_the_law_and_follows_the_session(single):
+    session, viewer = single
+    panel = viewer.panel
+    assert panel.law.value == "thanh2018" and panel.ghost.value == NO_GHOST
+    panel.law.value = "apf"
+    assert session.scenario.controller.law == "apf"
+    st = _step(session, viewer, 0.1)
+    assert "law **apf**" in panel.readouts.content
+    session.set_controller(law="vo")  # from elsewhere (the API): the picker follows
+    assert viewer.wait_drawn()
+    assert panel.law.value == "vo"
+    assert st.ghost is None and not viewer.scene.ghost.visible and not viewer.scene.vehicle_law.visible
+
+
+def test_the_ghost_picker_flies_a_ghost_drawn_translucent_with_its_own_trail(single):
+    session, viewer = single
+    panel, scene = viewer.panel, viewer.scene
+    panel.ghost.value = "vo"
+    assert session.ghost_law == "vo"
+    st = _step(session, viewer, 12.0)
+    g = st.ghost
+    assert g is not None
+    assert scene.ghost.visible and np.allclose(scene.ghost.position, g.position)
+    assert np.allclose(scene.ghost.wxyz, g.quat_wxyz)
+    assert 0.0 < scene.ghost.opacity < 1.0 and tuple(scene.ghost.color) == GHOST_COLOR
+    assert scene.ghost_label.text.startswith("ghost · vo")
+    assert scene.vehicle_law.visible and scene.vehicle_law.text.startswith("thanh2018")
+    # its own trail, as long as its log, in its colour, apart from the vehicle's
+    assert scene.ghost_trail.n_samples == len(session.ghost_trajectory()) > 100
+    assert scene.trail.n_samples == len(session.trajectory())
+    gap = np.linalg.norm(np.subtract(g.position, st.position))
+    assert gap > 0.5  # the paths have diverged
+    # readouts: one column a vehicle, each headed by its law
+    text = panel.readouts.content
+    assert "| vehicle · thanh2018 | ghost · vo (translucent) |" in text
+    # plots: the ghost's speed and heading rate beside the vehicle's, named by law
+    labels = [s["label"] for s in panel.plot_speed.series]
+    assert labels[1] == "v · thanh2018" and labels[-1] == "ghost · vo"
+    assert len(panel.plot_speed.data) == len(panel.plot_speed.series) == 4
+    assert [s["label"] for s in panel.plot_rate.series][-1] == "ghost · vo"
+    ghost_speed = np.asarray(panel.plot_speed.data[3])
+    assert np.isfinite(ghost_speed).all() and abs(ghost_speed[-1] - g.speed) < 0.05
+
+
+def test_the_ghost_follows_the_timeline(single):
+    session, viewer = single
+    viewer.panel.ghost.value = "apf"
+    _step(session, viewer, 8.0)
+    traj = session.ghost_trajectory()
+    st = session.scrub(3.0)
+    assert viewer.wait_drawn()
+    k = int(np.argmin(np.abs(traj.t - 3.0)))
+    assert np.allclose(viewer.scene.ghost.position, (traj.raw("x")[k], traj.raw("y")[k], traj.raw("z")[k]))
+    assert np.allclose(viewer.scene.ghost.position, st.ghost.position)
+    # the plots stop at the scrubbed time, for both vehicles
+    t_plot = np.asarray(viewer.panel.plot_speed.data[0])
+    assert t_plot[-1] == pytest.approx(3.0, abs=0.03)
+    session.reset()
+    assert viewer.wait_drawn()
+    st = session.state()
+    assert np.allclose(viewer.scene.ghost.position, st.position)
+    assert viewer.scene.ghost_trail.n_samples <= 1
+
+
+def test_removing_the_ghost_hides_it_and_its_trail(single):
+    session, viewer = single
+    viewer.panel.ghost.value = "vo"
+    _step(session, viewer, 3.0)
+    assert viewer.scene.ghost_trail.n_samples > 10
+    viewer.panel.ghost.value = NO_GHOST
+    assert session.ghost_law is None
+    _step(session, viewer, 0.5)
+    scene = viewer.scene
+    assert not scene.ghost.visible and scene.ghost_trail.n_samples == 0 and not scene.vehicle_law.visible
+    assert "ghost" not in viewer.panel.readouts.content
+    assert len(viewer.panel.plot_speed.series) == 3
+
+
+def test_the_end_of_the_flight_names_both_vehicles(single):
+    session, viewer = single
+    viewer.panel.ghost.value = "vo"  # vo arrives first, at about 15 s; the paper's law at about 20 s
+    session.set_time_scale(10.0)
+    session.play()
+    for _ in range(400):
+        if not session.tick(0.25):
+            break
+    session.pause()  # publishes the state the ticks reached (the sim thread would)
+    assert viewer.wait_drawn()
+    st = session.state()
+    assert st.ended and not st.playing
+    message = viewer.ended_messages[-1]
+    assert message.startswith("Thanh2018 arrived at T at t = ")
+    assert f"the ghost (vo) arrived at T at t = {st.ghost.end_t:.2f} s" in message

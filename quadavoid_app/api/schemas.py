@@ -275,6 +275,7 @@ class SessionPublic(_Response):
     seq: int = Field(description="Increases with every snapshot; the larger is the newer.")
     warnings: list[str] = Field(description="Gain bounds of eqs. 30-32 the current gains break.")
     law: str = Field(description="The law the vehicle flies (controller.law).")
+    end_t: float | None = Field(description="Time of the vehicle's outcome [s]; null while it flies.")
     ghost: GhostPublic | None = Field(description="The second vehicle flying another law; null: none.")
     ended: bool = Field(description="The flight has ended: the vehicle, and the ghost if one flies, "
                                     "has its outcome.")

@@ -51,6 +51,28 @@ _IDLE_S = 0.1
 """Longest wait for a new state before the loop looks again in [s]."""
 
 
+class _TrailFeed:
+    """What of a vehicle's logged trajectory its trail in the scene has not drawn yet."""
+
+    def __init__(self) -> None:
+        self._t = -math.inf
+        self._epoch = -1
+
+    def update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:
+        # A load or reset starts a new epoch, a branch cuts the history: start the trail afresh.
+        restart = state.epoch != self._epoch or (len(traj) > 0 and float(traj.t[-1]) < self._t)
+        if restart:
+            self._t = -math.inf
+        self._epoch = state.epoch
+        t = traj.t
+        start = int(np.searchsorted(t, self._t, side="right"))
+        if len(t):
+            self._t = max(self._t, float(t[-1]))
+        xyz = np.stack([traj.raw("x")[start:], traj.raw("y")[start:], traj.raw("z")[start:]], axis=1)
+        modes = tuple(MODE_NAMES[int(m)] for m in traj.samples[start:, LG_MODE])
+        return TrailUpdate(xyz, modes, restart)
+
+
 class Viewer:
     """A viser server showing a live session, and editing it.
 
@@ -85,8 +107,8 @@ class Viewer:
         self._wake = threading.Event()
         self._state_lock = threading.Lock()
         self._latest: SessionState | None = None
-        self._trail_t = -math.inf
-        self._trail_epoch = -1
+        self._trail = _TrailFeed()
+        self._ghost_trail = _TrailFeed()
         self.frames = 0
         """Scene frames drawn so far."""
         self._announced: tuple[int, str | None] | None = None
@@ -203,14 +225,20 @@ class Viewer:
     def _announce_end(self, state: SessionState) -> None:
         """Tell every browser once when a flight reaches its outcome (it has paused)."""
         key = (state.epoch, state.outcome)
-        if state.outcome is None or state.cursor is not None or state.read_only:
+        if not state.ended or state.outcome is None or state.cursor is not None or state.read_only:
             return
         if key == self._announced:
             return
         self._announced = key
         assert self.server is not None
-        message = (f"The flight {ENDINGS.get(state.outcome, state.outcome)} at t = {state.t:.2f} s. "
-                   "Play flies it again from the start.")
+        g = state.ghost
+        if g is None:
+            message = f"The flight {ENDINGS.get(state.outcome, state.outcome)} at t = {state.t:.2f} s. "
+        else:
+            ends = [(state.law, state.outcome, state.end_t), (f"the ghost ({g.law})", g.outcome, g.end_t)]
+            message = "; ".join(f"{who} {ENDINGS.get(o or '', o)} at t = {t:.2f} s" for who, o, t in ends)
+            message = message[0].upper() + message[1:] + ". "
+        message += "Play flies it again from the start."
         color: Literal["green", "red"] = "green" if state.outcome == "arrived" else "red"
         for client in self.server.get_clients().values():
             try:
@@ -219,37 +247,27 @@ class Viewer:
                 pass
         self.ended_messages.append(message)
 
-    def _trail_update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:
-        # A load or reset starts a new epoch, a branch cuts the history: start the trail afresh.
-        restart = state.epoch != self._trail_epoch or (len(traj) > 0 and float(traj.t[-1]) < self._trail_t)
-        if restart:
-            self._trail_t = -math.inf
-        self._trail_epoch = state.epoch
-        t = traj.t
-        start = int(np.searchsorted(t, self._trail_t, side="right"))
-        if len(t):
-            self._trail_t = max(self._trail_t, float(t[-1]))
-        xyz = np.stack([traj.raw("x")[start:], traj.raw("y")[start:], traj.raw("z")[start:]], axis=1)
-        modes = tuple(MODE_NAMES[int(m)] for m in traj.samples[start:, LG_MODE])
-        return TrailUpdate(xyz, modes, restart)
-
     def draw(self, state: SessionState, *, panel: bool) -> None:
         """Draw one frame from ``state`` now (the drawing thread, or a test before start)."""
         assert self.server is not None and self.scene is not None and self.panel is not None
-        trail = traj = None
+        trail = traj = ghost_trail = ghost_traj = None
         if panel:
             full = self.session.trajectory()
-            trail = self._trail_update(state, full)
+            trail = self._trail.update(state, full)
             traj = full if state.cursor is None else self.session.trajectory(until=state.t)
+            if state.ghost is not None:
+                full = self.session.ghost_trajectory()
+                ghost_trail = self._ghost_trail.update(state, full)
+                ghost_traj = full if state.cursor is None else self.session.ghost_trajectory(until=state.t)
         p = self.panel
         self.scene.vehicle_scale = float(p.vehicle_scale.value)
         self.scene.layers = {name: bool(box.value) for name, box in p.layers.items()}
         if traj is not None:  # the panel first: a selection made there shows in this frame
             with self.server.atomic():
-                p.update(state, traj)
+                p.update(state, traj, ghost_traj)
         self.scene.selected = p.selected_object()
         with self.server.atomic():
-            self.scene.update(state, trail)
+            self.scene.update(state, trail, ghost_trail)
         self.frames += 1
         if traj is not None:
             self._announce_end(state)

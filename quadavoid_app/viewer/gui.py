@@ -21,14 +21,14 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from ..core import Scenario, Trajectory, gain_bounds
+from ..core import LAWS, Scenario, Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import trajectory_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
 from ..session import FRAME_RATE, LiveSession, SessionState
 from .scene import CAMERA_PRESETS, LAYERS
 
-__all__ = ["ControlPanel", "TARGET", "NOTHING", "CLICK_MODES"]
+__all__ = ["ControlPanel", "TARGET", "NOTHING", "CLICK_MODES", "NO_GHOST"]
 
 TARGET = "target"
 """The editor's name for the target, beside the obstacle ids."""
@@ -36,6 +36,10 @@ NOTHING = "(none)"
 """The editor's choice when nothing is selected."""
 CLICK_MODES = {"selects": None, "adds an obstacle": "obstacle", "moves the target": "target"}
 """What a click in the flight plane does, by the label of the choice."""
+NO_GHOST = "none"
+"""The ghost picker's choice for no ghost."""
+GHOST_STROKE = "#6428be"
+"""The ghost's colour in the plots (the scene's ghost colour)."""
 _EVENTS_SHOWN = 8
 _TITLE_CHARS = 48
 """Longest title shown in the picker."""
@@ -87,6 +91,15 @@ def _clean(a: np.ndarray) -> np.ndarray:
     if not np.isfinite(a).any():
         return np.zeros_like(a)
     return a
+
+
+def _on_grid(t: np.ndarray, traj: Trajectory, values: np.ndarray) -> np.ndarray:
+    """``values`` (logged at ``traj.t``) at the times ``t`` [s]; NaN outside the flight."""
+    if len(traj) == 0:
+        return np.full(len(t), np.nan)
+    out = np.interp(t, traj.t, values)
+    out[(t < traj.t[0] - 1e-9) | (t > traj.t[-1] + 1e-9)] = np.nan
+    return out
 
 
 def _picker_label(name: str, title: str) -> str:
@@ -194,9 +207,18 @@ class ControlPanel:
             self.plot_distance = gui.add_uplot(empty, (uplot.Series(label="t [s]"), uplot.Series(label="Dt")),
                                                title="Dt [m]", scales=x_scale, aspect=2.0)
         self._distance_series: tuple[str, ...] | None = None
+        self._vehicle_series: tuple[str, str | None] | None = None
         self._x_range: tuple[float, float] | None = None
 
         with gui.add_folder("Controller"):
+            self.law = gui.add_dropdown(
+                "Law", LAWS, initial_value=sc.controller.law,
+                hint="thanh2018: the paper's law; thanh2018-relative: its cones on the velocity "
+                     "relative to each obstacle; apf: potential field; vo: velocity obstacles")
+            self.ghost = gui.add_dropdown(
+                "Ghost law", (NO_GHOST, *LAWS), initial_value=NO_GHOST,
+                hint="A second vehicle, drawn translucent with its own trail, flies this law "
+                     "through the same scene at the same time (both start again from the start)")
             self.controller: dict[str, viser.GuiSliderHandle[float]] = {}
             for label, field, lo, hi, step, deg in _CONTROLLER_FIELDS:
                 value = getattr(sc.controller, field)
@@ -231,6 +253,8 @@ class ControlPanel:
             self.remove_button = gui.add_button("Remove obstacle", color="red")
 
         self.picker.on_update(self._on_pick)
+        self.law.on_update(self._on_law)
+        self.ghost.on_update(self._on_ghost)
         self.title.on_update(self._on_title)
         self.timeline.on_update(self._on_timeline)
         self.branch_button.on_click(self._on_branch)
@@ -426,6 +450,27 @@ class ControlPanel:
         if client is not None:
             client.send_file_download(name, content, save_immediately=True)
 
+    def _on_law(self, event: viser.GuiEvent) -> None:
+        if self._ours() or self.law.value == self._session.scenario.controller.law:
+            return
+        try:
+            self._session.set_controller(law=self.law.value)
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+            self._revert()
+
+    def _on_ghost(self, event: viser.GuiEvent) -> None:
+        law = None if self.ghost.value == NO_GHOST else self.ghost.value
+        if self._ours() or law == self._session.ghost_law:
+            return
+        try:
+            self._session.set_ghost(law)
+            self.report(f"Ghost flying {law} beside the vehicle, both from the start" if law else
+                        "Ghost removed")
+        except QuadavoidError as exc:
+            self._fail(exc, event)
+            self._revert()
+
     def _make_controller_cb(self, field: str, degrees: bool):
         def cb(event: viser.GuiEvent) -> None:
             if self._ours():
@@ -525,12 +570,14 @@ class ControlPanel:
             if self.picker.value != current:
                 self.picker.value = current  # type: ignore[misc]  # viser types the generic handle's value read-only
 
-    def update(self, state: SessionState, traj: Trajectory, *, scan: bool = False) -> None:
+    def update(self, state: SessionState, traj: Trajectory, ghost_traj: Trajectory | None = None, *,
+               scan: bool = False) -> None:
         """Bring readouts, plots and controls in line with the session (one thread only).
 
         Args:
             state: What is shown (the present, or the scrubbed time).
             traj: The flown trajectory up to ``state.t``.
+            ghost_traj: The ghost's, if one flies.
         """
         if scan or self._scan_requested:
             self.refresh_scenarios()
@@ -545,7 +592,7 @@ class ControlPanel:
             self._sync_timeline(state)
         self.readouts.content = self._readouts(state)
         self.events.content = self._events(state)
-        self._update_plots(state, traj)
+        self._update_plots(state, traj, ghost_traj if state.ghost is not None else None)
 
     def _sync_timeline(self, state: SessionState) -> None:
         lo = round(state.history_start, 2)
@@ -588,6 +635,11 @@ class ControlPanel:
             self.save_name.value = f"{sc.name}-edited"  # type: ignore[misc]  # viser types the generic handle's value read-only
         if self.title.value != sc.title:
             self.title.value = sc.title  # type: ignore[misc]  # viser types the generic handle's value read-only
+        if self.law.value != sc.controller.law:
+            self.law.value = sc.controller.law  # type: ignore[misc]  # viser types the generic handle's value read-only
+        ghost = state.ghost.law if state.ghost is not None else NO_GHOST
+        if self.ghost.value != ghost:
+            self.ghost.value = ghost  # type: ignore[misc]  # viser types the generic handle's value read-only
         for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
             value = getattr(sc.controller, field)
             shown = float(min(max(math.degrees(value) if deg else value, lo), hi))
@@ -651,30 +703,40 @@ class ControlPanel:
         if state.cursor is not None:
             lines.append(f"Showing t = {state.t:.2f} s of {state.live_t:.2f} s: "
                          "Play returns to the present\n")
-        elif state.outcome and not state.playing:
+        elif state.ended and state.outcome and not state.playing:
             lines.append(f"**The flight {ENDINGS.get(state.outcome, state.outcome)}** at "
                          f"t = {state.t:.2f} s: Play flies it again from the start\n")
         run = "playing" if state.playing else "paused"
         outcome = f" · outcome **{state.outcome}**" if state.outcome else ""
         title = f" ({state.title})" if state.title else ""
-        lines.append(f"**{state.scenario}**{title} · {run} at {state.time_scale:g}x{outcome}\n")
+        lines.append(f"**{state.scenario}**{title} · law **{state.law}** · {run} at "
+                     f"{state.time_scale:g}x{outcome}\n")
         tracked = f"{state.tracked} ({state.side})" if state.tracked else "–"
+        g = state.ghost
         rows = [
-            ("t", _fmt(state.t, " s")),
-            ("mode", state.mode),
-            ("tracked", tracked),
-            (f"Dt ({state.focus or '–'})", _fmt(state.distance, " m")),
-            ("α", _fmt(state.alpha, "°", 1, degrees=True)),
-            ("β", _fmt(state.beta, "°", 1, degrees=True)),
-            ("e", _fmt(state.e, "°", 2, degrees=True)),
-            ("v", f"{_fmt(state.speed, ' m/s')} (cmd {_fmt(state.speed_cmd, ' m/s')})"),
+            ("t", _fmt(state.t, " s"), ""),
+            ("mode", state.mode, g.mode if g else ""),
+            ("outcome", state.outcome or "–", (g.outcome or "–") if g else ""),
+            ("tracked", tracked, "–"),
+            (f"Dt ({state.focus or '–'})", _fmt(state.distance, " m"), "–"),
+            ("α", _fmt(state.alpha, "°", 1, degrees=True), "–"),
+            ("β", _fmt(state.beta, "°", 1, degrees=True), "–"),
+            ("e", _fmt(state.e, "°", 2, degrees=True), "–"),
+            ("v", f"{_fmt(state.speed, ' m/s')} (cmd {_fmt(state.speed_cmd, ' m/s')})",
+             _fmt(g.speed, " m/s") if g else ""),
             ("ω", f"{_fmt(state.yaw_rate, '°/s', 1, degrees=True)} "
-                  f"(cmd {_fmt(state.omega_cmd, '°/s', 1, degrees=True)})"),
+                  f"(cmd {_fmt(state.omega_cmd, '°/s', 1, degrees=True)})",
+             _fmt(g.yaw_rate, "°/s", 1, degrees=True) if g else ""),
             ("clearance", f"{'COLLISION' if colliding else _fmt(state.clearance, ' m')} "
-                          f"(min {_fmt(state.min_clearance, ' m')})"),
+                          f"(min {_fmt(state.min_clearance, ' m')})",
+             f"{_fmt(g.clearance, ' m')} (min {_fmt(g.min_clearance, ' m')})" if g else ""),
         ]
-        lines.append("| | |\n|---|---|")
-        lines.extend(f"| {k} | {v} |" for k, v in rows)
+        if g is None:
+            lines.append("| | |\n|---|---|")
+            lines.extend(f"| {k} | {v} |" for k, v, _ in rows if k != "outcome")
+        else:
+            lines.append(f"| | vehicle · {state.law} | ghost · {g.law} (translucent) |\n|---|---|---|")
+            lines.extend(f"| {k} | {v} | {w} |" for k, v, w in rows)
         return "\n".join(lines)
 
     def _events(self, state: SessionState) -> str:
@@ -698,7 +760,7 @@ class ControlPanel:
             out.append("- " + " ".join(bits))
         return "\n".join(out)
 
-    def _update_plots(self, state: SessionState, traj: Trajectory) -> None:
+    def _update_plots(self, state: SessionState, traj: Trajectory, ghost: Trajectory | None) -> None:
         # The time axis spans the flight (to the present, or to its end); while scrubbed the
         # lines stop at the time shown, which is the plots' cursor.
         t_end = max(state.live_t, state.t, 0.1)
@@ -708,20 +770,30 @@ class ControlPanel:
             scales = {"x": uplot.Scale(time=False, auto=False, range=x_range)}
             for plot in (self.plot_speed, self.plot_rate, self.plot_angles, self.plot_distance):
                 plot.scales = scales
+        self._set_vehicle_series(state.law, state.ghost.law if state.ghost is not None else None)
+        extra = 0 if ghost is None else 1
         if len(traj) == 0:
             # a new flight (reset, load): nothing flown yet, so nothing from the last one
-            self.plot_speed.data = (np.zeros(0),) * 3
-            self.plot_rate.data = (np.zeros(0),) * 3
+            self.plot_speed.data = (np.zeros(0),) * (3 + extra)
+            self.plot_rate.data = (np.zeros(0),) * (3 + extra)
             self.plot_angles.data = (np.zeros(0),) * 4
             self.plot_distance.data = (np.zeros(0),) * (3 + len(traj.obstacle_ids))
             self._set_distance_series(traj.obstacle_ids)
             return
+        deg = np.degrees
+        # speed and heading rate of both vehicles on one time axis: the longer flight's (each
+        # stops at its own outcome; both are logged at the same instants)
+        ref = traj if ghost is None or len(ghost) == 0 or ghost.t[-1] <= traj.t[-1] else ghost
+        t = ref.t[_decimate(ref)]
+        speed = [_on_grid(t, traj, traj.raw("speed")), _on_grid(t, traj, traj.raw("speed_cmd"))]
+        rate = [_on_grid(t, traj, deg(traj.raw("yaw_rate"))), _on_grid(t, traj, deg(traj.raw("omega_cmd")))]
+        if ghost is not None:
+            speed.append(_on_grid(t, ghost, ghost.raw("speed")))
+            rate.append(_on_grid(t, ghost, deg(ghost.raw("yaw_rate"))))
+        self.plot_speed.data = (t, *(_clean(a) for a in speed))
+        self.plot_rate.data = (t, *(_clean(a) for a in rate))
         idx = _decimate(traj)
         t = traj.t[idx]
-        deg = np.degrees
-        self.plot_speed.data = (t, _clean(traj.raw("speed")[idx]), _clean(traj.raw("speed_cmd")[idx]))
-        self.plot_rate.data = (t, _clean(deg(traj.raw("yaw_rate")[idx])),
-                               _clean(deg(traj.raw("omega_cmd")[idx])))
         alpha = deg(traj.raw("alpha")[idx])
         beta = np.abs(deg(traj.raw("beta")[idx]))
         # alpha and beta exist while an obstacle is in focus: plot those samples only.
@@ -731,6 +803,22 @@ class ControlPanel:
         self._set_distance_series(ids)
         dist = [_clean(traj.distances[idx, k]) for k in range(len(ids))]
         self.plot_distance.data = (t, *dist, np.full_like(t, state.d_active), np.full_like(t, state.d_detect))
+
+    def _set_vehicle_series(self, law: str, ghost: str | None) -> None:
+        """Name each vehicle's lines by its law in the speed and heading-rate plots."""
+        if (law, ghost) == self._vehicle_series:
+            return
+        self._vehicle_series = (law, ghost)
+        g = [uplot.Series(label=f"ghost · {ghost}", stroke=GHOST_STROKE, width=2)] if ghost else []
+        self.plot_speed.series = (
+            uplot.Series(label="t [s]"), uplot.Series(label=f"v · {law}", stroke="#3c82f0", width=2),
+            uplot.Series(label="v cmd", stroke="#999999", width=1, dash=(4.0, 4.0)), *g)
+        self.plot_rate.series = (
+            uplot.Series(label="t [s]"), uplot.Series(label=f"ω · {law}", stroke="#e12d3c", width=2),
+            uplot.Series(label="ω cmd", stroke="#999999", width=1, dash=(4.0, 4.0)), *g)
+        suffix = f" · {law}" if ghost else ""
+        self.plot_angles.title = f"α against β [deg]{suffix}"
+        self.plot_distance.title = f"Dt [m]{suffix}"
 
     def _set_distance_series(self, ids: tuple[str, ...]) -> None:
         if ids == self._distance_series:

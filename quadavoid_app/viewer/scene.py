@@ -20,6 +20,9 @@ Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
   and ``label`` as its children;
 - ``/guidance/sections``: the circles the guidance sees this instant, each
   obstacle cut by the plane at the vehicle's altitude;
+- ``/ghost`` (the second vehicle flying another law, translucent, with its
+  ``label``) and its trail ``/ghost_trail/*``, while a ghost flies;
+  ``/vehicle_plane/law`` then names the vehicle's law;
 - ``/target`` (gizmo with ``marker`` and ``label``), ``/start``, ``/trail/*``,
   ``/grid`` (metres, in the flight plane), ``/grid_labels/*``, ``/ground``.
 
@@ -58,6 +61,7 @@ __all__ = [
     "COLLISION_COLOR",
     "TRACKED_TANGENT_COLOR",
     "MODE_COLORS",
+    "GHOST_COLOR",
     "SceneView",
     "TrailUpdate",
 ]
@@ -86,6 +90,9 @@ MODE_COLORS: dict[str, RGB] = {
 """Trail colour by the guidance mode at each sample."""
 
 _BODY_COLOR: RGB = (185, 185, 192)
+GHOST_COLOR: RGB = (100, 40, 190)
+"""The ghost vehicle (another law) and its trail."""
+_GHOST_OPACITY = 0.4
 _DETECT_COLOR: RGB = (60, 130, 240)
 _ACTIVE_COLOR: RGB = (245, 160, 20)
 _VELOCITY_COLOR: RGB = (30, 30, 30)
@@ -288,17 +295,25 @@ class _Trail:
     vehicle's current position every frame. At most ``_TRAIL_MAX_CHUNKS``
     closed chunks are kept: the two oldest are then merged into one of every
     other sample, so the oldest part of a long flight is drawn coarser.
+
+    Args:
+        scene: The scene the nodes go in.
+        root: The parent node of the trail's nodes.
+        color: One colour for the whole trail; None: by the guidance mode at each sample.
     """
 
-    def __init__(self, scene: viser.SceneApi) -> None:
+    def __init__(self, scene: viser.SceneApi, root: str = "/trail", color: RGB | None = None) -> None:
         self._scene = scene
+        self._root = root
+        self._color = color
         self._closed: list[viser.LineSegmentsHandle] = []
         self._closed_data: list[tuple[np.ndarray, np.ndarray]] = []
         self._xyz = np.zeros((0, 3))
         self._colors = np.zeros((0, 3), dtype=np.uint8)
         self._open: viser.LineSegmentsHandle | None = None
-        self._head = scene.add_line_segments("/trail/head", np.zeros((1, 2, 3)), MODE_COLORS["cruise"],
-                                             thickness=3.0, thickness_units="screen", visible=False)
+        self._head = scene.add_line_segments(f"{root}/head", np.zeros((1, 2, 3)),
+                                             color or MODE_COLORS["cruise"], thickness=3.0,
+                                             thickness_units="screen", visible=False)
         self._n_chunks = 0
         self.n_samples = 0
 
@@ -325,7 +340,7 @@ class _Trail:
             self.clear()
         if len(update.xyz) == 0:
             return
-        colors = np.array([MODE_COLORS.get(m, MODE_COLORS["cruise"]) for m in update.modes], dtype=np.uint8)
+        colors = np.array([self._mode_color(m) for m in update.modes], dtype=np.uint8).reshape(-1, 3)
         self._xyz = np.concatenate([self._xyz, update.xyz])
         self._colors = np.concatenate([self._colors, colors])
         self.n_samples += len(update.xyz)
@@ -344,7 +359,7 @@ class _Trail:
         if len(self._xyz) >= 2:
             pts, cols = self._segments(self._xyz, self._colors)
             if self._open is None:
-                self._open = self._scene.add_line_segments("/trail/open", pts, cols, thickness=3.0,
+                self._open = self._scene.add_line_segments(f"{self._root}/open", pts, cols, thickness=3.0,
                                                            thickness_units="screen")
             else:
                 self._open.points = pts
@@ -356,8 +371,8 @@ class _Trail:
     def _close_chunk(self, xyz: np.ndarray, colors: np.ndarray, *, oldest: bool = False) -> None:
         pts, cols = self._segments(xyz, colors)
         self._n_chunks += 1
-        handle = self._scene.add_line_segments(f"/trail/chunk{self._n_chunks}", pts, cols, thickness=3.0,
-                                               thickness_units="screen")
+        handle = self._scene.add_line_segments(f"{self._root}/chunk{self._n_chunks}", pts, cols,
+                                               thickness=3.0, thickness_units="screen")
         at = 0 if oldest else len(self._closed)
         self._closed.insert(at, handle)
         self._closed_data.insert(at, (xyz.copy(), colors.copy()))
@@ -372,8 +387,11 @@ class _Trail:
             self._head.visible = False
             return
         self._head.points = np.stack([self._xyz[-1], position])[None]
-        self._head.colors = np.array(MODE_COLORS.get(mode, MODE_COLORS["cruise"]), dtype=np.uint8)
+        self._head.colors = np.array(self._mode_color(mode), dtype=np.uint8)
         self._head.visible = True
+
+    def _mode_color(self, mode: str) -> RGB:
+        return self._color or MODE_COLORS.get(mode, MODE_COLORS["cruise"])
 
 
 class SceneView:
@@ -456,6 +474,18 @@ class SceneView:
         self.trail_frame = s.add_frame("/trail", show_axes=False)
         self.cones_frame = s.add_frame("/guidance/cones", show_axes=False)
         self.trail = _Trail(s)
+        # the ghost: the same mesh in one translucent colour, hidden until a ghost flies
+        ghost_mesh = vehicle_mesh(scenario.vehicle.arm_length, scenario.vehicle.radius)
+        self.ghost = s.add_mesh_simple(
+            "/ghost", np.asarray(ghost_mesh.vertices, dtype=np.float32),
+            np.asarray(ghost_mesh.faces, dtype=np.uint32), color=GHOST_COLOR, opacity=_GHOST_OPACITY,
+            cast_shadow=False, receive_shadow=False, visible=False)
+        self.ghost_label = s.add_label("/ghost/label", "ghost", position=(0.0, 0.0, 0.8),
+                                       font_screen_scale=0.8)
+        self.vehicle_law = s.add_label("/vehicle_plane/law", "", position=(0.0, 0.0, 0.8),
+                                       font_screen_scale=0.8, visible=False)
+        self.ghost_trail_frame = s.add_frame("/ghost_trail", show_axes=False)
+        self.ghost_trail = _Trail(s, "/ghost_trail", GHOST_COLOR)
         self._grids: list[viser.GridHandle] = []
         self._grid_labels: list[viser.LabelHandle] = []
         self.vehicle_scale = 1.0
@@ -706,8 +736,15 @@ class SceneView:
 
     # --- per frame ----------------------------------------------------------------
 
-    def update(self, state: SessionState, trail: TrailUpdate | None = None) -> None:
-        """Bring every node in line with ``state`` (call from one thread, inside ``server.atomic()``)."""
+    def update(self, state: SessionState, trail: TrailUpdate | None = None,
+               ghost_trail: TrailUpdate | None = None) -> None:
+        """Bring every node in line with ``state`` (call from one thread, inside ``server.atomic()``).
+
+        Args:
+            state: What to show.
+            trail: The vehicle's samples not drawn yet, if any.
+            ghost_trail: The ghost's, if any.
+        """
         layout_key = (state.scenario, state.start)
         if layout_key != self._layout_key:
             self._build_layout(state)
@@ -744,6 +781,28 @@ class SceneView:
         if trail is not None:
             self.trail.extend(trail)
         self.trail.set_head(p, state.mode)
+        self._update_ghost(state, ghost_trail)
+
+    def _update_ghost(self, state: SessionState, trail: TrailUpdate | None) -> None:
+        """The ghost (another law in the same scene): translucent, with its own trail; and
+        the vehicle's law over the vehicle, so that a user tells the two apart."""
+        g = state.ghost
+        if g is None:
+            if self.ghost.visible or self.ghost_trail.n_samples:
+                self.ghost.visible = False
+                self.ghost_trail.clear()
+            self.vehicle_law.visible = False
+            return
+        self.ghost.position = g.position
+        self.ghost.wxyz = g.quat_wxyz
+        self.ghost.scale = float(self.vehicle_scale)
+        self.ghost.visible = True
+        self.ghost_label.text = f"ghost · {g.law}" + (f" ({g.outcome})" if g.outcome else "")
+        self.vehicle_law.text = state.law + (f" ({state.outcome})" if state.outcome else "")
+        self.vehicle_law.visible = self.layers["labels"]
+        if trail is not None:
+            self.ghost_trail.extend(trail)
+        self.ghost_trail.set_head(np.array(g.position, dtype=float), g.mode)
 
     def _shape(self, obstacle_id: str) -> Obstacle | None:
         """The scenario's obstacle (its shape), None if it is gone meanwhile."""
@@ -775,9 +834,10 @@ class SceneView:
         on = self.layers
         self.cones_frame.visible = on["cones"]
         self.trail_frame.visible = on["trail"]
+        self.ghost_trail_frame.visible = on["trail"]
         self.detect_ring.visible = on["rings"]
         self.active_ring.visible = on["rings"]
-        labels = [self.start_label, self.target_label, *self._grid_labels,
+        labels = [self.start_label, self.target_label, self.ghost_label, *self._grid_labels,
                   *(n.label for n in self.obstacles.values())]
         for h in labels:
             h.visible = on["labels"]
