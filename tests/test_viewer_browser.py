@@ -222,15 +222,17 @@ def test_law_picker_and_ghost_show_two_vehicles_whose_paths_diverge(browser, liv
         _wait(lambda: session.ghost_law == "thanh2018", what="the ghost picked in the browser")
         st = session.state()
         assert st.t == 0.0 and st.ghost is not None and st.ghost.position == st.position
-        session.set_time_scale(4.0)
+        session.set_time_scale(8.0)
+        viewer.panel.vehicle_scale.value = 3.0
         page.get_by_role("button", name="Play").click()
-        _wait(lambda: session.state().t > 14.0, timeout=60.0, what="14 s of flight")
-        session.pause()
+        _wait(lambda: session.state().ended, timeout=120.0, what="both vehicles to end their flights")
         st = session.state()
         assert viewer.wait_drawn()
-        # the paper's law turns left round O1, the potential field is pushed off it elsewhere
+        # the paper's law passes left of O1 to T; the potential field is held in the pocket
+        # between the three spheres (see the README's table of laws)
+        assert st.ghost.outcome == "arrived" and st.outcome == "stuck"
         gap = float(np.hypot(*np.subtract(st.ghost.position, st.position)[:2]))
-        assert gap > 2.0, gap
+        assert gap > 5.0, gap
         page.get_by_role("button", name="Top-down").click()
         _wait(lambda: _from_above(client), what="the browser's camera to look straight down")
         time.sleep(2.0)

@@ -572,6 +572,7 @@ def test_the_end_of_the_flight_names_both_vehicles(single):
     assert viewer.wait_drawn()
     st = session.state()
     assert st.ended and not st.playing
+    assert "**The flight has ended**, both vehicles" in viewer.panel.readouts.content
     message = viewer.ended_messages[-1]
-    assert message.startswith("Thanh2018 arrived at T at t = ")
+    assert message.startswith("The flight has ended: the vehicle (thanh2018) arrived at T at t = ")
     assert f"the ghost (vo) arrived at T at t = {st.ghost.end_t:.2f} s" in message

@@ -235,9 +235,10 @@ class Viewer:
         if g is None:
             message = f"The flight {ENDINGS.get(state.outcome, state.outcome)} at t = {state.t:.2f} s. "
         else:
-            ends = [(state.law, state.outcome, state.end_t), (f"the ghost ({g.law})", g.outcome, g.end_t)]
-            message = "; ".join(f"{who} {ENDINGS.get(o or '', o)} at t = {t:.2f} s" for who, o, t in ends)
-            message = message[0].upper() + message[1:] + ". "
+            ends = [(f"the vehicle ({state.law})", state.outcome, state.end_t),
+                    (f"the ghost ({g.law})", g.outcome, g.end_t)]
+            message = "The flight has ended: " + "; ".join(
+                f"{who} {ENDINGS.get(o or '', o)} at t = {t or 0.0:.2f} s" for who, o, t in ends) + ". "
         message += "Play flies it again from the start."
         color: Literal["green", "red"] = "green" if state.outcome == "arrived" else "red"
         for client in self.server.get_clients().values():

@@ -704,8 +704,9 @@ class ControlPanel:
             lines.append(f"Showing t = {state.t:.2f} s of {state.live_t:.2f} s: "
                          "Play returns to the present\n")
         elif state.ended and state.outcome and not state.playing:
-            lines.append(f"**The flight {ENDINGS.get(state.outcome, state.outcome)}** at "
-                         f"t = {state.t:.2f} s: Play flies it again from the start\n")
+            what = ("**The flight has ended**, both vehicles" if state.ghost is not None else
+                    f"**The flight {ENDINGS.get(state.outcome, state.outcome)}**")
+            lines.append(f"{what} at t = {state.t:.2f} s: Play flies it again from the start\n")
         run = "playing" if state.playing else "paused"
         outcome = f" · outcome **{state.outcome}**" if state.outcome else ""
         title = f" ({state.title})" if state.title else ""
