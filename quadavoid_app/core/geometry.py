@@ -26,9 +26,27 @@ ALPHA_TIE = 1e-9
 
 
 @jit
+def turn(a):
+    """``a % TWO_PI`` with Python's semantics, bit for bit, in [rad]; for |a| < 4 pi
+    without the division (fmod costs tens of cycles, and the guidance takes
+    several per obstacle and update). Each branch is exact where Python's is:
+    a -/+ 2 pi for |a| in [2 pi, 4 pi) by Sterbenz's lemma, and the one rounded
+    addition for a negative a is the one Python makes."""
+    if 0.0 <= a < TWO_PI:
+        return a
+    if TWO_PI <= a < 2.0 * TWO_PI:
+        return a - TWO_PI
+    if -TWO_PI <= a < 0.0:
+        return a + TWO_PI
+    if -2.0 * TWO_PI <= a < -TWO_PI:
+        return (a + TWO_PI) + TWO_PI
+    return a % TWO_PI
+
+
+@jit
 def wrap(a):
     """Angle ``a`` wrapped to (-pi, pi] in [rad]."""
-    r = (a + PI) % TWO_PI  # Python semantics: r in [0, 2 pi)
+    r = turn(a + PI)  # Python semantics: r in [0, 2 pi)
     if r <= 0.0:
         r = TWO_PI
     return r - PI
@@ -71,7 +89,7 @@ def cone(px, py, psi_m, ox, oy, boundary_radius):
 def in_arc(x, lo, hi):
     """True if the direction x [rad] lies strictly inside the arc (lo, hi) [rad],
     lo < hi, on the circle (any turn of 2 pi)."""
-    d = (x - lo) % TWO_PI
+    d = turn(x - lo)
     return 0.0 < d < hi - lo
 
 
@@ -105,18 +123,22 @@ def group_cones(rel, half, active, order, group, lower, upper, left_member, righ
     for j in range(rel.shape[0]):
         group[j] = -1
         if active[j] != 0:
-            # insertion sort by the right edge on the circle, so a wide cone joins its neighbours
+            # insertion sort by the right edge on the circle, so a wide cone joins its
+            # neighbours; lower[k] holds the k-th right edge until the merge below
+            # overwrites it (group g <= k is written after lower[k] is read)
             k = m
-            key = (rel[j] - half[j]) % TWO_PI
-            while k > 0 and (rel[order[k - 1]] - half[order[k - 1]]) % TWO_PI > key:
+            key = turn(rel[j] - half[j])
+            while k > 0 and lower[k - 1] > key:
                 order[k] = order[k - 1]
+                lower[k] = lower[k - 1]
                 k -= 1
             order[k] = j
+            lower[k] = key
             m += 1
     n_groups = 0
     for k in range(m):
         j = order[k]
-        lo = (rel[j] - half[j]) % TWO_PI  # each cone as the arc [lo, lo + 2 beta], lo in [0, 2 pi)
+        lo = lower[k]  # each cone as the arc [lo, lo + 2 beta], lo in [0, 2 pi)
         hi = lo + 2.0 * half[j]
         if n_groups > 0 and lo <= upper[n_groups - 1]:
             g = n_groups - 1

@@ -32,9 +32,9 @@ from ._compile import jit
 from .inner_loop import CF_PHYSICS_IN, CF_PHYSICS_OUT, physics_step
 from .kernel import guidance_scratch, next_phase, time_out, updates_due
 from .layout import (
+    CF_TRAIL,
     CI_OUTCOME,
     CI_STEP,
-    N_CF,
     N_P,
     N_X,
     OUT_NONE,
@@ -54,8 +54,10 @@ used by a step, about 60 of 32 lanes, stay in the first-level cache)."""
 ROW_X = 0
 """First row of the state (``N_X`` rows, :mod:`.layout` order)."""
 ROW_CF = ROW_X + N_X
-"""First row of the controller floats (``N_CF`` rows)."""
-ROW_P = ROW_CF + N_CF
+"""First row of the controller floats (``CF_TRAIL`` rows: the trail, the guidance's
+alone, stays in the fleet's arrays, which keeps the lane buffer small)."""
+ROW_P = ROW_CF + CF_TRAIL
+assert max(CF_PHYSICS_IN + CF_PHYSICS_OUT) < CF_TRAIL
 """First row of the parameters (``N_P`` rows)."""
 ROW_TZ = ROW_P + N_P
 """Target height [m]."""
@@ -74,7 +76,7 @@ def physics_lanes(buf, n):
 def _load_lane(buf, lane, X, CF, P, TGT, i):
     for k in range(N_X):
         buf[(ROW_X + k) * LANES + lane] = X[i, k]
-    for k in range(N_CF):
+    for k in range(CF_TRAIL):
         buf[(ROW_CF + k) * LANES + lane] = CF[i, k]
     for k in range(N_P):
         buf[(ROW_P + k) * LANES + lane] = P[i, k]

@@ -75,11 +75,9 @@ def release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
     from the heading, outside every armed group within D_active."""
     if d_t >= CF[i, CF_FOLLOW_D] - RELEASE_PROGRESS:
         return False
-    lower = scratch_f[SF_LOWER]
-    upper = scratch_f[SF_UPPER]
-    gmin_dt = scratch_f[SF_GMIN_DT]
     for g in range(n_groups):
-        if gmin_dt[g] <= P[i, P_DACT] and in_arc(rel_t, lower[g], upper[g]):
+        if (scratch_f[SF_GMIN_DT, g] <= P[i, P_DACT]
+                and in_arc(rel_t, scratch_f[SF_LOWER, g], scratch_f[SF_UPPER, g])):
             return False
     event(EV, CI, i, t, EVT_LEAVE_FOLLOW, -1, d_t, 0)
     CI[i, CI_COMPLETED] = 1
@@ -92,12 +90,11 @@ def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
     boundary, obstacle on the right when ``side`` is left (+1) and on the left
     otherwise, steered towards follow_clearance; the law's interface of
     :mod:`.laws` (a velocity set point, the body turning to face it)."""
-    active = scratch_i[SI_ACTIVE]
     v0 = P[i, P_V0]
     near = -1
     best = math.inf
     for j in range(m):
-        if active[j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
+        if scratch_i[SI_ACTIVE, j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
             best = OF[i, j, OF_DT] - OF[i, j, OF_R]
             near = j
     if near < 0:
@@ -113,7 +110,7 @@ def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
         nx = 0.0
         ny = 0.0
         for j in range(m):
-            if active[j] != 0:
+            if scratch_i[SI_ACTIVE, j] != 0:
                 w = math.exp(-(OF[i, j, OF_DT] - OF[i, j, OF_R] - best) / BLEND)
                 nx += w * math.cos(OF[i, j, OF_PSI_MO])
                 ny += w * math.sin(OF[i, j, OF_PSI_MO])
@@ -140,18 +137,28 @@ def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
 
 
 @jit
-def follow_mode(CF, CI, P, OF, EV, i, t, mode, px, py, d_t, psi_t, rel_t, n_groups, side,
-                escape_on, near, scratch_f):
-    """The escape's part of the mode machine: returns (mode, side, engaged)."""
+def follow_mode(CF, CI, P, TGT, OF, EV, i, t, m, mode, px, py, psi_m, d_t, n_groups, side,
+                escape_on, scratch_f, scratch_i):
+    """The escape's part of the mode machine: returns (mode, side, engaged).
+
+    The bearing to T and the nearest sphere are worked out only when the escape
+    is engaged or hands back, not at every update."""
     if mode == MODE_FOLLOW:
+        rel_t = wrap(math.atan2(TGT[i, 1] - py, TGT[i, 0] - px) - psi_m)
         if release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
             return MODE_APPROACH, side, False
         return MODE_FOLLOW, side, True
-    if escape_on:
-        if engage(CF, CI, P, EV, i, t, px, py, d_t, 0):
-            # round the nearest sphere on the side T lies on, seen from here
-            fside = SIDE_LEFT
-            if near >= 0 and wrap(psi_t - OF[i, near, OF_PSI_MO]) < 0.0:
-                fside = SIDE_RIGHT
-            return MODE_FOLLOW, fside, True
+    if escape_on and engage(CF, CI, P, EV, i, t, px, py, d_t, 0):
+        # round the nearest sphere on the side T lies on, seen from here
+        near = -1
+        best = math.inf
+        for j in range(m):
+            if scratch_i[SI_ACTIVE, j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
+                best = OF[i, j, OF_DT] - OF[i, j, OF_R]
+                near = j
+        psi_t = math.atan2(TGT[i, 1] - py, TGT[i, 0] - px)
+        fside = SIDE_LEFT
+        if near >= 0 and wrap(psi_t - OF[i, near, OF_PSI_MO]) < 0.0:
+            fside = SIDE_RIGHT
+        return MODE_FOLLOW, fside, True
     return mode, side, False

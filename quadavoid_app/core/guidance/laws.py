@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import TWO_PI, in_arc, segment_blocked, wrap
+from ..geometry import in_arc, segment_blocked, turn, wrap
 from ..layout import (
     MODE_ARRIVED,
     MODE_AVOID,
@@ -123,17 +123,10 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     velocity set point straight at T (area 2); else the heading P-controller at
     v0 (area 1) with the target bearing pushed out of any armed cone it lies in.
     """
-    alpha_j = scratch_f[SF_ALPHA]
-    half = scratch_f[SF_HALF]
-    lower = scratch_f[SF_LOWER]
-    upper = scratch_f[SF_UPPER]
-    gmin_dt = scratch_f[SF_GMIN_DT]
-    active = scratch_i[SI_ACTIVE]
-    group = scratch_i[SI_GROUP]
     v0 = P[i, P_V0]
     if mode == MODE_AVOID:
-        a = alpha_j[track]
-        b = half[track]
+        a = scratch_f[SF_ALPHA, track]
+        b = scratch_f[SF_HALF, track]
         e = side * (b + P[i, P_MARGIN]) - a  # eq. 11 with the completion margin (SPEC 3.1)
         v_cmd, omega = gain_law(e, OF[i, track, OF_DT], b, P[i, P_K1], P[i, P_K2])
         return v_cmd, omega, True, 0.0, 0.0
@@ -145,7 +138,7 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     ty = TGT[i, 1]
     blocked = False
     for j in range(m):
-        if active[j] != 0 and segment_blocked(px, py, tx, ty, OBS[i, j, OB_X],
+        if scratch_i[SI_ACTIVE, j] != 0 and segment_blocked(px, py, tx, ty, OBS[i, j, OB_X],
                                               OBS[i, j, OB_Y], OF[i, j, OF_R]):
             blocked = True
     psi_t = math.atan2(ty - py, tx - px)
@@ -161,25 +154,28 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     # pushed out of any armed cone it lies in (the guard of SPEC 3.2)
     rel_t = wrap(psi_t - psi_m)
     for g in range(n_groups):
-        if gmin_dt[g] <= P[i, P_DACT] and in_arc(rel_t, lower[g], upper[g]):
+        lo = scratch_f[SF_LOWER, g]
+        hi = scratch_f[SF_UPPER, g]
+        if scratch_f[SF_GMIN_DT, g] <= P[i, P_DACT] and in_arc(rel_t, lo, hi):
             # the side remembered by the group's nearest member; else the nearer edge,
             # remembered from now on, so a group that splits for an update keeps it
             gside = 0
             best = math.inf
             for j in range(m):
-                if group[j] == g and OI[i, j, OI_SIDE_MEM] != 0 and OF[i, j, OF_DT] < best:
+                if (scratch_i[SI_GROUP, j] == g and OI[i, j, OI_SIDE_MEM] != 0
+                        and OF[i, j, OF_DT] < best):
                     gside = OI[i, j, OI_SIDE_MEM]
                     best = OF[i, j, OF_DT]
-            d_lo = (rel_t - lower[g]) % TWO_PI
+            d_lo = turn(rel_t - lo)
             if gside == 0:
-                gside = SIDE_LEFT if upper[g] - lower[g] - d_lo <= d_lo else SIDE_RIGHT
+                gside = SIDE_LEFT if hi - lo - d_lo <= d_lo else SIDE_RIGHT
                 for j in range(m):
-                    if group[j] == g:
+                    if scratch_i[SI_GROUP, j] == g:
                         OI[i, j, OI_SIDE_MEM] = gside
             if gside == SIDE_LEFT:
-                rel_t = upper[g] + P[i, P_GUARD]
+                rel_t = hi + P[i, P_GUARD]
             else:
-                rel_t = lower[g] - P[i, P_GUARD]
+                rel_t = lo - P[i, P_GUARD]
     return v0, P[i, P_KPHEAD] * wrap(rel_t), True, 0.0, 0.0
 
 
@@ -227,13 +223,12 @@ def apf(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups
     detected obstacle within D_detect; its direction is flown with the heading
     rate k1 sin(e) + k2 e of eq. 25 (e the heading error), its magnitude up to v0
     and slowed by cos(e) while the heading turns onto it."""
-    active = scratch_i[SI_ACTIVE]
     v0 = P[i, P_V0]
     tx = TGT[i, 0]
     ty = TGT[i, 1]
     s, fx, fy = target_velocity(v0, P[i, P_KPPOS], px, py, tx, ty, d_t)
     for j in range(m):
-        if active[j] != 0:
+        if scratch_i[SI_ACTIVE, j] != 0:
             R = OF[i, j, OF_R]
             rx, ry = apf_repulsion(px, py, OBS[i, j, OB_X], OBS[i, j, OB_Y], R,
                                    P[i, P_DDET] - R, P[i, P_APF_REP])
@@ -284,7 +279,7 @@ def vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
     T, with the preferred velocity itself admissible, it is the set point (as
     on the approach).
     """
-    active = scratch_i[SI_ACTIVE]
+    active = scratch_i[SI_ACTIVE]  # one view for the many calls below
     v0 = P[i, P_V0]
     tau = P[i, P_VO_TAU]
     margin = P[i, P_VO_MARGIN]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import choose_side, wrap
+from ..geometry import choose_side
 from ..layout import (
     CI_COMPLETED,
     CI_MODE,
@@ -24,8 +24,8 @@ from ..layout import (
     MODE_AVOID,
     MODE_COAST,
     MODE_CRUISE,
+    MODE_FOLLOW,
     OF_DT,
-    OF_R,
     OI_CLEARED,
     OI_SIDE_MEM,
     P_ESCAPE,
@@ -56,42 +56,30 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
     Returns:
         (mode, tracked obstacle or -1, side +1 left / -1 right).
     """
-    alpha_j = scratch_f[SF_ALPHA]
-    half = scratch_f[SF_HALF]
-    active = scratch_i[SI_ACTIVE]
-    group = scratch_i[SI_GROUP]
-    left_member = scratch_i[SI_LEFT]
-    right_member = scratch_i[SI_RIGHT]
     margin = P[i, P_MARGIN]
     mode = CI[i, CI_MODE]
     track = CI[i, CI_TRACK]
     side = CI[i, CI_SIDE]
 
     # the escape beyond the paper (escape.py): engaged where the law would be stuck
-    if mode != MODE_ARRIVED:
-        psi_t = math.atan2(TGT[i, 1] - py, TGT[i, 0] - px)
-        near = -1
-        best = math.inf
-        for j in range(m):
-            if active[j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
-                best = OF[i, j, OF_DT] - OF[i, j, OF_R]
-                near = j
-        mode, side, following = follow_mode(CF, CI, P, OF, EV, i, t, mode, px, py, d_t, psi_t,
-                                            wrap(psi_t - psi_m), n_groups, side,
-                                            P[i, P_ESCAPE] != 0.0, near, scratch_f)
+    escape_on = P[i, P_ESCAPE] != 0.0
+    if mode == MODE_FOLLOW or (escape_on and mode != MODE_ARRIVED):
+        mode, side, following = follow_mode(CF, CI, P, TGT, OF, EV, i, t, m, mode, px, py,
+                                            psi_m, d_t, n_groups, side, escape_on, scratch_f,
+                                            scratch_i)
         if following:
             return mode, -1, side
 
     # avoid: keep the side, follow the group's edge member
     if mode == MODE_AVOID:
-        if track < 0 or track >= m or group[track] < 0:
+        if track < 0 or track >= m or scratch_i[SI_GROUP, track] < 0:
             mode = MODE_APPROACH if CI[i, CI_COMPLETED] != 0 else MODE_CRUISE
             track = -1
         else:
-            g = group[track]
-            track = left_member[g] if side == SIDE_LEFT else right_member[g]
-            a = alpha_j[track]
-            b = half[track]
+            g = scratch_i[SI_GROUP, track]
+            track = scratch_i[SI_LEFT, g] if side == SIDE_LEFT else scratch_i[SI_RIGHT, g]
+            a = scratch_f[SF_ALPHA, track]
+            b = scratch_f[SF_HALF, track]
             # alpha has left the cone once it passes beta by half the margin, so that
             # the inner loop's jitter at the edge cannot toggle avoid and coast
             b_exit = b + 0.5 * margin
@@ -104,11 +92,11 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
         if track < 0 or track >= m:
             mode = MODE_APPROACH
             track = -1
-        elif math.cos(alpha_j[track]) < 0.0 or active[track] == 0:
-            event(EV, CI, i, t, EVT_COMPLETE, track, alpha_j[track], side)
-            g = group[track]
+        elif math.cos(scratch_f[SF_ALPHA, track]) < 0.0 or scratch_i[SI_ACTIVE, track] == 0:
+            event(EV, CI, i, t, EVT_COMPLETE, track, scratch_f[SF_ALPHA, track], side)
+            g = scratch_i[SI_GROUP, track]
             for j in range(m):
-                if (g >= 0 and group[j] == g) or j == track:
+                if (g >= 0 and scratch_i[SI_GROUP, j] == g) or j == track:
                     OI[i, j, OI_CLEARED] = 1
             CI[i, CI_COMPLETED] = 1
             mode = MODE_APPROACH
@@ -117,22 +105,24 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
     # activation, armed in every mode but avoid (SPEC 3.2)
     # (a coast that has just left this group's cone is not re-armed by it: its course
     # lags the heading out of the cone for a moment, and would toggle avoid and coast)
-    coasting_past = mode == MODE_COAST and track >= 0 and group[track] == threat
+    coasting_past = mode == MODE_COAST and track >= 0 and scratch_i[SI_GROUP, track] == threat
     if mode != MODE_AVOID and threat >= 0 and not coasting_past:
         # side hysteresis: a side remembered for any member wins (SPEC 3.3)
         side = 0
         best = math.inf
         for j in range(m):
-            if group[j] == threat and OI[i, j, OI_SIDE_MEM] != 0 and OF[i, j, OF_DT] < best:
+            if (scratch_i[SI_GROUP, j] == threat and OI[i, j, OI_SIDE_MEM] != 0
+                    and OF[i, j, OF_DT] < best):
                 side = OI[i, j, OI_SIDE_MEM]
                 best = OF[i, j, OF_DT]
         if side == 0:
-            side = choose_side(alpha_j[:m], group, threat, left_member, right_member, half)
+            side = choose_side(scratch_f[SF_ALPHA, :m], scratch_i[SI_GROUP], threat,
+                               scratch_i[SI_LEFT], scratch_i[SI_RIGHT], scratch_f[SF_HALF])
         for j in range(m):
-            if group[j] == threat:
+            if scratch_i[SI_GROUP, j] == threat:
                 OI[i, j, OI_SIDE_MEM] = side
                 OI[i, j, OI_CLEARED] = 0
-        track = left_member[threat] if side == SIDE_LEFT else right_member[threat]
+        track = scratch_i[SI_LEFT, threat] if side == SIDE_LEFT else scratch_i[SI_RIGHT, threat]
         event(EV, CI, i, t, EVT_ACTIVATE, track, OF[i, track, OF_DT], side)
         mode = MODE_AVOID
 

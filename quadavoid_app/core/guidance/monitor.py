@@ -172,37 +172,32 @@ def check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_t):
 def publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i):
     """What is drawn and logged: each obstacle's state, and the readouts (alpha,
     beta, e, Dt) of the tracked obstacle, else of the nearest detected one."""
-    alpha_j = scratch_f[SF_ALPHA]
-    half = scratch_f[SF_HALF]
-    lower = scratch_f[SF_LOWER]
-    upper = scratch_f[SF_UPPER]
-    active = scratch_i[SI_ACTIVE]
-    group = scratch_i[SI_GROUP]
     for j in range(m):
-        if active[j] == 0:
+        g = scratch_i[SI_GROUP, j]
+        if scratch_i[SI_ACTIVE, j] == 0:
             st = OBS_UNSEEN
         elif mode == MODE_AVOID and j == track:
             st = OBS_TRACKED
-        elif group[j] >= 0 and in_arc(0.0, lower[group[j]], upper[group[j]]):
+        elif g >= 0 and in_arc(0.0, scratch_f[SF_LOWER, g], scratch_f[SF_UPPER, g]):
             st = OBS_THREAT
         elif OI[i, j, OI_CLEARED] != 0:
             st = OBS_CLEARED
         else:
             st = OBS_DETECTED
         OI[i, j, OI_STATE] = st
-        OI[i, j, OI_GROUP] = group[j]
+        OI[i, j, OI_GROUP] = g
     tracking = (mode == MODE_AVOID or mode == MODE_COAST) and track >= 0
     focus = track if tracking else -1
     if focus < 0:
         best = math.inf
         for j in range(m):
-            if active[j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
+            if scratch_i[SI_ACTIVE, j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
                 best = OF[i, j, OF_DT] - OF[i, j, OF_R]
                 focus = j
     CI[i, CI_FOCUS] = focus
     if focus >= 0:
-        a = alpha_j[focus]
-        b = half[focus]
+        a = scratch_f[SF_ALPHA, focus]
+        b = scratch_f[SF_HALF, focus]
         fside = side if tracking else (SIDE_LEFT if a >= 0.0 else SIDE_RIGHT)
         CF[i, CF_ALPHA] = a
         CF[i, CF_BETA] = fside * b

@@ -155,7 +155,7 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
     for j in range(m):
         rng, alpha, beta, R = observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m,
                                                d_detect)
-        alpha_c = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving else alpha
+        alpha_c = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving and alpha == alpha else alpha
         if relative and alpha == alpha:  # not NaN: within the sensor
             ovx = OBS[i, j, OB_VX]
             ovy = OBS[i, j, OB_VY]

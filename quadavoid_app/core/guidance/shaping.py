@@ -52,10 +52,6 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
     cone's edge at the speed of eq. 24): then towards each sphere the heading
     or the course (while moving) runs into.
     """
-    alpha_j = scratch_f[SF_ALPHA]
-    alpha_c = scratch_f[SF_ALPHA_C]
-    half = scratch_f[SF_HALF]
-    active = scratch_i[SI_ACTIVE]
     ctrl_dt = P[i, P_DT] * P[i, P_CTRL_EVERY]
     lam = P[i, P_BARRIER]
     vsp_x0 = CF[i, CF_VSPX]
@@ -73,21 +69,21 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
     if along_heading:
         v_cmd = min(P[i, P_VMAX], max(0.0, v_cmd), v_rise)
         for j in range(m):
-            if active[j] == 0:
-                continue
+            limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+            if scratch_i[SI_ACTIVE, j] == 0 or limit >= v_cmd:
+                continue  # (a limit above the speed cannot bind: no trigonometry)
             if edge_tracking:
                 # towards a sphere the heading or the course would run into
                 ca = 0.0
-                if abs(alpha_j[j]) < half[j]:
-                    ca = math.cos(alpha_j[j])
-                if moving and abs(alpha_c[j]) < half[j]:
-                    ca = max(ca, math.cos(alpha_c[j]))
+                if abs(scratch_f[SF_ALPHA, j]) < scratch_f[SF_HALF, j]:
+                    ca = math.cos(scratch_f[SF_ALPHA, j])
+                if moving and abs(scratch_f[SF_ALPHA_C, j]) < scratch_f[SF_HALF, j]:
+                    ca = max(ca, math.cos(scratch_f[SF_ALPHA_C, j]))
             else:
                 # towards any sphere the heading or the course closes on
-                ca = math.cos(alpha_j[j])
+                ca = math.cos(scratch_f[SF_ALPHA, j])
                 if moving:
-                    ca = max(ca, math.cos(alpha_c[j]))
-            limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+                    ca = max(ca, math.cos(scratch_f[SF_ALPHA_C, j]))
             if ca > 1e-9 and v_cmd * ca > limit:
                 v_cmd = limit / ca
         # (vx_sp, vy_sp) is the velocity of the frame the law flies in: zero (the
@@ -95,7 +91,9 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
         vx_sp += v_cmd * math.cos(psi_m)
         vy_sp += v_cmd * math.sin(psi_m)
     else:
-        s = math.hypot(vx_sp, vy_sp)
+        # (norms as square roots: libm's hypot guards against overflow, at several
+        # times the cost, and these speeds are a few m/s)
+        s = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)
         if s > P[i, P_VMAX]:
             vx_sp *= P[i, P_VMAX] / s
             vy_sp *= P[i, P_VMAX] / s
@@ -103,29 +101,30 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
         # the set point moves by at most max_accel: it may shrink along itself at once
         # (stopping on T), but turning or speeding up is rate-limited, so a course
         # reversal next to a sphere is flown as a gentle deceleration, not a jump
-        s0 = math.hypot(vsp_x0, vsp_y0)
+        s0 = math.sqrt(vsp_x0 * vsp_x0 + vsp_y0 * vsp_y0)
         k = min(1.0, s / s0) if s0 > 1e-9 else 0.0
         dx = vx_sp - k * vsp_x0
         dy = vy_sp - k * vsp_y0
-        dv = math.hypot(dx, dy)
+        dv = math.sqrt(dx * dx + dy * dy)
         dv_max = P[i, P_MAXACC] * ctrl_dt
         if dv > dv_max:
             dx *= dv_max / dv
             dy *= dv_max / dv
         vx_sp = k * vsp_x0 + dx
         vy_sp = k * vsp_y0 + dy
+        s = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)  # the loop below only shrinks it
         for j in range(m):
-            if active[j] == 0:
-                continue
             # the set point keeps its motion along the sphere, loses what goes towards it
             limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+            if scratch_i[SI_ACTIVE, j] == 0 or limit >= s:
+                continue
             nx = math.cos(OF[i, j, OF_PSI_MO])
             ny = math.sin(OF[i, j, OF_PSI_MO])
             radial = vx_sp * nx + vy_sp * ny
             if radial > limit:
                 vx_sp -= (radial - limit) * nx
                 vy_sp -= (radial - limit) * ny
-        v_cmd = math.hypot(vx_sp, vy_sp)
+        v_cmd = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)
     CF[i, CF_VSPX] = vx_sp
     CF[i, CF_VSPY] = vy_sp
     CF[i, CF_OMEGA] = omega
