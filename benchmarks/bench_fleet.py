@@ -138,7 +138,7 @@ def physics_ns(runs: list[RunSpec], n_steps: int = 20000) -> tuple[float, float]
     for lane in range(W):
         i = lane % len(fleet.scenarios)
         buf[lockstep.ROW_X * W + lane::W][:L.N_X] = fleet.X[i]
-        buf[lockstep.ROW_CF * W + lane::W][:L.N_CF] = fleet.CF[i]
+        buf[lockstep.ROW_CF * W + lane::W][:L.CF_TRAIL] = fleet.CF[i, :L.CF_TRAIL]
         buf[lockstep.ROW_P * W + lane::W][:L.N_P] = fleet.P[i]
         buf[lockstep.ROW_TZ * W + lane] = fleet.TGT[i, 2]
     _physics_only(buf.copy(), 10)

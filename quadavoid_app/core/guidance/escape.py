@@ -42,7 +42,8 @@ from .events import event
 from .monitor import no_progress, revisiting
 from .perceive import SF_GMIN_DT, SF_LOWER, SF_UPPER, SI_ACTIVE
 
-__all__ = ["BLEND", "ENGAGE_FRACTION", "RELEASE_PROGRESS", "engage", "release", "follow", "follow_mode"]
+__all__ = ["BLEND", "ENGAGE_FRACTION", "RELEASE_PROGRESS", "engage", "release", "nearest", "follow",
+           "follow_mode"]
 
 # The escape hands back only this much closer to T than it began [m]: any step > 0
 # keeps each hand-back strictly closer than the last.
@@ -85,18 +86,26 @@ def release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
 
 
 @jit
-def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
-    """Set point of the boundary following: along the nearest detected sphere's
-    boundary, obstacle on the right when ``side`` is left (+1) and on the left
-    otherwise, steered towards follow_clearance; the law's interface of
-    :mod:`.laws` (a velocity set point, the body turning to face it)."""
-    v0 = P[i, P_V0]
+def nearest(OF, i, m, scratch_i):
+    """The detected sphere of least clearance Dt - R and that clearance [m]; (-1, inf)
+    with none detected."""
     near = -1
     best = math.inf
     for j in range(m):
         if scratch_i[SI_ACTIVE, j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
             best = OF[i, j, OF_DT] - OF[i, j, OF_R]
             near = j
+    return near, best
+
+
+@jit
+def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
+    """Set point of the boundary following: along the nearest detected sphere's
+    boundary, obstacle on the right when ``side`` is left (+1) and on the left
+    otherwise, steered towards follow_clearance; the law's interface of
+    :mod:`.laws` (a velocity set point, the body turning to face it)."""
+    v0 = P[i, P_V0]
+    near, best = nearest(OF, i, m, scratch_i)
     if near < 0:
         dx = TGT[i, 0] - px
         dy = TGT[i, 1] - py
@@ -150,12 +159,7 @@ def follow_mode(CF, CI, P, TGT, OF, EV, i, t, m, mode, px, py, psi_m, d_t, n_gro
         return MODE_FOLLOW, side, True
     if escape_on and engage(CF, CI, P, EV, i, t, px, py, d_t, 0):
         # round the nearest sphere on the side T lies on, seen from here
-        near = -1
-        best = math.inf
-        for j in range(m):
-            if scratch_i[SI_ACTIVE, j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
-                best = OF[i, j, OF_DT] - OF[i, j, OF_R]
-                near = j
+        near, _ = nearest(OF, i, m, scratch_i)
         psi_t = math.atan2(TGT[i, 1] - py, TGT[i, 0] - px)
         fside = SIDE_LEFT
         if near >= 0 and wrap(psi_t - OF[i, near, OF_PSI_MO]) < 0.0:
