@@ -201,6 +201,33 @@ def test_blocked_line_approach_slows_towards_a_sphere_it_closes_on():
     assert r.min_clearance > 0.0
 
 
+def test_barrier_allows_for_the_velocity_loops_lag():
+    # A field of 10 spheres (8-15 density of the clutter benchmark, seed 2018, field
+    # 612): in avoid, the group's edge member changes from sphere to sphere while the
+    # set point speeds up towards a neighbour (O6) whose cone the heading is not in;
+    # once the barrier on the set point binds (0.18 m/s at 0.18 m), the vehicle still
+    # flies at 1.1 m/s and the velocity loop's lag (1/kp_velocity = 0.4 s) carries it
+    # in (collided at 8.62 s). The barrier now holds the vehicle's own closing speed
+    # under barrier_rate x clearance, the lag accounted for, towards every sphere but
+    # the one whose cone's edge the paper's avoid and coast fly.
+    field = [(6.4872831663886625, 12.143170053608147, 1.2890388292252533),
+             (0.41165621888198345, 7.782081533260058, 1.4675239232938073),
+             (10.149029937560112, 6.971958019505605, 2.3007281759612326),
+             (6.1574393422982325, 18.67595187406537, 1.8499867218021877),
+             (1.5499757148908007, 17.87254800303024, 1.1833431517447606),
+             (3.543754898997859, 11.188408072939733, 0.5410460648374358),
+             (0.03661581604577435, 14.785407611352115, 1.1126907520646683),
+             (10.126872911236852, 11.339414485402251, 1.229100017633086),
+             (4.349271715115263, 3.736873397429353, 1.4204634588458973),
+             (3.1016379308862874, 13.408709645400485, 1.1943402187865881)]
+    sc = scenario((1.0, 1.0), (11.0, 23.0), field, duration=90.0)
+    data = scenario_to_dict(sc)
+    data["start"]["speed"] = 2.0
+    r = simulate(scenario_from_dict(data))
+    assert r.outcome == Outcome.ARRIVED
+    assert r.min_clearance > 0.0
+
+
 # --- the escape ------------------------------------------------------------------------
 
 

@@ -85,11 +85,11 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
         kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
-    # the paper's avoid and coast fly the cone's edge at the speed of eq. 24, which
-    # slows with the clearance: their barrier is on the spheres they would run into
+    # the paper's avoid and coast fly the tracked cone's edge at the speed of eq. 24,
+    # which slows with the clearance: their barrier on it holds inside its cone
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
-    shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_heading, vx_sp,
-          vy_sp, scratch_f, scratch_i)
+    shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, X[i, X_VX], X[i, X_VY], v_cmd,
+          omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
     check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_reach)
     publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode

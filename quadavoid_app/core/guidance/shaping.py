@@ -22,13 +22,14 @@ from ..layout import (
     P_BARRIER,
     P_CTRL_EVERY,
     P_DT,
+    P_KPV,
     P_MAXACC,
     P_VMAX,
     P_WMAXYAW,
 )
 from .perceive import SF_ALPHA, SF_ALPHA_C, SF_HALF, SI_ACTIVE
 
-__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "shape"]
+__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "radial_limit", "shape"]
 
 # Largest acceleration feedforward from the guidance to the velocity loop [m/s^2].
 FEEDFORWARD_MAX = 3.0
@@ -37,23 +38,46 @@ YAW_CLEARANCE = 0.5
 
 
 @jit
-def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_heading,
-          vx_sp, vy_sp, scratch_f, scratch_i):
+def radial_limit(P, OF, i, j, v_r):
+    """Largest speed [m/s] of the set point towards obstacle j, the vehicle closing
+    on it at v_r [m/s] now: a barrier of relative degree two.
+
+    The clearance c = Dt - R should shrink at most exponentially, v_r <= lam c
+    (lam = barrier_rate). The velocity loop follows the set point with a lag,
+    dv_r/dt = kp_velocity (v_sp - v_r), so holding the set point under lam c alone
+    lets v_r overshoot it (from v_r = lam c the clearance reaches 0 in 0.6 s at the
+    default gains). Keeping h = lam c - v_r >= 0 with dh/dt >= -lam h instead gives
+    v_sp <= v_r (1 - 2 lam / kp) + lam^2 c / kp: the inner loop's lag accounted for.
+    """
+    lam = P[i, P_BARRIER]
+    k = P[i, P_KPV]
+    c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+    return v_r * (1.0 - 2.0 * lam / k) + lam * lam * c / k
+
+
+@jit
+def shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, vx, vy, v_cmd, omega,
+          along_heading, vx_sp, vy_sp, scratch_f, scratch_i):
     """Limit a law's set point (see :mod:`.laws`) and hand it to the inner loop
     (CF_PSI_CMD, CF_OMEGA, CF_VSPX/Y, CF_SPEED_CMD, CF_AFFX/Y).
 
     The same limits hold for every mode and every law: the heading rate within
     omega_max, the speed within v_max and rising at most max_accel, and the
-    radial-speed barrier: the set point's speed towards a detected sphere is at
-    most barrier_rate x clearance, so the clearance can only shrink
-    exponentially. It holds towards every detected sphere the set point closes
-    on (the heading's or the course's alpha within 90 deg), except while
-    ``edge_tracking`` (the paper's avoid and coast, which fly just outside a
-    cone's edge at the speed of eq. 24): then towards each sphere the heading
-    or the course (while moving) runs into.
+    radial-speed barrier of :func:`radial_limit` (the vehicle's velocity (vx,
+    vy) [m/s] towards a detected sphere held under barrier_rate x clearance, so
+    the clearance can only shrink exponentially). It holds towards every
+    detected sphere the set point closes on (the heading's or the course's
+    alpha within 90 deg), except that while ``edge_tracking`` (the paper's avoid
+    and coast, which fly just outside the edge of ``track``'s cone at the speed
+    of eq. 24) it holds towards ``track`` only when the heading or the course
+    (while moving) runs into its cone.
     """
     ctrl_dt = P[i, P_DT] * P[i, P_CTRL_EVERY]
+    # a bound on every radial_limit below: where it is above the speed, no trigonometry
+    speed = math.sqrt(vx * vx + vy * vy)
     lam = P[i, P_BARRIER]
+    k_v = P[i, P_KPV]
+    slack = -abs(1.0 - 2.0 * lam / k_v) * speed
     vsp_x0 = CF[i, CF_VSPX]
     vsp_y0 = CF[i, CF_VSPY]
     w_max = P[i, P_WMAXYAW]
@@ -69,10 +93,10 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
     if along_heading:
         v_cmd = min(P[i, P_VMAX], max(0.0, v_cmd), v_rise)
         for j in range(m):
-            limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
-            if scratch_i[SI_ACTIVE, j] == 0 or limit >= v_cmd:
-                continue  # (a limit above the speed cannot bind: no trigonometry)
-            if edge_tracking:
+            c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+            if scratch_i[SI_ACTIVE, j] == 0 or slack + lam * lam * c / k_v >= v_cmd:
+                continue
+            if edge_tracking and j == track:
                 # towards a sphere the heading or the course would run into
                 ca = 0.0
                 if abs(scratch_f[SF_ALPHA, j]) < scratch_f[SF_HALF, j]:
@@ -84,8 +108,11 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
                 ca = math.cos(scratch_f[SF_ALPHA, j])
                 if moving:
                     ca = max(ca, math.cos(scratch_f[SF_ALPHA_C, j]))
-            if ca > 1e-9 and v_cmd * ca > limit:
-                v_cmd = limit / ca
+            if ca > 1e-9:
+                psi_mo = OF[i, j, OF_PSI_MO]
+                limit = radial_limit(P, OF, i, j, vx * math.cos(psi_mo) + vy * math.sin(psi_mo))
+                if v_cmd * ca > limit:
+                    v_cmd = max(0.0, limit) / ca
         # (vx_sp, vy_sp) is the velocity of the frame the law flies in: zero (the
         # world) or, for the relative law, the tracked obstacle's
         vx_sp += v_cmd * math.cos(psi_m)
@@ -115,11 +142,12 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
         s = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)  # the loop below only shrinks it
         for j in range(m):
             # the set point keeps its motion along the sphere, loses what goes towards it
-            limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
-            if scratch_i[SI_ACTIVE, j] == 0 or limit >= s:
+            c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+            if scratch_i[SI_ACTIVE, j] == 0 or slack + lam * lam * c / k_v >= s:
                 continue
             nx = math.cos(OF[i, j, OF_PSI_MO])
             ny = math.sin(OF[i, j, OF_PSI_MO])
+            limit = radial_limit(P, OF, i, j, vx * nx + vy * ny)
             radial = vx_sp * nx + vy_sp * ny
             if radial > limit:
                 vx_sp -= (radial - limit) * nx
