@@ -140,7 +140,7 @@ def test_run_echoes_overrides_and_says_how_it_ended():
 
 
 def test_a_grazing_run_says_so():
-    p = run("run", "paper-single-left", "--set", "k1=0.5")
+    p = run("run", "paper-multi-18-24", "--set", "k1=0.5")  # 0.29 mm at its closest
     assert p.returncode == 0, p.stderr
     assert "grazed the boundary sphere of O1" in p.stdout
 

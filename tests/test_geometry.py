@@ -130,8 +130,10 @@ def test_group_cones_partition_on_the_circle(items):
             assert _mod_close(rel[rm[g]] - half[rm[g]], lower[g])
         for h in range(n):
             if h != g:
-                # groups do not overlap anywhere on the circle, +/-180 deg included
-                assert (lower[h] - lower[g]) % TAU > upper[g] - lower[g]
+                # groups do not overlap anywhere on the circle, +/-180 deg included; as
+                # open arcs (in_arc is strict) two may share an edge, to rounding (a cone
+                # of zero width on another's edge: found by hypothesis)
+                assert (lower[h] - lower[g]) % TAU > upper[g] - lower[g] - 1e-12
 
 
 def test_cones_overlapping_across_180_deg_are_one_group():
