@@ -177,6 +177,7 @@ def serve(
         app = create_app(session, scenario_dir=folder, store=store,
                          viewer_url=viewer.url,
                          scheduler=scheduler, policy=policy, max_queued_jobs=max_queued_jobs)
+        app.state.runner.pool.warm()  # the worker processes start while the banner prints
         what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
                 else f"live session {sc.name!r}")
         server = _AnnouncingServer(

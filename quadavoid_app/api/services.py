@@ -1,9 +1,10 @@
 """What the routers share: limits, scenarios from requests, headless runs, trajectory answers.
 
 Headless runs never touch the live session: each is a fresh
-:func:`~quadavoid_app.core.simulate` in a worker thread (the kernel releases
-the GIL), at most ``max_concurrent_runs`` at once, at a lower priority than
-the live session (:mod:`quadavoid_app.priority`). A stored run keeps its
+:func:`~quadavoid_app.core.simulate` in a worker process
+(:mod:`.workers`), at most ``max_concurrent_runs`` at once, at a lower
+priority than the live session; the bodies of trajectory downloads are
+written there too, so that neither holds the live process's GIL. A stored run keeps its
 scenario in file form with every default filled in, so a trajectory at
 another sampling rate is the same run again with ``sim.log_rate`` changed
 (runs are deterministic) rather than a stored copy per rate; a small cache
@@ -17,17 +18,14 @@ import math
 import re
 import threading
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
 from fastapi.responses import JSONResponse, Response
 
-from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory, simulate
+from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory
 from ..errors import InvalidInput
-from ..export import trajectory_csv, trajectory_json
-from ..priority import lower_this_thread
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
@@ -40,6 +38,7 @@ from ..scenario_io import (
     scenario_from_dict,
 )
 from ..store import RunStore, StoredRun
+from .workers import WorkerPool, render_trajectory, shared_pool, simulate_scenario
 
 __all__ = [
     "ApiLimits",
@@ -72,7 +71,8 @@ class ApiLimits:
     """Most numbers (samples x (columns + obstacles)) in one run's log or one export:
     about 25 MB of memory, 30 MB of CSV, a second to write."""
     max_concurrent_runs: int = 2
-    """Headless runs computing at once; more wait their turn."""
+    """Worker processes for headless runs and trajectory downloads (computing at once;
+    more wait their turn)."""
     max_session_step_rate: float = 10_000.0
     """Largest 1/dt in the live session in [Hz], so real time at 10x stays affordable."""
     max_session_log_rate: float = 200.0
@@ -147,14 +147,15 @@ class HeadlessRunner:
     Args:
         store: Where runs are kept.
         limits: The bounds to enforce.
+        pool: The worker processes (default: this process's shared pool of
+            ``limits.max_concurrent_runs`` workers).
     """
 
-    def __init__(self, store: RunStore, limits: ApiLimits) -> None:
+    def __init__(self, store: RunStore, limits: ApiLimits, pool: WorkerPool | None = None) -> None:
         self.store = store
         self.limits = limits
-        # at most max_concurrent_runs at once, in threads of lower priority than the live session's
-        self._pool = ThreadPoolExecutor(limits.max_concurrent_runs, thread_name_prefix="quadavoid-run",
-                                        initializer=lower_this_thread)
+        self.pool = pool or shared_pool(limits.max_concurrent_runs)
+        self._owns_pool = pool is not None
         self._cache: OrderedDict[tuple[str, int], Trajectory] = OrderedDict()
         self._cache_lock = threading.Lock()
 
@@ -184,11 +185,18 @@ class HeadlessRunner:
             )
 
     def _simulate(self, sc: Scenario):
-        return self._pool.submit(simulate, sc).result()
+        return self.pool.call(simulate_scenario, sc)
+
+    def render(self, traj: Trajectory, fmt: Literal["csv", "json"], extra: dict[str, Any] | None = None,
+               ) -> bytes:
+        """The body of a trajectory download, written in a worker process."""
+        return self.pool.call(render_trajectory, traj, fmt, extra)
 
     def close(self) -> None:
-        """Stop the run threads (after the runs in flight)."""
-        self._pool.shutdown(wait=True)
+        """Stop the worker processes given to this runner (after the work in flight); the shared
+        pool stops when the process exits."""
+        if self._owns_pool:
+            self.pool.close()
 
     def run(self, req: ScenarioRequest, prefix: str = "") -> StoredRun:
         """Run ``req`` headless, store it, and return the stored run."""
@@ -259,16 +267,13 @@ def attachment(filename: str) -> str:
     return f'attachment; filename="{_UNSAFE_IN_FILENAME.sub("_", filename)[:200] or "download"}"'
 
 
-def trajectory_response(traj: Trajectory, fmt: Literal["csv", "json"], rate: float, *,
-                        filename: str, extra: dict[str, Any] | None = None) -> Response:
-    """The trajectory as a CSV download or as the JSON of :class:`~.schemas.TrajectoryPublic`."""
+def trajectory_response(runner: HeadlessRunner, traj: Trajectory, fmt: Literal["csv", "json"], rate: float,
+                        *, filename: str, extra: dict[str, Any] | None = None) -> Response:
+    """The trajectory as a CSV download or as the JSON of :class:`~.schemas.TrajectoryPublic`,
+    its body written by ``runner``'s workers."""
+    headers = {"X-Sample-Rate": f"{rate:g}"}
     if fmt == "csv":
-        return Response(
-            trajectory_csv(traj), media_type="text/csv; charset=utf-8",
-            headers={"Content-Disposition": attachment(f"{filename}.csv"), "X-Sample-Rate": f"{rate:g}"},
-        )
-    body = trajectory_json(traj)
-    body["rate"] = rate
-    if extra:
-        body.update(extra)
-    return JSONResponse(body, headers={"X-Sample-Rate": f"{rate:g}"})
+        headers["Content-Disposition"] = attachment(f"{filename}.csv")
+        return Response(runner.render(traj, "csv"), media_type="text/csv; charset=utf-8", headers=headers)
+    body = runner.render(traj, "json", {"rate": rate, **(extra or {})})
+    return Response(body, media_type=JSONResponse.media_type, headers=headers)

@@ -72,5 +72,5 @@ def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
     obstacle. ``rate`` replays the run at another sampling rate (runs are deterministic)."""
     run = store.get(run_id)
     traj, actual = runner.trajectory(run, rate)
-    return trajectory_response(traj, fmt, actual, filename=f"{run.scenario_name}-{run.id}",
+    return trajectory_response(runner, traj, fmt, actual, filename=f"{run.scenario_name}-{run.id}",
                                extra={"run": run.id, "scenario": run.scenario_name})

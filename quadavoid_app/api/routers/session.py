@@ -191,5 +191,5 @@ def read_trajectory(
         every = max(1, round(min(logged / rate, 1e9)))  # a tiny rate gives one sample
     traj = every_nth(traj, every)
     runner.check_size(len(traj), len(traj.obstacle_ids))
-    return trajectory_response(traj, fmt, logged / every, filename=f"{sc.name}-live",
+    return trajectory_response(runner, traj, fmt, logged / every, filename=f"{sc.name}-live",
                                extra={"scenario": sc.name})
