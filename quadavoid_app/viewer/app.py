@@ -45,6 +45,9 @@ _FRAME_S = 1.0 / 60.0
 """Shortest time between two scene frames in [s]."""
 _PANEL_S = 0.25
 """Time between readout, plot and trail updates in [s]."""
+_EDIT_PANEL_S = 0.1
+"""Shortest time between two panel updates for edits in [s]: under a stream of edits (a drag,
+a script moving obstacles) the panel would otherwise be redrawn at every frame."""
 _SCAN_S = 3.0
 """Time between two reads of the scenarios folder in [s]."""
 _IDLE_S = 0.1
@@ -250,6 +253,9 @@ class Viewer:
         self.scene.selected = p.selected_object()
         with self.server.atomic():
             self.scene.update(state, trail)
+        # send the frame now: viser otherwise waits out its window (1/60 s) after the previous
+        # one, and when its loop is late two frames' poses merge into one message
+        self.server.flush()
         self.frames += 1
         if traj is not None:
             self._announce_end(state)
@@ -300,7 +306,9 @@ class Viewer:
             if state is None:
                 continue
             requested = self._panel_requested > 0
-            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or requested
+            since_panel = now - last_panel
+            edited = state.version != drawn_version and since_panel >= _EDIT_PANEL_S
+            panel = since_panel >= _PANEL_S or edited or requested
             if panel and self._panel_requested > 0:
                 self._panel_requested -= 1
                 self._wake.set()

@@ -243,6 +243,9 @@ class _ObstacleNodes:
         self.label = scene.add_label(f"{name}/label", ob.id, position=(0.0, 0.0, ob.boundary_radius + 0.4),
                                      font_screen_scale=0.9)
         self.shape_key: tuple | None = None
+        self.drawn_key: tuple | None = None
+        """What the obstacle's nodes were last drawn from, while its cone is hidden (see
+        :meth:`SceneView._update_obstacles`)."""
         self.top = ob.boundary_radius
         if shape is not None:
             self.set_shape(shape)
@@ -791,6 +794,14 @@ class SceneView:
         for ob in state.obstacles:
             nodes = self.obstacles[ob.id]
             self._place_gizmo(nodes.gizmo, ob.position, state.version)
+            # Most obstacles are far and unseen: a sphere whose cone is hidden looks the same until
+            # it moves, is resized or changes state, so its nodes are left as they are (a frame
+            # with a few dozen of them took 3 ms of the GIL, mostly here)
+            drawn_key = (ob.position, ob.radius, ob.boundary_radius, ob.state)
+            plain = ob.shape == "sphere" and not ob.colliding and not cone_visible(ob)
+            if plain and nodes.drawn_key == drawn_key:
+                continue
+            nodes.drawn_key = drawn_key if plain else None
             nodes.gizmo.scale = gizmo_scale(ob.boundary_radius)
             if ob.shape == "sphere" and isinstance(nodes.body, viser.IcosphereHandle):
                 nodes.body.radius = ob.radius
