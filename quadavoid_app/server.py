@@ -11,6 +11,7 @@ tests, notebooks and scripts that want a real server next to their own code.
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import signal
@@ -178,6 +179,9 @@ def serve(
                          viewer_url=viewer.url,
                          scheduler=scheduler, policy=policy, max_queued_jobs=max_queued_jobs)
         app.state.runner.pool.warm()  # the worker processes start while the banner prints
+        # what exists now lives as long as the server: out of the collector's full passes, which
+        # otherwise went over it all and held every thread (the viewer's too) for 100-200 ms
+        gc.freeze()
         what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
                 else f"live session {sc.name!r}")
         server = _AnnouncingServer(

@@ -227,6 +227,7 @@ class _ObstacleNodes:
     def __init__(self, scene: viser.SceneApi, ob: ObstacleView, shape: Obstacle | None = None) -> None:
         name = f"/obstacles/{ob.id}"
         self.id = ob.id
+        self.kind = ob.shape
         self._scene = scene
         self._name = name
         self.gizmo = scene.add_transform_controls(
@@ -515,12 +516,20 @@ class SceneView:
         self.start.position = state.start
 
     def _rebuild_obstacles(self, state: SessionState) -> None:
-        for nodes in self.obstacles.values():
-            nodes.remove()
+        # Only the obstacles that came or went (or changed kind): rebuilding every node at each
+        # added obstacle sent all their meshes again and held the viewer for seconds when a
+        # script added a dozen.
+        kept = {ob.id: self.obstacles[ob.id] for ob in state.obstacles
+                if ob.id in self.obstacles and self.obstacles[ob.id].kind == ob.shape}
+        for oid, nodes in self.obstacles.items():
+            if kept.get(oid) is not nodes:
+                nodes.remove()
         self.obstacles = {}
         for ob in state.obstacles:
-            nodes = _ObstacleNodes(self._scene, ob, self._shape(ob.id))
-            nodes.gizmo.on_update(self._make_obstacle_drag(ob.id))
+            nodes = kept.get(ob.id)
+            if nodes is None:
+                nodes = _ObstacleNodes(self._scene, ob, self._shape(ob.id))
+                nodes.gizmo.on_update(self._make_obstacle_drag(ob.id))
             self.obstacles[ob.id] = nodes
         self._obstacle_ids = tuple(o.id for o in state.obstacles)
 
