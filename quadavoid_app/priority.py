@@ -1,12 +1,14 @@
-"""Background work yields the CPU to the live session.
+"""Background work and request handling yield the CPU to the live session.
 
-Headless runs and batch jobs fly in threads of their own (the kernel
-releases the GIL). On a machine with few cores they would take the CPU from
-the thread that plays the live session and from the viewer's drawing
-thread, and the 3D view would stutter. :func:`lower_this_thread` gives the
-calling thread a lower scheduling priority (Linux: a nice value per thread,
-inherited by the threads it starts), so that background work runs on what
-the live loop leaves. Elsewhere it does nothing.
+Batch jobs fly in threads of their own (the kernel releases the GIL),
+headless runs in worker processes. On a machine with few cores they would
+take the CPU from the thread that plays the live session and from the
+viewer's drawing thread, and the 3D view would stutter.
+:func:`lower_this_thread` gives the calling thread a lower scheduling
+priority (Linux: a nice value per thread, inherited by the threads and
+processes it starts), so that background work runs on what the live loop
+leaves; :func:`lower_request_handling` does the same, by less, for the
+threads that serve HTTP requests. Elsewhere both do nothing.
 """
 
 from __future__ import annotations
@@ -14,11 +16,14 @@ from __future__ import annotations
 import os
 import threading
 
-__all__ = ["BACKGROUND_NICE", "lower_this_thread"]
+__all__ = ["BACKGROUND_NICE", "REQUEST_NICE", "lower_this_thread", "lower_request_handling"]
 
 BACKGROUND_NICE = 10
 """Nice value added to background threads (0 is normal, 19 the lowest priority);
 ``$QUADAVOID_BACKGROUND_NICE`` overrides it (the load benchmark compares with 0)."""
+
+REQUEST_NICE = 5
+"""Nice value added to the server's request handling (``$QUADAVOID_REQUEST_NICE`` overrides it)."""
 
 
 def lower_this_thread(increment: int | None = None) -> bool:
@@ -34,3 +39,16 @@ def lower_this_thread(increment: int | None = None) -> bool:
     except OSError:
         return False
     return True
+
+
+def lower_request_handling() -> bool:
+    """Lower the calling thread, the one about to serve HTTP requests, by :data:`REQUEST_NICE`.
+
+    The threads it starts from then on (the handlers' pool) inherit it; the
+    live session's loop and the viewer's threads, started before, keep their
+    priority. Under a flood of requests on a machine with few cores, the CPU
+    then goes to the 3D view first: the live process shares one GIL between
+    them all, and a thread holding it that the OS sets aside for a request
+    thread stalls every other.
+    """
+    return lower_this_thread(int(os.environ.get("QUADAVOID_REQUEST_NICE", REQUEST_NICE)))

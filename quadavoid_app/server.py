@@ -28,6 +28,7 @@ import uvicorn
 from .batch.jobs import DEFAULT_MAX_QUEUED
 from .core import Scenario
 from .errors import QuadavoidError
+from .priority import lower_request_handling
 from .security import AccessPolicy, is_loopback
 
 __all__ = ["serve", "BackgroundServer", "DEFAULT_SCENARIO"]
@@ -182,6 +183,7 @@ def serve(
         # what exists now lives as long as the server: out of the collector's full passes, which
         # otherwise went over it all and held every thread (the viewer's too) for 100-200 ms
         gc.freeze()
+        lower_request_handling()  # uvicorn's loop and its handler threads yield to the live session
         what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
                 else f"live session {sc.name!r}")
         server = _AnnouncingServer(
@@ -207,6 +209,7 @@ def serve(
             jobs.close()
         if app is not None:
             app.state.runner.close()
+            app.state.runner.pool.close()  # the worker processes: this server is their only user
         session.stop()
         store.close()
         _restore_sigterm(old_term)
