@@ -96,7 +96,8 @@ def measure(runs: list[RunSpec], threads: int, repeats: int, lockstep_on: bool):
     walls, cpus, steps, rows = [], [], 0, None
     for _ in range(repeats):
         c0, t0 = time.process_time(), time.perf_counter()
-        result = run_batch(runs, threads=threads, lockstep=lockstep_on)
+        # the flight alone: no solvability oracle in the rows
+        result = run_batch(runs, threads=threads, lockstep=lockstep_on, oracle=False)
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         steps = result.vehicle_steps

@@ -17,6 +17,7 @@ from ..layout import (
     MODE_AVOID,
     MODE_COAST,
     MODE_CRUISE,
+    MODE_FOLLOW,
     P_LAW,
     X_PSI,
     X_VX,
@@ -29,7 +30,7 @@ from .laws import LAW_APF, LAW_RELATIVE, LAW_VO, law
 from .modes import decide
 from .monitor import check_arrival, check_contact, check_stuck, publish
 from .motion import move_obstacles
-from .perceive import perceive
+from .perceive import COURSE_MIN_SPEED, perceive
 from .shaping import shape
 
 __all__ = ["guidance"]
@@ -60,30 +61,36 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     d_reach = max(d_t, abs(TGT[i, 2] - pz))
 
     kind = int(P[i, P_LAW])
+    moving = speed > COURSE_MIN_SPEED
+    psi_c = math.atan2(X[i, X_VY], X[i, X_VX]) if moving else psi_m
 
     move_obstacles(OBS, NOBS, i, t)
     # the relative law's cones hold the velocity relative to each obstacle, the vehicle's
     # being the set point it was last given
-    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m,
-                                kind == LAW_RELATIVE, CF[i, CF_VSPX], CF[i, CF_VSPY],
-                                scratch_f, scratch_i)
+    n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
+                                moving, d_t, kind == LAW_RELATIVE, CF[i, CF_VSPX],
+                                CF[i, CF_VSPY], scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
     if kind == LAW_APF or kind == LAW_VO:
         mode = CI[i, CI_MODE]
-        if mode == MODE_AVOID or mode == MODE_COAST or mode == MODE_APPROACH:
+        if (mode == MODE_AVOID or mode == MODE_COAST or mode == MODE_APPROACH
+                or mode == MODE_FOLLOW):
             mode = MODE_CRUISE
         mode = check_arrival(CF, CI, P, EV, i, t, mode, d_reach, speed)
         track = -1
         side = 0
     else:
-        mode, track, side = decide(CF, CI, P, OI, OF, EV, i, t, m, threat, d_reach, speed,
-                                   scratch_f, scratch_i)
+        mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
+                                   n_groups, d_reach, speed, scratch_f, scratch_i)
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
         kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
-    shape(CF, P, OF, i, m, psi_m, v_cmd, omega, along_heading, vx_sp, vy_sp,
-          scratch_f, scratch_i)
-    check_stuck(CF, CI, P, EV, i, t, mode, d_reach)
+    # the paper's avoid and coast fly the cone's edge at the speed of eq. 24, which
+    # slows with the clearance: their barrier is on the spheres they would run into
+    edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
+    shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_heading, vx_sp,
+          vy_sp, scratch_f, scratch_i)
+    check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_reach)
     publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode
     CI[i, CI_TRACK] = track
