@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import random
 import shutil
@@ -120,7 +121,14 @@ class Server:
 
 
 class PoseWatcher:
-    """A websocket client on the viewer that notes when each vehicle pose update arrives."""
+    """A websocket client on the viewer that notes each vehicle pose update: when it arrives, and
+    when the server sent it (the stamp viser puts on each frame, from the same monotonic clock on
+    this machine).
+
+    The send times are what the rates count: this client shares its process with the load's
+    client threads and falls behind them, so that counted as they arrive, the updates of the
+    load's last moments would fall after its end.
+    """
 
     def __init__(self, viewer_url: str) -> None:
         import msgpack
@@ -137,6 +145,9 @@ class PoseWatcher:
                   "look_at": [0.0, 0.0, 0.0], "up_direction": [0.0, 0.0, 1.0]}
         self.ws.send(msgpack.packb(camera, use_bin_type=True))
         self.times: list[float] = []
+        """Arrival times [s] (``time.perf_counter``)."""
+        self.sent: list[float] = []
+        """Send times [s] on the server's clock, one per arrival."""
         self.bytes = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
@@ -154,9 +165,11 @@ class PoseWatcher:
             raw_len = int.from_bytes(frame[0:8], "little")
             zlen = int.from_bytes(frame[8:16], "little")
             inner = self._zstd.decompress(frame[16:16 + zlen], max_output_size=raw_len)
-            msgs = self._msgpack.unpackb(inner, raw=False, strict_map_key=False)["messages"]
+            window = self._msgpack.unpackb(inner, raw=False, strict_map_key=False)
+            msgs = window["messages"]
             if any(m.get("type") == "SetPositionMessage" and m.get("name") == "/vehicle" for m in msgs):
-                self.times.append(time.monotonic())
+                self.times.append(time.perf_counter())
+                self.sent.append(float(window.get("timestampSec", self.times[-1])))
 
     def close(self) -> None:
         self._stop.set()
@@ -164,16 +177,25 @@ class PoseWatcher:
             self.ws.close()
         self._thread.join(5)
 
+    def lag(self) -> float:
+        """Median time [s] from the server's send to this client's arrival."""
+        return statistics.median(a - s for a, s in zip(self.times, self.sent, strict=True)) if self.times \
+            else float("nan")
+
     def rates(self, t0: float, t1: float) -> dict[str, float]:
-        """Pose updates per second over [t0, t1]: mean, worst whole second, worst gap [s]."""
-        ts = [t for t in self.times if t0 <= t <= t1]
+        """Pose updates sent per second over [t0, t1] (``time.perf_counter``): mean, worst whole
+        second, worst gap [s], and the median lag of their arrival here [s]."""
+        lag = self.lag()
+        # the server's stamps if its clock is this one (it is on Linux), else the arrival times
+        stamps = self.sent if math.isfinite(lag) and -0.05 < lag < 5.0 else self.times
+        ts = sorted(t for t in stamps if t0 <= t <= t1)
         if len(ts) < 2:
-            return {"mean_hz": 0.0, "worst_1s_hz": 0.0, "worst_gap_s": t1 - t0}
+            return {"mean_hz": 0.0, "worst_1s_hz": 0.0, "worst_gap_s": t1 - t0, "lag_s": lag}
         windows = Counter(int(t - t0) for t in ts)
         whole = range(int(t1 - t0))
         gaps = [b - a for a, b in zip(ts, ts[1:], strict=False)]
         return {"mean_hz": len(ts) / (t1 - t0), "worst_1s_hz": float(min(windows.get(s, 0) for s in whole)),
-                "worst_gap_s": max(gaps)}
+                "worst_gap_s": max(gaps), "lag_s": lag}
 
 
 def first_payload_bytes(viewer_url: str, seconds: float = 2.0) -> int:
@@ -275,6 +297,7 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
     time.sleep(2.0)  # the viewer's first payload, before the clock starts
     stop_rss = threading.Event()
     t_start = time.monotonic()
+    pose_start = time.perf_counter()
 
     def sample_rss() -> None:
         while not stop_rss.is_set():
@@ -291,7 +314,8 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
     for t in threads:
         t.join()
     t_end = time.monotonic()
-    report.pose = watcher.rates(t_start, min(t_end, until))
+    time.sleep(1.0)  # the updates sent before the end arrive
+    report.pose = watcher.rates(pose_start, pose_start + min(t_end, until) - t_start)
     watcher.close()
     stop_rss.set()
     sampler.join()
@@ -344,7 +368,8 @@ def print_load(report: LoadReport) -> None:
           f"resume refused: {len(report.unresumable)}")
     p = report.pose
     print(f"viewer pose updates during the load: mean {p['mean_hz']:.1f} Hz, worst second "
-          f"{p['worst_1s_hz']:.0f} Hz, worst gap {p['worst_gap_s'] * 1e3:.0f} ms")
+          f"{p['worst_1s_hz']:.0f} Hz, worst gap {p['worst_gap_s'] * 1e3:.0f} ms (counted as sent; "
+          f"median arrival lag at the watching client {p['lag_s'] * 1e3:.0f} ms)")
     if report.rss:
         print("server RSS [MB] over the load: " + ", ".join(f"{t:.0f}s {m:.0f}" for t, m in report.rss[::5]))
 
