@@ -3,7 +3,8 @@
 Load: ``--clients`` threads, each its own HTTP client, mix for ``--seconds``
 the requests people make (live state reads, obstacle and target moves,
 headless runs, trajectory exports, scenario reads, batch submit / read /
-cancel / resume) while one websocket client watches the 3D viewer. Printed:
+cancel / resume) while one websocket client watches the 3D viewer and the
+live flight is played again whenever it has ended. Printed:
 requests per second and latency percentiles per request type, the answers
 by status (any 5xx is a defect; 429 is the batch queue saying "later"), the
 batch jobs' states at the end (after cancelling what still flies: every job
@@ -306,6 +307,18 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
 
     sampler = threading.Thread(target=sample_rss, daemon=True)
     sampler.start()
+
+    def keep_flying() -> None:
+        # the flight reaches its target within half a minute and the session pauses there, with
+        # nothing left to draw: like a student, press Play again (it flies again from the start)
+        with httpx.Client(base_url=server.url, timeout=30.0) as c:
+            while not stop_rss.wait(0.5):
+                with contextlib.suppress(httpx.HTTPError):
+                    if not c.get("/api/session").json()["playing"]:
+                        c.post("/api/session/play")
+
+    replayer = threading.Thread(target=keep_flying, daemon=True)
+    replayer.start()
     until = t_start + seconds
     threads = [threading.Thread(target=_client, args=(k, server.url, until, report, lock, seed))
                for k in range(clients)]
@@ -319,6 +332,7 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
     watcher.close()
     stop_rss.set()
     sampler.join()
+    replayer.join()
     # every job must now be finished, cancellable or resumable: cancel what still waits or flies
     with httpx.Client(base_url=server.url, timeout=60.0) as c:
         jobs = c.get("/api/batches", params={"limit": 200}).json()
