@@ -198,9 +198,11 @@ LAW_KEY = "controller.law"
 def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
     """One table per point of the other swept keys (one table without), one line per law.
 
-    Columns: runs, collisions, arrivals (over the solvable runs when the rows
-    say which are), stuck, timeouts, median path length, median arrival time
-    and the least clearance. Empty when the sweep is not over the law.
+    Columns: runs, collisions, arrivals on the solvable fields (when the rows
+    carry the solvability oracle's verdict; else all arrivals), stuck,
+    timeouts, the median path ratio (flown / shortest, of the runs that
+    arrived; the median path length without the oracle), the median arrival
+    time and the least clearance. Empty when the sweep is not over the law.
     """
     if LAW_KEY not in keys:
         return ""
@@ -209,10 +211,11 @@ def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
     for r in rows:
         hk = tuple(point_key(r.get(k)) for k in others)
         tables.setdefault(hk, {}).setdefault(r.get(LAW_KEY), []).append(r)
-    solvable = any("solvable" in r for r in rows)
-    arrived_head = "arrived/solvable" if solvable else "arrived"
+    judged = any(r.get("solvable") is not None for r in rows)
+    arrived_head = "arrived/solvable" if judged else "arrived"
+    path_head = "path ratio p50" if judged else "path p50 [m]"
     head = (f"{'law':<20}{'runs':>6}{'collided':>10}{arrived_head:>18}{'stuck':>7}{'timeout':>9}"
-            f"{'path p50 [m]':>14}{'arrival p50 [s]':>17}{'least clear [mm]':>18}")
+            f"{path_head:>16}{'arrival p50 [s]':>17}{'least clear [mm]':>18}")
     out: list[str] = []
     for hk, by_law in tables.items():
         if others:
@@ -220,15 +223,17 @@ def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
         out.append(head)
         for law, group in by_law.items():
             a = aggregate(group)
-            if solvable:
+            if judged:
                 ok = [r for r in group if r.get("solvable")]
                 arrived = f"{sum(r.get('outcome') == 'arrived' for r in ok)}/{len(ok)}"
+                paths = [r["path_ratio"] for r in group if r.get("path_ratio") is not None]
+                path = _fmt(float(np.median(paths)) if paths else None, ".3f")
             else:
                 arrived = str(a.arrived)
-            paths = [r["path_length"] for r in group if r.get("path_length") is not None]
-            path = _fmt(float(np.median(paths)) if paths else None, ".2f")
+                paths = [r["path_length"] for r in group if r.get("path_length") is not None]
+                path = _fmt(float(np.median(paths)) if paths else None, ".2f")
             out.append(f"{str(law):<20}{a.runs:>6}{a.collided:>10}{arrived:>18}{a.stuck:>7}"
-                       f"{a.timeout:>9}{path:>14}{_fmt(a.arrival_time['p50'], '.2f'):>17}"
+                       f"{a.timeout:>9}{path:>16}{_fmt(a.arrival_time['p50'], '.2f'):>17}"
                        f"{_fmt(_mm(a.clearance['p0']), '.1f'):>18}")
         out.append("")
     return "\n".join(out).rstrip()
