@@ -137,7 +137,16 @@ def _summary(result: Any, scenario: Any, overrides: dict[str, Any] | None = None
             text += (f": grazed the boundary sphere{' of ' + near if near else ''} "
                      "(touched it, did not enter it)")
         lines.append(text)
-    lines.append(f"  path length   {d['path_length']:.2f} m")
+    from .oracle import solvability  # scipy is loaded only for this line
+
+    found = None if any(o.moving for o in scenario.obstacles) else solvability(scenario)
+    if found is None:
+        lines.append(f"  path length   {d['path_length']:.2f} m")
+    elif found.shortest is None:
+        lines.append(f"  path length   {d['path_length']:.2f} m (no path to the target: unsolvable)")
+    else:
+        lines.append(f"  path length   {d['path_length']:.2f} m (shortest {found.shortest:.2f} m, "
+                     f"ratio {d['path_length'] / found.shortest:.2f})")
     if "max_speed" in d:
         lines.append(f"  max speed     {d['max_speed']:.2f} m/s, "
                      f"max yaw rate {d['max_yaw_rate_deg']:.1f} deg/s")

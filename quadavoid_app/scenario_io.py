@@ -220,6 +220,9 @@ class ControllerModel(_Strict):
     apf_repulsion: Num = _C.apf_repulsion
     vo_horizon: Num = _C.vo_horizon
     vo_margin: Num = _C.vo_margin
+    stuck_radius: Num = _C.stuck_radius
+    escape: Literal["follow", "none"] = "follow"
+    follow_clearance: Num = _C.follow_clearance
 
 
 class VehicleModel(_Strict):

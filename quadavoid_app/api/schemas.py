@@ -119,7 +119,8 @@ class EventPublic(_Response):
     """An event of the guidance; fields that do not apply are absent."""
 
     t: float = Field(description="Simulated time [s].")
-    type: Literal["detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck"]
+    type: Literal["detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck",
+                  "follow", "leave_follow"]
     obstacle: str | None = None
     side: Literal["left", "right"] | None = None
     distance: float | None = Field(None, description="Dt [m] (detect, activate), clearance (collision).")
@@ -244,7 +245,7 @@ class SessionPublic(_Response):
     t: float = Field(description="Simulated time [s].")
     playing: bool
     time_scale: float
-    mode: Literal["cruise", "avoid", "coast", "approach", "arrived"]
+    mode: Literal["cruise", "avoid", "coast", "approach", "arrived", "follow"]
     outcome: str | None
     position: list[float]
     velocity: list[float]
@@ -348,6 +349,9 @@ class ControllerUpdate(_Request):
     apf_repulsion: Num | None = None
     vo_horizon: Num | None = None
     vo_margin: Num | None = None
+    stuck_radius: Num | None = None
+    escape: Literal["follow", "none"] | None = None
+    follow_clearance: Num | None = None
 
 
 class GhostUpdate(_Request):

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import cone, group_cones, wrap
+from ..geometry import cone, group_cones, in_arc, wrap
 from ..layout import (
     EVT_DETECT,
     OB_VX,
@@ -47,7 +47,8 @@ SF_ALPHA = 4  # collision-detection angle alpha [rad]
 SF_LOWER = 2  # right edge of the merged cone, relative to the heading [rad]
 SF_UPPER = 3  # left edge [rad]
 SF_GMIN_DT = 5  # nearest member's Dt [m]
-N_SF = 6
+SF_ALPHA_C = 6  # per obstacle: alpha of the course (velocity direction) [rad]
+N_SF = 7
 # Int scratch rows: per obstacle j ...
 SI_ACTIVE = 0  # detected, so part of the grouping
 SI_ORDER = 1  # group_cones' sort order
@@ -55,10 +56,14 @@ SI_GROUP = 2  # group of obstacle j, -1 for none
 # ... and per group g
 SI_LEFT = 3  # member whose left edge is the group's (N_1)
 SI_RIGHT = 4  # member whose right edge is the group's (P_n)
-N_SI = 5
+SI_ARMED = 5  # per obstacle: detected and not beyond T, so it can be avoided
+N_SI = 6
 
 # A detected obstacle is forgotten (side memory cleared) this far beyond D_detect [m].
 DETECT_HYSTERESIS = 1.0
+# Above this speed the course (velocity direction) is defined and the cone tests that
+# decide safety use it as well as the heading [m/s].
+COURSE_MIN_SPEED = 0.3
 
 
 @jit
@@ -121,32 +126,43 @@ def relative_alpha(alpha, psi_m, psi_mo, vx, vy, ovx, ovy):
 
 
 @jit
-def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, relative, vx, vy,
-             scratch_f, scratch_i):
+def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, moving, d_t,
+             relative, vx, vy, scratch_f, scratch_i):
     """Every obstacle's cone from (px, py, pz) [m] at heading psi_m [rad], detection
-    (with its event), and the detected cones merged into groups.
+    (with its event), and the armed cones merged into groups on the circle.
 
-    With ``relative``, the cone of a moving obstacle is tested against the
-    velocity relative to it, the vehicle's being (vx, vy) [m/s]; alpha is
-    then the relative course's angle to the bearing, expressed, like the
-    heading's, as an offset the grouping and the law use unchanged.
+    An obstacle is armed (can be avoided) when detected and not beyond T: an
+    obstacle whose nearest point is farther than T (Dt - R > d_t [m]) cannot be
+    in the way of the straight flight that ends on T.
+
+    Args:
+        psi_c: Course (velocity direction) [rad]; used when ``moving``.
+        relative: The cone of a moving obstacle is tested against the velocity
+            relative to it, the vehicle's being (vx, vy) [m/s]; alpha is then the
+            relative course's angle to the bearing, expressed, like the heading's,
+            as an offset the grouping and the law use unchanged (and the course's
+            alpha of that obstacle is the same).
 
     Fills the scratch rows named above. Returns (number of groups, the group
-    whose merged cone holds the heading within D_active, or -1).
+    whose merged cone holds the heading, or the course, within D_active, or -1).
     """
     d_detect = P[i, P_DDET]
     d_active = P[i, P_DACT]
     m = NOBS[i]
     # the scratch rows are indexed in place: a row taken as an array of its own is
     # a view, and every view costs numba two atomic reference counts
-    n_active = 0
+    n_armed = 0
     for j in range(m):
-        rng, alpha, beta, _ = observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m,
+        rng, alpha, beta, R = observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m,
                                                d_detect)
+        alpha_c = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving else alpha
         if relative and alpha == alpha:  # not NaN: within the sensor
-            alpha = relative_alpha(alpha, psi_m, OF[i, j, OF_PSI_MO], vx, vy,
-                                   OBS[i, j, OB_VX], OBS[i, j, OB_VY])
+            ovx = OBS[i, j, OB_VX]
+            ovy = OBS[i, j, OB_VY]
+            alpha = relative_alpha(alpha, psi_m, OF[i, j, OF_PSI_MO], vx, vy, ovx, ovy)
             OF[i, j, OF_ALPHA] = alpha
+            if ovx != 0.0 or ovy != 0.0:
+                alpha_c = alpha
         if OI[i, j, OI_DETECTED] == 0 and rng <= d_detect:
             OI[i, j, OI_DETECTED] = 1
             event(EV, CI, i, t, EVT_DETECT, j, rng, 0)
@@ -157,19 +173,23 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, relative, vx
         scratch_f[SF_REL, j] = -alpha
         scratch_f[SF_HALF, j] = beta
         scratch_f[SF_ALPHA, j] = alpha
+        scratch_f[SF_ALPHA_C, j] = alpha_c
         scratch_i[SI_ACTIVE, j] = OI[i, j, OI_DETECTED]
-        n_active += OI[i, j, OI_DETECTED] != 0
+        armed = OI[i, j, OI_DETECTED] != 0 and OF[i, j, OF_DT] - R <= d_t
+        scratch_i[SI_ARMED, j] = 1 if armed else 0
+        n_armed += armed
     for j in range(m, scratch_i.shape[1]):
         scratch_i[SI_ACTIVE, j] = 0
+        scratch_i[SI_ARMED, j] = 0
 
-    if n_active == 0:
-        # nothing detected, no group: what group_cones would find, without its views
+    if n_armed == 0:
+        # nothing armed, no group: what group_cones would find, without its views
         n_groups = 0
         for j in range(m):
             scratch_i[SI_GROUP, j] = -1
     else:
         n_groups = group_cones(scratch_f[SF_REL, :m], scratch_f[SF_HALF, :m],
-                               scratch_i[SI_ACTIVE, :m], scratch_i[SI_ORDER], scratch_i[SI_GROUP],
+                               scratch_i[SI_ARMED, :m], scratch_i[SI_ORDER], scratch_i[SI_GROUP],
                                scratch_f[SF_LOWER], scratch_f[SF_UPPER], scratch_i[SI_LEFT],
                                scratch_i[SI_RIGHT])
     for g in range(n_groups):
@@ -179,9 +199,12 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, relative, vx
         if g >= 0 and OF[i, j, OF_DT] < scratch_f[SF_GMIN_DT, g]:
             scratch_f[SF_GMIN_DT, g] = OF[i, j, OF_DT]
 
+    rel_c = wrap(psi_c - psi_m)
     threat = -1
     for g in range(n_groups):
-        if (scratch_f[SF_LOWER, g] < 0.0 < scratch_f[SF_UPPER, g]
-                and scratch_f[SF_GMIN_DT, g] <= d_active):
+        lo = scratch_f[SF_LOWER, g]
+        hi = scratch_f[SF_UPPER, g]
+        if scratch_f[SF_GMIN_DT, g] <= d_active and (in_arc(0.0, lo, hi)
+                                                     or (moving and in_arc(rel_c, lo, hi))):
             threat = g
     return n_groups, threat
