@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quadavoid_app.batch.aggregate import format_laws
@@ -51,6 +52,19 @@ def test_the_law_table():
     for law in ("thanh2018 ", "thanh2018-relative", "apf", "vo"):
         assert text.count("\n" + law) == 2
     assert format_laws(rows, ["controller.k1"]) == ""
+    # the solvability oracle's verdict: arrivals counted on the solvable fields, and the
+    # median of flown / shortest path over the runs that arrived
+    head = text.splitlines()[1]
+    assert "arrived/solvable" in head and "path ratio p50" in head
+    line = next(x for x in text.splitlines() if x.startswith("thanh2018 "))
+    at_rest = [r for r in rows if r["controller.law"] == "thanh2018" and r["random.speed"] == [0, 0]]
+    solvable = [r for r in at_rest if r["solvable"]]
+    assert f"{sum(r['outcome'] == 'arrived' for r in solvable)}/{len(solvable)}" in line.split()
+    ratios = sorted(r["path_ratio"] for r in at_rest if r["path_ratio"] is not None)
+    # flown / shortest: about 1 or more (a run ends within the arrival radius of T, so a
+    # little under 1 is possible)
+    assert ratios and all(x > 0.95 for x in ratios), ratios
+    assert f"{float(np.median(ratios)):.3f}" in line.split()
 
 
 @pytest.mark.parametrize(("change", "field"), [

@@ -113,3 +113,42 @@ def test_unknown_law_names_the_field():
     with pytest.raises(InvalidInput) as exc:
         scenario("rrt", [])
     assert exc.value.field == "controller.law"
+
+
+def _moving_field(k: int):
+    """Field k of examples/batch-laws.json with its obstacles moving, flown by the relative law."""
+    import json
+
+    from quadavoid_app.batch.spec import plan_batch
+
+    data = json.loads((SCENARIOS.parent / "examples" / "batch-laws.json").read_text())
+    data["random"]["fields"] = k + 1
+    data["grid"] = {"random.speed": [[0, 1.0]], "controller.law": ["thanh2018-relative"]}
+    run = plan_batch(data, scenario_dir=SCENARIOS).runs[k]
+    assert run.field_index == k
+    return run.scenario
+
+
+def test_the_relative_law_does_not_ride_along_a_moving_obstacle_in_coast():
+    # Field 39: after leaving O4's cone the relative course drifted back into it; coast held
+    # the heading, the radial barrier held the speed along it at zero, and the vehicle rode
+    # along O4 at zero clearance (from 12 s) until the contact registered at 17.6 s. Coast
+    # now steers a relative course that is back inside the cone onto its edge.
+    r = simulate(_moving_field(39))
+    assert r.outcome.value == "arrived", (r.outcome, r.end_time)
+    assert r.min_clearance > 0.0
+    t, modes = r.trajectory.t, r.trajectory.column("mode")
+    coasting = float(np.sum(np.diff(t)[[m == "coast" for m in modes[:-1]]]))
+    assert coasting < 5.0, coasting  # seconds in coast, not a ride along
+
+
+def test_the_relative_law_sees_the_relative_course_it_flies():
+    # Field 159: with the cones on the last set point's relative velocity, avoidance and
+    # approach toggled at every update next to O1 (the set point's relative course left the
+    # cone while the vehicle's did not) until it touched O1. On the measured velocity the
+    # cone holds the course flown.
+    r = simulate(_moving_field(159))
+    assert r.outcome.value == "arrived", (r.outcome, r.end_time)
+    assert r.min_clearance > 0.0
+    activations = [e for e in r.events if e.type == "activate"]
+    assert len(activations) < 10, len(activations)

@@ -192,11 +192,24 @@ def thanh2018_relative(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track,
     (alpha is the relative course's angle to the bearing); here the relative
     velocity is laid along the heading at the speed of eq. 24, so the set point
     is the obstacle's velocity plus that: eqs. 11-25 hold in the obstacle's frame.
+    Coasting past a moving obstacle, a relative course back inside its cone is
+    steered onto the edge again (the static law's coast holds the heading).
     """
     v_cmd, omega, along, vx, vy = thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode,
                                             track, side, n_groups, d_t, scratch_f, scratch_i)
     if along and (mode == MODE_AVOID or mode == MODE_COAST) and track >= 0:
-        return v_cmd, omega, True, OBS[i, track, OB_VX], OBS[i, track, OB_VY]
+        ovx = OBS[i, track, OB_VX]
+        ovy = OBS[i, track, OB_VY]
+        if mode == MODE_COAST and (ovx != 0.0 or ovy != 0.0):
+            # coasting past a moving obstacle, the relative course can drift back into its
+            # cone (the vehicle's velocity lags the set point, and the radial barrier then
+            # holds the speed along the heading at zero): steer back onto the edge
+            a = scratch_f[SF_ALPHA, track]
+            b = scratch_f[SF_HALF, track]
+            if abs(a) < b:
+                e = side * (b + P[i, P_MARGIN]) - a
+                omega = P[i, P_K1] * math.sin(e) + P[i, P_K2] * e
+        return v_cmd, omega, True, ovx, ovy
     return v_cmd, omega, along, vx, vy
 
 

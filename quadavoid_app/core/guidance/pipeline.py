@@ -8,8 +8,6 @@ from .._compile import jit
 from ..geometry import wrap
 from ..layout import (
     CF_PSI_M,
-    CF_VSPX,
-    CF_VSPY,
     CI_MODE,
     CI_SIDE,
     CI_TRACK,
@@ -66,10 +64,11 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
 
     move_obstacles(OBS, NOBS, i, t)
     # the relative law's cones hold the velocity relative to each obstacle, the vehicle's
-    # being the set point it was last given
+    # as measured: the relative course it actually flies, so that a course the inner loop's
+    # lag has carried back into a cone is seen, and steered out of
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
-                                moving, d_t, kind == LAW_RELATIVE, CF[i, CF_VSPX],
-                                CF[i, CF_VSPY], scratch_f, scratch_i)
+                                moving, d_t, kind == LAW_RELATIVE, X[i, X_VX],
+                                X[i, X_VY], scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
     if kind == LAW_APF or kind == LAW_VO:
         mode = CI[i, CI_MODE]
