@@ -65,6 +65,9 @@ def test_the_law_table():
     # little under 1 is possible)
     assert ratios and all(x > 0.95 for x in ratios), ratios
     assert f"{float(np.median(ratios)):.3f}" in line.split()
+    # the oracle judges fields at rest: the moving table counts every arrival, and path lengths
+    moving = text.split("\n\n")[1].splitlines()[1]
+    assert "arrived/solvable" not in moving and "path p50 [m]" in moving
 
 
 @pytest.mark.parametrize(("change", "field"), [

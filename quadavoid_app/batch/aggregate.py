@@ -227,11 +227,12 @@ LAW_KEY = "controller.law"
 def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
     """One table per point of the other swept keys (one table without), one line per law.
 
-    Columns: runs, collisions, arrivals on the solvable fields (when the rows
-    carry the solvability oracle's verdict; else all arrivals), stuck,
-    timeouts, the median path ratio (flown / shortest, of the runs that
-    arrived; the median path length without the oracle), the median arrival
-    time and the least clearance. Empty when the sweep is not over the law.
+    Columns: runs, collisions, arrivals on the solvable fields (when the table's
+    rows carry the solvability oracle's verdict, which judges fields at rest;
+    else all arrivals), stuck, timeouts, the median path ratio (flown /
+    shortest, of the runs that arrived; without a verdict the median path
+    length), the median arrival time and the least clearance. Empty when the
+    sweep is not over the law.
     """
     if LAW_KEY not in keys:
         return ""
@@ -240,16 +241,16 @@ def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
     for r in rows:
         hk = tuple(point_key(r.get(k)) for k in others)
         tables.setdefault(hk, {}).setdefault(r.get(LAW_KEY), []).append(r)
-    judged = any(r.get("solvable") is not None for r in rows)
-    arrived_head = "arrived/solvable" if judged else "arrived"
-    path_head = "path ratio p50" if judged else "path p50 [m]"
-    head = (f"{'law':<20}{'runs':>6}{'collided':>10}{arrived_head:>18}{'stuck':>7}{'timeout':>9}"
-            f"{path_head:>16}{'arrival p50 [s]':>17}{'least clear [mm]':>18}")
     out: list[str] = []
     for hk, by_law in tables.items():
+        # the oracle judges fields of obstacles at rest; a table of moving fields has no verdict
+        judged = any(r.get("solvable") is not None for group in by_law.values() for r in group)
+        arrived_head = "arrived/solvable" if judged else "arrived"
+        path_head = "path ratio p50" if judged else "path p50 [m]"
         if others:
             out.append(", ".join(f"{_short(k)} = {v}" for k, v in zip(others, hk, strict=True)))
-        out.append(head)
+        out.append(f"{'law':<20}{'runs':>6}{'collided':>10}{arrived_head:>18}{'stuck':>7}{'timeout':>9}"
+                   f"{path_head:>16}{'arrival p50 [s]':>17}{'least clear [mm]':>18}")
         for law, group in by_law.items():
             a = aggregate(group)
             if judged:
