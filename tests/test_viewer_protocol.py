@@ -233,3 +233,37 @@ def test_the_first_browser_starts_a_paused_flight(scenario_dir):
     finally:
         session.stop()
         viewer.stop()
+
+
+def test_the_ghost_goes_over_the_wire_beside_the_vehicle(live_viewer):
+    session, viewer = live_viewer  # playing the paper's three obstacles
+    browser = Browser(viewer.url)
+    try:
+        browser.messages(1.0)
+        session.set_ghost("vo")  # as PUT /api/session/ghost does: both start again, paused
+        session.set_time_scale(4.0)
+        session.play()
+        messages = browser.messages(3.0)
+        poses = {name: [m["position"] for m in messages
+                        if m["type"] == "SetPositionMessage" and m.get("name") == name]
+                 for name in ("/vehicle", "/ghost")}
+        assert len(poses["/ghost"]) >= 20 and len(poses["/vehicle"]) >= 20
+        created = _created(messages)
+        assert "/ghost_trail/open" in created, sorted(created)  # its trail, drawn as it flies
+        session.pause()
+        st = session.state()
+        last = browser.messages(0.5)
+        ghost = [m["position"] for m in messages + last
+                 if m["type"] == "SetPositionMessage" and m.get("name") == "/ghost"][-1]
+        assert math.dist(ghost, st.ghost.position) < 0.2  # what the browser was last told
+        assert math.dist(st.ghost.position, st.position) > 0.5  # vo and the paper's law part ways
+    finally:
+        browser.close()
+    # a browser that comes later gets the ghost and its trail in the scene's replay
+    late = Browser(viewer.url)
+    try:
+        created = _created(late.messages(1.0))
+        assert {"/ghost", "/ghost/label", "/vehicle_plane/law"} <= created
+        assert any(name.startswith("/ghost_trail/") for name in created)
+    finally:
+        late.close()
