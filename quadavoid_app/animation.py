@@ -41,7 +41,7 @@ ANIMATION_SUFFIXES = (".gif", ".mp4")
 """File types :func:`animate_run` writes."""
 
 # The viewer's colours (obstacle states and guidance modes), as matplotlib colours.
-_STATE = {"detected": "#3c82f0", "threat": "#f5a014", "tracked": "#e12d3c"}
+_STATE = {"detected": "#8c5aeb", "threat": "#f5a014", "tracked": "#e12d3c"}
 _MODE = {0: "#5a5a64", 1: "#e12d3c", 2: "#f5a014", 3: "#28b45a", 4: "#007878"}
 _TRACKED_LINE = "#00beff"
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from http.cookies import CookieError, SimpleCookie
 from urllib.parse import parse_qsl, urlencode
 
-__all__ = ["AccessPolicy", "LOOPBACK_HOSTS", "TOKEN_COOKIE", "host_name", "is_loopback"]
+__all__ = ["AccessPolicy", "LOOPBACK_HOSTS", "TOKEN_COOKIE", "header", "host_name", "is_loopback"]
 
 LOOPBACK_HOSTS = frozenset({"localhost", "127.0.0.1", "::1"})
 """The names a local server answers to."""
@@ -58,7 +58,8 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def _get(headers: Headers, name: bytes) -> str | None:
+def header(headers: Headers, name: bytes) -> str | None:
+    """The first value of header ``name`` (lower case), or None."""
     for k, v in headers:
         if k.lower() == name:
             return v.decode("latin-1")
@@ -96,12 +97,12 @@ class AccessPolicy:
     def refusal(self, method: str, headers: Headers, query: str = "") -> tuple[int, str] | None:
         """Why this request must be refused, as (HTTP status, detail); None if it may pass."""
         headers = list(headers)
-        host = _get(headers, b"host") or ""
+        host = header(headers, b"host") or ""
         if not self.any_host and host_name(host) not in self.allowed_hosts:
             return 400, (f"this server does not answer to the host name {host_name(host)!r} "
                          "(start it with --allowed-host to add a name)")
-        origin = _get(headers, b"origin")
-        upgrade = (_get(headers, b"upgrade") or "").lower() == "websocket"
+        origin = header(headers, b"origin")
+        upgrade = (header(headers, b"upgrade") or "").lower() == "websocket"
         if origin is not None and (method.upper() in _CHANGING or upgrade):
             if origin.lower() not in (f"http://{host.lower()}", f"https://{host.lower()}"):
                 return 403, (f"refused: a page of {origin!r} may not control this server, "
@@ -114,7 +115,7 @@ class AccessPolicy:
     def _has_token(self, headers: list[tuple[bytes, bytes]], query: str) -> bool:
         assert self.token is not None
         presented: list[str] = []
-        auth = _get(headers, b"authorization")
+        auth = header(headers, b"authorization")
         if auth is not None:
             scheme, _, value = auth.partition(" ")
             if scheme.lower() == "bearer":

@@ -3,23 +3,27 @@
 Loads the page, waits for the scene, takes a screenshot (left in
 test-artifacts/viewer.png), checks that the canvas shows the scene and not an
 empty page, downloads the trajectory with the panel's button, then drags an
-obstacle's gizmo arrow with the mouse and checks that the session's obstacle
-moved. To find the arrow on screen the test puts the browser's camera at a
-known pose and projects the arrow with the pose, field of view and canvas
-size the browser reports back.
+obstacle's handle with the mouse and checks that the session's obstacle
+moved. To find the handle on screen the test puts the browser's camera at a
+known pose and projects the handle with the pose, field of view and canvas
+size the browser reports back. Clicking an obstacle selects it, Escape
+deselects it, and the handle's colours are not the states' colours.
 """
 
 from __future__ import annotations
 
+import colorsys
 import math
 import time
 
 import matplotlib.image
 import numpy as np
 import pytest
+from playwright.sync_api import Error as PlaywrightError
 
-from quadavoid_app.viewer import STATE_COLORS
-from quadavoid_app.viewer.scene import gizmo_scale
+from quadavoid_app.viewer import COLLISION_COLOR, STATE_COLORS
+from quadavoid_app.viewer.gui import NOTHING
+from quadavoid_app.viewer.scene import HANDLE_SQUARE_AT, gizmo_scale, handles_shown
 
 pytestmark = pytest.mark.browser
 
@@ -57,20 +61,29 @@ def _project(camera, box, point) -> tuple[float, float]:
 
 
 
+def _connect(browser, viewer, **page_options):
+    """A page on the viewer, connected and listed by the server, its notifications closed."""
+    page = browser.new_page(viewport={"width": 1200, "height": 760}, **page_options)
+    page.goto(viewer.url)
+    page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
+    _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
+    client = next(iter(viewer.server.get_clients().values()))
+    _wait(lambda: client.camera.image_width > 0, what="the browser's camera")
+    for close in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            close.click(timeout=3000)
+        except PlaywrightError:  # closed on its own meanwhile
+            pass
+    return page, client
+
+
 def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live_viewer, artifacts_dir):
     session, viewer = live_viewer
     session.step(600)  # 6 s: avoiding O1, all three cones drawn
     viewer.panel.vehicle_scale.value = 3.0
     assert viewer.wait_drawn()
-    page = browser.new_page(viewport={"width": 1200, "height": 760}, accept_downloads=True)
+    page, client = _connect(browser, viewer, accept_downloads=True)
     try:
-        page.goto(viewer.url)
-        page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
-        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
-        client = next(iter(viewer.server.get_clients().values()))
-        _wait(lambda: client.camera.image_width > 0, what="the browser's camera")
-        for close in page.locator(".mantine-Notification-closeButton").all():
-            close.click()
         shot = artifacts_dir / "viewer.png"
         box = page.locator("canvas").first.bounding_box()
         top, left = int(box["y"]), int(box["x"])
@@ -105,20 +118,13 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live
 
         # A known camera: above and south of O3, looking at it.
         o3 = np.array(session.scenario.obstacle("O3").position)
-        client.camera.position = tuple(o3 + (0.0, -7.0, 16.0))
-        client.camera.look_at = tuple(o3)
-
-        def settled() -> bool:
-            return np.allclose(client.camera.position, o3 + (0.0, -7.0, 16.0), atol=0.05) and \
-                np.allclose(client.camera.look_at, o3, atol=0.05)
-
-        _wait(settled, what="the camera to move")
+        _aim(client, o3 + (0.0, -7.0, 16.0), o3)
         viewer.panel.selected.value = "O3"  # handles are drawn on the selected object only
         assert viewer.wait_drawn()
         time.sleep(1.5)
         box = page.locator("canvas").first.bounding_box()
         s = gizmo_scale(session.state().obstacle("O3").boundary_radius)
-        grab = o3 + (0.85 * s, 0.0, 0.0)  # on the x arrow, outside the boundary sphere
+        grab = o3 + (HANDLE_SQUARE_AT * s, HANDLE_SQUARE_AT * s, 0.0)  # the handle square's centre
         x0, y0 = _project(client.camera, box, grab)
         x1, y1 = _project(client.camera, box, grab + (3.0, 0.0, 0.0))
         page.screenshot(path=str(artifacts_dir / "viewer-before-drag.png"))
@@ -132,7 +138,7 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live
               what="the obstacle to move")
         moved = np.array(session.scenario.obstacle("O3").position)
         assert moved[0] == pytest.approx(o3[0] + 3.0, abs=0.8)
-        assert moved[1] == pytest.approx(o3[1], abs=0.3)  # the x arrow moves along x only
+        assert moved[1] == pytest.approx(o3[1], abs=0.5)  # the square follows the mouse in the plane
         assert moved[2] == pytest.approx(o3[2])  # dragging keeps the height
         # The scene shows the moved obstacle, and the guidance uses it at its next period.
         session.step(1)
@@ -150,12 +156,8 @@ def test_timeline_slider_and_camera_preset_in_the_browser(browser, live_viewer, 
     session.pause()
     session.step(500)  # 5 s flown
     assert viewer.wait_drawn()
-    page = browser.new_page(viewport={"width": 1200, "height": 760})
+    page, client = _connect(browser, viewer)
     try:
-        page.goto(viewer.url)
-        page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
-        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
-        client = next(iter(viewer.server.get_clients().values()))
         # The time slider: focus its thumb and press Home, the start of the history.
         thumb = page.get_by_role("slider").filter(has=page.locator("[aria-valuemax]")).first
         sliders = page.locator("[role=slider]")
@@ -188,5 +190,128 @@ def test_timeline_slider_and_camera_preset_in_the_browser(browser, live_viewer, 
         _wait(from_above, what="the browser's camera to look straight down")
         time.sleep(1.5)
         page.screenshot(path=str(artifacts_dir / "viewer-top-down.png"))
+    finally:
+        page.close()
+
+
+def _aim(client, eye, look) -> None:
+    """Put the browser's camera at ``eye`` looking at ``look``.
+
+    The setters change the server's copy at once; what counts is the browser's camera, which
+    reports back: set the pose until the browser's reports keep it for a second."""
+    for _ in range(10):
+        client.camera.position = tuple(eye)
+        client.camera.look_at = tuple(look)
+        time.sleep(1.0)
+        cam = client.camera
+        if np.allclose(cam.position, eye, atol=0.05) and np.allclose(cam.look_at, look, atol=0.05):
+            return
+    raise AssertionError("the browser's camera did not take the pose")
+
+
+def _open_at_o3(browser, viewer):
+    """A page on the viewer with the camera above and south of O3, looking at it."""
+    page, client = _connect(browser, viewer)
+    o3 = np.array(viewer.session.scenario.obstacle("O3").position)
+    _aim(client, o3 + (0.0, -5.0, 11.0), o3)
+    return page, client, o3
+
+
+def _canvas(page, path) -> np.ndarray:
+    """The left 60 % of the canvas as RGB in [0, 1] (the control panel floats over the right)."""
+    box = page.locator("canvas").first.bounding_box()
+    page.screenshot(path=str(path))
+    img = matplotlib.image.imread(str(path))[..., :3]
+    top, left = int(box["y"]), int(box["x"])
+    return img[top:top + int(box["height"]), left:left + int(0.6 * box["width"])]
+
+
+def _settled_canvas(page, path, seconds=1.5) -> np.ndarray:
+    """The canvas once two screenshots in a row agree (SwiftShader is slow under load)."""
+    time.sleep(seconds)
+    last = _canvas(page, path)
+    for _ in range(10):
+        time.sleep(0.5)
+        now = _canvas(page, path)
+        if np.abs(now - last).max() < 0.02:
+            return now
+        last = now
+    return last
+
+
+def _hue_gap(a: float, b: float) -> float:
+    d = abs(a - b) % 360.0
+    return min(d, 360.0 - d)
+
+
+def _hue(rgb) -> float:
+    return 360.0 * colorsys.rgb_to_hls(*(float(c) for c in rgb))[0]
+
+
+def test_the_handle_does_not_share_a_hue_with_the_states(browser, live_viewer, artifacts_dir):
+    """What the selection adds to the picture (the handle) is compared, pixel by pixel, with the
+    colours of the obstacle states: none of its colourful pixels is within 25 deg of their hues."""
+    session, viewer = live_viewer
+    session.pause()
+    session.step(600)  # 6 s: O1 tracked, the others detected or threat
+    assert viewer.wait_drawn()
+    page, _client, _o3 = _open_at_o3(browser, viewer)
+    try:
+        page.mouse.move(5, 5)
+        before = _settled_canvas(page, artifacts_dir / "viewer-handle-off.png")
+        viewer.panel.selected.value = "O3"
+        assert viewer.wait_drawn()
+        after = _settled_canvas(page, artifacts_dir / "viewer-handle-on.png")
+        changed = np.abs(after - before).max(axis=2) > 0.15
+        assert changed.sum() > 200, "the handle did not appear"
+        pixels = after[changed]
+        hls = np.array([colorsys.rgb_to_hls(*p) for p in pixels])
+        colourful = pixels[(hls[:, 2] > 0.3) & (hls[:, 1] > 0.15) & (hls[:, 1] < 0.92)]
+        assert len(colourful) > 100
+        hues = np.array([_hue(p) for p in colourful])
+        states = {name: _hue(np.array(c) / 255.0) for name, c in
+                  {**STATE_COLORS, "collision": COLLISION_COLOR}.items() if name != "unseen"}
+        for name, h in states.items():
+            near = np.mean([_hue_gap(x, h) < 25.0 for x in hues])
+            assert near < 0.05, f"{near:.0%} of the handle's pixels share the hue of {name!r} ({h:.0f} deg)"
+    finally:
+        page.close()
+
+
+def test_click_selects_and_escape_deselects_in_the_browser(browser, live_viewer, artifacts_dir):
+    session, viewer = live_viewer
+    session.pause()
+    assert viewer.wait_drawn()
+    page, client, o3 = _open_at_o3(browser, viewer)
+    try:
+        time.sleep(1.0)
+        box = page.locator("canvas").first.bounding_box()
+        page.mouse.move(*_project(client.camera, box, o3))  # over O3's boundary sphere, then a click
+        time.sleep(0.3)
+        page.mouse.down()
+        time.sleep(0.1)
+        page.mouse.up()
+        _wait(lambda: viewer.panel.selected.value == "O3", timeout=10.0, what="the click to select O3")
+        assert viewer.wait_drawn()
+        assert handles_shown(viewer.scene.obstacles["O3"].gizmo)
+        page.mouse.move(5, 5)
+        selected = _settled_canvas(page, artifacts_dir / "viewer-selected.png")
+        page.keyboard.press("Escape")
+        _wait(lambda: viewer.panel.selected.value == NOTHING, timeout=10.0, what="Escape to deselect")
+        assert viewer.wait_drawn()
+        assert not any(handles_shown(n.gizmo) for n in viewer.scene.obstacles.values())
+        deselected = _settled_canvas(page, artifacts_dir / "viewer-deselected.png")
+        assert (np.abs(selected - deselected).max(axis=2) > 0.15).sum() > 200, "the handle is still drawn"
+        # Escape typed in a text field of the panel is the field's, not a deselect.
+        viewer.panel.selected.value = "O3"
+        assert viewer.wait_drawn()
+        boxes = page.get_by_role("textbox")
+        title = next(boxes.nth(k) for k in range(boxes.count())
+                     if boxes.nth(k).input_value() == session.scenario.title)
+        title.focus()
+        page.keyboard.press("Escape")
+        time.sleep(1.0)
+        assert viewer.wait_drawn()
+        assert viewer.panel.selected.value == "O3"
     finally:
         page.close()

@@ -17,7 +17,7 @@ from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.session import LiveSession
 from quadavoid_app.viewer import Viewer
 from quadavoid_app.viewer.gui import NOTHING, TARGET
-from quadavoid_app.viewer.scene import camera_pose, ray_plane, scene_bounds
+from quadavoid_app.viewer.scene import camera_pose, handles_shown, ray_plane, scene_bounds
 
 
 @pytest.fixture
@@ -57,10 +57,6 @@ def _click(session, viewer, origin, direction):
 def _down_at(x, y, height=40.0, plane=10.0):
     """A ray from above, slightly slanted, that meets the plane z = ``plane`` at (x, y)."""
     return (x, y + 1.0, height), (0.0, -1.0 / (height - plane), -1.0)
-
-
-def _handles_shown(gizmo) -> bool:
-    return not gizmo.disable_axes and not gizmo.disable_sliders
 
 
 # --- item 1: plots after a reset or a load ------------------------------------------
@@ -230,23 +226,23 @@ def test_handles_only_on_the_selected_object_and_click_to_select(multi):
     assert viewer.wait_drawn()
     scene = viewer.scene
     assert viewer.panel.selected.value == NOTHING
-    assert not any(_handles_shown(n.gizmo) for n in scene.obstacles.values())
-    assert not _handles_shown(scene.target)
+    assert not any(handles_shown(n.gizmo) for n in scene.obstacles.values())
+    assert not handles_shown(scene.target)
     # a click on O2 selects it: only its handles appear
     o2 = session.scenario.obstacle("O2").position
     _click(session, viewer, *_down_at(o2[0], o2[1]))
     assert viewer.panel.selected.value == "O2"
-    assert _handles_shown(scene.obstacles["O2"].gizmo)
-    assert not _handles_shown(scene.obstacles["O1"].gizmo) and not _handles_shown(scene.target)
+    assert handles_shown(scene.obstacles["O2"].gizmo)
+    assert not handles_shown(scene.obstacles["O1"].gizmo) and not handles_shown(scene.target)
     # the target
     t = session.scenario.target
     _click(session, viewer, *_down_at(t[0], t[1]))
-    assert viewer.panel.selected.value == TARGET and _handles_shown(scene.target)
+    assert viewer.panel.selected.value == TARGET and handles_shown(scene.target)
     # empty ground deselects
     _click(session, viewer, *_down_at(-30.0, -30.0))
     assert viewer.panel.selected.value == NOTHING
-    assert not any(_handles_shown(n.gizmo) for n in scene.obstacles.values())
-    assert not _handles_shown(scene.target)
+    assert not any(handles_shown(n.gizmo) for n in scene.obstacles.values())
+    assert not handles_shown(scene.target)
 
 
 def test_click_places_an_obstacle_or_the_target(multi):

@@ -10,7 +10,8 @@ or reconnect get the whole scene replayed by viser.
 
 Viser itself listens on an ephemeral loopback port; the public port belongs
 to a :class:`~.gate.ViewerGate`, which refuses foreign host names, pages of
-other origins and (with a token) strangers before relaying to viser.
+other origins and (with a token) strangers before relaying to viser. The
+gate also reports the keys viser does not send (Escape deselects).
 """
 
 from __future__ import annotations
@@ -115,7 +116,8 @@ class Viewer:
         """Start the viser server, build scene and GUI, and follow the session."""
         if self.server is not None:
             return
-        gate = ViewerGate(self._host, self._port, 0, self.policy)  # binds now: a busy port fails here
+        # binds now: a busy port fails here
+        gate = ViewerGate(self._host, self._port, 0, self.policy, keys={"Escape": self._on_escape})
         try:
             # viser prints its own (internal) address whatever verbose says: only ours is shown
             with contextlib.redirect_stdout(io.StringIO()):
@@ -191,6 +193,13 @@ class Viewer:
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         if self.scene is not None:
             self.scene.forget_client(client.client_id)
+
+    def _on_escape(self) -> None:
+        """Escape pressed in a browser (reported through the gate): deselect."""
+        if self.panel is not None:
+            self.panel.request_select(None)
+            self._panel_requested = max(self._panel_requested, 1)
+            self._wake.set()
 
     def _on_click_mode(self, event: viser.GuiEvent) -> None:
         assert self.scene is not None and self.panel is not None

@@ -26,7 +26,7 @@ from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import trajectory_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
 from ..session import FRAME_RATE, LiveSession, SessionState
-from .scene import CAMERA_PRESETS, LAYERS
+from .scene import CAMERA_PRESETS, LAYERS, STATE_COLORS
 
 __all__ = ["ControlPanel", "TARGET", "NOTHING", "CLICK_MODES"]
 
@@ -61,6 +61,10 @@ _CONTROLLER_FIELDS: tuple[tuple[str, str, float, float, float, bool], ...] = (
 )
 
 _OBSTACLE_COLORS = ("#e12d3c", "#3c82f0", "#28b45a", "#f5a014", "#8c46c8", "#14a0b4", "#c86414", "#646464")
+
+
+def _hex(rgb: tuple[int, int, int]) -> str:
+    return "#{:02x}{:02x}{:02x}".format(*rgb)
 
 
 def _fmt(x: float, unit: str = "", digits: int = 2, degrees: bool = False) -> str:
@@ -739,7 +743,8 @@ class ControlPanel:
         series += [uplot.Series(label=f"Dt {oid}", stroke=_OBSTACLE_COLORS[k % len(_OBSTACLE_COLORS)],
                                 width=2) for k, oid in enumerate(ids)]
         series += [uplot.Series(label="D_active", stroke="#f5a014", width=1, dash=(4.0, 4.0)),
-                   uplot.Series(label="D_detect", stroke="#3c82f0", width=1, dash=(4.0, 4.0))]
+                   uplot.Series(label="D_detect", stroke=_hex(STATE_COLORS["detected"]), width=1,
+                                dash=(4.0, 4.0))]
         self.plot_distance.series = tuple(series)
         self._distance_series = ids
 

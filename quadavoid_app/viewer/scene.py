@@ -14,10 +14,10 @@ Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
   vector and the collision label, following the vehicle without its tilt;
 - ``/guidance/cones/<id>``, ``/guidance/tangents``, ``/guidance/tracked``:
   cones, all tangent lines in one node, the tracked tangent highlighted;
-- ``/obstacles/<id>``: the drag gizmo of an obstacle (its handles shown only
-  while it is selected), with ``body`` (its real shape: sphere R_ob, or a
-  translucent cylinder or mesh), ``boundary`` (R = R_mc + R_ob, spheres only)
-  and ``label`` as its children;
+- ``/obstacles/<id>``: the drag gizmo of an obstacle (its handle, a square
+  that moves it in the flight plane, shown only while it is selected), with
+  ``body`` (its real shape: sphere R_ob, or a translucent cylinder or mesh),
+  ``boundary`` (R = R_mc + R_ob, spheres only) and ``label`` as its children;
 - ``/guidance/sections``: the circles the guidance sees this instant, each
   obstacle cut by the plane at the vehicle's altitude;
 - ``/target`` (gizmo with ``marker`` and ``label``), ``/start``, ``/trail/*``,
@@ -52,6 +52,7 @@ __all__ = [
     "CAMERA_PRESETS",
     "LAYERS",
     "camera_pose",
+    "handles_shown",
     "ray_plane",
     "ray_sphere",
     "STATE_COLORS",
@@ -66,12 +67,13 @@ RGB = tuple[int, int, int]
 
 STATE_COLORS: dict[str, RGB] = {
     "unseen": (150, 150, 150),
-    "detected": (60, 130, 240),
+    "detected": (140, 90, 235),
     "threat": (245, 160, 20),
     "tracked": (225, 45, 60),
     "cleared": (40, 180, 90),
 }
-"""Colour of an obstacle's boundary sphere, cone and tangent lines by its state."""
+"""Colour of an obstacle's boundary sphere, cone and tangent lines by its state. None is the
+light blue of a gizmo's handle square (hue 209 deg): "detected" is violet (hue 261 deg)."""
 COLLISION_COLOR: RGB = (255, 0, 255)
 """Boundary sphere of an obstacle the vehicle is inside."""
 TRACKED_TANGENT_COLOR: RGB = (0, 190, 255)
@@ -86,7 +88,7 @@ MODE_COLORS: dict[str, RGB] = {
 """Trail colour by the guidance mode at each sample."""
 
 _BODY_COLOR: RGB = (185, 185, 192)
-_DETECT_COLOR: RGB = (60, 130, 240)
+_DETECT_COLOR: RGB = STATE_COLORS["detected"]
 _ACTIVE_COLOR: RGB = (245, 160, 20)
 _VELOCITY_COLOR: RGB = (30, 30, 30)
 _START_COLOR: RGB = (40, 180, 90)
@@ -205,8 +207,15 @@ def cone_visible(ob: ObstacleView) -> bool:
 
 
 def gizmo_scale(boundary_radius: float) -> float:
-    """Size of an obstacle's drag handles: the arrows reach just past the boundary sphere."""
-    return boundary_radius + 0.8
+    """Size of an obstacle's drag gizmo [m]: its handle, a square 0.225 of this wide centred
+    0.243 of it from the centre along x and y, then lies on the boundary sphere's upper right."""
+    return 2.5 * boundary_radius
+
+
+TARGET_GIZMO_SCALE = 3.0
+"""Size of the target's drag gizmo [m]: its square lies just beside the marker."""
+HANDLE_SQUARE_AT = 0.243
+"""Centre of a gizmo's handle square along x and along y, in gizmo scales (drei's PivotControls)."""
 
 
 @dataclass(frozen=True)
@@ -229,11 +238,7 @@ class _ObstacleNodes:
         self.id = ob.id
         self._scene = scene
         self._name = name
-        self.gizmo = scene.add_transform_controls(
-            name, scale=gizmo_scale(ob.boundary_radius), active_axes=(True, True, False),
-            disable_rotations=True, depth_test=False, line_width=3.0, position=ob.position,
-            disable_axes=True, disable_sliders=True,  # handles only while selected
-        )
+        self.gizmo = add_gizmo(scene, name, gizmo_scale(ob.boundary_radius), ob.position)
         self.body: viser.IcosphereHandle | viser.MeshHandle = scene.add_icosphere(
             f"{name}/body", radius=ob.radius, color=_BODY_COLOR, subdivisions=3, cast_shadow=False)
         self.boundary = scene.add_icosphere(
@@ -273,11 +278,28 @@ class _ObstacleNodes:
         self.gizmo.remove()
 
 
+def add_gizmo(scene: viser.SceneApi, name: str, scale: float,
+              position: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> viser.TransformControlsHandle:
+    """A drag gizmo whose one handle, shown while selected, is the square that moves it in the
+    flight plane.
+
+    All a move in the plane needs. The axis arrows stay off: their red and green are the hues
+    of the "tracked" and "cleared" states (viser has no option for a gizmo's colours).
+    """
+    return scene.add_transform_controls(
+        name, scale=scale, active_axes=(True, True, False), disable_rotations=True,
+        disable_axes=True, disable_sliders=True, depth_test=False, line_width=3.0, position=position)
+
+
 def show_handles(gizmo: viser.TransformControlsHandle, shown: bool) -> None:
-    """Show or hide a gizmo's drag handles (its children stay drawn)."""
-    if gizmo.disable_axes == shown:
-        gizmo.disable_axes = not shown
+    """Show or hide a gizmo's handle (its children stay drawn)."""
+    if gizmo.disable_sliders == shown:
         gizmo.disable_sliders = not shown
+
+
+def handles_shown(gizmo: viser.TransformControlsHandle) -> bool:
+    """Is the gizmo's handle drawn (its object selected)?"""
+    return not gizmo.disable_sliders
 
 
 class _Trail:
@@ -445,9 +467,7 @@ class SceneView:
                                                    thickness_units="screen", visible=False)
         self.start = s.add_icosphere("/start", radius=0.3, color=_START_COLOR, cast_shadow=False)
         self.start_label = s.add_label("/start/label", "S start", position=(0.0, 0.0, 0.7))
-        self.target = s.add_transform_controls(
-            "/target", scale=1.2, active_axes=(True, True, False), disable_rotations=True,
-            depth_test=False, line_width=3.0, disable_axes=True, disable_sliders=True)
+        self.target = add_gizmo(s, "/target", TARGET_GIZMO_SCALE)
         self.target_marker = s.add_icosphere("/target/marker", radius=0.3, color=_TARGET_COLOR,
                                              cast_shadow=False)
         self.target_label = s.add_label("/target/label", "T target", position=(0.0, 0.0, 0.7))
