@@ -199,13 +199,18 @@ def _aim(client, eye, look) -> None:
 
     The setters change the server's copy at once; what counts is the browser's camera, which
     reports back: set the pose until the browser's reports keep it for a second."""
+    def there() -> bool:
+        cam = client.camera
+        return bool(np.allclose(cam.position, eye, atol=0.05) and np.allclose(cam.look_at, look, atol=0.05))
+
     for _ in range(10):
         client.camera.position = tuple(eye)
         client.camera.look_at = tuple(look)
         time.sleep(1.0)
-        cam = client.camera
-        if np.allclose(cam.position, eye, atol=0.05) and np.allclose(cam.look_at, look, atol=0.05):
-            return
+        if there():
+            time.sleep(1.0)  # a report the browser sent before it took the pose may come late
+            if there():
+                return
     raise AssertionError("the browser's camera did not take the pose")
 
 
@@ -284,14 +289,22 @@ def test_click_selects_and_escape_deselects_in_the_browser(browser, live_viewer,
     assert viewer.wait_drawn()
     page, client, o3 = _open_at_o3(browser, viewer)
     try:
-        time.sleep(1.0)
+        clicks = []
+        viewer.server.scene.on_click()(lambda event: clicks.append(event.ray_origin))
         box = page.locator("canvas").first.bounding_box()
-        page.mouse.move(*_project(client.camera, box, o3))  # over O3's boundary sphere, then a click
-        time.sleep(0.3)
-        page.mouse.down()
-        time.sleep(0.1)
-        page.mouse.up()
-        _wait(lambda: viewer.panel.selected.value == "O3", timeout=10.0, what="the click to select O3")
+        for attempt in range(3):  # on a loaded machine the camera may still have moved
+            page.mouse.move(*_project(client.camera, box, o3))  # over O3's boundary sphere, then a click
+            time.sleep(0.3)
+            page.mouse.down()
+            time.sleep(0.1)
+            page.mouse.up()
+            try:
+                _wait(lambda: viewer.panel.selected.value == "O3", timeout=5.0, what="the click to select O3")
+                break
+            except AssertionError:
+                if attempt == 2:
+                    raise AssertionError(f"no click selected O3; clicks seen from {clicks}") from None
+                _aim(client, o3 + (0.0, -5.0, 11.0), o3)
         assert viewer.wait_drawn()
         assert handles_shown(viewer.scene.obstacles["O3"].gizmo)
         page.mouse.move(5, 5)

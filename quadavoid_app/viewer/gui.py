@@ -222,8 +222,8 @@ class ControlPanel:
             self.redo_button = gui.add_button("Redo", disabled=True, hint="Makes the last undone edit again")
             self.click_mode = gui.add_dropdown(
                 "Click in the plane", tuple(CLICK_MODES), initial_value="selects",
-                hint="A click on an object selects it (its handles appear); on empty ground "
-                     "it deselects, or places an obstacle or the target")
+                hint="A click on an object selects it (its handle appears; Escape deselects); "
+                     "on empty ground it deselects, or places an obstacle or the target")
             ids = (NOTHING,) + tuple(o.id for o in sc.obstacles) + (TARGET,)
             self.selected = gui.add_dropdown("Object", ids, initial_value=NOTHING)
             self.edit_xy = gui.add_vector2("x, y [m]", (0.0, 0.0), step=0.1)
