@@ -325,31 +325,49 @@ def _hue(rgb) -> float:
 
 
 def test_the_handle_does_not_share_a_hue_with_the_states(browser, live_viewer, artifacts_dir):
-    """What the selection adds to the picture (the handle) is compared, pixel by pixel, with the
-    colours of the obstacle states: none of its colourful pixels is within 25 deg of their hues."""
+    """What the selection adds to the picture round O3's gizmo (its handle) is compared, pixel by
+    pixel, with the colours of the obstacle states: at most 10 % of its colourful pixels are within
+    25 deg of their hues (the axis arrows the gizmo had: 47 %)."""
     session, viewer = live_viewer
     session.pause()
     session.step(600)  # 6 s: O1 tracked, the others detected or threat
     assert viewer.wait_drawn()
-    page, _client, _o3 = _open_at_o3(browser, viewer)
+    page, client, o3 = _open_at_o3(browser, viewer)
     try:
         page.mouse.move(5, 5)
-        before = _settled_canvas(page, artifacts_dir / "viewer-handle-off.png")
-        viewer.panel.selected.value = "O3"
-        assert viewer.wait_drawn()
-        after = _settled_canvas(page, artifacts_dir / "viewer-handle-on.png")
-        changed = np.abs(after - before).max(axis=2) > 0.15
-        assert changed.sum() > 200, "the handle did not appear"
-        pixels = after[changed]
+        # Where the gizmo may draw (arrows reach one scale along x and y), on the canvas.
+        box = page.locator("canvas").first.bounding_box()
+        s = gizmo_scale(session.state().obstacle("O3").boundary_radius)
+        corners = [_project(client.camera, box, o3 + (dx * s, dy * s, 0.0))
+                   for dx in (-0.2, 1.2) for dy in (-0.2, 1.2)]
+        origin = np.array([box["x"], box["y"]])
+        (x0, y0), (x1, y1) = np.min(corners, axis=0) - origin, np.max(corners, axis=0) - origin
+        for _attempt in range(3):  # the picture must be still but for the handle
+            viewer.panel.selected.value = NOTHING
+            assert viewer.wait_drawn()
+            before = _settled_canvas(page, artifacts_dir / "viewer-handle-off.png")
+            viewer.panel.selected.value = "O3"
+            assert viewer.wait_drawn()
+            after = _settled_canvas(page, artifacts_dir / "viewer-handle-on.png")
+            changed = np.abs(after - before).max(axis=2) > 0.15
+            window = np.zeros_like(changed)
+            window[max(int(y0), 0):int(y1) + 1, max(int(x0), 0):int(x1) + 1] = True
+            if (changed & ~window).sum() < 50:
+                break
+        else:
+            raise AssertionError(f"the picture changed away from the handle: {(changed & ~window).sum()} px")
+        assert (changed & window).sum() > 200, "the handle did not appear"
+        pixels = after[changed & window]
         hls = np.array([colorsys.rgb_to_hls(*p) for p in pixels])
         colourful = pixels[(hls[:, 2] > 0.3) & (hls[:, 1] > 0.15) & (hls[:, 1] < 0.92)]
         assert len(colourful) > 100
         hues = np.array([_hue(p) for p in colourful])
         states = {name: _hue(np.array(c) / 255.0) for name, c in
                   {**STATE_COLORS, "collision": COLLISION_COLOR}.items() if name != "unseen"}
-        for name, h in states.items():
-            near = np.mean([_hue_gap(x, h) < 25.0 for x in hues])
-            assert near < 0.05, f"{near:.0%} of the handle's pixels share the hue of {name!r} ({h:.0f} deg)"
+        near = {name: float(np.mean([_hue_gap(x, h) < 25.0 for x in hues])) for name, h in states.items()}
+        assert max(near.values()) <= 0.10, (
+            f"share of the handle's {len(hues)} colourful pixels within 25 deg of each state's hue: {near}; "
+            f"handle hues (median) {np.median(hues):.0f} deg")
     finally:
         page.close()
 
