@@ -22,6 +22,7 @@ recorded with its error, the others with their results.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
@@ -36,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 from ..core import Fleet, gain_bounds
 from ..core.lockstep import LANES
 from ..errors import InvalidInput
+from ..oracle import plane_circles, solvability_of_circles
 from .spec import BatchPlan, RunSpec
 
 if TYPE_CHECKING:
@@ -51,7 +53,7 @@ __all__ = [
 ]
 
 ROW_METRICS = ("outcome", "arrival_time", "min_clearance", "path_length", "end_time", "steps",
-               "gains_ok", "error")
+               "gains_ok", "solvable", "shortest_path", "path_ratio", "error")
 """Columns every row ends with, after its run, scenario, parameters and field."""
 
 SLICE_STEPS = 2000
@@ -100,8 +102,32 @@ def _row(run: RunSpec, metrics: dict[str, Any] | None, error: str | None) -> dic
             steps=int(round(metrics["end_time"] / sc.sim.dt)),
         )
     row["gains_ok"] = gain_bounds(sc.controller, sc.vehicle).ok
+    row.update(solvable=None, shortest_path=None, path_ratio=None)
     row["error"] = error
     return row
+
+
+@functools.lru_cache(maxsize=4096)
+def _oracle(start: tuple[float, float], target: tuple[float, float],
+            circles: tuple[tuple[float, float, float], ...]) -> tuple[bool, float | None]:
+    found = solvability_of_circles(start, target, circles)
+    return found.solvable, found.shortest
+
+
+def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
+    """Rows gain solvable, shortest_path [m] and path_ratio (flown / shortest); the
+    oracle runs once per distinct field, and only where every obstacle is at rest
+    (else the three stay None)."""
+    for run, row in zip(runs, rows, strict=True):
+        sc = run.scenario
+        if any(o.moving for o in sc.obstacles):
+            continue
+        solvable, shortest = _oracle(sc.start[:2], sc.target[:2], plane_circles(sc))
+        row["solvable"] = solvable
+        row["shortest_path"] = shortest
+        flown = row.get("path_length")
+        row["path_ratio"] = (flown / shortest if shortest and flown is not None
+                             and row.get("outcome") == "arrived" else None)
 
 
 def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None,
@@ -122,12 +148,22 @@ def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None,
 
 
 def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None,
-             lockstep: bool = True) -> list[dict[str, Any]] | None:
+             lockstep: bool = True, oracle: bool = True) -> list[dict[str, Any]] | None:
     """Rows of ``runs`` flown together; a failure is isolated to its run.
 
-    Returns None when cancelled before the rows were complete. ``lockstep=False``
-    flies the vehicles one after another instead (the same rows, for comparison).
+    With ``oracle``, each row gets the solvability oracle's columns (see
+    :mod:`quadavoid_app.oracle`). Returns None when cancelled before the rows
+    were complete. ``lockstep=False`` flies the vehicles one after another
+    instead (the same rows, for comparison).
     """
+    rows = _run_rows(runs, cancel, lockstep)
+    if rows is not None and oracle:
+        _add_oracle(runs, rows)
+    return rows
+
+
+def _run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None,
+              lockstep: bool) -> list[dict[str, Any]] | None:
     if not runs:
         return []
     if cancel is not None and cancel.is_set():
@@ -154,9 +190,9 @@ def _error_text() -> str:
     return f"{type(exc).__name__}: {exc}" if exc is not None else "unknown error"
 
 
-def _dask_task(runs: list[RunSpec]) -> list[dict[str, Any]]:
+def _dask_task(runs: list[RunSpec], oracle: bool = True) -> list[dict[str, Any]]:
     """What a Dask worker runs: one block, errors captured per run."""
-    rows = run_rows(runs)
+    rows = run_rows(runs, None, oracle=oracle)
     assert rows is not None  # no cancel event on a worker
     return rows
 
@@ -214,10 +250,11 @@ def _auto_block(n_runs: int, workers: int) -> int:
 
 
 def _run_local(runs: Sequence[RunSpec], threads: int, block: int | None, cancel: threading.Event,
-               deliver: Callable[[list[dict[str, Any]]], None], lockstep: bool) -> None:
+               deliver: Callable[[list[dict[str, Any]]], None], lockstep: bool,
+               oracle: bool = True) -> None:
     size = block or _auto_block(len(runs), threads)
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="quadavoid-batch") as pool:
-        pending = {pool.submit(run_rows, b, cancel, lockstep) for b in _blocks(runs, size)}
+        pending = {pool.submit(run_rows, b, cancel, lockstep, oracle) for b in _blocks(runs, size)}
         try:
             while pending:
                 done, pending = wait_futures(pending, return_when=FIRST_COMPLETED)
@@ -247,13 +284,13 @@ def _connect(address: Any):
 
 
 def _run_dask(runs: Sequence[RunSpec], address: Any, block: int | None, cancel: threading.Event,
-              deliver: Callable[[list[dict[str, Any]]], None]) -> None:
+              deliver: Callable[[list[dict[str, Any]]], None], oracle: bool = True) -> None:
     client, owned = _connect(address)
     pending: set[Any] = set()
     try:
         workers = sum(client.nthreads().values()) or 1
         blocks = _blocks(runs, block or _auto_block(len(runs), workers))
-        futures = client.map(_dask_task, blocks, pure=False)
+        futures = client.map(_dask_task, blocks, oracle=oracle, pure=False)
         by_future = dict(zip(futures, blocks, strict=True))
         pending = set(futures)
         while pending:
@@ -286,7 +323,8 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
               block: int | None = None, progress: ProgressFn | None = None,
               cancel: threading.Event | None = None, on_rows: RowsFn | None = None,
               skip: frozenset[int] | set[int] = frozenset(), name: str | None = None,
-              grid_keys: Sequence[str] | None = None, lockstep: bool = True) -> BatchResult:
+              grid_keys: Sequence[str] | None = None, lockstep: bool = True,
+              oracle: bool = True) -> BatchResult:
     """Fly every run of ``plan`` and collect one row per run.
 
     Args:
@@ -305,6 +343,9 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         name, grid_keys: For a plain list of runs.
         lockstep: Fly each block in lockstep (default); False flies its
             vehicles one after another, with the same rows (for benchmarks).
+        oracle: Give each row the solvability oracle's columns (solvable,
+            shortest_path, path_ratio); off, they are None (the throughput
+            benchmark measures the flight alone).
 
     Raises:
         InvalidInput: the scheduler cannot be reached.
@@ -332,9 +373,9 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         progress(done, total)
     if todo:
         if scheduler is None:
-            _run_local(todo, threads or default_threads(), block, cancel, deliver, lockstep)
+            _run_local(todo, threads or default_threads(), block, cancel, deliver, lockstep, oracle)
         else:
-            _run_dask(todo, scheduler, block, cancel, deliver)
+            _run_dask(todo, scheduler, block, cancel, deliver, oracle)
     collected.sort(key=lambda r: r["run"])
     return BatchResult(
         name=name, rows=tuple(collected), total=total, grid_keys=keys,
