@@ -11,6 +11,7 @@ tests, notebooks and scripts that want a real server next to their own code.
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import signal
@@ -27,6 +28,7 @@ import uvicorn
 from .batch.jobs import DEFAULT_MAX_QUEUED
 from .core import Scenario
 from .errors import QuadavoidError
+from .priority import lower_request_handling
 from .security import AccessPolicy, is_loopback
 
 __all__ = ["serve", "BackgroundServer", "DEFAULT_SCENARIO"]
@@ -177,6 +179,11 @@ def serve(
         app = create_app(session, scenario_dir=folder, store=store,
                          viewer_url=viewer.url,
                          scheduler=scheduler, policy=policy, max_queued_jobs=max_queued_jobs)
+        app.state.runner.pool.warm()  # the worker processes start while the banner prints
+        # what exists now lives as long as the server: out of the collector's full passes, which
+        # otherwise went over it all and held every thread (the viewer's too) for 100-200 ms
+        gc.freeze()
+        lower_request_handling()  # uvicorn's loop and its handler threads yield to the live session
         what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
                 else f"live session {sc.name!r}")
         server = _AnnouncingServer(
@@ -202,6 +209,7 @@ def serve(
             jobs.close()
         if app is not None:
             app.state.runner.close()
+            app.state.runner.pool.close()  # the worker processes: this server is their only user
         session.stop()
         store.close()
         _restore_sigterm(old_term)

@@ -245,6 +245,7 @@ class _ObstacleNodes:
     def __init__(self, scene: viser.SceneApi, ob: ObstacleView, shape: Obstacle | None = None) -> None:
         name = f"/obstacles/{ob.id}"
         self.id = ob.id
+        self.kind = ob.shape
         self._scene = scene
         self._name = name
         self.gizmo = add_gizmo(scene, name, gizmo_scale(ob.boundary_radius), ob.position)
@@ -257,6 +258,9 @@ class _ObstacleNodes:
         self.label = scene.add_label(f"{name}/label", ob.id, position=(0.0, 0.0, ob.boundary_radius + 0.4),
                                      font_screen_scale=0.9)
         self.shape_key: tuple | None = None
+        self.drawn_key: tuple | None = None
+        """What the obstacle's nodes were last drawn from, while its cone is hidden (see
+        :meth:`SceneView._update_obstacles`)."""
         self.top = ob.boundary_radius
         if shape is not None:
             self.set_shape(shape)
@@ -564,13 +568,21 @@ class SceneView:
         self.start.position = state.start
 
     def _rebuild_obstacles(self, state: SessionState) -> None:
-        for nodes in self.obstacles.values():
-            nodes.remove()
+        # Only the obstacles that came or went (or changed kind): rebuilding every node at each
+        # added obstacle sent all their meshes again and held the viewer for seconds when a
+        # script added a dozen.
+        kept = {ob.id: self.obstacles[ob.id] for ob in state.obstacles
+                if ob.id in self.obstacles and self.obstacles[ob.id].kind == ob.shape}
+        for oid, nodes in self.obstacles.items():
+            if kept.get(oid) is not nodes:
+                nodes.remove()
         self.obstacles = {}
         for ob in state.obstacles:
-            nodes = _ObstacleNodes(self._scene, ob, self._shape(ob.id))
-            nodes.gizmo.on_update(self._make_obstacle_drag(ob.id))
-            self.obstacles[ob.id] = nodes
+            keep = kept.get(ob.id)
+            if keep is None:
+                keep = _ObstacleNodes(self._scene, ob, self._shape(ob.id))
+                keep.gizmo.on_update(self._make_obstacle_drag(ob.id))
+            self.obstacles[ob.id] = keep
         self._obstacle_ids = tuple(o.id for o in state.obstacles)
 
     # --- drags (viser's thread pool) ------------------------------------------------
@@ -873,6 +885,14 @@ class SceneView:
         for ob in state.obstacles:
             nodes = self.obstacles[ob.id]
             self._place_gizmo(nodes.gizmo, ob.position, state.version)
+            # Most obstacles are far and unseen: a sphere whose cone is hidden looks the same until
+            # it moves, is resized or changes state, so its nodes are left as they are (a frame
+            # with a few dozen of them took 3 ms of the GIL, mostly here)
+            drawn_key = (ob.position, ob.radius, ob.boundary_radius, ob.state)
+            plain = ob.shape == "sphere" and not ob.colliding and not cone_visible(ob)
+            if plain and nodes.drawn_key == drawn_key:
+                continue
+            nodes.drawn_key = drawn_key if plain else None
             nodes.gizmo.scale = gizmo_scale(ob.boundary_radius)
             if ob.shape == "sphere" and isinstance(nodes.body, viser.IcosphereHandle):
                 nodes.body.radius = ob.radius
