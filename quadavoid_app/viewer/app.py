@@ -10,7 +10,8 @@ or reconnect get the whole scene replayed by viser.
 
 Viser itself listens on an ephemeral loopback port; the public port belongs
 to a :class:`~.gate.ViewerGate`, which refuses foreign host names, pages of
-other origins and (with a token) strangers before relaying to viser.
+other origins and (with a token) strangers before relaying to viser. The
+gate also reports the keys viser does not send (Escape deselects).
 """
 
 from __future__ import annotations
@@ -45,6 +46,9 @@ _FRAME_S = 1.0 / 60.0
 """Shortest time between two scene frames in [s]."""
 _PANEL_S = 0.25
 """Time between readout, plot and trail updates in [s]."""
+_EDIT_PANEL_S = 0.1
+"""Shortest time between two panel updates for edits in [s]: under a stream of edits (a drag,
+a script moving obstacles) the panel would otherwise be redrawn at every frame."""
 _SCAN_S = 3.0
 """Time between two reads of the scenarios folder in [s]."""
 _IDLE_S = 0.1
@@ -137,7 +141,8 @@ class Viewer:
         """Start the viser server, build scene and GUI, and follow the session."""
         if self.server is not None:
             return
-        gate = ViewerGate(self._host, self._port, 0, self.policy)  # binds now: a busy port fails here
+        # binds now: a busy port fails here
+        gate = ViewerGate(self._host, self._port, 0, self.policy, keys={"Escape": self._on_escape})
         try:
             # viser prints its own (internal) address whatever verbose says: only ours is shown
             with contextlib.redirect_stdout(io.StringIO()):
@@ -214,6 +219,13 @@ class Viewer:
         if self.scene is not None:
             self.scene.forget_client(client.client_id)
 
+    def _on_escape(self) -> None:
+        """Escape pressed in a browser (reported through the gate): deselect."""
+        if self.panel is not None:
+            self.panel.request_select(None)
+            self._panel_requested = max(self._panel_requested, 1)
+            self._wake.set()
+
     def _on_click_mode(self, event: viser.GuiEvent) -> None:
         assert self.scene is not None and self.panel is not None
         self.scene.click_places = CLICK_MODES.get(self.panel.click_mode.value)
@@ -269,6 +281,9 @@ class Viewer:
         self.scene.selected = p.selected_object()
         with self.server.atomic():
             self.scene.update(state, trail, ghost_trail)
+        # send the frame now: viser otherwise waits out its window (1/60 s) after the previous
+        # one, and when its loop is late two frames' poses merge into one message
+        self.server.flush()
         self.frames += 1
         if traj is not None:
             self._announce_end(state)
@@ -319,7 +334,9 @@ class Viewer:
             if state is None:
                 continue
             requested = self._panel_requested > 0
-            panel = now - last_panel >= _PANEL_S or state.version != drawn_version or requested
+            since_panel = now - last_panel
+            edited = state.version != drawn_version and since_panel >= _EDIT_PANEL_S
+            panel = since_panel >= _PANEL_S or edited or requested
             if panel and self._panel_requested > 0:
                 self._panel_requested -= 1
                 self._wake.set()
