@@ -5,6 +5,7 @@ entries)."""
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -148,6 +149,20 @@ def test_the_timeline_slider_scrubs_scene_readouts_and_plots(multi):
     session.pause()
 
 
+def test_no_line_joins_the_trails_end_to_a_scrubbed_vehicle(multi):
+    session, viewer = multi
+    _step(session, viewer, 8.0)
+    assert viewer.scene.trail.head_shown  # the trail reaches the vehicle
+    viewer.panel.timeline.value = 3.0
+    assert viewer.wait_drawn() and session.state().cursor == pytest.approx(3.0)
+    # scrubbed back: the vehicle is at 3 s, the trail's last sample at 8 s; nothing joins them
+    assert not viewer.scene.trail.head_shown
+    session.play()
+    session.pause()
+    assert viewer.wait_drawn() and session.state().cursor is None
+    assert viewer.scene.trail.head_shown
+
+
 def test_play_after_a_scrub_resumes_from_the_present(multi):
     session, viewer = multi
     _step(session, viewer, 3.0)
@@ -195,6 +210,43 @@ def test_camera_presets_and_framing_on_load(multi, scenario_dir):
         assert np.allclose(client.camera.look_at, look, atol=1e-6)
     finally:
         browser.close()
+
+
+def _screen(eye, look, point, fov, aspect) -> tuple[float, float]:
+    """Where ``point`` shows on a camera at ``eye`` looking at ``look`` (+z up), as fractions of
+    the view's width (from the left) and height (from the top)."""
+    eye, look, point = (np.asarray(v, float) for v in (eye, look, point))
+    forward = (look - eye) / np.linalg.norm(look - eye)
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    d = point - eye
+    depth = d @ forward
+    assert depth > 0, "behind the camera"
+    t = math.tan(0.5 * fov)
+    return 0.5 + 0.5 * (d @ right) / (depth * t * aspect), 0.5 - 0.5 * (d @ up) / (depth * t)
+
+
+@pytest.mark.parametrize("name, far", [("paper-multi-18-24", None), ("paper-single-left", None),
+                                       ("paper-single-left", (40.0, 40.0)),
+                                       ("paper-multi-20-22", (60.0, -30.0)), ("city-block", None)])
+@pytest.mark.parametrize("preset", ["Frame all", "Top-down"])
+@pytest.mark.parametrize("aspect", [1400 / 900, 1.0])
+def test_a_framed_scene_lies_wholly_in_the_free_part_of_the_view(scenario_dir, name, far, preset, aspect):
+    """Every corner of the scene's box (start, target, vehicle, obstacles) shows in the view, left
+    of the control panel (the right 35 %), and the scene fills a good part of it."""
+    session = LiveSession(load_scenario(name, scenario_dir))
+    if far is not None:
+        session.add_obstacle((*far, 10.0), 1.0)
+    st = session.state()
+    fov = math.radians(50.0)
+    eye, look = camera_pose(st, preset, fov=fov, aspect=aspect)
+    lo, hi = scene_bounds(st)
+    pts = np.array([_screen(eye, look, (x, y, z), fov, aspect)
+                    for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    assert pts[:, 0].min() >= 0.0 and pts[:, 0].max() <= 0.65, pts[:, 0]
+    assert pts[:, 1].min() >= 0.0 and pts[:, 1].max() <= 1.0, pts[:, 1]
+    assert max(np.ptp(pts[:, 0]) / 0.65, np.ptp(pts[:, 1])) > 0.6  # not lost in the middle
 
 
 # --- layers ---------------------------------------------------------------------------

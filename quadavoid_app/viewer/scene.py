@@ -179,23 +179,50 @@ def camera_pose(state: SessionState, preset: str, fov: float = math.radians(50.0
         back = -12.0 * np.array([math.cos(yaw), math.sin(yaw), 0.0]) * math.cos(math.radians(35.0))
         eye = p + back + (0.0, 0.0, 12.0 * math.sin(math.radians(35.0)))
         return tuple(float(c) for c in eye), tuple(float(c) for c in p)  # type: ignore[return-value]
-    lo, hi = scene_bounds(state)
-    centre = 0.5 * (lo + hi)
-    centre[2] = state.target[2]
-    half = 0.5 * (hi - lo)
-    # The control panel covers the right third of the page: fit the scene in the left
-    # 65 %, and move the look point right so that the scene sits in the middle of that part.
-    tan = math.tan(0.5 * fov)
-    free = 0.65 * max(aspect, 0.3)
-    need = max(float(half[1]), float(half[0]) / free, 2.0)
-    dist = 1.2 * need / tan + float(half[2])
-    centre[0] += 0.175 * 2.0 * dist * tan * max(aspect, 0.3)
     if preset == "Top-down":
-        eye = centre + (0.0, -1e-3 * dist, dist)  # a hair south of straight down: +y is up the screen
+        forward = np.array([0.0, 1e-3, -1.0])  # a hair south of straight down: +y is up the screen
     else:
         elev = math.radians(55.0)
-        eye = centre + (0.0, -dist * math.cos(elev), dist * math.sin(elev))
-    return tuple(float(c) for c in eye), tuple(float(c) for c in centre)  # type: ignore[return-value]
+        forward = np.array([0.0, math.cos(elev), -math.sin(elev)])
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    lo, hi = scene_bounds(state)
+    corners = np.array([(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    centre = 0.5 * (lo + hi)
+    rel = corners - centre
+    x, y, z = rel @ right, rel @ up, rel @ forward
+    tan_y = math.tan(0.5 * fov)
+    tan_x = tan_y * max(aspect, 0.3)
+    # The control panel covers the right 35 % of the page: every corner must show in the left
+    # 65 %, with a margin, and the whole height. The camera keeps its direction and moves back
+    # (dist) and sideways (a along right, b along up) until that holds: a corner at depth
+    # dist + z shows at ndc x (x - a) / ((dist + z) tan_x), which is linear in a.
+    (x_lo, x_hi), (y_lo, y_hi) = (-0.9, 0.2), (-0.9, 0.9)
+
+    def offsets(dist: float) -> tuple[float, float] | None:
+        depth = dist + z
+        if np.any(depth <= 0.5):
+            return None
+        a_lo, a_hi = np.max(x - x_hi * depth * tan_x), np.min(x - x_lo * depth * tan_x)
+        b_lo, b_hi = np.max(y - y_hi * depth * tan_y), np.min(y - y_lo * depth * tan_y)
+        if a_lo > a_hi or b_lo > b_hi:
+            return None
+        return 0.5 * (a_lo + a_hi), 0.5 * (b_lo + b_hi)
+
+    near, far = 0.0, 10.0
+    while offsets(far) is None:
+        near, far = far, 2.0 * far
+    for _ in range(40):  # bisect on the distance: the nearest that fits
+        mid = 0.5 * (near + far)
+        near, far = (near, mid) if offsets(mid) is not None else (mid, far)
+    dist = max(far, 4.0 / tan_y)
+    fit = offsets(dist)
+    assert fit is not None
+    look = centre + fit[0] * right + fit[1] * up
+    eye = look - dist * forward
+    return tuple(float(c) for c in eye), tuple(float(c) for c in look)  # type: ignore[return-value]
 
 
 def _yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
@@ -410,8 +437,15 @@ class _Trail:
         """Points held by the closed and open chunks."""
         return sum(len(x) for x, _ in self._closed_data) + len(self._xyz)
 
-    def set_head(self, position: np.ndarray, mode: str) -> None:
-        if self.n_samples == 0:
+    @property
+    def head_shown(self) -> bool:
+        """Is the line from the last logged sample to the vehicle drawn?"""
+        return bool(self._head.visible)
+
+    def set_head(self, position: np.ndarray, mode: str, *, shown: bool = True) -> None:
+        """Join the last logged sample to the vehicle at ``position`` (not ``shown`` while the
+        timeline shows a past time: the vehicle is then behind the trail's end)."""
+        if self.n_samples == 0 or not shown:
             self._head.visible = False
             return
         self._head.points = np.stack([self._xyz[-1], position])[None]
@@ -814,7 +848,7 @@ class SceneView:
 
         if trail is not None:
             self.trail.extend(trail)
-        self.trail.set_head(p, state.mode)
+        self.trail.set_head(p, state.mode, shown=state.cursor is None)
         self._update_ghost(state, ghost_trail)
 
     def _update_ghost(self, state: SessionState, trail: TrailUpdate | None) -> None:
