@@ -8,8 +8,6 @@ from .._compile import jit
 from ..geometry import wrap
 from ..layout import (
     CF_PSI_M,
-    CF_VSPX,
-    CF_VSPY,
     CI_MODE,
     CI_SIDE,
     CI_TRACK,
@@ -66,10 +64,11 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
 
     move_obstacles(OBS, NOBS, i, t)
     # the relative law's cones hold the velocity relative to each obstacle, the vehicle's
-    # being the set point it was last given
+    # as measured: the relative course it actually flies, so that a course the inner loop's
+    # lag has carried back into a cone is seen, and steered out of
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
-                                moving, d_t, kind == LAW_RELATIVE, CF[i, CF_VSPX],
-                                CF[i, CF_VSPY], scratch_f, scratch_i)
+                                moving, d_t, kind == LAW_RELATIVE, X[i, X_VX],
+                                X[i, X_VY], scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
     if kind == LAW_APF or kind == LAW_VO:
         mode = CI[i, CI_MODE]
@@ -85,11 +84,11 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
         kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
-    # the paper's avoid and coast fly the cone's edge at the speed of eq. 24, which
-    # slows with the clearance: their barrier is on the spheres they would run into
+    # the paper's avoid and coast fly the tracked cone's edge at the speed of eq. 24,
+    # which slows with the clearance: their barrier on it holds inside its cone
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
-    shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_heading, vx_sp,
-          vy_sp, scratch_f, scratch_i)
+    shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, X[i, X_VX], X[i, X_VY], v_cmd,
+          omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
     check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_reach)
     publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode

@@ -22,13 +22,14 @@ from ..layout import (
     P_BARRIER,
     P_CTRL_EVERY,
     P_DT,
+    P_KPV,
     P_MAXACC,
     P_VMAX,
     P_WMAXYAW,
 )
 from .perceive import SF_ALPHA, SF_ALPHA_C, SF_HALF, SI_ACTIVE
 
-__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "shape"]
+__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "radial_limit", "shape"]
 
 # Largest acceleration feedforward from the guidance to the velocity loop [m/s^2].
 FEEDFORWARD_MAX = 3.0
@@ -37,27 +38,46 @@ YAW_CLEARANCE = 0.5
 
 
 @jit
-def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_heading,
-          vx_sp, vy_sp, scratch_f, scratch_i):
+def radial_limit(P, OF, i, j, v_r):
+    """Largest speed [m/s] of the set point towards obstacle j, the vehicle closing
+    on it at v_r [m/s] now: a barrier of relative degree two.
+
+    The clearance c = Dt - R should shrink at most exponentially, v_r <= lam c
+    (lam = barrier_rate). The velocity loop follows the set point with a lag,
+    dv_r/dt = kp_velocity (v_sp - v_r), so holding the set point under lam c alone
+    lets v_r overshoot it (from v_r = lam c the clearance reaches 0 in 0.6 s at the
+    default gains). Keeping h = lam c - v_r >= 0 with dh/dt >= -lam h instead gives
+    v_sp <= v_r (1 - 2 lam / kp) + lam^2 c / kp: the inner loop's lag accounted for.
+    """
+    lam = P[i, P_BARRIER]
+    k = P[i, P_KPV]
+    c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+    return v_r * (1.0 - 2.0 * lam / k) + lam * lam * c / k
+
+
+@jit
+def shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, vx, vy, v_cmd, omega,
+          along_heading, vx_sp, vy_sp, scratch_f, scratch_i):
     """Limit a law's set point (see :mod:`.laws`) and hand it to the inner loop
     (CF_PSI_CMD, CF_OMEGA, CF_VSPX/Y, CF_SPEED_CMD, CF_AFFX/Y).
 
     The same limits hold for every mode and every law: the heading rate within
     omega_max, the speed within v_max and rising at most max_accel, and the
-    radial-speed barrier: the set point's speed towards a detected sphere is at
-    most barrier_rate x clearance, so the clearance can only shrink
-    exponentially. It holds towards every detected sphere the set point closes
-    on (the heading's or the course's alpha within 90 deg), except while
-    ``edge_tracking`` (the paper's avoid and coast, which fly just outside a
-    cone's edge at the speed of eq. 24): then towards each sphere the heading
-    or the course (while moving) runs into.
+    radial-speed barrier of :func:`radial_limit` (the vehicle's velocity (vx,
+    vy) [m/s] towards a detected sphere held under barrier_rate x clearance, so
+    the clearance can only shrink exponentially). It holds towards every
+    detected sphere the set point closes on (the heading's or the course's
+    alpha within 90 deg), except that while ``edge_tracking`` (the paper's avoid
+    and coast, which fly just outside the edge of ``track``'s cone at the speed
+    of eq. 24) it holds towards ``track`` only when the heading or the course
+    (while moving) runs into its cone.
     """
-    alpha_j = scratch_f[SF_ALPHA]
-    alpha_c = scratch_f[SF_ALPHA_C]
-    half = scratch_f[SF_HALF]
-    active = scratch_i[SI_ACTIVE]
     ctrl_dt = P[i, P_DT] * P[i, P_CTRL_EVERY]
+    # a bound on every radial_limit below: where it is above the speed, no trigonometry
+    speed = math.sqrt(vx * vx + vy * vy)
     lam = P[i, P_BARRIER]
+    k_v = P[i, P_KPV]
+    slack = -abs(1.0 - 2.0 * lam / k_v) * speed
     vsp_x0 = CF[i, CF_VSPX]
     vsp_y0 = CF[i, CF_VSPY]
     w_max = P[i, P_WMAXYAW]
@@ -73,29 +93,34 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
     if along_heading:
         v_cmd = min(P[i, P_VMAX], max(0.0, v_cmd), v_rise)
         for j in range(m):
-            if active[j] == 0:
+            c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+            if scratch_i[SI_ACTIVE, j] == 0 or slack + lam * lam * c / k_v >= v_cmd:
                 continue
-            if edge_tracking:
+            if edge_tracking and j == track:
                 # towards a sphere the heading or the course would run into
                 ca = 0.0
-                if abs(alpha_j[j]) < half[j]:
-                    ca = math.cos(alpha_j[j])
-                if moving and abs(alpha_c[j]) < half[j]:
-                    ca = max(ca, math.cos(alpha_c[j]))
+                if abs(scratch_f[SF_ALPHA, j]) < scratch_f[SF_HALF, j]:
+                    ca = math.cos(scratch_f[SF_ALPHA, j])
+                if moving and abs(scratch_f[SF_ALPHA_C, j]) < scratch_f[SF_HALF, j]:
+                    ca = max(ca, math.cos(scratch_f[SF_ALPHA_C, j]))
             else:
                 # towards any sphere the heading or the course closes on
-                ca = math.cos(alpha_j[j])
+                ca = math.cos(scratch_f[SF_ALPHA, j])
                 if moving:
-                    ca = max(ca, math.cos(alpha_c[j]))
-            limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
-            if ca > 1e-9 and v_cmd * ca > limit:
-                v_cmd = limit / ca
+                    ca = max(ca, math.cos(scratch_f[SF_ALPHA_C, j]))
+            if ca > 1e-9:
+                psi_mo = OF[i, j, OF_PSI_MO]
+                limit = radial_limit(P, OF, i, j, vx * math.cos(psi_mo) + vy * math.sin(psi_mo))
+                if v_cmd * ca > limit:
+                    v_cmd = max(0.0, limit) / ca
         # (vx_sp, vy_sp) is the velocity of the frame the law flies in: zero (the
         # world) or, for the relative law, the tracked obstacle's
         vx_sp += v_cmd * math.cos(psi_m)
         vy_sp += v_cmd * math.sin(psi_m)
     else:
-        s = math.hypot(vx_sp, vy_sp)
+        # (norms as square roots: libm's hypot guards against overflow, at several
+        # times the cost, and these speeds are a few m/s)
+        s = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)
         if s > P[i, P_VMAX]:
             vx_sp *= P[i, P_VMAX] / s
             vy_sp *= P[i, P_VMAX] / s
@@ -103,29 +128,31 @@ def shape(CF, P, OF, i, m, psi_m, moving, edge_tracking, v_cmd, omega, along_hea
         # the set point moves by at most max_accel: it may shrink along itself at once
         # (stopping on T), but turning or speeding up is rate-limited, so a course
         # reversal next to a sphere is flown as a gentle deceleration, not a jump
-        s0 = math.hypot(vsp_x0, vsp_y0)
+        s0 = math.sqrt(vsp_x0 * vsp_x0 + vsp_y0 * vsp_y0)
         k = min(1.0, s / s0) if s0 > 1e-9 else 0.0
         dx = vx_sp - k * vsp_x0
         dy = vy_sp - k * vsp_y0
-        dv = math.hypot(dx, dy)
+        dv = math.sqrt(dx * dx + dy * dy)
         dv_max = P[i, P_MAXACC] * ctrl_dt
         if dv > dv_max:
             dx *= dv_max / dv
             dy *= dv_max / dv
         vx_sp = k * vsp_x0 + dx
         vy_sp = k * vsp_y0 + dy
+        s = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)  # the loop below only shrinks it
         for j in range(m):
-            if active[j] == 0:
-                continue
             # the set point keeps its motion along the sphere, loses what goes towards it
-            limit = lam * max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+            c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
+            if scratch_i[SI_ACTIVE, j] == 0 or slack + lam * lam * c / k_v >= s:
+                continue
             nx = math.cos(OF[i, j, OF_PSI_MO])
             ny = math.sin(OF[i, j, OF_PSI_MO])
+            limit = radial_limit(P, OF, i, j, vx * nx + vy * ny)
             radial = vx_sp * nx + vy_sp * ny
             if radial > limit:
                 vx_sp -= (radial - limit) * nx
                 vy_sp -= (radial - limit) * ny
-        v_cmd = math.hypot(vx_sp, vy_sp)
+        v_cmd = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)
     CF[i, CF_VSPX] = vx_sp
     CF[i, CF_VSPY] = vy_sp
     CF[i, CF_OMEGA] = omega
