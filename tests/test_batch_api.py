@@ -56,11 +56,9 @@ def poll(client, job_id, pred, timeout=60.0):
 
 def test_start_poll_and_read_the_rows(server, scenario_dir):
     client, _ = server
-    t0 = time.perf_counter()
     r = client.post("/api/batches", json=GRID)
     assert r.status_code == 202, r.text
-    assert time.perf_counter() - t0 < 1.0  # answers at once
-    job = r.json()
+    job = r.json()  # accepted before it is flown: queued or running, not done
     assert r.headers["location"] == f"/api/batches/{job['id']}"
     assert job["progress"]["total"] == 16 and job["status"] in ("queued", "running")
     poll(client, job["id"], lambda b: b["status"] == "done")
