@@ -30,3 +30,21 @@ def test_an_edit_anywhere_in_the_core_names_another_folder(tmp_path, monkeypatch
     after = _compile._cache_dir()
     assert before != after
     assert before.parent == after.parent == tmp_path / "cache"
+
+
+def test_a_borrowed_array_is_the_same_array_without_its_reference_count():
+    import numpy as np
+
+    @_compile.jit
+    def double_through(a):
+        b = _compile.borrow(a)
+        for k in range(b.shape[0]):
+            for j in range(b.shape[1]):
+                b[k, j] *= 2.0
+        return b.shape[0] * 10 + b.shape[1], b.strides[0], b[1, 2]
+
+    a = np.arange(12.0).reshape(3, 4)[:, ::-1][:, :3]  # a view with negative strides
+    expected = 2.0 * a
+    shape, stride, value = double_through(a)
+    assert (shape, stride, value) == (33, a.strides[0], expected[1, 2])
+    assert np.array_equal(a, expected)

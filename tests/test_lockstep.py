@@ -92,3 +92,12 @@ def test_the_lane_loop_compiles_to_packed_instructions():
     # the step is about 700 floating-point operations: vectorised, most are packed (the
     # scalar ones are the remainder loop for the last lanes, the same body unpacked)
     assert packed > 400, (packed, scalar)
+
+
+@pytest.mark.slow
+def test_the_guidance_counts_no_references():
+    # numba counted an atomic reference to every array argument of every stage, even
+    # inlined (199 counts were left in the compiled function before the arrays were
+    # borrowed, about a third of a batch's time); its own, on its 12 arguments and 4
+    # allocations, are all that may be left
+    assert lockstep.reference_counts() <= 16

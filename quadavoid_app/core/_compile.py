@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["jit", "COMPILED"]
+__all__ = ["jit", "borrow", "COMPILED"]
 
 _numba: Any
 try:  # numba is a declared dependency; the fallback keeps the source importable without it
@@ -84,3 +84,47 @@ def jit(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
             config.CACHE_DIR = saved
 
     return compile_ if fn is None else compile_(fn)
+
+
+def _identity(a: Any) -> Any:
+    return a
+
+
+def _make_borrow() -> Callable[[Any], Any]:
+    """:func:`borrow` for numba, or the identity where nothing is compiled."""
+    if _numba is None or _numba.config.DISABLE_JIT:
+        return _identity
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def borrow_(typingctx: Any, a: Any) -> Any:
+        if not isinstance(a, types.Array):
+            return None
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            value = args[0]
+            for field in (0, 1):  # the meminfo (the reference count) and the parent object
+                null = cgutils.get_null_value(value.type.elements[field])
+                value = builder.insert_value(value, null, field)
+            return value
+
+        return a(a), codegen
+
+    return borrow_  # type: ignore[no-any-return, return-value]
+
+
+borrow = _make_borrow()
+"""``borrow(a)`` (compiled code only): the array ``a`` without its reference count.
+
+numba counts a reference, with an atomic instruction, to every array argument
+of every compiled function it enters and leaves, even once LLVM has inlined
+the call (its pruning pass gives up where the callee counts the same array
+again, as the staged guidance does from stage to stage): about a third of a
+batch's time went to these counts. An array without a meminfo is counted by
+no one (numba checks for the null pointer and skips the atomic), with the
+same data, shape and strides, so the same numbers. The caller keeps ``a``
+itself alive for as long as the borrowed array is used: borrow an argument
+of a function, or an array the caller allocated, and pass the borrowed one
+down; never return it or keep it beyond the call.
+"""

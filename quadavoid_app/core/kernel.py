@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ._compile import jit
+from ._compile import borrow, jit
 from .geometry import wrap
 from .guidance import guidance as _guidance
 from .guidance import observe
@@ -217,6 +217,15 @@ def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps):
     ``CI``; the caller drains them.
     """
     scratch_f, scratch_i = guidance_scratch(OBS)
+    # every array borrowed (no reference counts below; see _compile.borrow): the caller
+    # holds the fleet's, this frame the scratch rows until the call returns
+    _advance_all(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
+                 borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
+                 n_steps, borrow(scratch_f), borrow(scratch_i))
+
+
+@jit
+def _advance_all(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i):
     Xf = X.reshape(X.size)
     CFf = CF.reshape(CF.size)
     Pf = P.reshape(P.size)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._compile import jit
+from ._compile import borrow, jit
 from .inner_loop import CF_PHYSICS_IN, CF_PHYSICS_OUT, physics_step
 from .kernel import guidance_scratch, next_phase, time_out, updates_due
 from .layout import (
@@ -45,7 +45,7 @@ from .layout import (
 )
 
 __all__ = ["LANES", "advance_lockstep", "physics_lanes", "ROW_X", "ROW_CF", "ROW_P", "ROW_TZ",
-           "N_ROWS"]
+           "N_ROWS", "packed_instructions", "reference_counts"]
 
 LANES = 32
 """Vehicles in flight side by side in one thread (a multiple of 8; the rows
@@ -110,16 +110,27 @@ def advance_lockstep(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps):
 
     The same contract and the same results as :func:`.kernel.advance`.
     """
-    n = X.shape[0]
     buf = np.zeros(N_ROWS * LANES)
-    vehicle = np.zeros(LANES, dtype=np.int64)  # fleet row in each lane
-    left = np.zeros(LANES, dtype=np.int64)  # steps still allowed in this call
-    step = np.zeros(LANES, dtype=np.int64)
-    ctrl_phase = np.zeros(LANES, dtype=np.int64)
-    log_phase = np.zeros(LANES, dtype=np.int64)
-    ctrl_every = np.zeros(LANES, dtype=np.int64)
-    log_every = np.zeros(LANES, dtype=np.int64)
+    lanes = np.zeros((7, LANES), dtype=np.int64)
     scratch_f, scratch_i = guidance_scratch(OBS)
+    # every array borrowed (no reference counts below; see _compile.borrow): the caller
+    # holds the fleet's, this frame the lane buffers and scratch rows until the call returns
+    _advance_lanes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
+                   borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
+                   n_steps, borrow(buf), borrow(lanes), borrow(scratch_f), borrow(scratch_i))
+
+
+@jit
+def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, buf, lanes,
+                   scratch_f, scratch_i):
+    n = X.shape[0]
+    vehicle = lanes[0]  # fleet row in each lane
+    left = lanes[1]  # steps still allowed in this call
+    step = lanes[2]
+    ctrl_phase = lanes[3]
+    log_phase = lanes[4]
+    ctrl_every = lanes[5]
+    log_every = lanes[6]
     waiting = 0  # next fleet row to take a lane
     active = 0  # lanes in flight: 0 .. active-1
     while True:
@@ -203,3 +214,27 @@ def packed_instructions() -> tuple[int, int]:
     packed = len(re.findall(rf"\bv{arith}pd\s+[^\n]*%[yz]mm", asm))
     scalar = len(re.findall(rf"\bv{arith}sd\s", asm))
     return packed, scalar
+
+
+def reference_counts() -> int:
+    """Reference counts (``NRT_incref`` calls) left in the compiled :func:`advance_lockstep`.
+
+    Compiles it afresh on a small fleet's arrays and counts the calls in its
+    optimised code: with every array borrowed (:func:`._compile.borrow`) only
+    the function's own, on its arguments and allocations, are left, none in the
+    time loop's guidance. Takes some seconds.
+    """
+    import re
+
+    import numba
+
+    from .layout import N_CF, N_CI, N_EV, N_LG, N_OB, N_OF, N_OI
+
+    fresh = numba.njit(error_model="numpy", nogil=True)(
+        getattr(advance_lockstep, "py_func", advance_lockstep))
+    i64 = np.int64
+    fresh(np.zeros((1, N_X)), np.zeros((1, N_CF)), np.zeros((1, N_CI), dtype=i64),
+          np.zeros((1, N_P)), np.zeros((1, 3)), np.zeros((1, 1, N_OB)), np.zeros(1, dtype=i64),
+          np.zeros((1, 1, N_OI), dtype=i64), np.zeros((1, 1, N_OF)), np.zeros((1, 1, N_EV)),
+          np.zeros((1, 1, N_LG)), np.zeros((1, 1, 1)), 0)
+    return len(re.findall(r"call void @NRT_incref", fresh.inspect_llvm(fresh.signatures[0])))
