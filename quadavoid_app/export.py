@@ -6,6 +6,10 @@ the distance Dt to each obstacle and, when any obstacle moves, every
 obstacle's centre (``O1_x``, ``O1_y``, ``O1_z`` [m]). Non-finite numbers (an angle with no
 obstacle in view, the clearance of a scene without obstacles) are empty
 cells in CSV and ``null`` in JSON, so the JSON is always strict JSON.
+
+The live session may fly a ghost beside the vehicle (another law through the
+same scene): :func:`flights_csv` and :func:`flights_json` export both, each
+labelled by the law it flies.
 """
 
 from __future__ import annotations
@@ -25,11 +29,22 @@ __all__ = [
     "export_columns",
     "trajectory_csv",
     "trajectory_json",
+    "LABEL_COLUMNS",
+    "Flight",
+    "flights_csv",
+    "flights_json",
     "every_nth",
 ]
 
 DISTANCE_PREFIX = "dist_"
 """Name of the column holding Dt to obstacle ``O1``: ``dist_O1`` [m]."""
+
+LABEL_COLUMNS = ("vehicle", "law")
+"""The columns :func:`flights_csv` ends each row with: which vehicle (``vehicle`` or
+``ghost``) and the law it flies."""
+
+Flight = tuple[str, str, Trajectory]
+"""One vehicle of a flight: its label (``vehicle``, ``ghost``), its law, its trajectory."""
 
 _UNITS = dict(TRAJECTORY_COLUMNS)
 _DECIMALS = 6
@@ -86,15 +101,56 @@ def trajectory_csv(traj: Trajectory, columns: Sequence[str] | None = None, *,
         distances: Append a ``dist_<id>`` column per obstacle (Dt in [m]).
     """
     names = export_columns(columns)
-    header = names + ([DISTANCE_PREFIX + i for i in traj.obstacle_ids] + _position_names(traj)
-                      if distances else [])
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
+    writer.writerow(_csv_header(traj, names, distances))
+    _write_rows(writer, traj, names, distances, ())
+    return buf.getvalue()
+
+
+def _csv_header(traj: Trajectory, names: list[str], distances: bool) -> list[str]:
+    return names + ([DISTANCE_PREFIX + i for i in traj.obstacle_ids] + _position_names(traj)
+                    if distances else [])
+
+
+def _write_rows(writer: Any, traj: Trajectory, names: list[str], distances: bool,
+                tail: tuple[str, ...]) -> None:
     cols = _column_lists(traj, names, distances)
     for row in zip(*cols, strict=True):
-        writer.writerow(["" if v is None else v for v in row])
+        writer.writerow(["" if v is None else v for v in row] + list(tail))
+
+
+def flights_csv(flights: Sequence[Flight], columns: Sequence[str] | None = None) -> str:
+    """The vehicles flown through one scene (the live session's vehicle and its ghost) as
+    one CSV: the header of :func:`trajectory_csv` plus :data:`LABEL_COLUMNS`, then the
+    rows of each vehicle in turn, each ending with its label and its law.
+
+    Args:
+        flights: (label, law, trajectory) of each vehicle, the vehicle first; they share
+            the scene, so their obstacles are the same.
+        columns: As for :func:`trajectory_csv`.
+    """
+    names = export_columns(columns)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(_csv_header(flights[0][2], names, True) + list(LABEL_COLUMNS))
+    for label, law, traj in flights:
+        _write_rows(writer, traj, names, True, (label, law))
     return buf.getvalue()
+
+
+def flights_json(flights: Sequence[Flight], columns: Sequence[str] | None = None) -> dict[str, Any]:
+    """The vehicles flown through one scene as one JSON-ready dict: the vehicle's trajectory
+    as :func:`trajectory_json` gives it, with its ``law``, and ``ghost``: null, or the
+    ghost's trajectory in the same shape with its ``law``."""
+    _, law, traj = flights[0]
+    out = trajectory_json(traj, columns)
+    out["law"] = law
+    out["ghost"] = None
+    if len(flights) > 1:
+        _, ghost_law, ghost = flights[1]
+        out["ghost"] = {"law": ghost_law, **trajectory_json(ghost, columns)}
+    return out
 
 
 def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> dict[str, Any]:

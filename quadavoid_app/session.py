@@ -53,6 +53,7 @@ from .core import layout as L
 from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
+from .export import Flight
 
 __all__ = ["ObstacleView", "GhostView", "SessionState", "LiveSession", "FRAME_RATE"]
 
@@ -605,6 +606,17 @@ class LiveSession:
         """The ghost's flown trajectory, as :meth:`trajectory` (empty without a ghost)."""
         with self._lock:
             return self._ghost_log.trajectory(tuple(o.id for o in self._scenario.obstacles), since, until)
+
+    def flights(self, since: float | None = None, until: float | None = None) -> list[Flight]:
+        """What the trajectory export holds: (label, law, trajectory) of the vehicle, and of
+        the ghost when one flies, the trajectories as :meth:`trajectory` gives them."""
+        with self._lock:
+            ids = tuple(o.id for o in self._scenario.obstacles)
+            out: list[Flight] = [("vehicle", self._scenario.controller.law,
+                                  self._log.trajectory(ids, since, until))]
+            if self._ghost_law is not None:
+                out.append(("ghost", self._ghost_law, self._ghost_log.trajectory(ids, since, until)))
+            return out
 
     def _sample_limit(self) -> int:
         return max(1, min(MAX_HISTORY_SAMPLES, int(self._history * self._scenario.sim.log_rate)))

@@ -352,3 +352,27 @@ def test_session_law_and_ghost(client, session):
     assert bad.status_code == 422 and bad.json()["field"] == "law"
     assert client.get("/api/session").json()["ghost"]["law"] == "vo"  # a refused change changes nothing
     assert client.put("/api/session/ghost", json={"law": None}).json()["ghost"] is None
+
+
+def test_session_trajectory_carries_the_ghost_labelled_by_law(client, session):
+    j = client.get("/api/session/trajectory?format=json").json()
+    assert j["law"] == "thanh2018" and j["ghost"] is None  # no ghost: the vehicle's alone
+    client.put("/api/session/ghost", json={"law": "apf"})
+    client.post("/api/session/step", json={"periods": 800})
+    mine, ghost = session.trajectory(), session.ghost_trajectory()
+    j = client.get("/api/session/trajectory?format=json&rate=10").json()
+    g = j["ghost"]
+    assert j["law"] == "thanh2018" and g["law"] == "apf"
+    assert g["columns"] == j["columns"] and g["obstacles"] == j["obstacles"] == ["O1"]
+    assert g["samples"] == len(g["rows"]) == len(g["distances"]) == pytest.approx(len(ghost) / 5, abs=1)
+    x = j["columns"].index("x")
+    assert [r[x] for r in g["rows"]] == pytest.approx(list(ghost.raw("x")[::5]), abs=1e-6)
+    assert [r[x] for r in j["rows"]] == pytest.approx(list(mine.raw("x")[::5]), abs=1e-6)
+    assert max(math.dist(a[x:x + 2], b[x:x + 2]) for a, b in zip(j["rows"], g["rows"], strict=False)) > 0.5
+    # CSV: the vehicle's rows, then the ghost's, each ending with its vehicle and law
+    rows = list(csv.DictReader(io.StringIO(client.get("/api/session/trajectory?format=csv").text)))
+    assert list(rows[0])[-2:] == ["vehicle", "law"]
+    labels = [(r["vehicle"], r["law"]) for r in rows]
+    assert labels == [("vehicle", "thanh2018")] * len(mine) + [("ghost", "apf")] * len(ghost)
+    assert float(rows[len(mine)]["t"]) == 0.0
+    assert float(rows[-1]["x"]) == pytest.approx(ghost.raw("x")[-1], abs=1e-6)

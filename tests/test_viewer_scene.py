@@ -7,6 +7,8 @@ in the session's state.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 
@@ -350,6 +352,20 @@ def test_download_is_the_trajectory_as_csv(single):
     assert len(lines) - 1 == len(session.trajectory())
     row = dict(zip(header, lines[-1].split(","), strict=True))
     assert float(row["t"]) == pytest.approx(session.trajectory().t[-1], abs=1e-4)
+    assert header[-2:] == ["vehicle", "law"] and row["vehicle"] == "vehicle" and row["law"] == "thanh2018"
+
+
+def test_download_carries_the_ghost_labelled_by_its_law(single):
+    session, viewer = single
+    session.set_ghost("vo")
+    _step(session, viewer, 1.0)
+    _click(viewer.panel.download)
+    _, content = viewer.panel.last_download
+    rows = list(csv.DictReader(io.StringIO(content.decode())))
+    n = len(session.trajectory())
+    assert [(r["vehicle"], r["law"]) for r in rows] == ([("vehicle", "thanh2018")] * n
+                                                       + [("ghost", "vo")] * len(session.ghost_trajectory()))
+    assert float(rows[-1]["x"]) == pytest.approx(session.ghost_trajectory().raw("x")[-1], abs=1e-6)
 
 
 def test_save_and_picker(single, scenario_dir):

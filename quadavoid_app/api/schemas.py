@@ -22,6 +22,8 @@ __all__ = [
     "ScenarioSummaryPublic", "ScenarioFile",
     "EventPublic", "RunBase", "RunCreate", "RunPublic", "RunSummaryPublic",
     "TrajectoryPublic",
+    "GhostTrajectoryPublic",
+    "SessionTrajectoryPublic",
     "ObstacleStatePublic", "SessionPublic", "SessionLoad", "SessionStep", "TimeScaleUpdate",
     "ControllerUpdate", "ObstacleBase", "ObstacleCreate", "ObstacleUpdate", "ObstaclePublic",
     "TargetUpdate",
@@ -201,6 +203,28 @@ class TrajectoryPublic(_Response):
     distances: list[list[float | None]] = Field(description="Dt to each obstacle per sample [m].")
     samples: int
     rate: float = Field(description="Sampling rate [Hz].")
+
+
+class GhostTrajectoryPublic(_Response):
+    """The ghost's trajectory in the live session's export: the columns of the vehicle's."""
+
+    law: str = Field(description="The law the ghost flies.")
+    columns: list[str]
+    units: list[str]
+    rows: list[list[float | str | None]]
+    obstacles: list[str]
+    distances: list[list[float | None]]
+    samples: int
+
+
+class SessionTrajectoryPublic(TrajectoryPublic):
+    """The live session's export (``format=json``): the vehicle's trajectory, its law, and the
+    ghost's when one flies. ``format=csv`` gives the vehicle's rows, then the ghost's, each
+    ending with its ``vehicle`` (vehicle or ghost) and ``law``."""
+
+    law: str = Field(description="The law the vehicle flies.")
+    ghost: GhostTrajectoryPublic | None = Field(description="The ghost's trajectory; null "
+                                                            "without a ghost.")
 
 
 # --- live session -----------------------------------------------------------------

@@ -26,6 +26,7 @@ from fastapi.responses import JSONResponse, Response
 
 from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory
 from ..errors import InvalidInput
+from ..export import Flight
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
@@ -187,8 +188,8 @@ class HeadlessRunner:
     def _simulate(self, sc: Scenario):
         return self.pool.call(simulate_scenario, sc)
 
-    def render(self, traj: Trajectory, fmt: Literal["csv", "json"], extra: dict[str, Any] | None = None,
-               ) -> bytes:
+    def render(self, traj: Trajectory | list[Flight], fmt: Literal["csv", "json"],
+               extra: dict[str, Any] | None = None) -> bytes:
         """The body of a trajectory download, written in a worker process."""
         return self.pool.call(render_trajectory, traj, fmt, extra)
 
@@ -267,8 +268,9 @@ def attachment(filename: str) -> str:
     return f'attachment; filename="{_UNSAFE_IN_FILENAME.sub("_", filename)[:200] or "download"}"'
 
 
-def trajectory_response(runner: HeadlessRunner, traj: Trajectory, fmt: Literal["csv", "json"], rate: float,
-                        *, filename: str, extra: dict[str, Any] | None = None) -> Response:
+def trajectory_response(runner: HeadlessRunner, traj: Trajectory | list[Flight],
+                        fmt: Literal["csv", "json"], rate: float, *, filename: str,
+                        extra: dict[str, Any] | None = None) -> Response:
     """The trajectory as a CSV download or as the JSON of :class:`~.schemas.TrajectoryPublic`,
     its body written by ``runner``'s workers."""
     headers = {"X-Sample-Rate": f"{rate:g}"}

@@ -31,7 +31,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, TypeVar
 
 from ..core import RunResult, Scenario, Trajectory, simulate
-from ..export import trajectory_csv, trajectory_json
+from ..export import Flight, flights_csv, flights_json, trajectory_csv, trajectory_json
 from ..priority import lower_this_thread
 
 __all__ = ["WorkerPool", "shared_pool", "render_trajectory", "simulate_scenario", "worker_info"]
@@ -136,15 +136,18 @@ def simulate_scenario(sc: Scenario) -> RunResult:
     return simulate(sc)
 
 
-def render_trajectory(traj: Trajectory, fmt: Literal["csv", "json"],
+def render_trajectory(traj: Trajectory | list[Flight], fmt: Literal["csv", "json"],
                       extra: dict[str, Any] | None = None) -> bytes:
     """The body of a trajectory download: CSV text, or the JSON of ``TrajectoryPublic`` with
-    ``extra`` fields added (written as :class:`fastapi.responses.JSONResponse` writes it)."""
+    ``extra`` fields added (written as :class:`fastapi.responses.JSONResponse` writes it).
+    ``traj`` is one run's trajectory, or the live session's vehicles, each labelled by its
+    law (:func:`~quadavoid_app.export.flights_csv`)."""
     if fmt == "csv":
-        return trajectory_csv(traj).encode("utf-8")
+        text = trajectory_csv(traj) if isinstance(traj, Trajectory) else flights_csv(traj)
+        return text.encode("utf-8")
     from fastapi.responses import JSONResponse
 
-    body = trajectory_json(traj)
+    body = trajectory_json(traj) if isinstance(traj, Trajectory) else flights_json(traj)
     if extra:
         body.update(extra)
     return bytes(JSONResponse(body).body)

@@ -23,7 +23,7 @@ import viser.uplot as uplot
 
 from ..core import LAWS, Scenario, Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
-from ..export import trajectory_csv
+from ..export import flights_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
 from ..session import FRAME_RATE, LiveSession, SessionState
 from .scene import CAMERA_PRESETS, LAYERS, STATE_COLORS
@@ -446,9 +446,9 @@ class ControlPanel:
             self._fail(exc, event)
 
     def _on_download(self, event: viser.GuiEvent) -> None:
-        traj = self._session.trajectory()
+        flights = self._session.flights()  # the vehicle's, and the ghost's if one flies
         name = f"{self._session.scenario.name}-trajectory.csv"
-        content = trajectory_csv(traj).encode()  # the same export as the API and the CLI
+        content = flights_csv(flights).encode()  # the same export as the API's
         self.last_download = (name, content)
         client = getattr(event, "client", None)
         if client is not None:

@@ -29,9 +29,9 @@ from ..schemas import (
     SessionPublic,
     SessionReplay,
     SessionStep,
+    SessionTrajectoryPublic,
     TargetUpdate,
     TimeScaleUpdate,
-    TrajectoryPublic,
 )
 from ..services import ApiLimits, scenario_from_request, trajectory_response
 
@@ -181,10 +181,11 @@ def set_target(body: TargetUpdate, session: SessionDep) -> dict[str, Any]:
     return session.set_target(body.position).to_dict()
 
 
-@router.get("/trajectory", summary="The flown trajectory since the last load or reset",
-            response_model=TrajectoryPublic,
+@router.get("/trajectory", summary="The flown trajectory since the last load or reset, the "
+            "ghost's too", response_model=SessionTrajectoryPublic,
             responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "JSON (TrajectoryPublic) or CSV with a header row"}})
+                             "description": "JSON (SessionTrajectoryPublic) or CSV with a header "
+                                            "row, each row labelled by vehicle and law"}})
 def read_trajectory(
     session: SessionDep, runner: RunnerDep,
     fmt: Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")] = "json",
@@ -192,7 +193,7 @@ def read_trajectory(
                                         "logged rate; default the logged rate.")] = None,
 ) -> Response:
     with session.lock:
-        traj = session.trajectory()
+        flights = session.flights()
         sc = session.scenario
     logged = 1.0 / (sc.sim.log_every * sc.sim.dt)
     every = 1
@@ -200,7 +201,7 @@ def read_trajectory(
         if rate > logged * (1 + 1e-9):
             raise InvalidInput("rate", f"must not exceed the logged rate of {logged:g} Hz")
         every = max(1, round(min(logged / rate, 1e9)))  # a tiny rate gives one sample
-    traj = every_nth(traj, every)
-    runner.check_size(len(traj), len(traj.obstacle_ids))
-    return trajectory_response(runner, traj, fmt, logged / every, filename=f"{sc.name}-live",
+    flights = [(label, law, every_nth(traj, every)) for label, law, traj in flights]
+    runner.check_size(sum(len(traj) for _, _, traj in flights), len(flights[0][2].obstacle_ids))
+    return trajectory_response(runner, flights, fmt, logged / every, filename=f"{sc.name}-live",
                                extra={"scenario": sc.name})
