@@ -220,6 +220,8 @@ class ControllerModel(_Strict):
     apf_repulsion: Num = _C.apf_repulsion
     vo_horizon: Num = _C.vo_horizon
     vo_margin: Num = _C.vo_margin
+    relative_min_speed: Num = _C.relative_min_speed
+    relative_clearance: Num = _C.relative_clearance
     stuck_radius: Num = _C.stuck_radius
     escape: Literal["follow", "none"] = "follow"
     follow_clearance: Num = _C.follow_clearance

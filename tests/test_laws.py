@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -152,3 +153,103 @@ def test_the_relative_law_sees_the_relative_course_it_flies():
     assert r.min_clearance > 0.0
     activations = [e for e in r.events if e.type == "activate"]
     assert len(activations) < 10, len(activations)
+
+
+def test_the_relative_law_keeps_off_an_obstacle_closing_from_the_side():
+    # Field 63: avoiding O3 in its frame, the vehicle had O2 closing on it from the side at
+    # 0.6 m/s; the barrier towards O2 held the vehicle's own speed towards it, and could
+    # only brake, so O2's motion pressed the vehicle onto O3 (collision at 10.4 s). The
+    # barrier now holds the closing speed relative to each moving obstacle, and may push
+    # the set point away from one.
+    r = simulate(_moving_field(63))
+    assert r.outcome.value == "arrived", (r.outcome, r.end_time)
+    assert r.min_clearance > 0.05
+
+
+def test_the_relative_law_gets_past_a_moving_obstacle_instead_of_along_with_it():
+    # Field 168: eq. 24's relative speed k1 Dt cos(beta) vanishes at the boundary; avoiding
+    # O4 the vehicle came to rest relative to it and rode along it (collided on main at
+    # 10.7 s; with the relative barrier alone, carried along until stuck at 46 s). At
+    # least relative_min_speed relative to the obstacle it gets past.
+    sc = _moving_field(168)
+    r = simulate(sc)
+    assert r.outcome.value == "arrived", (r.outcome, r.end_time)
+    assert r.arrival_time < 25.0 and r.min_clearance > 0.05
+    ride = simulate(replace(sc, controller=replace(sc.controller, relative_min_speed=0.0)))
+    assert ride.outcome.value != "arrived" or ride.arrival_time > r.arrival_time + 10.0
+
+
+def test_the_relative_barrier_keeps_a_clearance_from_a_moving_obstacle():
+    # Field 754: held by the barrier at a clearance shrinking towards 0 beside O3 (which it
+    # was not avoiding), the vehicle touched O3 at 11.7 s through the inner loop's lag.
+    # The barrier now keeps relative_clearance (5 cm) from a moving obstacle.
+    r = simulate(_moving_field(754))
+    assert r.outcome.value == "arrived", (r.outcome, r.end_time)
+    assert r.min_clearance > 0.02
+
+
+# --- the barrier on the closing speed relative to a moving obstacle ----------------------
+
+def _barrier_state(obstacles, v_max=5.0):
+    """P, OBS, OF and the active row for one vehicle at the origin beside ``obstacles``:
+    (bearing [rad], clearance Dt - R [m], velocity (vx, vy) [m/s]) each, R = 1 m."""
+    from quadavoid_app.core import layout as L
+    from quadavoid_app.core.guidance.perceive import N_SI, SI_ACTIVE
+
+    m = len(obstacles)
+    P = np.zeros((1, L.N_P))
+    P[0, L.P_BARRIER], P[0, L.P_KPV], P[0, L.P_VMAX], P[0, L.P_REL_CLEAR] = 2.0, 2.5, v_max, 0.05
+    OBS = np.zeros((1, m, L.N_OB))
+    OF = np.zeros((1, m, L.N_OF))
+    active = np.zeros((N_SI, m), dtype=np.int64)
+    for j, (psi, c, (ovx, ovy)) in enumerate(obstacles):
+        OBS[0, j, L.OB_VX], OBS[0, j, L.OB_VY] = ovx, ovy
+        OF[0, j, L.OF_PSI_MO], OF[0, j, L.OF_R], OF[0, j, L.OF_DT] = psi, 1.0, 1.0 + c
+        active[SI_ACTIVE, j] = 1
+    return P, OBS, OF, active
+
+
+def _bound(psi, c, ov, v):
+    """b of the half-plane n . v_sp <= b: the set point's speed towards the obstacle may be
+    its own plus (1 - 2 lam / kp) w_r + lam^2 (c - 0.05) / kp, w_r the closing speed."""
+    n = np.array([math.cos(psi), math.sin(psi)])
+    w_r = float(n @ (np.asarray(v) - ov))
+    return n, float(n @ ov) + (1 - 2 * 2.0 / 2.5) * w_r + 2.0 ** 2 * (c - 0.05) / 2.5
+
+
+def test_the_relative_barrier_leaves_static_obstacles_to_the_static_one():
+    from quadavoid_app.core.guidance.shaping import relative_barrier
+
+    P, OBS, OF, active = _barrier_state([(0.0, 0.01, (0.0, 0.0))])
+    assert relative_barrier(P, OBS, OF, 0, 1, 1.0, 0.0, 1.5, 0.25, active) == (1.5, 0.25)
+
+
+def test_the_relative_barrier_pushes_away_from_an_obstacle_closing_faster_than_it_flies_away():
+    from quadavoid_app.core.guidance.shaping import relative_barrier
+
+    # an obstacle 0.3 m away on +x coming at 1 m/s; the vehicle flies away at 0.2 m/s,
+    # and the set point asks for that and 1 m/s sideways
+    ob = (0.0, 0.3, (-1.0, 0.0))
+    P, OBS, OF, active = _barrier_state([ob])
+    ux, uy = relative_barrier(P, OBS, OF, 0, 1, -0.2, 0.0, -0.2, 1.0, active)
+    n, b = _bound(*ob, (-0.2, 0.0))
+    assert b < -0.2  # braking would not do: it has to fly away faster
+    assert n @ (ux, uy) == pytest.approx(b, abs=1e-12)  # on the barrier's line ...
+    assert uy == pytest.approx(1.0, abs=1e-12)  # ... the nearest point: the sideways part kept
+    # a set point that keeps the barrier is left alone
+    assert relative_barrier(P, OBS, OF, 0, 1, -0.2, 0.0, -1.5, 1.0, active) == (-1.5, 1.0)
+
+
+def test_the_relative_barrier_meets_two_obstacles_closing_at_once():
+    from quadavoid_app.core.guidance.shaping import relative_barrier
+
+    # two obstacles closing from ahead-left and ahead-right: the nearest set point that
+    # keeps both is where their lines meet (projecting on one alone breaks the other)
+    obs = [(math.radians(60), 0.2, (0.0, -0.8)), (math.radians(-60), 0.2, (0.0, 0.8))]
+    P, OBS, OF, active = _barrier_state(obs)
+    v = (1.0, 0.0)
+    ux, uy = relative_barrier(P, OBS, OF, 0, 2, *v, 1.0, 0.0, active)
+    for ob in obs:
+        n, b = _bound(*ob, v)
+        assert n @ (ux, uy) == pytest.approx(b, abs=1e-12)
+    assert uy == pytest.approx(0.0, abs=1e-12) and ux < 0.0  # straight back, out of the pincer

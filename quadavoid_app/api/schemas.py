@@ -373,6 +373,8 @@ class ControllerUpdate(_Request):
     apf_repulsion: Num | None = None
     vo_horizon: Num | None = None
     vo_margin: Num | None = None
+    relative_min_speed: Num | None = None
+    relative_clearance: Num | None = None
     stuck_radius: Num | None = None
     escape: Literal["follow", "none"] | None = None
     follow_clearance: Num | None = None

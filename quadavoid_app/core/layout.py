@@ -28,8 +28,10 @@ N_X = 12
     P_LAW, P_APF_REP, P_VO_TAU, P_VO_MARGIN,
     # the escape beyond the paper and the stuck rule (see core/guidance/escape.py, monitor.py)
     P_ESCAPE, P_STUCKR, P_FOLLOWC,
-) = range(63)
-N_P = 63
+    # the relative law's least relative speed and barrier clearance (core/guidance/laws.py, shaping.py)
+    P_REL_VMIN, P_REL_CLEAR,
+) = range(65)
+N_P = 65
 
 # --- controller float state CF[i, :] ----------------------------------------
 (

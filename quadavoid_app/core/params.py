@@ -164,6 +164,15 @@ class ControllerParams:
     vo_margin: float = 0.3
     """The VO law's boundary circles are widened by this much, so that the inner loop's
     lag behind a velocity that grazes one does not carry the vehicle into it, in [m]."""
+    relative_min_speed: float = 0.5
+    """Beyond [CG98]: the least speed the relative law flies relative to a moving obstacle
+    it avoids, in [m/s]; eq. 24's k1 Dt cos(beta) goes to 0 at the boundary, and at rest
+    relative to a moving obstacle the vehicle rides along it instead of getting past
+    (docs/method.md). 0 turns it off; nothing changes among static obstacles."""
+    relative_clearance: float = 0.05
+    """Beyond [CG98]: the clearance the relative law's barrier on the closing speed keeps
+    from a moving obstacle, in [m]; at 0 the barrier lets the clearance shrink towards 0,
+    and the inner loop's lag then touches (docs/method.md)."""
     stuck_radius: float = 1.0
     """A place counts as revisited within this distance in [m]."""
     escape: str = "follow"

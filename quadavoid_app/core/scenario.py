@@ -285,8 +285,9 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("controller.law", f"must be one of {', '.join(LAWS)} (got {c.law!r})")
     _positive(c.apf_repulsion, "controller.apf_repulsion")
     _positive(c.vo_horizon, "controller.vo_horizon")
-    if not math.isfinite(c.vo_margin) or c.vo_margin < 0.0:
-        raise InvalidInput("controller.vo_margin", "must be a finite number >= 0")
+    for name in ("vo_margin", "relative_min_speed", "relative_clearance"):
+        if not math.isfinite(getattr(c, name)) or getattr(c, name) < 0.0:
+            raise InvalidInput(f"controller.{name}", "must be a finite number >= 0")
 
     for name in ("radius", "mass", "gravity", "arm_length", "thrust_coefficient",
                  "drag_coefficient", "rotor_inertia", "rotor_speed_max", "max_tilt"):

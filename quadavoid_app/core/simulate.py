@@ -379,6 +379,8 @@ class Fleet:
         p[L.P_APF_REP] = c.apf_repulsion
         p[L.P_VO_TAU] = c.vo_horizon
         p[L.P_VO_MARGIN] = c.vo_margin
+        p[L.P_REL_VMIN] = c.relative_min_speed
+        p[L.P_REL_CLEAR] = c.relative_clearance
         p[L.P_ESCAPE] = float(L.ESCAPE_NAMES.index(c.escape))
         p[L.P_STUCKR] = c.stuck_radius
         p[L.P_FOLLOWC] = c.follow_clearance

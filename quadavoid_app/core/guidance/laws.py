@@ -58,6 +58,7 @@ from ..layout import (
     P_KPHEAD,
     P_KPPOS,
     P_MARGIN,
+    P_REL_VMIN,
     P_V0,
     P_VO_MARGIN,
     P_VO_TAU,
@@ -189,13 +190,20 @@ def thanh2018_relative(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track,
     velocity is laid along the heading at the speed of eq. 24, so the set point
     is the obstacle's velocity plus that: eqs. 11-25 hold in the obstacle's frame.
     Coasting past a moving obstacle, a relative course back inside its cone is
-    steered onto the edge again (the static law's coast holds the heading).
+    steered onto the edge again (the static law's coast holds the heading), and
+    avoiding one, the speed relative to it is at least relative_min_speed: eq. 24's
+    speed vanishes at the boundary, where at rest relative to a moving obstacle the
+    vehicle would ride along it. The barrier on the closing speed relative to each
+    moving obstacle is the shaping's (:func:`.shaping.relative_barrier`).
     """
     v_cmd, omega, along, vx, vy = thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode,
                                             track, side, n_groups, d_t, scratch_f, scratch_i)
     if along and (mode == MODE_AVOID or mode == MODE_COAST) and track >= 0:
         ovx = OBS[i, track, OB_VX]
         ovy = OBS[i, track, OB_VY]
+        if mode == MODE_AVOID and (ovx != 0.0 or ovy != 0.0):
+            # past the obstacle, not along with it: the relative barrier keeps this safe
+            v_cmd = max(v_cmd, P[i, P_REL_VMIN])
         if mode == MODE_COAST and (ovx != 0.0 or ovy != 0.0):
             # coasting past a moving obstacle, the relative course can drift back into its
             # cone (the vehicle's velocity lags the set point, and the radial barrier then

@@ -87,8 +87,8 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     # the paper's avoid and coast fly the tracked cone's edge at the speed of eq. 24,
     # which slows with the clearance: their barrier on it holds inside its cone
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
-    shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, X[i, X_VX], X[i, X_VY], v_cmd,
-          omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
+    shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, kind == LAW_RELATIVE,
+          X[i, X_VX], X[i, X_VY], v_cmd, omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
     check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_reach)
     publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode

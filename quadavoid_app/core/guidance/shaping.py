@@ -1,5 +1,6 @@
 """Set-point shaping: heading-rate and speed limits, the acceleration limit, the
-radial-speed barrier and the acceleration feedforward to the velocity loop."""
+radial-speed barrier (on the closing speed relative to a moving obstacle, for the
+relative law) and the acceleration feedforward to the velocity loop."""
 
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ from ..layout import (
     CF_SPEED_CMD,
     CF_VSPX,
     CF_VSPY,
+    OB_VX,
+    OB_VY,
     OF_DT,
     OF_PSI_MO,
     OF_R,
@@ -24,12 +27,13 @@ from ..layout import (
     P_DT,
     P_KPV,
     P_MAXACC,
+    P_REL_CLEAR,
     P_VMAX,
     P_WMAXYAW,
 )
 from .perceive import SF_ALPHA, SF_ALPHA_C, SF_HALF, SI_ACTIVE
 
-__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "radial_limit", "shape"]
+__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "radial_limit", "relative_barrier", "shape"]
 
 # Largest acceleration feedforward from the guidance to the velocity loop [m/s^2].
 FEEDFORWARD_MAX = 3.0
@@ -49,15 +53,104 @@ def radial_limit(P, OF, i, j, v_r):
     default gains). Keeping h = lam c - v_r >= 0 with dh/dt >= -lam h instead gives
     v_sp <= v_r (1 - 2 lam / kp) + lam^2 c / kp: the inner loop's lag accounted for.
     """
+    return _barrier(P, i, v_r, max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R]))
+
+
+@jit
+def _barrier(P, i, v_r, c):
+    """v_r (1 - 2 lam / kp) + lam^2 c / kp [m/s] for the closing speed v_r [m/s] and the
+    clearance c [m] (see :func:`radial_limit`)."""
     lam = P[i, P_BARRIER]
     k = P[i, P_KPV]
-    c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
     return v_r * (1.0 - 2.0 * lam / k) + lam * lam * c / k
 
 
 @jit
-def shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, vx, vy, v_cmd, omega,
-          along_heading, vx_sp, vy_sp, scratch_f, scratch_i):
+def _moving(OBS, i, j, scratch_i):
+    """Obstacle j is detected and moves in the plane."""
+    return scratch_i[SI_ACTIVE, j] != 0 and (OBS[i, j, OB_VX] != 0.0 or OBS[i, j, OB_VY] != 0.0)
+
+
+@jit
+def _relative_bound(P, OBS, OF, i, j, vx, vy):
+    """The barrier towards moving obstacle j as a half-plane of velocity set points,
+    n . v_sp <= b: returns (nx, ny, b [m/s]), n the unit bearing to it."""
+    ovx = OBS[i, j, OB_VX]
+    ovy = OBS[i, j, OB_VY]
+    nx = math.cos(OF[i, j, OF_PSI_MO])
+    ny = math.sin(OF[i, j, OF_PSI_MO])
+    # the clearance above relative_clearance, negative within it: the set point then
+    # moves away from the obstacle faster than it closes
+    c = OF[i, j, OF_DT] - OF[i, j, OF_R] - P[i, P_REL_CLEAR]
+    w_r = (vx - ovx) * nx + (vy - ovy) * ny  # closing speed relative to it
+    return nx, ny, nx * ovx + ny * ovy + _barrier(P, i, w_r, c)
+
+
+@jit
+def _violation(P, OBS, OF, i, m, vx, vy, ux, uy, with_speed, scratch_i):
+    """How far the set point (ux, uy) [m/s] breaks the worst of the relative barriers (and,
+    ``with_speed``, the speed limit v_max) [m/s]; 0 when it keeps them all."""
+    worst = max(0.0, math.sqrt(ux * ux + uy * uy) - P[i, P_VMAX]) if with_speed else 0.0
+    for j in range(m):
+        if _moving(OBS, i, j, scratch_i):
+            nx, ny, b = _relative_bound(P, OBS, OF, i, j, vx, vy)
+            worst = max(worst, nx * ux + ny * uy - b)
+    return worst
+
+
+@jit
+def relative_barrier(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i):
+    """The barrier of :func:`radial_limit` on the closing speed relative to each detected
+    moving obstacle (Chakravarthy and Ghose 1998), for the vehicle at (vx, vy) [m/s]:
+    the velocity set point nearest (vx_sp, vy_sp) [m/s] that keeps every one of them
+    (half-planes of velocities; the nearest point of their intersection lies on one
+    line or where two meet), or, where they cannot all hold (closing from two sides at
+    once), the one that breaks them least. Unlike the static barrier, which only
+    brakes, it can push the set point away from an obstacle that closes faster than
+    the vehicle flies away from it."""
+    if _violation(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, False, scratch_i) <= 0.0:
+        return vx_sp, vy_sp  # (always, with no moving obstacle in sight)
+    best_v = math.inf
+    best_d = math.inf
+    best_x = vx_sp
+    best_y = vy_sp
+    for j in range(m):
+        if not _moving(OBS, i, j, scratch_i):
+            continue
+        nx, ny, b = _relative_bound(P, OBS, OF, i, j, vx, vy)
+        for k in range(j, m):
+            if k == j:
+                # on line j: the projection of the set point
+                d = nx * vx_sp + ny * vy_sp - b
+                ux = vx_sp - d * nx
+                uy = vy_sp - d * ny
+            elif _moving(OBS, i, k, scratch_i):
+                # where lines j and k meet
+                mx, my, c = _relative_bound(P, OBS, OF, i, k, vx, vy)
+                det = nx * my - ny * mx
+                if abs(det) < 1e-6:
+                    continue
+                ux = (b * my - c * ny) / det
+                uy = (nx * c - mx * b) / det
+            else:
+                continue
+            v = _violation(P, OBS, OF, i, m, vx, vy, ux, uy, True, scratch_i)
+            d2 = (ux - vx_sp) ** 2 + (uy - vy_sp) ** 2
+            if v < best_v - 1e-12 or (v <= best_v + 1e-12 and d2 < best_d):
+                best_v = v
+                best_d = d2
+                best_x = ux
+                best_y = uy
+    s = math.sqrt(best_x * best_x + best_y * best_y)
+    if s > P[i, P_VMAX]:
+        best_x *= P[i, P_VMAX] / s
+        best_y *= P[i, P_VMAX] / s
+    return best_x, best_y
+
+
+@jit
+def shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, relative, vx, vy, v_cmd,
+          omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i):
     """Limit a law's set point (see :mod:`.laws`) and hand it to the inner loop
     (CF_PSI_CMD, CF_OMEGA, CF_VSPX/Y, CF_SPEED_CMD, CF_AFFX/Y).
 
@@ -71,6 +164,11 @@ def shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, vx, vy, v_cmd, o
     and coast, which fly just outside the edge of ``track``'s cone at the speed
     of eq. 24) it holds towards ``track`` only when the heading or the course
     (while moving) runs into its cone.
+
+    With ``relative`` (the relative law, which knows how each obstacle moves), the
+    barrier towards a moving obstacle holds the closing speed relative to it
+    instead, on the whole set point: :func:`relative_barrier`. Towards an
+    obstacle at rest nothing changes.
     """
     ctrl_dt = P[i, P_DT] * P[i, P_CTRL_EVERY]
     # a bound on every radial_limit below: where it is above the speed, no trigonometry
@@ -95,6 +193,8 @@ def shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, vx, vy, v_cmd, o
         for j in range(m):
             c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
             if scratch_i[SI_ACTIVE, j] == 0 or slack + lam * lam * c / k_v >= v_cmd:
+                continue
+            if relative and (OBS[i, j, OB_VX] != 0.0 or OBS[i, j, OB_VY] != 0.0):
                 continue
             if edge_tracking and j == track:
                 # towards a sphere the heading or the course would run into
@@ -145,6 +245,8 @@ def shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, vx, vy, v_cmd, o
             c = max(0.0, OF[i, j, OF_DT] - OF[i, j, OF_R])
             if scratch_i[SI_ACTIVE, j] == 0 or slack + lam * lam * c / k_v >= s:
                 continue
+            if relative and (OBS[i, j, OB_VX] != 0.0 or OBS[i, j, OB_VY] != 0.0):
+                continue
             nx = math.cos(OF[i, j, OF_PSI_MO])
             ny = math.sin(OF[i, j, OF_PSI_MO])
             limit = radial_limit(P, OF, i, j, vx * nx + vy * ny)
@@ -153,6 +255,8 @@ def shape(CF, P, OF, i, m, psi_m, moving, track, edge_tracking, vx, vy, v_cmd, o
                 vx_sp -= (radial - limit) * nx
                 vy_sp -= (radial - limit) * ny
         v_cmd = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)
+    if relative:
+        vx_sp, vy_sp = relative_barrier(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i)
     CF[i, CF_VSPX] = vx_sp
     CF[i, CF_VSPY] = vy_sp
     CF[i, CF_OMEGA] = omega
