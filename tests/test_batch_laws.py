@@ -87,3 +87,18 @@ def test_random_speed_needs_random_fields():
         plan_batch({"base": "paper-single-left", "grid": {"random.speed": [[0, 1]]}},
                    scenario_dir=SCENARIOS)
     assert exc.value.field == "grid.random.speed"
+
+
+def test_the_relative_law_collides_on_none_of_the_moving_fields():
+    # The target of issue 10 on a part of its benchmark: the first 200 moving fields of
+    # examples/batch-laws.json, where the relative law collided on 16 before its barrier
+    # held the closing speed relative to each moving obstacle (README, docs/method.md).
+    data = json.loads(EXAMPLE.read_text())
+    data["random"]["fields"] = 200
+    data["grid"] = {"random.speed": [[0, 1.0]], "controller.law": ["thanh2018-relative"]}
+    rows = run_batch(plan_batch(data, scenario_dir=SCENARIOS), threads=2).rows
+    assert len(rows) == 200
+    collided = [r["field_index"] for r in rows if r["outcome"] == "collided"]
+    assert collided == [], collided
+    assert min(r["min_clearance"] for r in rows) > 0.02
+    assert sum(r["outcome"] == "arrived" for r in rows) >= 198
