@@ -31,9 +31,11 @@ __all__ = [
     "trajectory_json",
     "LABEL_COLUMNS",
     "Flight",
+    "FlightLaw",
     "flights_csv",
     "flights_json",
     "every_nth",
+    "every_nth_flight",
 ]
 
 DISTANCE_PREFIX = "dist_"
@@ -43,8 +45,11 @@ LABEL_COLUMNS = ("vehicle", "law")
 """The columns :func:`flights_csv` ends each row with: which vehicle (``vehicle`` or
 ``ghost``) and the law it flies."""
 
-Flight = tuple[str, str, Trajectory]
-"""One vehicle of a flight: its label (``vehicle``, ``ghost``), its law, its trajectory."""
+FlightLaw = str | tuple[str, Sequence[str]]
+Flight = tuple[str, FlightLaw, Trajectory]
+"""One vehicle of a flight: its label (``vehicle``, ``ghost``), its law, its trajectory. The
+law is the one it flies, or, when the law was changed in flight, (the one it flies now,
+the one each sample was flown under)."""
 
 _UNITS = dict(TRAJECTORY_COLUMNS)
 _DECIMALS = 6
@@ -114,16 +119,33 @@ def _csv_header(traj: Trajectory, names: list[str], distances: bool) -> list[str
 
 
 def _write_rows(writer: Any, traj: Trajectory, names: list[str], distances: bool,
-                tail: tuple[str, ...]) -> None:
+                tail: tuple[str, ...], laws: Sequence[str] | None = None) -> None:
     cols = _column_lists(traj, names, distances)
-    for row in zip(*cols, strict=True):
-        writer.writerow(["" if v is None else v for v in row] + list(tail))
+    for k, row in enumerate(zip(*cols, strict=True)):
+        end = list(tail) if laws is None else [*tail, laws[k]]
+        writer.writerow(["" if v is None else v for v in row] + end)
+
+
+def _row_laws(law: FlightLaw, n: int) -> list[str]:
+    """The law of each of ``n`` samples."""
+    return [law] * n if isinstance(law, str) else list(law[1])
+
+
+def _law_now(law: FlightLaw) -> str:
+    return law if isinstance(law, str) else law[0]
+
+
+def every_nth_flight(flight: Flight, n: int) -> Flight:
+    """Every ``n``-th sample of one vehicle's flight, as :func:`every_nth`."""
+    label, law, traj = flight
+    thinned = law if isinstance(law, str) else (law[0], list(law[1])[::n])
+    return label, thinned, every_nth(traj, n)
 
 
 def flights_csv(flights: Sequence[Flight], columns: Sequence[str] | None = None) -> str:
     """The vehicles flown through one scene (the live session's vehicle and its ghost) as
     one CSV: the header of :func:`trajectory_csv` plus :data:`LABEL_COLUMNS`, then the
-    rows of each vehicle in turn, each ending with its label and its law.
+    rows of each vehicle in turn, each ending with its label and the law it was flown under.
 
     Args:
         flights: (label, law, trajectory) of each vehicle, the vehicle first; they share
@@ -135,21 +157,23 @@ def flights_csv(flights: Sequence[Flight], columns: Sequence[str] | None = None)
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(_csv_header(flights[0][2], names, True) + list(LABEL_COLUMNS))
     for label, law, traj in flights:
-        _write_rows(writer, traj, names, True, (label, law))
+        _write_rows(writer, traj, names, True, (label,), _row_laws(law, len(traj)))
     return buf.getvalue()
 
 
 def flights_json(flights: Sequence[Flight], columns: Sequence[str] | None = None) -> dict[str, Any]:
     """The vehicles flown through one scene as one JSON-ready dict: the vehicle's trajectory
-    as :func:`trajectory_json` gives it, with its ``law``, and ``ghost``: null, or the
-    ghost's trajectory in the same shape with its ``law``."""
+    as :func:`trajectory_json` gives it, with its ``law`` (the one it flies now),
+    ``laws`` (the law each row was flown under) and ``ghost``: null, or the ghost's
+    trajectory in the same shape with its ``law`` and ``laws``."""
+    def one(law: FlightLaw, traj: Trajectory) -> dict[str, Any]:
+        return {"law": _law_now(law), "laws": _row_laws(law, len(traj)), **trajectory_json(traj, columns)}
+
     _, law, traj = flights[0]
-    out = trajectory_json(traj, columns)
-    out["law"] = law
+    out = one(law, traj)
     out["ghost"] = None
     if len(flights) > 1:
-        _, ghost_law, ghost = flights[1]
-        out["ghost"] = {"law": ghost_law, **trajectory_json(ghost, columns)}
+        out["ghost"] = one(flights[1][1], flights[1][2])
     return out
 
 
@@ -184,8 +208,12 @@ def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> d
         "samples": len(traj),
     }
     if traj.obstacle_positions is not None:
+        # null where an obstacle was not in the scene (added or removed in a live flight)
         pos = np.round(traj.obstacle_positions, _DECIMALS)
-        out["obstacle_positions"] = pos.tolist()
+        listed = pos.tolist()
+        if not np.isfinite(pos).all():
+            listed = [[[c if math.isfinite(c) else None for c in p] for p in row] for row in listed]
+        out["obstacle_positions"] = listed
     return out
 
 

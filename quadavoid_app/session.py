@@ -42,7 +42,7 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -53,7 +53,7 @@ from .core import layout as L
 from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
-from .export import Flight
+from .export import Flight, FlightLaw
 
 __all__ = ["ObstacleView", "GhostView", "SessionState", "LiveSession", "FRAME_RATE"]
 
@@ -287,10 +287,17 @@ class _SampleLog:
         self._width = width
         self.samples = np.empty((256, L.N_LG))
         self.dists = np.full((256, width), np.nan)
+        self.positions = np.full((256, width, 3), np.nan)
+        """Each obstacle's centre at each sample [m] (NaN where it was not in the scene)."""
+        self.laws = np.zeros(256, dtype=np.int8)
+        """The law each sample was flown under, an index into LAWS."""
+        self.moved = False
+        """Some obstacle moved while these samples were flown: the export carries positions."""
         self.n = 0
 
-    def append(self, traj: Trajectory, limit: int) -> None:
-        """Add drained samples, keeping at most ``limit`` (the oldest go first)."""
+    def append(self, traj: Trajectory, limit: int, law: str, obstacles: Sequence[Obstacle]) -> None:
+        """Add drained samples flown under ``law`` among ``obstacles`` (the scene's, in the
+        order of the trajectory's columns), keeping at most ``limit`` (the oldest go first)."""
         samples, dists = traj.samples, traj.distances
         k = len(samples)
         n = self.n
@@ -298,8 +305,8 @@ class _SampleLog:
             # drop the oldest quarter at once, so that shifting is rare
             drop = max(n + k - limit, limit // 4)
             drop = min(drop, n)
-            self.samples[: n - drop] = self.samples[drop:n]
-            self.dists[: n - drop] = self.dists[drop:n]
+            for a in (self.samples, self.dists, self.positions, self.laws):
+                a[: n - drop] = a[drop:n]
             n -= drop
         if n + k > len(self.samples):
             cap = max(2 * len(self.samples), n + k)
@@ -309,9 +316,23 @@ class _SampleLog:
             grown_d = np.full((cap, self._width), np.nan)
             grown_d[:n] = self.dists[:n]
             self.dists = grown_d
+            grown_p = np.full((cap, self._width, 3), np.nan)
+            grown_p[:n] = self.positions[:n]
+            self.positions = grown_p
+            grown_l = np.zeros(cap, dtype=np.int8)
+            grown_l[:n] = self.laws[:n]
+            self.laws = grown_l
+        m = dists.shape[1]
         self.samples[n:n + k] = samples
         self.dists[n:n + k] = np.nan
-        self.dists[n:n + k, :dists.shape[1]] = dists
+        self.dists[n:n + k, :m] = dists
+        self.positions[n:n + k] = np.nan
+        if traj.obstacle_positions is not None:
+            self.positions[n:n + k, :m] = traj.obstacle_positions
+            self.moved = True
+        else:  # every obstacle at rest where it stands
+            self.positions[n:n + k, :m] = [o.position for o in obstacles[:m]]
+        self.laws[n:n + k] = LAWS.index(law)
         self.n = n + k
 
     def cut(self, t: float) -> None:
@@ -325,20 +346,38 @@ class _SampleLog:
             return
         n = self.n
         remapped = np.full((n, self._width), np.nan)
+        moved = np.full((n, self._width, 3), np.nan)
         for j, oid in enumerate(new_ids):
             if oid in old_ids:
                 remapped[:, j] = self.dists[:n, old_ids.index(oid)]
+                moved[:, j] = self.positions[:n, old_ids.index(oid)]
         self.dists[:n] = remapped
+        self.positions[:n] = moved
 
-    def trajectory(self, ids: tuple[str, ...], since: float | None, until: float | None) -> Trajectory:
+    def _span(self, since: float | None, until: float | None) -> tuple[int, int]:
+        """The samples [start, end) from ``since`` to ``until`` [s]."""
         n = self.n
         start = 0
         if since is not None and n:
             start = int(np.searchsorted(self.samples[:n, L.LG_T], since, side="left"))
         if until is not None and n:
             n = int(np.searchsorted(self.samples[:n, L.LG_T], until + 1e-9, side="right"))
-        start = min(start, n)
-        return Trajectory(self.samples[start:n].copy(), self.dists[start:n, :len(ids)].copy(), ids)
+        return min(start, n), n
+
+    def trajectory(self, ids: tuple[str, ...], since: float | None, until: float | None) -> Trajectory:
+        start, n = self._span(since, until)
+        positions = self.positions[start:n, :len(ids)].copy() if self.moved else None
+        return Trajectory(self.samples[start:n].copy(), self.dists[start:n, :len(ids)].copy(), ids,
+                          positions)
+
+    def law(self, now: str, since: float | None, until: float | None) -> FlightLaw:
+        """The law of the samples of :meth:`trajectory` for the export: ``now`` (the law
+        flown now) when every sample was flown under it, else (``now``, the law of each)."""
+        start, n = self._span(since, until)
+        rows = self.laws[start:n]
+        if (rows == LAWS.index(now)).all():
+            return now
+        return now, [LAWS[int(i)] for i in rows]
 
 
 _OUTCOME_NAMES = {L.OUT_ARRIVED: Outcome.ARRIVED.value, L.OUT_COLLIDED: Outcome.COLLIDED.value,
@@ -612,10 +651,11 @@ class LiveSession:
         the ghost when one flies, the trajectories as :meth:`trajectory` gives them."""
         with self._lock:
             ids = tuple(o.id for o in self._scenario.obstacles)
-            out: list[Flight] = [("vehicle", self._scenario.controller.law,
+            out: list[Flight] = [("vehicle", self._log.law(self._scenario.controller.law, since, until),
                                   self._log.trajectory(ids, since, until))]
             if self._ghost_law is not None:
-                out.append(("ghost", self._ghost_law, self._ghost_log.trajectory(ids, since, until)))
+                out.append(("ghost", self._ghost_log.law(self._ghost_law, since, until),
+                            self._ghost_log.trajectory(ids, since, until)))
             return out
 
     def _sample_limit(self) -> int:
@@ -734,7 +774,9 @@ class LiveSession:
     def set_ghost(self, law: str | None) -> SessionState:
         """Fly a ghost: a second vehicle with law ``law`` through the same scene at the same
         time; None removes it. Both start afresh from the start (paused), so that the two
-        paths are compared from the same instant; a replay is flown again with it.
+        paths are compared from the same instant; a replay is flown again with it. Removing
+        the ghost also starts the vehicle afresh (the flight is flown again without it);
+        removing a ghost when none flies changes nothing.
 
         Raises:
             InvalidInput: ``ghost.law`` is not one of :data:`~quadavoid_app.core.LAWS`.
@@ -743,6 +785,8 @@ class LiveSession:
             raise InvalidInput("ghost.law", f"must be one of {', '.join(LAWS)}, or null for no ghost "
                                             f"(got {law!r})")
         with self._lock:
+            if law is None and self._ghost_law is None:
+                return self._snapshot()
             self._ghost_law = law
             self._playing = False
             if self._replay is not None:
@@ -976,7 +1020,8 @@ class LiveSession:
             log, kept = vehicles[i]
             traj = f.drain_log(i)
             if len(traj):
-                log.append(traj, limit)
+                sc = f.scenarios[i]
+                log.append(traj, limit, sc.controller.law, sc.obstacles)
             events = f.drain_events(i)
             if events:
                 kept.extend(events)

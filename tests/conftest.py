@@ -11,6 +11,18 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
+MOVING_SCENE = {
+    "name": "inline-moving",
+    "start": {"position": [0, 0, 10]},
+    "target": {"position": [40, 0, 10]},
+    "obstacles": [
+        {"id": "O1", "position": [12, 6, 10], "radius": 1.0},
+        {"id": "O2", "position": [25, 0.5, 10], "radius": 1.2, "velocity": [-1, 0, 0]},
+        {"id": "O3", "position": [20, -6, 10], "radius": 1.0,
+         "path": {"waypoints": [[20, -6, 10], [20, 6, 10], [26, 6, 10]], "speed": 1.5, "loop": True}},
+    ],
+}
+"""A scene with one obstacle at rest, one at a constant velocity, one on a looping path."""
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 CHROMIUM_ARGS = [
     "--no-sandbox",

@@ -10,6 +10,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import MOVING_SCENE
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
@@ -17,7 +18,7 @@ with warnings.catch_warnings():
 
 from quadavoid_app.api import create_app
 from quadavoid_app.core import simulate
-from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.scenario_io import load_scenario, scenario_from_dict
 from quadavoid_app.session import LiveSession
 from quadavoid_app.store import RunStore
 
@@ -376,3 +377,90 @@ def test_session_trajectory_carries_the_ghost_labelled_by_law(client, session):
     assert labels == [("vehicle", "thanh2018")] * len(mine) + [("ghost", "apf")] * len(ghost)
     assert float(rows[len(mine)]["t"]) == 0.0
     assert float(rows[-1]["x"]) == pytest.approx(ghost.raw("x")[-1], abs=1e-6)
+
+
+# --- the live session's export: moving obstacles, the law of each row, the ghost ----------
+
+
+def _session_csv(client):
+    r = client.get("/api/session/trajectory?format=csv")
+    assert r.status_code == 200
+    return list(csv.DictReader(io.StringIO(r.text)))
+
+
+def test_the_session_export_carries_where_moving_obstacles_were(client):
+    assert client.post("/api/session/load", json={"scenario": MOVING_SCENE}).status_code == 200
+    assert client.put("/api/session/ghost", json={"law": "vo"}).status_code == 200
+    client.post("/api/session/step", json={"periods": 1500})
+    headless = simulate(scenario_from_dict(MOVING_SCENE)).trajectory
+    assert headless.obstacle_positions is not None
+    j = client.get("/api/session/trajectory?format=json").json()
+    for flown in (j, j["ghost"]):
+        pos = np.array(flown["obstacle_positions"], dtype=float)
+        n = flown["samples"]
+        assert pos.shape == (n, 3, 3) and n > 100
+        t = np.array([r[0] for r in flown["rows"]])
+        # where each obstacle was at each row's time: the headless run's track, to the sample
+        k = np.searchsorted(headless.t, t)
+        ok = k < len(headless)
+        assert ok.sum() > 100
+        assert np.allclose(pos[ok], headless.obstacle_positions[k[ok]], atol=1e-6)
+        assert np.allclose(pos[:, 0], [12, 6, 10])  # O1 stays
+        assert pos[-1, 1, 0] < 25 - 0.9 * t[-1]  # O2 came towards the start
+    rows = _session_csv(client)
+    assert {"O2_x", "O2_y", "O2_z", "O3_x", "O3_y", "O3_z"} <= set(rows[0])
+    vehicle = [r for r in rows if r["vehicle"] == "vehicle"]
+    ghost = [r for r in rows if r["vehicle"] == "ghost"]
+    assert len(vehicle) == j["samples"] and len(ghost) == j["ghost"]["samples"]
+    for part in (vehicle, ghost):
+        last = part[-1]
+        assert float(last["O2_x"]) == pytest.approx(25 - float(last["t"]), abs=1e-5)
+        assert float(part[0]["O3_y"]) == pytest.approx(-6, abs=1e-6)
+
+
+def test_a_static_scene_exports_no_positions(client):
+    client.post("/api/session/step", json={"periods": 100})
+    j = client.get("/api/session/trajectory?format=json").json()
+    assert "obstacle_positions" not in j
+    assert "O1_x" not in _session_csv(client)[0]
+
+
+def test_an_obstacle_added_in_flight_has_no_position_before(client):
+    client.post("/api/session/load", json={"scenario": MOVING_SCENE})
+    client.post("/api/session/step", json={"periods": 100})
+    client.post("/api/session/obstacles", json={"position": [30, 10, 10], "radius": 1.0})
+    client.post("/api/session/step", json={"periods": 100})
+    j = client.get("/api/session/trajectory?format=json").json()
+    assert j["obstacles"][-1] == "O4"
+    first, last = j["obstacle_positions"][0], j["obstacle_positions"][-1]
+    assert first[3] == [None, None, None] and last[3] == [30.0, 10.0, 10.0]  # strict JSON
+
+
+def test_each_row_is_labelled_by_the_law_it_was_flown_under(client):
+    client.post("/api/session/step", json={"periods": 500})  # 5 s under thanh2018
+    r = client.patch("/api/session/controller", json={"law": "vo"})
+    assert r.status_code == 200 and r.json()["law"] == "vo"
+    client.post("/api/session/step", json={"periods": 300})
+    rows = _session_csv(client)
+    laws = [(round(float(x["t"]), 2), x["law"]) for x in rows]
+    assert {law for t, law in laws if t < 4.99} == {"thanh2018"}
+    assert {law for t, law in laws if t > 5.01} == {"vo"}
+    j = client.get("/api/session/trajectory?format=json&rate=10").json()
+    assert j["law"] == "vo" and len(j["laws"]) == j["samples"]
+    assert j["laws"][0] == "thanh2018" and j["laws"][-1] == "vo"
+
+
+def test_removing_an_absent_ghost_changes_nothing(client, session):
+    client.post("/api/session/step", json={"periods": 300})
+    before = session.state()
+    r = client.put("/api/session/ghost", json={"law": None})
+    assert r.status_code == 200
+    after = session.state()
+    assert after.t == before.t == pytest.approx(3.0) and after.position == before.position
+    assert len(session.trajectory()) == pytest.approx(150, abs=2)
+    # removing a present one starts the flight afresh, as adding one does
+    client.put("/api/session/ghost", json={"law": "apf"})
+    client.post("/api/session/step", json={"periods": 300})
+    client.put("/api/session/ghost", json={"law": None})
+    st = session.state()
+    assert st.ghost is None and st.t == 0.0 and not st.playing

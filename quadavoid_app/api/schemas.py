@@ -203,26 +203,33 @@ class TrajectoryPublic(_Response):
     distances: list[list[float | None]] = Field(description="Dt to each obstacle per sample [m].")
     samples: int
     rate: float = Field(description="Sampling rate [Hz].")
+    obstacle_positions: list[list[list[float | None]]] | None = Field(
+        None, description="When any obstacle moves: per sample, per obstacle, its centre "
+                          "[x, y, z] [m] (null where it was not in the scene).")
 
 
 class GhostTrajectoryPublic(_Response):
     """The ghost's trajectory in the live session's export: the columns of the vehicle's."""
 
     law: str = Field(description="The law the ghost flies.")
+    laws: list[str] = Field(description="The law each row was flown under.")
     columns: list[str]
     units: list[str]
     rows: list[list[float | str | None]]
     obstacles: list[str]
     distances: list[list[float | None]]
     samples: int
+    obstacle_positions: list[list[list[float | None]]] | None = None
 
 
 class SessionTrajectoryPublic(TrajectoryPublic):
     """The live session's export (``format=json``): the vehicle's trajectory, its law, and the
     ghost's when one flies. ``format=csv`` gives the vehicle's rows, then the ghost's, each
-    ending with its ``vehicle`` (vehicle or ghost) and ``law``."""
+    ending with its ``vehicle`` (vehicle or ghost) and the ``law`` it was flown under."""
 
     law: str = Field(description="The law the vehicle flies.")
+    laws: list[str] = Field(description="The law each row was flown under (a law changed in "
+                                        "flight labels only the rows after it).")
     ghost: GhostTrajectoryPublic | None = Field(description="The ghost's trajectory; null "
                                                             "without a ghost.")
 

@@ -15,7 +15,7 @@ from fastapi import APIRouter, Body, Path, Query, Response, status
 
 from ...core import Scenario, check_name
 from ...errors import InvalidInput
-from ...export import every_nth
+from ...export import every_nth_flight
 from ...scenario_io import ScenarioFile, scenario_to_dict
 from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
 from ..errors import ERROR_RESPONSES
@@ -201,7 +201,7 @@ def read_trajectory(
         if rate > logged * (1 + 1e-9):
             raise InvalidInput("rate", f"must not exceed the logged rate of {logged:g} Hz")
         every = max(1, round(min(logged / rate, 1e9)))  # a tiny rate gives one sample
-    flights = [(label, law, every_nth(traj, every)) for label, law, traj in flights]
+    flights = [every_nth_flight(f, every) for f in flights]
     runner.check_size(sum(len(traj) for _, _, traj in flights), len(flights[0][2].obstacle_ids))
     return trajectory_response(runner, flights, fmt, logged / every, filename=f"{sc.name}-live",
                                extra={"scenario": sc.name})
