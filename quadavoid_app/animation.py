@@ -5,8 +5,10 @@ y up): the obstacles and their boundary circles R = R_mc + R_ob, the path
 flown so far coloured by the guidance mode, the vehicle with its heading,
 and for every obstacle within D_detect its collision cone and two tangent
 lines (eqs. 4-10) in the colour of its state, the tracked tangent line
-thick. The cones are drawn from the logged positions with the geometry of
-eqs. 4-10 (bearing psi_mo, half-angle asin(R/Dt), tangent length
+thick. A moving obstacle is drawn where it is at each frame (its logged
+centre), its track faint, and its cone points at it there. The cones are
+drawn from the logged positions with the geometry of eqs. 4-10 (bearing
+psi_mo, half-angle asin(R/Dt), tangent length
 sqrt(Dt^2 - R^2)); the tracked obstacle and side are the guidance's own,
 read from the log.
 
@@ -85,13 +87,18 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
     obstacles = list(scenario.obstacles)
     R = np.array([o.radius + scenario.vehicle.radius for o in obstacles])
     oxy = np.array([o.position[:2] for o in obstacles]).reshape(-1, 2)
+    # each obstacle's centre at each sample: the logged track when any moves
+    moving = traj.obstacle_positions
+    track = (np.broadcast_to(oxy, (len(t), *oxy.shape)) if moving is None
+             else np.asarray(moving)[:, :len(obstacles), :2])
     d_detect = scenario.controller.d_detect
 
     fig = Figure(figsize=(6.4, 6.4), dpi=dpi)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.09)
-    pts = np.vstack([np.column_stack([x, y]), oxy, [scenario.start[:2]], [scenario.target[:2]]])
+    pts = np.vstack([np.column_stack([x, y]), track.reshape(-1, 2), [scenario.start[:2]],
+                     [scenario.target[:2]]])
     lo = pts.min(axis=0) - max(3.0, float(R.max()) if len(R) else 3.0)
     hi = pts.max(axis=0) + max(3.0, float(R.max()) if len(R) else 3.0)
     ax.set_xlim(lo[0], hi[0])
@@ -100,10 +107,17 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, lw=0.3)
-    for o, r in zip(obstacles, R, strict=True):
-        ax.add_patch(Circle(o.position[:2], o.radius, color="0.6", alpha=0.9, zorder=2))
-        ax.add_patch(Circle(o.position[:2], r, fill=False, ls="--", color="0.35", lw=0.9, zorder=2))
-        ax.annotate(o.id, o.position[:2], ha="center", va="center", fontsize=8, zorder=3)
+    bodies: list[Circle] = []
+    bounds: list[Circle] = []
+    tags = []
+    for j, (o, r) in enumerate(zip(obstacles, R, strict=True)):
+        bodies.append(Circle(o.position[:2], o.radius, color="0.6", alpha=0.9, zorder=2))
+        bounds.append(Circle(o.position[:2], r, fill=False, ls="--", color="0.35", lw=0.9, zorder=2))
+        ax.add_patch(bodies[-1])
+        ax.add_patch(bounds[-1])
+        tags.append(ax.annotate(o.id, o.position[:2], ha="center", va="center", fontsize=8, zorder=3))
+        if np.ptp(track[:, j], axis=0).max() > 1e-9:
+            ax.plot(track[:, j, 0], track[:, j, 1], ls=":", color="0.6", lw=0.9, zorder=1)
     ax.plot(*scenario.start[:2], "o", color="#28b45a", ms=6, zorder=4)
     ax.plot(*scenario.target[:2], "*", color="#ffbe00", mec="k", mew=0.5, ms=13, zorder=4)
     ax.plot(x, y, color="0.85", lw=1.0, zorder=1)  # the whole flight, faint
@@ -134,10 +148,15 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
         flown.set_color(seg_colours[:k])
         vehicle.set_data([p[0]], [p[1]])
         nose.set_data([p[0], p[0] + nose_len * math.cos(yaw[k])], [p[1], p[1] + nose_len * math.sin(yaw[k])])
+        here = track[k]
+        for j in range(len(obstacles)):  # each obstacle where it is now
+            bodies[j].set_center(here[j])
+            bounds[j].set_center(here[j])
+            tags[j].xy = tuple(here[j])
         polys, lines, colours, thick = [], [], [], []
-        track = int(focus[k]) if mode[k] in (L.MODE_AVOID, L.MODE_COAST) and np.isfinite(focus[k]) else -1
+        focused = int(focus[k]) if mode[k] in (L.MODE_AVOID, L.MODE_COAST) and np.isfinite(focus[k]) else -1
         for j in range(len(obstacles)):
-            rel = oxy[j] - p
+            rel = here[j] - p
             dt = float(np.hypot(*rel))
             if dt > d_detect or dt <= R[j]:
                 continue
@@ -147,11 +166,11 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
             ends = [p + length * np.array([math.cos(psi + sg * b), math.sin(psi + sg * b)])
                     for sg in (1.0, -1.0)]
             inside = abs(float(_wrap(yaw[k] - psi))) < b
-            state = "tracked" if j == track else ("threat" if inside else "detected")
+            state = "tracked" if j == focused else ("threat" if inside else "detected")
             polys.append(np.array([p, ends[0], ends[1]]))
             colours.append(_STATE[state])
             lines += [np.array([p, ends[0]]), np.array([p, ends[1]])]
-            if j == track and np.isfinite(beta_signed[k]):
+            if j == focused and np.isfinite(beta_signed[k]):
                 thick.append(np.array([p, ends[0] if beta_signed[k] >= 0 else ends[1]]))
         cones.set_verts(polys)
         cones.set_facecolor(colours)
@@ -161,7 +180,7 @@ def animate_run(result: RunResult, scenario: Scenario, path: str | os.PathLike[s
         tracked.set_segments(thick)
         names = L.MODE_NAMES[int(mode[k])]
         title.set_text(f"{scenario.name}   t = {t[k]:5.2f} s   {names}"
-                       + (f" ({obstacles[track].id})" if 0 <= track < len(obstacles) else ""))
+                       + (f" ({obstacles[focused].id})" if 0 <= focused < len(obstacles) else ""))
 
     anim = animation.FuncAnimation(fig, draw, frames=len(times), interval=1000.0 / fps, blit=False)
     out.parent.mkdir(parents=True, exist_ok=True)

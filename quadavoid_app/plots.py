@@ -30,9 +30,9 @@ from .core.params import ControllerParams
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from .core import RunResult, Scenario
+    from .core import RunResult, Scenario, Trajectory
 
-__all__ = ["plot_run", "FIGURE_FILES"]
+__all__ = ["plot_run", "FIGURE_FILES", "moving_track"]
 
 FIGURE_FILES: tuple[str, ...] = (
     "path_2d.png",
@@ -210,16 +210,44 @@ def _event_points(result: RunResult) -> list[tuple[str, float, float, float, flo
 # --- the figures ------------------------------------------------------------------
 
 
+def moving_track(traj: Trajectory, ob_id: str) -> tuple[np.ndarray, int] | None:
+    """The track (n, 3) [m] of moving obstacle ``ob_id``'s centre over the run, and the sample
+    of the vehicle's closest approach to it (least Dt), where the path plots draw it; None for
+    an obstacle at rest (or one the trajectory does not name)."""
+    if traj.obstacle_positions is None or ob_id not in traj.obstacle_ids or len(traj) == 0:
+        return None
+    j = traj.obstacle_ids.index(ob_id)
+    track = traj.obstacle_positions[:, j, :]
+    if not np.isfinite(track).all() or np.ptp(track, axis=0).max() < 1e-9:
+        return None
+    d = traj.distances[:, j]
+    k = int(np.nanargmin(d)) if np.isfinite(d).any() else 0
+    return track, k
+
+
 def _path_2d(fig: Figure, result: RunResult, refs: _Refs) -> None:
     traj = result.trajectory
     ax = fig.add_subplot(1, 1, 1)
+    tracked = False
     for k, (ob_id, centre, r_ob, r_bound) in enumerate(refs.obstacles):
         col = _colour(k)
+        moving = moving_track(traj, ob_id)
+        label = ob_id
+        if moving is not None:  # where it was when the vehicle came closest, and its track
+            track, at = moving
+            centre = tuple(track[at])  # type: ignore[assignment]
+            ax.plot(track[:, 0], track[:, 1], color=col, ls=":", lw=1.2,
+                    label="moving obstacle's centre track" if not tracked else None)
+            ax.plot(track[0, 0], track[0, 1], marker="o", ms=4, color=col, ls="none")
+            ax.plot(traj.raw("x")[at], traj.raw("y")[at], marker="o", ms=5, mfc="none",
+                    mec=col, ls="none")
+            label = f"{ob_id} ({traj.t[at]:.1f} s)"
+            tracked = True
         ax.add_patch(Circle(centre[:2], r_ob, facecolor=col, alpha=0.35, edgecolor=col,
                             label="obstacle R_ob" if k == 0 else None))
         ax.add_patch(Circle(centre[:2], r_bound, fill=False, edgecolor=col, ls="--", lw=1.2,
                             label="boundary R = R_mc + R_ob" if k == 0 else None))
-        ax.annotate(ob_id, centre[:2], ha="center", va="center", fontsize=10, fontweight="bold")
+        ax.annotate(label, centre[:2], ha="center", va="center", fontsize=10, fontweight="bold")
     ax.plot(traj.raw("x"), traj.raw("y"), color="k", lw=1.5, label="flown path")
     ax.plot(*refs.start[:2], marker="^", color="tab:green", ms=10, ls="none", label="start S")
     if refs.target is not None:
@@ -256,6 +284,11 @@ def _path_3d(fig: Figure, result: RunResult, refs: _Refs) -> None:
     u, v = np.meshgrid(np.linspace(0.0, 2.0 * np.pi, 24), np.linspace(0.0, np.pi, 12))
     for k, (ob_id, centre, r_ob, r_bound) in enumerate(refs.obstacles):
         col = _colour(k)
+        moving = moving_track(traj, ob_id)
+        if moving is not None:  # as in the 2D path: at the closest approach, with its track
+            track, at = moving
+            centre = tuple(track[at])  # type: ignore[assignment]
+            ax.plot(track[:, 0], track[:, 1], track[:, 2], color=col, ls=":", lw=1.2)
         cx, cy, cz = centre
         ax.plot_surface(cx + r_ob * np.cos(u) * np.sin(v), cy + r_ob * np.sin(u) * np.sin(v),
                         cz + r_ob * np.cos(v), color=col, alpha=0.35, linewidth=0)

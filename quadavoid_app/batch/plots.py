@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from ..core import RunResult, simulate
+from ..plots import moving_track
 from .aggregate import aggregate, grid_table, point_key
 from .spec import BatchPlan, RunSpec
 
@@ -167,7 +168,8 @@ def _describe(run: RunSpec, row: dict[str, Any]) -> str:
 
 
 def paths_figure(items: Sequence[tuple[RunSpec, dict[str, Any], RunResult]]) -> Figure:
-    """The flown paths of some runs, one panel each, with obstacles and boundary spheres."""
+    """The flown paths of some runs, one panel each, with obstacles and boundary spheres (a
+    moving obstacle where it was at the vehicle's closest approach, with its track)."""
     n = max(1, len(items))
     cols = min(3, n)
     nrows = math.ceil(n / cols)
@@ -177,11 +179,17 @@ def paths_figure(items: Sequence[tuple[RunSpec, dict[str, Any], RunResult]]) -> 
         ax.set_visible(False)
     for ax, (run, row, res) in zip(axes, items, strict=False):
         sc = run.scenario
-        for ob in sc.obstacles:
-            ax.add_patch(Circle(ob.position[:2], ob.radius, color="0.45", alpha=0.8))
-            ax.add_patch(Circle(ob.position[:2], ob.radius + sc.vehicle.radius, fill=False,
-                                ls="--", color="0.3", lw=0.8))
         traj = res.trajectory
+        for ob in sc.obstacles:
+            centre = ob.position[:2]
+            moving = moving_track(traj, ob.id)
+            if moving is not None:  # as run --plot draws it: at the closest approach, its track dotted
+                track, at = moving
+                centre = (float(track[at, 0]), float(track[at, 1]))
+                ax.plot(track[:, 0], track[:, 1], ls=":", color="0.45", lw=0.9)
+            ax.add_patch(Circle(centre, ob.radius, color="0.45", alpha=0.8))
+            ax.add_patch(Circle(centre, ob.radius + sc.vehicle.radius, fill=False,
+                                ls="--", color="0.3", lw=0.8))
         ax.plot(traj.column("x"), traj.column("y"), color=_OUTCOME_COLOUR.get(res.outcome.value, "k"), lw=1.4)
         ax.plot(*sc.start[:2], "o", color="tab:blue", ms=5)
         ax.plot(*sc.target[:2], "*", color="tab:red", ms=9)
