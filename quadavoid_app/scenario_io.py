@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError
 
 from .core import (
     ControllerParams,
@@ -71,7 +71,24 @@ def _deg(rad: float) -> float:
 
 Num = Annotated[float, Field(strict=True)]
 """A number in a file: an int or a float, never a bool or a string."""
-Vec3 = tuple[Num, Num, Num]
+
+
+def _triple(v: Any) -> Any:
+    if not isinstance(v, (list, tuple)):
+        raise ValueError(f"must be a list of 3 numbers [x, y, z] (got {str(v)[:40]!r})")
+    return v
+
+
+def _flag(v: Any) -> Any:
+    if not isinstance(v, bool):
+        raise ValueError(f"must be true or false (got {str(v)[:40]!r})")
+    return v
+
+
+Vec3 = Annotated[tuple[Num, Num, Num], BeforeValidator(_triple)]
+"""A point or vector in a file: a list of 3 numbers."""
+Flag = Annotated[bool, BeforeValidator(_flag)]
+"""A yes/no in a file: true or false, never a string or a number."""
 
 
 class _Strict(BaseModel):
@@ -93,7 +110,7 @@ class PathModel(_Strict):
                                   "obstacle starts at the first (or at its position, the "
                                   "polyline shifted there).")
     speed: Num = Field(description="Speed along the polyline [m/s], >= 0.")
-    loop: bool = Field(True, description="Round again from the last waypoint to the first; "
+    loop: Flag = Field(True, description="Round again from the last waypoint to the first; "
                                          "false: stop at the last.")
 
 

@@ -156,14 +156,17 @@ class ControllerParams:
     obstacle [CG98]; ``apf`` a potential field [K86]; ``vo`` velocity obstacles [FS98]."""
     apf_repulsion: float = 4.0
     """eta of the FIRAS repulsion [K86], v_rep = eta (1/rho - 1/rho_0) / rho^2 along the
-    outward normal, rho the clearance Dt - R and rho_0 = D_detect, in [m^3/s];
+    outward normal, rho the clearance Dt - R and rho_0 = D_detect - R (the clearance at
+    which the obstacle is detected), in [m^3/s];
     the attraction is v0 towards T (a conic well), so both are velocities."""
     vo_horizon: float = 5.0
     """tau: a velocity is in an obstacle's velocity obstacle [FS98] when it meets the
     boundary circle within tau, in [s]."""
     vo_margin: float = 0.3
     """The VO law's boundary circles are widened by this much, so that the inner loop's
-    lag behind a velocity that grazes one does not carry the vehicle into it, in [m]."""
+    lag behind a velocity that grazes one does not carry the vehicle into it, in [m];
+    0 to D_detect (widened past what the vehicle senses, it would meet every obstacle
+    already inside)."""
     relative_min_speed: float = 0.5
     """Beyond [CG98]: the least speed the relative law flies relative to a moving obstacle
     it avoids, in [m/s]; eq. 24's k1 Dt cos(beta) goes to 0 at the boundary, and at rest

@@ -288,6 +288,10 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
     for name in ("vo_margin", "relative_min_speed", "relative_clearance"):
         if not math.isfinite(getattr(c, name)) or getattr(c, name) < 0.0:
             raise InvalidInput(f"controller.{name}", "must be a finite number >= 0")
+    if c.vo_margin > c.d_detect:
+        # widened past what the vehicle senses, every obstacle would be met already inside
+        raise InvalidInput("controller.vo_margin", f"must not exceed controller.d_detect "
+                                                   f"({c.d_detect:g} m; got {c.vo_margin:g})")
 
     for name in ("radius", "mass", "gravity", "arm_length", "thrust_coefficient",
                  "drag_coefficient", "rotor_inertia", "rotor_speed_max", "max_tilt"):
