@@ -1046,14 +1046,18 @@ class LiveSession:
 
     def _run(self) -> None:
         last = time.perf_counter()
-        last_pub = 0.0
+        next_pub = 0.0
+        period = self._publish_period
         while not self._stop.is_set():
             now = time.perf_counter()
             was_playing = self._playing
             moved = self.tick(now - last)
             last = now
             # publish at most publish_rate times a second, and always the state a flight ended in
-            if moved and (now - last_pub >= self._publish_period or (was_playing and not self._playing)):
-                last_pub = now
+            if moved and (now >= next_pub or (was_playing and not self._playing)):
+                # on a fixed grid of times, so that a loop woken late (a busy machine) still
+                # publishes publish_rate times a second: counted from the late wake-up, it lost
+                # a quarter of them
+                next_pub = next_pub + period if now - next_pub < period else now + period
                 self._publish(self.state())
             self._stop.wait(0.004)

@@ -212,3 +212,42 @@ def test_a_dragged_moving_obstacle_is_dropped_where_it_is_and_moves_on():
         assert s.scenario.obstacle("O1").velocity == (0.5, 0.0, 0.0)
     finally:
         s.stop()
+
+
+def test_a_loop_woken_late_still_publishes_at_the_publish_rate(session, monkeypatch):
+    # the loop's clock and waits, faked: each wait of the loop comes back 12 ms later (a busy
+    # machine) instead of 4. Publishing 1/60 s after each late publish gave 42 states a second.
+    import quadavoid_app.session as session_module
+
+    clock = [100.0]
+    waits = [0]
+
+    class Stop:
+        def is_set(self) -> bool:
+            return waits[0] >= 600  # 7.2 s of loop
+
+        def set(self) -> None:
+            pass
+
+        def wait(self, timeout: float) -> bool:
+            waits[0] += 1
+            clock[0] += 0.012
+            return self.is_set()
+
+    class FakeTime:
+        @staticmethod
+        def perf_counter() -> float:
+            return clock[0]
+
+    published: list[float] = []
+    session.subscribe(lambda st: published.append(clock[0]))
+    session.play()
+    published.clear()
+    monkeypatch.setattr(session_module, "time", FakeTime)
+    monkeypatch.setattr(session, "_stop", Stop())
+    session._run()
+    assert session.state().playing
+    rate = (len(published) - 1) / (published[-1] - published[0])
+    assert rate == pytest.approx(60.0, rel=0.03)
+    gaps = [b - a for a, b in zip(published, published[1:], strict=False)]
+    assert min(gaps) >= 0.012 - 1e-9  # never two in one pass of the loop

@@ -77,3 +77,43 @@ def test_each_frame_is_flushed_to_the_browsers(viewed, monkeypatch):
     drawn = viewer.frames - frames
     # a frame begun before the patch may have used the real flush
     assert drawn >= 2 and len(flushes) >= drawn - 1
+
+
+
+def test_a_frame_that_changes_nothing_sends_no_section_circles_again(viewed, monkeypatch):
+    # the section circles of every obstacle went out again at every frame (a thousand segments
+    # with the load benchmark's obstacles): now only when a circle or the plane moved
+    import quadavoid_app.viewer.scene as scene_module
+
+    session, viewer = viewed
+    session.add_obstacle((40.0, -20.0, 10.0), 1.0, obstacle_id="W0")
+    assert viewer.wait_drawn()
+    built: list[int] = []
+    real = scene_module.section_segments
+    monkeypatch.setattr(scene_module, "section_segments", lambda *a, **k: built.append(1) or real(*a, **k))
+    state = session.state()
+    assert len(state.obstacles) == 2 and all(ob.sections for ob in state.obstacles)
+    shown = viewer.scene.sections.points.copy()
+    frames = viewer.frames
+    assert viewer.wait_drawn()  # frames of the same state
+    assert viewer.frames >= frames + 2 and built == []
+    assert np.array_equal(viewer.scene.sections.points, shown)
+    session.set_obstacle("W0", position=(40.0, -25.0, 10.0))
+    assert viewer.wait_drawn()
+    assert len(built) >= 2  # every obstacle's circles, drawn again
+    x, y, r = session.state().obstacle("W0").sections[0]
+    assert any(np.allclose(seg[0], (x + r, y, state.position[2]), atol=1e-4)
+               for seg in viewer.scene.sections.points)
+
+
+def test_hidden_labels_stay_hidden_on_an_obstacle_added_later(viewed):
+    session, viewer = viewed
+    viewer.panel.layers["labels"].value = False
+    assert viewer.wait_drawn()
+    assert not viewer.scene.obstacles["O1"].label.visible
+    session.add_obstacle((40.0, -20.0, 10.0), 1.0, obstacle_id="W0")
+    assert viewer.wait_drawn()
+    assert not viewer.scene.obstacles["W0"].label.visible
+    viewer.panel.layers["labels"].value = True
+    assert viewer.wait_drawn()
+    assert viewer.scene.obstacles["W0"].label.visible and viewer.scene.obstacles["O1"].label.visible

@@ -352,7 +352,9 @@ class Viewer:
                 if repr(exc) != last_error:
                     log.exception("viewer frame failed")
                     last_error = repr(exc)
-            last_frame = now
+            # the next frame a frame period after this one was due, not after it began: woken late
+            # on a busy machine, frames counted from each late start came a quarter fewer
+            last_frame = last_frame + _FRAME_S if now - last_frame < 2 * _FRAME_S else now
             drawn = state
             if panel:
                 last_panel = now

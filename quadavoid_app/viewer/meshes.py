@@ -10,6 +10,8 @@ disc the boundary spheres were inflated by.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import trimesh
 
@@ -81,11 +83,15 @@ def unit_wedge() -> tuple[np.ndarray, np.ndarray]:
     return vertices, faces
 
 
+@lru_cache(maxsize=8)
 def unit_circle_segments(n: int = 96) -> np.ndarray:
-    """A unit circle in the xy plane as (n, 2, 3) line segments."""
+    """A unit circle in the xy plane as (n, 2, 3) line segments (one read-only array per ``n``:
+    the viewer draws with it at every frame)."""
     a = np.linspace(0.0, 2.0 * np.pi, n + 1)
     pts = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
-    return np.stack([pts[:-1], pts[1:]], axis=1)
+    segments = np.stack([pts[:-1], pts[1:]], axis=1)
+    segments.setflags(write=False)
+    return segments
 
 
 def obstacle_body(ob: Obstacle) -> tuple[np.ndarray, np.ndarray] | None:
@@ -118,6 +124,11 @@ def obstacle_body(ob: Obstacle) -> tuple[np.ndarray, np.ndarray] | None:
 
 def section_segments(circles: list[tuple[float, float, float]], z: float, n: int = 48) -> np.ndarray:
     """Circles (x, y, r) [m] in the plane at height z [m] as (k n, 2, 3) line segments."""
-    unit = unit_circle_segments(n)
-    out = [unit * np.array([r, r, 0.0]) + np.array([x, y, z]) for x, y, r in circles]
-    return np.concatenate(out) if out else np.zeros((0, 2, 3))
+    if not circles:
+        return np.zeros((0, 2, 3))
+    c = np.asarray(circles, dtype=float).reshape(-1, 3)
+    scale = np.zeros((len(c), 1, 1, 3))
+    scale[:, 0, 0, :2] = c[:, 2:3]
+    offset = np.full((len(c), 1, 1, 3), z)
+    offset[:, 0, 0, :2] = c[:, :2]
+    return (unit_circle_segments(n) * scale + offset).reshape(-1, 2, 3)

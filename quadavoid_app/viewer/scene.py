@@ -496,6 +496,10 @@ class SceneView:
         self._obstacle_ids: tuple[str, ...] | None = None
         self._layout_key: tuple | None = None
         self._ranges: tuple[float, float] | None = None
+        self._sections_key: tuple | None = None
+        """What the section circles were last drawn from (see :meth:`_update_sections`)."""
+        self._layers_shown: tuple | None = None
+        """The layers last applied to the nodes; None after nodes were built."""
         self._build_static()
 
     # --- building -----------------------------------------------------------------
@@ -600,6 +604,7 @@ class SceneView:
         self._server.initial_camera.up = (0.0, 0.0, 1.0)
         self.frame_clients(state)  # a loaded scenario is framed in every open browser
         self.start.position = state.start
+        self._layers_shown = None  # new grid labels
 
     def _rebuild_obstacles(self, state: SessionState) -> None:
         # Only the obstacles that came or went (or changed kind): rebuilding every node at each
@@ -618,6 +623,7 @@ class SceneView:
                 keep.gizmo.on_update(self._make_obstacle_drag(ob.id))
             self.obstacles[ob.id] = keep
         self._obstacle_ids = tuple(o.id for o in state.obstacles)
+        self._layers_shown = None  # new labels: apply the layers to them
 
     # --- drags (viser's thread pool) ------------------------------------------------
 
@@ -699,7 +705,8 @@ class SceneView:
         name = gizmo.name
         if self.is_dragging(name) or self._held(name, version):
             return
-        if not np.allclose(gizmo.position, position, atol=1e-9):
+        # three floats compared here: np.allclose took 50-70 us, for every obstacle at every frame
+        if any(abs(float(now) - want) > 1e-9 for now, want in zip(gizmo.position, position, strict=True)):
             gizmo.position = position
 
     # --- clicks and cameras (viser's thread pool) -------------------------------------
@@ -880,11 +887,22 @@ class SceneView:
             return None
 
     def _update_sections(self, state: SessionState, p: np.ndarray) -> None:
-        """The section circles in use this instant, in the plane of the vehicle."""
+        """The section circles in use this instant, in the plane of the vehicle.
+
+        Drawn again only when a circle or the plane moved by half a millimetre or more: the
+        vehicle's height and the circles change a little at every frame, and sending every
+        circle again each time (a thousand segments with the load's obstacles) took the
+        viewer's thread about a third of a frame and a stream of bytes to every browser."""
+        z = float(p[2])
+        key = (round(z, 3), tuple((ob.colliding, ob.state, tuple(round(v, 3) for c in ob.sections for v in c))
+                                  for ob in state.obstacles))
+        if key == self._sections_key:
+            return
+        self._sections_key = key
         segments: list[np.ndarray] = []
         colors: list[RGB] = []
         for ob in state.obstacles:
-            seg = section_segments(list(ob.sections), float(p[2]))
+            seg = section_segments(list(ob.sections), z)
             segments.append(seg)
             colors += [COLLISION_COLOR if ob.colliding else STATE_COLORS[ob.state]] * len(seg)
         points = np.concatenate(segments) if segments else np.zeros((0, 2, 3))
@@ -899,6 +917,11 @@ class SceneView:
             show_handles(nodes.gizmo, self.selected == oid)
 
     def _show_layers(self) -> None:
+        # set again only after a change: a few dozen labels each frame took a millisecond
+        key = tuple(self.layers.items())
+        if key == self._layers_shown:
+            return
+        self._layers_shown = key
         on = self.layers
         self.cones_frame.visible = on["cones"]
         self.trail_frame.visible = on["trail"]
