@@ -10,7 +10,7 @@ by status (any 5xx is a defect; 429 is the batch queue saying "later"), the
 batch jobs' states at the end (after cancelling what still flies: every job
 must be finished, cancelled or resumable, none stuck), the viewer's pose
 updates per second during the load (mean, worst 1 s window, worst gap) and
-the server's RSS over time.
+the RSS of the server (its processes together) over time.
 
 Soak (``--soak-hours H``): the live session plays at 10x with a viewer
 client connected, for H simulated hours (6 wall minutes each); printed: RSS
@@ -65,13 +65,42 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def rss_mb(pid: int) -> float:
-    """Resident set size of process ``pid`` in [MB] (Linux /proc)."""
-    with open(f"/proc/{pid}/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
+def _own_rss_mb(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:  # it has just ended
+        pass
+    return 0.0
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+            if ppid == pid:
+                kids.append(int(entry))
+    return kids
+
+
+def rss_mb(pid: int, *, tree: bool = False) -> float:
+    """Resident set size of process ``pid`` in [MB] (Linux /proc); with ``tree``, of it and every
+    process it started, and theirs (``quadavoid serve``: the live process, the API's process and
+    the workers of headless runs)."""
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        total += _own_rss_mb(p)
+        if tree:
+            todo += _children(p)
+    return total if total > 0.0 else float("nan")
 
 
 class Server:
@@ -302,7 +331,7 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
 
     def sample_rss() -> None:
         while not stop_rss.is_set():
-            report.rss.append((time.monotonic() - t_start, rss_mb(server.pid)))
+            report.rss.append((time.monotonic() - t_start, rss_mb(server.pid, tree=True)))
             stop_rss.wait(2.0)
 
     sampler = threading.Thread(target=sample_rss, daemon=True)
@@ -385,7 +414,8 @@ def print_load(report: LoadReport) -> None:
           f"{p['worst_1s_hz']:.0f} Hz, worst gap {p['worst_gap_s'] * 1e3:.0f} ms (counted as sent; "
           f"median arrival lag at the watching client {p['lag_s'] * 1e3:.0f} ms)")
     if report.rss:
-        print("server RSS [MB] over the load: " + ", ".join(f"{t:.0f}s {m:.0f}" for t, m in report.rss[::5]))
+        print("server RSS [MB] over the load (its processes): "
+              + ", ".join(f"{t:.0f}s {m:.0f}" for t, m in report.rss[::5]))
 
 
 @dataclass
@@ -424,7 +454,7 @@ def run_soak(server: Server, sim_hours: float, *, fast: bool, sample_every: floa
                 state = c.post("/api/session/step", json={"periods": 6000}).json()
                 time.sleep(0.25)
                 if state["t"] >= next_sample:
-                    samples.append((state["t"], rss_mb(server.pid)))
+                    samples.append((state["t"], rss_mb(server.pid, tree=True)))
                     next_sample += sample_every
         else:
             c.put("/api/session/time-scale", json={"time_scale": 10.0})
@@ -433,7 +463,7 @@ def run_soak(server: Server, sim_hours: float, *, fast: bool, sample_every: floa
             while t < end:
                 time.sleep(sample_every / 10.0)
                 t = c.get("/api/session").json()["t"]
-                samples.append((t, rss_mb(server.pid)))
+                samples.append((t, rss_mb(server.pid, tree=True)))
         end_payload = first_payload_bytes(server.viewer_url)
     finally:
         watcher.close()

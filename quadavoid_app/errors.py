@@ -26,6 +26,9 @@ class InvalidInput(QuadavoidError):
         self.message = message
         super().__init__(f"{field}: {message}" if field else message)
 
+    def __reduce__(self) -> tuple:  # pickled as made (the API's process gets the live session's errors)
+        return type(self), (self.field, self.message)
+
 
 class NotFound(QuadavoidError):
     """A named thing (scenario, run, batch, obstacle) does not exist."""
@@ -35,6 +38,9 @@ class NotFound(QuadavoidError):
         self.name = name
         super().__init__(f"{kind} {name!r} not found")
 
+    def __reduce__(self) -> tuple:
+        return type(self), (self.kind, self.name)
+
 
 class Busy(QuadavoidError):
     """The server has as much work of this kind as it takes; try again after ``retry_after`` [s]."""
@@ -42,3 +48,10 @@ class Busy(QuadavoidError):
     def __init__(self, message: str, *, retry_after: int = 10) -> None:
         self.retry_after = int(retry_after)
         super().__init__(message)
+
+    def __reduce__(self) -> tuple:
+        return _busy, (str(self), self.retry_after)
+
+
+def _busy(message: str, retry_after: int) -> Busy:
+    return Busy(message, retry_after=retry_after)

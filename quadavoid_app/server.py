@@ -1,9 +1,17 @@
-"""One server process: the live session, the 3D viewer and the JSON API (``quadavoid serve``).
+"""The server: the live session, the 3D viewer and the JSON API (``quadavoid serve``).
 
-:func:`serve` builds the live session and plays it in real time, starts the
-Viser viewer on it, and runs uvicorn with the API and landing page in the
-foreground until Ctrl-C or SIGTERM; then it stops uvicorn, the viewer and
-the session's thread, and frees both ports.
+:func:`serve` runs two processes. The live process (the one started) builds
+the live session and plays it in real time, starts the Viser viewer on it
+and answers the session's calls from the other process
+(:class:`~quadavoid_app.session_link.SessionHost`). The API's process,
+spawned by it, runs uvicorn with the API and landing page on that same
+session (:class:`~quadavoid_app.session_link.RemoteSession`), the run store,
+the batch jobs and the workers of headless runs, at a lower priority. The
+two share no interpreter lock, so that a flood of requests does not take the
+viewer's frames: in one process, handling requests held the lock most of
+the time under load and the pose updates fell to 18 a second. Ctrl-C or
+SIGTERM stops both, and frees both ports; either process ending stops the
+other.
 
 :class:`BackgroundServer` runs an app under uvicorn in a thread instead: for
 tests, notebooks and scripts that want a real server next to their own code.
@@ -13,12 +21,15 @@ from __future__ import annotations
 
 import gc
 import logging
+import multiprocessing
 import os
 import signal
 import socket
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -46,15 +57,18 @@ class _Terminate(BaseException):
 class _AnnouncingServer(uvicorn.Server):
     """A uvicorn server that prints the addresses once it listens."""
 
-    def __init__(self, config: uvicorn.Config, banner: Callable[[tuple[str, int]], str]) -> None:
+    def __init__(self, config: uvicorn.Config, banner: Callable[[tuple[str, int]], str],
+                 on_started: Callable[[], None] = lambda: None) -> None:
         super().__init__(config)
         self._banner = banner
+        self._on_started = on_started
 
     async def startup(self, sockets: Any = None) -> None:
         await super().startup(sockets=sockets)
         if self.started:
             bound = self.servers[0].sockets[0].getsockname()[:2]
             print(self._banner((str(bound[0]), int(bound[1]))), flush=True)
+            self._on_started()
 
 
 def _url(host: str, port: int, path: str = "/") -> str:
@@ -62,7 +76,7 @@ def _url(host: str, port: int, path: str = "/") -> str:
     return f"http://{shown}:{port}{path}"
 
 
-def _banner(name: str, bound: tuple[str, int], viewer: Any, scheduler: str | None,
+def _banner(name: str, bound: tuple[str, int], viewer_port: int, scheduler: str | None,
             token: str | None) -> str:
     host, port = bound
     viewer_host = host
@@ -72,10 +86,10 @@ def _banner(name: str, bound: tuple[str, int], viewer: Any, scheduler: str | Non
     lines = [f"quadavoid: {name}: it starts flying when you open the viewer "
              "(or POST /api/session/play)",
              f"  API and page: {_url(host, port, '/' + link)}   (docs: {_url(host, port, '/docs' + link)})",
-             f"  3D viewer:    {_url(viewer_host, viewer.port, '/' + link)}",
+             f"  3D viewer:    {_url(viewer_host, viewer_port, '/' + link)}",
              f"  batch jobs:   {'Dask scheduler ' + scheduler if scheduler else 'in-process'}"]
     if bound[0] in ("0.0.0.0", "::"):
-        lines.append(f"  listening on every interface ({bound[0]}), port {port} and {viewer.port}")
+        lines.append(f"  listening on every interface ({bound[0]}), port {port} and {viewer_port}")
     if token:
         lines.append("  the links carry the token once; scripts send 'Authorization: Bearer <token>'")
     lines.append("Press Ctrl-C to stop.")
@@ -131,11 +145,11 @@ def serve(
         QuadavoidError: A bad scenario, an unusable data folder, a port in use, or a
             non-loopback ``host`` without a token.
     """
-    from .api import create_app
     from .paths import data_dir as default_data_dir
     from .paths import user_scenario_dir
     from .scenario_io import load_scenario, remove_leftover_saves
     from .session import LiveSession
+    from .session_link import SessionHost
     from .store import RunStore
     from .viewer.app import Viewer
 
@@ -155,66 +169,155 @@ def serve(
         sc = scenario
     else:
         sc = load_scenario(os.fspath(scenario) if scenario is not None else DEFAULT_SCENARIO, folder)
-    store = RunStore.open(data)
-    if replay is not None:
-        from .scenario_io import scenario_from_dict
+    store = RunStore.open(data)  # here: an unusable data folder is one clear line before anything starts
+    try:
+        if replay is not None:
+            from .scenario_io import scenario_from_dict
 
-        try:
             sc = scenario_from_dict(store.get(replay).scenario)
-        except QuadavoidError:
-            store.close()
-            raise
+    finally:
+        store.close()  # the API's process keeps its own
     session = LiveSession(sc)
     if replay is not None:
         session.replay(sc, replay)
     viewer = None
-    app = None
-    server: uvicorn.Server | None = None
+    link: SessionHost | None = None
+    api: Any = None
+    context = multiprocessing.get_context("spawn")  # never a fork of this threaded process
+    started = context.Event()
     old_term = _catch_sigterm()
     try:
         session.start()  # paused at t = 0: the first browser on the viewer starts the flight
         viewer = Viewer(session, host=host, port=viser_port, scenario_dir=folder, autoplay=True,
                         policy=policy)
         viewer.start()
-        app = create_app(session, scenario_dir=folder, store=store,
-                         viewer_url=viewer.url,
-                         scheduler=scheduler, policy=policy, max_queued_jobs=max_queued_jobs)
-        app.state.runner.pool.warm()  # the worker processes start while the banner prints
+        link = SessionHost(session).start()
         # what exists now lives as long as the server: out of the collector's full passes, which
         # otherwise went over it all and held every thread (the viewer's too) for 100-200 ms
         gc.freeze()
-        lower_request_handling()  # uvicorn's loop and its handler threads yield to the live session
         what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
                 else f"live session {sc.name!r}")
+        config = _ApiConfig(what=what, host=host, port=port, viewer_url=viewer.url, viewer_port=viewer.port,
+                            scenario_dir=folder, data_dir=data, scheduler=scheduler, token=token,
+                            policy=policy, max_queued_jobs=max_queued_jobs, link_address=link.address,
+                            link_key=link.authkey)
+        api = context.Process(target=_api_process, args=(config, started), name="quadavoid-api")
+        api.start()
+        api.join()
+        if api.exitcode == _EXIT_NO_LISTEN:
+            raise QuadavoidError(f"could not listen on {host}:{port} (is the port in use?)")
+        if api.exitcode != 0:
+            raise QuadavoidError(f"the API's process ended unexpectedly (exit code {api.exitcode})")
+    except (KeyboardInterrupt, _Terminate):
+        pass
+    finally:
+        if api is not None and api.is_alive():
+            assert api.pid is not None
+            os.kill(api.pid, signal.SIGTERM)  # it stops uvicorn, the batch jobs and the workers
+            api.join(30.0)
+            if api.is_alive():
+                api.kill()
+                api.join()
+        if viewer is not None:
+            try:
+                viewer.stop()
+            except Exception:  # stopping must go on to the session
+                log.exception("viewer did not stop cleanly")
+        if link is not None:
+            link.close()
+        session.stop()
+        _restore_sigterm(old_term)
+        if started.is_set():
+            print("quadavoid: stopped", flush=True)
+
+
+_EXIT_NO_LISTEN = 3
+"""Exit code of the API's process when it could not listen on its port."""
+
+
+@dataclass(frozen=True)
+class _ApiConfig:
+    """What the API's process is started with (pickled to it)."""
+
+    what: str
+    host: str
+    port: int
+    viewer_url: str
+    viewer_port: int
+    scenario_dir: Path
+    data_dir: Path
+    scheduler: str | None
+    token: str | None
+    policy: AccessPolicy
+    max_queued_jobs: int
+    link_address: str
+    link_key: bytes
+
+
+def _api_process(config: _ApiConfig, started: Any) -> None:
+    """The API's process: uvicorn on the live session of the process that started it, until
+    SIGTERM, Ctrl-C or the end of that process."""
+    from .api import create_app
+    from .session import LiveSession
+    from .session_link import RemoteSession
+    from .store import RunStore
+
+    _catch_sigterm()
+    session = RemoteSession(config.link_address, config.link_key)
+    app = None
+    store = None
+    try:
+        store = RunStore.open(config.data_dir)
+        # the API adapts the live session through the link, with LiveSession's methods
+        live: LiveSession = session  # type: ignore[assignment]
+        app = create_app(live, scenario_dir=config.scenario_dir, store=store,
+                         viewer_url=config.viewer_url, scheduler=config.scheduler, policy=config.policy,
+                         max_queued_jobs=config.max_queued_jobs)
+        app.state.runner.pool.warm()  # the worker processes start while the banner prints
+        gc.freeze()
+        # uvicorn's loop and the request threads it starts yield the CPU to the live process (the
+        # batch jobs' thread and the workers, started above, have lowered themselves further)
+        lower_request_handling()
         server = _AnnouncingServer(
-            uvicorn.Config(app, host=host, port=port, log_level="warning", access_log=False),
-            lambda bound: _banner(what, bound, viewer, scheduler, token),
+            uvicorn.Config(app, host=config.host, port=config.port, log_level="warning", access_log=False),
+            lambda bound: _banner(config.what, bound, config.viewer_port, config.scheduler, config.token),
+            started.set,
         )
+
+        def stop_with_parent() -> None:
+            parent = multiprocessing.parent_process()
+            if parent is not None:
+                parent.join()
+                server.should_exit = True
+
+        threading.Thread(target=stop_with_parent, name="quadavoid-api-parent", daemon=True).start()
         try:
             server.run()
         except SystemExit:
             if not server.started:
-                raise QuadavoidError(f"could not listen on {host}:{port} (is the port in use?)") from None
+                sys.exit(_EXIT_NO_LISTEN)
             raise
+        if not server.started:
+            sys.exit(_EXIT_NO_LISTEN)
     except (KeyboardInterrupt, _Terminate):
         pass
+    except QuadavoidError as exc:
+        print(f"quadavoid: error: {exc}", file=sys.stderr, flush=True)
+        sys.exit(1)
     finally:
-        if viewer is not None:
-            try:
-                viewer.stop()
-            except Exception:  # stopping must go on to the session and the store
-                log.exception("viewer did not stop cleanly")
+        # stopping now: a second signal (Ctrl-C reaches both processes, and the live one then
+        # sends SIGTERM) must not cut the batch jobs and the workers off midway
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         jobs = getattr(app.state, "jobs", None) if app is not None else None
-        if jobs is not None:  # batch jobs, when any were started
+        if jobs is not None:
             jobs.close()
         if app is not None:
             app.state.runner.close()
             app.state.runner.pool.close()  # the worker processes: this server is their only user
-        session.stop()
-        store.close()
-        _restore_sigterm(old_term)
-        if server is not None and server.started:
-            print("quadavoid: stopped", flush=True)
+        if store is not None:
+            store.close()
+        session.close()
 
 
 def _check_port(host: str, port: int) -> None:

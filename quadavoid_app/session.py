@@ -601,6 +601,12 @@ class LiveSession:
         with self._lock:
             return self._log.trajectory(tuple(o.id for o in self._scenario.obstacles), since, until)
 
+    def trajectory_with_scenario(self) -> tuple[Trajectory, Scenario]:
+        """The flown trajectory and the scenario it was flown in, read together (a load in
+        between would pair one scenario's samples with another's name and rate)."""
+        with self._lock:
+            return self.trajectory(), self._scenario
+
     def ghost_trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
         """The ghost's flown trajectory, as :meth:`trajectory` (empty without a ghost)."""
         with self._lock:

@@ -57,6 +57,16 @@ class Served:
         self.proc.kill()
         pytest.fail("serve() did not answer within 60 s")
 
+    def kill(self) -> None:
+        """Make sure nothing is left running (a failed test stopped midway)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.communicate(timeout=20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.communicate()
+
     def stop(self, sig: int = signal.SIGTERM) -> tuple[int, str, str]:
         self.proc.send_signal(sig)
         try:
@@ -81,19 +91,39 @@ def test_binds_localhost_by_default():
     assert inspect.signature(serve).parameters["host"].default == "127.0.0.1"
 
 
+@pytest.fixture
+def served():
+    """Start servers with ``served(...)``; whatever a failing test leaves running is stopped."""
+    started: list[Served] = []
+
+    def start(*args: Path) -> Served:
+        started.append(Served(*args))
+        return started[-1]
+
+    yield start
+    for s in started:
+        s.kill()
+
+
+# Headless runs and trajectories are computed by worker processes that may still be loading the
+# compiled kernel when the server first answers (seconds on a loaded machine): what is checked is
+# the answer, so the client waits for it.
+SLOW = 120.0
+
+
 @pytest.mark.slow
-def test_runs_survive_a_restart_and_signals_stop_it_cleanly(tmp_path, scenario_dir):
+def test_runs_survive_a_restart_and_signals_stop_it_cleanly(tmp_path, scenario_dir, served):
     data = tmp_path / "data"
-    first = Served(scenario_dir, data, tmp_path)
+    first = served(scenario_dir, data, tmp_path)
     health = httpx.get(first.url + "/api/health").json()
     assert health["session_scenario"] == "paper-single-left"
     # the README's line: curl -H 'content-type: application/json' -d '{"name": "paper-single-left"}' ...
     r = httpx.post(first.url + "/api/runs", content=b'{"name": "paper-single-left"}',
-                   headers={"content-type": "application/json"})
+                   headers={"content-type": "application/json"}, timeout=SLOW)
     assert r.status_code == 201, r.text
     run = r.json()
     assert [e["type"] for e in run["events"]] == ["detect", "activate", "leave_cone", "complete", "arrive"]
-    csv_before = httpx.get(f"{first.url}/api/runs/{run['id']}/trajectory?format=csv").text
+    csv_before = httpx.get(f"{first.url}/api/runs/{run['id']}/trajectory?format=csv", timeout=SLOW).text
     assert csv_before.startswith("t,x,y,z,vx,vy,vz,roll,pitch,yaw,speed,yaw_rate,mode,obstacle,alpha,beta,e,")
     live = httpx.get(first.url + "/api/session").json()
     assert not live["playing"] and live["t"] == 0  # waits for the first browser on the viewer
@@ -106,15 +136,60 @@ def test_runs_survive_a_restart_and_signals_stop_it_cleanly(tmp_path, scenario_d
     assert _port_is_free(first.port) and _port_is_free(first.viser_port)
     assert (data / "runs.sqlite3").is_file()
 
-    second = Served(scenario_dir, data, tmp_path)
+    second = served(scenario_dir, data, tmp_path)
     assert httpx.get(f"{second.url}/api/runs/{run['id']}").json() == run
     assert httpx.get(second.url + "/api/runs").json()[0]["id"] == run["id"]
     # nothing cached after a restart: the run replays, sample for sample
-    assert httpx.get(f"{second.url}/api/runs/{run['id']}/trajectory?format=csv").text == csv_before
+    assert httpx.get(f"{second.url}/api/runs/{run['id']}/trajectory?format=csv",
+                     timeout=SLOW).text == csv_before
     code, out, err = second.stop(signal.SIGINT)
     assert code == 0, err
     assert "stray threads: []" in out and "Traceback" not in err
     assert _port_is_free(second.port) and _port_is_free(second.viser_port)
+
+
+def _socket_inodes(pid: int) -> set[str]:
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        try:
+            link = fd.readlink().name
+        except OSError:
+            continue
+        if link.startswith("socket:["):
+            inodes.add(link[len("socket:["):-1])
+    return inodes
+
+
+def _listening_inode(port: int) -> str | None:
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table) as fh:
+            for line in fh.readlines()[1:]:
+                cols = line.split()
+                if int(cols[1].rsplit(":", 1)[1], 16) == port and cols[3] == "0A":  # LISTEN
+                    return cols[9]
+    return None
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+def test_the_api_is_answered_by_another_process_that_ends_with_the_live_one(tmp_path, scenario_dir,
+                                                                            served):
+    # requests handled in the live process held its interpreter lock, and the viewer's pose updates
+    # fell to 18 a second: the API's port belongs to a process of its own
+    s = served(scenario_dir, tmp_path / "data", tmp_path)
+    inode = _listening_inode(s.port)
+    viewer_inode = _listening_inode(s.viser_port)
+    assert inode is not None and viewer_inode is not None
+    assert viewer_inode in _socket_inodes(s.proc.pid)  # the viewer: the live process
+    assert inode not in _socket_inodes(s.proc.pid)
+    assert httpx.post(s.url + "/api/session/step", json={"periods": 10}).json()["t"] == pytest.approx(0.1)
+    # the live process killed outright: the API's process does not stay behind holding its port
+    s.proc.kill()
+    s.proc.communicate()
+    deadline = time.monotonic() + 60
+    while not _port_is_free(s.port) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _port_is_free(s.port)
 
 
 @pytest.mark.slow

@@ -30,7 +30,10 @@ def test_mixed_load_gives_no_5xx_and_leaves_no_job_stuck(tmp_path):
     assert report.server_errors == 0 and report.errors == [], report.errors[:5]
     assert report.stuck == [] and report.unresumable == []
     assert sum(report.jobs.values()) > 0 and set(report.jobs) <= bench.TERMINAL
-    assert report.pose["mean_hz"] > 0  # the viewer kept drawing (its rate is a benchmark figure)
+    # the viewer kept drawing: a floor far below the benchmark's 30 Hz target (its rate is a
+    # benchmark figure, measured there); with requests handled in the live process, a loaded
+    # machine took it to 1-5 Hz in its worst seconds
+    assert report.pose["mean_hz"] > 5.0, report.pose
 
 
 def test_a_long_live_session_memory_flattens(tmp_path):

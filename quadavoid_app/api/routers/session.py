@@ -191,9 +191,7 @@ def read_trajectory(
     rate: Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most the "
                                         "logged rate; default the logged rate.")] = None,
 ) -> Response:
-    with session.lock:
-        traj = session.trajectory()
-        sc = session.scenario
+    traj, sc = session.trajectory_with_scenario()
     logged = 1.0 / (sc.sim.log_every * sc.sim.dt)
     every = 1
     if rate is not None:

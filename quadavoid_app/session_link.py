@@ -1,0 +1,267 @@
+"""The live session seen from another process: the API's, under ``quadavoid serve``.
+
+``quadavoid serve`` runs in two processes. The live process holds the one
+:class:`~quadavoid_app.session.LiveSession`, plays it in real time and draws
+it (the viewer); the API's process answers HTTP. They share no interpreter
+lock: in one process, parsing, validating and writing the answers of a
+hundred requests a second held the lock most of the time, and the viewer's
+drawing thread, the session's loop and viser's sending loop each waited
+their turn at every frame (the 3D view fell to 18 pose updates a second).
+
+The API stays an adapter on that one session object: :class:`RemoteSession`
+has the session's methods that the API calls, and each call runs in the
+live process (:class:`SessionHost`), under the session's own lock, and
+returns its value (frozen dataclasses and arrays, pickled) or raises its
+error. The two processes talk over a Unix socket in a private folder, with
+a secret key (:mod:`multiprocessing.connection`); one connection per
+calling thread, so that requests in flight at once are answered at once.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import secrets
+import shutil
+import tempfile
+import threading
+import weakref
+from multiprocessing.connection import Client, Connection, Listener
+from typing import Any
+
+from .core import Obstacle, Scenario, Trajectory
+from .session import LiveSession, SessionState
+
+__all__ = ["SessionHost", "RemoteSession", "REMOTE_CALLS"]
+
+log = logging.getLogger("quadavoid.session_link")
+
+REMOTE_CALLS = frozenset({
+    "state", "trajectory", "trajectory_with_scenario", "load", "replay", "play", "pause", "reset",
+    "step", "set_ghost", "set_time_scale", "set_controller", "add_obstacle", "set_obstacle",
+    "remove_obstacle", "set_target",
+})
+"""The session's methods another process may call."""
+_REMOTE_PROPERTIES = frozenset({"scenario", "max_obstacles"})
+
+
+class SessionHost:
+    """Answers :class:`RemoteSession` calls on ``session``, in threads of this process.
+
+    Args:
+        session: The live session.
+    """
+
+    def __init__(self, session: LiveSession) -> None:
+        self._session = session
+        self.authkey = secrets.token_bytes(32)
+        """The key a caller must prove it holds."""
+        self._dir = tempfile.mkdtemp(prefix="quadavoid-")  # private to this user (0700)
+        self.address = os.path.join(self._dir, "session")
+        """The socket's path."""
+        self._listener = Listener(self.address, family="AF_UNIX", authkey=self.authkey)
+        self._lock = threading.Lock()
+        self._connections: set[Connection] = set()
+        self._closed = False
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> SessionHost:
+        """Accept callers from now on (in a background thread)."""
+        self._thread = threading.Thread(target=self._accept, name="quadavoid-session-host", daemon=True)
+        self._thread.start()
+        return self
+
+    def _accept(self) -> None:
+        while not self._closed:
+            try:
+                conn = self._listener.accept()
+            except OSError:  # closed
+                return
+            except Exception:  # a caller without the key, or one that hung up at once
+                continue
+            with self._lock:
+                if self._closed:
+                    conn.close()
+                    return
+                self._connections.add(conn)
+            threading.Thread(target=self._serve, args=(conn,), name="quadavoid-session-call",
+                             daemon=True).start()
+
+    def _serve(self, conn: Connection) -> None:
+        try:
+            while True:
+                try:
+                    name, args, kwargs = conn.recv()
+                except (EOFError, OSError):
+                    return
+                try:
+                    if name in _REMOTE_PROPERTIES:
+                        reply: tuple[bool, Any] = (True, getattr(self._session, name))
+                    elif name in REMOTE_CALLS:
+                        reply = (True, getattr(self._session, name)(*args, **kwargs))
+                    else:
+                        raise AttributeError(f"the live session has no remote call {name!r}")
+                except Exception as exc:  # the caller raises it
+                    reply = (False, exc)
+                try:
+                    conn.send(reply)
+                except (EOFError, OSError):
+                    return
+                except Exception as exc:  # a value or an error that does not pickle
+                    log.exception("session call %s: the answer could not be sent", name)
+                    conn.send((False, RuntimeError(f"session call {name}: {exc!r}")))
+        finally:
+            with self._lock:
+                self._connections.discard(conn)
+            conn.close()
+
+    def close(self) -> None:
+        """Stop answering; callers get a closed connection."""
+        with self._lock:
+            self._closed = True
+            connections = list(self._connections)
+        self._listener.close()
+        for conn in connections:
+            with contextlib.suppress(OSError):
+                conn.close()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class _Held:
+    """A thread's connection, kept in that thread's local storage only: when the thread ends
+    (the request threads come and go), it is collected and its connection closed, so that the
+    live process's thread serving it ends too."""
+
+    __slots__ = ("conn", "__weakref__")
+
+    def __init__(self, conn: Connection) -> None:
+        self.conn = conn
+
+
+def _close_quietly(conn: Connection) -> None:
+    with contextlib.suppress(OSError):
+        conn.close()
+
+
+class RemoteSession:
+    """The live session of another process (a :class:`SessionHost`), for the API.
+
+    Has what the API uses of :class:`~quadavoid_app.session.LiveSession`, with
+    the same arguments, values and errors.
+
+    Args:
+        address: The host's socket path.
+        authkey: The host's key.
+    """
+
+    def __init__(self, address: str, authkey: bytes) -> None:
+        self._address = address
+        self._authkey = authkey
+        self._local = threading.local()
+        self._lock = threading.Lock()
+        self._held: weakref.WeakSet[_Held] = weakref.WeakSet()
+        self._closed = False
+
+    @property
+    def connections(self) -> int:
+        """Connections open now (one per thread that called, while it lives)."""
+        with self._lock:
+            return len(self._held)
+
+    def _connection(self) -> _Held:
+        held: _Held | None = getattr(self._local, "held", None)
+        if held is None:
+            if self._closed:
+                raise RuntimeError("the live session's link is closed")
+            held = _Held(Client(self._address, family="AF_UNIX", authkey=self._authkey))
+            weakref.finalize(held, _close_quietly, held.conn)
+            self._local.held = held
+            with self._lock:
+                self._held.add(held)
+        return held
+
+    def _call(self, name: str, *args: Any, **kwargs: Any) -> Any:
+        held = self._connection()
+        try:
+            held.conn.send((name, args, kwargs))
+            ok, value = held.conn.recv()
+        except BaseException:
+            # a call cut off midway leaves its answer unread: never reuse the connection
+            self._local.held = None
+            _close_quietly(held.conn)
+            raise
+        if ok:
+            return value
+        raise value
+
+    def close(self) -> None:
+        """Close every connection (the threads that made them need not be alive)."""
+        with self._lock:
+            self._closed = True
+            held = list(self._held)
+        for h in held:
+            _close_quietly(h.conn)
+
+    # --- what the API uses of LiveSession ---------------------------------------------
+
+    @property
+    def scenario(self) -> Scenario:
+        return self._call("scenario")  # type: ignore[no-any-return]
+
+    @property
+    def max_obstacles(self) -> int:
+        return int(self._call("max_obstacles"))
+
+    def state(self) -> SessionState:
+        return self._call("state")  # type: ignore[no-any-return]
+
+    def trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
+        return self._call("trajectory", since, until)  # type: ignore[no-any-return]
+
+    def trajectory_with_scenario(self) -> tuple[Trajectory, Scenario]:
+        return self._call("trajectory_with_scenario")  # type: ignore[no-any-return]
+
+    def load(self, scenario: Scenario) -> SessionState:
+        return self._call("load", scenario)  # type: ignore[no-any-return]
+
+    def replay(self, scenario: Scenario, label: str) -> SessionState:
+        return self._call("replay", scenario, label)  # type: ignore[no-any-return]
+
+    def play(self) -> SessionState:
+        return self._call("play")  # type: ignore[no-any-return]
+
+    def pause(self) -> SessionState:
+        return self._call("pause")  # type: ignore[no-any-return]
+
+    def reset(self) -> SessionState:
+        return self._call("reset")  # type: ignore[no-any-return]
+
+    def step(self, periods: int = 1) -> SessionState:
+        return self._call("step", periods)  # type: ignore[no-any-return]
+
+    def set_ghost(self, law: str | None) -> SessionState:
+        return self._call("set_ghost", law)  # type: ignore[no-any-return]
+
+    def set_time_scale(self, scale: float) -> SessionState:
+        return self._call("set_time_scale", scale)  # type: ignore[no-any-return]
+
+    def set_controller(self, **changes: Any) -> SessionState:
+        return self._call("set_controller", **changes)  # type: ignore[no-any-return]
+
+    def add_obstacle(self, position: tuple[float, float, float], radius: float,
+                     obstacle_id: str | None = None) -> Obstacle:
+        return self._call("add_obstacle", position, radius, obstacle_id)  # type: ignore[no-any-return]
+
+    def set_obstacle(self, obstacle_id: str, position: tuple[float, float, float] | None = None,
+                     radius: float | None = None) -> SessionState:
+        return self._call("set_obstacle", obstacle_id, position=position,  # type: ignore[no-any-return]
+                          radius=radius)
+
+    def remove_obstacle(self, obstacle_id: str) -> SessionState:
+        return self._call("remove_obstacle", obstacle_id)  # type: ignore[no-any-return]
+
+    def set_target(self, position: tuple[float, float, float]) -> SessionState:
+        return self._call("set_target", position)  # type: ignore[no-any-return]

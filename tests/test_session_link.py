@@ -1,0 +1,127 @@
+"""The live session across a process boundary: what the API's process calls reaches the one
+session, answers as it does and raises its errors; a stranger without the key is refused."""
+
+from __future__ import annotations
+
+import threading
+from multiprocessing.connection import Client
+
+import pytest
+from conftest import SCENARIOS
+from fastapi.testclient import TestClient
+
+from quadavoid_app.api import create_app
+from quadavoid_app.errors import InvalidInput, NotFound
+from quadavoid_app.scenario_io import load_scenario
+from quadavoid_app.session import LiveSession
+from quadavoid_app.session_link import REMOTE_CALLS, RemoteSession, SessionHost
+from quadavoid_app.store import RunStore
+
+
+@pytest.fixture
+def linked():
+    session = LiveSession(load_scenario(str(SCENARIOS / "paper-single-left.json")))
+    host = SessionHost(session).start()
+    remote = RemoteSession(host.address, host.authkey)
+    yield session, remote
+    remote.close()
+    host.close()
+    session.stop()
+
+
+def test_calls_reach_the_one_session_and_answer_as_it_does(linked):
+    session, remote = linked
+    seen = []
+    session.subscribe(seen.append)  # the viewer's way of following the session
+    here, there = session.state().to_dict(), remote.state().to_dict()
+    assert there.pop("seq") == here.pop("seq") + 1  # the next snapshot of the same session
+    assert there == here
+    assert remote.scenario == session.scenario and remote.max_obstacles == session.max_obstacles
+    ob = remote.add_obstacle((40.0, -20.0, 10.0), 1.0, "W0")
+    assert ob.id == "W0" and session.scenario.obstacle("W0").position == (40.0, -20.0, 10.0)
+    st = remote.set_obstacle("W0", position=(41.0, -20.0, 10.0))
+    assert st.obstacle("W0").position == (41.0, -20.0, 10.0) and seen[-1].version == st.version
+    st = remote.step(5)
+    assert st.t == pytest.approx(0.05) and session.state().t == st.t
+    traj, sc = remote.trajectory_with_scenario()
+    assert len(traj) == len(session.trajectory()) > 0 and sc == session.scenario
+    assert set(REMOTE_CALLS) <= {n for n in dir(LiveSession) if not n.startswith("_")}
+
+
+def test_errors_cross_with_their_type_and_field(linked):
+    session, remote = linked
+    with pytest.raises(NotFound) as lost:
+        remote.set_obstacle("nope", position=(0.0, 0.0, 10.0))
+    assert (lost.value.kind, lost.value.name) == ("obstacle", "nope")
+    with pytest.raises(InvalidInput) as bad:
+        remote.set_time_scale(100.0)
+    assert bad.value.field == "time_scale"
+    assert remote.state().time_scale == 1.0  # and the link goes on answering
+
+
+def test_threads_call_at_once_each_on_its_own_connection(linked):
+    session, remote = linked
+    errors: list[BaseException] = []
+
+    def work(k: int) -> None:
+        try:
+            remote.add_obstacle((40.0 + 4 * k, -20.0, 10.0), 1.0, f"W{k}")
+            for _ in range(20):
+                remote.set_obstacle(f"W{k}", position=(40.0 + 4 * k, -21.0, 10.0))
+                assert remote.state().obstacle(f"W{k}").position[1] == -21.0
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert errors == []
+    assert {f"W{k}" for k in range(6)} <= {o.id for o in session.scenario.obstacles}
+
+
+def test_a_caller_without_the_key_is_refused_and_others_go_on(linked):
+    session, remote = linked
+    host_address = remote._address
+    with pytest.raises(Exception):  # noqa: B017 - multiprocessing's AuthenticationError or a reset
+        Client(host_address, family="AF_UNIX", authkey=b"not the key")
+    assert remote.state().scenario == session.scenario.name
+
+
+def test_the_api_on_the_link_answers_as_on_the_session(linked, tmp_path, scenario_dir):
+    session, remote = linked
+    store = RunStore.open(tmp_path / "data")
+    app = create_app(remote, scenario_dir=scenario_dir, store=store)  # type: ignore[arg-type]
+    try:
+        with TestClient(app, base_url="http://127.0.0.1") as client:
+            assert client.get("/api/session").json()["t"] == 0.0
+            r = client.put("/api/session/obstacles/O1", json={"position": [12.0, 12.0, 10.0]})
+            assert r.status_code == 200, r.text
+            assert session.scenario.obstacle("O1").position == (12.0, 12.0, 10.0)
+            r = client.put("/api/session/obstacles/nope", json={"position": [12.0, 12.0, 10.0]})
+            assert r.status_code == 404
+            r = client.put("/api/session/time-scale", json={"time_scale": 50.0})
+            assert r.status_code == 422
+            client.post("/api/session/step", json={"periods": 10})
+            r = client.get("/api/session/trajectory", params={"format": "csv"})
+            assert r.status_code == 200 and len(r.text.splitlines()) == 1 + len(session.trajectory())
+    finally:
+        app.state.jobs.close()
+        store.close()
+
+
+def test_a_thread_that_ends_closes_its_connection(linked):
+    # the API's request threads come and go (anyio ends idle ones): each left a connection, and
+    # a thread of the live process waiting on it, for good
+    import gc
+
+    session, remote = linked
+    for _ in range(3):
+        t = threading.Thread(target=remote.state)
+        t.start()
+        t.join()
+    gc.collect()
+    assert remote.connections == 0
+    remote.state()
+    assert remote.connections == 1
