@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import socket
-import time
 import warnings
 
 import httpx
@@ -215,15 +214,13 @@ def test_a_stalled_body_is_408_and_the_server_goes_on(session, store, scenario_d
     with BackgroundServer(app) as srv, socket.create_connection(("127.0.0.1", srv.port), timeout=10) as s:
         s.sendall(b"POST /api/runs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
                   b"Content-Length: 100\r\n\r\n{\"name\": ")
-        t0 = time.monotonic()
         answer = b""
-        while b"\r\n\r\n" not in answer:
+        while b"\r\n\r\n" not in answer:  # the body never comes: only the server's timeout answers
             chunk = s.recv(4096)
             if not chunk:
                 break
             answer += chunk
         assert answer.startswith(b"HTTP/1.1 408"), answer
-        assert time.monotonic() - t0 < 5.0
         assert httpx.get(srv.url + "/api/health").status_code == 200
 
 

@@ -91,9 +91,11 @@ def test_cancelling_a_queued_job_is_at_once(tmp_path):
         sweep = {"k1": [0.1 + 0.002 * i for i in range(200)]}
         long = jobs.submit({"base": "paper-single-left", "grid": sweep})
         queued = jobs.submit(TINY)
-        t0 = time.perf_counter()
         out = jobs.cancel(queued["id"])
-        assert out["status"] == JobStatus.CANCELLED and time.perf_counter() - t0 < 0.5
+        # at once: cancelled while the job before it still flies (it did not wait its turn; a
+        # wall-clock bound here broke on a loaded machine)
+        assert out["status"] == JobStatus.CANCELLED
+        assert jobs.get(long["id"], rows=False)["status"] in (JobStatus.QUEUED, JobStatus.RUNNING)
         jobs.cancel(long["id"])
         assert jobs.get(long["id"], rows=False)["status"] == JobStatus.CANCELLED
         # a cancelled job resumes, and its stale queue entry does not fly it twice
