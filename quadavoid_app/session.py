@@ -53,6 +53,7 @@ from .core import layout as L
 from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
 from .errors import InvalidInput, NotFound
+from .export import Flight
 
 __all__ = ["ObstacleView", "GhostView", "SessionState", "LiveSession", "FRAME_RATE"]
 
@@ -601,16 +602,28 @@ class LiveSession:
         with self._lock:
             return self._log.trajectory(tuple(o.id for o in self._scenario.obstacles), since, until)
 
-    def trajectory_with_scenario(self) -> tuple[Trajectory, Scenario]:
-        """The flown trajectory and the scenario it was flown in, read together (a load in
-        between would pair one scenario's samples with another's name and rate)."""
-        with self._lock:
-            return self.trajectory(), self._scenario
 
     def ghost_trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
         """The ghost's flown trajectory, as :meth:`trajectory` (empty without a ghost)."""
         with self._lock:
             return self._ghost_log.trajectory(tuple(o.id for o in self._scenario.obstacles), since, until)
+
+    def flights(self, since: float | None = None, until: float | None = None) -> list[Flight]:
+        """What the trajectory export holds: (label, law, trajectory) of the vehicle, and of
+        the ghost when one flies, the trajectories as :meth:`trajectory` gives them."""
+        with self._lock:
+            ids = tuple(o.id for o in self._scenario.obstacles)
+            out: list[Flight] = [("vehicle", self._scenario.controller.law,
+                                  self._log.trajectory(ids, since, until))]
+            if self._ghost_law is not None:
+                out.append(("ghost", self._ghost_law, self._ghost_log.trajectory(ids, since, until)))
+            return out
+
+    def flights_with_scenario(self) -> tuple[list[Flight], Scenario]:
+        """:meth:`flights` and the scenario they were flown in, read together (a load in
+        between would pair one scenario's samples with another's name and rate)."""
+        with self._lock:
+            return self.flights(), self._scenario
 
     def _sample_limit(self) -> int:
         return max(1, min(MAX_HISTORY_SAMPLES, int(self._history * self._scenario.sim.log_rate)))

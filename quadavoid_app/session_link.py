@@ -31,6 +31,7 @@ from multiprocessing.connection import Client, Connection, Listener
 from typing import Any
 
 from .core import Obstacle, Scenario, Trajectory
+from .export import Flight
 from .session import LiveSession, SessionState
 
 __all__ = ["SessionHost", "RemoteSession", "REMOTE_CALLS"]
@@ -38,7 +39,7 @@ __all__ = ["SessionHost", "RemoteSession", "REMOTE_CALLS"]
 log = logging.getLogger("quadavoid.session_link")
 
 REMOTE_CALLS = frozenset({
-    "state", "trajectory", "trajectory_with_scenario", "load", "replay", "play", "pause", "reset",
+    "state", "trajectory", "flights", "flights_with_scenario", "load", "replay", "play", "pause", "reset",
     "step", "set_ghost", "set_time_scale", "set_controller", "add_obstacle", "set_obstacle",
     "remove_obstacle", "set_target",
 })
@@ -221,8 +222,11 @@ class RemoteSession:
     def trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
         return self._call("trajectory", since, until)  # type: ignore[no-any-return]
 
-    def trajectory_with_scenario(self) -> tuple[Trajectory, Scenario]:
-        return self._call("trajectory_with_scenario")  # type: ignore[no-any-return]
+    def flights(self, since: float | None = None, until: float | None = None) -> list[Flight]:
+        return self._call("flights", since, until)  # type: ignore[no-any-return]
+
+    def flights_with_scenario(self) -> tuple[list[Flight], Scenario]:
+        return self._call("flights_with_scenario")  # type: ignore[no-any-return]
 
     def load(self, scenario: Scenario) -> SessionState:
         return self._call("load", scenario)  # type: ignore[no-any-return]

@@ -43,8 +43,11 @@ def test_calls_reach_the_one_session_and_answer_as_it_does(linked):
     assert st.obstacle("W0").position == (41.0, -20.0, 10.0) and seen[-1].version == st.version
     st = remote.step(5)
     assert st.t == pytest.approx(0.05) and session.state().t == st.t
-    traj, sc = remote.trajectory_with_scenario()
-    assert len(traj) == len(session.trajectory()) > 0 and sc == session.scenario
+    flights, sc = remote.flights_with_scenario()
+    assert [(label, law) for label, law, _ in flights] == [("vehicle", sc.controller.law)]
+    assert len(flights[0][2]) == len(session.trajectory()) > 0 and sc == session.scenario
+    remote.set_ghost("apf")
+    assert [label for label, _, _ in remote.flights()] == ["vehicle", "ghost"]
     assert set(REMOTE_CALLS) <= {n for n in dir(LiveSession) if not n.startswith("_")}
 
 
