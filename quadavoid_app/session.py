@@ -641,6 +641,7 @@ class LiveSession:
         with self._lock:
             return self._log.trajectory(tuple(o.id for o in self._scenario.obstacles), since, until)
 
+
     def ghost_trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
         """The ghost's flown trajectory, as :meth:`trajectory` (empty without a ghost)."""
         with self._lock:
@@ -657,6 +658,12 @@ class LiveSession:
                 out.append(("ghost", self._ghost_log.law(self._ghost_law, since, until),
                             self._ghost_log.trajectory(ids, since, until)))
             return out
+
+    def flights_with_scenario(self) -> tuple[list[Flight], Scenario]:
+        """:meth:`flights` and the scenario they were flown in, read together (a load in
+        between would pair one scenario's samples with another's name and rate)."""
+        with self._lock:
+            return self.flights(), self._scenario
 
     def _sample_limit(self) -> int:
         return max(1, min(MAX_HISTORY_SAMPLES, int(self._history * self._scenario.sim.log_rate)))
@@ -1103,14 +1110,18 @@ class LiveSession:
 
     def _run(self) -> None:
         last = time.perf_counter()
-        last_pub = 0.0
+        next_pub = 0.0
+        period = self._publish_period
         while not self._stop.is_set():
             now = time.perf_counter()
             was_playing = self._playing
             moved = self.tick(now - last)
             last = now
             # publish at most publish_rate times a second, and always the state a flight ended in
-            if moved and (now - last_pub >= self._publish_period or (was_playing and not self._playing)):
-                last_pub = now
+            if moved and (now >= next_pub or (was_playing and not self._playing)):
+                # on a fixed grid of times, so that a loop woken late (a busy machine) still
+                # publishes publish_rate times a second: counted from the late wake-up, it lost
+                # a quarter of them
+                next_pub = next_pub + period if now - next_pub < period else now + period
                 self._publish(self.state())
             self._stop.wait(0.004)
