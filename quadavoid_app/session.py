@@ -330,7 +330,7 @@ class _SampleLog:
         if traj.obstacle_positions is not None:
             self.positions[n:n + k, :m] = traj.obstacle_positions
             self.moved = True
-        else:  # every obstacle at rest where it stands
+        elif m:  # every obstacle at rest where it stands
             self.positions[n:n + k, :m] = [o.position for o in obstacles[:m]]
         self.laws[n:n + k] = LAWS.index(law)
         self.n = n + k

@@ -464,3 +464,11 @@ def test_removing_an_absent_ghost_changes_nothing(client, session):
     client.put("/api/session/ghost", json={"law": None})
     st = session.state()
     assert st.ghost is None and st.t == 0.0 and not st.playing
+
+
+def test_a_session_without_obstacles_logs_and_exports(client):
+    empty = {**ONE_OBSTACLE, "obstacles": []}
+    assert client.post("/api/session/load", json={"scenario": empty}).status_code == 200
+    assert client.post("/api/session/step", json={"periods": 100}).status_code == 200
+    j = client.get("/api/session/trajectory?format=json").json()
+    assert j["samples"] == pytest.approx(50, abs=1) and j["obstacles"] == []
