@@ -37,7 +37,6 @@ step), logging and the lanes' bookkeeping.
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import sys
 import time
@@ -48,6 +47,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+from sitting import header, load  # noqa: E402
 
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec, load_batch_file, plan_batch  # noqa: E402
@@ -172,7 +173,7 @@ def main() -> int:
     print(f"cores available: {default_threads()}, threads used: {args.threads}, repeats: {args.repeats}, "
           f"lanes: {lockstep.LANES}, law: {args.law}{', moving obstacles' if args.moving else ''}")
     print(f"lane loop: {packed} packed double instructions (ymm/zmm), {scalar} scalar")
-    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(header())
     for on in (True, False):
         run_batch(field_runs(2), threads=1, lockstep=on)  # warm-up: load both paths from numba's cache
 
@@ -204,7 +205,7 @@ def main() -> int:
                       f"{phys:.1f} ns ({100 * phys / total:.0f}%, of which inner loop {inner:.1f} ns), "
                       f"guidance, logging and bookkeeping {total - phys:.1f} ns "
                       f"({100 * (total - phys) / total:.0f}%)", flush=True)
-    print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"load average after: {load()}")
     print(f"target: {TARGET / 1e6:.0f} M vehicle-steps/s on 2 cores (fields, N = 10000); "
           "'x seq' is lockstep over sequential in this run")
     return 0

@@ -79,8 +79,11 @@ N_OI = 6
 # OF_DT, OF_R: distance to the section's centre in the plane and the section's
 # radius (what the planar law sees); OF_D3, OF_RB: range and boundary radius in
 # 3D, so that OF_D3 - OF_RB is the clearance (vehicle surface to obstacle surface).
-OF_DT, OF_ALPHA, OF_BETA, OF_PSI_MO, OF_R, OF_D3, OF_RB = range(7)
-N_OF = 7
+# OF_LOOK_X, OF_LOOK_Y, OF_LOOK_DT: where the vehicle last measured the obstacle and
+# its planar distance there, for skipping it while it stays beyond the sensor
+# (guidance.perceive; 0 for OF_LOOK_DT: measure it at the next update).
+OF_DT, OF_ALPHA, OF_BETA, OF_PSI_MO, OF_R, OF_D3, OF_RB, OF_LOOK_X, OF_LOOK_Y, OF_LOOK_DT = range(10)
+N_OF = 10
 
 # --- events EV[i, k, :] -----------------------------------------------------
 EV_T, EV_TYPE, EV_OBSTACLE, EV_VALUE, EV_SIDE = range(5)

@@ -455,6 +455,7 @@ class Fleet:
         old_oi = self.OI[i].copy()
         self.OBS[i] = 0.0
         self.OI[i] = 0
+        self.OF[i, :, L.OF_LOOK_DT] = 0.0  # measured afresh: the distance bound is of the old rows
         j = 0
         for ob in sc.obstacles:
             j += pack_obstacle(self.OBS[i, j:], ob, self.time(i))

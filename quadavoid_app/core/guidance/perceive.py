@@ -12,6 +12,9 @@ from .._compile import jit
 from ..geometry import cone, group_cones, in_arc, wrap
 from ..layout import (
     EVT_DETECT,
+    MOTION_STATIC,
+    OB_MOTION,
+    OB_R,
     OB_VX,
     OB_VY,
     OB_X,
@@ -20,6 +23,9 @@ from ..layout import (
     OF_BETA,
     OF_D3,
     OF_DT,
+    OF_LOOK_DT,
+    OF_LOOK_X,
+    OF_LOOK_Y,
     OF_PSI_MO,
     OF_R,
     OF_RB,
@@ -37,7 +43,7 @@ from ..layout import (
 from ..sections import section
 from .events import event
 
-__all__ = ["observe_obstacle", "observe", "relative_alpha", "perceive"]
+__all__ = ["observe_obstacle", "observe", "relative_alpha", "far_from", "perceive"]
 
 # Float scratch rows: per obstacle j ...
 SF_REL = 0  # bearing relative to the heading, -alpha [rad] (positive: left)
@@ -48,7 +54,8 @@ SF_LOWER = 2  # right edge of the merged cone, relative to the heading [rad]
 SF_UPPER = 3  # left edge [rad]
 SF_GMIN_DT = 5  # nearest member's Dt [m]
 SF_ALPHA_C = 6  # per obstacle: alpha of the course (velocity direction) [rad]
-N_SF = 7
+SF_FAR_CLEAR = 7  # per obstacle skipped as far: a lower bound on its clearance [m]
+N_SF = 8
 # Int scratch rows: per obstacle j ...
 SI_ACTIVE = 0  # detected, so part of the grouping
 SI_ORDER = 1  # group_cones' sort order
@@ -57,13 +64,17 @@ SI_GROUP = 2  # group of obstacle j, -1 for none
 SI_LEFT = 3  # member whose left edge is the group's (N_1)
 SI_RIGHT = 4  # member whose right edge is the group's (P_n)
 SI_ARMED = 5  # per obstacle: detected and not beyond T, so it can be avoided
-N_SI = 6
+SI_FAR = 6  # per obstacle: skipped, beyond the sensor until the vehicle has flown further
+N_SI = 7
 
 # A detected obstacle is forgotten (side memory cleared) this far beyond D_detect [m].
 DETECT_HYSTERESIS = 1.0
 # Above this speed the course (velocity direction) is defined and the cone tests that
 # decide safety use it as well as the heading [m/s].
 COURSE_MIN_SPEED = 0.3
+# The distance bound of a skipped obstacle is kept this much on the safe side, far
+# above the rounding of the distances it compares [m].
+FAR_TOLERANCE = 1e-6
 
 
 @jit
@@ -126,8 +137,41 @@ def relative_alpha(alpha, psi_m, psi_mo, vx, vy, ovx, ovy):
 
 
 @jit
+def far_from(P, OBS, OI, OF, i, j, px, py):
+    """A lower bound on obstacle j's clearance [m] if it is sure to be beyond the sensor
+    from (px, py) [m] without measuring it, else -1.
+
+    Where the vehicle last measured a static, undetected obstacle it was OF_LOOK_DT
+    away in the plane; having flown less than f = OF_LOOK_DT - max(D_detect, R_B)
+    from there, the planar distance is more than max(D_detect, R_B) (the triangle
+    inequality), so the 3D range is beyond D_detect and the plane's section is not
+    reached: :func:`observe_obstacle` would find it out of sight. Its clearance is
+    then at least OF_LOOK_DT - R_B less the way flown."""
+    if OI[i, j, OI_DETECTED] != 0 or OBS[i, j, OB_MOTION] != MOTION_STATIC:
+        return -1.0
+    rb = P[i, P_RMC] + OBS[i, j, OB_R]
+    free = OF[i, j, OF_LOOK_DT] - max(P[i, P_DDET], rb) - FAR_TOLERANCE
+    if free <= 0.0:
+        return -1.0
+    fx = px - OF[i, j, OF_LOOK_X]
+    fy = py - OF[i, j, OF_LOOK_Y]
+    flown2 = fx * fx + fy * fy
+    if flown2 >= free * free:
+        return -1.0
+    return OF[i, j, OF_LOOK_DT] - rb - math.sqrt(flown2) - FAR_TOLERANCE
+
+
+@jit
+def _looked(OF, i, j, px, py):
+    """Obstacle j, just measured from (px, py) [m]: the distance bound starts here."""
+    OF[i, j, OF_LOOK_X] = px
+    OF[i, j, OF_LOOK_Y] = py
+    OF[i, j, OF_LOOK_DT] = OF[i, j, OF_DT]
+
+
+@jit
 def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, moving, d_t,
-             relative, vx, vy, scratch_f, scratch_i):
+             relative, vx, vy, skip_far, scratch_f, scratch_i):
     """Every obstacle's cone from (px, py, pz) [m] at heading psi_m [rad], detection
     (with its event), and the armed cones merged into groups on the circle.
 
@@ -142,6 +186,11 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
             relative course's angle to the bearing, expressed, like the heading's,
             as an offset the grouping and the law use unchanged (and the course's
             alpha of that obstacle is the same).
+        skip_far: Obstacles sure to be beyond the sensor (:func:`far_from`) are not
+            measured: their OF_DT and OF_D3 read inf ("not measured"), their
+            angles NaN (out of sight), their section as it was, while everything the guidance
+            decides is what measuring them would give (the least clearance too).
+            For fleets that log and draw no per-obstacle distances (batches).
 
     Fills the scratch rows named above. Returns (number of groups, the group
     whose merged cone holds the heading, or the course, within D_active, or -1).
@@ -149,12 +198,34 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
     d_detect = P[i, P_DDET]
     d_active = P[i, P_DACT]
     m = NOBS[i]
-    # the scratch rows are indexed in place: a row taken as an array of its own is
-    # a view, and every view costs numba two atomic reference counts
+    # the scratch rows are indexed in place: no view of them per update
     n_armed = 0
+    n_far = 0
     for j in range(m):
+        scratch_i[SI_FAR, j] = 0
+        if skip_far:
+            bound = far_from(P, OBS, OI, OF, i, j, px, py)
+            if bound >= 0.0:
+                # out of sight, as measuring would find it: no angles, not detected, not armed
+                OF[i, j, OF_DT] = math.inf
+                OF[i, j, OF_D3] = math.inf
+                OF[i, j, OF_ALPHA] = math.nan
+                OF[i, j, OF_BETA] = math.nan
+                OF[i, j, OF_PSI_MO] = math.nan
+                scratch_f[SF_REL, j] = math.nan
+                scratch_f[SF_HALF, j] = math.nan
+                scratch_f[SF_ALPHA, j] = math.nan
+                scratch_f[SF_ALPHA_C, j] = math.nan
+                scratch_f[SF_FAR_CLEAR, j] = bound
+                scratch_i[SI_ACTIVE, j] = 0
+                scratch_i[SI_ARMED, j] = 0
+                scratch_i[SI_FAR, j] = 1
+                n_far += 1
+                continue
         rng, alpha, beta, R = observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m,
                                                d_detect)
+        if skip_far and alpha != alpha:  # measured out of sight: skipped from here on
+            _looked(OF, i, j, px, py)
         alpha_c = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving and alpha == alpha else alpha
         if relative and alpha == alpha:  # not NaN: within the sensor
             ovx = OBS[i, j, OB_VX]
@@ -181,6 +252,9 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
     for j in range(m, scratch_i.shape[1]):
         scratch_i[SI_ACTIVE, j] = 0
         scratch_i[SI_ARMED, j] = 0
+    if n_far > 0:
+        _measure_nearest_far(P, OBS, OI, OF, i, m, px, py, pz, psi_m, d_detect, scratch_f,
+                             scratch_i)
 
     if n_armed == 0:
         # nothing armed, no group: what group_cones would find, without its views
@@ -208,3 +282,29 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
                                                      or (moving and in_arc(rel_c, lo, hi))):
             threat = g
     return n_groups, threat
+
+
+@jit
+def _measure_nearest_far(P, OBS, OI, OF, i, m, px, py, pz, psi_m, d_detect, scratch_f,
+                         scratch_i):
+    """Measure the skipped obstacles that could hold the least clearance, until the
+    least of the measured ones is at most every skipped one's lower bound: the
+    monitor's least clearance (:func:`.monitor.check_contact`, over OF_D3 - OF_RB,
+    inf for a skipped one) is then the one measuring all of them gives."""
+    least = math.inf
+    for j in range(m):
+        if scratch_i[SI_FAR, j] == 0:
+            least = min(least, OF[i, j, OF_D3] - OF[i, j, OF_RB])
+    while True:
+        k = -1
+        bound = least
+        for j in range(m):
+            if scratch_i[SI_FAR, j] != 0 and scratch_f[SF_FAR_CLEAR, j] < bound:
+                bound = scratch_f[SF_FAR_CLEAR, j]
+                k = j
+        if k < 0:
+            return
+        observe_obstacle(OBS, OI, OF, P, i, k, px, py, pz, psi_m, d_detect)
+        _looked(OF, i, k, px, py)
+        scratch_i[SI_FAR, k] = 0
+        least = min(least, OF[i, k, OF_D3] - OF[i, k, OF_RB])

@@ -35,12 +35,14 @@ __all__ = ["guidance"]
 
 
 @jit
-def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_i):
+def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, skip_far, scratch_f, scratch_i):
     """One outer-loop update of vehicle i at time t [s]: move the obstacles to t,
     perceive, monitor contact, decide the mode, the law's set point, shape it,
     monitor progress, publish. The laws without cones (APF, VO) skip the mode
     machine's avoid and coast: they cruise until they arrive.
 
+    ``skip_far``: obstacles sure to be beyond the sensor are not measured (see
+    :func:`.perceive.perceive`), for fleets that neither log nor draw their distances.
     ``scratch_f`` (N_SF, M) and ``scratch_i`` (N_SI, M) are per-update work rows
     (see :mod:`.perceive`), M at least the number of obstacles.
     """
@@ -68,7 +70,7 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     # lag has carried back into a cone is seen, and steered out of
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
                                 moving, d_t, kind == LAW_RELATIVE, X[i, X_VX],
-                                X[i, X_VY], scratch_f, scratch_i)
+                                X[i, X_VY], skip_far, scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
     if kind == LAW_APF or kind == LAW_VO:
         mode = CI[i, CI_MODE]
