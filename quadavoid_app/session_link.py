@@ -24,10 +24,12 @@ import logging
 import os
 import secrets
 import shutil
+import socket
 import tempfile
 import threading
 import weakref
-from multiprocessing.connection import Client, Connection, Listener
+from multiprocessing import AuthenticationError
+from multiprocessing.connection import Client, Connection, Listener, answer_challenge, deliver_challenge
 from typing import Any
 
 from .core import Obstacle, Scenario, Trajectory
@@ -47,6 +49,11 @@ REMOTE_CALLS = frozenset({
 _REMOTE_PROPERTIES = frozenset({"scenario", "max_obstacles"})
 
 
+def _close_quietly(conn: Connection) -> None:
+    with contextlib.suppress(OSError):
+        conn.close()
+
+
 class SessionHost:
     """Answers :class:`RemoteSession` calls on ``session``, in threads of this process.
 
@@ -61,7 +68,9 @@ class SessionHost:
         self._dir = tempfile.mkdtemp(prefix="quadavoid-")  # private to this user (0700)
         self.address = os.path.join(self._dir, "session")
         """The socket's path."""
-        self._listener = Listener(self.address, family="AF_UNIX", authkey=self.authkey)
+        # no authkey here: Listener.accept() would check it in the one accepting thread, where a
+        # caller that connects and never answers held up every caller after it
+        self._listener = Listener(self.address, family="AF_UNIX")
         self._lock = threading.Lock()
         self._connections: set[Connection] = set()
         self._closed = False
@@ -74,13 +83,11 @@ class SessionHost:
         return self
 
     def _accept(self) -> None:
-        while not self._closed:
+        while True:
             try:
                 conn = self._listener.accept()
             except OSError:  # closed
                 return
-            except Exception:  # a caller without the key, or one that hung up at once
-                continue
             with self._lock:
                 if self._closed:
                     conn.close()
@@ -91,12 +98,23 @@ class SessionHost:
 
     def _serve(self, conn: Connection) -> None:
         try:
+            try:  # the caller proves it holds the key, and we that we do (as Listener does)
+                deliver_challenge(conn, self.authkey)
+                answer_challenge(conn, self.authkey)
+            except (AuthenticationError, EOFError, OSError):
+                return
             while True:
                 try:
-                    name, args, kwargs = conn.recv()
+                    request = conn.recv()
                 except (EOFError, OSError):
                     return
+                except Exception as exc:  # a message that does not unpickle: it was read whole
+                    request = exc
+                name = request[0] if isinstance(request, tuple) and len(request) == 3 else None
                 try:
+                    if not isinstance(name, str):
+                        raise TypeError(f"a session call is (name, args, kwargs), not {request!r:.200}")
+                    _, args, kwargs = request
                     if name in _REMOTE_PROPERTIES:
                         reply: tuple[bool, Any] = (True, getattr(self._session, name))
                     elif name in REMOTE_CALLS:
@@ -122,12 +140,14 @@ class SessionHost:
         with self._lock:
             self._closed = True
             connections = list(self._connections)
+        if self._thread is not None:
+            # closing the listener does not wake the thread blocked in accept(): a connection does
+            with contextlib.suppress(OSError), socket.socket(socket.AF_UNIX) as wake:
+                wake.connect(self.address)
+            self._thread.join(timeout=5.0)
         self._listener.close()
         for conn in connections:
-            with contextlib.suppress(OSError):
-                conn.close()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
+            _close_quietly(conn)
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
@@ -140,11 +160,6 @@ class _Held:
 
     def __init__(self, conn: Connection) -> None:
         self.conn = conn
-
-
-def _close_quietly(conn: Connection) -> None:
-    with contextlib.suppress(OSError):
-        conn.close()
 
 
 class RemoteSession:

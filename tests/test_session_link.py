@@ -3,7 +3,10 @@ session, answers as it does and raises its errors; a stranger without the key is
 
 from __future__ import annotations
 
+import socket
+import struct
 import threading
+from multiprocessing import AuthenticationError
 from multiprocessing.connection import Client
 
 import pytest
@@ -86,10 +89,77 @@ def test_threads_call_at_once_each_on_its_own_connection(linked):
 
 def test_a_caller_without_the_key_is_refused_and_others_go_on(linked):
     session, remote = linked
-    host_address = remote._address
-    with pytest.raises(Exception):  # noqa: B017 - multiprocessing's AuthenticationError or a reset
-        Client(host_address, family="AF_UNIX", authkey=b"not the key")
+    with pytest.raises(AuthenticationError):
+        Client(remote._address, family="AF_UNIX", authkey=b"not the key")
     assert remote.state().scenario == session.scenario.name
+
+
+def _in_a_thread(fn, timeout: float = 60.0):
+    """``fn()`` in another thread: its value, or None if it had not returned within ``timeout``
+    (a guard against a hang, not a measure of speed)."""
+    out: list = []
+    t = threading.Thread(target=lambda: out.append(fn()), daemon=True)
+    t.start()
+    t.join(timeout)
+    return out[0] if out else None
+
+
+def test_strangers_that_never_answer_or_claim_a_huge_message_hold_up_no_one(linked):
+    # the key was checked in the one thread that accepts: a caller that connected and never
+    # answered the challenge held up every caller after it, and so every new request thread of the API
+    session, remote = linked
+    silent = socket.socket(socket.AF_UNIX)
+    silent.connect(remote._address)
+    huge = socket.socket(socket.AF_UNIX)
+    huge.connect(remote._address)
+    huge.sendall(struct.pack("!i", 2**31 - 1))  # a length prefix, and nothing after it
+    try:
+        fresh = RemoteSession(remote._address, remote._authkey)  # new connections: new threads
+        try:
+            state = _in_a_thread(fresh.state)
+            assert state is not None and state.scenario == session.scenario.name
+        finally:
+            fresh.close()
+        huge.settimeout(30)
+        assert huge.recv(1 << 16)  # the challenge; then the claimed message is refused unread
+        assert huge.recv(1 << 16) == b""  # and the connection closed
+    finally:
+        silent.close()
+        huge.close()
+
+
+def test_a_malformed_call_is_answered_with_an_error_and_the_connection_serves_on(linked):
+    # it ended the thread serving the connection (an uncaught ValueError) and closed it
+    session, remote = linked
+    conn = Client(remote._address, family="AF_UNIX", authkey=remote._authkey)
+    try:
+        for request in ("state", ("state",), (42, (), {}), ("state", 1, {})):
+            conn.send(request)
+            ok, error = conn.recv()
+            assert not ok and isinstance(error, TypeError), (request, error)
+        conn.send(("__class__", (), {}))
+        ok, error = conn.recv()
+        assert not ok and "no remote call '__class__'" in str(error)
+        conn.send(("state", (), {}))
+        ok, state = conn.recv()
+        assert ok and state.scenario == session.scenario.name
+    finally:
+        conn.close()
+
+
+def test_closing_the_host_ends_its_accepting_thread():
+    # closing the listener did not wake the thread blocked in accept(): close() waited 5 s for it,
+    # most of the time serve took to stop on SIGTERM, and left it behind
+    session = LiveSession(load_scenario(str(SCENARIOS / "paper-single-left.json")))
+    host = SessionHost(session).start()
+    remote = RemoteSession(host.address, host.authkey)
+    try:
+        assert remote.state().t == 0.0
+    finally:
+        remote.close()
+        host.close()
+        session.stop()
+    assert host._thread is not None and not host._thread.is_alive()
 
 
 def test_the_api_on_the_link_answers_as_on_the_session(linked, tmp_path, scenario_dir):
