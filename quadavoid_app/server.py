@@ -30,6 +30,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -184,7 +185,9 @@ def serve(
     link: SessionHost | None = None
     api: Any = None
     context = multiprocessing.get_context("spawn")  # never a fork of this threaded process
-    started = context.Event()
+    # the API's process says once that it listens; a pipe, not an Event: an Event's semaphores
+    # are left to the resource tracker, which warns, when this process ends at a second Ctrl-C
+    started, listening = context.Pipe(duplex=False)
     old_term = _catch_sigterm()
     try:
         session.start()  # paused at t = 0: the first browser on the viewer starts the flight
@@ -201,7 +204,7 @@ def serve(
                             scenario_dir=folder, data_dir=data, scheduler=scheduler, token=token,
                             policy=policy, max_queued_jobs=max_queued_jobs, link_address=link.address,
                             link_key=link.authkey)
-        api = context.Process(target=_api_process, args=(config, started), name="quadavoid-api")
+        api = context.Process(target=_api_process, args=(config, listening), name="quadavoid-api")
         api.start()
         api.join()
         if api.exitcode == _EXIT_NO_LISTEN:
@@ -211,6 +214,7 @@ def serve(
     except (KeyboardInterrupt, _Terminate):
         pass
     finally:
+        old_int = _quit_at_a_second_signal()
         if api is not None and api.is_alive():
             assert api.pid is not None
             os.kill(api.pid, signal.SIGTERM)  # it stops uvicorn, the batch jobs and the workers
@@ -226,8 +230,8 @@ def serve(
         if link is not None:
             link.close()
         session.stop()
-        _restore_sigterm(old_term)
-        if started.is_set():
+        _restore_signals(old_int, old_term)
+        if started.poll():
             print("quadavoid: stopped", flush=True)
 
 
@@ -254,7 +258,7 @@ class _ApiConfig:
     link_key: bytes
 
 
-def _api_process(config: _ApiConfig, started: Any) -> None:
+def _api_process(config: _ApiConfig, listening: Connection) -> None:
     """The API's process: uvicorn on the live session of the process that started it, until
     SIGTERM, Ctrl-C or the end of that process."""
     from .api import create_app
@@ -262,6 +266,11 @@ def _api_process(config: _ApiConfig, started: Any) -> None:
     from .session_link import RemoteSession
     from .store import RunStore
 
+    # a process group of its own (and so of its workers): a Ctrl-C in the terminal reaches the live
+    # process only, which stops this one in order; it reached the workers too, which printed
+    # tracebacks from wherever it found them (most often still importing)
+    if hasattr(os, "setpgrp"):
+        os.setpgrp()
     _catch_sigterm()
     session = RemoteSession(config.link_address, config.link_key)
     app = None
@@ -281,7 +290,7 @@ def _api_process(config: _ApiConfig, started: Any) -> None:
         server = _AnnouncingServer(
             uvicorn.Config(app, host=config.host, port=config.port, log_level="warning", access_log=False),
             lambda bound: _banner(config.what, bound, config.viewer_port, config.scheduler, config.token),
-            started.set,
+            lambda: listening.send(True),
         )
 
         def stop_with_parent() -> None:
@@ -305,8 +314,7 @@ def _api_process(config: _ApiConfig, started: Any) -> None:
         print(f"quadavoid: error: {exc}", file=sys.stderr, flush=True)
         sys.exit(1)
     finally:
-        # stopping now: a second signal (Ctrl-C reaches both processes, and the live one then
-        # sends SIGTERM) must not cut the batch jobs and the workers off midway
+        # stopping now: another signal must not cut the batch jobs and the workers off midway
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         jobs = getattr(app.state, "jobs", None) if app is not None else None
@@ -346,9 +354,32 @@ def _catch_sigterm() -> Any:
     return signal.signal(signal.SIGTERM, on_term)
 
 
-def _restore_sigterm(old: Any) -> None:
-    if old is not None:
-        signal.signal(signal.SIGTERM, old)
+def _quit_at_a_second_signal() -> Any:
+    """From here on (stopping), a second Ctrl-C or SIGTERM ends this process at once, quietly.
+
+    Stopping waits for the API's process, the viewer and the session's thread;
+    whoever asks twice does not want to wait for them, nor a traceback from
+    wherever the interrupt lands. The API's process, told to stop already,
+    ends by itself (it also ends with this process). Returns the SIGINT
+    handler to restore (main thread only).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def now(signum: int, frame: Any) -> None:
+        print("quadavoid: stopped without waiting for the rest", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(128 + signum)
+
+    signal.signal(signal.SIGTERM, now)
+    return signal.signal(signal.SIGINT, now)
+
+
+def _restore_signals(old_int: Any, old_term: Any) -> None:
+    if old_int is not None:
+        signal.signal(signal.SIGINT, old_int)
+    if old_term is not None:
+        signal.signal(signal.SIGTERM, old_term)
 
 
 class BackgroundServer:

@@ -7,7 +7,9 @@ port in use is one clear error line.
 
 from __future__ import annotations
 
+import contextlib
 import inspect
+import os
 import signal
 import socket
 import subprocess
@@ -42,6 +44,7 @@ class Served:
             [sys.executable, "-c", SCRIPT, str(self.port), str(self.viser_port), str(scenario_dir),
              str(data_dir)],
             cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            start_new_session=True,  # a process group of its own, as a terminal gives the command
         )
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -146,6 +149,26 @@ def test_runs_survive_a_restart_and_signals_stop_it_cleanly(tmp_path, scenario_d
     assert code == 0, err
     assert "stray threads: []" in out and "Traceback" not in err
     assert _port_is_free(second.port) and _port_is_free(second.viser_port)
+
+
+@pytest.mark.slow
+def test_ctrl_c_twice_in_a_terminal_stops_it_quietly(tmp_path, scenario_dir, served):
+    # a terminal's Ctrl-C reaches the whole process group: the API's worker processes printed a
+    # KeyboardInterrupt traceback each, and a second Ctrl-C landed wherever the stop had got to
+    s = served(scenario_dir, tmp_path / "data", tmp_path)
+    r = httpx.post(s.url + "/api/runs", json={"name": "paper-single-left"}, timeout=SLOW)
+    assert r.status_code == 201, r.text  # the workers are up, waiting for work
+    os.killpg(s.proc.pid, signal.SIGINT)
+    time.sleep(0.2)
+    with contextlib.suppress(ProcessLookupError):  # the group may be gone already
+        os.killpg(s.proc.pid, signal.SIGINT)
+    out, err = s.proc.communicate(timeout=60)
+    assert s.proc.returncode in (0, 130), err
+    assert "Traceback" not in err and "Warning" not in err, err
+    deadline = time.monotonic() + 60  # the API's process, told to stop, ends by itself
+    while not (_port_is_free(s.port) and _port_is_free(s.viser_port)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _port_is_free(s.port) and _port_is_free(s.viser_port)
 
 
 def _socket_inodes(pid: int) -> set[str]:

@@ -8,8 +8,10 @@ import importlib
 import io
 import os
 import signal
+import threading
 import time
 import warnings
+from concurrent.futures.process import BrokenProcessPool
 
 import pytest
 
@@ -77,6 +79,30 @@ def test_workers_are_other_processes_at_a_lower_priority():
     assert info["pid"] != os.getpid()
     if os.uname().sysname == "Linux" and os.getpriority(os.PRIO_PROCESS, 0) < 19:
         assert info["nice"] > os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def test_closing_the_pool_does_not_wait_for_the_work_in_flight():
+    # a worker still loading the compiled kernel, or flying a run whose request was cut off, held
+    # the server's stop for as long (up to 13 s measured under load): the workers are stopped now
+    pool = WorkerPool(1)
+    pool.call(worker_info)  # started
+    outcome: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            pool.call(time.sleep, 3600)
+        except BaseException as exc:  # noqa: BLE001 - checked below
+            outcome.append(exc)
+
+    caller = threading.Thread(target=work, daemon=True)
+    caller.start()
+    time.sleep(0.5)  # the call reaches the worker
+    closer = threading.Thread(target=pool.close, daemon=True)
+    closer.start()
+    closer.join(120)  # a guard against a hang, not a measure of speed: the work takes an hour
+    caller.join(120)
+    assert not closer.is_alive() and not caller.is_alive()
+    assert len(outcome) == 1 and isinstance(outcome[0], (BrokenProcessPool, RuntimeError)), outcome
 
 
 def test_a_killed_worker_is_replaced_and_the_server_keeps_running(client):

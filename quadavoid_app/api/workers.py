@@ -97,12 +97,27 @@ class WorkerPool:
         return self._closed
 
     def close(self) -> None:
-        """Stop the workers (after the work in flight)."""
+        """Stop the workers now; work still in flight is dropped (its callers get an error).
+
+        Called once nothing waits for them (the server has stopped answering):
+        waiting for a worker still loading the compiled kernel, or still flying
+        a run whose request was cut off, held the stop for seconds.
+        """
         with self._lock:
             self._closed = True
             executor, self._executor = self._executor, None
         if executor is not None:
+            _terminate_workers(executor)
             executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate_workers(executor: ProcessPoolExecutor) -> None:
+    terminate = getattr(executor, "terminate_workers", None)  # Python 3.14
+    if terminate is not None:
+        terminate()
+        return
+    for process in list((getattr(executor, "_processes", None) or {}).values()):
+        process.terminate()
 
 
 _shared: dict[int, WorkerPool] = {}
