@@ -72,23 +72,39 @@ def test_alpha_sign_convention():
     assert alpha == 0.0
 
 
+def _rows(floats, ints):
+    """The work rows of group_cones and choose_side: {row: values} into f and k."""
+    m = len(next(iter(floats.values())))
+    f = np.full((5, m), np.nan)
+    k = np.full((6, m), -7, dtype=np.int64)
+    for row, v in floats.items():
+        f[row] = v
+    for row, v in ints.items():
+        k[row] = v
+    return f, k, m
+
+
 def _group(rel, half, active):
-    m = len(rel)
-    order = np.zeros(m, dtype=np.int64)
-    group = np.zeros(m, dtype=np.int64)
-    lower = np.zeros(m)
-    upper = np.zeros(m)
-    lm = np.zeros(m, dtype=np.int64)
-    rm = np.zeros(m, dtype=np.int64)
-    n = geometry.group_cones(np.asarray(rel, float), np.asarray(half, float),
-                             np.asarray(active, np.int64), order, group, lower, upper, lm, rm)
-    return n, group, lower[:n], upper[:n], lm[:n], rm[:n]
+    f, k, m = _rows({geometry.CONE_REL: rel, geometry.CONE_HALF: half},
+                    {geometry.CONE_ARMED: active})
+    n = geometry.group_cones(f, k, m)
+    return (n, k[geometry.CONE_GROUP], f[geometry.GROUP_LOWER, :n], f[geometry.GROUP_UPPER, :n],
+            k[geometry.GROUP_LEFT, :n], k[geometry.GROUP_RIGHT, :n])
+
+
+def _side(alpha, beta, group, g, left_member, right_member):
+    f, k, m = _rows({geometry.CONE_ALPHA: alpha, geometry.CONE_HALF: beta},
+                    {geometry.CONE_GROUP: group, geometry.GROUP_LEFT: left_member,
+                     geometry.GROUP_RIGHT: right_member})
+    return geometry.choose_side(f, k, m, g)
 
 
 _group([0.0, 0.1], [0.1, 0.1], [1, 1])  # compile before hypothesis times an example
 geometry.in_arc(0.0, -1.0, 1.0)
-geometry.choose_side(np.zeros(1), np.zeros(1, np.int64), 0, np.zeros(1, np.int64),
-                     np.zeros(1, np.int64), np.full(1, 0.3))
+geometry.norm_above(0.0, 0.0, 1.0)
+geometry.norm_below(0.0, 0.0, 1.0)
+_side(np.zeros(1), np.full(1, 0.3), np.zeros(1, np.int64), 0, np.zeros(1, np.int64),
+      np.zeros(1, np.int64))
 
 cones = st.lists(st.tuples(st.floats(-3.0, 3.0), st.floats(0.0, 1.5), st.booleans()),
                  min_size=1, max_size=12)
@@ -184,7 +200,7 @@ def test_choose_side_rules(alphas):
     full_rm[:n] = rm
     for g in range(n):
         members = alpha[group == g]
-        side = geometry.choose_side(alpha, group, g, full_lm, full_rm, beta)
+        side = _side(alpha, beta, group, g, full_lm, full_rm)
         if np.all(members >= 0):
             assert side == SIDE_LEFT
         elif np.all(members <= 0):
@@ -205,3 +221,20 @@ def test_gain_law_gives_negative_lyapunov_derivative(e, dt, beta, k1, k2):
     e_dot = math.sin(e) * v / (dt * math.cos(beta)) - omega
     assert math.isclose(e_dot, -k2 * e, rel_tol=1e-9, abs_tol=1e-12)
     assert e * e_dot <= 1e-15  # V' = -k2 e^2 <= 0
+
+
+@given(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0), st.floats(0.0, 5.0))
+@settings(max_examples=500)
+def test_norm_comparisons_are_hypots(x, y, r):
+    # the squares decide only where they are sure; on the threshold hypot itself does
+    assert geometry.norm_above(x, y, r) == (math.hypot(x, y) > r)
+    assert geometry.norm_below(x, y, r) == (math.hypot(x, y) < r)
+
+
+def test_norm_comparisons_at_the_threshold():
+    for x, y in [(0.3, 0.0), (0.18, 0.24), (3.0, 4.0), (0.1, 0.1), (1e-170, 0.0)]:
+        h = math.hypot(x, y)
+        for r in (h, math.nextafter(h, 0.0), math.nextafter(h, 1.0), h * (1 + 1e-10), 0.0):
+            assert geometry.norm_above(x, y, r) == (h > r)
+            assert geometry.norm_below(x, y, r) == (h < r)
+    assert not geometry.norm_above(math.nan, 0.0, 1.0) and not geometry.norm_below(math.nan, 0.0, 1.0)

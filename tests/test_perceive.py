@@ -58,6 +58,25 @@ def test_an_obstacle_moved_in_the_live_session_is_measured_afresh():
     assert np.isfinite(fleet.OF[0, 1, L.OF_DT])
 
 
+READOUTS_CF = (L.CF_ALPHA, L.CF_BETA, L.CF_E, L.CF_FOCUS_DT)
+"""What monitor.publish writes for a log and a viewer (with CI_FOCUS, OI_STATE, OI_GROUP)."""
+
+
+def test_a_quiet_fleet_publishes_no_readouts_and_flies_the_same():
+    sc = load_scenario("paper-multi-18-24", SCENARIOS)
+    quiet = Fleet([sc], halt=True, log=False)  # a batch's fleet
+    logged = Fleet([sc], halt=True, log=True)
+    for fleet in (quiet, logged):
+        fleet.advance(9000)  # into the avoidance: a focus with its readouts
+    assert logged.CI[0, L.CI_FOCUS] >= 0 and np.all(np.isfinite(logged.CF[0, READOUTS_CF[:2]]))
+    assert np.any(logged.OI[0, :, L.OI_STATE] != L.OBS_UNSEEN)
+    # the quiet one left them as they were packed: no focus, NaN, every obstacle unseen
+    assert quiet.CI[0, L.CI_FOCUS] == -1 and np.all(np.isnan(quiet.CF[0, READOUTS_CF]))
+    assert np.all(quiet.OI[0, :, L.OI_STATE] == 0) and np.all(quiet.OI[0, :, L.OI_GROUP] == 0)
+    assert np.array_equal(quiet.X, logged.X)
+    assert quiet.events(0) == logged.events(0)
+
+
 def fields(n, obstacles=None, seed=None):
     batch = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
     batch["random"]["fields"] = n
@@ -80,12 +99,15 @@ def test_skipping_far_obstacles_changes_no_number(lockstep):
         skipped += int(np.isinf(quiet.OF[..., L.OF_DT]).sum())
     assert skipped > 1000  # the bound did skip obstacles
     assert all(quiet.outcome(i) is not None for i in range(len(scenarios)))
-    # the state, the controller (least clearance included), every event and outcome: bit for bit
+    # the state, the controller (least clearance included), every event and outcome: bit for
+    # bit, but for the log's own counters and the readouts a quiet fleet does not publish
     assert np.array_equal(quiet.X, logged.X)
-    assert np.array_equal(quiet.CF, logged.CF, equal_nan=True)
-    kept = [c for c in range(L.N_CI) if c not in (L.CI_NLOG, L.CI_LOG_LOST)]  # the log's own
+    cf = [c for c in range(L.N_CF) if c not in READOUTS_CF]
+    assert np.array_equal(quiet.CF[:, cf], logged.CF[:, cf], equal_nan=True)
+    kept = [c for c in range(L.N_CI) if c not in (L.CI_NLOG, L.CI_LOG_LOST, L.CI_FOCUS)]
     assert np.array_equal(quiet.CI[:, kept], logged.CI[:, kept])
-    assert np.array_equal(quiet.OI, logged.OI)
+    oi = [c for c in range(L.N_OI) if c not in (L.OI_STATE, L.OI_GROUP)]
+    assert np.array_equal(quiet.OI[..., oi], logged.OI[..., oi])
     assert np.array_equal(quiet.EV, logged.EV)
     assert [quiet.metrics(i) for i in range(len(scenarios))] == \
         [logged.metrics(i) for i in range(len(scenarios))]

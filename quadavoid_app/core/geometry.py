@@ -15,7 +15,8 @@ import math
 from ._compile import jit
 from .layout import SIDE_LEFT, SIDE_RIGHT
 
-__all__ = ["wrap", "cone", "in_arc", "group_cones", "choose_side", "segment_blocked", "ray_hit"]
+__all__ = ["wrap", "cone", "cone_at", "in_arc", "group_cones", "choose_side", "segment_blocked", "ray_hit",
+           "norm_above", "norm_below"]
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -71,6 +72,14 @@ def cone(px, py, psi_m, ox, oy, boundary_radius):
     dx = ox - px
     dy = oy - py
     dt = math.hypot(dx, dy)
+    psi_mo, alpha, beta = cone_at(dx, dy, dt, psi_m, boundary_radius)
+    return dt, psi_mo, alpha, beta
+
+
+@jit
+def cone_at(dx, dy, dt, psi_m, boundary_radius):
+    """:func:`cone` of an obstacle centre (dx, dy) [m] from the vehicle whose distance
+    dt = hypot(dx, dy) [m] the caller has already: returns (psi_mo, alpha, beta) [rad]."""
     if dt > 1e-12:
         psi_mo = math.atan2(dy, dx)
     else:
@@ -82,7 +91,39 @@ def cone(px, py, psi_m, ox, oy, boundary_radius):
         beta = math.asin(boundary_radius / dt)
     else:
         beta = HALF_PI
-    return dt, psi_mo, alpha, beta
+    return psi_mo, alpha, beta
+
+
+# Relative margin beyond which the squares decide a comparison of a norm: far above the
+# rounding of x^2 + y^2 and of hypot (a few units in the last place, 1e-15)
+NORM_MARGIN = 1e-9
+
+
+@jit
+def norm_above(x, y, r):
+    """``math.hypot(x, y) > r`` (r >= 0), the same answer, from the squares where they
+    decide it: hypot costs tens of cycles, and where only the comparison is needed
+    it is taken only within a relative NORM_MARGIN of the threshold."""
+    s2 = x * x + y * y
+    r2 = r * r
+    if s2 > r2 * (1.0 + NORM_MARGIN):
+        return True
+    if s2 < r2 * (1.0 - NORM_MARGIN):
+        return False
+    return math.hypot(x, y) > r
+
+
+@jit
+def norm_below(x, y, r):
+    """``math.hypot(x, y) < r`` (r >= 0), from the squares where they decide it (see
+    :func:`norm_above`)."""
+    s2 = x * x + y * y
+    r2 = r * r
+    if s2 < r2 * (1.0 - NORM_MARGIN):
+        return True
+    if s2 > r2 * (1.0 + NORM_MARGIN):
+        return False
+    return math.hypot(x, y) < r
 
 
 @jit
@@ -93,114 +134,133 @@ def in_arc(x, lo, hi):
     return 0.0 < d < hi - lo
 
 
+# The work rows group_cones and choose_side read and write, one entry per obstacle j or
+# group g: float rows of ``f`` ...
+CONE_REL = 0
+"""Per obstacle: bearing relative to the heading, rel = -alpha [rad] (positive: left)."""
+CONE_HALF = 1
+"""Per obstacle: cone half-angle beta [rad]."""
+GROUP_LOWER = 2
+"""Per group: right edge of the merged cone, relative to the heading [rad]."""
+GROUP_UPPER = 3
+"""Per group: left edge [rad]."""
+CONE_ALPHA = 4
+"""Per obstacle: collision-detection angle alpha [rad]."""
+# ... and int rows of ``k``
+CONE_ORDER = 1
+"""Scratch: the sort order."""
+CONE_GROUP = 2
+"""Per obstacle: its group, -1 for none."""
+GROUP_LEFT = 3
+"""Per group: the member whose left edge is the group's (N_1)."""
+GROUP_RIGHT = 4
+"""Per group: the member whose right edge is the group's (P_n)."""
+CONE_ARMED = 5
+"""Per obstacle: nonzero for the obstacles that take part."""
+
+
 @jit
-def group_cones(rel, half, active, order, group, lower, upper, left_member, right_member):
+def group_cones(f, k, m):
     """Merge overlapping cones into groups on the circle (eqs. 33-42).
 
     Cones are merged as arcs of directions: two that overlap across +/-180 deg
-    are one group, as are any that overlap in a chain.
-
-    Args:
-        rel: (M,) bearing of each obstacle relative to the heading,
-            rel = -alpha, in [rad]; positive is to the left.
-        half: (M,) cone half-angle beta of each obstacle in [rad].
-        active: (M,) nonzero for the obstacles that take part (detected).
-        order, group: (M,) int scratch; ``group[j]`` gets the group index of
-            obstacle j, or -1 when it takes no part.
-        lower, upper: (M,) out: right and left edge of group g (relative to
-            the heading) in [rad], lower[g] in [0, 2 pi) and
-            lower[g] < upper[g] <= lower[g] + 2 pi; test directions against
-            them with :func:`in_arc`. A group that closes the circle has
-            upper - lower = 2 pi.
-        left_member, right_member: (M,) int out: the member of group g whose
-            left edge is the group's left edge (N_1), and whose right edge is
-            its right edge (P_n).
+    are one group, as are any that overlap in a chain. The cones are those of
+    obstacles 0 .. m-1 in the work rows (float ``f``, int ``k``, at least m
+    columns; read and written in place, no view taken): CONE_REL, CONE_HALF and
+    CONE_ARMED in; CONE_GROUP out, the group index of each obstacle or -1 when
+    it takes no part; per group GROUP_LOWER, GROUP_UPPER, its right and left
+    edge (relative to the heading) in [rad], lower in [0, 2 pi) and lower <
+    upper <= lower + 2 pi (test directions against them with :func:`in_arc`; a
+    group that closes the circle has upper - lower = 2 pi), and GROUP_LEFT,
+    GROUP_RIGHT, its edge members (N_1 and P_n). CONE_ORDER is scratch.
 
     Returns:
         The number of groups.
     """
-    m = 0
-    for j in range(rel.shape[0]):
-        group[j] = -1
-        if active[j] != 0:
+    n = 0
+    for j in range(m):
+        k[CONE_GROUP, j] = -1
+        if k[CONE_ARMED, j] != 0:
             # insertion sort by the right edge on the circle, so a wide cone joins its
-            # neighbours; lower[k] holds the k-th right edge until the merge below
-            # overwrites it (group g <= k is written after lower[k] is read)
-            k = m
-            key = turn(rel[j] - half[j])
-            while k > 0 and lower[k - 1] > key:
-                order[k] = order[k - 1]
-                lower[k] = lower[k - 1]
-                k -= 1
-            order[k] = j
-            lower[k] = key
-            m += 1
+            # neighbours; lower[q] holds the q-th right edge until the merge below
+            # overwrites it (group g <= q is written after lower[q] is read)
+            q = n
+            key = turn(f[CONE_REL, j] - f[CONE_HALF, j])
+            while q > 0 and f[GROUP_LOWER, q - 1] > key:
+                k[CONE_ORDER, q] = k[CONE_ORDER, q - 1]
+                f[GROUP_LOWER, q] = f[GROUP_LOWER, q - 1]
+                q -= 1
+            k[CONE_ORDER, q] = j
+            f[GROUP_LOWER, q] = key
+            n += 1
     n_groups = 0
-    for k in range(m):
-        j = order[k]
-        lo = lower[k]  # each cone as the arc [lo, lo + 2 beta], lo in [0, 2 pi)
-        hi = lo + 2.0 * half[j]
-        if n_groups > 0 and lo <= upper[n_groups - 1]:
+    for q in range(n):
+        j = k[CONE_ORDER, q]
+        lo = f[GROUP_LOWER, q]  # each cone as the arc [lo, lo + 2 beta], lo in [0, 2 pi)
+        hi = lo + 2.0 * f[CONE_HALF, j]
+        if n_groups > 0 and lo <= f[GROUP_UPPER, n_groups - 1]:
             g = n_groups - 1
-            if hi > upper[g]:
-                upper[g] = hi
-                left_member[g] = j
+            if hi > f[GROUP_UPPER, g]:
+                f[GROUP_UPPER, g] = hi
+                k[GROUP_LEFT, g] = j
         else:
             g = n_groups
             n_groups += 1
-            lower[g] = lo
-            upper[g] = hi
-            left_member[g] = j
-            right_member[g] = j
-        group[j] = g
+            f[GROUP_LOWER, g] = lo
+            f[GROUP_UPPER, g] = hi
+            k[GROUP_LEFT, g] = j
+            k[GROUP_RIGHT, g] = j
+        k[CONE_GROUP, j] = g
     # across +/-180 deg: the last group runs on into the first ones (one turn up)
-    while n_groups > 1 and upper[n_groups - 1] - TWO_PI >= lower[0]:
+    while n_groups > 1 and f[GROUP_UPPER, n_groups - 1] - TWO_PI >= f[GROUP_LOWER, 0]:
         last = n_groups - 1
-        if upper[0] + TWO_PI > upper[last]:
-            upper[last] = upper[0] + TWO_PI
-            left_member[last] = left_member[0]
-        for j in range(rel.shape[0]):
-            if group[j] == 0:
-                group[j] = last
+        if f[GROUP_UPPER, 0] + TWO_PI > f[GROUP_UPPER, last]:
+            f[GROUP_UPPER, last] = f[GROUP_UPPER, 0] + TWO_PI
+            k[GROUP_LEFT, last] = k[GROUP_LEFT, 0]
+        for j in range(m):
+            if k[CONE_GROUP, j] == 0:
+                k[CONE_GROUP, j] = last
         for g in range(n_groups - 1):
-            lower[g] = lower[g + 1]
-            upper[g] = upper[g + 1]
-            left_member[g] = left_member[g + 1]
-            right_member[g] = right_member[g + 1]
-        for j in range(rel.shape[0]):
-            if group[j] > 0:
-                group[j] -= 1
+            f[GROUP_LOWER, g] = f[GROUP_LOWER, g + 1]
+            f[GROUP_UPPER, g] = f[GROUP_UPPER, g + 1]
+            k[GROUP_LEFT, g] = k[GROUP_LEFT, g + 1]
+            k[GROUP_RIGHT, g] = k[GROUP_RIGHT, g + 1]
+        for j in range(m):
+            if k[CONE_GROUP, j] > 0:
+                k[CONE_GROUP, j] -= 1
         n_groups -= 1
-    if n_groups > 0 and upper[n_groups - 1] - lower[n_groups - 1] > TWO_PI:
-        upper[n_groups - 1] = lower[n_groups - 1] + TWO_PI  # closed around the vehicle
-    if n_groups == 1 and upper[0] - TWO_PI >= lower[0]:
-        upper[0] = lower[0] + TWO_PI
+    if n_groups > 0 and f[GROUP_UPPER, n_groups - 1] - f[GROUP_LOWER, n_groups - 1] > TWO_PI:
+        # closed around the vehicle
+        f[GROUP_UPPER, n_groups - 1] = f[GROUP_LOWER, n_groups - 1] + TWO_PI
+    if n_groups == 1 and f[GROUP_UPPER, 0] - TWO_PI >= f[GROUP_LOWER, 0]:
+        f[GROUP_UPPER, 0] = f[GROUP_LOWER, 0] + TWO_PI
     return n_groups
 
 
 @jit
-def choose_side(alpha, group, g, left_member, right_member, beta):
-    """Turn direction for group g: +1 left, -1 right (SPEC 2, several obstacles).
+def choose_side(f, k, m, g):
+    """Turn direction for group g of :func:`group_cones`: +1 left, -1 right (SPEC 2,
+    several obstacles), from CONE_ALPHA and CONE_HALF of obstacles 0 .. m-1.
 
     All members' alpha >= 0: left; all <= 0: right; mixed: compare the errors
     to the group's left edge (member N_1) and right edge (member P_n).
     """
     all_pos = True
     all_neg = True
-    for j in range(alpha.shape[0]):
-        if group[j] == g:
-            if alpha[j] < 0.0:
+    for j in range(m):
+        if k[CONE_GROUP, j] == g:
+            if f[CONE_ALPHA, j] < 0.0:
                 all_pos = False
-            if alpha[j] > 0.0:
+            if f[CONE_ALPHA, j] > 0.0:
                 all_neg = False
     if all_pos:
         return SIDE_LEFT
     if all_neg:
         return SIDE_RIGHT
-    jl = left_member[g]
-    jr = right_member[g]
-    e_left = beta[jl] - alpha[jl]
-    e_right = -beta[jr] - alpha[jr]
+    jl = k[GROUP_LEFT, g]
+    jr = k[GROUP_RIGHT, g]
+    e_left = f[CONE_HALF, jl] - f[CONE_ALPHA, jl]
+    e_right = -f[CONE_HALF, jr] - f[CONE_ALPHA, jr]
     if abs(e_left) > abs(e_right):
         return SIDE_RIGHT
     return SIDE_LEFT

@@ -151,8 +151,8 @@ def updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step, ctrl_
     """
     t = step * P[i, P_DT]
     if ctrl_phase == 0:
-        # a fleet that logs no per-obstacle distances (batches: no log; the live session
-        # logs) skips the obstacles sure to be beyond the sensor
+        # a fleet that logs nothing (batches; the live session logs) is quiet: it skips the
+        # obstacles sure to be beyond the sensor and publishes no readouts
         _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, LD.shape[1] == 0, scratch_f,
                   scratch_i)
     halted = P[i, P_HALT] != 0.0 and CI[i, CI_OUTCOME] != OUT_NONE

@@ -42,7 +42,7 @@ __all__ = ["decide"]
 
 
 @jit
-def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups, d_t, speed,
+def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups, d_t, vx, vy,
            scratch_f, scratch_i):
     """The mode after this update, from the perception in the scratch rows.
 
@@ -51,7 +51,7 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
         px, py, psi_m: Position [m] and heading [rad].
         threat: Group whose merged cone holds the heading within D_active, or -1.
         d_t: Distance to T in [m]: the larger of the planar distance and the altitude error.
-        speed: Horizontal speed in [m/s].
+        vx, vy: Horizontal velocity in [m/s].
 
     Returns:
         (mode, tracked obstacle or -1, side +1 left / -1 right).
@@ -116,8 +116,7 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
                 side = OI[i, j, OI_SIDE_MEM]
                 best = OF[i, j, OF_DT]
         if side == 0:
-            side = choose_side(scratch_f[SF_ALPHA, :m], scratch_i[SI_GROUP], threat,
-                               scratch_i[SI_LEFT], scratch_i[SI_RIGHT], scratch_f[SF_HALF])
+            side = choose_side(scratch_f, scratch_i, m, threat)
         for j in range(m):
             if scratch_i[SI_GROUP, j] == threat:
                 OI[i, j, OI_SIDE_MEM] = side
@@ -127,5 +126,5 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
         mode = MODE_AVOID
 
     if mode != MODE_AVOID and mode != MODE_COAST:
-        mode = check_arrival(CF, CI, P, EV, i, t, mode, d_t, speed)
+        mode = check_arrival(CF, CI, P, EV, i, t, mode, d_t, vx, vy)
     return mode, track, side

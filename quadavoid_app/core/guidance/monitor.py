@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import in_arc
+from ..geometry import in_arc, norm_below
 from ..layout import (
     CF_ALPHA,
     CF_ARRIVE_T,
@@ -87,13 +87,14 @@ def check_contact(CF, CI, OI, OF, EV, i, t, m):
 
 
 @jit
-def check_arrival(CF, CI, P, EV, i, t, mode, d_t, speed):
-    """Arrival on T (d_t [m] and speed [m/s] both small); returns the new mode.
+def check_arrival(CF, CI, P, EV, i, t, mode, d_t, vx, vy):
+    """Arrival on T (d_t [m] and the speed of the horizontal velocity (vx, vy) [m/s]
+    both small); returns the new mode.
 
     A target moved after arrival (live session) starts a new flight whose
     outcome is still to come.
     """
-    if d_t < P[i, P_ARRR] and speed < P[i, P_ARRV]:
+    if d_t < P[i, P_ARRR] and norm_below(vx, vy, P[i, P_ARRV]):
         if mode != MODE_ARRIVED:
             event(EV, CI, i, t, EVT_ARRIVE, -1, d_t, 0)
             set_outcome(CF, CI, i, t, OUT_ARRIVED)

@@ -9,7 +9,22 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import cone, group_cones, in_arc, wrap
+from ..geometry import (
+    CONE_ALPHA,
+    CONE_ARMED,
+    CONE_GROUP,
+    CONE_HALF,
+    CONE_ORDER,
+    CONE_REL,
+    GROUP_LEFT,
+    GROUP_LOWER,
+    GROUP_RIGHT,
+    GROUP_UPPER,
+    cone_at,
+    group_cones,
+    in_arc,
+    wrap,
+)
 from ..layout import (
     EVT_DETECT,
     MOTION_STATIC,
@@ -45,25 +60,26 @@ from .events import event
 
 __all__ = ["observe_obstacle", "observe", "relative_alpha", "far_from", "perceive"]
 
-# Float scratch rows: per obstacle j ...
-SF_REL = 0  # bearing relative to the heading, -alpha [rad] (positive: left)
-SF_HALF = 1  # cone half-angle beta [rad]
-SF_ALPHA = 4  # collision-detection angle alpha [rad]
+# Float scratch rows (those :func:`..geometry.group_cones` works on are its rows):
+# per obstacle j ...
+SF_REL = CONE_REL  # bearing relative to the heading, -alpha [rad] (positive: left)
+SF_HALF = CONE_HALF  # cone half-angle beta [rad]
+SF_ALPHA = CONE_ALPHA  # collision-detection angle alpha [rad]
 # ... and per group g
-SF_LOWER = 2  # right edge of the merged cone, relative to the heading [rad]
-SF_UPPER = 3  # left edge [rad]
+SF_LOWER = GROUP_LOWER  # right edge of the merged cone, relative to the heading [rad]
+SF_UPPER = GROUP_UPPER  # left edge [rad]
 SF_GMIN_DT = 5  # nearest member's Dt [m]
 SF_ALPHA_C = 6  # per obstacle: alpha of the course (velocity direction) [rad]
 SF_FAR_CLEAR = 7  # per obstacle skipped as far: a lower bound on its clearance [m]
 N_SF = 8
 # Int scratch rows: per obstacle j ...
-SI_ACTIVE = 0  # detected, so part of the grouping
-SI_ORDER = 1  # group_cones' sort order
-SI_GROUP = 2  # group of obstacle j, -1 for none
+SI_ACTIVE = 0  # detected
+SI_ORDER = CONE_ORDER  # group_cones' sort order
+SI_GROUP = CONE_GROUP  # group of obstacle j, -1 for none
 # ... and per group g
-SI_LEFT = 3  # member whose left edge is the group's (N_1)
-SI_RIGHT = 4  # member whose right edge is the group's (P_n)
-SI_ARMED = 5  # per obstacle: detected and not beyond T, so it can be avoided
+SI_LEFT = GROUP_LEFT  # member whose left edge is the group's (N_1)
+SI_RIGHT = GROUP_RIGHT  # member whose right edge is the group's (P_n)
+SI_ARMED = CONE_ARMED  # per obstacle: detected and not beyond T, so it can be avoided (grouped)
 SI_FAR = 6  # per obstacle: skipped, beyond the sensor until the vehicle has flown further
 N_SI = 7
 
@@ -88,9 +104,9 @@ def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect):
     plane misses the obstacle. Beyond the sensor (not detected, farther than
     D_detect) the angles are NaN, and the trigonometry is skipped.
     """
-    ox = OBS[i, j, OB_X]
-    oy = OBS[i, j, OB_Y]
-    dt = math.hypot(ox - px, oy - py)
+    dx = OBS[i, j, OB_X] - px
+    dy = OBS[i, j, OB_Y] - py
+    dt = math.hypot(dx, dy)
     R, d3, RB = section(OBS, i, j, dt, pz, P[i, P_RMC])
     rng = d3 if R > 0.0 else math.inf
     if R <= 0.0 or (OI[i, j, OI_DETECTED] == 0 and rng > d_detect and dt > R):
@@ -98,7 +114,8 @@ def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect):
         alpha = math.nan
         beta = math.nan
     else:
-        dt, psi_mo, alpha, beta = cone(px, py, psi_m, ox, oy, R)
+        # the cone from the distance at hand: one hypot per obstacle, not two
+        psi_mo, alpha, beta = cone_at(dx, dy, dt, psi_m, R)
     OF[i, j, OF_DT] = dt
     OF[i, j, OF_ALPHA] = alpha
     OF[i, j, OF_BETA] = beta
@@ -199,7 +216,6 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
     d_active = P[i, P_DACT]
     m = NOBS[i]
     # the scratch rows are indexed in place: no view of them per update
-    n_armed = 0
     n_far = 0
     for j in range(m):
         scratch_i[SI_FAR, j] = 0
@@ -248,7 +264,6 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
         scratch_i[SI_ACTIVE, j] = OI[i, j, OI_DETECTED]
         armed = OI[i, j, OI_DETECTED] != 0 and OF[i, j, OF_DT] - R <= d_t
         scratch_i[SI_ARMED, j] = 1 if armed else 0
-        n_armed += armed
     for j in range(m, scratch_i.shape[1]):
         scratch_i[SI_ACTIVE, j] = 0
         scratch_i[SI_ARMED, j] = 0
@@ -256,16 +271,8 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
         _measure_nearest_far(P, OBS, OI, OF, i, m, px, py, pz, psi_m, d_detect, scratch_f,
                              scratch_i)
 
-    if n_armed == 0:
-        # nothing armed, no group: what group_cones would find, without its views
-        n_groups = 0
-        for j in range(m):
-            scratch_i[SI_GROUP, j] = -1
-    else:
-        n_groups = group_cones(scratch_f[SF_REL, :m], scratch_f[SF_HALF, :m],
-                               scratch_i[SI_ARMED, :m], scratch_i[SI_ORDER], scratch_i[SI_GROUP],
-                               scratch_f[SF_LOWER], scratch_f[SF_UPPER], scratch_i[SI_LEFT],
-                               scratch_i[SI_RIGHT])
+    # in the scratch rows in place: no view of them per update
+    n_groups = group_cones(scratch_f, scratch_i, m)
     for g in range(n_groups):
         scratch_f[SF_GMIN_DT, g] = math.inf
     for j in range(m):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import wrap
+from ..geometry import norm_above, wrap
 from ..layout import (
     CF_PSI_M,
     CI_MODE,
@@ -35,21 +35,25 @@ __all__ = ["guidance"]
 
 
 @jit
-def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, skip_far, scratch_f, scratch_i):
+def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, scratch_i):
     """One outer-loop update of vehicle i at time t [s]: move the obstacles to t,
     perceive, monitor contact, decide the mode, the law's set point, shape it,
     monitor progress, publish. The laws without cones (APF, VO) skip the mode
     machine's avoid and coast: they cruise until they arrive.
 
-    ``skip_far``: obstacles sure to be beyond the sensor are not measured (see
-    :func:`.perceive.perceive`), for fleets that neither log nor draw their distances.
+    ``quiet``: a fleet that neither logs nor draws (batches). Obstacles sure to be
+    beyond the sensor are not measured (``skip_far`` of :func:`.perceive.perceive`),
+    and the readouts only a log or a viewer reads (:func:`.monitor.publish`: each
+    obstacle's state and group, the focus and its alpha, beta, e, Dt) are not
+    written; nothing the guidance decides reads them.
     ``scratch_f`` (N_SF, M) and ``scratch_i`` (N_SI, M) are per-update work rows
     (see :mod:`.perceive`), M at least the number of obstacles.
     """
     px = X[i, X_X]
     py = X[i, X_Y]
     pz = X[i, X_Z]
-    speed = math.hypot(X[i, X_VX], X[i, X_VY])
+    vx = X[i, X_VX]
+    vy = X[i, X_VY]
     # The heading psi_m of eq. 3 is the body's yaw, as in the paper's figure 15: it is
     # measured, smooth at any speed, and defined at rest (SPEC 3.4); the velocity set
     # point is laid along it, so the course follows the yaw through the velocity loop.
@@ -61,28 +65,29 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, skip_far, scratch_f
     d_reach = max(d_t, abs(TGT[i, 2] - pz))
 
     kind = int(P[i, P_LAW])
-    moving = speed > COURSE_MIN_SPEED
-    psi_c = math.atan2(X[i, X_VY], X[i, X_VX]) if moving else psi_m
+    # the speed is only compared with thresholds: no hypot where the squares tell
+    moving = norm_above(vx, vy, COURSE_MIN_SPEED)
+    psi_c = math.atan2(vy, vx) if moving else psi_m
 
     move_obstacles(OBS, NOBS, i, t)
     # the relative law's cones hold the velocity relative to each obstacle, the vehicle's
     # as measured: the relative course it actually flies, so that a course the inner loop's
     # lag has carried back into a cone is seen, and steered out of
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
-                                moving, d_t, kind == LAW_RELATIVE, X[i, X_VX],
-                                X[i, X_VY], skip_far, scratch_f, scratch_i)
+                                moving, d_t, kind == LAW_RELATIVE, vx, vy, quiet,
+                                scratch_f, scratch_i)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
     if kind == LAW_APF or kind == LAW_VO:
         mode = CI[i, CI_MODE]
         if (mode == MODE_AVOID or mode == MODE_COAST or mode == MODE_APPROACH
                 or mode == MODE_FOLLOW):
             mode = MODE_CRUISE
-        mode = check_arrival(CF, CI, P, EV, i, t, mode, d_reach, speed)
+        mode = check_arrival(CF, CI, P, EV, i, t, mode, d_reach, vx, vy)
         track = -1
         side = 0
     else:
         mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
-                                   n_groups, d_reach, speed, scratch_f, scratch_i)
+                                   n_groups, d_reach, vx, vy, scratch_f, scratch_i)
     v_cmd, omega, along_heading, vx_sp, vy_sp = law(
         kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
         n_groups, d_t, scratch_f, scratch_i)
@@ -90,9 +95,10 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, skip_far, scratch_f
     # which slows with the clearance: their barrier on it holds inside its cone
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
     shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, kind == LAW_RELATIVE,
-          X[i, X_VX], X[i, X_VY], v_cmd, omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
+          vx, vy, v_cmd, omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
     check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_reach)
-    publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
+    if not quiet:
+        publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode
     CI[i, CI_TRACK] = track
     CI[i, CI_SIDE] = side

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import wrap
+from ..geometry import norm_above, wrap
 from ..layout import (
     CF_AFFX,
     CF_AFFY,
@@ -265,8 +265,8 @@ def shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, relative, v
     # loop follows the guidance's turns and slow-downs without lag
     ax_ff = (vx_sp - vsp_x0) / ctrl_dt
     ay_ff = (vy_sp - vsp_y0) / ctrl_dt
-    a_ff = math.hypot(ax_ff, ay_ff)
-    if a_ff > FEEDFORWARD_MAX:
+    if norm_above(ax_ff, ay_ff, FEEDFORWARD_MAX):
+        a_ff = math.hypot(ax_ff, ay_ff)
         ax_ff *= FEEDFORWARD_MAX / a_ff
         ay_ff *= FEEDFORWARD_MAX / a_ff
     CF[i, CF_AFFX] = ax_ff
