@@ -133,6 +133,7 @@ def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, bu
     log_every = lanes[6]
     waiting = 0  # next fleet row to take a lane
     active = 0  # lanes in flight: 0 .. active-1
+    clock = 0  # steps of the block so far
     while True:
         lane = 0
         while lane < LANES:
@@ -143,6 +144,16 @@ def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, bu
                     waiting += 1
                 if waiting == n:
                     break
+                # it takes the lane when its guidance is due with the others' (its step and
+                # the block's clock alike modulo its period): the updates of the block then
+                # run one after another, every tenth step, their code and data warm, instead
+                # of one or two at every step between the physics. Vehicles leave at an
+                # update, so one waits only where periods differ or a slice began mid-period.
+                due = (CI[waiting, CI_STEP] - clock) % int(P[waiting, P_CTRL_EVERY]) == 0
+                if not due:
+                    if active > 0:
+                        break
+                    clock = CI[waiting, CI_STEP]  # nobody in flight: the clock is its
                 i = waiting
                 waiting += 1
                 _load_lane(buf, lane, X, CF, P, TGT, i)
@@ -185,6 +196,7 @@ def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, bu
         if active == 0:
             break
         physics_lanes(buf, active)
+        clock += 1
         for lane in range(active):
             step[lane] += 1
             left[lane] -= 1
