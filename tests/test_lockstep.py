@@ -62,10 +62,14 @@ def test_batch_runner_flies_in_lockstep_with_single_run_metrics():
 
 
 def test_slices_refills_and_live_vehicles_match_one_by_one():
-    """Uneven durations, slices that end mid-flight, vehicles that halt and vehicles
-    that fly on: lanes empty and refill at every point of a step's bookkeeping."""
+    """Uneven durations and guidance rates, slices that end mid-flight and mid-period,
+    vehicles that halt and vehicles that fly on: lanes empty and refill at every point
+    of a step's bookkeeping, and a vehicle waits for a lane until its guidance is due
+    with the block's."""
     base = paper_and_fields(3 * lockstep.LANES)
-    scenarios = [replace(sc, sim=replace(sc.sim, duration=2.0 + (k % 7) * 1.3)) for k, sc in enumerate(base)]
+    scenarios = [replace(sc, sim=replace(sc.sim, duration=2.0 + (k % 7) * 1.3,
+                                         control_rate=(100.0, 50.0, 200.0, 100.0)[k % 4]))
+                 for k, sc in enumerate(base)]
     one = Fleet(scenarios, halt=True, log=True)
     many = Fleet(scenarios, halt=True, log=True, lockstep=True)
     for f in (one, many):
