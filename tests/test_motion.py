@@ -173,3 +173,24 @@ def test_a_rising_cylinder_enters_the_flight_plane():
     at_rest = simulate(scenario([{"id": "C1", "shape": "cylinder", "position": [20, 0, 0],
                                   "radius": 1.0, "height": 4.0}], duration=40.0))
     assert [e.type for e in at_rest.events] == ["arrive"]  # flown over, never seen
+
+
+def test_static_rows_are_packed_as_the_kernel_places_them():
+    # a static obstacle is packed without the compiled displacement (zero): the same row,
+    # signed zeros included, as the kernel's position at any time
+    from quadavoid_app.core import layout as L
+    from quadavoid_app.core.simulate import obstacle_positions, pack_obstacle
+
+    sc = scenario([{"id": "S", "position": [-0.0, 9.0, 10.0], "radius": 1.0},
+                   {"id": "C", "shape": "cylinder", "position": [3.0, -0.0, 0.0], "radius": 0.5,
+                    "height": 4.0}])
+    for ob in sc.obstacles:
+        out = np.zeros((1, L.N_OB))
+        pack_obstacle(out, ob, 7.5)
+        kernel = obstacle_positions(out[0], np.array([7.5]))[0]
+        assert out[0, L.OB_MOTION] == L.MOTION_STATIC
+        assert [math.copysign(1.0, v) for v in out[0, L.OB_X:L.OB_Z + 1]] == \
+            [math.copysign(1.0, v) for v in kernel]
+        assert np.array_equal(out[0, L.OB_X:L.OB_Z + 1], kernel)
+        (_, x, y, z, _, base, top), = ob.rows()
+        assert (out[0, L.OB_BASE], out[0, L.OB_TOP]) == (base, top)

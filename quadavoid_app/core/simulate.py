@@ -244,7 +244,12 @@ def pack_obstacle(out: np.ndarray, ob: Obstacle, t: float) -> int:
         row[L.OB_X0:L.OB_Z0 + 1] = (x, y, z)
         row[L.OB_R] = r
         row[L.OB_SHAPE] = shape
-        now = obstacle_positions(row, np.array([t]))[0]
+        if row[L.OB_MOTION] == L.MOTION_STATIC:
+            # at rest: its t = 0 position plus the displacement zero, as the kernel adds it
+            # (a compiled call per obstacle costs a batch's fleet more than the sum)
+            now = row[L.OB_X0:L.OB_Z0 + 1] + 0.0
+        else:
+            now = obstacle_positions(row, np.array([t]))[0]
         row[L.OB_X:L.OB_Z + 1] = now
         lift = now[2] - z
         row[L.OB_BASE] = base + lift
