@@ -97,8 +97,10 @@ def atan(x):
     a = abs(x)
     big = a > _T3P8
     mid = a > 0.66
-    # both reductions are computed and one kept: a select, not a branch
-    r = -1.0 / a if big else ((a - 1.0) / (a + 1.0) if mid else a)
+    # the reduced argument -1/a, (a - 1)/(a + 1) or a (= a/1, exactly) as one division of
+    # selected operands: selects, not a branch, and one division where each of the
+    # reductions computed and one kept took two (the division is the slow part here)
+    r = (-1.0 if big else (a - 1.0 if mid else a)) / (a if big else (a + 1.0 if mid else 1.0))
     base = HALF_PI if big else (QUARTER_PI if mid else 0.0)
     extra = _MOREBITS if big else (0.5 * _MOREBITS if mid else 0.0)
     z = r * r
