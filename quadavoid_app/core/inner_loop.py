@@ -37,22 +37,20 @@ from .layout import (
     P_D,
     P_DT,
     P_G,
-    P_IX,
-    P_IY,
     P_IZ,
     P_KICLIMB,
     P_KIV,
     P_KPALT,
     P_KPATT,
     P_KPCLIMB,
-    P_KPRATE,
     P_KPV,
     P_KPYAW,
     P_KPYAWRATE,
-    P_L,
     P_MASS,
     P_MAXCLIMB,
     P_MAXU4,
+    P_RATE_PHI,
+    P_RATE_TH,
     P_TAN_TILT,
     P_WMAX,
     P_WMAXYAW,
@@ -136,12 +134,10 @@ def inner_loop(s, c_phi, c_th, c_psi, s_psi, CA, c0, PA, p0, stride, z_target, d
 
     # attitude P -> rate set point -> rate P -> torque inputs
     kpatt = PA[p0 + stride * P_KPATT]
-    kprate = PA[p0 + stride * P_KPRATE]
-    arm = PA[p0 + stride * P_L]
     p_sp = kpatt * (phi_sp - s[X_PHI])
     q_sp = kpatt * (th_sp - s[X_THETA])
-    u2 = PA[p0 + stride * P_IX] / arm * kprate * (p_sp - s[X_DPHI])
-    u3 = PA[p0 + stride * P_IY] / arm * kprate * (q_sp - s[X_DTHETA])
+    u2 = PA[p0 + stride * P_RATE_PHI] * (p_sp - s[X_DPHI])  # Ix / l kp_rate (p_sp - p)
+    u3 = PA[p0 + stride * P_RATE_TH] * (q_sp - s[X_DTHETA])
     w_yaw = PA[p0 + stride * P_WMAXYAW]
     r_sp = CA[c0 + stride * CF_OMEGA] + PA[p0 + stride * P_KPYAW] * wrap_angle(
         CA[c0 + stride * CF_PSI_CMD] - s[X_PSI])

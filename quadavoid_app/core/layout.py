@@ -30,8 +30,11 @@ N_X = 12
     P_ESCAPE, P_STUCKR, P_FOLLOWC,
     # the relative law's least relative speed and barrier clearance (core/guidance/laws.py, shaping.py)
     P_REL_VMIN, P_REL_CLEAR,
-) = range(65)
-N_P = 65
+    # derived once per vehicle: the rate loop's gains to torque over l, Ix / l kp_rate and
+    # Iy / l kp_rate (core/inner_loop.py; two divisions fewer per physics step)
+    P_RATE_PHI, P_RATE_TH,
+) = range(67)
+N_P = 67
 
 # --- controller float state CF[i, :] ----------------------------------------
 (

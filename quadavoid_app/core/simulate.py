@@ -400,6 +400,9 @@ class Fleet:
         p[L.P_A_PSI] = (ix - iy) / iz
         p[L.P_U_PSI] = 1.0 / iz
         p[L.P_TAN_TILT] = math.tan(v.max_tilt)
+        # as the inner loop computed them from these columns: the same numbers
+        p[L.P_RATE_PHI] = p[L.P_IX] / p[L.P_L] * p[L.P_KPRATE]
+        p[L.P_RATE_TH] = p[L.P_IY] / p[L.P_L] * p[L.P_KPRATE]
 
     def _pack_state(self, i: int, sc: Scenario) -> None:
         v = sc.vehicle
