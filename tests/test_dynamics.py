@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -119,3 +120,12 @@ def test_rotor_speeds_stay_within_the_motor_range():
     f.advance(50)
     w = f.CF[0, [L.CF_W1, L.CF_W2, L.CF_W3, L.CF_W4]]
     assert np.all(w >= SC.vehicle.rotor_speed_min) and np.all(w <= SC.vehicle.rotor_speed_max)
+
+
+def test_rate_gains_derived_in_the_parameters_follow_the_vehicle_and_its_gains():
+    f = Fleet([SC])
+    v = replace(SC.vehicle, inertia=(0.03, 0.05, 0.07), arm_length=0.31)
+    f.set_params(0, replace(SC, vehicle=v, inner=replace(SC.inner, kp_rate=7.5)))
+    p = f.P[0]
+    # the inner loop once computed Ix / l * kp_rate at every step: the same numbers, once
+    assert p[L.P_RATE_PHI] == 0.03 / 0.31 * 7.5 and p[L.P_RATE_TH] == 0.05 / 0.31 * 7.5
