@@ -123,8 +123,11 @@ the call (its pruning pass gives up where the callee counts the same array
 again, as the staged guidance does from stage to stage): about a third of a
 batch's time went to these counts. An array without a meminfo is counted by
 no one (numba checks for the null pointer and skips the atomic), with the
-same data, shape and strides, so the same numbers. The caller keeps ``a``
-itself alive for as long as the borrowed array is used: borrow an argument
-of a function, or an array the caller allocated, and pass the borrowed one
-down; never return it or keep it beyond the call.
+same data, shape and strides, so the same numbers. Borrow only an argument
+of the function, never one of its own arrays: numba frees a local array
+right after its last use, and that last use is the ``borrow`` call itself,
+so the borrowed array would point into freed memory (an argument is held by
+the caller until the function returns). Pass the borrowed array down; never
+return it or keep it beyond the call. ``tests/test_compile_cache.py`` holds
+the core to this rule.
 """

@@ -220,8 +220,13 @@ def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps):
     ``CI``; the caller drains them.
     """
     scratch_f, scratch_i = guidance_scratch(OBS)
-    # every array borrowed (no reference counts below; see _compile.borrow): the caller
-    # holds the fleet's, this frame the scratch rows until the call returns
+    _borrowed(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i)
+
+
+@jit
+def _borrowed(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i):
+    # every array borrowed (no reference counts below; see _compile.borrow): each is an
+    # argument, held by the caller until this call returns
     _advance_all(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
                  borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                  n_steps, borrow(scratch_f), borrow(scratch_i))

@@ -110,11 +110,17 @@ def advance_lockstep(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps):
 
     The same contract and the same results as :func:`.kernel.advance`.
     """
-    buf = np.zeros(N_ROWS * LANES)
-    lanes = np.zeros((7, LANES), dtype=np.int64)
     scratch_f, scratch_i = guidance_scratch(OBS)
-    # every array borrowed (no reference counts below; see _compile.borrow): the caller
-    # holds the fleet's, this frame the lane buffers and scratch rows until the call returns
+    _borrowed(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps,
+              np.zeros(N_ROWS * LANES), np.zeros((7, LANES), dtype=np.int64), scratch_f,
+              scratch_i)
+
+
+@jit
+def _borrowed(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, buf, lanes, scratch_f,
+              scratch_i):
+    # every array borrowed (no reference counts below; see _compile.borrow): each is an
+    # argument, held by the caller until this call returns
     _advance_lanes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
                    borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                    n_steps, borrow(buf), borrow(lanes), borrow(scratch_f), borrow(scratch_i))
