@@ -10,17 +10,22 @@ says which fields can be solved and how long their shortest path is.
 
 Printed per density and escape: runs, collisions, arrivals on the solvable
 fields, stuck and timeout, path ratio (flown / shortest, arrived runs)
-median and p95, arrival time median and p95. The targets: no collision
-anywhere; with the escape, arrival on at least 99.5 % of the solvable fields;
-path ratio median at most 1.3 on the 8-15 density.
+median and p95, arrival time median and p95, and how many of the stuck runs
+were true local minima (quadavoid_app.oracle.local_minima: flown on for three
+more stuck windows they get no closer to T, and the line from where they
+stopped to T is blocked). The targets: no collision anywhere; with the
+escape, arrival on at least 99.5 % of the solvable fields; without it, stuck
+the only other outcome and only in true local minima; path ratio median at
+most 1.3 on the 8-15 density.
 
-    .venv/bin/python benchmarks/bench_clutter.py [--fields 1000] [--threads 2]
+    .venv/bin/python benchmarks/bench_clutter.py [--fields 1000] [--threads 2] [--rows FILE]
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import json
 import os
 import sys
 import time
@@ -32,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 from quadavoid_app.batch.aggregate import aggregate  # noqa: E402
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import load_batch_file, plan_batch  # noqa: E402
+from quadavoid_app.oracle import local_minima  # noqa: E402
 
 DENSITIES = {
     # name: (obstacles, radius [m], spacing [m]) as in the issue's fields
@@ -64,25 +70,42 @@ def main() -> int:
     p.add_argument("--threads", type=int, default=default_threads())
     p.add_argument("--seed", type=int, default=2018)
     p.add_argument("--density", choices=[*DENSITIES, "all"], default="all")
+    p.add_argument("--escape", choices=["follow", "none", "both"], default="both")
+    p.add_argument("--rows", type=Path, help="write every run that did not arrive here (JSON lines)")
     args = p.parse_args()
     densities = list(DENSITIES) if args.density == "all" else [args.density]
     print(f"fields per density: {args.fields}, seed {args.seed}, threads {args.threads}")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     head = ("| density | escape | runs | solvable | collided | arrived on solvable | stuck | "
-            "timeout | path ratio p50 | p95 | arrival time p50 [s] | p95 [s] |")
-    lines = [head, "|---" * 12 + "|"]
+            "of them true local minima | timeout | path ratio p50 | p95 | arrival time p50 [s] | "
+            "p95 [s] |")
+    lines = [head, "|---" * 13 + "|"]
+    escapes = ("follow", "none") if args.escape == "both" else (args.escape,)
+    out = args.rows.open("w") if args.rows else None
     t0 = time.perf_counter()
-    for density in densities:
-        for escape in ("follow", "none"):
+    for escape in escapes:  # the escape's rows first: they are the targets' own
+        for density in densities:
             plan = plan_batch(batch(density, args.fields, escape, args.seed),
                               scenario_dir=ROOT / "scenarios")
             result = run_batch(plan, threads=args.threads)
             agg = aggregate(result.rows).to_dict()
+            stuck_runs = [plan.runs[r["run"]] for r in result.rows if r["outcome"] == "stuck"]
+            minima = local_minima([run.scenario for run in stuck_runs])
+            confirmed = sum(1 for lm in minima if lm is not None and lm.confirmed)
+            if out is not None:
+                by_run = {run.index: lm for run, lm in zip(stuck_runs, minima, strict=True)}
+                for r in result.rows:
+                    if r["outcome"] != "arrived":
+                        lm = by_run.get(r["run"])
+                        out.write(json.dumps({"density": density, "escape": escape, **r,
+                                              "local_minimum": None if lm is None else vars(lm)})
+                                  + "\n")
+                out.flush()
             share = ("-" if agg["arrival_on_solvable"] is None
                      else f"{agg['arrived_solvable']} ({100 * agg['arrival_on_solvable']:.1f} %)")
             lines.append(
                 f"| {density} | {escape} | {agg['runs']} | {agg['solvable']} | {agg['collided']} | "
-                f"{share} | {agg['stuck']} | {agg['timeout']} | {pct(agg['path_ratio'], 50)} | "
+                f"{share} | {agg['stuck']} | {confirmed} | {agg['timeout']} | {pct(agg['path_ratio'], 50)} | "
                 f"{pct(agg['path_ratio'], 95)} | {pct(agg['arrival_time'], 50)} | "
                 f"{pct(agg['arrival_time'], 95)} |")
             print(lines[-1], flush=True)

@@ -19,24 +19,35 @@ Outside the kernel, on a grid of ``resolution`` over the flight plane:
   round the obstacles and is at most about corridor/2 x (angle turned) longer
   than the tight path; around one sphere it is within 0.5 % of the exact
   tangent-and-arc length (tests/test_oracle.py).
+
+:func:`local_minima` checks the other way round that a run which ended
+``stuck`` was in a true local minimum of its law: flown on past its stuck
+event (the run is deterministic, so it is the same flight continued) for
+three more stuck windows, it stays below the stuck rule's rate of progress
+(no more than 3 stuck_progress closer to T than it had ever been before)
+and does not arrive; and the straight line from where it stopped to T is blocked by a
+boundary circle (where that line is open, nothing but the law's own
+hesitation stops it).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.ndimage import label
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .core import Scenario
+from .core import Fleet, Scenario
+from .core import layout as L
 from .core.layout import N_OB
 from .core.sections import pack_rows, section
 
-__all__ = ["Solvability", "plane_circles", "solvability", "solvability_of_circles"]
+__all__ = ["LocalMinimum", "Solvability", "local_minima", "plane_circles", "solvability",
+           "solvability_of_circles"]
 
 _STEPS = [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]
 
@@ -184,3 +195,81 @@ def _grid_path(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) 
         path.append(pred[path[-1]])
     cells = np.array(path[::-1])
     return np.column_stack([cells // ny, cells % ny])
+
+
+@dataclass(frozen=True)
+class LocalMinimum:
+    """What :func:`local_minima` found for one run that ended ``stuck``."""
+
+    confirmed: bool
+    """A true local minimum: flown on, no progress and no arrival (``no_way_on``), and
+    the line to T blocked (``line_blocked``)."""
+    no_way_on: bool
+    """Flown on for three stuck windows past the stuck event, the vehicle stayed below
+    the stuck rule's rate of progress (it came no more than three stuck_progress
+    closer to T than it had ever been before the event), and did not arrive."""
+    line_blocked: bool
+    """The straight line from where it stopped to T meets a boundary circle."""
+    stuck_time: float
+    """Time of the stuck event in [s]."""
+    distance: float
+    """Least distance to T before the stuck event in [m]."""
+    closest_after: float
+    """Least distance to T while it flew on in [m]."""
+
+
+def local_minima(scenarios: Sequence[Scenario], *, windows: float = 3.0,
+                 chunk: float = 0.1) -> list[LocalMinimum | None]:
+    """For each scenario whose run ends ``stuck``, whether it was a true local minimum
+    (:class:`LocalMinimum`); None for the runs that end otherwise.
+
+    The scenarios are flown together without stopping at their outcome, each for
+    ``windows`` stuck windows past its stuck event; distances are looked at every
+    ``chunk`` [s] of simulated time.
+    """
+    if not scenarios:
+        return []
+    long = [replace(sc, sim=replace(sc.sim, duration=sc.sim.duration
+                                    + windows * sc.controller.stuck_window + 1.0))
+            for sc in scenarios]
+    fleet = Fleet(long, halt=False, log=False, lockstep=True)
+    window = np.array([sc.controller.stuck_window for sc in scenarios])
+    n = len(long)
+    steps = max(1, int(round(chunk / long[0].sim.dt)))
+    t_stuck = np.full(n, np.nan)
+    d_stuck = np.full(n, np.nan)
+    closest = np.full(n, np.inf)
+    where = np.zeros((n, 2))
+    arrived_after = np.zeros(n, dtype=bool)
+    horizon = np.array([sc.sim.duration for sc in scenarios])
+    ends = np.array([sc.sim.duration for sc in long])
+    while True:
+        fleet.advance(steps)
+        t = fleet.CI[:, L.CI_STEP] * fleet.P[:, L.P_DT]
+        d_plane = np.hypot(fleet.TGT[:, 0] - fleet.X[:, L.X_X], fleet.TGT[:, 1] - fleet.X[:, L.X_Y])
+        d = np.maximum(d_plane, np.abs(fleet.TGT[:, 2] - fleet.X[:, L.X_Z]))
+        stuck = fleet.CI[:, L.CI_OUTCOME] == L.OUT_STUCK
+        before = np.isnan(t_stuck)
+        d_stuck[before] = np.fmin(d_stuck[before], d[before])
+        new = stuck & before & (fleet.CF[:, L.CF_END_T] <= horizon)
+        t_stuck[new] = fleet.CF[new, L.CF_END_T]
+        where[new] = fleet.X[new][:, [L.X_X, L.X_Y]]
+        watching = ~np.isnan(t_stuck) & ~new
+        closest[watching] = np.minimum(closest[watching], d[watching])
+        arrived_after |= watching & (fleet.CF[:, L.CF_ARRIVE_T] >= 0.0)
+        undecided = np.isnan(t_stuck) & (fleet.CI[:, L.CI_OUTCOME] == L.OUT_NONE) & (t < horizon)
+        watched = ~np.isnan(t_stuck) & (t < np.minimum(t_stuck + windows * window, ends))
+        if not (undecided.any() or watched.any()):
+            break
+    out: list[LocalMinimum | None] = []
+    for k, sc in enumerate(scenarios):
+        if np.isnan(t_stuck[k]):
+            out.append(None)
+            continue
+        no_way_on = bool(not arrived_after[k] and closest[k]
+                         > d_stuck[k] - windows * sc.controller.stuck_progress)
+        blocked = not _in_sight(where[k], np.array([sc.target[:2]], dtype=float),
+                                np.array(plane_circles(sc), dtype=float).reshape(-1, 3))[0]
+        out.append(LocalMinimum(no_way_on and blocked, no_way_on, bool(blocked),
+                                float(t_stuck[k]), float(d_stuck[k]), float(closest[k])))
+    return out

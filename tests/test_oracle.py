@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 
+from conftest import SCENARIOS
 from test_guidance import scenario, u_shape
 
-from quadavoid_app.oracle import solvability
+from quadavoid_app.oracle import local_minima, solvability
+from quadavoid_app.scenario_io import load_scenario, scenario_from_dict, scenario_to_dict
 
 
 def test_open_plane_is_the_straight_line():
@@ -86,3 +88,25 @@ def test_a_moving_obstacle_is_refused_by_name():
     })
     with pytest.raises(ValueError, match="drifter"):
         solvability(sc)
+
+
+def test_a_u_shape_stuck_run_is_a_true_local_minimum():
+    start, target, obstacles = u_shape(12.0, 3.0, 1.0)
+    stuck = scenario(start, target, obstacles, duration=120.0, escape="none")
+    (found,) = local_minima([stuck])
+    assert found is not None
+    assert found.no_way_on and found.line_blocked and found.confirmed
+    assert found.closest_after > found.distance - 3 * 0.5
+
+
+def test_a_stuck_declared_too_soon_is_no_local_minimum_and_arrived_runs_have_none():
+    # the paper's single obstacle with a 2 s stuck window: stuck in the middle of an
+    # avoidance that, flown on, arrives
+    paper = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    data = scenario_to_dict(paper)
+    data["controller"].update(stuck_window=2.0, stuck_radius=3.0, escape="none")
+    hasty = scenario_from_dict(data)
+    found, arrived = local_minima([hasty, paper])
+    assert arrived is None
+    assert found is not None and not found.no_way_on and not found.confirmed
+    assert found.closest_after < 0.5

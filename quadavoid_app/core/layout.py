@@ -41,7 +41,14 @@ N_P = 63
 # the trail: N_TRAIL past positions (x, y), one every 2 stuck_window / N_TRAIL, a ring
 N_TRAIL = 80
 CF_TRAIL = 28
-N_CF = CF_TRAIL + 2 * N_TRAIL
+# the escape's plan (core/guidance/escape.py), after the trail: the point it steers
+# for (x, y) [m], when it plans again [s], and 1.0 when its last plan found a way (0.0:
+# none, the vehicle is walled in)
+CF_ESC_AIMX = CF_TRAIL + 2 * N_TRAIL
+CF_ESC_AIMY = CF_ESC_AIMX + 1
+CF_ESC_NEXT_T = CF_ESC_AIMX + 2
+CF_ESC_WAY = CF_ESC_AIMX + 3
+N_CF = CF_ESC_AIMX + 4
 
 # --- controller int state CI[i, :] ------------------------------------------
 (

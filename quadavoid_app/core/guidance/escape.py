@@ -1,26 +1,39 @@
-"""Beyond the paper: the escape from a local minimum by following the boundary.
+"""Beyond the paper: the escape from a local minimum, Tangent Bug style.
 
 The paper's law is local: in a U of overlapping spheres, or behind a wall
 wider than the sensor's view, it turns back and forth without getting closer
 to T, and a run ends ``stuck``. With ``controller.escape = "follow"`` the mode
 machine engages :func:`follow` where that would happen (no progress and
-revisiting for 3/4 of the stuck window): the vehicle follows the boundary of
-the nearest detected sphere at ``follow_clearance``, on one side for the whole
-escape, Bug-style (Lumelsky and Stepanov, 1987), and hands back to the paper's
-law once T is closer than it has ever been and its bearing is outside every
-armed cone. Each hand-back is strictly closer to T than the last, so the
-escape cannot return to a minimum it has left.
+revisiting for 3/4 of the stuck window). The escape is a range-sensor Bug
+(Tangent Bug, Kamon, Rivlin and Rimon 1998, after Lumelsky and Stepanov 1987)
+on a grid: at a few hertz it works out, over the square of the sensor's reach
+around the vehicle, the length of the shortest way to T round the detected
+spheres' boundary circles (:func:`plan`: Dijkstra over the grid's cells, what
+lies beyond the sensor's reach taken as free, so a way out of the square
+costs its straight line to T), and steers along it. Where the way runs along
+a boundary it is the Bug's boundary following; where it is open it is the
+Bug's motion to T. The escape hands back to the paper's law once T is closer
+than it has ever been and its bearing is outside every armed cone (the Bug's
+leave rule with the hit point's memory): each hand-back is strictly closer to
+T than the last, so the escape cannot return to a minimum it has left.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
+
+import numpy as np
 
 from .._compile import jit
 from ..geometry import in_arc, wrap
 from ..layout import (
     CF_BEST_D,
     CF_BEST_T,
+    CF_ESC_AIMX,
+    CF_ESC_AIMY,
+    CF_ESC_NEXT_T,
+    CF_ESC_WAY,
     CF_FOLLOW_D,
     CI_COMPLETED,
     EVT_FOLLOW,
@@ -31,6 +44,7 @@ from ..layout import (
     OF_PSI_MO,
     OF_R,
     P_DACT,
+    P_DDET,
     P_FOLLOWC,
     P_KPHEAD,
     P_STUCKW,
@@ -42,8 +56,8 @@ from .events import event
 from .monitor import no_progress, revisiting
 from .perceive import SF_GMIN_DT, SF_LOWER, SF_UPPER, SI_ACTIVE
 
-__all__ = ["BLEND", "ENGAGE_FRACTION", "RELEASE_PROGRESS", "engage", "release", "nearest", "follow",
-           "follow_mode"]
+__all__ = ["ENGAGE_FRACTION", "RELEASE_PROGRESS", "PLAN_CELL", "PLAN_PERIOD", "PLAN_MIN_CLEAR",
+           "engage", "line_free", "release", "nearest", "in_sight", "plan", "follow", "follow_mode"]
 
 # The escape hands back only this much closer to T than it began [m]: any step > 0
 # keeps each hand-back strictly closer than the last.
@@ -52,8 +66,21 @@ RELEASE_PROGRESS = 0.1
 # before the paper's law alone would be declared stuck (half of it engaged on a
 # rotated paper run, whose avoidance crawls for 11 s).
 ENGAGE_FRACTION = 0.75
-# Spheres within this much of the nearest clearance shape the followed boundary [m].
-BLEND = 0.3
+# The plan's grid step [m]: a gap the oracle's 0.3 m corridor passes keeps a chain of
+# cells PLAN_MIN_CLEAR clear of both sides.
+PLAN_CELL = 0.2
+# Time between plans [s]; the vehicle flies about 0.4 m of the last one meanwhile.
+PLAN_PERIOD = 0.2
+# Cells nearer than this to a boundary circle are walls [m] (less where the vehicle
+# itself is nearer, so that it can always leave where it is).
+PLAN_MIN_CLEAR = 0.1
+# The point steered for: the farthest of the way in sight, at most this far along it [m].
+PLAN_LOOKAHEAD = 3.0
+# Where the clearance is below follow_clearance, a step costs up to 1 + this much
+# more, so that the way keeps to the middle of a gap and off the spheres.
+PLAN_CLEAR_COST = 3.0
+# The plan's square reaches at most this far from the vehicle [m] (D_detect beyond).
+PLAN_MAX_REACH = 12.0
 
 
 @jit
@@ -65,21 +92,47 @@ def engage(CF, CI, P, EV, i, t, px, py, d_t, side):
         return False
     CF[i, CF_FOLLOW_D] = min(CF[i, CF_BEST_D], d_t)
     CF[i, CF_BEST_T] = t  # the escape gets a whole stuck window of its own
+    CF[i, CF_ESC_NEXT_T] = t  # and plans at once
     event(EV, CI, i, t, EVT_FOLLOW, -1, d_t, side)
     return True
 
 
 @jit
-def release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
-    """True (and the leave_follow event) when the escape hands back to the law: T
-    closer than when it began by stuck_progress, and the bearing to T, rel_t [rad]
-    from the heading, outside every armed group within D_active."""
+def line_free(P, TGT, OF, i, m, px, py, d_t, scratch_i):
+    """True if the straight line from (px, py) [m] towards T, as far as T or the
+    sensor's reach, keeps follow_clearance from every detected boundary circle."""
+    reach = min(d_t, P[i, P_DDET])
+    if d_t < 1e-9:
+        return True
+    ux = (TGT[i, 0] - px) / d_t
+    uy = (TGT[i, 1] - py) / d_t
+    c = P[i, P_FOLLOWC]
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
+            continue
+        dx = OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
+        dy = OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
+        s = min(reach, max(0.0, dx * ux + dy * uy))  # nearest point of the line
+        if math.hypot(dx - s * ux, dy - s * uy) < OF[i, j, OF_R] + c:
+            return False
+    return True
+
+
+@jit
+def release(CF, CI, P, TGT, OF, EV, i, t, m, px, py, d_t, rel_t, n_groups, scratch_f,
+            scratch_i):
+    """True (and the leave_follow event) when the escape hands back to the law (the
+    Bug's leave rule): T closer than when it began by RELEASE_PROGRESS, the bearing
+    to T, rel_t [rad] from the heading, outside every armed group within D_active,
+    and the line to T open (:func:`line_free`)."""
     if d_t >= CF[i, CF_FOLLOW_D] - RELEASE_PROGRESS:
         return False
     for g in range(n_groups):
         if (scratch_f[SF_GMIN_DT, g] <= P[i, P_DACT]
                 and in_arc(rel_t, scratch_f[SF_LOWER, g], scratch_f[SF_UPPER, g])):
             return False
+    if not line_free(P, TGT, OF, i, m, px, py, d_t, scratch_i):
+        return False
     event(EV, CI, i, t, EVT_LEAVE_FOLLOW, -1, d_t, 0)
     CI[i, CI_COMPLETED] = 1
     return True
@@ -99,48 +152,166 @@ def nearest(OF, i, m, scratch_i):
 
 
 @jit
-def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
-    """Set point of the boundary following: along the nearest detected sphere's
-    boundary, obstacle on the right when ``side`` is left (+1) and on the left
-    otherwise, steered towards follow_clearance; the law's interface of
-    :mod:`.laws` (a velocity set point, the body turning to face it)."""
+def in_sight(OF, i, m, px, py, qx, qy, wall, scratch_i):
+    """True if the segment from (px, py) to (qx, qy) [m] keeps wall [m] off every
+    detected boundary circle."""
+    dx = qx - px
+    dy = qy - py
+    dd = dx * dx + dy * dy
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
+            continue
+        cx = OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
+        cy = OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
+        s = 0.0 if dd < 1e-18 else min(1.0, max(0.0, (cx * dx + cy * dy) / dd))
+        if math.hypot(cx - s * dx, cy - s * dy) < OF[i, j, OF_R] + wall:
+            return False
+    return True
+
+
+@jit
+def plan(CF, P, TGT, OF, i, m, px, py, scratch_i):
+    """The way to T from (px, py) [m] round the detected spheres' boundary circles:
+    stores the farthest point of it in sight, at most PLAN_LOOKAHEAD along it
+    (CF_ESC_AIMX, CF_ESC_AIMY), and whether there is a way (CF_ESC_WAY); returns the
+    way's length [m] (inf: walled in).
+
+    The grid is the square of the sensor's reach centred on the vehicle, cells of
+    PLAN_CELL; a cell is a wall within PLAN_MIN_CLEAR of a boundary circle. The
+    cost to go is Dijkstra's from T's cell (when the square holds T) and from
+    every edge cell, which starts at its straight distance to T: beyond the sensor
+    nothing is known, and is taken as free, as Tangent Bug does.
+    """
+    h = PLAN_CELL
+    half = int(math.ceil(min(P[i, P_DDET], PLAN_MAX_REACH) / h))
+    n = 2 * half + 1
+    x0 = px - half * h
+    y0 = py - half * h
+    tx = TGT[i, 0]
+    ty = TGT[i, 1]
+    c_pref = max(P[i, P_FOLLOWC], h)
+    # each cell's clearance from the boundary circles, as far out as it costs anything
+    clear = np.full(n * n, math.inf)
+    here = math.inf
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
+            continue
+        ox = px + OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
+        oy = py + OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
+        R = OF[i, j, OF_R]
+        here = min(here, OF[i, j, OF_DT] - R)
+        reach = R + c_pref + h
+        ia = max(0, int(math.floor((ox - reach - x0) / h)))
+        ib = min(n - 1, int(math.ceil((ox + reach - x0) / h)))
+        ja = max(0, int(math.floor((oy - reach - y0) / h)))
+        jb = min(n - 1, int(math.ceil((oy + reach - y0) / h)))
+        for a in range(ia, ib + 1):
+            dx = x0 + a * h - ox
+            for b in range(ja, jb + 1):
+                dy = y0 + b * h - oy
+                c = math.sqrt(dx * dx + dy * dy) - R
+                k = a * n + b
+                if c < clear[k]:
+                    clear[k] = c
+    wall = min(PLAN_MIN_CLEAR, 0.5 * max(here, 0.0))
+
+    cost = np.full(n * n, math.inf)
+    nxt = np.full(n * n, -1, dtype=np.int64)
+    heap = [(0.0, 0)]
+    heap.pop()
+    ti = int(round((tx - x0) / h))
+    tj = int(round((ty - y0) / h))
+    if 0 <= ti < n and 0 <= tj < n and clear[ti * n + tj] >= wall:
+        cost[ti * n + tj] = 0.0
+        heapq.heappush(heap, (0.0, ti * n + tj))
+    for e in range(n):
+        for a, b in ((e, 0), (e, n - 1), (0, e), (n - 1, e)):
+            k = a * n + b
+            if clear[k] >= wall:
+                c = math.hypot(x0 + a * h - tx, y0 + b * h - ty)
+                if c < cost[k]:
+                    cost[k] = c
+                    heapq.heappush(heap, (c, k))
+    start = half * n + half
+    while len(heap) > 0:
+        c, k = heapq.heappop(heap)
+        if c > cost[k]:
+            continue
+        if k == start:
+            break
+        a = k // n
+        b = k - a * n
+        pen_k = max(0.0, 1.0 - clear[k] / c_pref)
+        for da in range(-1, 2):
+            for db in range(-1, 2):
+                if da == 0 and db == 0:
+                    continue
+                a2 = a + da
+                b2 = b + db
+                if a2 < 0 or a2 >= n or b2 < 0 or b2 >= n:
+                    continue
+                k2 = a2 * n + b2
+                if clear[k2] < wall:
+                    continue
+                step = h * (1.4142135623730951 if da != 0 and db != 0 else 1.0)
+                pen = 0.5 * (pen_k + max(0.0, 1.0 - clear[k2] / c_pref))
+                c2 = c + step * (1.0 + PLAN_CLEAR_COST * pen)
+                if c2 < cost[k2]:
+                    cost[k2] = c2
+                    nxt[k2] = k
+                    heapq.heappush(heap, (c2, k2))
+    if cost[start] == math.inf:
+        CF[i, CF_ESC_AIMX] = px
+        CF[i, CF_ESC_AIMY] = py
+        CF[i, CF_ESC_WAY] = 0.0
+        return math.inf
+    # the farthest point of the way, up to PLAN_LOOKAHEAD along it, in sight from here:
+    # the grid's steps turn by 45 deg, the line of sight cuts their corners
+    k = start
+    run = 0.0
+    aim_x = px
+    aim_y = py
+    while run < PLAN_LOOKAHEAD and nxt[k] >= 0:
+        k2 = nxt[k]
+        straight = abs(k2 - k) == 1 or abs(k2 - k) == n
+        run += h * (1.0 if straight else 1.4142135623730951)
+        k = k2
+        a = k // n
+        qx = x0 + a * h
+        qy = y0 + (k - a * n) * h
+        if k == ti * n + tj and cost[k] == 0.0:
+            qx = tx
+            qy = ty
+        if not in_sight(OF, i, m, px, py, qx, qy, wall, scratch_i):
+            break
+        aim_x = qx
+        aim_y = qy
+    if k == start:  # on a seed already: straight for T
+        aim_x = tx
+        aim_y = ty
+    elif aim_x == px and aim_y == py:  # the next cell is hidden by a corner: steer for it
+        a = nxt[start] // n
+        aim_x = x0 + a * h
+        aim_y = y0 + (nxt[start] - a * n) * h
+    CF[i, CF_ESC_AIMX] = aim_x
+    CF[i, CF_ESC_AIMY] = aim_y
+    CF[i, CF_ESC_WAY] = 1.0
+    return cost[start]
+
+
+@jit
+def follow(CF, P, i, px, py, psi_m):
+    """Set point of the escape: towards the plan's point at cruise speed, the body
+    turning to face it (the law's interface of :mod:`.laws`); hover where the plan
+    found no way."""
     v0 = P[i, P_V0]
-    near, best = nearest(OF, i, m, scratch_i)
-    if near < 0:
-        dx = TGT[i, 0] - px
-        dy = TGT[i, 1] - py
-        d = math.hypot(dx, dy)
-        ux = dx / d if d > 1e-9 else 0.0
-        uy = dy / d if d > 1e-9 else 0.0
-    else:
-        # the direction towards the obstacles: the spheres' directions weighted by how
-        # near each is to the nearest, so the boundary of overlapping or close spheres
-        # is followed as one smooth curve instead of chattering where two meet
-        nx = 0.0
-        ny = 0.0
-        for j in range(m):
-            if scratch_i[SI_ACTIVE, j] != 0:
-                w = math.exp(-(OF[i, j, OF_DT] - OF[i, j, OF_R] - best) / BLEND)
-                nx += w * math.cos(OF[i, j, OF_PSI_MO])
-                ny += w * math.sin(OF[i, j, OF_PSI_MO])
-        n = math.hypot(nx, ny)
-        if n < 1e-9:  # between two spheres exactly: the nearest one's direction
-            nx = math.cos(OF[i, near, OF_PSI_MO])
-            ny = math.sin(OF[i, near, OF_PSI_MO])
-        else:
-            nx /= n
-            ny /= n
-        if side == SIDE_LEFT:
-            ux, uy = -ny, nx
-        else:
-            ux, uy = ny, -nx
-        c_ref = P[i, P_FOLLOWC]
-        pull = min(1.0, max(-1.0, (best - c_ref) / c_ref))
-        ux += pull * nx
-        uy += pull * ny
-        u = math.hypot(ux, uy)
-        ux /= u
-        uy /= u
+    dx = CF[i, CF_ESC_AIMX] - px
+    dy = CF[i, CF_ESC_AIMY] - py
+    d = math.hypot(dx, dy)
+    if CF[i, CF_ESC_WAY] == 0.0 or d < 1e-6:
+        return 0.0, 0.0, False, 0.0, 0.0
+    ux = dx / d
+    uy = dy / d
     omega = P[i, P_KPHEAD] * wrap(math.atan2(uy, ux) - psi_m)
     return v0, omega, False, v0 * ux, v0 * uy
 
@@ -148,21 +319,26 @@ def follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i):
 @jit
 def follow_mode(CF, CI, P, TGT, OF, EV, i, t, m, mode, px, py, psi_m, d_t, n_groups, side,
                 escape_on, scratch_f, scratch_i):
-    """The escape's part of the mode machine: returns (mode, side, engaged).
+    """The escape's part of the mode machine: returns (mode, side, engaged); plans
+    the way every PLAN_PERIOD while engaged.
 
-    The bearing to T and the nearest sphere are worked out only when the escape
-    is engaged or hands back, not at every update."""
+    The bearing to T is worked out only when the escape is engaged, not at every
+    update."""
     if mode == MODE_FOLLOW:
         rel_t = wrap(math.atan2(TGT[i, 1] - py, TGT[i, 0] - px) - psi_m)
-        if release(CF, CI, P, EV, i, t, d_t, rel_t, n_groups, scratch_f):
+        if release(CF, CI, P, TGT, OF, EV, i, t, m, px, py, d_t, rel_t, n_groups, scratch_f,
+                   scratch_i):
             return MODE_APPROACH, side, False
+        if t >= CF[i, CF_ESC_NEXT_T]:
+            plan(CF, P, TGT, OF, i, m, px, py, scratch_i)
+            CF[i, CF_ESC_NEXT_T] = t + PLAN_PERIOD
         return MODE_FOLLOW, side, True
     if escape_on and engage(CF, CI, P, EV, i, t, px, py, d_t, 0):
-        # round the nearest sphere on the side T lies on, seen from here
-        near, _ = nearest(OF, i, m, scratch_i)
+        plan(CF, P, TGT, OF, i, m, px, py, scratch_i)
+        CF[i, CF_ESC_NEXT_T] = t + PLAN_PERIOD
+        # the side the way leaves by, seen from here: the event's side
         psi_t = math.atan2(TGT[i, 1] - py, TGT[i, 0] - px)
-        fside = SIDE_LEFT
-        if near >= 0 and wrap(psi_t - OF[i, near, OF_PSI_MO]) < 0.0:
-            fside = SIDE_RIGHT
+        psi_a = math.atan2(CF[i, CF_ESC_AIMY] - py, CF[i, CF_ESC_AIMX] - px)
+        fside = SIDE_LEFT if wrap(psi_a - psi_t) >= 0.0 else SIDE_RIGHT
         return MODE_FOLLOW, fside, True
     return mode, side, False

@@ -40,7 +40,6 @@ from ..layout import (
     MODE_ARRIVED,
     MODE_AVOID,
     MODE_COAST,
-    MODE_FOLLOW,
     OB_VX,
     OB_VY,
     OB_X,
@@ -64,7 +63,6 @@ from ..layout import (
     SIDE_LEFT,
     SIDE_RIGHT,
 )
-from .escape import follow
 from .perceive import SF_ALPHA, SF_GMIN_DT, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
 __all__ = [
@@ -365,9 +363,8 @@ def _vo_first_hit(OBS, OF, active, i, m, px, py, vx, vy, margin):
 def law(kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
         scratch_f, scratch_i):
     """The set point of law ``kind`` (``LAW_*``); see the module's docstring. The
-    escape's boundary following (:mod:`.escape`) is the same for every law."""
-    if mode == MODE_FOLLOW:
-        return follow(P, TGT, OF, i, m, px, py, psi_m, side, scratch_i)
+    escape's set point (:func:`.escape.follow`) is the same for every law, and
+    :func:`.pipeline.guidance` asks it, not this, while the escape is engaged."""
     # one branch per law; numba compiles the calls inline, with no indirection
     if kind == LAW_RELATIVE:
         return thanh2018_relative(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,

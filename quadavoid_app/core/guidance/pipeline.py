@@ -24,6 +24,7 @@ from ..layout import (
     X_Y,
     X_Z,
 )
+from .escape import follow
 from .laws import LAW_APF, LAW_RELATIVE, LAW_VO, law
 from .modes import decide
 from .monitor import check_arrival, check_contact, check_stuck, publish
@@ -81,9 +82,12 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
     else:
         mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
                                    n_groups, d_reach, speed, scratch_f, scratch_i)
-    v_cmd, omega, along_heading, vx_sp, vy_sp = law(
-        kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
-        n_groups, d_t, scratch_f, scratch_i)
+    if mode == MODE_FOLLOW:  # the escape's set point, the same for every law
+        v_cmd, omega, along_heading, vx_sp, vy_sp = follow(CF, P, i, px, py, psi_m)
+    else:
+        v_cmd, omega, along_heading, vx_sp, vy_sp = law(
+            kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
+            n_groups, d_t, scratch_f, scratch_i)
     # the paper's avoid and coast fly the tracked cone's edge at the speed of eq. 24,
     # which slows with the clearance: their barrier on it holds inside its cone
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST

@@ -1,0 +1,122 @@
+"""The escape (core/guidance/escape.py): its plan against known geometry, and the
+clutter fields its earlier boundary follower did not get out of."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from conftest import SCENARIOS
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_guidance import scenario
+
+from quadavoid_app.batch.spec import plan_batch
+from quadavoid_app.core import Fleet, simulate
+from quadavoid_app.core import layout as L
+from quadavoid_app.core.guidance.escape import PLAN_MIN_CLEAR, follow, plan
+from quadavoid_app.core.guidance.perceive import N_SI, SI_ACTIVE
+
+
+def planned(start, target, obstacles):
+    """The plan from start towards target round every obstacle (all taken as detected):
+    (way's length [m], aim point (x, y) [m], way found)."""
+    fleet = Fleet([scenario(start, target, obstacles)], halt=True, log=False)
+    fleet.observe()
+    m = int(fleet.NOBS[0])
+    scratch_i = np.zeros((N_SI, max(m, 1)), dtype=np.int64)
+    scratch_i[SI_ACTIVE, :m] = 1
+    length = plan(fleet.CF, fleet.P, fleet.TGT, fleet.OF, 0, m, start[0], start[1], scratch_i)
+    aim = (fleet.CF[0, L.CF_ESC_AIMX], fleet.CF[0, L.CF_ESC_AIMY])
+    return length, aim, fleet.CF[0, L.CF_ESC_WAY] == 1.0, fleet
+
+
+def test_open_plane_plans_the_straight_line():
+    length, aim, way, _ = planned((0.0, 0.0), (6.0, 2.0), [])
+    straight = math.hypot(6.0, 2.0)
+    assert way
+    assert straight - 0.2 <= length <= 1.09 * straight  # 8-neighbour grid steps
+    # the aim lies towards T
+    assert math.cos(math.atan2(aim[1], aim[0]) - math.atan2(2.0, 6.0)) > math.cos(math.radians(15))
+
+
+def test_one_sphere_is_planned_round_on_its_tangents_and_arc():
+    # T beyond the sensor's square: the way leaves it towards T after rounding the sphere
+    length, aim, way, _ = planned((0.0, 0.0), (7.0, 0.0), [(3.5, 0.0, 1.5)])
+    R, d = 1.85, 3.5  # R_ob + R_mc, distance to the centre (T as far beyond)
+    exact = 2 * math.sqrt(d * d - R * R) + R * (math.pi - 2 * math.acos(R / d))
+    assert way
+    assert exact <= length <= 1.25 * exact  # it keeps off the sphere where it can
+    assert abs(aim[1]) > 0.3  # steering round, not into it
+
+
+def test_walled_in_there_is_no_way_and_the_escape_hovers():
+    ring = [(4.0 * math.cos(a), 4.0 * math.sin(a), 1.0)
+            for a in (2 * math.pi * k / 10 for k in range(10))]
+    length, aim, way, fleet = planned((0.0, 0.0), (20.0, 0.0), ring)
+    assert length == math.inf and not way
+    v, omega, along, vx, vy = follow(fleet.CF, fleet.P, 0, 0.0, 0.0, 0.0)
+    assert (v, omega, vx, vy) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_gap_the_oracle_passes_is_planned_through():
+    # two spheres whose boundary circles leave 0.4 m: more than the oracle's 0.3 m corridor
+    # and twice the plan's wall clearance; round their ends is 4 m longer
+    half_gap = 0.2
+    wall = [(3.0, y * (1.85 + half_gap), 1.5) for y in (-1.0, 1.0)]
+    length, aim, way, _ = planned((0.0, 0.0), (9.0, 0.0), wall)
+    assert 2 * half_gap > 2 * PLAN_MIN_CLEAR
+    assert way and length < 9.0 * 1.6
+    assert abs(aim[1]) < 0.3
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-6.0, 6.0), st.floats(-6.0, 6.0), st.floats(0.3, 2.0)),
+                max_size=12),
+       st.floats(-30.0, 30.0), st.floats(-30.0, 30.0))
+def test_plan_is_finite_and_steers_outside_every_wall(obstacles, tx, ty):
+    start = (0.0, 0.0)
+    if math.hypot(tx, ty) < 1.0:
+        tx += 5.0
+    obstacles = [(x, y, r) for x, y, r in obstacles
+                 if math.hypot(x, y) > r + 0.35 + 0.05 and math.hypot(x - tx, y - ty) > r + 0.4]
+    length, aim, way, _ = planned(start, (tx, ty), obstacles)
+    assert math.isfinite(aim[0]) and math.isfinite(aim[1])
+    assert way == math.isfinite(length)
+    if way:
+        assert length >= math.hypot(tx, ty) - 0.2
+        for x, y, r in obstacles:
+            # the aim is a cell outside every wall (or T itself)
+            assert math.hypot(aim[0] - x, aim[1] - y) >= r + 0.35 - 1e-9 or aim == (tx, ty)
+
+
+def clutter_field(index, obstacles, radius, spacing, escape):
+    """Field ``index`` of the clutter benchmark's kind (seed 2018), 90 s."""
+    batch = {
+        "name": "clutter", "base": "paper-single-left",
+        "overrides": {"sim.duration": 90, "controller.escape": escape},
+        "random": {"fields": index + 1, "seed": 2018, "obstacles": list(obstacles),
+                   "radius": list(radius), "spacing": spacing, "clearance": 2.0,
+                   "region": [[-2, 3], [14, 21]]}}
+    return plan_batch(batch, scenario_dir=SCENARIOS).runs[index].scenario
+
+
+def test_escape_leaves_a_pocket_it_entered_through_a_narrow_gap():
+    # 30-50 field 12: the law slips into a pocket through a gap narrower than twice the
+    # earlier follower's 0.5 m clearance, which then circled the pocket until stuck
+    sc = clutter_field(12, (30, 50), (0.2, 1.0), 0.8, "follow")
+    r = simulate(sc)
+    assert "follow" in [e.type for e in r.events]
+    assert r.outcome.value == "arrived"
+    assert r.min_clearance > 0.0
+
+
+def test_escape_hands_back_only_with_the_line_to_t_open():
+    # 30-50 field 79: handed back as soon as T's bearing left the armed cones, the law
+    # fell back into the same pocket, and the run timed out in a second escape
+    sc = clutter_field(79, (30, 50), (0.2, 1.0), 0.8, "follow")
+    r = simulate(sc)
+    kinds = [e.type for e in r.events]
+    assert kinds.count("follow") == 1 and "leave_follow" in kinds
+    assert r.outcome.value == "arrived"
+    assert r.min_clearance > 0.0
