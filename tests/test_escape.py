@@ -112,11 +112,23 @@ def test_escape_leaves_a_pocket_it_entered_through_a_narrow_gap():
 
 
 def test_escape_hands_back_only_with_the_line_to_t_open():
-    # 30-50 field 79: handed back as soon as T's bearing left the armed cones, the law
-    # fell back into the same pocket, and the run timed out in a second escape
+    # 30-50 field 79: an escape on the plan that handed back as soon as T's bearing left
+    # the armed cones (the boundary follower's rule) let the law fall back into the same
+    # pocket, and the run timed out in a second escape
     sc = clutter_field(79, (30, 50), (0.2, 1.0), 0.8, "follow")
     r = simulate(sc)
     kinds = [e.type for e in r.events]
     assert kinds.count("follow") == 1 and "leave_follow" in kinds
+    assert r.outcome.value == "arrived"
+    assert r.min_clearance > 0.0
+
+
+def test_escape_engages_on_a_loop_too_wide_to_revisit():
+    # 30-50 field 162: the law circles the whole field, a loop of some 45 s that never
+    # came back within stuck_radius of the trail's reach, so the escape (which waited
+    # for revisiting) never engaged and the run timed out
+    sc = clutter_field(162, (30, 50), (0.2, 1.0), 0.8, "follow")
+    r = simulate(sc)
+    assert "follow" in [e.type for e in r.events]
     assert r.outcome.value == "arrived"
     assert r.min_clearance > 0.0

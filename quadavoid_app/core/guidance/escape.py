@@ -86,9 +86,13 @@ PLAN_MAX_REACH = 12.0
 @jit
 def engage(CF, CI, P, EV, i, t, px, py, d_t, side):
     """True (and the follow event) when the paper's law would be stuck here: for
-    ENGAGE_FRACTION of stuck_window no progress towards T, and revisiting."""
+    ENGAGE_FRACTION of stuck_window no progress towards T, and revisiting; or for a
+    whole stuck_window no progress, revisiting or not."""
     window = ENGAGE_FRACTION * P[i, P_STUCKW]
-    if not (no_progress(CF, P, i, t, d_t, window) and revisiting(CF, CI, P, i, px, py, window)):
+    if not no_progress(CF, P, i, t, d_t, window):
+        return False
+    # a loop too wide to revisit within the trail's reach gets nowhere either
+    if not (t - CF[i, CF_BEST_T] > P[i, P_STUCKW] or revisiting(CF, CI, P, i, px, py, window)):
         return False
     CF[i, CF_FOLLOW_D] = min(CF[i, CF_BEST_D], d_t)
     CF[i, CF_BEST_T] = t  # the escape gets a whole stuck window of its own
