@@ -167,12 +167,15 @@ class ControllerParams:
     stuck_radius: float = 1.0
     """A place counts as revisited within this distance in [m]."""
     escape: str = "follow"
-    """Beyond the paper: "follow" follows the obstacles' boundary, Bug-style, where the
+    """Beyond the paper: "follow" steers along the shortest way to T round the detected
+    obstacles' boundary (Tangent Bug on a grid, core/guidance/escape.py) where the
     paper's law alone would be stuck (no progress and revisiting for 3/4 of
-    stuck_window), until T is closer than ever and in the open; "none" is the paper's
-    law alone, and a local minimum ends stuck."""
+    stuck_window, or no progress for a whole one), until T is closer than ever and the
+    line to it open; "none" is the paper's law alone, and a local minimum ends stuck."""
     follow_clearance: float = 0.5
-    """Clearance the boundary following holds from the nearest sphere in [m]."""
+    """Clearance from the boundary spheres the escape's way keeps where there is room
+    (nearer, each step costs more), and that the line to T must keep for it to hand
+    back, in [m]."""
 
     @property
     def kp_position(self) -> float:

@@ -57,7 +57,7 @@ from .monitor import no_progress, revisiting
 from .perceive import SF_GMIN_DT, SF_LOWER, SF_UPPER, SI_ACTIVE
 
 __all__ = ["ENGAGE_FRACTION", "RELEASE_PROGRESS", "PLAN_CELL", "PLAN_PERIOD", "PLAN_MIN_CLEAR",
-           "engage", "line_free", "release", "nearest", "in_sight", "plan", "follow", "follow_mode"]
+           "engage", "line_free", "release", "in_sight", "plan", "follow", "follow_mode"]
 
 # The escape hands back only this much closer to T than it began [m]: any step > 0
 # keeps each hand-back strictly closer than the last.
@@ -105,21 +105,11 @@ def engage(CF, CI, P, EV, i, t, px, py, d_t, side):
 def line_free(P, TGT, OF, i, m, px, py, d_t, scratch_i):
     """True if the straight line from (px, py) [m] towards T, as far as T or the
     sensor's reach, keeps follow_clearance from every detected boundary circle."""
-    reach = min(d_t, P[i, P_DDET])
     if d_t < 1e-9:
         return True
-    ux = (TGT[i, 0] - px) / d_t
-    uy = (TGT[i, 1] - py) / d_t
-    c = P[i, P_FOLLOWC]
-    for j in range(m):
-        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
-            continue
-        dx = OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
-        dy = OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
-        s = min(reach, max(0.0, dx * ux + dy * uy))  # nearest point of the line
-        if math.hypot(dx - s * ux, dy - s * uy) < OF[i, j, OF_R] + c:
-            return False
-    return True
+    reach = min(d_t, P[i, P_DDET]) / d_t
+    return in_sight(OF, i, m, px, py, px + reach * (TGT[i, 0] - px),
+                    py + reach * (TGT[i, 1] - py), P[i, P_FOLLOWC], scratch_i)
 
 
 @jit
@@ -140,19 +130,6 @@ def release(CF, CI, P, TGT, OF, EV, i, t, m, px, py, d_t, rel_t, n_groups, scrat
     event(EV, CI, i, t, EVT_LEAVE_FOLLOW, -1, d_t, 0)
     CI[i, CI_COMPLETED] = 1
     return True
-
-
-@jit
-def nearest(OF, i, m, scratch_i):
-    """The detected sphere of least clearance Dt - R and that clearance [m]; (-1, inf)
-    with none detected."""
-    near = -1
-    best = math.inf
-    for j in range(m):
-        if scratch_i[SI_ACTIVE, j] != 0 and OF[i, j, OF_DT] - OF[i, j, OF_R] < best:
-            best = OF[i, j, OF_DT] - OF[i, j, OF_R]
-            near = j
-    return near, best
 
 
 @jit
