@@ -105,11 +105,21 @@ def engage(CF, CI, P, EV, i, t, px, py, d_t, side):
 def line_free(P, TGT, OF, i, m, px, py, d_t, scratch_i):
     """True if the straight line from (px, py) [m] towards T, as far as T or the
     sensor's reach, keeps follow_clearance from every detected boundary circle."""
+    reach = min(d_t, P[i, P_DDET])
     if d_t < 1e-9:
         return True
-    reach = min(d_t, P[i, P_DDET]) / d_t
-    return in_sight(OF, i, m, px, py, px + reach * (TGT[i, 0] - px),
-                    py + reach * (TGT[i, 1] - py), P[i, P_FOLLOWC], scratch_i)
+    ux = (TGT[i, 0] - px) / d_t
+    uy = (TGT[i, 1] - py) / d_t
+    c = P[i, P_FOLLOWC]
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
+            continue
+        dx = OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
+        dy = OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
+        s = min(reach, max(0.0, dx * ux + dy * uy))  # nearest point of the line
+        if math.hypot(dx - s * ux, dy - s * uy) < OF[i, j, OF_R] + c:
+            return False
+    return True
 
 
 @jit
