@@ -55,7 +55,10 @@ def test_walled_in_there_is_no_way_and_the_escape_hovers():
             for a in (2 * math.pi * k / 10 for k in range(10))]
     length, aim, way, fleet = planned((0.0, 0.0), (20.0, 0.0), ring)
     assert length == math.inf and not way
-    v, omega, along, vx, vy = follow(fleet.CF, fleet.P, 0, 0.0, 0.0, 0.0)
+    scratch_i = np.zeros((N_SI, len(ring)), dtype=np.int64)
+    scratch_i[SI_ACTIVE] = 1
+    v, omega, along, vx, vy = follow(fleet.CF, fleet.P, fleet.OF, 0, len(ring), 0.0, 0.0, 0.0,
+                                     scratch_i)
     assert (v, omega, vx, vy) == (0.0, 0.0, 0.0, 0.0)
 
 
@@ -128,6 +131,17 @@ def test_escape_engages_on_a_loop_too_wide_to_revisit():
     # came back within stuck_radius of the trail's reach, so the escape (which waited
     # for revisiting) never engaged and the run timed out
     sc = clutter_field(162, (30, 50), (0.2, 1.0), 0.8, "follow")
+    r = simulate(sc)
+    assert "follow" in [e.type for e in r.events]
+    assert r.outcome.value == "arrived"
+    assert r.min_clearance > 0.0
+
+
+def test_escape_engaged_against_a_sphere_leaves_it_without_touching():
+    # 30-50 field 884: the law leaves the vehicle wedged at rest a few micrometres off a
+    # sphere for 11 s; the escape engaged there and, turning along its way, touched
+    # the sphere (-1e-7 m)
+    sc = clutter_field(884, (30, 50), (0.2, 1.0), 0.8, "follow")
     r = simulate(sc)
     assert "follow" in [e.type for e in r.events]
     assert r.outcome.value == "arrived"

@@ -291,10 +291,14 @@ def plan(CF, P, TGT, OF, i, m, px, py, scratch_i):
 
 
 @jit
-def follow(CF, P, i, px, py, psi_m):
+def follow(CF, P, OF, i, m, px, py, psi_m, scratch_i):
     """Set point of the escape: towards the plan's point at cruise speed, the body
     turning to face it (the law's interface of :mod:`.laws`); hover where the plan
-    found no way."""
+    found no way.
+
+    Within PLAN_MIN_CLEAR of a boundary circle the direction is bent away from it,
+    the more the nearer (all the way out at contact): a vehicle the law has left
+    wedged against a sphere, at rest, leaves it before it turns along the way."""
     v0 = P[i, P_V0]
     dx = CF[i, CF_ESC_AIMX] - px
     dy = CF[i, CF_ESC_AIMY] - py
@@ -303,6 +307,25 @@ def follow(CF, P, i, px, py, psi_m):
         return 0.0, 0.0, False, 0.0, 0.0
     ux = dx / d
     uy = dy / d
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
+            continue
+        c = OF[i, j, OF_DT] - OF[i, j, OF_R]
+        if c < PLAN_MIN_CLEAR:
+            nx = -math.cos(OF[i, j, OF_PSI_MO])  # away from the sphere
+            ny = -math.sin(OF[i, j, OF_PSI_MO])
+            push = 1.0 - max(c, 0.0) / PLAN_MIN_CLEAR
+            out = ux * nx + uy * ny
+            if out < push:
+                ux += (push - out) * nx
+                uy += (push - out) * ny
+    u = math.hypot(ux, uy)
+    if u < 1e-9:  # pushed off two sides at once: along the way as planned
+        ux = dx / d
+        uy = dy / d
+    else:
+        ux /= u
+        uy /= u
     omega = P[i, P_KPHEAD] * wrap(math.atan2(uy, ux) - psi_m)
     return v0, omega, False, v0 * ux, v0 * uy
 

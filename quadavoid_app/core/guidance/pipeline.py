@@ -83,7 +83,8 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_
         mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
                                    n_groups, d_reach, speed, scratch_f, scratch_i)
     if mode == MODE_FOLLOW:  # the escape's set point, the same for every law
-        v_cmd, omega, along_heading, vx_sp, vy_sp = follow(CF, P, i, px, py, psi_m)
+        v_cmd, omega, along_heading, vx_sp, vy_sp = follow(CF, P, OF, i, m, px, py, psi_m,
+                                                           scratch_i)
     else:
         v_cmd, omega, along_heading, vx_sp, vy_sp = law(
             kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
