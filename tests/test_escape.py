@@ -140,9 +140,10 @@ def test_escape_engages_on_a_loop_too_wide_to_revisit():
 def test_escape_engaged_against_a_sphere_leaves_it_without_touching():
     # 30-50 field 884: the law leaves the vehicle wedged at rest a few micrometres off a
     # sphere for 11 s; the escape engaged there and, turning along its way, touched
-    # the sphere (-1e-7 m)
+    # the sphere (-1e-7 m). (The law's chatter there fills the event buffer, so the
+    # escape shows in the logged modes, not in the events.)
     sc = clutter_field(884, (30, 50), (0.2, 1.0), 0.8, "follow")
     r = simulate(sc)
-    assert "follow" in [e.type for e in r.events]
+    assert "follow" in r.trajectory.column("mode")
     assert r.outcome.value == "arrived"
     assert r.min_clearance > 0.0
