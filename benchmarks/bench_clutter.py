@@ -2,18 +2,20 @@
 
 For each density, ``--fields`` seeded fields (default 1000) between the
 paper's start and target (the region of examples/batch-random-fields.json,
-start and target kept 2 m clear of every boundary sphere, 90 s each) are
-flown with the escape on (``controller.escape = "follow"``) and off
-(``"none"``, the paper's law alone) through the batch runner. The
+start and target kept 2 m clear of every boundary sphere) are flown with the
+escape on (``controller.escape = "follow"``, 90 s each) and off (``"none"``,
+the paper's law alone, 290 s each: 90 s and the 200 s the stuck rule needs to
+decide without revisiting) through the batch runner. The
 solvability oracle (quadavoid_app/oracle.py: a path keeping a 0.3 m corridor)
 says which fields can be solved and how long their shortest path is.
 
-Printed per density and escape: runs, collisions, arrivals on the solvable
+Printed per density and escape: the budget, runs, collisions, arrivals on the solvable
 fields, stuck and timeout, path ratio (flown / shortest, arrived runs)
 median and p95, arrival time median and p95, and how many of the stuck runs
 were true local minima (quadavoid_app.oracle.local_minima: flown on for three
 more stuck windows they get no closer to T, and the line from where they
-stopped to T is blocked). The targets: no collision anywhere; with the
+stopped to T is blocked), and for the others (the check) whether, flown on,
+they got on or stayed with the line to T open. The targets: no collision anywhere; with the
 escape, arrival on at least 99.5 % of the solvable fields; without it, stuck
 the only other outcome and only in true local minima; path ratio median at
 most 1.3 on the 8-15 density.
@@ -37,6 +39,8 @@ sys.path.insert(0, str(ROOT))
 from quadavoid_app.batch.aggregate import aggregate  # noqa: E402
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import load_batch_file, plan_batch  # noqa: E402
+from quadavoid_app.core.guidance.monitor import STUCK_WINDOWS  # noqa: E402
+from quadavoid_app.core.params import ControllerParams  # noqa: E402
 from quadavoid_app.oracle import local_minima  # noqa: E402
 
 DENSITIES = {
@@ -47,12 +51,24 @@ DENSITIES = {
 }
 
 
+# The escape's budget [s], the issue's; and the paper's law alone gets as long again as
+# the stuck rule needs to decide without revisiting (2 STUCK_WINDOWS stuck windows),
+# so that a run ends arrived or stuck, not cut short while it still gets on.
+BUDGET = 90.0
+BUDGET_NONE = BUDGET + 2.0 * STUCK_WINDOWS * ControllerParams().stuck_window
+
+
+def budget(escape: str) -> float:
+    """Simulated time a run gets [s]."""
+    return BUDGET_NONE if escape == "none" else BUDGET
+
+
 def batch(density: str, fields: int, escape: str, seed: int) -> dict:
     base = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
     b = copy.deepcopy(base)
     count, radius, spacing = DENSITIES[density]
     b["name"] = f"clutter-{density}-{escape}"
-    b["overrides"] = {"sim.duration": 90, "controller.escape": escape}
+    b["overrides"] = {"sim.duration": budget(escape), "controller.escape": escape}
     b["random"].update(fields=fields, seed=seed, obstacles=list(count), radius=list(radius),
                        spacing=spacing, clearance=2.0)
     return b
@@ -76,10 +92,11 @@ def main() -> int:
     densities = list(DENSITIES) if args.density == "all" else [args.density]
     print(f"fields per density: {args.fields}, seed {args.seed}, threads {args.threads}")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    head = ("| density | escape | runs | solvable | collided | arrived on solvable | stuck | "
-            "of them true local minima | timeout | path ratio p50 | p95 | arrival time p50 [s] | "
-            "p95 [s] |")
-    lines = [head, "|---" * 13 + "|"]
+    head = ("| density | escape | budget [s] | runs | solvable | collided | arrived on solvable | "
+            "stuck | of them true local minima | timeout | path ratio p50 | p95 | "
+            "arrival time p50 [s] | p95 [s] |")
+    lines = [head, "|---" * 14 + "|"]
+    notes = []
     escapes = ("follow", "none") if args.escape == "both" else (args.escape,)
     out = args.rows.open("w") if args.rows else None
     t0 = time.perf_counter()
@@ -92,6 +109,14 @@ def main() -> int:
             stuck_runs = [plan.runs[r["run"]] for r in result.rows if r["outcome"] == "stuck"]
             minima = local_minima([run.scenario for run in stuck_runs])
             confirmed = sum(1 for lm in minima if lm is not None and lm.confirmed)
+            # the check: which stuck runs were no true local minimum, and why
+            got_on = [run.field_index for run, lm in zip(stuck_runs, minima, strict=True)
+                      if lm is not None and not lm.no_way_on]
+            line_open = [run.field_index for run, lm in zip(stuck_runs, minima, strict=True)
+                         if lm is not None and lm.no_way_on and not lm.line_blocked]
+            notes.append(f"{density} {escape}: stuck, not a true local minimum: flown on it got "
+                         f"on in fields {got_on or 'none'}; it got no further with the line to T "
+                         f"open in fields {line_open or 'none'}")
             if out is not None:
                 by_run = {run.index: lm for run, lm in zip(stuck_runs, minima, strict=True)}
                 for r in result.rows:
@@ -104,13 +129,17 @@ def main() -> int:
             share = ("-" if agg["arrival_on_solvable"] is None
                      else f"{agg['arrived_solvable']} ({100 * agg['arrival_on_solvable']:.1f} %)")
             lines.append(
-                f"| {density} | {escape} | {agg['runs']} | {agg['solvable']} | {agg['collided']} | "
+                f"| {density} | {escape} | {budget(escape):.0f} | {agg['runs']} | {agg['solvable']} | "
+                f"{agg['collided']} | "
                 f"{share} | {agg['stuck']} | {confirmed} | {agg['timeout']} | {pct(agg['path_ratio'], 50)} | "
                 f"{pct(agg['path_ratio'], 95)} | {pct(agg['arrival_time'], 50)} | "
                 f"{pct(agg['arrival_time'], 95)} |")
             print(lines[-1], flush=True)
+            print(notes[-1], flush=True)
     print()
     print("\n".join(lines))
+    print()
+    print("\n".join(notes))
     print(f"\nwall time {time.perf_counter() - t0:.0f} s; "
           f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0

@@ -59,7 +59,7 @@ from ..layout import (
 from .events import event, set_outcome
 from .perceive import SF_ALPHA, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
-__all__ = ["check_contact", "check_arrival", "check_stuck", "no_progress", "revisiting",
+__all__ = ["STUCK_WINDOWS", "check_contact", "check_arrival", "check_stuck", "no_progress", "revisiting",
            "record_trail", "publish"]
 
 
@@ -150,18 +150,30 @@ def no_progress(CF, P, i, t, d_t, window):
     return t - CF[i, CF_BEST_T] > window
 
 
+# The stuck rule waits this many stuck_windows without progress before it declares a
+# run stuck (revisiting), and twice as many without revisiting (a loop too wide for
+# the trail's reach): the paper's law in clutter hovers, creeps or oscillates for
+# minutes and then finds its way (docs/method.md, "An honest stuck"). The escape's
+# engage keeps its own fraction of one stuck_window (escape.py).
+STUCK_WINDOWS = 5.0
+
+
 @jit
 def check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_t):
-    """Stuck (SPEC 3.3, made honest): for stuck_window [s] no progress of
-    stuck_progress [m] towards T, and revisiting (see :func:`revisiting`). A
-    detour that travels is never stuck, however long it takes."""
+    """Stuck (SPEC 3.3, made honest): for STUCK_WINDOWS stuck_windows [s] no progress
+    of stuck_progress [m] towards T, and revisiting (see :func:`revisiting`); or
+    for twice as long no progress, revisiting or not. A detour that travels is
+    never stuck, however long it takes."""
     record_trail(CF, CI, P, i, t, px, py)
     if mode == MODE_ARRIVED:
         CF[i, CF_BEST_D] = d_t
         CF[i, CF_BEST_T] = t
         return
     window = P[i, P_STUCKW]
-    if no_progress(CF, P, i, t, d_t, window) and revisiting(CF, CI, P, i, px, py, window):
+    if not no_progress(CF, P, i, t, d_t, STUCK_WINDOWS * window):
+        return
+    if (t - CF[i, CF_BEST_T] > 2.0 * STUCK_WINDOWS * window
+            or revisiting(CF, CI, P, i, px, py, window)):
         event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
         set_outcome(CF, CI, i, t, OUT_STUCK)
         CF[i, CF_BEST_D] = d_t
