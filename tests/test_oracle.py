@@ -92,7 +92,7 @@ def test_a_moving_obstacle_is_refused_by_name():
 
 def test_a_u_shape_stuck_run_is_a_true_local_minimum():
     start, target, obstacles = u_shape(12.0, 3.0, 1.0)
-    stuck = scenario(start, target, obstacles, duration=120.0, escape="none")
+    stuck = scenario(start, target, obstacles, duration=290.0, escape="none")
     (found,) = local_minima([stuck])
     assert found is not None
     assert found.no_way_on and found.line_blocked and found.confirmed
@@ -100,13 +100,14 @@ def test_a_u_shape_stuck_run_is_a_true_local_minimum():
 
 
 def test_a_stuck_declared_too_soon_is_no_local_minimum_and_arrived_runs_have_none():
-    # the paper's single obstacle with a 2 s stuck window: stuck in the middle of an
-    # avoidance that, flown on, arrives
+    # the paper's single obstacle with a 1 s stuck window and 2 m of progress asked for:
+    # stuck in the middle of an avoidance that, flown on for 20 windows, arrives
     paper = load_scenario(str(SCENARIOS / "paper-single-left.json"))
     data = scenario_to_dict(paper)
-    data["controller"].update(stuck_window=2.0, stuck_radius=3.0, escape="none")
+    data["controller"].update(stuck_window=1.0, stuck_progress=2.0, stuck_radius=3.0,
+                              escape="none")
     hasty = scenario_from_dict(data)
-    found, arrived = local_minima([hasty, paper])
+    found, arrived = local_minima([hasty, paper], windows=20.0)
     assert arrived is None
     assert found is not None and not found.no_way_on and not found.confirmed
     assert found.closest_after < 0.5

@@ -218,6 +218,9 @@ def _purple(img: np.ndarray) -> np.ndarray:
 def test_law_picker_and_ghost_show_two_vehicles_whose_paths_diverge(browser, live_viewer, artifacts_dir):
     session, viewer = live_viewer  # the paper's three obstacles, O1 O2 O3, target (18, 24)
     session.pause()
+    # the stuck rule waits five stuck windows without progress: at 4 s a window the
+    # potential field held in the pocket is stuck at 27.5 s (at 20 s, at 107.5 s)
+    session.set_controller(stuck_window=4.0)
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     try:
         client = _connect(page, viewer)

@@ -145,11 +145,12 @@ class ControllerParams:
     arrive_speed: float = 0.1
     """... and slower than this in [m/s]."""
     stuck_window: float = 20.0
-    """Stuck when, for this long, the vehicle has come no closer to T by stuck_progress
-    and is back within stuck_radius of a place it held between half a window and two
-    windows ago (it hovers, circles or oscillates) in [s]."""
+    """The stuck rule's time scale in [s]: stuck when, for five of these windows, the
+    vehicle has come no closer to T by stuck_progress and is back within stuck_radius
+    of a place it held between half a window and two windows ago (it hovers, circles or
+    oscillates), or for ten windows without progress (a loop too wide to revisit)."""
     stuck_progress: float = 0.5
-    """Least progress towards T that counts within stuck_window in [m]."""
+    """Least progress towards T that counts as progress for the stuck rule in [m]."""
     law: str = "thanh2018"
     """The guidance law, one of :data:`LAWS`: ``thanh2018`` the paper's law [T1];
     ``thanh2018-relative`` the same law on the velocity relative to each
