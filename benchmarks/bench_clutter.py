@@ -4,8 +4,8 @@ For each density, ``--fields`` seeded fields (default 1000) between the
 paper's start and target (the region of examples/batch-random-fields.json,
 start and target kept 2 m clear of every boundary sphere) are flown with the
 escape on (``controller.escape = "follow"``, 90 s each) and off (``"none"``,
-the paper's law alone, 290 s each: 90 s and the 200 s the stuck rule needs to
-decide without revisiting) through the batch runner. The
+the paper's law alone, 400 s each: twice the 200 s the stuck rule needs to
+decide after the last progress, revisiting or not) through the batch runner. The
 solvability oracle (quadavoid_app/oracle.py: a path keeping a 0.3 m corridor)
 says which fields can be solved and how long their shortest path is.
 
@@ -51,11 +51,12 @@ DENSITIES = {
 }
 
 
-# The escape's budget [s], the issue's; and the paper's law alone gets as long again as
-# the stuck rule needs to decide without revisiting (2 STUCK_WINDOWS stuck windows),
-# so that a run ends arrived or stuck, not cut short while it still gets on.
+# The escape's budget [s], the issue's. The paper's law alone creeps and loops for
+# minutes before it gets on; the stuck rule decides 2 STUCK_WINDOWS stuck windows
+# (200 s) after the last progress, revisiting or not, so its budget is twice that: a
+# run whose last progress comes as late as 200 s ends arrived or stuck, not cut short.
 BUDGET = 90.0
-BUDGET_NONE = BUDGET + 2.0 * STUCK_WINDOWS * ControllerParams().stuck_window
+BUDGET_NONE = 2.0 * 2.0 * STUCK_WINDOWS * ControllerParams().stuck_window
 
 
 def budget(escape: str) -> float:
