@@ -9,24 +9,43 @@ import numpy as np
 from conftest import SCENARIOS
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_guidance import scenario
+from test_guidance import scenario, u_shape
 
 from quadavoid_app.batch.spec import plan_batch
 from quadavoid_app.core import Fleet, simulate
 from quadavoid_app.core import layout as L
-from quadavoid_app.core.guidance.escape import PLAN_MIN_CLEAR, follow, plan
+from quadavoid_app.core.guidance.escape import (
+    N_SF_PLAN,
+    N_SI_PLAN,
+    PLAN_MIN_CLEAR,
+    SF_COST,
+    SI_POS,
+    _lower,
+    _pop,
+    circle,
+    follow,
+    plan,
+)
 from quadavoid_app.core.guidance.perceive import N_SI, SI_ACTIVE
+from quadavoid_app.core.kernel import guidance_scratch
 
 
-def planned(start, target, obstacles):
-    """The plan from start towards target round every obstacle (all taken as detected):
-    (way's length [m], aim point (x, y) [m], way found)."""
+def planned(start, target, obstacles, seen=None):
+    """The plan from start towards target round every obstacle (all taken as detected,
+    or those of ``seen`` as seen by the escape and no longer detected, the others as
+    not seen): (way's length [m], aim point (x, y) [m], way found)."""
     fleet = Fleet([scenario(start, target, obstacles)], halt=True, log=False)
+    fleet.OI[0, :, L.OI_DETECTED] = 1
+    fleet.OI[0, :, L.OI_ESC_SEEN] = 1
     fleet.observe()
+    if seen is not None:
+        fleet.OI[0, :, L.OI_DETECTED] = 0
+        fleet.OI[0, :, L.OI_ESC_SEEN] = 0
+        fleet.OI[0, list(seen), L.OI_ESC_SEEN] = 1
     m = int(fleet.NOBS[0])
-    scratch_i = np.zeros((N_SI, max(m, 1)), dtype=np.int64)
-    scratch_i[SI_ACTIVE, :m] = 1
-    length = plan(fleet.CF, fleet.P, fleet.TGT, fleet.OF, 0, m, start[0], start[1], scratch_i)
+    scratch_f, scratch_i = guidance_scratch(fleet.OBS)
+    length = plan(fleet.CF, fleet.P, fleet.TGT, fleet.OBS, fleet.OI, fleet.OF, 0, m, start[0],
+                  start[1], scratch_f, scratch_i)
     aim = (fleet.CF[0, L.CF_ESC_AIMX], fleet.CF[0, L.CF_ESC_AIMY])
     return length, aim, fleet.CF[0, L.CF_ESC_WAY] == 1.0, fleet
 
@@ -60,6 +79,34 @@ def test_walled_in_there_is_no_way_and_the_escape_hovers():
     v, omega, along, vx, vy = follow(fleet.CF, fleet.P, fleet.OF, 0, len(ring), 0.0, 0.0, 0.0,
                                      scratch_i)
     assert (v, omega, vx, vy) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_the_plan_remembers_a_wall_the_square_has_left_behind():
+    # a deep U open towards -x, T behind its bottom; the vehicle near the mouth, the
+    # bottom (x 10.65-13.35 m) beyond the 8 m square: forgotten, the way out of the square
+    # runs on into the U, to the wall it came from (the escape swung between the two
+    # until stuck); remembered, the way leaves by the mouth
+    _, target, obstacles = u_shape(12.0, 3.0, 1.0)
+    here = (0.55, -1.0)
+    everything = range(len(obstacles))
+    near = [j for j, (x, _, _) in enumerate(obstacles) if x < 11.0]
+    _, aim_forgot, way, _ = planned(here, target, obstacles, seen=near)
+    assert way and aim_forgot[0] > here[0] + 1.0
+    _, aim, way, _ = planned(here, target, obstacles, seen=everything)
+    assert way and aim[0] < here[0] - 1.0
+
+
+def test_the_memory_holds_static_obstacles_and_moving_ones_only_in_sight():
+    fleet = Fleet([scenario((0.0, 0.0), (20.0, 0.0), [(15.0, 0.0, 1.0)])], halt=True, log=False)
+    fleet.observe()
+    fleet.OI[0, 0, L.OI_ESC_SEEN] = 1  # seen in this escape, beyond the sensor now
+    assert circle(fleet.OBS, fleet.OI, fleet.OF, 0, 0)[2] > 1.0
+    fleet.OBS[0, 0, L.OB_MOTION] = L.MOTION_VELOCITY
+    assert circle(fleet.OBS, fleet.OI, fleet.OF, 0, 0)[2] == 0.0
+    fleet.OI[0, 0, L.OI_DETECTED] = 1
+    assert circle(fleet.OBS, fleet.OI, fleet.OF, 0, 0)[2] > 1.0
+    fleet.OI[0, 0, L.OI_ESC_SEEN] = 0  # not seen in this escape
+    assert circle(fleet.OBS, fleet.OI, fleet.OF, 0, 0)[2] == 0.0
 
 
 def test_a_gap_the_oracle_passes_is_planned_through():
@@ -147,3 +194,27 @@ def test_escape_engaged_against_a_sphere_leaves_it_without_touching():
     assert "follow" in r.trajectory.column("mode")
     assert r.outcome.value == "arrived"
     assert r.min_clearance > 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 39), st.floats(0.0, 100.0)), min_size=1, max_size=120))
+def test_the_plans_heap_settles_cells_in_order_of_cost(pushes):
+    # the indexed heap in the scratch rows (no allocation): a cell pushed again with a
+    # lower cost moves up, with a higher one it is left as it is (what plan() does)
+    scratch_f = np.full((N_SF_PLAN, 40), np.inf)
+    scratch_i = np.full((N_SI_PLAN, 40), -1, dtype=np.int64)
+    size = 0
+    best = {}
+    for k, c in pushes:
+        if c < scratch_f[SF_COST, k]:
+            size = _lower(scratch_f, scratch_i, size, k, c)
+            best[k] = c
+    assert size == len(best)
+    popped = []
+    while size > 0:
+        k, size = _pop(scratch_f, scratch_i, size)
+        popped.append(k)
+    assert sorted(popped) == sorted(best)
+    costs = [best[k] for k in popped]
+    assert costs == sorted(costs)
+    assert (scratch_i[SI_POS] == -1).all()

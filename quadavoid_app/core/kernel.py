@@ -27,8 +27,8 @@ from ._compile import borrow, jit
 from .geometry import wrap
 from .guidance import guidance as _guidance
 from .guidance import observe
+from .guidance.escape import N_SF_PLAN, N_SI_PLAN, PLAN_CELLS
 from .guidance.events import set_outcome as _set_outcome
-from .guidance.perceive import N_SF, N_SI
 from .inner_loop import physics_step
 from .layout import (
     CF_ALPHA,
@@ -205,9 +205,11 @@ def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, n_steps, s
 
 @jit
 def guidance_scratch(OBS):
-    """Scratch arrays of the guidance, sized for the fleet's obstacle slots."""
+    """Scratch arrays of the guidance, sized for the fleet's obstacle slots and, where
+    it has obstacles, the escape's plan (:func:`.guidance.escape.plan`)."""
     m_max = max(1, OBS.shape[1])
-    return np.empty((N_SF, m_max)), np.zeros((N_SI, m_max), dtype=np.int64)
+    width = max(m_max, PLAN_CELLS) if OBS.shape[1] > 0 else m_max
+    return np.empty((N_SF_PLAN, width)), np.zeros((N_SI_PLAN, width), dtype=np.int64)
 
 
 @jit

@@ -81,7 +81,9 @@ MOTION_STATIC, MOTION_VELOCITY, MOTION_PATH = range(3)
 SHAPE_SPHERE, SHAPE_CYLINDER = 0, 1
 
 OI_DETECTED, OI_SIDE_MEM, OI_STATE, OI_COLLIDING, OI_GROUP, OI_CLEARED = range(6)
-N_OI = 6
+# the escape's memory (core/guidance/escape.py): 1 once detected during this escape
+OI_ESC_SEEN = 6
+N_OI = 7
 
 # OF_DT, OF_R: distance to the section's centre in the plane and the section's
 # radius (what the planar law sees); OF_D3, OF_RB: range and boundary radius in

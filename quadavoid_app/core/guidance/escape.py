@@ -20,10 +20,7 @@ T than the last, so the escape cannot return to a minimum it has left.
 
 from __future__ import annotations
 
-import heapq
 import math
-
-import numpy as np
 
 from .._compile import jit
 from ..geometry import in_arc, wrap
@@ -40,9 +37,15 @@ from ..layout import (
     EVT_LEAVE_FOLLOW,
     MODE_APPROACH,
     MODE_FOLLOW,
+    MOTION_STATIC,
+    OB_MOTION,
+    OB_X,
+    OB_Y,
     OF_DT,
     OF_PSI_MO,
     OF_R,
+    OI_DETECTED,
+    OI_ESC_SEEN,
     P_DACT,
     P_DDET,
     P_FOLLOWC,
@@ -54,10 +57,11 @@ from ..layout import (
 )
 from .events import event
 from .monitor import no_progress, revisiting
-from .perceive import SF_GMIN_DT, SF_LOWER, SF_UPPER, SI_ACTIVE
+from .perceive import N_SF, N_SI, SF_GMIN_DT, SF_LOWER, SF_UPPER, SI_ACTIVE
 
 __all__ = ["ENGAGE_FRACTION", "RELEASE_PROGRESS", "PLAN_CELL", "PLAN_PERIOD", "PLAN_MIN_CLEAR",
-           "engage", "line_free", "release", "in_sight", "plan", "follow", "follow_mode"]
+           "PLAN_CELLS", "N_SF_PLAN", "N_SI_PLAN", "engage", "line_free", "release", "remember",
+           "circle", "in_sight", "plan", "follow", "follow_mode"]
 
 # The escape hands back only this much closer to T than it began [m]: any step > 0
 # keeps each hand-back strictly closer than the last.
@@ -79,8 +83,24 @@ PLAN_LOOKAHEAD = 3.0
 # Where the clearance is below follow_clearance, a step costs up to 1 + this much
 # more, so that the way keeps to the middle of a gap and off the spheres.
 PLAN_CLEAR_COST = 3.0
+# An edge cell whose line to T crosses a boundary circle seen in this escape starts
+# this much dearer [m]: more than any way across the square.
+PLAN_BLOCKED_COST = 1000.0
 # The plan's square reaches at most this far from the vehicle [m] (D_detect beyond).
 PLAN_MAX_REACH = 12.0
+# Cells of the largest square, the width of the guidance's scratch rows in a fleet with
+# obstacles (.kernel.guidance_scratch)
+PLAN_CELLS = (2 * round(PLAN_MAX_REACH / PLAN_CELL) + 1) ** 2
+
+# The plan's scratch rows, after perception's, one entry per cell: float ...
+SF_CLEAR = N_SF  # clearance from the nearest boundary circle [m]
+SF_COST = N_SF + 1  # cost to go [m]
+N_SF_PLAN = N_SF + 2
+# ... and int
+SI_NEXT = N_SI  # the next cell of the way, -1 for none
+SI_HEAP = N_SI + 1  # the heap of cells to settle
+SI_POS = N_SI + 2  # a cell's place in the heap, -1 for none
+N_SI_PLAN = N_SI + 3
 
 
 @jit
@@ -143,54 +163,143 @@ def release(CF, CI, P, TGT, OF, EV, i, t, m, px, py, d_t, rel_t, n_groups, scrat
 
 
 @jit
-def in_sight(OF, i, m, px, py, qx, qy, wall, scratch_i):
+def remember(OI, i, m):
+    """The escape's memory: every obstacle detected now stays in its plan until it
+    hands back (OI_ESC_SEEN)."""
+    for j in range(m):
+        if OI[i, j, OI_DETECTED] != 0:
+            OI[i, j, OI_ESC_SEEN] = 1
+
+
+@jit
+def circle(OBS, OI, OF, i, j):
+    """Obstacle j's boundary circle in the escape's plan: (x, y, R) [m], R <= 0 where
+    it has none. The plan holds what this escape has seen (:func:`remember`): a static
+    obstacle where it was seen, gone out of the sensor's reach or not; a moving one
+    only while detected."""
+    R = OF[i, j, OF_R]
+    if (OI[i, j, OI_ESC_SEEN] == 0 or not R > 0.0
+            or (OI[i, j, OI_DETECTED] == 0 and OBS[i, j, OB_MOTION] != MOTION_STATIC)):
+        return 0.0, 0.0, 0.0
+    return OBS[i, j, OB_X], OBS[i, j, OB_Y], R
+
+
+@jit
+def in_sight(OBS, OI, OF, i, m, px, py, qx, qy, wall):
     """True if the segment from (px, py) to (qx, qy) [m] keeps wall [m] off every
-    detected boundary circle."""
+    boundary circle of the plan (:func:`circle`)."""
     dx = qx - px
     dy = qy - py
     dd = dx * dx + dy * dy
     for j in range(m):
-        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
+        ox, oy, R = circle(OBS, OI, OF, i, j)
+        if not R > 0.0:
             continue
-        cx = OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
-        cy = OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
+        cx = ox - px
+        cy = oy - py
         s = 0.0 if dd < 1e-18 else min(1.0, max(0.0, (cx * dx + cy * dy) / dd))
-        if math.hypot(cx - s * dx, cy - s * dy) < OF[i, j, OF_R] + wall:
+        if math.hypot(cx - s * dx, cy - s * dy) < R + wall:
             return False
     return True
 
 
 @jit
-def plan(CF, P, TGT, OF, i, m, px, py, scratch_i):
-    """The way to T from (px, py) [m] round the detected spheres' boundary circles:
-    stores the farthest point of it in sight, at most PLAN_LOOKAHEAD along it
-    (CF_ESC_AIMX, CF_ESC_AIMY), and whether there is a way (CF_ESC_WAY); returns the
-    way's length [m] (inf: walled in).
+def _put(scratch_i, s, k):
+    """Cell k at place s of the indexed heap in the scratch rows (cells in SI_HEAP,
+    their places in SI_POS, keyed by SF_COST)."""
+    scratch_i[SI_HEAP, s] = k
+    scratch_i[SI_POS, k] = s
 
-    The grid is the square of the sensor's reach centred on the vehicle, cells of
-    PLAN_CELL; a cell is a wall within PLAN_MIN_CLEAR of a boundary circle. The
-    cost to go is Dijkstra's from T's cell (when the square holds T) and from
-    every edge cell, which starts at its straight distance to T: beyond the sensor
-    nothing is known, and is taken as free, as Tangent Bug does.
+
+@jit
+def _lower(scratch_f, scratch_i, size, k, c):
+    """Cell k's cost lowered to c (pushed if it is not in the heap) and moved up to
+    where it belongs; returns the heap's size."""
+    scratch_f[SF_COST, k] = c
+    s = scratch_i[SI_POS, k]
+    if s < 0:
+        s = size
+        size += 1
+    while s > 0:
+        up = (s - 1) >> 1
+        ku = scratch_i[SI_HEAP, up]
+        if scratch_f[SF_COST, ku] <= c:
+            break
+        _put(scratch_i, s, ku)
+        s = up
+    _put(scratch_i, s, k)
+    return size
+
+
+@jit
+def _pop(scratch_f, scratch_i, size):
+    """The cheapest cell, out of the heap: returns (cell, the heap's size)."""
+    top = scratch_i[SI_HEAP, 0]
+    scratch_i[SI_POS, top] = -1
+    size -= 1
+    if size > 0:
+        k = scratch_i[SI_HEAP, size]
+        c = scratch_f[SF_COST, k]
+        s = 0
+        while True:
+            a = 2 * s + 1
+            if a >= size:
+                break
+            if a + 1 < size and (scratch_f[SF_COST, scratch_i[SI_HEAP, a + 1]]
+                                 < scratch_f[SF_COST, scratch_i[SI_HEAP, a]]):
+                a += 1
+            ka = scratch_i[SI_HEAP, a]
+            if scratch_f[SF_COST, ka] >= c:
+                break
+            _put(scratch_i, s, ka)
+            s = a
+        _put(scratch_i, s, k)
+    return top, size
+
+
+@jit
+def plan(CF, P, TGT, OBS, OI, OF, i, m, px, py, scratch_f, scratch_i):
+    """The way to T from (px, py) [m] round the boundary circles this escape has seen
+    (:func:`circle`): stores the farthest point of it in sight, at most
+    PLAN_LOOKAHEAD along it (CF_ESC_AIMX, CF_ESC_AIMY), and whether there is a way
+    (CF_ESC_WAY); returns the way's length [m] (inf: walled in).
+
+    The grid is the square of the sensor's reach centred on the vehicle (at most
+    PLAN_MAX_REACH, and no more than the scratch rows hold: :func:`plan_cells`),
+    cells of PLAN_CELL; a cell is a wall within PLAN_MIN_CLEAR of a boundary
+    circle. The cost to go is Dijkstra's from T's cell (when the square holds T)
+    and from every edge cell, which starts at its straight distance to T: beyond
+    the sensor what this escape has not seen is taken as free, as Tangent Bug
+    does; an edge cell whose line to T crosses a boundary circle it has seen
+    starts PLAN_BLOCKED_COST dearer (the way out there is known to be longer, by
+    how much the square cannot tell: any way out with an open line is taken
+    first). Without that, a way that runs out of the square would lead back
+    towards a wall the square has left behind, and the escape would swing
+    between the two. The
+    grid, the costs and the heap live in the scratch rows (SF_CLEAR, SF_COST,
+    SI_NEXT, SI_HEAP, SI_POS): nothing is allocated.
     """
     h = PLAN_CELL
-    half = int(math.ceil(min(P[i, P_DDET], PLAN_MAX_REACH) / h))
+    half_max = (int(math.sqrt(scratch_f.shape[1] + 0.5)) - 1) // 2
+    half = min(half_max, int(math.ceil(min(P[i, P_DDET], PLAN_MAX_REACH) / h - 1e-9)))
     n = 2 * half + 1
     x0 = px - half * h
     y0 = py - half * h
     tx = TGT[i, 0]
     ty = TGT[i, 1]
     c_pref = max(P[i, P_FOLLOWC], h)
+    for k in range(n * n):
+        scratch_f[SF_CLEAR, k] = math.inf
+        scratch_f[SF_COST, k] = math.inf
+        scratch_i[SI_NEXT, k] = -1
+        scratch_i[SI_POS, k] = -1
     # each cell's clearance from the boundary circles, as far out as it costs anything
-    clear = np.full(n * n, math.inf)
     here = math.inf
     for j in range(m):
-        if scratch_i[SI_ACTIVE, j] == 0 or not OF[i, j, OF_R] > 0.0:
+        ox, oy, R = circle(OBS, OI, OF, i, j)
+        if not R > 0.0:
             continue
-        ox = px + OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
-        oy = py + OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
-        R = OF[i, j, OF_R]
-        here = min(here, OF[i, j, OF_DT] - R)
+        here = min(here, math.hypot(ox - px, oy - py) - R)
         reach = R + c_pref + h
         ia = max(0, int(math.floor((ox - reach - x0) / h)))
         ib = min(n - 1, int(math.ceil((ox + reach - x0) / h)))
@@ -202,37 +311,36 @@ def plan(CF, P, TGT, OF, i, m, px, py, scratch_i):
                 dy = y0 + b * h - oy
                 c = math.sqrt(dx * dx + dy * dy) - R
                 k = a * n + b
-                if c < clear[k]:
-                    clear[k] = c
+                if c < scratch_f[SF_CLEAR, k]:
+                    scratch_f[SF_CLEAR, k] = c
     wall = min(PLAN_MIN_CLEAR, 0.5 * max(here, 0.0))
 
-    cost = np.full(n * n, math.inf)
-    nxt = np.full(n * n, -1, dtype=np.int64)
-    heap = [(0.0, 0)]
-    heap.pop()
+    size = 0
     ti = int(round((tx - x0) / h))
     tj = int(round((ty - y0) / h))
-    if 0 <= ti < n and 0 <= tj < n and clear[ti * n + tj] >= wall:
-        cost[ti * n + tj] = 0.0
-        heapq.heappush(heap, (0.0, ti * n + tj))
+    t_cell = ti * n + tj if 0 <= ti < n and 0 <= tj < n else -1
+    if t_cell >= 0 and scratch_f[SF_CLEAR, t_cell] >= wall:
+        size = _lower(scratch_f, scratch_i, size, t_cell, 0.0)
     for e in range(n):
         for a, b in ((e, 0), (e, n - 1), (0, e), (n - 1, e)):
             k = a * n + b
-            if clear[k] >= wall:
-                c = math.hypot(x0 + a * h - tx, y0 + b * h - ty)
-                if c < cost[k]:
-                    cost[k] = c
-                    heapq.heappush(heap, (c, k))
+            if scratch_f[SF_CLEAR, k] >= wall:
+                qx = x0 + a * h
+                qy = y0 + b * h
+                c = math.hypot(qx - tx, qy - ty)
+                if not in_sight(OBS, OI, OF, i, m, qx, qy, tx, ty, 0.0):
+                    c += PLAN_BLOCKED_COST  # a boundary seen on the way out
+                if c < scratch_f[SF_COST, k]:
+                    size = _lower(scratch_f, scratch_i, size, k, c)
     start = half * n + half
-    while len(heap) > 0:
-        c, k = heapq.heappop(heap)
-        if c > cost[k]:
-            continue
+    while size > 0:
+        k, size = _pop(scratch_f, scratch_i, size)
         if k == start:
             break
+        c = scratch_f[SF_COST, k]
         a = k // n
         b = k - a * n
-        pen_k = max(0.0, 1.0 - clear[k] / c_pref)
+        pen_k = max(0.0, 1.0 - scratch_f[SF_CLEAR, k] / c_pref)
         for da in range(-1, 2):
             for db in range(-1, 2):
                 if da == 0 and db == 0:
@@ -242,16 +350,16 @@ def plan(CF, P, TGT, OF, i, m, px, py, scratch_i):
                 if a2 < 0 or a2 >= n or b2 < 0 or b2 >= n:
                     continue
                 k2 = a2 * n + b2
-                if clear[k2] < wall:
+                clear2 = scratch_f[SF_CLEAR, k2]
+                if clear2 < wall:
                     continue
                 step = h * (1.4142135623730951 if da != 0 and db != 0 else 1.0)
-                pen = 0.5 * (pen_k + max(0.0, 1.0 - clear[k2] / c_pref))
+                pen = 0.5 * (pen_k + max(0.0, 1.0 - clear2 / c_pref))
                 c2 = c + step * (1.0 + PLAN_CLEAR_COST * pen)
-                if c2 < cost[k2]:
-                    cost[k2] = c2
-                    nxt[k2] = k
-                    heapq.heappush(heap, (c2, k2))
-    if cost[start] == math.inf:
+                if c2 < scratch_f[SF_COST, k2]:
+                    scratch_i[SI_NEXT, k2] = k
+                    size = _lower(scratch_f, scratch_i, size, k2, c2)
+    if scratch_f[SF_COST, start] == math.inf:
         CF[i, CF_ESC_AIMX] = px
         CF[i, CF_ESC_AIMY] = py
         CF[i, CF_ESC_WAY] = 0.0
@@ -262,18 +370,18 @@ def plan(CF, P, TGT, OF, i, m, px, py, scratch_i):
     run = 0.0
     aim_x = px
     aim_y = py
-    while run < PLAN_LOOKAHEAD and nxt[k] >= 0:
-        k2 = nxt[k]
+    while run < PLAN_LOOKAHEAD and scratch_i[SI_NEXT, k] >= 0:
+        k2 = scratch_i[SI_NEXT, k]
         straight = abs(k2 - k) == 1 or abs(k2 - k) == n
         run += h * (1.0 if straight else 1.4142135623730951)
         k = k2
         a = k // n
         qx = x0 + a * h
         qy = y0 + (k - a * n) * h
-        if k == ti * n + tj and cost[k] == 0.0:
+        if k == t_cell and scratch_f[SF_COST, k] == 0.0:
             qx = tx
             qy = ty
-        if not in_sight(OF, i, m, px, py, qx, qy, wall, scratch_i):
+        if not in_sight(OBS, OI, OF, i, m, px, py, qx, qy, wall):
             break
         aim_x = qx
         aim_y = qy
@@ -281,13 +389,14 @@ def plan(CF, P, TGT, OF, i, m, px, py, scratch_i):
         aim_x = tx
         aim_y = ty
     elif aim_x == px and aim_y == py:  # the next cell is hidden by a corner: steer for it
-        a = nxt[start] // n
+        k2 = scratch_i[SI_NEXT, start]
+        a = k2 // n
         aim_x = x0 + a * h
-        aim_y = y0 + (nxt[start] - a * n) * h
+        aim_y = y0 + (k2 - a * n) * h
     CF[i, CF_ESC_AIMX] = aim_x
     CF[i, CF_ESC_AIMY] = aim_y
     CF[i, CF_ESC_WAY] = 1.0
-    return cost[start]
+    return scratch_f[SF_COST, start]
 
 
 @jit
@@ -331,10 +440,10 @@ def follow(CF, P, OF, i, m, px, py, psi_m, scratch_i):
 
 
 @jit
-def follow_mode(CF, CI, P, TGT, OF, EV, i, t, m, mode, px, py, psi_m, d_t, n_groups, side,
-                escape_on, scratch_f, scratch_i):
-    """The escape's part of the mode machine: returns (mode, side, engaged); plans
-    the way every PLAN_PERIOD while engaged.
+def follow_mode(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, mode, px, py, psi_m, d_t, n_groups,
+                side, escape_on, scratch_f, scratch_i):
+    """The escape's part of the mode machine: returns (mode, side, engaged); remembers
+    what it detects and plans the way every PLAN_PERIOD while engaged.
 
     The bearing to T is worked out only when the escape is engaged, not at every
     update."""
@@ -343,12 +452,16 @@ def follow_mode(CF, CI, P, TGT, OF, EV, i, t, m, mode, px, py, psi_m, d_t, n_gro
         if release(CF, CI, P, TGT, OF, EV, i, t, m, px, py, d_t, rel_t, n_groups, scratch_f,
                    scratch_i):
             return MODE_APPROACH, side, False
+        remember(OI, i, m)
         if t >= CF[i, CF_ESC_NEXT_T]:
-            plan(CF, P, TGT, OF, i, m, px, py, scratch_i)
+            plan(CF, P, TGT, OBS, OI, OF, i, m, px, py, scratch_f, scratch_i)
             CF[i, CF_ESC_NEXT_T] = t + PLAN_PERIOD
         return MODE_FOLLOW, side, True
     if escape_on and engage(CF, CI, P, EV, i, t, px, py, d_t, 0):
-        plan(CF, P, TGT, OF, i, m, px, py, scratch_i)
+        for j in range(m):  # a new escape: its memory starts with what is detected now
+            OI[i, j, OI_ESC_SEEN] = 0
+        remember(OI, i, m)
+        plan(CF, P, TGT, OBS, OI, OF, i, m, px, py, scratch_f, scratch_i)
         CF[i, CF_ESC_NEXT_T] = t + PLAN_PERIOD
         # the side the way leaves by, seen from here: the event's side
         psi_t = math.atan2(TGT[i, 1] - py, TGT[i, 0] - px)

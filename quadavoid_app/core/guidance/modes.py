@@ -42,8 +42,8 @@ __all__ = ["decide"]
 
 
 @jit
-def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups, d_t, speed,
-           scratch_f, scratch_i):
+def decide(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups, d_t,
+           speed, scratch_f, scratch_i):
     """The mode after this update, from the perception in the scratch rows.
 
     Args:
@@ -64,9 +64,9 @@ def decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_groups,
     # the escape beyond the paper (escape.py): engaged where the law would be stuck
     escape_on = P[i, P_ESCAPE] != 0.0
     if mode == MODE_FOLLOW or (escape_on and mode != MODE_ARRIVED):
-        mode, side, following = follow_mode(CF, CI, P, TGT, OF, EV, i, t, m, mode, px, py,
-                                            psi_m, d_t, n_groups, side, escape_on, scratch_f,
-                                            scratch_i)
+        mode, side, following = follow_mode(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, mode,
+                                            px, py, psi_m, d_t, n_groups, side, escape_on,
+                                            scratch_f, scratch_i)
         if following:
             return mode, -1, side
 

@@ -249,7 +249,7 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
         armed = OI[i, j, OI_DETECTED] != 0 and OF[i, j, OF_DT] - R <= d_t
         scratch_i[SI_ARMED, j] = 1 if armed else 0
         n_armed += armed
-    for j in range(m, scratch_i.shape[1]):
+    for j in range(m, OBS.shape[1]):  # the fleet's obstacle slots (the rows run on: the plan's)
         scratch_i[SI_ACTIVE, j] = 0
         scratch_i[SI_ARMED, j] = 0
     if n_far > 0:

@@ -44,8 +44,9 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, skip_far, scratch_f
 
     ``skip_far``: obstacles sure to be beyond the sensor are not measured (see
     :func:`.perceive.perceive`), for fleets that neither log nor draw their distances.
-    ``scratch_f`` (N_SF, M) and ``scratch_i`` (N_SI, M) are per-update work rows
-    (see :mod:`.perceive`), M at least the number of obstacles.
+    ``scratch_f`` (N_SF_PLAN, M) and ``scratch_i`` (N_SI_PLAN, M) are per-update work
+    rows (see :mod:`.perceive` and :mod:`.escape`'s plan), M at least the number of
+    obstacles (:func:`.kernel.guidance_scratch`).
     """
     px = X[i, X_X]
     py = X[i, X_Y]
@@ -82,8 +83,8 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, skip_far, scratch_f
         track = -1
         side = 0
     else:
-        mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
-                                   n_groups, d_reach, speed, scratch_f, scratch_i)
+        mode, track, side = decide(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, px, py, psi_m,
+                                   threat, n_groups, d_reach, speed, scratch_f, scratch_i)
     if mode == MODE_FOLLOW:  # the escape's set point, the same for every law
         v_cmd, omega, along_heading, vx_sp, vy_sp = follow(CF, P, OF, i, m, px, py, psi_m,
                                                            scratch_i)
