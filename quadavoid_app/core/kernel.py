@@ -213,17 +213,19 @@ def guidance_scratch(OBS):
 
 
 @jit
-def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps):
+def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps):
     """Advance every vehicle by up to ``n_steps`` physics steps, one vehicle after another.
 
     A vehicle whose parameter ``P_HALT`` is set stops at its first outcome
     (headless runs and batches); otherwise it flies on (the live session).
     Events go to ``EV`` and samples to ``LG``/``LD`` from their counters in
-    ``CI``; the caller drains them.
+    ``CI``; the caller drains them. ``scratch_f``, ``scratch_i``: the guidance's
+    work rows (:func:`guidance_scratch`), the fleet's, allocated once (the
+    escape's plan makes them some MB: the live session calls this once a
+    control period).
     """
-    scratch_f, scratch_i = guidance_scratch(OBS)
     # every array borrowed (no reference counts below; see _compile.borrow): the caller
-    # holds the fleet's, this frame the scratch rows until the call returns
+    # holds them until the call returns
     _advance_all(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
                  borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                  n_steps, borrow(scratch_f), borrow(scratch_i))

@@ -105,16 +105,16 @@ def _move_lane(buf, src, dst):
 
 
 @jit
-def advance_lockstep(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps):
+def advance_lockstep(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, scratch_f, scratch_i,
+                     n_steps):
     """Advance every vehicle by up to ``n_steps`` physics steps, ``LANES`` at a time.
 
     The same contract and the same results as :func:`.kernel.advance`.
     """
     buf = np.zeros(N_ROWS * LANES)
     lanes = np.zeros((7, LANES), dtype=np.int64)
-    scratch_f, scratch_i = guidance_scratch(OBS)
     # every array borrowed (no reference counts below; see _compile.borrow): the caller
-    # holds the fleet's, this frame the lane buffers and scratch rows until the call returns
+    # holds the fleet's and the scratch rows, this frame the lane buffers until the call returns
     _advance_lanes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
                    borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                    n_steps, borrow(buf), borrow(lanes), borrow(scratch_f), borrow(scratch_i))
@@ -233,8 +233,9 @@ def reference_counts() -> int:
     fresh = numba.njit(error_model="numpy", nogil=True)(
         getattr(advance_lockstep, "py_func", advance_lockstep))
     i64 = np.int64
+    OBS = np.zeros((1, 1, N_OB))
     fresh(np.zeros((1, N_X)), np.zeros((1, N_CF)), np.zeros((1, N_CI), dtype=i64),
-          np.zeros((1, N_P)), np.zeros((1, 3)), np.zeros((1, 1, N_OB)), np.zeros(1, dtype=i64),
+          np.zeros((1, N_P)), np.zeros((1, 3)), OBS, np.zeros(1, dtype=i64),
           np.zeros((1, 1, N_OI), dtype=i64), np.zeros((1, 1, N_OF)), np.zeros((1, 1, N_EV)),
-          np.zeros((1, 1, N_LG)), np.zeros((1, 1, 1)), 0)
+          np.zeros((1, 1, N_LG)), np.zeros((1, 1, 1)), *guidance_scratch(OBS), 0)
     return len(re.findall(r"call void @NRT_incref", fresh.inspect_llvm(fresh.signatures[0])))

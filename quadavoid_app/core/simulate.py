@@ -321,6 +321,8 @@ class Fleet:
         self.LD = np.full((n, cap, m), np.nan) if log else np.zeros((n, 0, m))
         ecap = event_capacity or (16 + 8 * m)
         self.EV = np.zeros((n, ecap, L.N_EV))
+        # the guidance's work rows, with the escape's plan: allocated once, not a call
+        self.scratch_f, self.scratch_i = kernel.guidance_scratch(self.OBS)
         for i, sc in enumerate(self.scenarios):
             self._pack(i, sc)
 
@@ -497,7 +499,8 @@ class Fleet:
         """Advance every vehicle by up to ``n_steps`` physics steps."""
         advance = lockstep.advance_lockstep if self.lockstep else kernel.advance
         advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS,
-                self.OI, self.OF, self.EV, self.LG, self.LD, int(n_steps))
+                self.OI, self.OF, self.EV, self.LG, self.LD, self.scratch_f, self.scratch_i,
+                int(n_steps))
 
     def observe(self) -> None:
         """Refresh the obstacle geometry where the vehicles stand, without advancing."""
