@@ -27,8 +27,8 @@ from ._compile import borrow, jit
 from .geometry import wrap
 from .guidance import guidance as _guidance
 from .guidance import observe
+from .guidance.escape import N_SF_PLAN, N_SI_PLAN, PLAN_CELLS
 from .guidance.events import set_outcome as _set_outcome
-from .guidance.perceive import N_SF, N_SI
 from .inner_loop import physics_step
 from .layout import (
     CF_ALPHA,
@@ -205,28 +205,27 @@ def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, n_steps, s
 
 @jit
 def guidance_scratch(OBS):
-    """Scratch arrays of the guidance, sized for the fleet's obstacle slots."""
+    """Scratch arrays of the guidance, sized for the fleet's obstacle slots and, where
+    it has obstacles, the escape's plan (:func:`.guidance.escape.plan`)."""
     m_max = max(1, OBS.shape[1])
-    return np.empty((N_SF, m_max)), np.zeros((N_SI, m_max), dtype=np.int64)
+    width = max(m_max, PLAN_CELLS) if OBS.shape[1] > 0 else m_max
+    return np.empty((N_SF_PLAN, width)), np.zeros((N_SI_PLAN, width), dtype=np.int64)
 
 
 @jit
-def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps):
+def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps):
     """Advance every vehicle by up to ``n_steps`` physics steps, one vehicle after another.
 
     A vehicle whose parameter ``P_HALT`` is set stops at its first outcome
     (headless runs and batches); otherwise it flies on (the live session).
     Events go to ``EV`` and samples to ``LG``/``LD`` from their counters in
-    ``CI``; the caller drains them.
+    ``CI``; the caller drains them. ``scratch_f``, ``scratch_i``: the guidance's
+    work rows (:func:`guidance_scratch`), the fleet's, allocated once (the
+    escape's plan makes them some MB: the live session calls this once a
+    control period).
     """
-    scratch_f, scratch_i = guidance_scratch(OBS)
-    _borrowed(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i)
-
-
-@jit
-def _borrowed(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i):
-    # every array borrowed (no reference counts below; see _compile.borrow): each is an
-    # argument, held by the caller until this call returns
+    # every array borrowed (no reference counts below; see _compile.borrow): the caller
+    # holds them until the call returns
     _advance_all(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
                  borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                  n_steps, borrow(scratch_f), borrow(scratch_i))

@@ -46,7 +46,14 @@ N_P = 67
 # the trail: N_TRAIL past positions (x, y), one every 2 stuck_window / N_TRAIL, a ring
 N_TRAIL = 80
 CF_TRAIL = 28
-N_CF = CF_TRAIL + 2 * N_TRAIL
+# the escape's plan (core/guidance/escape.py), after the trail: the point it steers
+# for (x, y) [m], when it plans again [s], and 1.0 when its last plan found a way (0.0:
+# none, the vehicle is walled in)
+CF_ESC_AIMX = CF_TRAIL + 2 * N_TRAIL
+CF_ESC_AIMY = CF_ESC_AIMX + 1
+CF_ESC_NEXT_T = CF_ESC_AIMX + 2
+CF_ESC_WAY = CF_ESC_AIMX + 3
+N_CF = CF_ESC_AIMX + 4
 
 # --- controller int state CI[i, :] ------------------------------------------
 (
@@ -77,7 +84,9 @@ MOTION_STATIC, MOTION_VELOCITY, MOTION_PATH = range(3)
 SHAPE_SPHERE, SHAPE_CYLINDER = 0, 1
 
 OI_DETECTED, OI_SIDE_MEM, OI_STATE, OI_COLLIDING, OI_GROUP, OI_CLEARED = range(6)
-N_OI = 6
+# the escape's memory (core/guidance/escape.py): 1 once detected during this escape
+OI_ESC_SEEN = 6
+N_OI = 7
 
 # OF_DT, OF_R: distance to the section's centre in the plane and the section's
 # radius (what the planar law sees); OF_D3, OF_RB: range and boundary radius in

@@ -145,11 +145,12 @@ class ControllerParams:
     arrive_speed: float = 0.1
     """... and slower than this in [m/s]."""
     stuck_window: float = 20.0
-    """Stuck when, for this long, the vehicle has come no closer to T by stuck_progress
-    and is back within stuck_radius of a place it held between half a window and two
-    windows ago (it hovers, circles or oscillates) in [s]."""
+    """The stuck rule's time scale in [s]: stuck when, for five of these windows, the
+    vehicle has come no closer to T by stuck_progress and is back within stuck_radius
+    of a place it held between half a window and two windows ago (it hovers, circles or
+    oscillates), or for ten windows without progress (a loop too wide to revisit)."""
     stuck_progress: float = 0.5
-    """Least progress towards T that counts within stuck_window in [m]."""
+    """Least progress towards T that counts as progress for the stuck rule in [m]."""
     law: str = "thanh2018"
     """The guidance law, one of :data:`LAWS`: ``thanh2018`` the paper's law [T1];
     ``thanh2018-relative`` the same law on the velocity relative to each
@@ -179,12 +180,15 @@ class ControllerParams:
     stuck_radius: float = 1.0
     """A place counts as revisited within this distance in [m]."""
     escape: str = "follow"
-    """Beyond the paper: "follow" follows the obstacles' boundary, Bug-style, where the
+    """Beyond the paper: "follow" steers along the shortest way to T round the detected
+    obstacles' boundary (Tangent Bug on a grid, core/guidance/escape.py) where the
     paper's law alone would be stuck (no progress and revisiting for 3/4 of
-    stuck_window), until T is closer than ever and in the open; "none" is the paper's
-    law alone, and a local minimum ends stuck."""
+    stuck_window, or no progress for a whole one), until T is closer than ever and the
+    line to it open; "none" is the paper's law alone, and a local minimum ends stuck."""
     follow_clearance: float = 0.5
-    """Clearance the boundary following holds from the nearest sphere in [m]."""
+    """Clearance from the boundary spheres the escape's way keeps where there is room
+    (nearer, each step costs more), and that the line to T must keep for it to hand
+    back, in [m]."""
 
     @property
     def kp_position(self) -> float:

@@ -24,6 +24,7 @@ from ..layout import (
     X_Y,
     X_Z,
 )
+from .escape import follow
 from .laws import LAW_APF, LAW_RELATIVE, LAW_VO, law
 from .modes import decide
 from .monitor import check_arrival, check_contact, check_stuck, publish
@@ -46,8 +47,9 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, s
     and the readouts only a log or a viewer reads (:func:`.monitor.publish`: each
     obstacle's state and group, the focus and its alpha, beta, e, Dt) are not
     written; nothing the guidance decides reads them.
-    ``scratch_f`` (N_SF, M) and ``scratch_i`` (N_SI, M) are per-update work rows
-    (see :mod:`.perceive`), M at least the number of obstacles.
+    ``scratch_f`` (N_SF_PLAN, M) and ``scratch_i`` (N_SI_PLAN, M) are per-update work
+    rows (see :mod:`.perceive` and :mod:`.escape`'s plan), M at least the number of
+    obstacles (:func:`.kernel.guidance_scratch`).
     """
     px = X[i, X_X]
     py = X[i, X_Y]
@@ -86,11 +88,15 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, s
         track = -1
         side = 0
     else:
-        mode, track, side = decide(CF, CI, P, TGT, OI, OF, EV, i, t, m, px, py, psi_m, threat,
-                                   n_groups, d_reach, vx, vy, scratch_f, scratch_i)
-    v_cmd, omega, along_heading, vx_sp, vy_sp = law(
-        kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
-        n_groups, d_t, scratch_f, scratch_i)
+        mode, track, side = decide(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, px, py, psi_m,
+                                   threat, n_groups, d_reach, vx, vy, scratch_f, scratch_i)
+    if mode == MODE_FOLLOW:  # the escape's set point, the same for every law
+        v_cmd, omega, along_heading, vx_sp, vy_sp = follow(CF, P, OF, i, m, px, py, psi_m,
+                                                           scratch_i)
+    else:
+        v_cmd, omega, along_heading, vx_sp, vy_sp = law(
+            kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side,
+            n_groups, d_t, scratch_f, scratch_i)
     # the paper's avoid and coast fly the tracked cone's edge at the speed of eq. 24,
     # which slows with the clearance: their barrier on it holds inside its cone
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
