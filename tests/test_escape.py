@@ -151,37 +151,37 @@ def clutter_field(index, obstacles, radius, spacing, escape):
     return plan_batch(batch, scenario_dir=SCENARIOS).runs[index].scenario
 
 
+def fly_dense_field(index):
+    """Field ``index`` of the 30-50 density flown with the escape on: it must arrive
+    without touching a sphere; returns the result for the test's own checks."""
+    r = simulate(clutter_field(index, (30, 50), (0.2, 1.0), 0.8, "follow"))
+    assert r.outcome.value == "arrived"
+    assert r.min_clearance > 0.0
+    return r
+
+
 def test_escape_leaves_a_pocket_it_entered_through_a_narrow_gap():
     # 30-50 field 12: the law slips into a pocket through a gap narrower than twice the
     # earlier follower's 0.5 m clearance, which then circled the pocket until stuck
-    sc = clutter_field(12, (30, 50), (0.2, 1.0), 0.8, "follow")
-    r = simulate(sc)
+    r = fly_dense_field(12)
     assert "follow" in [e.type for e in r.events]
-    assert r.outcome.value == "arrived"
-    assert r.min_clearance > 0.0
 
 
 def test_escape_hands_back_only_with_the_line_to_t_open():
     # 30-50 field 79: an escape on the plan that handed back as soon as T's bearing left
     # the armed cones (the boundary follower's rule) let the law fall back into the same
     # pocket, and the run timed out in a second escape
-    sc = clutter_field(79, (30, 50), (0.2, 1.0), 0.8, "follow")
-    r = simulate(sc)
+    r = fly_dense_field(79)
     kinds = [e.type for e in r.events]
     assert kinds.count("follow") == 1 and "leave_follow" in kinds
-    assert r.outcome.value == "arrived"
-    assert r.min_clearance > 0.0
 
 
 def test_escape_engages_on_a_loop_too_wide_to_revisit():
     # 30-50 field 162: the law circles the whole field, a loop of some 45 s that never
     # came back within stuck_radius of the trail's reach, so the escape (which waited
     # for revisiting) never engaged and the run timed out
-    sc = clutter_field(162, (30, 50), (0.2, 1.0), 0.8, "follow")
-    r = simulate(sc)
+    r = fly_dense_field(162)
     assert "follow" in [e.type for e in r.events]
-    assert r.outcome.value == "arrived"
-    assert r.min_clearance > 0.0
 
 
 def test_escape_engaged_against_a_sphere_leaves_it_without_touching():
@@ -189,11 +189,8 @@ def test_escape_engaged_against_a_sphere_leaves_it_without_touching():
     # sphere for 11 s; the escape engaged there and, turning along its way, touched
     # the sphere (-1e-7 m). (The law's chatter there fills the event buffer, so the
     # escape shows in the logged modes, not in the events.)
-    sc = clutter_field(884, (30, 50), (0.2, 1.0), 0.8, "follow")
-    r = simulate(sc)
+    r = fly_dense_field(884)
     assert "follow" in r.trajectory.column("mode")
-    assert r.outcome.value == "arrived"
-    assert r.min_clearance > 0.0
 
 
 @settings(max_examples=60, deadline=None)
