@@ -184,13 +184,14 @@ def test_escape_engages_on_a_loop_too_wide_to_revisit():
     assert "follow" in [e.type for e in r.events]
 
 
-def test_escape_engaged_against_a_sphere_leaves_it_without_touching():
-    # 30-50 field 884: the law leaves the vehicle wedged at rest a few micrometres off a
+def test_the_field_where_the_escape_touched_a_sphere_arrives_untouched():
+    # 30-50 field 884: the law left the vehicle wedged at rest a few micrometres off a
     # sphere for 11 s; the escape engaged there and, turning along its way, touched
-    # the sphere (-1e-7 m). (The law's chatter there fills the event buffer, so the
-    # escape shows in the logged modes, not in the events.)
+    # the sphere (-1e-7 m). With the line to T open past it the law now hands over to
+    # the approach (docs/method.md, departure 15): the run arrives untouched without
+    # the escape, which so no longer starts from that wedge here
     r = fly_dense_field(884)
-    assert "follow" in r.trajectory.column("mode")
+    assert "follow" not in r.trajectory.column("mode")
 
 
 @settings(max_examples=60, deadline=None)
