@@ -51,3 +51,27 @@ def test_a_restart_clears_the_trail(scene):
     assert trail._closed
     trail.extend(TrailUpdate(xyz[:3], ("cruise",) * 3, True))
     assert trail._closed == [] and trail.n_samples == 3 and trail.n_points == 3
+
+
+def test_what_a_new_browser_is_sent_stays_bounded_over_hours():
+    # viser keeps, for the browsers that connect later, the removal of every node name until the
+    # name is added again: with a new name for each merged chunk, 1800 removals a simulated hour
+    # piled up in the live process (its memory crept 1-2 MB an hour) and in each new browser's
+    # first payload
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        kept = server._websock_server._broadcast_buffer.message_from_id  # what a new browser gets
+        trail = _Trail(server.scene)
+        rate = 50
+        t = np.arange(rate * 3600) / rate
+        xyz = np.stack([np.cos(t / 60), np.sin(t / 60), np.full(len(t), 10.0)], axis=1) * [30, 30, 1]
+        counts = []
+        for _hour in range(2):
+            for start in range(0, len(t), 13):
+                trail.extend(TrailUpdate(xyz[start:start + 13], ("cruise",) * len(xyz[start:start + 13]),
+                                         False))
+            counts.append(len(kept))
+        assert counts[1] == counts[0] <= 3 * _TRAIL_MAX_CHUNKS, counts
+    finally:
+        server.stop()

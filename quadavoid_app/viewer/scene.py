@@ -349,7 +349,12 @@ class _Trail:
     ``_TRAIL_CHUNK`` segments; the head joins the last logged sample to the
     vehicle's current position every frame. At most ``_TRAIL_MAX_CHUNKS``
     closed chunks are kept: the two oldest are then merged into one of every
-    other sample, so the oldest part of a long flight is drawn coarser.
+    other sample, so the oldest part of a long flight is drawn coarser. A
+    removed chunk's node name is used again by a later chunk: viser keeps the
+    removal of each name for the browsers that connect later until that name
+    is added again, so with a new name for every chunk those removals piled up
+    (1800 a simulated hour at 50 samples a second, in the live process's
+    memory and in every new browser's first payload).
 
     Args:
         scene: The scene the nodes go in.
@@ -370,11 +375,17 @@ class _Trail:
                                              color or MODE_COLORS["cruise"], thickness=3.0,
                                              thickness_units="screen", visible=False)
         self._n_chunks = 0
+        self._free_names: list[str] = []
+        """Names of removed chunks, for the next ones."""
         self.n_samples = 0
+
+    def _remove(self, handle: viser.LineSegmentsHandle) -> None:
+        handle.remove()
+        self._free_names.append(handle.name)
 
     def clear(self) -> None:
         for h in self._closed:
-            h.remove()
+            self._remove(h)
         self._closed.clear()
         self._closed_data.clear()
         if self._open is not None:
@@ -406,7 +417,7 @@ class _Trail:
         while len(self._closed) > _TRAIL_MAX_CHUNKS:
             (xa, ca), (xb, cb) = self._closed_data[0], self._closed_data[1]
             for h in self._closed[:2]:
-                h.remove()
+                self._remove(h)
             del self._closed[:2], self._closed_data[:2]
             xyz, colors = np.concatenate([xa, xb[1:]]), np.concatenate([ca, cb[1:]])
             keep = np.unique(np.r_[np.arange(0, len(xyz), 2), len(xyz) - 1])  # both ends stay joined
@@ -425,9 +436,12 @@ class _Trail:
 
     def _close_chunk(self, xyz: np.ndarray, colors: np.ndarray, *, oldest: bool = False) -> None:
         pts, cols = self._segments(xyz, colors)
-        self._n_chunks += 1
-        handle = self._scene.add_line_segments(f"{self._root}/chunk{self._n_chunks}", pts, cols,
-                                               thickness=3.0, thickness_units="screen")
+        if self._free_names:
+            name = self._free_names.pop()
+        else:
+            self._n_chunks += 1
+            name = f"{self._root}/chunk{self._n_chunks}"
+        handle = self._scene.add_line_segments(name, pts, cols, thickness=3.0, thickness_units="screen")
         at = 0 if oldest else len(self._closed)
         self._closed.insert(at, handle)
         self._closed_data.insert(at, (xyz.copy(), colors.copy()))
