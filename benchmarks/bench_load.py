@@ -14,8 +14,9 @@ the RSS of the server (its processes together) over time.
 
 Soak (``--soak-hours H``): the live session plays at 10x with a viewer
 client connected, for H simulated hours (6 wall minutes each); printed: RSS
-against simulated time and its growth per simulated hour after the first
-hour, and the bytes a newly connecting browser receives in its first two
+against simulated time (of the live process and the API's, which the soak
+drives; the idle workers beside them) and its growth per simulated hour
+after the first hour, and the bytes a newly connecting browser receives in its first two
 seconds, at the start and at the end. ``--fast`` advances the session with
 step requests instead of real time (same trail and history code, minutes
 become seconds; the pytest guard uses it).
@@ -101,6 +102,25 @@ def rss_mb(pid: int, *, tree: bool = False) -> float:
         if tree:
             todo += _children(p)
     return total if total > 0.0 else float("nan")
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def server_rss_mb(pid: int) -> dict[str, float]:
+    """RSS [MB] of the processes of the ``quadavoid serve`` whose live process is ``pid``, by role:
+    ``live`` (the session, its history and the viewer with its trail), ``api`` (uvicorn, the link's
+    client, the batch jobs) and ``workers`` (the workers of headless runs and downloads, with
+    anything they started; multiprocessing's resource trackers left out)."""
+    api = [c for c in _children(pid) if "resource_tracker" not in _cmdline(c)]
+    workers = [w for a in api for w in _children(a) if "resource_tracker" not in _cmdline(w)]
+    return {"live": _own_rss_mb(pid), "api": sum(_own_rss_mb(a) for a in api),
+            "workers": sum(rss_mb(w, tree=True) for w in workers)}
 
 
 class Server:
@@ -418,12 +438,23 @@ def print_load(report: LoadReport) -> None:
               + ", ".join(f"{t:.0f}s {m:.0f}" for t, m in report.rss[::5]))
 
 
+SOAKED = ("live", "api")
+"""The processes a soak drives, whose memory it measures: the live process (the session, its
+history, the viewer and its trail) and the API's. The workers of headless runs are idle in a
+soak: what they hold is the kernel their warm-up loads (or compiles, with a cold cache) at start,
+which on a loaded machine goes on for minutes of wall time, and so into a stepped soak's samples
+(load average 6-7: 454 MB at the first sample, 542 MB from 500 simulated s on); they are sampled
+and printed beside it."""
+
+
 @dataclass
 class SoakReport:
     samples: list[tuple[float, float]]
-    """(simulated time [s], RSS [MB])."""
+    """(simulated time [s], RSS [MB] of the processes :data:`SOAKED` together)."""
     first_payload: tuple[int, int]
     """Bytes a new browser receives in its first 2 s, at the start and at the end."""
+    by_process: list[dict[str, float]] = field(default_factory=list)
+    """At each sample, the RSS [MB] of each role (:func:`server_rss_mb`)."""
 
     def growth_per_hour(self, after: float = 3600.0) -> float:
         """Least-squares slope of RSS over simulated time after ``after`` s, in [MB per simulated hour]."""
@@ -436,14 +467,25 @@ class SoakReport:
         slope = sum((t - mt) * (m - mm) for t, m in pts) / sum((t - mt) ** 2 for t in ts)
         return slope * 3600.0
 
+    def table(self) -> list[str]:
+        """One line a sample: simulated time and each process's RSS."""
+        return [f"{t:7.0f} s " + " ".join(f"{k} {v:7.1f}" for k, v in parts.items())
+                for (t, _), parts in zip(self.samples, self.by_process, strict=True)]
+
 
 def run_soak(server: Server, sim_hours: float, *, fast: bool, sample_every: float = 120.0) -> SoakReport:
     """Play the live session for ``sim_hours`` simulated hours (10x real time, or stepped)."""
     c = httpx.Client(base_url=server.url, timeout=120.0)
     watcher = PoseWatcher(server.viewer_url)  # a browser stays connected all along
     start_payload = first_payload_bytes(server.viewer_url)
-    samples: list[tuple[float, float]] = []
+    report = SoakReport([], (start_payload, 0))
     end = sim_hours * 3600.0
+
+    def sample(t: float) -> None:
+        parts = server_rss_mb(server.pid)
+        report.by_process.append(parts)
+        report.samples.append((t, sum(parts[k] for k in SOAKED)))
+
     try:
         if fast:
             c.post("/api/session/pause")
@@ -454,7 +496,7 @@ def run_soak(server: Server, sim_hours: float, *, fast: bool, sample_every: floa
                 state = c.post("/api/session/step", json={"periods": 6000}).json()
                 time.sleep(0.25)
                 if state["t"] >= next_sample:
-                    samples.append((state["t"], rss_mb(server.pid, tree=True)))
+                    sample(state["t"])
                     next_sample += sample_every
         else:
             c.put("/api/session/time-scale", json={"time_scale": 10.0})
@@ -463,18 +505,20 @@ def run_soak(server: Server, sim_hours: float, *, fast: bool, sample_every: floa
             while t < end:
                 time.sleep(sample_every / 10.0)
                 t = c.get("/api/session").json()["t"]
-                samples.append((t, rss_mb(server.pid, tree=True)))
-        end_payload = first_payload_bytes(server.viewer_url)
+                sample(t)
+        report.first_payload = (start_payload, first_payload_bytes(server.viewer_url))
     finally:
         watcher.close()
         c.close()
-    return SoakReport(samples, (start_payload, end_payload))
+    return report
 
 
 def print_soak(report: SoakReport) -> None:
-    print("\nsoak: RSS [MB] against simulated time")
-    for t, m in report.samples[:: max(1, len(report.samples) // 12)]:
-        print(f"  {t / 60:7.1f} min  {m:7.1f}")
+    print(f"\nsoak: RSS [MB] against simulated time ({' and '.join(SOAKED)} processes together; "
+          "each, and the idle workers)")
+    every = max(1, len(report.samples) // 12)
+    for (t, m), parts in list(zip(report.samples, report.by_process, strict=True))[::every]:
+        print(f"  {t / 60:7.1f} min  {m:7.1f}   " + "  ".join(f"{k} {v:.1f}" for k, v in parts.items()))
     print(f"growth after the first simulated hour: {report.growth_per_hour():.2f} MB per simulated hour "
           "(target < 5)")
     a, b = report.first_payload

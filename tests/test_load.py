@@ -39,12 +39,17 @@ def test_mixed_load_gives_no_5xx_and_leaves_no_job_stuck(tmp_path):
 def test_a_long_live_session_memory_flattens(tmp_path):
     server = bench.Server(tmp_path)
     try:
-        soak = bench.run_soak(server, 1.0, fast=True, sample_every=120.0)
+        soak = bench.run_soak(server, 2.0, fast=True, sample_every=120.0)
     finally:
         server.stop()
     # the trajectory history (15 min) and the viewer's trail (capped) are full after half an hour;
-    # stepped, an unbounded trail grew 4.5 MB per simulated hour here and its payload to 5.8 MB
+    # the growth is fitted over the 90 simulated minutes after that, of the live process and the
+    # API's (bench.SOAKED: the idle workers' warm-up grows with wall time, not simulated time).
+    # Stepped, an unbounded trail grew 20 MB per simulated hour here and its payload to 11 MB;
+    # viser's kept removals of the trail's chunk names (fixed) 1-2; what is left, 0.8. A one-off
+    # step of the allocator (1-2 MB, seen at random times) weighs 1.5 times its size per window
+    # length: fitted over half an hour, one such step alone gave 4 MB per simulated hour
     growth = soak.growth_per_hour(after=1800.0)
-    assert growth < 3.0, soak.samples
+    assert growth < 3.0, "\n".join(soak.table())
     start, end = soak.first_payload
     assert end < 2_000_000, soak.first_payload
