@@ -19,6 +19,7 @@ tests, notebooks and scripts that want a real server next to their own code.
 
 from __future__ import annotations
 
+import asyncio
 import gc
 import logging
 import multiprocessing
@@ -238,6 +239,43 @@ def serve(
 _EXIT_NO_LISTEN = 3
 """Exit code of the API's process when it could not listen on its port."""
 
+STOP_GRACE_S = 2
+"""Seconds a stop (Ctrl-C, SIGTERM) gives the API's requests in flight to finish [s]; those still
+running then are answered 503 (:class:`_AnsweredAtStop`). Unbounded, uvicorn waited for every
+one: 6.3 s median under 8 clients of headless runs and downloads (bench_stop.py, 88db9ed), and
+for as long as a client kept a request's body coming."""
+
+
+class _AnsweredAtStop:
+    """ASGI wrapper: a request that uvicorn cancels when the stop's grace (:data:`STOP_GRACE_S`)
+    is over gets a 503 with a JSON detail, instead of uvicorn's traceback of the cancellation
+    and a 500; one whose answer had begun is cut off (the connection closes)."""
+
+    def __init__(self, app: Any) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        started = False
+
+        async def send_tracked(message: Any) -> None:
+            nonlocal started
+            started = started or message["type"] == "http.response.start"
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_tracked)
+        except asyncio.CancelledError:
+            if started:
+                return
+            body = b'{"detail": "the server is stopping"}'
+            await send({"type": "http.response.start", "status": 503,
+                        "headers": [(b"content-type", b"application/json"), (b"connection", b"close"),
+                                    (b"content-length", str(len(body)).encode())]})
+            await send({"type": "http.response.body", "body": body})
+
 
 @dataclass(frozen=True)
 class _ApiConfig:
@@ -288,7 +326,8 @@ def _api_process(config: _ApiConfig, listening: Connection) -> None:
         # batch jobs' thread and the workers, started above, have lowered themselves further)
         lower_request_handling()
         server = _AnnouncingServer(
-            uvicorn.Config(app, host=config.host, port=config.port, log_level="warning", access_log=False),
+            uvicorn.Config(_AnsweredAtStop(app), host=config.host, port=config.port, log_level="warning",
+                           access_log=False, timeout_graceful_shutdown=STOP_GRACE_S),
             lambda bound: _banner(config.what, bound, config.viewer_port, config.scheduler, config.token),
             lambda: listening.send(True),
         )

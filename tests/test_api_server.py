@@ -232,3 +232,30 @@ def test_a_port_in_use_is_one_clear_error(tmp_path, scenario_dir):
     assert proc.stderr.strip().splitlines() == [f"quadavoid: error: could not listen on 127.0.0.1:{port} "
                                                 "(Address already in use)"], proc.stderr
     assert _port_is_free(viser_port)  # nothing else was left listening
+
+
+@pytest.mark.slow
+def test_sigterm_waits_for_the_requests_in_flight_a_bounded_time(tmp_path, scenario_dir, served):
+    # uvicorn waited for every request in flight with no limit (6.3 s median under 8 clients,
+    # bench_stop.py): here, for a request whose body never comes, until the API's own 10 s for a
+    # body ran out (a 408); now the stop's grace ends it first, with a 503 saying why
+    s = served(scenario_dir, tmp_path / "data", tmp_path)
+    body = b'{"name": "paper-single-left"}'
+    with socket.create_connection(("127.0.0.1", s.port)) as slow:
+        slow.sendall(b"POST /api/runs HTTP/1.1\r\nHost: 127.0.0.1:%d\r\ncontent-type: application/json\r\n"
+                     b"content-length: %d\r\n\r\n%s" % (s.port, len(body), body[:5]))
+        # a request sent after it is answered: the server has read the slow one's head
+        assert httpx.get(s.url + "/api/health", timeout=SLOW).status_code == 200
+        start = time.monotonic()
+        code, out, err = s.stop(signal.SIGTERM)
+        took = time.monotonic() - start
+        slow.settimeout(5.0)
+        answer = slow.recv(1 << 16)
+    assert code == 0, err
+    # answered at the end of the grace (not cut off with uvicorn's traceback of the cancelled
+    # request and a 500)
+    assert answer.startswith(b"HTTP/1.1 503 "), (answer, took)
+    assert answer.endswith(b'{"detail": "the server is stopping"}'), answer
+    assert "Traceback" not in err, err
+    # nothing listens any more (the port itself waits out the closed connection's TIME_WAIT)
+    assert _listening_inode(s.port) is None and _listening_inode(s.viser_port) is None
