@@ -320,7 +320,8 @@ def _api_process(config: _ApiConfig, listening: Connection) -> None:
         app = create_app(live, scenario_dir=config.scenario_dir, store=store,
                          viewer_url=config.viewer_url, scheduler=config.scheduler, policy=config.policy,
                          max_queued_jobs=config.max_queued_jobs)
-        app.state.runner.pool.warm()  # the worker processes start while the banner prints
+        threading.Thread(target=_warm_workers_after_session, args=(session, app.state.runner.pool),
+                         name="quadavoid-warm-workers", daemon=True).start()
         gc.freeze()
         # uvicorn's loop and the request threads it starts yield the CPU to the live process (the
         # batch jobs' thread and the workers, started above, have lowered themselves further)
@@ -365,6 +366,20 @@ def _api_process(config: _ApiConfig, listening: Connection) -> None:
         if store is not None:
             store.close()
         session.close()
+
+
+def _warm_workers_after_session(session: Any, pool: Any) -> None:
+    """Start the workers of headless runs, and load the kernel in each, once the live session has
+    its own (:meth:`~quadavoid_app.session.LiveSession.warm_up`, which the first flight waits
+    for): with a cold cache the three processes compiled the same kernel at once on the 2 cores,
+    and the workers then load what the live process compiled. A headless run asked for meanwhile
+    starts them itself."""
+    try:
+        while session.state().warming:
+            time.sleep(0.25)
+        pool.warm()
+    except Exception:  # the server stops meanwhile (the link or the pool closed)
+        log.debug("the workers were not warmed", exc_info=True)
 
 
 def _check_port(host: str, port: int) -> None:

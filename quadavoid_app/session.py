@@ -224,6 +224,9 @@ class SessionState:
     """The second vehicle, flying another law, if one flies."""
     ended: bool = False
     """The flight has ended: the vehicle (and the ghost) has its outcome."""
+    warming: bool = False
+    """The kernel is still being compiled (or loaded from numba's cache) in this process: the
+    flight does not advance yet; Play takes effect, and a step is done, once it is ready."""
 
     @property
     def read_only(self) -> bool:
@@ -260,7 +263,7 @@ class SessionState:
             "live_t": round(self.live_t, 4), "history_start": round(self.history_start, 4),
             "replay": self.replay, "read_only": self.read_only,
             "can_undo": self.can_undo, "can_redo": self.can_redo, "law": self.law,
-            "end_t": self.end_t, "ended": self.ended,
+            "end_t": self.end_t, "ended": self.ended, "warming": self.warming,
             "ghost": self.ghost.to_dict() if self.ghost is not None else None,
         }
 
@@ -440,6 +443,9 @@ class LiveSession:
         self._redo: list[Scenario] = []
         self._replay: str | None = None
         self._ghost_law: str | None = None
+        self._ready = threading.Event()
+        """Set once the kernel is compiled or loaded in this process (:meth:`warm_up`)."""
+        self._warm_lock = threading.Lock()
         self._load(validate(scenario))
 
     # --- state --------------------------------------------------------------------
@@ -612,6 +618,7 @@ class LiveSession:
             law=sc.controller.law, end_t=float(cf[L.CF_END_T]) if outcome is not None else None,
             ghost=self._ghost_view(a, ghost_events) if len(a["X"]) > 1 and self._ghost_law else None,
             ended=all(int(c[L.CI_OUTCOME]) != L.OUT_NONE for c in a["CI"][:len(self._fleet.scenarios)]),
+            warming=not self._ready.is_set(),
         )
 
     def _ghost_view(self, a: dict[str, np.ndarray], events: tuple[Event, ...]) -> GhostView:
@@ -761,6 +768,7 @@ class LiveSession:
             label: The run's id, shown as the replay's name.
         """
         validate(scenario)
+        self.warm_up()
         with self._lock:
             self._playing = False
             self._undo.clear()
@@ -791,6 +799,7 @@ class LiveSession:
         if law is not None and (not isinstance(law, str) or law not in LAWS):
             raise InvalidInput("ghost.law", f"must be one of {', '.join(LAWS)}, or null for no ghost "
                                             f"(got {law!r})")
+        self.warm_up()  # a replay is flown again at once
         with self._lock:
             if law is None and self._ghost_law is None:
                 return self._snapshot()
@@ -866,6 +875,7 @@ class LiveSession:
         """Advance by ``periods`` control periods (pauses first; stops at the outcome)."""
         if not 1 <= periods <= 10_000:
             raise InvalidInput("periods", "must be between 1 and 10000")
+        self.warm_up()
         with self._lock:
             self._check_writable()
             self._playing = False
@@ -1046,6 +1056,7 @@ class LiveSession:
 
         Returns True if the simulation (or a replay's time cursor) moved.
         """
+        self.warm_up()
         with self._lock:
             if not self._playing:
                 return False
@@ -1108,7 +1119,31 @@ class LiveSession:
             self._thread.join(timeout=5.0)
             self._thread = None
 
+    def warm_up(self) -> None:
+        """Compile the kernel, or load it from numba's cache, outside the session's lock.
+
+        The first advance of a fleet compiles its kernel: with a cold cache minutes on a loaded
+        machine (198 s measured), and done by the first flight under the session's lock, every
+        session call (the API's, the viewer's) waited for it. A throwaway fleet of the same
+        array types is advanced instead, by :meth:`start`'s thread at once, or by the first
+        caller that needs it (a step, a tick, a replay); the others wait for it here, outside
+        the lock, and meanwhile the state says ``warming``. Returns at once once done.
+        """
+        if self._ready.is_set():
+            return
+        with self._warm_lock:
+            if self._ready.is_set():
+                return
+            with self._lock:
+                sc = self._scenario
+            Fleet([sc], halt=False, log=True, event_capacity=64).advance(1)
+            self._ready.set()
+        with self._lock:
+            state = self._snapshot()
+        self._publish(state)  # no longer warming
+
     def _run(self) -> None:
+        self.warm_up()
         last = time.perf_counter()
         next_pub = 0.0
         period = self._publish_period

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
@@ -37,7 +38,8 @@ print("stray threads:", stray, flush=True)
 class Served:
     """A ``serve()`` process on free ports."""
 
-    def __init__(self, scenario_dir: Path, data_dir: Path, cwd: Path) -> None:
+    def __init__(self, scenario_dir: Path, data_dir: Path, cwd: Path, env: dict[str, str] | None = None,
+                 wait: float = 60.0) -> None:
         self.port, self.viser_port = free_port(), free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = subprocess.Popen(
@@ -45,8 +47,9 @@ class Served:
              str(data_dir)],
             cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             start_new_session=True,  # a process group of its own, as a terminal gives the command
+            env={**os.environ, **(env or {})},
         )
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 out, err = self.proc.communicate()
@@ -58,7 +61,7 @@ class Served:
                 pass
             time.sleep(0.1)
         self.proc.kill()
-        pytest.fail("serve() did not answer within 60 s")
+        pytest.fail(f"serve() did not answer within {wait:g} s")
 
     def kill(self) -> None:
         """Make sure nothing is left running (a failed test stopped midway)."""
@@ -99,8 +102,8 @@ def served():
     """Start servers with ``served(...)``; whatever a failing test leaves running is stopped."""
     started: list[Served] = []
 
-    def start(*args: Path) -> Served:
-        started.append(Served(*args))
+    def start(*args: Path, **kwargs: Any) -> Served:
+        started.append(Served(*args, **kwargs))
         return started[-1]
 
     yield start
@@ -259,3 +262,31 @@ def test_sigterm_waits_for_the_requests_in_flight_a_bounded_time(tmp_path, scena
     assert "Traceback" not in err, err
     # nothing listens any more (the port itself waits out the closed connection's TIME_WAIT)
     assert _listening_inode(s.port) is None and _listening_inode(s.viser_port) is None
+
+
+@pytest.mark.slow
+def test_the_session_answers_while_the_kernel_compiles(tmp_path, scenario_dir, served):
+    # the first flight compiled the kernel holding the session's lock: every session call (and the
+    # viewer) waited for it, 198 s on a loaded machine; now it compiles beside, and the state says
+    # so. A cold cache of its own, so that the compile really happens
+    s = served(scenario_dir, tmp_path / "data", tmp_path, env={"NUMBA_CACHE_DIR": str(tmp_path / "cache")},
+               wait=300.0)
+    played = httpx.post(s.url + "/api/session/play", timeout=SLOW).json()
+    assert played["playing"]
+    waits, warming = [], []
+    deadline = time.monotonic() + 900
+    while time.monotonic() < deadline:
+        start = time.monotonic()
+        state = httpx.get(s.url + "/api/session", timeout=SLOW).json()
+        waits.append(time.monotonic() - start)
+        warming.append(state["warming"])
+        if state["t"] > 0:
+            break
+        time.sleep(0.2)
+    assert state["t"] > 0 and state["playing"] and not state["warming"]  # Play took effect once ready
+    # it was compiling for a while: the answers above came meanwhile (a warm cache would make
+    # this test prove nothing)
+    assert warming.count(True) >= 5, warming
+    assert max(waits) < 10.0, waits  # a generous bound: the compile takes minutes here
+    code, out, err = s.stop(signal.SIGTERM)
+    assert code == 0, err

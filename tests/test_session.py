@@ -251,3 +251,10 @@ def test_a_loop_woken_late_still_publishes_at_the_publish_rate(session, monkeypa
     assert rate == pytest.approx(60.0, rel=0.03)
     gaps = [b - a for a, b in zip(published, published[1:], strict=False)]
     assert min(gaps) >= 0.012 - 1e-9  # never two in one pass of the loop
+
+
+def test_the_state_says_warming_until_the_kernel_is_ready(session):
+    # (the real server's test: tests/test_api_server.py, with a cold cache)
+    assert session.state().warming
+    assert session.step(3).t == pytest.approx(0.03)  # a step makes it ready first, outside the lock
+    assert not session.state().warming

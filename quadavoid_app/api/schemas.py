@@ -311,6 +311,9 @@ class SessionPublic(_Response):
     ghost: GhostPublic | None = Field(description="The second vehicle flying another law; null: none.")
     ended: bool = Field(description="The flight has ended: the vehicle, and the ghost if one flies, "
                                     "has its outcome.")
+    warming: bool = Field(description="The kernel is still being compiled (or loaded from the cache) "
+                                      "at the server's start: the flight does not advance yet; Play "
+                                      "takes effect, and a step is done, once it is ready.")
 
 
 class SessionReplay(_Request):

@@ -702,6 +702,9 @@ class ControlPanel:
         colliding = [o.id for o in state.obstacles if o.colliding]
         if colliding:
             lines.append(f"**⚠ COLLISION** inside the boundary sphere of {', '.join(colliding)}\n")
+        if state.warming:
+            lines.append("**Preparing the simulation** (compiled after an install or an update: a minute "
+                         "or two): the flight starts once it is ready\n")
         if state.replay is not None:
             lines.append(f"Replay of run **{state.replay}** (read-only: load a scenario to edit)\n")
         if state.cursor is not None:
