@@ -58,6 +58,21 @@ def _private_user_folders(tmp_path_factory: pytest.TempPathFactory):
             os.environ[key] = value
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_kernel(_private_user_folders: Path) -> None:
+    """Compile the kernel into numba's cache (or load it) once, before the first test.
+
+    With a cold cache (a fresh clone: CI) whichever test came first paid the compile, minutes on
+    a loaded machine: ``quadavoid run --animate`` in a subprocess timed out after its 120 s in
+    test_animation. The processes the tests start load what this compiled."""
+    from quadavoid_app.core import Fleet, simulate
+    from quadavoid_app.scenario_io import load_scenario
+
+    sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    simulate(sc)
+    Fleet([sc]).observe()
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that was free a moment ago."""
     with socket.socket() as s:
