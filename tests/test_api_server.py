@@ -166,7 +166,9 @@ def test_ctrl_c_twice_in_a_terminal_stops_it_quietly(tmp_path, scenario_dir, ser
     with contextlib.suppress(ProcessLookupError):  # the group may be gone already
         os.killpg(s.proc.pid, signal.SIGINT)
     out, err = s.proc.communicate(timeout=60)
-    assert s.proc.returncode in (0, 130), err
+    # 130: the second Ctrl-C ended the stop (os._exit); -SIGINT: it came as the interpreter was
+    # exiting, its handlers reset (a shell reports 130 for both)
+    assert s.proc.returncode in (0, 130, -signal.SIGINT), err
     assert "Traceback" not in err and "Warning" not in err, err
     deadline = time.monotonic() + 60  # the API's process, told to stop, ends by itself
     while not (_port_is_free(s.port) and _port_is_free(s.viser_port)) and time.monotonic() < deadline:

@@ -124,3 +124,38 @@ def _dead(pid: int) -> bool:
             return any(line.startswith("State:") and "Z" in line for line in fh)
     except FileNotFoundError:
         return True
+
+
+def test_closing_ends_workers_spawned_with_sigterm_ignored():
+    # the API's process, stopping, ignores SIGTERM; a worker spawned then inherits that (dispositions
+    # survive exec), and closing waited for its work: past 20 s in CI, where a stop must take seconds
+    pool = WorkerPool(1)
+    old = signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        busy = threading.Thread(target=lambda: _call_quietly(pool, time.sleep, 60.0), daemon=True)
+        busy.start()
+        deadline = time.monotonic() + 60.0
+        while not _pool_processes(pool) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        processes = _pool_processes(pool)
+        assert processes, "the worker did not start"
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    time.sleep(1.0)  # the worker has taken the minute's work
+    started = time.monotonic()
+    pool.close()
+    took = time.monotonic() - started
+    assert all(not p.is_alive() for p in processes)
+    assert took < 30.0, took  # the work alone would have held it 60 s
+
+
+def _pool_processes(pool: WorkerPool) -> list:
+    executor = pool._executor
+    return list((getattr(executor, "_processes", None) or {}).values()) if executor is not None else []
+
+
+def _call_quietly(pool: WorkerPool, fn, *args) -> None:
+    try:
+        pool.call(fn, *args)
+    except Exception:  # closed under it: its caller gets an error
+        pass

@@ -24,7 +24,9 @@ from __future__ import annotations
 import atexit
 import multiprocessing
 import os
+import signal
 import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -38,8 +40,14 @@ __all__ = ["WorkerPool", "shared_pool", "render_trajectory", "simulate_scenario"
 
 T = TypeVar("T")
 
+# How long closing the pool waits for the workers to end on SIGTERM before it kills them [s].
+CLOSE_GRACE_S = 2.0
+
 
 def _start_worker() -> None:
+    # a worker started while the API's process stops inherits its ignored SIGTERM (dispositions
+    # survive exec): terminate() must still end it
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     lower_this_thread()  # the worker's main thread computes every task: the live session comes first
 
 
@@ -106,9 +114,20 @@ class WorkerPool:
         with self._lock:
             self._closed = True
             executor, self._executor = self._executor, None
-        if executor is not None:
-            _terminate_workers(executor)
-            executor.shutdown(wait=True, cancel_futures=True)
+        if executor is None:
+            return
+        processes = list((getattr(executor, "_processes", None) or {}).values())
+        _terminate_workers(executor)
+        executor.shutdown(wait=False, cancel_futures=True)
+        # a worker still starting up (the API's process stopping had SIGTERM ignored when it was
+        # spawned, and the worker resets it only once started) is killed after a short grace:
+        # stopping waited for such workers to load the kernel, past 20 s in CI
+        deadline = time.monotonic() + CLOSE_GRACE_S
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join()
 
 
 def _terminate_workers(executor: ProcessPoolExecutor) -> None:
