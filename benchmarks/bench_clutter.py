@@ -4,8 +4,8 @@ For each density, ``--fields`` seeded fields (default 1000) between the
 paper's start and target (the region of examples/batch-random-fields.json,
 start and target kept 2 m clear of every boundary sphere) are flown with the
 escape on (``controller.escape = "follow"``, 90 s each) and off (``"none"``,
-the paper's law alone, 400 s each: twice the 200 s the stuck rule needs to
-decide after the last progress, revisiting or not) through the batch runner. The
+the paper's law alone, 400 s each: the stuck rule waits for rest or a recurring
+state, which in clutter can take minutes) through the batch runner. The
 solvability oracle (quadavoid_app/oracle.py: a path keeping a 0.3 m corridor)
 says which fields can be solved and how long their shortest path is.
 
@@ -39,8 +39,6 @@ sys.path.insert(0, str(ROOT))
 from quadavoid_app.batch.aggregate import aggregate  # noqa: E402
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import load_batch_file, plan_batch  # noqa: E402
-from quadavoid_app.core.guidance.monitor import STUCK_WINDOWS  # noqa: E402
-from quadavoid_app.core.params import ControllerParams  # noqa: E402
 from quadavoid_app.oracle import local_minima  # noqa: E402
 
 DENSITIES = {
@@ -52,11 +50,12 @@ DENSITIES = {
 
 
 # The escape's budget [s], the issue's. The paper's law alone creeps and loops for
-# minutes before it gets on; the stuck rule decides 2 STUCK_WINDOWS stuck windows
-# (200 s) after the last progress, revisiting or not, so its budget is twice that: a
-# run whose last progress comes as late as 200 s ends arrived or stuck, not cut short.
+# minutes before it gets on or settles: the stuck rule waits until the vehicle is at
+# rest for a stuck window or its state has recurred over two laps after the last
+# progress (core/guidance/monitor.py), no fixed time, so the budget is long enough for
+# every run to end arrived or stuck (the latest stuck event of the 3000 fields: README).
 BUDGET = 90.0
-BUDGET_NONE = 2.0 * 2.0 * STUCK_WINDOWS * ControllerParams().stuck_window
+BUDGET_NONE = 600.0
 
 
 def budget(escape: str) -> float:
@@ -115,9 +114,12 @@ def main() -> int:
                       if lm is not None and not lm.no_way_on]
             line_open = [run.field_index for run, lm in zip(stuck_runs, minima, strict=True)
                          if lm is not None and lm.no_way_on and not lm.line_blocked]
+            latest = max((r["end_time"] for r in result.rows if r["outcome"] == "stuck"),
+                         default=None)
             notes.append(f"{density} {escape}: stuck, not a true local minimum: flown on it got "
                          f"on in fields {got_on or 'none'}; it got no further with the line to T "
-                         f"open in fields {line_open or 'none'}")
+                         f"open in fields {line_open or 'none'}; the latest stuck event at "
+                         f"{'-' if latest is None else f'{latest:.1f} s'}")
             if out is not None:
                 by_run = {run.index: lm for run, lm in zip(stuck_runs, minima, strict=True)}
                 for r in result.rows:

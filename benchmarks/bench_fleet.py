@@ -185,11 +185,10 @@ def main() -> int:
         for n in sizes:
             runs = runs_for(workload, n, args.law, args.moving)
             threads = min(args.threads, n)
-            repeats = args.repeats if n <= 1000 else max(1, args.repeats // 2)
             medians = {}
             rows = {}
             for name, on in (("sequential", False), ("lockstep", True)):
-                walls, cpus, steps, rows[name] = measure(runs, threads, repeats, on)
+                walls, cpus, steps, rows[name] = measure(runs, threads, args.repeats, on)
                 rates = [steps / w for w in walls]
                 medians[name] = statistics.median(rates)
                 ratio = f"{medians[name] / medians['sequential']:.2f}"

@@ -33,8 +33,7 @@ from quadavoid_app.core.kernel import guidance_scratch  # noqa: E402
 
 
 @jit
-def _updates(skip_far, calls, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, t):
-    scratch_f, scratch_i = guidance_scratch(OBS)
+def _updates(skip_far, calls, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, t, scratch_f, scratch_i):
     _updates_borrowed(skip_far, calls, borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT),
                       borrow(OBS), borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), t,
                       borrow(scratch_f), borrow(scratch_i))
@@ -58,9 +57,10 @@ def per_update_ns(workload: str, n: int, calls: int, repeats: int) -> dict[bool,
     for _ in range(repeats):
         for skip in (False, True):
             arrays = [a.copy() for a in state]
-            _updates(skip, 2, *arrays, t)  # the first measurements: where the bounds start
+            scratch = guidance_scratch(fleet.OBS)
+            _updates(skip, 2, *arrays, t, *scratch)  # the first measurements: where the bounds start
             c0 = time.thread_time()
-            _updates(skip, calls, *arrays, t)
+            _updates(skip, calls, *arrays, t, *scratch)
             best[skip] = min(best[skip], time.thread_time() - c0)
     return {skip: 1e9 * s / (calls * n) for skip, s in best.items()}
 

@@ -184,13 +184,14 @@ def test_escape_engages_on_a_loop_too_wide_to_revisit():
     assert "follow" in [e.type for e in r.events]
 
 
-def test_escape_engaged_against_a_sphere_leaves_it_without_touching():
-    # 30-50 field 884: the law leaves the vehicle wedged at rest a few micrometres off a
+def test_the_field_where_the_escape_touched_a_sphere_arrives_untouched():
+    # 30-50 field 884: the law left the vehicle wedged at rest a few micrometres off a
     # sphere for 11 s; the escape engaged there and, turning along its way, touched
-    # the sphere (-1e-7 m). (The law's chatter there fills the event buffer, so the
-    # escape shows in the logged modes, not in the events.)
+    # the sphere (-1e-7 m). With the line to T open past it the law now hands over to
+    # the approach (docs/method.md, departure 15): the run arrives untouched without
+    # the escape, which so no longer starts from that wedge here
     r = fly_dense_field(884)
-    assert "follow" in r.trajectory.column("mode")
+    assert "follow" not in r.trajectory.column("mode")
 
 
 @settings(max_examples=60, deadline=None)
@@ -215,3 +216,28 @@ def test_the_plans_heap_settles_cells_in_order_of_cost(pushes):
     costs = [best[k] for k in popped]
     assert costs == sorted(costs)
     assert (scratch_i[SI_POS] == -1).all()
+
+
+def test_the_plan_reads_only_cells_it_has_written():
+    # a fleet's scratch rows are zeroed only in the obstacle slots' columns
+    # (kernel.guidance_scratch): the plan must write every cell of its grid, and put a
+    # cell in its heap, before it reads it. With anything at all in the rest, and in
+    # the float rows, which are never zeroed, an escape flies the very same numbers.
+    start, target, obstacles = u_shape(12.0, 3.0, 1.0)
+    sc = scenario(start, target, obstacles, duration=120.0, escape="follow")
+    flown = []
+    for dirty in (False, True):
+        fleet = Fleet([sc], halt=True, log=True)
+        m = fleet.OBS.shape[1]
+        assert fleet.scratch_f.shape[1] > m and not fleet.scratch_i[:, :m].any()
+        if dirty:
+            fleet.scratch_f[:] = np.nan
+            fleet.scratch_i[:, m:] = -7  # a place in the heap, a next cell: both wrong
+        fleet.run()
+        flown.append((fleet.X.copy(), fleet.CF.copy(), fleet.CI.copy(),
+                      [e.to_dict() for e in fleet.events(0)]))
+    (x0, cf0, ci0, ev0), (x1, cf1, ci1, ev1) = flown
+    assert "follow" in [e["type"] for e in ev0]
+    assert ev0 == ev1
+    assert np.array_equal(x0, x1) and np.array_equal(ci0, ci1)
+    assert np.array_equal(cf0, cf1, equal_nan=True)

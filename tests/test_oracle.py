@@ -7,6 +7,7 @@ import math
 from conftest import SCENARIOS
 from test_guidance import scenario, u_shape
 
+from quadavoid_app.core.simulate import simulate
 from quadavoid_app.oracle import local_minima, solvability
 from quadavoid_app.scenario_io import load_scenario, scenario_from_dict, scenario_to_dict
 
@@ -99,15 +100,16 @@ def test_a_u_shape_stuck_run_is_a_true_local_minimum():
     assert found.closest_after > found.distance - 3 * 0.5
 
 
-def test_a_stuck_declared_too_soon_is_no_local_minimum_and_arrived_runs_have_none():
+def test_a_hasty_stuck_rule_ends_no_avoidance_that_travels_and_arrived_runs_have_none():
     # the paper's single obstacle with a 1 s stuck window and 2 m of progress asked for:
-    # stuck in the middle of an avoidance that, flown on for 20 windows, arrives
+    # the rule of one window without progress, and revisiting, ended it stuck in the
+    # middle of an avoidance that, flown on for 20 windows, arrived (the oracle found it
+    # no local minimum); neither at rest nor in a cycle, it is not stuck, and arrives
     paper = load_scenario(str(SCENARIOS / "paper-single-left.json"))
     data = scenario_to_dict(paper)
     data["controller"].update(stuck_window=1.0, stuck_progress=2.0, stuck_radius=3.0,
                               escape="none")
     hasty = scenario_from_dict(data)
     found, arrived = local_minima([hasty, paper], windows=20.0)
-    assert arrived is None
-    assert found is not None and not found.no_way_on and not found.confirmed
-    assert found.closest_after < 0.5
+    assert found is None and arrived is None
+    assert simulate(hasty, log=False).outcome.value == "arrived"

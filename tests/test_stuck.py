@@ -1,5 +1,6 @@
-"""The stuck rule with the escape off (the paper's law alone): stuck only in true local
-minima, and only after STUCK_WINDOWS stuck windows without progress (SPEC 3.3)."""
+"""The stuck rule with the escape off (the paper's law alone): stuck only where the law can
+make no progress, hovering at rest or flying a cycle whose state recurs (SPEC 3.3, made
+honest; docs/method.md, "An honest stuck"), never on a detour or a drift that gets on."""
 
 from __future__ import annotations
 
@@ -12,12 +13,18 @@ from test_guidance import scenario, u_shape
 
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import load_batch_file, plan_batch
-from quadavoid_app.core.guidance.monitor import STUCK_WINDOWS
-from quadavoid_app.core.simulate import simulate
+from quadavoid_app.core import layout as L
+from quadavoid_app.core.guidance import monitor
+from quadavoid_app.core.simulate import Fleet, simulate
 from quadavoid_app.oracle import local_minima
+from quadavoid_app.scenario_io import load_scenario
+
+FIELDS = ROOT / "tests" / "fields"
+"""Fields of benchmarks/bench_clutter.py (seed 2018), the escape off, 400 s, as scenario files."""
+WINDOW = 20.0  # the default stuck_window [s]
 
 
-def clutter(fields: int, duration: float = 290.0):
+def clutter(fields: int, duration: float = 400.0):
     """The first ``fields`` fields of benchmarks/bench_clutter.py's 8-15 density (seed
     2018), the escape off; field k is the benchmark's field k."""
     b = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
@@ -25,6 +32,25 @@ def clutter(fields: int, duration: float = 290.0):
     b["random"].update(fields=fields, seed=2018, obstacles=[8, 15], radius=[0.5, 2.5],
                        spacing=0.3, clearance=2.0)
     return plan_batch(b, scenario_dir=ROOT / "scenarios")
+
+
+def last_progress(result, target, until):
+    """Time [s] of the last stuck_progress (0.5 m) towards ``target`` (x, y) [m] before
+    ``until`` [s], as the rule counts it."""
+    tr = result.trajectory
+    d = np.hypot(target[0] - tr.raw("x"), target[1] - tr.raw("y"))
+    best, t_best = math.inf, 0.0
+    for t, dk in zip(tr.t, d, strict=True):
+        if t > until:
+            break
+        if dk < best - 0.5:
+            best, t_best = dk, t
+    return t_best
+
+
+def stuck_time(result):
+    (t,) = [e.t for e in result.events if e.type == "stuck"]
+    return t
 
 
 @pytest.fixture(scope="module")
@@ -37,7 +63,7 @@ def first_forty():
 def test_detours_the_old_rule_called_stuck_arrive(first_forty):
     # 8-15 fields 5, 6 and 15: no 0.5 m of progress for 20 s and back within 1 m of an
     # earlier place (out of a pocket, the way it came) ended them stuck at 34, 28 and
-    # 26 s; flown on, they arrive at 72, 43 and 68 s
+    # 26 s under the first rule; flown on, they arrive at 72, 43 and 68 s
     _, rows = first_forty
     for k in (5, 6, 15):
         assert rows[k]["outcome"] == "arrived", rows[k]
@@ -53,30 +79,101 @@ def test_every_stuck_run_is_a_true_local_minimum_and_none_times_out(first_forty)
     assert [k for k, lm in zip(stuck, found, strict=True) if not lm.confirmed] == []
 
 
-def test_stuck_waits_five_windows_without_progress():
-    # a U of spheres: the last 0.5 m of progress towards T, then revisiting; stuck comes
-    # STUCK_WINDOWS stuck windows after that progress, not one
+# --- each mechanism ----------------------------------------------------------------------
+
+
+def test_a_slow_drift_that_gets_on_is_not_stuck():
+    # 30-50 field 209 turns and creeps among the spheres for minutes without 0.5 m of
+    # progress, never quite in the same state, then finds its way: the rule of five
+    # windows without progress, and revisiting, ended it stuck at 103 s; it arrives at 225 s
+    r = simulate(load_scenario(str(FIELDS / "clutter-30-50-209.json")), log=False)
+    assert r.outcome.value == "arrived"
+    assert r.arrival_time > 5 * WINDOW + 100.0
+    assert not [e for e in r.events if e.type == "stuck"]
+
+
+def test_a_cycle_is_stuck_once_its_state_recurs_twice():
+    # a U of spheres, T behind its bottom: the law flies the same loop inside it; stuck as
+    # soon as the state at a minimum of the distance to T has come back twice, not after
+    # the five windows without progress the old rule waited
     start, target, obstacles = u_shape(12.0, 3.0, 1.0)
-    r = simulate(scenario(start, target, obstacles, duration=290.0, escape="none"))
+    sc = scenario(start, target, obstacles, duration=290.0, escape="none")
+    r = simulate(sc)
     assert r.outcome.value == "stuck"
-    (t_stuck,) = [e.t for e in r.events if e.type == "stuck"]
+    t_stuck = stuck_time(r)
+    assert WINDOW < t_stuck - last_progress(r, target, t_stuck) < monitor.STUCK_WINDOWS * WINDOW
+    # it is a cycle: flown on, the vehicle comes back to the state it was stuck in
+    fleet = Fleet([sc], halt=False, log=True)
+    fleet.advance(int((t_stuck + 60.0) / sc.sim.dt))
+    tr = fleet.trajectory(0)
+    k = int(np.argmin(np.abs(tr.t - t_stuck)))
+    later = tr.t > t_stuck + 2.0
+    dp = np.hypot(tr.raw("x")[later] - tr.raw("x")[k], tr.raw("y")[later] - tr.raw("y")[k])
+    dv = np.hypot(tr.raw("vx")[later] - tr.raw("vx")[k], tr.raw("vy")[later] - tr.raw("vy")[k])
+    assert np.min(np.maximum(dp / 0.05, dv / 0.1)) < 1.0
+
+
+def test_at_rest_is_stuck_after_a_window_at_rest():
+    # the potential field comes to rest in a U (its local minimum): stuck once it has held
+    # still for a window, not five windows without progress
+    start, target, obstacles = u_shape(12.0, 3.0, 1.0)
+    r = simulate(scenario(start, target, obstacles, duration=290.0, escape="none", law="apf"))
+    assert r.outcome.value == "stuck"
     tr = r.trajectory
-    d = np.hypot(target[0] - tr.raw("x"), target[1] - tr.raw("y"))
-    best, t_best = math.inf, 0.0
-    for t, dk in zip(tr.t, d, strict=True):
-        if t > t_stuck:
-            break
-        if dk < best - 0.5:
-            best, t_best = dk, t
-    window = 20.0
-    assert STUCK_WINDOWS * window < t_stuck - t_best < (STUCK_WINDOWS + 1) * window
+    t_stuck = stuck_time(r)
+    assert t_stuck < monitor.STUCK_WINDOWS * WINDOW
+    last = tr.t > t_stuck - WINDOW
+    assert np.ptp(tr.raw("x")[last]) < 2 * monitor.REST_RADIUS
+    assert np.ptp(tr.raw("y")[last]) < 2 * monitor.REST_RADIUS
 
 
-def test_a_loop_too_wide_to_revisit_is_stuck_after_twice_as_long():
-    # 8-15 field 754 circles most of the field, about 45 s a lap (no place within 1 m of
-    # one the trail holds, 10-40 s back): no revisiting, stuck at 2 STUCK_WINDOWS
-    # windows without progress
-    plan = clutter(755)
-    r = simulate(plan.runs[754].scenario, log=False)
-    assert r.outcome.value == "stuck"
-    assert r.end_time > 2 * STUCK_WINDOWS * 20.0
+def sections(points, dt=0.01):
+    """Feed the positions (x, y) [m], one a guidance period, to the section and the
+    recurrence test of one vehicle (T far along +x, progress never made); the times
+    [s] at which the state was found to recur."""
+    CF = np.zeros((1, L.N_CF))
+    CI = np.zeros((1, L.N_CI), dtype=np.int64)
+    P = np.zeros((1, L.N_P))
+    P[0, L.P_DT] = 0.001
+    P[0, L.P_CTRL_EVERY] = 10
+    CF[0, L.CF_SEC_EXT] = math.inf
+    CF[0, L.CF_BEST_T] = -1.0
+    found = []
+    for k in range(1, len(points)):
+        (x0, y0), (x, y) = points[k - 1], points[k]
+        vx, vy = (x - x0) / dt, (y - y0) / dt
+        d_t = math.hypot(1000.0 - x, y)
+        if monitor.section(CF, CI, 0, k * dt, L.MODE_AVOID, x, y, vx, vy, math.atan2(vy, vx), d_t) \
+                and monitor.recurs(CF, CI, P, 0):
+            found.append(k * dt)
+    return found
+
+
+@pytest.mark.parametrize("drift, recurs", [(0.0, True), (0.002, True), (0.08, False)])
+def test_a_cycle_recurs_and_a_drifting_one_does_not(drift, recurs):
+    # a loop of 1 m radius, 10 s a lap, whose centre moves sideways (no progress towards
+    # T) by ``drift`` [m] a lap: 8 cm a lap is field 814's creep, which arrived after
+    # 261 s of it; a loop that comes back within a few millimetres is the same cycle
+    t = np.arange(0.0, 60.0, 0.01)
+    w = 2 * math.pi / 10.0
+    points = list(zip(np.cos(w * t), np.sin(w * t) + drift * t / 10.0, strict=True))
+    found = sections(points)
+    assert bool(found) == recurs
+    if recurs:
+        assert 20.0 < found[0] < 32.0  # two laps after the first minimum, not sooner
+
+
+# --- the law's stalls with the line to T open ---------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["clutter-3-6-231", "clutter-8-15-572", "clutter-30-50-742"])
+def test_with_the_line_to_T_open_the_law_heads_for_T(name):
+    # 3-6 field 231 and 8-15 field 572: activated with the heading a hair inside a far
+    # cone, alpha left it at the next update, and the coast's course, lagging the turn,
+    # carried the vehicle onto the sphere, where the barrier held it at rest with the line
+    # to T open (stuck at 122 and 111 s). 30-50 field 742: beside a sphere with the line
+    # to T open, the approach's heading, turning to T, swung through a neighbour's cone
+    # and armed avoidance round the pocket again, a cycle of 17.5 s (stuck at 134 s)
+    r = simulate(load_scenario(str(FIELDS / f"{name}.json")), log=False)
+    assert r.outcome.value == "arrived"
+    assert r.min_clearance > 0.0

@@ -203,13 +203,22 @@ def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, n_steps, s
             time_out(X, CF, CI, P, LG, LD, OF, NOBS, i, step)
 
 
-@jit
-def guidance_scratch(OBS):
+def guidance_scratch(OBS: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Scratch arrays of the guidance, sized for the fleet's obstacle slots and, where
-    it has obstacles, the escape's plan (:func:`.guidance.escape.plan`)."""
+    it has obstacles, the escape's plan (:func:`.guidance.escape.plan`).
+
+    Only the columns of the fleet's obstacle slots are zeroed: the plan's cells
+    beyond them are written by the plan before it reads them (it sets every cell of
+    its grid first; its heap is read only where it has put a cell), so a run that
+    never plans pays for no more than the perception's columns. Zeroing all of
+    them (about 1.2 MB, with the float rows 2.3 MB) took 0.1 to 0.8 ms a fleet,
+    measured: up to a sixth of a paper run's time.
+    """
     m_max = max(1, OBS.shape[1])
     width = max(m_max, PLAN_CELLS) if OBS.shape[1] > 0 else m_max
-    return np.empty((N_SF_PLAN, width)), np.zeros((N_SI_PLAN, width), dtype=np.int64)
+    scratch_i = np.empty((N_SI_PLAN, width), dtype=np.int64)
+    scratch_i[:, :m_max] = 0
+    return np.empty((N_SF_PLAN, width)), scratch_i
 
 
 @jit

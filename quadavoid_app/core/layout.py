@@ -53,14 +53,28 @@ CF_ESC_AIMX = CF_TRAIL + 2 * N_TRAIL
 CF_ESC_AIMY = CF_ESC_AIMX + 1
 CF_ESC_NEXT_T = CF_ESC_AIMX + 2
 CF_ESC_WAY = CF_ESC_AIMX + 3
-N_CF = CF_ESC_AIMX + 4
+# the stuck rule's section (core/guidance/monitor.py): each local minimum of the distance
+# to T (found with a hysteresis of SECTION_HYSTERESIS) is a crossing; its state is kept
+# in a ring of N_CROSS crossings, CROSS_W floats each: time [s], position (x, y) [m],
+# velocity (vx, vy) [m/s], heading [rad], mode. While a minimum is sought, the lowest
+# distance so far [m] and the state there (the candidate, CROSS_W floats) are kept; while
+# a maximum is sought, the highest distance.
+N_CROSS = 32
+CROSS_W = 7
+CF_SEC_EXT = CF_ESC_AIMX + 4
+CF_SEC_CAND = CF_SEC_EXT + 1
+CF_CROSS = CF_SEC_CAND + CROSS_W
+N_CF = CF_CROSS + N_CROSS * CROSS_W
 
 # --- controller int state CI[i, :] ------------------------------------------
 (
     CI_MODE, CI_TRACK, CI_SIDE, CI_OUTCOME, CI_COMPLETED, CI_STEP, CI_FOCUS, CI_NEV,
     CI_NLOG, CI_EV_LOST, CI_LOG_LOST, CI_TRAIL_N,
-) = range(12)
-N_CI = 12
+    # the stuck rule's section: crossings recorded so far, and 0 while a minimum of the
+    # distance to T is sought (1: a maximum)
+    CI_CROSS_N, CI_SEC_SEEK,
+) = range(14)
+N_CI = 14
 
 # --- obstacles OBS[i, j, :] and their guidance state ------------------------
 # One row per sphere or vertical cylinder; a mesh obstacle is packed as the

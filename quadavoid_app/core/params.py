@@ -145,10 +145,12 @@ class ControllerParams:
     arrive_speed: float = 0.1
     """... and slower than this in [m/s]."""
     stuck_window: float = 20.0
-    """The stuck rule's time scale in [s]: stuck when, for five of these windows, the
-    vehicle has come no closer to T by stuck_progress and is back within stuck_radius
-    of a place it held between half a window and two windows ago (it hovers, circles or
-    oscillates), or for ten windows without progress (a loop too wide to revisit)."""
+    """The stuck rule's time scale in [s]: among obstacles at rest, stuck when, after one
+    of these windows without stuck_progress towards T, the vehicle has been at rest for
+    a window or its state has come back over two laps of a cycle (core/guidance/monitor.py);
+    among moving ones, when for five windows it has come no closer to T by stuck_progress
+    and is back within stuck_radius of a place it held between half a window and two
+    windows ago, or for ten windows without progress."""
     stuck_progress: float = 0.5
     """Least progress towards T that counts as progress for the stuck rule in [m]."""
     law: str = "thanh2018"

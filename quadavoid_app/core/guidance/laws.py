@@ -68,8 +68,8 @@ from .perceive import SF_ALPHA, SF_GMIN_DT, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTI
 
 __all__ = [
     "LAW_THANH2018", "LAW_RELATIVE", "LAW_APF", "LAW_VO", "CONE_LAWS",
-    "gain_law", "thanh2018", "thanh2018_relative", "apf_repulsion", "apf", "vo_time_to_collision",
-    "vo", "law",
+    "line_blocked", "gain_law", "thanh2018", "thanh2018_relative", "apf_repulsion", "apf",
+    "vo_time_to_collision", "vo", "law",
 ]
 
 LAW_THANH2018 = 0
@@ -100,6 +100,27 @@ def target_velocity(v0, kp_pos, px, py, tx, ty, d_t):
     if d_t > 1e-9:
         return s, s * (tx - px) / d_t, s * (ty - py) / d_t
     return s, 0.0, 0.0
+
+
+@jit
+def line_blocked(TGT, OBS, OF, i, m, px, py, scratch_i):
+    """True if the straight line from (px, py) [m] to T enters a detected obstacle's
+    boundary circle (eqs. 44-45). A circle the line leaves from (T's direction away
+    from its centre: along the line the distance to the centre only grows) does not
+    block it, on its boundary or a rounding inside it, as the barrier can leave a
+    vehicle."""
+    tx = TGT[i, 0]
+    ty = TGT[i, 1]
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0:
+            continue
+        ox = OBS[i, j, OB_X]
+        oy = OBS[i, j, OB_Y]
+        if (ox - px) * (tx - px) + (oy - py) * (ty - py) <= 0.0:
+            continue
+        if segment_blocked(px, py, tx, ty, ox, oy, OF[i, j, OF_R]):
+            return True
+    return False
 
 
 @jit
@@ -135,11 +156,7 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     # target approach (eqs. 43-49), avoidance armed
     tx = TGT[i, 0]
     ty = TGT[i, 1]
-    blocked = False
-    for j in range(m):
-        if scratch_i[SI_ACTIVE, j] != 0 and segment_blocked(px, py, tx, ty, OBS[i, j, OB_X],
-                                              OBS[i, j, OB_Y], OF[i, j, OF_R]):
-            blocked = True
+    blocked = line_blocked(TGT, OBS, OF, i, m, px, py, scratch_i)
     psi_t = math.atan2(ty - py, tx - px)
     if not blocked or mode == MODE_ARRIVED:
         # area 2: straight line, position P-controller, speed v0 shrinking within stop_radius

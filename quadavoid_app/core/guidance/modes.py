@@ -25,9 +25,14 @@ from ..layout import (
     MODE_COAST,
     MODE_CRUISE,
     MODE_FOLLOW,
+    MOTION_STATIC,
+    OB_MOTION,
     OF_DT,
+    OF_PSI_MO,
+    OF_R,
     OI_CLEARED,
     OI_SIDE_MEM,
+    P_BARRIER,
     P_ESCAPE,
     P_MARGIN,
     SIDE_LEFT,
@@ -35,10 +40,41 @@ from ..layout import (
 )
 from .escape import follow_mode
 from .events import event
+from .laws import line_blocked
 from .monitor import check_arrival
 from .perceive import SF_ALPHA, SF_HALF, SI_ACTIVE, SI_GROUP, SI_LEFT, SI_RIGHT
 
 __all__ = ["decide"]
+
+
+@jit
+def _at_rest(OBS, i, m, g, scratch_i):
+    """True if every member of group g is at rest."""
+    for j in range(m):
+        if scratch_i[SI_GROUP, j] == g and OBS[i, j, OB_MOTION] != MOTION_STATIC:
+            return False
+    return True
+
+
+@jit
+def _line_open_past(P, TGT, OBS, OF, i, m, g, track, px, py, vx, vy, scratch_i):
+    """True if avoid or coast may hand over to the approach before the paper's law would:
+    the straight line from (px, py) [m] to T is open, the tracked obstacle and its group g
+    are at rest, and the velocity (vx, vy) [m/s] closes on none of them faster than the
+    barrier's lam times the clearance (shaping), so that the approach's set point, which
+    the barrier shapes, takes over safely (a coast passing a sphere fast at a hair's
+    clearance keeps its straight line until the sphere is behind). The paper's avoid
+    and coast can stall beside a sphere with that line open (docs/method.md, departure 15)."""
+    lam = P[i, P_BARRIER]
+    for j in range(m):
+        if j != track and (g < 0 or scratch_i[SI_GROUP, j] != g):
+            continue
+        if OBS[i, j, OB_MOTION] != MOTION_STATIC:
+            return False
+        v_r = vx * math.cos(OF[i, j, OF_PSI_MO]) + vy * math.sin(OF[i, j, OF_PSI_MO])
+        if v_r > lam * (OF[i, j, OF_DT] - OF[i, j, OF_R]):
+            return False
+    return not line_blocked(TGT, OBS, OF, i, m, px, py, scratch_i)
 
 
 @jit
@@ -86,13 +122,18 @@ def decide(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_gr
             if (side == SIDE_LEFT and a > b_exit) or (side == SIDE_RIGHT and a < -b_exit):
                 event(EV, CI, i, t, EVT_LEAVE_CONE, track, a, side)
                 mode = MODE_COAST
+            elif _line_open_past(P, TGT, OBS, OF, i, m, g, track, px, py, vx, vy, scratch_i):
+                mode = MODE_COAST  # and complete at once, below
 
-    # coast: heading held until the obstacle is behind (definition 5)
+    # coast: heading held until the obstacle is behind (definition 5), or until the
+    # straight line to T is open past obstacles at rest (see _line_open_past)
     if mode == MODE_COAST:
         if track < 0 or track >= m:
             mode = MODE_APPROACH
             track = -1
-        elif math.cos(scratch_f[SF_ALPHA, track]) < 0.0 or scratch_i[SI_ACTIVE, track] == 0:
+        elif (math.cos(scratch_f[SF_ALPHA, track]) < 0.0 or scratch_i[SI_ACTIVE, track] == 0
+              or _line_open_past(P, TGT, OBS, OF, i, m, scratch_i[SI_GROUP, track], track,
+                                 px, py, vx, vy, scratch_i)):
             event(EV, CI, i, t, EVT_COMPLETE, track, scratch_f[SF_ALPHA, track], side)
             g = scratch_i[SI_GROUP, track]
             for j in range(m):
@@ -106,6 +147,12 @@ def decide(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_gr
     # (a coast that has just left this group's cone is not re-armed by it: its course
     # lags the heading out of the cone for a moment, and would toggle avoid and coast)
     coasting_past = mode == MODE_COAST and track >= 0 and scratch_i[SI_GROUP, track] == threat
+    # (nor is an approach whose straight line to T is open by a group at rest: the law
+    # flies that line, whatever cone the heading or the course crosses as they turn to it)
+    if (threat >= 0 and (mode == MODE_APPROACH or mode == MODE_CRUISE)
+            and _at_rest(OBS, i, m, threat, scratch_i)
+            and not line_blocked(TGT, OBS, OF, i, m, px, py, scratch_i)):
+        threat = -1
     if mode != MODE_AVOID and threat >= 0 and not coasting_past:
         # side hysteresis: a side remembered for any member wins (SPEC 3.3)
         side = 0

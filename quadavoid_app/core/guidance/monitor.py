@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
-from ..geometry import in_arc, norm_below
+from ..geometry import in_arc, norm_below, wrap
 from ..layout import (
     CF_ALPHA,
     CF_ARRIVE_T,
@@ -13,15 +13,21 @@ from ..layout import (
     CF_BEST_T,
     CF_BETA,
     CF_CLEAR,
+    CF_CROSS,
     CF_E,
     CF_FOCUS_DT,
     CF_MIN_CLEAR,
+    CF_SEC_CAND,
+    CF_SEC_EXT,
     CF_TRAIL,
     CF_TRAIL_NEXT_T,
     CI_COMPLETED,
+    CI_CROSS_N,
     CI_FOCUS,
     CI_OUTCOME,
+    CI_SEC_SEEK,
     CI_TRAIL_N,
+    CROSS_W,
     EVT_ARRIVE,
     EVT_COLLISION,
     EVT_STUCK,
@@ -30,7 +36,10 @@ from ..layout import (
     MODE_AVOID,
     MODE_COAST,
     MODE_CRUISE,
+    MOTION_STATIC,
+    N_CROSS,
     N_TRAIL,
+    OB_MOTION,
     OBS_CLEARED,
     OBS_DETECTED,
     OBS_THREAT,
@@ -50,6 +59,8 @@ from ..layout import (
     OUT_STUCK,
     P_ARRR,
     P_ARRV,
+    P_CTRL_EVERY,
+    P_DT,
     P_STUCKP,
     P_STUCKR,
     P_STUCKW,
@@ -60,7 +71,7 @@ from .events import event, set_outcome
 from .perceive import SF_ALPHA, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
 __all__ = ["STUCK_WINDOWS", "check_contact", "check_arrival", "check_stuck", "no_progress", "revisiting",
-           "record_trail", "publish"]
+           "at_rest", "recurs", "section", "record_trail", "publish"]
 
 
 @jit
@@ -151,34 +162,185 @@ def no_progress(CF, P, i, t, d_t, window):
     return t - CF[i, CF_BEST_T] > window
 
 
-# The stuck rule waits this many stuck_windows without progress before it declares a
-# run stuck (revisiting), and twice as many without revisiting (a loop too wide for
-# the trail's reach): the paper's law in clutter hovers, creeps or oscillates for
-# minutes and then finds its way (docs/method.md, "An honest stuck"). The escape's
-# engage keeps its own fraction of one stuck_window (escape.py).
+# Among obstacles that move, the stuck rule waits this many stuck_windows without
+# progress before it declares a run stuck (revisiting), and twice as many without
+# revisiting (a loop too wide for the trail's reach). Among obstacles at rest the
+# system is deterministic and autonomous, and the rule looks for the state itself
+# recurring instead (see :func:`check_stuck`). The escape's engage keeps its own
+# fraction of one stuck_window (escape.py).
 STUCK_WINDOWS = 5.0
+# The section whose crossings are compared: local minima of the distance to T, found
+# with this hysteresis [m] (smaller wiggles are not minima: hovering makes none).
+SECTION_HYSTERESIS = 0.05
+# At rest: within this radius [m] of every place the trail holds from the last
+# stuck_window, and slower than REST_SPEED [m/s] now.
+REST_RADIUS = 0.02
+REST_SPEED = 0.01
+# A crossing's state recurs when the mode is the same and the position is within
+# CYCLE_POSITION [m] (plus the way flown in one guidance period, the crossing's own
+# uncertainty), the velocity within CYCLE_SPEED [m/s] and the heading within
+# CYCLE_HEADING [rad]; the period, measured twice, within CYCLE_PERIOD of itself
+# (plus two guidance periods).
+CYCLE_POSITION = 0.01
+CYCLE_SPEED = 0.05
+CYCLE_HEADING = math.radians(2.0)
+CYCLE_PERIOD = 0.02
 
 
 @jit
-def check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_t):
-    """Stuck (SPEC 3.3, made honest): for STUCK_WINDOWS stuck_windows [s] no progress
-    of stuck_progress [m] towards T, and revisiting (see :func:`revisiting`); or
-    for twice as long no progress, revisiting or not. A detour that travels is
-    never stuck, however long it takes."""
+def _any_moving(OBS, i, m):
+    """True if any of vehicle i's m obstacles moves."""
+    for j in range(m):
+        if OBS[i, j, OB_MOTION] != MOTION_STATIC:
+            return True
+    return False
+
+
+@jit
+def at_rest(CF, CI, P, i, px, py, vx, vy):
+    """True if the vehicle is slower than REST_SPEED now and has stayed within
+    REST_RADIUS of (px, py) [m] for the last stuck_window (every trail position
+    of that window)."""
+    if not norm_below(vx, vy, REST_SPEED):
+        return False
+    n = CI[i, CI_TRAIL_N]
+    dt_sample = 2.0 * P[i, P_STUCKW] / N_TRAIL
+    ages = int(P[i, P_STUCKW] / dt_sample)
+    if n < ages:
+        return False
+    r2 = REST_RADIUS * REST_RADIUS
+    for age in range(ages):
+        k = (n - 1 - age) % N_TRAIL
+        dx = CF[i, CF_TRAIL + 2 * k] - px
+        dy = CF[i, CF_TRAIL + 2 * k + 1] - py
+        if dx * dx + dy * dy > r2:
+            return False
+    return True
+
+
+@jit
+def _same_state(CF, i, a, b, dt_ctrl):
+    """True if vehicle i's crossings starting at CF columns a and b hold the same
+    state (see CYCLE_POSITION)."""
+    if CF[i, a + 6] != CF[i, b + 6]:  # the mode
+        return False
+    va = math.hypot(CF[i, a + 3], CF[i, a + 4])
+    vb = math.hypot(CF[i, b + 3], CF[i, b + 4])
+    tol = CYCLE_POSITION + max(va, vb) * dt_ctrl
+    if math.hypot(CF[i, a + 1] - CF[i, b + 1], CF[i, a + 2] - CF[i, b + 2]) > tol:
+        return False
+    if math.hypot(CF[i, a + 3] - CF[i, b + 3], CF[i, a + 4] - CF[i, b + 4]) > CYCLE_SPEED:
+        return False
+    return abs(wrap(CF[i, a + 5] - CF[i, b + 5])) <= CYCLE_HEADING
+
+
+@jit
+def _cross_col(k):
+    """First CF column of crossing k (counted from the first; the ring holds the last
+    N_CROSS)."""
+    return CF_CROSS + CROSS_W * (k % N_CROSS)
+
+
+@jit
+def recurs(CF, CI, P, i):
+    """True if the newest crossing's state recurs: for some number n of crossings a
+    period, the crossings n and 2n back, both after the last progress, hold the state
+    of the newest (and the one n back that of the one 2n back), and the period is the
+    same twice (see CYCLE_PERIOD). A deterministic law among obstacles at rest that
+    comes back to the same state flies the same cycle again; two periods that match
+    the newest bound the drift of a cycle that creeps on."""
+    n_all = CI[i, CI_CROSS_N]
+    last = n_all - 1
+    dt_ctrl = P[i, P_DT] * P[i, P_CTRL_EVERY]
+    t_best = CF[i, CF_BEST_T]
+    now = _cross_col(last)
+    for n in range(1, (N_CROSS - 1) // 2 + 1):
+        if last - 2 * n < 0:
+            return False
+        b1 = _cross_col(last - n)
+        b2 = _cross_col(last - 2 * n)
+        if CF[i, b2] <= t_best:
+            return False  # two periods of n would reach back before the last progress
+        p1 = CF[i, now] - CF[i, b1]
+        p2 = CF[i, b1] - CF[i, b2]
+        if (abs(p1 - p2) <= CYCLE_PERIOD * p1 + 2.0 * dt_ctrl
+                and _same_state(CF, i, now, b1, dt_ctrl)
+                and _same_state(CF, i, b1, b2, dt_ctrl)
+                and _same_state(CF, i, now, b2, dt_ctrl)):
+            return True
+    return False
+
+
+@jit
+def _keep_state(CF, i, col, t, px, py, vx, vy, psi_m, mode):
+    """Vehicle i's state into CF columns col... (a crossing's layout)."""
+    CF[i, col] = t
+    CF[i, col + 1] = px
+    CF[i, col + 2] = py
+    CF[i, col + 3] = vx
+    CF[i, col + 4] = vy
+    CF[i, col + 5] = psi_m
+    CF[i, col + 6] = mode
+
+
+@jit
+def section(CF, CI, i, t, mode, px, py, vx, vy, psi_m, d_t):
+    """Follow the distance to T, d_t [m], for its local minima (SECTION_HYSTERESIS):
+    True when one is confirmed, its state (kept when it was reached) then the newest
+    crossing of the ring."""
+    if CI[i, CI_SEC_SEEK] == 0:
+        if d_t < CF[i, CF_SEC_EXT]:
+            CF[i, CF_SEC_EXT] = d_t
+            _keep_state(CF, i, CF_SEC_CAND, t, px, py, vx, vy, psi_m, mode)
+            return False
+        if d_t <= CF[i, CF_SEC_EXT] + SECTION_HYSTERESIS:
+            return False
+        col = _cross_col(CI[i, CI_CROSS_N])
+        for c in range(CROSS_W):
+            CF[i, col + c] = CF[i, CF_SEC_CAND + c]
+        CI[i, CI_CROSS_N] += 1
+        CI[i, CI_SEC_SEEK] = 1
+        CF[i, CF_SEC_EXT] = d_t
+        return True
+    if d_t > CF[i, CF_SEC_EXT]:
+        CF[i, CF_SEC_EXT] = d_t
+    elif d_t < CF[i, CF_SEC_EXT] - SECTION_HYSTERESIS:
+        CI[i, CI_SEC_SEEK] = 0
+        CF[i, CF_SEC_EXT] = d_t
+        _keep_state(CF, i, CF_SEC_CAND, t, px, py, vx, vy, psi_m, mode)
+    return False
+
+
+@jit
+def check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_t):
+    """Stuck (SPEC 3.3, made honest): the vehicle can make no progress.
+
+    Among obstacles at rest, after a stuck_window without stuck_progress [m] towards
+    T: it hovers at rest (:func:`at_rest`), or the state at a local minimum of the
+    distance to T recurs (:func:`recurs`) with no progress over the cycles compared;
+    a detour or a drift that travels is never stuck, however long it takes. Among
+    obstacles that move: for STUCK_WINDOWS stuck_windows no progress, and revisiting
+    (see :func:`revisiting`); or for twice as long no progress, revisiting or not."""
     record_trail(CF, CI, P, i, t, px, py)
+    crossed = section(CF, CI, i, t, mode, px, py, vx, vy, psi_m, d_t)
     if mode == MODE_ARRIVED:
         CF[i, CF_BEST_D] = d_t
         CF[i, CF_BEST_T] = t
         return
     window = P[i, P_STUCKW]
-    if not no_progress(CF, P, i, t, d_t, STUCK_WINDOWS * window):
+    if not no_progress(CF, P, i, t, d_t, window):
         return
-    if (t - CF[i, CF_BEST_T] > 2.0 * STUCK_WINDOWS * window
-            or revisiting(CF, CI, P, i, px, py, window)):
-        event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
-        set_outcome(CF, CI, i, t, OUT_STUCK)
-        CF[i, CF_BEST_D] = d_t
-        CF[i, CF_BEST_T] = t
+    if _any_moving(OBS, i, m):
+        if (t - CF[i, CF_BEST_T] <= STUCK_WINDOWS * window
+                or not (t - CF[i, CF_BEST_T] > 2.0 * STUCK_WINDOWS * window
+                        or revisiting(CF, CI, P, i, px, py, window))):
+            return
+    elif not (at_rest(CF, CI, P, i, px, py, vx, vy) or (crossed and recurs(CF, CI, P, i))):
+        return
+    event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
+    set_outcome(CF, CI, i, t, OUT_STUCK)
+    CF[i, CF_BEST_D] = d_t
+    CF[i, CF_BEST_T] = t
 
 
 @jit

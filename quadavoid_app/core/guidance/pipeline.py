@@ -102,7 +102,7 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, s
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
     shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, kind == LAW_RELATIVE,
           vx, vy, v_cmd, omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
-    check_stuck(CF, CI, P, EV, i, t, mode, px, py, d_reach)
+    check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_reach)
     if not quiet:
         publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
     CI[i, CI_MODE] = mode
