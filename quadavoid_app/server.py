@@ -189,6 +189,7 @@ def serve(
     # the API's process says once that it listens; a pipe, not an Event: an Event's semaphores
     # are left to the resource tracker, which warns, when this process ends at a second Ctrl-C
     started, listening = context.Pipe(duplex=False)
+    _honour_ctrl_c()
     old_term = _catch_sigterm()
     try:
         session.start()  # paused at t = 0: the first browser on the viewer starts the flight
@@ -395,6 +396,15 @@ def _check_port(host: str, port: int) -> None:
             probe.bind(address)
         except OSError as exc:
             raise QuadavoidError(f"could not listen on {host}:{port} ({exc.strerror})") from None
+
+
+def _honour_ctrl_c() -> None:
+    """Ctrl-C stops the server, as its banner says, even if this process was started with SIGINT
+    ignored (dispositions survive exec: a parent inside C's ``system()``, or a background job of a
+    non-interactive shell, passes it on; CI's served tests inherited it and never stopped)."""
+    main = threading.current_thread() is threading.main_thread()
+    if main and signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _catch_sigterm() -> Any:

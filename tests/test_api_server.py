@@ -39,7 +39,7 @@ class Served:
     """A ``serve()`` process on free ports."""
 
     def __init__(self, scenario_dir: Path, data_dir: Path, cwd: Path, env: dict[str, str] | None = None,
-                 wait: float = 60.0) -> None:
+                 wait: float = 60.0, preexec: Any = None) -> None:
         self.port, self.viser_port = free_port(), free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.proc = subprocess.Popen(
@@ -48,6 +48,7 @@ class Served:
             cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             start_new_session=True,  # a process group of its own, as a terminal gives the command
             env={**os.environ, **(env or {})},
+            preexec_fn=preexec,
         )
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline:
@@ -292,3 +293,14 @@ def test_the_session_answers_while_the_kernel_compiles(tmp_path, scenario_dir, s
     assert max(waits) < 10.0, waits  # a generous bound: the compile takes minutes here
     code, out, err = s.stop(signal.SIGTERM)
     assert code == 0, err
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_it_even_if_started_with_sigint_ignored(tmp_path, scenario_dir, served):
+    # CI's full suite started the served processes with SIGINT and SIGQUIT ignored (inherited from a
+    # parent inside C's system()); serve then never stopped on Ctrl-C
+    s = served(scenario_dir, tmp_path / "data", tmp_path,
+               preexec=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    code, out, err = s.stop(signal.SIGINT)
+    assert code == 0, err
+    assert "stopped" in out
