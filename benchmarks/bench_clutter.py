@@ -4,8 +4,9 @@ For each density, ``--fields`` seeded fields (default 1000) between the
 paper's start and target (the region of examples/batch-random-fields.json,
 start and target kept 2 m clear of every boundary sphere) are flown with the
 escape on (``controller.escape = "follow"``, 90 s each) and off (``"none"``,
-the paper's law alone, 400 s each: the stuck rule waits for rest or a recurring
-state, which in clutter can take minutes) through the batch runner. The
+the paper's law alone, 1800 s each: the stuck rule waits for rest or a state that
+has kept recurring for 15 stuck windows, which in clutter can take over ten minutes)
+through the batch runner. The
 solvability oracle (quadavoid_app/oracle.py: a path keeping a 0.3 m corridor)
 says which fields can be solved and how long their shortest path is.
 
@@ -51,11 +52,12 @@ DENSITIES = {
 
 # The escape's budget [s], the issue's. The paper's law alone creeps and loops for
 # minutes before it gets on or settles: the stuck rule waits until the vehicle is at
-# rest for a stuck window or its state has recurred over two laps after the last
-# progress (core/guidance/monitor.py), no fixed time, so the budget is long enough for
-# every run to end arrived or stuck (the latest stuck event of the 3000 fields: README).
+# rest for a stuck window or its state has kept recurring for STUCK_HOLD stuck windows
+# after the last progress (core/guidance/monitor.py), no fixed time, so the budget is
+# long enough for every run to end arrived or stuck: about twice the latest stuck event
+# and the latest arrival of the 3000 fields (README).
 BUDGET = 90.0
-BUDGET_NONE = 600.0
+BUDGET_NONE = 1800.0
 
 
 def budget(escape: str) -> float:

@@ -62,7 +62,7 @@ CATALOGUE = [
     pytest.param(_with("sim.dt", 0.02), "sim.dt", id="dt-too-big"),
     pytest.param(_with("sim.dt", 0.0), "sim.dt", id="dt-zero"),
     pytest.param(_with("sim.dt", -0.001), "sim.dt", id="dt-negative"),
-    pytest.param(_with("sim.duration", 601.0), "sim.duration", id="duration-over-limit"),
+    pytest.param(_with("sim.duration", 3601.0), "sim.duration", id="duration-over-limit"),
     pytest.param(_with("obstacles", [{"id": f"O{i}", "position": [100 + 3 * i, 100, 10], "radius": 1.0}
                                      for i in range(65)]), "obstacles", id="too-many-obstacles"),
     pytest.param(_with("obstacles", [{"id": "O1", "position": [8, 15, 10], "radius": 1.0},
@@ -139,6 +139,12 @@ def test_session_load_rejects_an_inline_scenario(client, session, doc, field):
     before = session.state()
     _assert_422(_post_json(client, "/api/session/load", {"scenario": doc}), f"scenario.{field}")
     assert session.state().version == before.version and session.scenario.name == before.scenario
+
+
+def test_an_hour_is_within_the_limits():
+    # the longest run a scenario may ask for: an hour at the default step (3.6 M steps)
+    sc = scenario_io.scenario_from_dict(_with("sim.duration", 3600.0))
+    assert sc.sim.duration == 3600.0 and sc.sim.n_steps == 3_600_000
 
 
 def test_gains_that_break_the_bounds_are_a_warning(client):

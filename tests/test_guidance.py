@@ -91,7 +91,7 @@ def test_approach_next_to_a_sphere_does_not_dip_into_it(speed, turn_deg):
                                                   (12.0, 3.0, 6.0), (16.0, 6.0, -3.0)])
 def test_closed_u_shape_never_collides(depth, half, start_x):
     start, target, obstacles = u_shape(depth, half, start_x)
-    r = simulate(scenario(start, target, obstacles, duration=290.0, escape="none"))
+    r = simulate(scenario(start, target, obstacles, duration=600.0, escape="none"))
     assert r.outcome.value in ("stuck", "arrived"), [e.to_dict() for e in r.events][-4:]
     assert r.min_clearance > 0.0
 
@@ -246,7 +246,7 @@ def test_paper_runs_never_engage_the_escape(name):
 
 def test_escape_leaves_a_u_shape_the_paper_law_is_stuck_in():
     start, target, obstacles = u_shape(12.0, 3.0, 1.0)
-    stuck = simulate(scenario(start, target, obstacles, duration=290.0, escape="none"))
+    stuck = simulate(scenario(start, target, obstacles, duration=600.0, escape="none"))
     assert stuck.outcome.value == "stuck"
     escaped = simulate(scenario(start, target, obstacles, duration=120.0, escape="follow"))
     kinds = [e.type for e in escaped.events]

@@ -93,7 +93,7 @@ def test_a_moving_obstacle_is_refused_by_name():
 
 def test_a_u_shape_stuck_run_is_a_true_local_minimum():
     start, target, obstacles = u_shape(12.0, 3.0, 1.0)
-    stuck = scenario(start, target, obstacles, duration=290.0, escape="none")
+    stuck = scenario(start, target, obstacles, duration=600.0, escape="none")
     (found,) = local_minima([stuck])
     assert found is not None
     assert found.no_way_on and found.line_blocked and found.confirmed

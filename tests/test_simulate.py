@@ -95,12 +95,12 @@ def test_target_boxed_in_is_reported_stuck_not_hung():
     # a ring of overlapping spheres around the target: no way in
     ring = tuple(Obstacle(f"O{k}", (20 + 4.0 * math.cos(a), 4.0 * math.sin(a), 10), 2.2)
                  for k, a in enumerate(np.linspace(0, 2 * math.pi, 9)[:-1]))
-    sc = validate(Scenario("boxed", (0, 0, 10), (20, 0, 10), ring, sim=SimParams(duration=200.0)))
+    sc = validate(Scenario("boxed", (0, 0, 10), (20, 0, 10), ring, sim=SimParams(duration=900.0)))
     r = simulate(sc)
     assert r.outcome.value in ("stuck", "timeout")
     assert r.outcome.value == "stuck"
     assert r.min_clearance >= -0.01
-    assert r.end_time < 200.0
+    assert r.end_time < 900.0
 
 
 def test_collision_reported_when_an_obstacle_lands_on_the_vehicle():

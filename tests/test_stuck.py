@@ -49,8 +49,10 @@ def last_progress(result, target, until):
 
 
 def stuck_time(result):
-    (t,) = [e.t for e in result.events if e.type == "stuck"]
-    return t
+    """When a headless run ended stuck [s] (its end: the stuck event itself may be one a
+    long flight's full event buffer left out)."""
+    assert result.outcome.value == "stuck"
+    return result.end_time
 
 
 @pytest.fixture(scope="module")
@@ -92,16 +94,30 @@ def test_a_slow_drift_that_gets_on_is_not_stuck():
     assert not [e for e in r.events if e.type == "stuck"]
 
 
-def test_a_cycle_is_stuck_once_its_state_recurs_twice():
-    # a U of spheres, T behind its bottom: the law flies the same loop inside it; stuck as
-    # soon as the state at a minimum of the distance to T has come back twice, not after
-    # the five windows without progress the old rule waited
+@pytest.mark.parametrize("name, arrival", [("clutter-30-50-73", 380.0), ("clutter-30-50-358", 430.0)])
+def test_a_cycle_that_does_not_hold_is_not_stuck(name, arrival):
+    # 30-50 fields 73 and 358 shadow a cycle that does not hold them: the state at the
+    # minima of the distance to T came back twice to 0.2 and 4 mm, which ended them stuck
+    # at 119 and 144 s, and went on recurring for 201 and 217 s before they left it and
+    # found their way; held for STUCK_HOLD windows, the rule lets them arrive
+    r = simulate(load_scenario(str(FIELDS / f"{name}.json")), log=False)
+    assert r.outcome.value == "arrived"
+    assert abs(r.arrival_time - arrival) < 1.0
+    assert not [e for e in r.events if e.type == "stuck"]
+
+
+def test_a_cycle_is_stuck_once_its_state_has_kept_recurring():
+    # a U of spheres, T behind its bottom: the law flies the same loop inside it; its state
+    # at a minimum of the distance to T has come back twice at about 92 s, within the five
+    # windows without progress the old rule waited, and it is stuck once that has gone on
+    # for STUCK_HOLD windows (at about 394 s)
     start, target, obstacles = u_shape(12.0, 3.0, 1.0)
-    sc = scenario(start, target, obstacles, duration=290.0, escape="none")
+    sc = scenario(start, target, obstacles, duration=600.0, escape="none")
     r = simulate(sc)
     assert r.outcome.value == "stuck"
     t_stuck = stuck_time(r)
-    assert WINDOW < t_stuck - last_progress(r, target, t_stuck) < monitor.STUCK_WINDOWS * WINDOW
+    hold = monitor.STUCK_HOLD * WINDOW
+    assert WINDOW + hold < t_stuck - last_progress(r, target, t_stuck) < monitor.STUCK_WINDOWS * WINDOW + hold
     # it is a cycle: flown on, the vehicle comes back to the state it was stuck in
     fleet = Fleet([sc], halt=False, log=True)
     fleet.advance(int((t_stuck + 60.0) / sc.sim.dt))

@@ -58,13 +58,16 @@ CF_ESC_WAY = CF_ESC_AIMX + 3
 # in a ring of N_CROSS crossings, CROSS_W floats each: time [s], position (x, y) [m],
 # velocity (vx, vy) [m/s], heading [rad], mode. While a minimum is sought, the lowest
 # distance so far [m] and the state there (the candidate, CROSS_W floats) are kept; while
-# a maximum is sought, the highest distance.
+# a maximum is sought, the highest distance. After the ring, the time [s] the newest
+# crossing's state was first found recurring since the last progress (0: not since,
+# any time not after the last progress is stale).
 N_CROSS = 32
 CROSS_W = 7
 CF_SEC_EXT = CF_ESC_AIMX + 4
 CF_SEC_CAND = CF_SEC_EXT + 1
 CF_CROSS = CF_SEC_CAND + CROSS_W
-N_CF = CF_CROSS + N_CROSS * CROSS_W
+CF_SEC_REC = CF_CROSS + N_CROSS * CROSS_W
+N_CF = CF_SEC_REC + 1
 
 # --- controller int state CI[i, :] ------------------------------------------
 (

@@ -38,16 +38,16 @@ class Limits:
 
     max_obstacles: int = 64
     """Most obstacles in one scenario."""
-    max_duration: float = 600.0
-    """Longest simulated duration in [s]."""
+    max_duration: float = 3600.0
+    """Longest simulated duration in [s]: an hour."""
     max_dt: float = 0.01
     """Largest physics step in [s] (SPEC 6: dt in (0, 0.01])."""
     max_log_rate: float = 1000.0
     """Highest trajectory sampling rate in [Hz]."""
     max_coordinate: float = 1.0e4
     """Largest |coordinate| in [m]."""
-    max_steps: int = 2_000_000
-    """Most physics steps in one run (duration / dt)."""
+    max_steps: int = 3_600_000
+    """Most physics steps in one run (duration / dt): an hour at the default dt of 1 ms."""
     max_samples: int = 200_000
     """Most logged samples in one run (duration x log_rate)."""
     max_obstacle_speed: float = 100.0

@@ -19,6 +19,7 @@ from ..layout import (
     CF_MIN_CLEAR,
     CF_SEC_CAND,
     CF_SEC_EXT,
+    CF_SEC_REC,
     CF_TRAIL,
     CF_TRAIL_NEXT_T,
     CI_COMPLETED,
@@ -70,8 +71,8 @@ from ..layout import (
 from .events import event, set_outcome
 from .perceive import SF_ALPHA, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
-__all__ = ["STUCK_WINDOWS", "check_contact", "check_arrival", "check_stuck", "no_progress", "revisiting",
-           "at_rest", "recurs", "section", "record_trail", "publish"]
+__all__ = ["STUCK_WINDOWS", "STUCK_HOLD", "check_contact", "check_arrival", "check_stuck", "no_progress",
+           "revisiting", "at_rest", "recurs", "recurs_held", "section", "record_trail", "publish"]
 
 
 @jit
@@ -185,6 +186,13 @@ CYCLE_POSITION = 0.01
 CYCLE_SPEED = 0.05
 CYCLE_HEADING = math.radians(2.0)
 CYCLE_PERIOD = 0.02
+# A recurring state is stuck once it has kept recurring for this many stuck_windows
+# with no progress: found recurring that long ago already, and recurring again now. A
+# cycle can shadow one that does not hold it, to a fraction of a millimetre for laps,
+# and then leave (30-50 fields 73 and 358 of benchmarks/bench_clutter.py recurred for
+# 201 and 217 s and arrive at 380 and 430 s); no tolerance on the laps tells it apart,
+# only how long it lasts (docs/method.md, departure 3).
+STUCK_HOLD = 15.0
 
 
 @jit
@@ -272,6 +280,16 @@ def recurs(CF, CI, P, i):
 
 
 @jit
+def recurs_held(CF, P, i, t):
+    """Called when the newest crossing's state recurs (:func:`recurs`) at t [s]: True
+    if it was found recurring STUCK_HOLD stuck_windows ago or earlier, with no progress
+    since; else the first such time since the last progress is kept."""
+    if CF[i, CF_SEC_REC] <= CF[i, CF_BEST_T]:  # none since the last progress
+        CF[i, CF_SEC_REC] = t
+    return t - CF[i, CF_SEC_REC] >= STUCK_HOLD * P[i, P_STUCKW]
+
+
+@jit
 def _keep_state(CF, i, col, t, px, py, vx, vy, psi_m, mode):
     """Vehicle i's state into CF columns col... (a crossing's layout)."""
     CF[i, col] = t
@@ -317,8 +335,9 @@ def check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_t):
 
     Among obstacles at rest, after a stuck_window without stuck_progress [m] towards
     T: it hovers at rest (:func:`at_rest`), or the state at a local minimum of the
-    distance to T recurs (:func:`recurs`) with no progress over the cycles compared;
-    a detour or a drift that travels is never stuck, however long it takes. Among
+    distance to T recurs (:func:`recurs`) with no progress over the cycles compared,
+    and has kept recurring for STUCK_HOLD stuck_windows (:func:`recurs_held`); a
+    detour or a drift that travels is never stuck, however long it takes. Among
     obstacles that move: for STUCK_WINDOWS stuck_windows no progress, and revisiting
     (see :func:`revisiting`); or for twice as long no progress, revisiting or not."""
     record_trail(CF, CI, P, i, t, px, py)
@@ -335,7 +354,8 @@ def check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_t):
                 or not (t - CF[i, CF_BEST_T] > 2.0 * STUCK_WINDOWS * window
                         or revisiting(CF, CI, P, i, px, py, window))):
             return
-    elif not (at_rest(CF, CI, P, i, px, py, vx, vy) or (crossed and recurs(CF, CI, P, i))):
+    elif not (at_rest(CF, CI, P, i, px, py, vx, vy)
+              or (crossed and recurs(CF, CI, P, i) and recurs_held(CF, P, i, t))):
         return
     event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
     set_outcome(CF, CI, i, t, OUT_STUCK)
