@@ -1,6 +1,6 @@
 """The stuck rule with the escape off (the paper's law alone): stuck only where the law can
-make no progress, hovering at rest or flying a cycle whose state recurs (SPEC 3.3, made
-honest; docs/method.md, "An honest stuck"), never on a detour or a drift that gets on."""
+make no progress, hovering at rest or flying a cycle whose state keeps recurring (SPEC 3.3,
+made honest; docs/method.md, departure 3), never on a detour, a drift or a cycle that gets on."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from quadavoid_app.oracle import local_minima
 from quadavoid_app.scenario_io import load_scenario
 
 FIELDS = ROOT / "tests" / "fields"
-"""Fields of benchmarks/bench_clutter.py (seed 2018), the escape off, 400 s, as scenario files."""
+"""Fields of benchmarks/bench_clutter.py (seed 2018), the escape off, as scenario files."""
 WINDOW = 20.0  # the default stuck_window [s]
 
 
@@ -104,6 +104,16 @@ def test_a_cycle_that_does_not_hold_is_not_stuck(name, arrival):
     assert r.outcome.value == "arrived"
     assert abs(r.arrival_time - arrival) < 1.0
     assert not [e for e in r.events if e.type == "stuck"]
+
+
+def test_a_creep_of_fourteen_minutes_arrives_within_the_limit():
+    # 30-50 field 90 loops in laps of about 14 s that drift by 1-2.5 cm, the distance to T
+    # falling slowly, never the same state: not stuck, it timed out at the old limit of
+    # 600 s (the file's 900 s was refused) and arrives at 864 s
+    r = simulate(load_scenario(str(FIELDS / "clutter-30-50-90.json")), log=False)
+    assert r.outcome.value == "arrived"
+    assert 800.0 < r.arrival_time < 900.0
+    assert r.min_clearance > 0.0
 
 
 def test_a_cycle_is_stuck_once_its_state_has_kept_recurring():
