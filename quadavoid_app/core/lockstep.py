@@ -13,8 +13,11 @@ to the fleet's arrays, :func:`.kernel.updates_due` runs the same guidance
 and logging as a single run, and the new set points are read into its lane.
 A vehicle that halts or has used its steps leaves its lane at once; the next
 waiting vehicle takes the lane, or the last lane moves into it, so the loop
-always covers just the vehicles in flight. The result is the fleet's arrays
-exactly as :func:`.kernel.advance` leaves them.
+always covers just the vehicles in flight. Between two such points the lanes
+are not looked at: the block flies as many steps as none of them needs
+looking at (:func:`run_ahead`: the next update or sample, the steps allowed,
+the timeout, a waiting vehicle's turn), and its counters move once for them.
+The result is the fleet's arrays exactly as :func:`.kernel.advance` leaves them.
 
 Aliasing: every array access in the lane loop is into the one lane buffer at
 ``row * LANES + lane`` with ``LANES`` a compile-time constant, so LLVM can see
@@ -25,6 +28,8 @@ code for packed instructions. Obstacles move inside the guidance update
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -44,7 +49,7 @@ from .layout import (
     P_NSTEPS,
 )
 
-__all__ = ["LANES", "advance_lockstep", "physics_lanes", "ROW_X", "ROW_CF", "ROW_P", "ROW_TZ",
+__all__ = ["LANES", "advance_lockstep", "physics_lanes", "run_ahead", "ROW_X", "ROW_CF", "ROW_P", "ROW_TZ",
            "N_ROWS", "packed_instructions", "reference_counts"]
 
 LANES = 32
@@ -142,6 +147,7 @@ def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, bu
     clock = 0  # steps of the block so far
     while True:
         lane = 0
+        join_in = 0  # steps until the waiting vehicle is due with the block (0: none can join)
         while lane < LANES:
             if lane >= active:
                 # an empty lane: the next waiting vehicle that has something to do
@@ -155,9 +161,10 @@ def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, bu
                 # run one after another, every tenth step, their code and data warm, instead
                 # of one or two at every step between the physics. Vehicles leave at an
                 # update, so one waits only where periods differ or a slice began mid-period.
-                due = (CI[waiting, CI_STEP] - clock) % int(P[waiting, P_CTRL_EVERY]) == 0
-                if not due:
+                due_in = (CI[waiting, CI_STEP] - clock) % int(P[waiting, P_CTRL_EVERY])
+                if due_in != 0:
                     if active > 0:
+                        join_in = due_in
                         break
                     clock = CI[waiting, CI_STEP]  # nobody in flight: the clock is its
                 i = waiting
@@ -201,17 +208,44 @@ def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, bu
             # the same lane index is looked at again: it holds another vehicle now
         if active == 0:
             break
-        physics_lanes(buf, active)
-        clock += 1
+        # Nothing above has anything to do before the next of these steps, for any lane: an
+        # update or a sample due, the steps allowed used up, the timeout, a waiting vehicle
+        # due. Those steps are flown at once, the bookkeeping done once for them: the same
+        # steps, updates, arrivals and departures as looking at every lane after every step.
+        k = run_ahead(active, left, step, ctrl_phase, log_phase, ctrl_every, log_every,
+                      vehicle, CI, P, join_in)
+        for _ in range(k):
+            physics_lanes(buf, active)
+        clock += k
         for lane in range(active):
-            step[lane] += 1
-            left[lane] -= 1
-            ctrl_phase[lane] = next_phase(ctrl_phase[lane], ctrl_every[lane])
-            log_phase[lane] = next_phase(log_phase[lane], log_every[lane])
+            step[lane] += k
+            left[lane] -= k
+            ctrl_phase[lane] = next_phase(ctrl_phase[lane] + k - 1, ctrl_every[lane])
+            log_phase[lane] = next_phase(log_phase[lane] + k - 1, log_every[lane])
             i = vehicle[lane]
             if step[lane] >= P[i, P_NSTEPS] and CI[i, CI_OUTCOME] == OUT_NONE:
                 _store_lane(buf, lane, X, CF, i)  # the timeout's sample reads the state
                 time_out(X, CF, CI, P, LG, LD, OF, NOBS, i, step[lane])
+
+
+@jit
+def run_ahead(active, left, step, ctrl_phase, log_phase, ctrl_every, log_every, vehicle, CI, P,
+              join_in):
+    """Physics steps the lanes 0 .. active-1 can fly before any of them needs looking at:
+    the fewest, over the lanes, of the steps still allowed, the steps to its next update
+    and sample (its phases reach 0 again), and, while it has no outcome, the steps to its
+    timeout (its step reaching P_NSTEPS, an integer); and ``join_in`` when it is positive.
+    At least 1: lanes in flight have steps left, and the phases are below their periods."""
+    k = join_in if join_in > 0 else left[0]
+    for lane in range(active):
+        k = min(k, left[lane], ctrl_every[lane] - ctrl_phase[lane],
+                log_every[lane] - log_phase[lane])
+        i = vehicle[lane]
+        if CI[i, CI_OUTCOME] == OUT_NONE:
+            # the timeout is looked for after every step: the first step at which
+            # step >= P_NSTEPS, and at once when it is already reached
+            k = min(k, max(1, int(math.ceil(P[i, P_NSTEPS] - step[lane]))))
+    return k
 
 
 def packed_instructions() -> tuple[int, int]:
