@@ -105,3 +105,60 @@ def test_the_guidance_counts_no_references():
     # borrowed, about a third of a batch's time); its own, on its 12 arguments and 4
     # allocations, are all that may be left
     assert lockstep.reference_counts() <= 16
+
+
+def _steps_to_attention(active, left, step, ctrl_phase, log_phase, ctrl_every, log_every, vehicle,
+                        CI, P, join_in):
+    """run_ahead's answer by stepping the lanes one step at a time, as the lane loop did
+    before it flew ahead: the first step after which some lane's update or sample is due,
+    its steps are used up, its timeout is looked for and found, or the waiting one is due."""
+    s = 0
+    left, step, cp, lp = left.copy(), step.copy(), ctrl_phase.copy(), log_phase.copy()
+    while True:
+        s += 1
+        for lane in range(active):
+            step[lane] += 1
+            left[lane] -= 1
+            cp[lane] = (cp[lane] + 1) % ctrl_every[lane]
+            lp[lane] = (lp[lane] + 1) % log_every[lane]
+            i = vehicle[lane]
+            if (cp[lane] == 0 or lp[lane] == 0 or left[lane] == 0
+                    or (step[lane] >= P[i, L.P_NSTEPS] and CI[i, L.CI_OUTCOME] == L.OUT_NONE)):
+                return s
+        if join_in > 0 and s == join_in:
+            return s
+
+
+def test_lanes_fly_ahead_exactly_to_the_next_step_that_needs_them():
+    rng = np.random.default_rng(13)
+    n = 5
+    bound = {"phases": 0, "steps allowed": 0, "timeout": 0, "join": 0}
+    for _ in range(1000):
+        active = int(rng.integers(1, n + 1))
+        ctrl_every = rng.choice([1, 5, 10, 20, 500], n)
+        log_every = rng.choice([1, 10, 20, 40, 500], n)
+        ctrl_phase = rng.integers(0, ctrl_every)
+        log_phase = rng.integers(0, log_every)
+        step = rng.integers(0, 200, n)
+        left = rng.integers(1, 120, n)
+        vehicle = rng.permutation(n)
+        CI = np.zeros((n, L.N_CI), dtype=np.int64)
+        CI[:, L.CI_OUTCOME] = rng.choice([L.OUT_NONE, L.OUT_ARRIVED], n)
+        P = np.zeros((n, L.N_P))
+        P[:, L.P_NSTEPS] = step + rng.integers(-5, 100, n)  # some reached already
+        join_in = int(rng.choice([0, int(rng.integers(1, 25))]))
+        args = (active, left, step, ctrl_phase, log_phase, ctrl_every, log_every, vehicle, CI, P,
+                join_in)
+        k = _steps_to_attention(*args)
+        assert lockstep.run_ahead(*args) == k, args
+        # which of them came first (each must, in some of the cases)
+        lanes = [(vehicle[a], step[a], left[a]) for a in range(active)]
+        if any(k == left_ for _, _, left_ in lanes):
+            bound["steps allowed"] += 1
+        if any(CI[i, L.CI_OUTCOME] == L.OUT_NONE and step_ + k >= P[i, L.P_NSTEPS] for i, step_, _ in lanes):
+            bound["timeout"] += 1
+        if any((ctrl_phase[a] + k) % ctrl_every[a] == 0 or (log_phase[a] + k) % log_every[a] == 0
+               for a in range(active)):
+            bound["phases"] += 1
+        bound["join"] += k == join_in
+    assert min(bound.values()) >= 20, bound
