@@ -147,7 +147,8 @@ class ControllerParams:
     stuck_window: float = 20.0
     """The stuck rule's time scale in [s]: among obstacles at rest, stuck when, after one
     of these windows without stuck_progress towards T, the vehicle has been at rest for
-    a window or its state has come back over two laps of a cycle (core/guidance/monitor.py);
+    a window or its state has come back over two laps of a cycle and has kept coming back
+    for 15 windows (core/guidance/monitor.py, STUCK_HOLD);
     among moving ones, when for five windows it has come no closer to T by stuck_progress
     and is back within stuck_radius of a place it held between half a window and two
     windows ago, or for ten windows without progress."""
