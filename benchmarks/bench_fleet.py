@@ -24,8 +24,9 @@ back to back.
 
 The share of a lockstep vehicle-step spent in the physics (RK4 with the
 inner loop) and in the inner loop alone is timed on a full block of lanes in
-one thread; the rest of the step's CPU time is the guidance (every tenth
-step), logging and the lanes' bookkeeping.
+one thread (the least of 5 timings); the rest of the step's CPU time is the
+guidance (every tenth step, ``bench_guidance.py --stages`` splits it), logging,
+the lanes' bookkeeping and building each block's fleet and rows in Python.
 
     .venv/bin/python benchmarks/bench_fleet.py [--repeats 5] [--max-n 10000] [--threads 2]
         [--workloads fields,obst-0,obst-3,obst-30,obst-64] [--law vo] [--moving]
@@ -131,7 +132,8 @@ def _inner_loop_only(buf, n_steps):
 
 
 def physics_ns(runs: list[RunSpec], n_steps: int = 20000) -> tuple[float, float]:
-    """(physics, inner loop) CPU ns per vehicle-step on one full block of lanes in flight."""
+    """(physics, inner loop) CPU ns per vehicle-step on one full block of lanes in flight:
+    the least of 5 timings (the machine may be shared: the least is the least disturbed)."""
     fleet = Fleet([r.scenario for r in runs[:lockstep.LANES]], log=False)
     fleet.advance(1000)  # in flight, set points from the guidance
     W = lockstep.LANES
@@ -147,12 +149,12 @@ def physics_ns(runs: list[RunSpec], n_steps: int = 20000) -> tuple[float, float]
     out = []
     for fn in (_physics_only, _inner_loop_only):
         times = []
-        for _ in range(3):
+        for _ in range(5):
             b = buf.copy()
             t = time.thread_time()
             fn(b, n_steps)
             times.append(time.thread_time() - t)
-        out.append(1e9 * statistics.median(times) / (n_steps * W))
+        out.append(1e9 * min(times) / (n_steps * W))
     return out[0], out[1]
 
 
