@@ -33,7 +33,10 @@ def live_server(tmp_path, scenario_dir):
         session.add_obstacle((40.0 + 6 * k, 0.0, 10.0), 1.0, f"W{k}")
     store = RunStore.open(tmp_path / "data")
     app = create_app(session, scenario_dir=scenario_dir, store=store)
-    session.set_time_scale(5.0)
+    # real time: the flight (about 20 s) must not end while the clients run, for a play after
+    # its end starts it again from t = 0 (by design), and the clock would go back (it did at 5x,
+    # at load 5-8, where the clients took longer than 4 s)
+    session.set_time_scale(1.0)
     session.start()
     session.play()
     server = BackgroundServer(app).start()
