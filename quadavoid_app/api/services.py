@@ -65,7 +65,8 @@ class ApiLimits:
     body_timeout: float = 10.0
     """Longest wait for a request's whole body in [s] (408 after)."""
     max_steps: int = LIMITS.max_steps
-    """Most physics steps in one headless run or one step request (under a second of CPU)."""
+    """Most physics steps in one headless run or one step request (an hour at 1 ms: 1-2 s
+    of CPU at 2300-4700x)."""
     max_samples: int = 100_000
     """Most trajectory samples in one run or export."""
     max_values: int = 3_000_000
