@@ -1,0 +1,52 @@
+"""Families of the safety benchmark (``benchmarks/bench_safety.py``).
+
+Every module of this package is a family: it defines
+
+    run(n: int, seed: int, laws: list[str]) -> list[dict]
+
+which flies about ``n`` seeded cases per law and returns rows of flat dicts, each at
+least ``{"family", "variant", "law", "cases", "collided", "arrived", "stuck",
+"timeout"}`` plus the family's own columns. :func:`fly` and :func:`tally` below are
+the shared plumbing: fly scenarios through the batch runner, count their outcomes.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
+from quadavoid_app.batch.spec import RunSpec  # noqa: E402
+from quadavoid_app.core import Scenario  # noqa: E402
+
+__all__ = ["OUTCOMES", "fly", "tally"]
+
+OUTCOMES = ("collided", "arrived", "stuck", "timeout")
+"""The outcomes every row counts, in its column order."""
+
+
+def fly(scenarios: Sequence[Scenario], threads: int | None = None,
+        oracle: bool = False) -> list[dict[str, Any]]:
+    """Fly validated ``scenarios`` through the batch runner (lockstep, every core unless
+    ``threads``) and return their rows in the order given (see
+    :func:`quadavoid_app.batch.runner.run_batch`: outcome, min_clearance, ...)."""
+    runs = [RunSpec(index=k, scenario=sc, base=sc.name) for k, sc in enumerate(scenarios)]
+    result = run_batch(runs, threads=threads or default_threads(), oracle=oracle)
+    return sorted(result.rows, key=lambda r: r["run"])
+
+
+def tally(family: str, variant: str, law: str, rows: Iterable[dict[str, Any]],
+          **extra: Any) -> dict[str, Any]:
+    """One table row: the outcome counts of ``rows`` (batch rows) and ``extra`` columns."""
+    rows = list(rows)
+    out: dict[str, Any] = {"family": family, "variant": variant, "law": law, "cases": len(rows)}
+    for name in OUTCOMES:
+        out[name] = sum(1 for r in rows if r.get("outcome") == name)
+    out.update(extra)
+    return out
