@@ -241,6 +241,7 @@ class ControllerModel(_Strict):
     relative_clearance: Num = _C.relative_clearance
     stuck_radius: Num = _C.stuck_radius
     escape: Literal["follow", "none"] = "follow"
+    safety: Literal["brake", "off"] = "brake"
     follow_clearance: Num = _C.follow_clearance
 
 

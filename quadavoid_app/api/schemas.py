@@ -387,6 +387,8 @@ class ControllerUpdate(_Request):
     relative_clearance: Num | None = None
     stuck_radius: Num | None = None
     escape: Literal["follow", "none"] | None = None
+    safety: Literal["brake", "off"] | None = Field(
+        None, description="The safety layer after the laws: brake (default) or off.")
     follow_clearance: Num | None = None
 
 

@@ -29,6 +29,8 @@ from .layout import (
     CF_PSI_CMD,
     CF_VSPX,
     CF_VSPY,
+    CF_VZ_MAX,
+    CF_VZ_MIN,
     CF_W1,
     CF_W2,
     CF_W3,
@@ -72,7 +74,7 @@ from .vecmath import atan, sincos, wrap_angle
 
 __all__ = ["CF_PHYSICS_IN", "CF_PHYSICS_OUT", "inner_loop", "physics_step"]
 
-CF_PHYSICS_IN = (CF_VSPX, CF_VSPY, CF_AFFX, CF_AFFY, CF_PSI_CMD, CF_OMEGA)
+CF_PHYSICS_IN = (CF_VSPX, CF_VSPY, CF_AFFX, CF_AFFY, CF_PSI_CMD, CF_OMEGA, CF_VZ_MIN, CF_VZ_MAX)
 """Set points the guidance writes and the inner loop reads."""
 CF_PHYSICS_OUT = (CF_IVX, CF_IVY, CF_IVZ, CF_W1, CF_W2, CF_W3, CF_W4, CF_PATH)
 """Integrators, rotor speeds and path length, written by the physics step only."""
@@ -107,6 +109,8 @@ def inner_loop(s, c_phi, c_th, c_psi, s_psi, CA, c0, PA, p0, stride, z_target, d
 
     # altitude: P on height -> climb rate set point, PI on climb rate
     vz_sp = _clip(PA[p0 + stride * P_KPALT] * (z_target - s[X_Z]), -maxclimb, maxclimb)
+    # the guidance's bounds on it (infinite but in an emergency: the same number then)
+    vz_sp = _clip(vz_sp, CA[c0 + stride * CF_VZ_MIN], CA[c0 + stride * CF_VZ_MAX])
     evz = vz_sp - s[X_VZ]
     iv_z = _clip(CA[c0 + stride * CF_IVZ] + evz * dt, -2.0, 2.0)
     az = PA[p0 + stride * P_KPCLIMB] * evz + PA[p0 + stride * P_KICLIMB] * iv_z

@@ -33,8 +33,10 @@ N_X = 12
     # derived once per vehicle: the rate loop's gains to torque over l, Ix / l kp_rate and
     # Iy / l kp_rate (core/inner_loop.py; two divisions fewer per physics step)
     P_RATE_PHI, P_RATE_TH,
-) = range(67)
-N_P = 67
+    # the safety layer after the shaping (core/guidance/safety.py): SAFETY_* below
+    P_SAFETY,
+) = range(68)
+N_P = 68
 
 # --- controller float state CF[i, :] ----------------------------------------
 (
@@ -42,10 +44,15 @@ N_P = 67
     CF_BEST_D, CF_BEST_T, CF_MIN_CLEAR, CF_PATH, CF_ARRIVE_T, CF_ALPHA, CF_BETA, CF_E,
     CF_FOCUS_DT, CF_CLEAR, CF_W1, CF_W2, CF_W3, CF_W4, CF_PSI_M, CF_END_T, CF_AFFX, CF_AFFY,
     CF_TRAIL_NEXT_T, CF_FOLLOW_D,
-) = range(28)
+    # bounds on the climb-rate set point [m/s] the inner loop obeys (-inf, inf: none; the
+    # safety layer holds both at 0 to stop a climb or a descent), and the safety layer's
+    # record: guidance updates at which it overrode the set point, the first time it did
+    # [s] (-1: never)
+    CF_VZ_MIN, CF_VZ_MAX, CF_SAFE_N, CF_SAFE_T,
+) = range(32)
 # the trail: N_TRAIL past positions (x, y), one every 2 stuck_window / N_TRAIL, a ring
 N_TRAIL = 80
-CF_TRAIL = 28
+CF_TRAIL = 32
 # the escape's plan (core/guidance/escape.py), after the trail: the point it steers
 # for (x, y) [m], when it plans again [s], and 1.0 when its last plan found a way (0.0:
 # none, the vehicle is walled in)
@@ -140,6 +147,9 @@ EVENT_NAMES = ("detect", "activate", "leave_cone", "complete", "arrive", "collis
                "follow", "leave_follow")
 
 ESCAPE_NAMES = ("none", "follow")
+
+SAFETY_OFF, SAFETY_BRAKE = range(2)
+SAFETY_NAMES = ("off", "brake")
 
 # Drawn state of an obstacle, as the guidance sees it.
 OBS_UNSEEN, OBS_DETECTED, OBS_THREAT, OBS_TRACKED, OBS_CLEARED = range(5)

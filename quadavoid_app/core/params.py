@@ -188,6 +188,12 @@ class ControllerParams:
     paper's law alone would be stuck (no progress and revisiting for 3/4 of
     stuck_window, or no progress for a whole one), until T is closer than ever and the
     line to it open; "none" is the paper's law alone, and a local minimum ends stuck."""
+    safety: str = "brake"
+    """Beyond the paper: "brake", after every law and the shaping, overrides the velocity
+    set point where holding it would carry the vehicle into an obstacle before it could
+    stop, and brakes at the tilt limit (and the climb limits), or turns away where turning
+    keeps more clearance (core/guidance/safety.py); "off" flies the laws' set points as
+    they are."""
     follow_clearance: float = 0.5
     """Clearance from the boundary spheres the escape's way keeps where there is room
     (nearer, each step costs more), and that the line to T must keep for it to hand

@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
 from ..errors import InvalidInput
-from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
+from .layout import MAX_WAYPOINTS, SAFETY_NAMES, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
 from .sections import clearance
 
@@ -275,6 +275,8 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("controller.completion_margin_deg", "must be greater than 0 degrees")
     if c.escape not in ("follow", "none"):
         raise InvalidInput("controller.escape", 'must be "follow" or "none"')
+    if c.safety not in SAFETY_NAMES:
+        raise InvalidInput("controller.safety", f'must be "brake" or "off" (got {c.safety!r})')
     if c.d_active > c.d_detect:
         raise InvalidInput("controller.d_active", "must not exceed controller.d_detect")
     if c.radius_min > c.radius_max:

@@ -391,6 +391,7 @@ class Fleet:
         p[L.P_ESCAPE] = float(L.ESCAPE_NAMES.index(c.escape))
         p[L.P_STUCKR] = c.stuck_radius
         p[L.P_FOLLOWC] = c.follow_clearance
+        p[L.P_SAFETY] = float(L.SAFETY_NAMES.index(c.safety))
         p[L.P_DT] = s.dt
         p[L.P_CTRL_EVERY] = s.control_every
         p[L.P_LOG_EVERY] = s.log_every
@@ -429,6 +430,9 @@ class Fleet:
         cf[L.CF_BEST_D] = max(math.hypot(sc.target[0] - sc.start[0], sc.target[1] - sc.start[1]),
                               abs(sc.target[2] - sc.start[2]))
         cf[L.CF_MIN_CLEAR] = math.inf
+        cf[L.CF_VZ_MIN] = -math.inf  # the climb rate unbounded but by the inner loop's limit
+        cf[L.CF_VZ_MAX] = math.inf
+        cf[L.CF_SAFE_T] = -1.0
         cf[L.CF_CLEAR] = math.inf
         cf[L.CF_ARRIVE_T] = -1.0
         cf[L.CF_END_T] = -1.0

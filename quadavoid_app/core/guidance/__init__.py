@@ -10,6 +10,9 @@ One update of vehicle ``i`` runs, in order:
 4. :func:`.laws.law`: the set point of the law in use (the paper's eqs.
    11-25 and 43-49 in :func:`.laws.thanh2018`);
 5. :func:`.shaping.shape`: limits, acceleration limit, radial-speed barrier;
+   then, with ``controller.safety = "brake"``, :func:`.safety.safety`: the set point
+   checked against every obstacle's true shape, braked or turned where holding it
+   would meet one before the vehicle could stop;
 6. :func:`.monitor.check_stuck` and :func:`.monitor.publish`: progress, and
    the numbers drawn and logged.
 

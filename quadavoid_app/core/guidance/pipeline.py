@@ -17,6 +17,8 @@ from ..layout import (
     MODE_CRUISE,
     MODE_FOLLOW,
     P_LAW,
+    P_SAFETY,
+    SAFETY_BRAKE,
     X_PSI,
     X_VX,
     X_VY,
@@ -30,6 +32,7 @@ from .modes import decide
 from .monitor import check_arrival, check_contact, check_stuck, publish
 from .motion import move_obstacles
 from .perceive import COURSE_MIN_SPEED, perceive
+from .safety import safety
 from .shaping import shape
 
 __all__ = ["guidance"]
@@ -39,7 +42,8 @@ __all__ = ["guidance"]
 def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, scratch_i):
     """One outer-loop update of vehicle i at time t [s]: move the obstacles to t,
     perceive, monitor contact, decide the mode, the law's set point, shape it,
-    monitor progress, publish. The laws without cones (APF, VO) skip the mode
+    monitor progress, publish; the safety layer (:mod:`.safety`) has the last word on the
+    set point. The laws without cones (APF, VO) skip the mode
     machine's avoid and coast: they cruise until they arrive.
 
     ``quiet``: a fleet that neither logs nor draws (batches). Obstacles sure to be
@@ -102,6 +106,9 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, s
     edge_tracking = mode == MODE_AVOID or mode == MODE_COAST
     shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, kind == LAW_RELATIVE,
           vx, vy, v_cmd, omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i)
+    # beyond the paper: the set point's last check, against every obstacle's true shape
+    if P[i, P_SAFETY] == SAFETY_BRAKE:
+        safety(X, CF, P, TGT, OBS, OF, i, t, m)
     check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_reach)
     if not quiet:
         publish(CF, CI, OI, OF, i, m, mode, track, side, scratch_f, scratch_i)
