@@ -103,7 +103,7 @@ def _cut(upto, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratc
     move_obstacles(OBS, NOBS, i, t)
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
                                 moving, d_t, kind == LAW_RELATIVE, vx, vy, True,
-                                scratch_f, scratch_i)
+                                scratch_f, scratch_i, pz, pz, 0.0)
     if upto == 1:
         CF[i, L.CF_OMEGA] = n_groups + threat
         return

@@ -33,6 +33,8 @@ from .layout import (
     CF_W2,
     CF_W3,
     CF_W4,
+    CF_ZCEIL,
+    CF_ZFLOOR,
     P_B,
     P_D,
     P_DT,
@@ -72,7 +74,7 @@ from .vecmath import atan, sincos, wrap_angle
 
 __all__ = ["CF_PHYSICS_IN", "CF_PHYSICS_OUT", "inner_loop", "physics_step"]
 
-CF_PHYSICS_IN = (CF_VSPX, CF_VSPY, CF_AFFX, CF_AFFY, CF_PSI_CMD, CF_OMEGA)
+CF_PHYSICS_IN = (CF_VSPX, CF_VSPY, CF_AFFX, CF_AFFY, CF_PSI_CMD, CF_OMEGA, CF_ZFLOOR, CF_ZCEIL)
 """Set points the guidance writes and the inner loop reads."""
 CF_PHYSICS_OUT = (CF_IVX, CF_IVY, CF_IVZ, CF_W1, CF_W2, CF_W3, CF_W4, CF_PATH)
 """Integrators, rotor speeds and path length, written by the physics step only."""
@@ -105,8 +107,11 @@ def inner_loop(s, c_phi, c_th, c_psi, s_psi, CA, c0, PA, p0, stride, z_target, d
     kpv = PA[p0 + stride * P_KPV]
     kiv = PA[p0 + stride * P_KIV]
 
-    # altitude: P on height -> climb rate set point, PI on climb rate
-    vz_sp = _clip(PA[p0 + stride * P_KPALT] * (z_target - s[X_Z]), -maxclimb, maxclimb)
+    # altitude: P on height -> climb rate set point, PI on climb rate; the height aimed at
+    # is the target's within the guidance's vertical barrier (core/guidance/altitude.py;
+    # -inf and inf, so the target's own, for a vehicle that holds its altitude)
+    z_aim = _clip(z_target, CA[c0 + stride * CF_ZFLOOR], CA[c0 + stride * CF_ZCEIL])
+    vz_sp = _clip(PA[p0 + stride * P_KPALT] * (z_aim - s[X_Z]), -maxclimb, maxclimb)
     evz = vz_sp - s[X_VZ]
     iv_z = _clip(CA[c0 + stride * CF_IVZ] + evz * dt, -2.0, 2.0)
     az = PA[p0 + stride * P_KPCLIMB] * evz + PA[p0 + stride * P_KICLIMB] * iv_z

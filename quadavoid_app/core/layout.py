@@ -42,10 +42,14 @@ N_P = 67
     CF_BEST_D, CF_BEST_T, CF_MIN_CLEAR, CF_PATH, CF_ARRIVE_T, CF_ALPHA, CF_BETA, CF_E,
     CF_FOCUS_DT, CF_CLEAR, CF_W1, CF_W2, CF_W3, CF_W4, CF_PSI_M, CF_END_T, CF_AFFX, CF_AFFY,
     CF_TRAIL_NEXT_T, CF_FOLLOW_D,
-) = range(28)
+    # the vertical barrier (core/guidance/altitude.py): the lowest and highest altitude
+    # [m] the altitude loop may aim at (-inf and inf while the vehicle holds its altitude),
+    # and the target's altitude [m] when the guidance last looked (NaN: not yet)
+    CF_ZFLOOR, CF_ZCEIL, CF_ZT_SEEN,
+) = range(31)
 # the trail: N_TRAIL past positions (x, y), one every 2 stuck_window / N_TRAIL, a ring
 N_TRAIL = 80
-CF_TRAIL = 28
+CF_TRAIL = 31
 # the escape's plan (core/guidance/escape.py), after the trail: the point it steers
 # for (x, y) [m], when it plans again [s], and 1.0 when its last plan found a way (0.0:
 # none, the vehicle is walled in)
@@ -76,8 +80,11 @@ N_CF = CF_SEC_REC + 1
     # the stuck rule's section: crossings recorded so far, and 0 while a minimum of the
     # distance to T is sought (1: a maximum)
     CI_CROSS_N, CI_SEC_SEEK,
-) = range(14)
-N_CI = 14
+    # 1 while the vehicle changes altitude (core/guidance/altitude.py): its target, when
+    # set, was at another altitude; the guidance looks over the band the vehicle sweeps
+    CI_VERTICAL,
+) = range(15)
+N_CI = 15
 
 # --- obstacles OBS[i, j, :] and their guidance state ------------------------
 # One row per sphere or vertical cylinder; a mesh obstacle is packed as the

@@ -5,6 +5,12 @@ obstacle row (sphere or vertical cylinder, see :mod:`.layout`) is cut by the
 plane z = pz, and the law sees the circle that results, or nothing. Range and
 clearance are measured in 3D, so a sphere far above the plane is no threat
 and an obstacle passed over is passed at its true distance.
+
+While the vehicle changes altitude the law sees, instead, the widest section
+over the altitude band it is about to sweep (:func:`band_section`), cut back
+where the vertical line through the vehicle meets the obstacle
+(:func:`vertical_limits`): the vertical barrier keeps the vehicle out of that
+part of the band, so a section never grows onto the vehicle.
 """
 
 from __future__ import annotations
@@ -16,7 +22,8 @@ import numpy as np
 from ._compile import jit
 from .layout import N_OB, OB_BASE, OB_R, OB_SHAPE, OB_TOP, OB_X, OB_Y, OB_Z, SHAPE_CYLINDER
 
-__all__ = ["section", "pack_rows", "clearance", "ALTITUDE_DEADBAND"]
+__all__ = ["section", "band_section", "vertical_limits", "pack_rows", "clearance",
+           "ALTITUDE_DEADBAND", "VERTICAL_MARGIN"]
 
 ALTITUDE_DEADBAND = 0.01
 """A sphere's centre within this height of the plane [m] is taken as in it: the
@@ -58,6 +65,68 @@ def section(OBS, i, j, dt, pz, r_mc):
     if abs(dz) >= RB:
         return 0.0, math.hypot(dt, dz), RB
     return math.sqrt(RB * RB - dz * dz), math.hypot(dt, dz), RB
+
+
+VERTICAL_MARGIN = 0.05
+"""The vertical barrier stops the vehicle this far outside an obstacle's boundary
+[m], measured along the radius: more than the altitude loop's overshoot when it
+settles from the largest climb rate (the boundary's own altitude is then at least
+this much further, since the vertical line meets it more steeply)."""
+
+
+@jit
+def vertical_limits(OBS, i, j, d, pz, r_mc):
+    """(floor, ceiling) [m] that obstacle j sets the vehicle's altitude, the vehicle at
+    altitude pz [m] and planar distance d [m] from its centre or axis.
+
+    The vertical line at planar distance d meets the obstacle's boundary grown by
+    VERTICAL_MARGIN (sphere: within its centre's altitude +/- sqrt((R_B + m)^2 - d^2);
+    cylinder: from base - R_mc - m to top + R_mc + m, where :func:`section` sees it):
+    below that span it is a ceiling, above it a floor. (-inf, inf) where the line
+    misses it.
+    """
+    rb = r_mc + OBS[i, j, OB_R] + VERTICAL_MARGIN
+    if d >= rb:
+        return -math.inf, math.inf
+    if OBS[i, j, OB_SHAPE] == SHAPE_CYLINDER:
+        lo = OBS[i, j, OB_BASE] - r_mc - VERTICAL_MARGIN
+        hi = OBS[i, j, OB_TOP] + r_mc + VERTICAL_MARGIN
+    else:
+        h = math.sqrt(rb * rb - d * d)
+        lo = OBS[i, j, OB_Z] - h
+        hi = OBS[i, j, OB_Z] + h
+    if pz < 0.5 * (lo + hi):
+        return -math.inf, lo
+    return hi, math.inf
+
+
+@jit
+def band_section(OBS, i, j, dt, pz, z_lo, z_hi, drift, r_mc):
+    """Obstacle j over the altitude band [z_lo, z_hi] [m] (holding pz) that the vehicle
+    is about to sweep; returns (Rs, d3, RB) as :func:`section`, with Rs the widest
+    section in the band and d3 the range at pz.
+
+    The band is cut at obstacle j's :func:`vertical_limits` taken drift [m] nearer
+    (the way the vehicle may fly before they are measured again), which the vertical
+    barrier keeps the vehicle within: the section at the cut is narrower than that
+    distance, so settling onto an altitude never grows the section onto the vehicle.
+    A vehicle already past the cut (within VERTICAL_MARGIN of the boundary) sees
+    the section at pz. A band of no height (z_lo = z_hi) is :func:`section` at pz.
+    """
+    rs, d3, rb = section(OBS, i, j, dt, pz, r_mc)
+    if z_lo == z_hi:
+        return rs, d3, rb
+    floor, ceiling = vertical_limits(OBS, i, j, max(0.0, dt - drift), pz, r_mc)
+    lo = max(z_lo, floor)
+    hi = min(z_hi, ceiling)
+    if pz < lo or pz > hi:
+        return rs, d3, rb
+    # the widest section in the band: where the band comes nearest the centre's altitude
+    # (a sphere's section, and a cylinder's, only widens towards it)
+    zn = min(hi, max(lo, OBS[i, j, OB_Z]))
+    if zn != pz:
+        rs = max(rs, section(OBS, i, j, dt, zn, r_mc)[0])
+    return rs, d3, rb
 
 
 def pack_rows(rows, out):

@@ -433,6 +433,9 @@ class Fleet:
         cf[L.CF_ARRIVE_T] = -1.0
         cf[L.CF_END_T] = -1.0
         cf[L.CF_SEC_EXT] = math.inf  # the stuck rule's section seeks a first minimum
+        cf[L.CF_ZFLOOR] = -math.inf  # the altitude loop aims at the target's altitude
+        cf[L.CF_ZCEIL] = math.inf
+        cf[L.CF_ZT_SEEN] = math.nan  # the guidance has not looked at the target yet
         cf[L.CF_PSI_M] = h
         cf[L.CF_ALPHA] = cf[L.CF_BETA] = cf[L.CF_E] = cf[L.CF_FOCUS_DT] = math.nan  # no focus yet
         w = v.hover_rotor_speed

@@ -55,7 +55,7 @@ from ..layout import (
     X_Y,
     X_Z,
 )
-from ..sections import section
+from ..sections import band_section
 from .events import event
 
 __all__ = ["observe_obstacle", "observe", "relative_alpha", "far_from", "perceive"]
@@ -94,12 +94,14 @@ FAR_TOLERANCE = 1e-6
 
 
 @jit
-def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect):
+def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect, z_lo, z_hi, drift):
     """Geometry of obstacle j as vehicle i sees it at (px, py, pz) [m], into OF;
     returns (range, alpha, beta, Rs).
 
-    The planar law sees the obstacle's section at the vehicle's altitude
-    (:func:`~quadavoid_app.core.sections.section`), a circle of radius Rs; the
+    The planar law sees the obstacle's section at the vehicle's altitude, or its
+    widest over the altitude band [z_lo, z_hi] [m] the vehicle is about to sweep
+    (:func:`~quadavoid_app.core.sections.band_section`; ``drift`` [m], the way it
+    may fly meanwhile), a circle of radius Rs; the
     range compared with D_detect is the 3D one, and is infinite where the
     plane misses the obstacle. Beyond the sensor (not detected, farther than
     D_detect) the angles are NaN, and the trigonometry is skipped.
@@ -107,7 +109,7 @@ def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect):
     dx = OBS[i, j, OB_X] - px
     dy = OBS[i, j, OB_Y] - py
     dt = math.hypot(dx, dy)
-    R, d3, RB = section(OBS, i, j, dt, pz, P[i, P_RMC])
+    R, d3, RB = band_section(OBS, i, j, dt, pz, z_lo, z_hi, drift, P[i, P_RMC])
     rng = d3 if R > 0.0 else math.inf
     if R <= 0.0 or (OI[i, j, OI_DETECTED] == 0 and rng > d_detect and dt > R):
         psi_mo = math.nan
@@ -134,7 +136,7 @@ def observe(X, P, OBS, NOBS, OI, OF):
         psi_m = wrap(X[i, X_PSI])
         for j in range(NOBS[i]):
             observe_obstacle(OBS, OI, OF, P, i, j, X[i, X_X], X[i, X_Y], X[i, X_Z], psi_m,
-                             P[i, P_DDET])
+                             P[i, P_DDET], X[i, X_Z], X[i, X_Z], 0.0)
 
 
 @jit
@@ -188,9 +190,11 @@ def _looked(OF, i, j, px, py):
 
 @jit
 def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, moving, d_t,
-             relative, vx, vy, skip_far, scratch_f, scratch_i):
+             relative, vx, vy, skip_far, scratch_f, scratch_i, z_lo, z_hi, drift):
     """Every obstacle's cone from (px, py, pz) [m] at heading psi_m [rad], detection
     (with its event), and the armed cones merged into groups on the circle.
+    Each obstacle is seen over the altitude band [z_lo, z_hi] [m] (drift [m]: see
+    :func:`observe_obstacle`).
 
     An obstacle is armed (can be avoided) when detected and not beyond T: an
     obstacle whose nearest point is farther than T (Dt - R > d_t [m]) cannot be
@@ -239,7 +243,7 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
                 n_far += 1
                 continue
         rng, alpha, beta, R = observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m,
-                                               d_detect)
+                                               d_detect, z_lo, z_hi, drift)
         if skip_far and alpha != alpha:  # measured out of sight: skipped from here on
             _looked(OF, i, j, px, py)
         alpha_c = wrap(psi_c - OF[i, j, OF_PSI_MO]) if moving and alpha == alpha else alpha
@@ -269,7 +273,7 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
         scratch_i[SI_ARMED, j] = 0
     if n_far > 0:
         _measure_nearest_far(P, OBS, OI, OF, i, m, px, py, pz, psi_m, d_detect, scratch_f,
-                             scratch_i)
+                             scratch_i, z_lo, z_hi, drift)
 
     # in the scratch rows in place: no view of them per update
     n_groups = group_cones(scratch_f, scratch_i, m)
@@ -293,7 +297,7 @@ def perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c, movin
 
 @jit
 def _measure_nearest_far(P, OBS, OI, OF, i, m, px, py, pz, psi_m, d_detect, scratch_f,
-                         scratch_i):
+                         scratch_i, z_lo, z_hi, drift):
     """Measure the skipped obstacles that could hold the least clearance, until the
     least of the measured ones is at most every skipped one's lower bound: the
     monitor's least clearance (:func:`.monitor.check_contact`, over OF_D3 - OF_RB,
@@ -311,7 +315,7 @@ def _measure_nearest_far(P, OBS, OI, OF, i, m, px, py, pz, psi_m, d_detect, scra
                 k = j
         if k < 0:
             return
-        observe_obstacle(OBS, OI, OF, P, i, k, px, py, pz, psi_m, d_detect)
+        observe_obstacle(OBS, OI, OF, P, i, k, px, py, pz, psi_m, d_detect, z_lo, z_hi, drift)
         _looked(OF, i, k, px, py)
         scratch_i[SI_FAR, k] = 0
         least = min(least, OF[i, k, OF_D3] - OF[i, k, OF_RB])

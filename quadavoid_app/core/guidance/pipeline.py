@@ -20,10 +20,12 @@ from ..layout import (
     X_PSI,
     X_VX,
     X_VY,
+    X_VZ,
     X_X,
     X_Y,
     X_Z,
 )
+from .altitude import altitude_band, sweep_drift, vertical_barrier
 from .escape import follow
 from .laws import LAW_APF, LAW_RELATIVE, LAW_VO, law
 from .modes import decide
@@ -72,12 +74,16 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, s
     psi_c = math.atan2(vy, vx) if moving else psi_m
 
     move_obstacles(OBS, NOBS, i, t)
+    # while the vehicle changes altitude: the band it sweeps, and the vertical barrier
+    z_lo, z_hi = altitude_band(CF, CI, P, i, pz, X[i, X_VZ], TGT[i, 2])
+    drift = sweep_drift(P, i, math.sqrt(vx * vx + vy * vy), X[i, X_VZ]) if z_lo != z_hi else 0.0
+    vertical_barrier(CF, P, OBS, NOBS, i, px, py, pz, drift, z_lo != z_hi)
     # the relative law's cones hold the velocity relative to each obstacle, the vehicle's
     # as measured: the relative course it actually flies, so that a course the inner loop's
     # lag has carried back into a cone is seen, and steered out of
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
                                 moving, d_t, kind == LAW_RELATIVE, vx, vy, quiet,
-                                scratch_f, scratch_i)
+                                scratch_f, scratch_i, z_lo, z_hi, drift)
     check_contact(CF, CI, OI, OF, EV, i, t, m)
     if kind == LAW_APF or kind == LAW_VO:
         mode = CI[i, CI_MODE]
