@@ -37,6 +37,7 @@ bench: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check quadavoid_app tests benchmarks examples
 	$(BIN)/mypy quadavoid_app
+	$(BIN)/lint-imports
 
 clean:
 	rm -rf $(VENV) .pytest_cache

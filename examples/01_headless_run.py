@@ -14,6 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from quadavoid_app.core import Obstacle, simulate, validate
+from quadavoid_app.plots import plot_run
 from quadavoid_app.scenario_io import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -30,5 +31,5 @@ for sc in (scenario, moved):
     for ev in result.events:
         print("   ", ev.to_dict())
 
-paths = result.plot(str(out), moved)
+paths = plot_run(result, out, moved)
 print(f"{len(paths)} figures in {out}")

@@ -16,6 +16,7 @@ from typing import Any, NoReturn
 
 from . import __version__
 from .errors import InvalidInput, QuadavoidError
+from .paths import scenario_dir
 
 __all__ = ["main", "build_parser"]
 
@@ -188,7 +189,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             out_path.write_text(json.dumps(trajectory_json(result.trajectory)), encoding="utf-8")
     plots: list[str] = []
     if args.plot:
-        plots = result.plot(args.plot, sc)
+        from .plots import plot_run
+
+        plots = plot_run(result, args.plot, sc)
     if anim_path is not None:
         from .animation import animate_run
 
@@ -250,13 +253,6 @@ def add_folder_options(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     metavar="DIR", help="your scenarios, listed beside the shipped ones; saves go here "
                                         "(default: $QUADAVOID_SCENARIOS or scenarios/ in the data folder)")
     return sp
-
-
-def scenario_dir(args: argparse.Namespace) -> Path:
-    """The user's scenarios folder for parsed ``args`` of :func:`add_folder_options`."""
-    from .paths import user_scenario_dir
-
-    return args.scenario_dir if args.scenario_dir is not None else user_scenario_dir(args.data)
 
 
 def _did_you_mean(exc: QuadavoidError, args: argparse.Namespace) -> str:

@@ -1,33 +1,15 @@
 """The one exception family of quadavoid.
 
-Every error a user can cause derives from :class:`QuadavoidError`; the CLI
+Every error a user can cause derives from :class:`QuadavoidError` (defined with
+:class:`InvalidInput` in :mod:`.core.errors`, below everything that raises them); the CLI
 prints it as one line, the API turns it into a JSON ``detail``.
 """
 
 from __future__ import annotations
 
+from .core.errors import InvalidInput, QuadavoidError
+
 __all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy"]
-
-
-class QuadavoidError(Exception):
-    """Base class of every error quadavoid raises on purpose."""
-
-
-class InvalidInput(QuadavoidError):
-    """An input value is wrong; ``field`` names it by its dotted path.
-
-    Attributes:
-        field: Dotted path of the offending field, e.g. ``obstacles[0].radius``.
-        message: What is wrong with it, in words.
-    """
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        self.message = message
-        super().__init__(f"{field}: {message}" if field else message)
-
-    def __reduce__(self) -> tuple:  # pickled as made (the API's process gets the live session's errors)
-        return type(self), (self.field, self.message)
 
 
 class NotFound(QuadavoidError):

@@ -20,6 +20,7 @@ Each has an override: ``--data`` or ``$QUADAVOID_DATA`` for the data folder,
 
 from __future__ import annotations
 
+import argparse
 import os
 from importlib.resources import files
 from pathlib import Path
@@ -28,7 +29,7 @@ import platformdirs
 
 from .errors import QuadavoidError
 
-__all__ = ["APP_NAME", "data_dir", "user_scenario_dir", "shipped_scenario_dir", "static_dir"]
+__all__ = ["APP_NAME", "data_dir", "user_scenario_dir", "scenario_dir", "shipped_scenario_dir", "static_dir"]
 
 APP_NAME = "quadavoid"
 """The name of the per-user data folder."""
@@ -46,6 +47,12 @@ def user_scenario_dir(data: str | os.PathLike[str] | None = None) -> Path:
     if env:
         return Path(env)
     return (Path(data) if data is not None else data_dir()) / "scenarios"
+
+
+def scenario_dir(args: argparse.Namespace) -> Path:
+    """The user's scenarios folder for a command line's parsed ``args``: its
+    ``--scenario-dir`` if given, else :func:`user_scenario_dir` of its ``--data``."""
+    return args.scenario_dir if args.scenario_dir is not None else user_scenario_dir(args.data)
 
 
 def _package_dir(package: str) -> Path:

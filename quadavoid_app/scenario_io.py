@@ -16,8 +16,7 @@ import json
 import math
 import os
 import re
-import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -35,6 +34,7 @@ from .core import (
     validate,
 )
 from .errors import InvalidInput, NotFound
+from .files import write_atomically
 from .paths import shipped_scenario_dir, user_scenario_dir
 from .validation import invalid_input
 
@@ -568,33 +568,6 @@ def save_scenario(sc: Scenario, directory: Path | None = None) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     write_atomically(path, text.encode("utf-8"))
     return path
-
-
-def write_atomically(path: Path, content: bytes, *, suffix: str = ".tmp",
-                     check: Callable[[Path], object] | None = None) -> None:
-    """Write ``content`` to ``path`` so that a reader sees the old file or the new one, whole.
-
-    The bytes go to a temporary file beside ``path`` (``.<name>.<random><suffix>``),
-    flushed to disk, then ``check(temporary path)`` when given (it raises to refuse
-    the content), then the file is renamed over ``path``. Whatever fails, the
-    temporary file is removed and the old file stays as it was.
-    """
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(content)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if check is not None:
-            check(Path(tmp))
-        os.chmod(tmp, 0o644)  # mkstemp makes it 0600; the files are for everyone to read
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 _SAVE_TEMP = re.compile(r"\.[A-Za-z0-9][A-Za-z0-9_.-]{0,63}\.[A-Za-z0-9_]{6,16}\.tmp\Z")

@@ -344,7 +344,7 @@ def save_mesh(name: str, content: bytes, directory: Path,
     is refused and the old one, if any, stays whole. Returns (path, created).
     """
     from .core import check_name
-    from .scenario_io import write_atomically
+    from .files import write_atomically
 
     check_name(name, "name")
     suffix = Path(name).suffix.lower()

@@ -77,11 +77,6 @@ def test_plot_run_several_obstacles(tmp_path, multi):
     assert_figure_set(plot_run(result, tmp_path, sc), tmp_path)
 
 
-def test_run_result_plot_method(tmp_path, single):
-    sc, result = single
-    assert_figure_set(result.plot(str(tmp_path), sc), tmp_path)
-
-
 def test_overwrites_existing_files(tmp_path, single):
     sc, result = single
     (tmp_path / "speed.png").write_bytes(b"old")

@@ -69,7 +69,7 @@ def run_batch_command(args: argparse.Namespace) -> int:
         raise InvalidInput("--out", "must end in .csv or .parquet")
     if args.worst < 0:
         raise InvalidInput("--worst", "must be 0 or more")
-    from ..cli import scenario_dir
+    from ..paths import scenario_dir
 
     plan = expand(load_batch_file(args.file), scenario_dir=scenario_dir(args), limits=CLI_LIMITS)
     parts = [f"{len({r.base for r in plan.runs})} base scenario(s)"]

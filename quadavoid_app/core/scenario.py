@@ -13,7 +13,7 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
-from ..errors import InvalidInput
+from .errors import InvalidInput
 from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
 from .sections import clearance

@@ -203,12 +203,6 @@ class RunResult:
         out.update({k: round(v, 5) if isinstance(v, float) else v for k, v in self.extra.items()})
         return out
 
-    def plot(self, out_dir: str, scenario: Scenario | None = None) -> list[str]:
-        """Write the paper's figure set as PNG files into ``out_dir``; return the paths."""
-        from ..plots import plot_run  # matplotlib stays out of the core
-
-        return plot_run(self, out_dir, scenario)
-
 
 def n_rows(sc: Scenario) -> int:
     """Kernel obstacle rows of a scenario (a mesh takes one per covering column)."""
