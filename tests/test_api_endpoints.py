@@ -22,7 +22,7 @@ from quadavoid_app.scenario_io import load_scenario, scenario_from_dict
 from quadavoid_app.session import LiveSession
 from quadavoid_app.store import RunStore
 
-SPEC_COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "speed", "yaw_rate",
+COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "speed", "yaw_rate",
                 "mode", "obstacle", "alpha", "beta", "e", "clearance"]
 
 ONE_OBSTACLE = {
@@ -154,11 +154,11 @@ def test_run_by_name_returns_the_paper_events(client, scenario_dir):
     assert [e["type"] for e in run["events"]] == ["detect", "activate", "leave_cone", "complete", "arrive"]
     activate = run["events"][1]
     assert activate["side"] == "left" and activate["obstacle"] == "O1"
-    assert abs(activate["t"] - 4.9) < 0.3 and abs(activate["distance"] - 6.0) < 0.1   # SPEC 4
+    assert abs(activate["t"] - 4.9) < 0.3 and abs(activate["distance"] - 6.0) < 0.1   # the paper's figure 8
     assert run["outcome"] == "arrived" and run["min_clearance"] >= 0
     for key in ["scenario", "outcome", "arrival_time", "min_clearance", "path_length", "events"]:
         assert key in run
-    assert "distance" not in run["events"][-1]  # absent fields stay absent (SPEC 5)
+    assert "distance" not in run["events"][-1]  # absent fields stay absent
     assert client.get(f"/api/runs/{run['id']}").json() == run
 
 
@@ -205,7 +205,7 @@ def test_run_trajectory_csv_and_json(client):
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
     assert "attachment" in r.headers["content-disposition"]
     rows = list(csv.reader(io.StringIO(r.text)))
-    assert rows[0][:len(SPEC_COLUMNS)] == SPEC_COLUMNS
+    assert rows[0][:len(COLUMNS)] == COLUMNS
     assert rows[0][-3:] == ["dist_O1", "dist_O2", "dist_O3"]
     t = np.array([float(row[0]) for row in rows[1:]])
     assert np.allclose(np.diff(t[:-1]), 0.02)  # 50 Hz by default (and a last sample at the end)
@@ -213,7 +213,7 @@ def test_run_trajectory_csv_and_json(client):
 
     j = client.get(f"/api/runs/{run['id']}/trajectory?format=json").json()
     assert j["samples"] == len(rows) - 1 and j["rate"] == 50.0 and j["run"] == run["id"]
-    assert j["columns"][:len(SPEC_COLUMNS)] == SPEC_COLUMNS and j["obstacles"] == ["O1", "O2", "O3"]
+    assert j["columns"][:len(COLUMNS)] == COLUMNS and j["obstacles"] == ["O1", "O2", "O3"]
     assert client.get(f"/api/runs/{run['id']}/trajectory").json() == j  # json is the default
 
 
@@ -288,7 +288,7 @@ def test_session_trajectory(client):
     client.post("/api/session/step", json={"periods": 300})
     r = client.get("/api/session/trajectory?format=csv")
     rows = list(csv.reader(io.StringIO(r.text)))
-    assert r.status_code == 200 and rows[0][:len(SPEC_COLUMNS)] == SPEC_COLUMNS
+    assert r.status_code == 200 and rows[0][:len(COLUMNS)] == COLUMNS
     assert len(rows) - 1 == pytest.approx(150, abs=2)  # 3 s at 50 Hz
     j = client.get("/api/session/trajectory?format=json&rate=10").json()
     assert j["rate"] == 10.0 and j["samples"] == pytest.approx(30, abs=1)

@@ -1,4 +1,4 @@
-"""Trajectory exports: CSV and JSON with the SPEC 5 columns, strict JSON, lower rates."""
+"""Trajectory exports: CSV and JSON with the documented columns, strict JSON, lower rates."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from quadavoid_app.core import TRAJECTORY_COLUMNS, simulate
 from quadavoid_app.export import DISTANCE_PREFIX, every_nth, export_columns, trajectory_csv, trajectory_json
 from quadavoid_app.scenario_io import load_scenario, scenario_from_dict
 
-SPEC_COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "speed", "yaw_rate",
+COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "speed", "yaw_rate",
                 "mode", "obstacle", "alpha", "beta", "e", "clearance"]
 MODES = {"cruise", "avoid", "coast", "approach", "arrived", "follow"}
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -37,7 +37,7 @@ def test_csv_has_the_spec_columns_then_one_distance_per_obstacle(result):
     text = trajectory_csv(result.trajectory)
     rows = list(csv.reader(io.StringIO(text)))
     header = rows[0]
-    assert header[:len(SPEC_COLUMNS)] == SPEC_COLUMNS
+    assert header[:len(COLUMNS)] == COLUMNS
     assert header[:len(TRAJECTORY_COLUMNS)] == [c for c, _ in TRAJECTORY_COLUMNS]
     assert header[len(TRAJECTORY_COLUMNS):] == [DISTANCE_PREFIX + i for i in ("O1", "O2", "O3")]
     assert len(rows) == len(result.trajectory) + 1

@@ -1,5 +1,5 @@
 """The stuck rule with the escape off (the paper's law alone): stuck only where the law can
-make no progress, hovering at rest or flying a cycle whose state keeps recurring (SPEC 3.3,
+make no progress, hovering at rest or flying a cycle whose state keeps recurring (docs/method.md, departure 3,
 made honest; docs/method.md, departure 3), never on a detour, a drift or a cycle that gets on."""
 
 from __future__ import annotations
