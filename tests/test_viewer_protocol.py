@@ -72,24 +72,27 @@ def _created(messages: list[dict]) -> set[str]:
     return {m["name"] for m in messages if "props" in m and "name" in m}
 
 
-def _vehicle_pose_times(browser: Browser, seconds: float) -> list[float]:
-    return [t for t, msgs in browser.frames(seconds)
-            if any(m["type"] == "SetPositionMessage" and m.get("name") == "/vehicle" for m in msgs)]
+def _vehicle_poses(browser: Browser, n: int, timeout: float = 30.0) -> list[tuple[float, ...]]:
+    """The vehicle's poses the browser is sent, read until there are ``n`` (or ``timeout`` [s])."""
+    poses: list[tuple[float, ...]] = []
+    deadline = time.monotonic() + timeout
+    while len(poses) < n and time.monotonic() < deadline:
+        poses += [tuple(m["position"]) for _, msgs in browser.frames(0.5) for m in msgs
+                  if m["type"] == "SetPositionMessage" and m.get("name") == "/vehicle"]
+    return poses
 
 
-def test_pose_updates_arrive_at_25_hz_or_more(live_viewer):
+def test_the_vehicle_pose_streams_while_playing(live_viewer):
+    """While the flight plays, the viewer is sent the vehicle's pose again and again, and the
+    poses move. (How often per second is a speed figure: benchmarks/bench_load.py measures it.)"""
     session, viewer = live_viewer
     browser = Browser(viewer.url)
     try:
         browser.messages(0.7)  # the scene replay
         session.play()
-        browser.messages(0.3)
-        times = _vehicle_pose_times(browser, 2.0)
-        rate = (len(times) - 1) / (times[-1] - times[0])
-        print(f"vehicle pose updates: {rate:.1f} Hz over {times[-1] - times[0]:.2f} s")
-        assert rate >= 25.0
-        # No long gaps either.
-        assert max(b - a for a, b in zip(times, times[1:], strict=False)) < 0.2
+        poses = _vehicle_poses(browser, 10)
+        assert len(poses) >= 10, f"{len(poses)} vehicle poses in 30 s of play"
+        assert len(set(poses)) > 1, "the vehicle's pose never changed while playing"
     finally:
         browser.close()
 
@@ -169,8 +172,8 @@ def test_two_browsers_at_once_and_a_reconnect_get_the_whole_scene(live_viewer):
         assert expected <= _created(b.messages(0.3))
         session.play()
         a.messages(0.2)
-        assert len(_vehicle_pose_times(a, 1.0)) >= 20
-        assert len(_vehicle_pose_times(b, 1.0)) >= 20
+        assert len(set(_vehicle_poses(a, 10))) > 1  # both are sent the moving vehicle
+        assert len(set(_vehicle_poses(b, 10))) > 1
         assert len(viewer.server.get_clients()) == 2
     finally:
         a.close()
