@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import socket
+import time
 from pathlib import Path
 
 import pytest
@@ -71,6 +72,20 @@ def _compiled_kernel(_private_user_folders: Path) -> None:
     sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
     simulate(sc)
     Fleet([sc]).observe()
+
+
+def wait_until(cond, timeout: float = 20.0, what: str = "condition", interval: float = 0.02) -> float:
+    """Wait for ``cond()`` to be true; return the seconds it took, or fail naming ``what``.
+
+    Every test that waits on something another thread or process does waits here, on the
+    condition itself rather than for a fixed time."""
+    t0 = time.monotonic()
+    while True:
+        if cond():
+            return time.monotonic() - t0
+        if time.monotonic() - t0 > timeout:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(interval)
 
 
 def free_port() -> int:

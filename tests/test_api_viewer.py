@@ -7,12 +7,10 @@ two; a move made on the viewer's side shows in the API's next answer.
 
 from __future__ import annotations
 
-import time
-
 import httpx
 import numpy as np
 import pytest
-from conftest import free_port
+from conftest import free_port, wait_until
 
 from quadavoid_app.api import create_app
 from quadavoid_app.scenario_io import load_scenario
@@ -20,15 +18,6 @@ from quadavoid_app.server import BackgroundServer
 from quadavoid_app.session import LiveSession
 from quadavoid_app.store import RunStore
 from quadavoid_app.viewer import app as viewer_app
-
-
-def _wait(cond, timeout: float, what: str) -> float:
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < timeout:
-        if cond():
-            return time.perf_counter() - t0
-        time.sleep(0.002)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 @pytest.fixture
@@ -55,17 +44,18 @@ def test_api_and_viewer_share_the_session(both):
     doc = {"name": "written-by-api", "start": {"position": [0, 0, 10]}, "target": {"position": [0, 20, 10]},
            "obstacles": [{"id": "A", "position": [1, 10, 10], "radius": 1.5}]}
     assert api.put("/api/scenarios/written-by-api", json=doc).status_code == 201
-    picker_s = _wait(lambda: "written-by-api" in viewer.panel.picker.options, 10.0, "the picker")
+    picker_s = wait_until(lambda: "written-by-api" in viewer.panel.picker.options, 10.0, "the picker")
 
     # an obstacle moved over the API is where the viewer draws it, within a frame or two
     frames = viewer.frames
     assert api.put("/api/session/obstacles/O1", json={"position": [9.0, 16.0, 10.0]}).status_code == 200
     gizmo = viewer.scene.obstacles["O1"].gizmo
-    move_s = _wait(lambda: np.allclose(gizmo.position, (9.0, 16.0, 10.0)), 2.0, "the obstacle")
+    move_s = wait_until(lambda: np.allclose(gizmo.position, (9.0, 16.0, 10.0)), 2.0, "the obstacle")
     assert viewer.frames - frames <= 3
 
     api.put("/api/session/target", json={"position": [12.0, 22.0, 10.0]})
-    target_s = _wait(lambda: np.allclose(viewer.scene.target.position[:2], (12.0, 22.0)), 2.0, "the target")
+    target_s = wait_until(lambda: np.allclose(viewer.scene.target.position[:2], (12.0, 22.0)), 2.0,
+                          "the target")
 
     # a move on the viewer's side (what its drag handler does) shows in the API
     session.set_obstacle("O1", position=(7.5, 14.0, 10.0))
@@ -73,7 +63,7 @@ def test_api_and_viewer_share_the_session(both):
 
     # loading over the API swaps the viewer's scene
     api.post("/api/session/load", json={"name": "written-by-api"})
-    _wait(lambda: viewer.panel.picker.value == "written-by-api" and "A" in viewer.scene.obstacles, 5.0,
+    wait_until(lambda: viewer.panel.picker.value == "written-by-api" and "A" in viewer.scene.obstacles, 5.0,
           "the loaded scene")
     api.close()
     print(f"\npicker saw the new file after {picker_s:.2f} s; obstacle drawn {move_s * 1e3:.0f} ms, "

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import http.server
 import threading
-import time
 
 import pytest
+from conftest import wait_until
 
 from quadavoid_app.api import create_app
 from quadavoid_app.scenario_io import load_scenario
@@ -92,15 +92,6 @@ def served(tmp_path, scenario_dir):
     store.close()
 
 
-def _wait(pred, timeout=15.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return False
-
-
 def test_a_page_of_another_origin_cannot_control_the_server(browser, served):
     import viser
 
@@ -146,6 +137,6 @@ def test_a_page_of_another_origin_cannot_control_the_server(browser, served):
         assert status == [201, 200]
         assert len(store) == 1 and session.scenario.obstacles[0].position == (9.0, 15.0, 10.0)
         page.goto(viewer.url + "/")
-        assert _wait(lambda: len(viewer.server.get_clients()) == 1), "the viewer's own page did not connect"
+        wait_until(lambda: len(viewer.server.get_clients()) == 1, 60.0, "the viewer's own page to connect")
     finally:
         context.close()

@@ -19,6 +19,7 @@ import time
 import matplotlib.image
 import numpy as np
 import pytest
+from conftest import wait_until
 from playwright.sync_api import Error as PlaywrightError
 
 from quadavoid_app.viewer import COLLISION_COLOR, STATE_COLORS
@@ -26,15 +27,6 @@ from quadavoid_app.viewer.gui import NOTHING
 from quadavoid_app.viewer.scene import HANDLE_SQUARE_AT, gizmo_scale, handles_shown
 
 pytestmark = pytest.mark.browser
-
-
-def _wait(cond, timeout=20.0, what="condition"):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _rotation(wxyz) -> np.ndarray:
@@ -59,13 +51,11 @@ def _project(camera, box, point) -> tuple[float, float]:
     return box["x"] + u * sx, box["y"] + v * sy
 
 
-
-
 def _connect(page, viewer):
     """Open the viewer in ``page`` and wait until the server lists the browser; its client."""
     page.goto(viewer.url)
     page.wait_for_function("() => !document.body.innerText.includes('Connecting')", timeout=30_000)
-    _wait(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
+    wait_until(lambda: len(viewer.server.get_clients()) == 1, what="the browser to be listed")
     return next(iter(viewer.server.get_clients().values()))
 
 
@@ -73,7 +63,7 @@ def _open(browser, viewer, **page_options):
     """A new page on the viewer, connected, its camera reported, its notifications closed."""
     page = browser.new_page(viewport={"width": 1200, "height": 760}, **page_options)
     client = _connect(page, viewer)
-    _wait(lambda: client.camera.image_width > 0, what="the browser's camera")
+    wait_until(lambda: client.camera.image_width > 0, what="the browser's camera")
     for close in page.locator(".mantine-Notification-closeButton").all():
         try:
             close.click(timeout=3000)
@@ -145,7 +135,7 @@ def test_page_renders_the_scene_and_a_mouse_drag_moves_an_obstacle(browser, live
             page.mouse.move(x0 + (x1 - x0) * k / 8, y0 + (y1 - y0) * k / 8)
         time.sleep(0.3)
         page.mouse.up()
-        _wait(lambda: session.scenario.obstacle("O3").position[0] > o3[0] + 1.0, timeout=5.0,
+        wait_until(lambda: session.scenario.obstacle("O3").position[0] > o3[0] + 1.0, timeout=5.0,
               what="the obstacle to move")
         moved = np.array(session.scenario.obstacle("O3").position)
         assert moved[0] == pytest.approx(o3[0] + 3.0, abs=0.8)
@@ -182,18 +172,19 @@ def test_timeline_slider_and_camera_preset_in_the_browser(browser, live_viewer, 
         del thumb
         found.focus()
         page.keyboard.press("Home")
-        _wait(lambda: session.state().cursor is not None and session.state().t < 0.5, timeout=10.0,
+        wait_until(lambda: session.state().cursor is not None and session.state().t < 0.5, timeout=10.0,
               what="the session to show the scrubbed time")
         assert viewer.wait_drawn()
         assert np.allclose(viewer.scene.vehicle.position, session.state().position)
         for _ in range(5):  # a frame (0.1 s) a press
             page.keyboard.press("ArrowRight")
             time.sleep(0.2)
-        _wait(lambda: session.state().cursor == pytest.approx(0.5), what="the arrow keys to scrub forward")
+        wait_until(lambda: session.state().cursor == pytest.approx(0.5),
+                   what="the arrow keys to scrub forward")
         assert session.state().t == pytest.approx(0.5)
         # A camera preset: the browser reports its camera straight above the scene.
         page.get_by_role("button", name="Top-down").click()
-        _wait(lambda: _from_above(client), what="the browser's camera to look straight down")
+        wait_until(lambda: _from_above(client), what="the browser's camera to look straight down")
         time.sleep(1.5)
         page.screenshot(path=str(artifacts_dir / "viewer-top-down.png"))
     finally:
@@ -225,15 +216,15 @@ def test_law_picker_and_ghost_show_two_vehicles_whose_paths_diverge(browser, liv
     try:
         client = _connect(page, viewer)
         _pick(page, "Law", "apf")
-        _wait(lambda: session.scenario.controller.law == "apf", what="the law picked in the browser")
+        wait_until(lambda: session.scenario.controller.law == "apf", what="the law picked in the browser")
         _pick(page, "Ghost law", "thanh2018")
-        _wait(lambda: session.ghost_law == "thanh2018", what="the ghost picked in the browser")
+        wait_until(lambda: session.ghost_law == "thanh2018", what="the ghost picked in the browser")
         st = session.state()
         assert st.t == 0.0 and st.ghost is not None and st.ghost.position == st.position
         session.set_time_scale(8.0)
         viewer.panel.vehicle_scale.value = 3.0
         page.get_by_role("button", name="Play").click()
-        _wait(lambda: session.state().ended, timeout=120.0, what="both vehicles to end their flights")
+        wait_until(lambda: session.state().ended, timeout=120.0, what="both vehicles to end their flights")
         st = session.state()
         assert viewer.wait_drawn()
         # the paper's law passes left of O1 to T; the potential field is held in the pocket
@@ -242,9 +233,10 @@ def test_law_picker_and_ghost_show_two_vehicles_whose_paths_diverge(browser, liv
         gap = float(np.hypot(*np.subtract(st.ghost.position, st.position)[:2]))
         assert gap > 5.0, gap
         page.get_by_role("button", name="Top-down").click()
-        _wait(lambda: _from_above(client), what="the browser's camera to look straight down")
+        wait_until(lambda: _from_above(client), what="the browser's camera to look straight down")
         time.sleep(2.0)
-        _wait(lambda: "ghost · thanh2018" in page.inner_text("body"), what="the readouts to name the ghost")
+        wait_until(lambda: "ghost · thanh2018" in page.inner_text("body"),
+                   what="the readouts to name the ghost")
         text = page.inner_text("body")
         assert "vehicle · apf" in text and "law apf" in text
         page.get_by_text("vehicle · apf").scroll_into_view_if_needed(timeout=30_000)  # the readouts
@@ -391,7 +383,8 @@ def test_click_selects_and_escape_deselects_in_the_browser(browser, live_viewer,
             time.sleep(0.1)
             page.mouse.up()
             try:
-                _wait(lambda: viewer.panel.selected.value == "O3", timeout=5.0, what="the click to select O3")
+                wait_until(lambda: viewer.panel.selected.value == "O3", timeout=5.0,
+                           what="the click to select O3")
                 break
             except AssertionError:
                 if attempt == 2:
@@ -402,7 +395,7 @@ def test_click_selects_and_escape_deselects_in_the_browser(browser, live_viewer,
         page.mouse.move(5, 5)
         selected = _settled_canvas(page, artifacts_dir / "viewer-selected.png")
         page.keyboard.press("Escape")
-        _wait(lambda: viewer.panel.selected.value == NOTHING, timeout=10.0, what="Escape to deselect")
+        wait_until(lambda: viewer.panel.selected.value == NOTHING, timeout=10.0, what="Escape to deselect")
         assert viewer.wait_drawn()
         assert not any(handles_shown(n.gizmo) for n in viewer.scene.obstacles.values())
         deselected = _settled_canvas(page, artifacts_dir / "viewer-deselected.png")

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 import viser
-from conftest import free_port
+from conftest import free_port, wait_until
 from test_viewer_protocol import Browser
 
 from quadavoid_app.scenario_io import load_scenario
@@ -35,15 +35,6 @@ def _step(session, viewer, seconds):
     session.step(round(seconds * session.scenario.sim.control_rate))
     assert viewer.wait_drawn()
     return session.state()
-
-
-def _wait(cond, timeout=5.0, what="condition"):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def _click(session, viewer, origin, direction):
@@ -88,15 +79,15 @@ def test_the_flight_ends_paused_and_says_so(scenario_dir):
     viewer.start()
     browser = Browser(viewer.url)
     try:
-        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the client")
+        wait_until(lambda: len(viewer.server.get_clients()) == 1, what="the client")
         session.set_time_scale(10.0)
         session.play()
         session.start()
-        _wait(lambda: session.state().outcome is not None and not session.state().playing, timeout=20.0,
+        wait_until(lambda: session.state().outcome is not None and not session.state().playing, timeout=20.0,
               what="the arrival")
         st = session.state()
         assert st.outcome == "arrived"
-        _wait(lambda: viewer.ended_messages, what="the notification")
+        wait_until(lambda: viewer.ended_messages, what="the notification")
         assert "arrived at T" in viewer.ended_messages[-1]
         notes = [m for m in browser.messages(1.0) if m["type"].startswith("Notification")]
         assert any("arrived at T" in str(m) for m in notes)
@@ -180,7 +171,7 @@ def test_camera_presets_and_framing_on_load(multi, scenario_dir):
     session, viewer = multi
     browser = Browser(viewer.url)
     try:
-        _wait(lambda: len(viewer.server.get_clients()) == 1, what="the client")
+        wait_until(lambda: len(viewer.server.get_clients()) == 1, what="the client")
         client = next(iter(viewer.server.get_clients().values()))
         st = session.state()
         viewer.panel.camera.value = "Top-down"
@@ -388,7 +379,7 @@ def test_a_refused_entry_reverts_at_once(multi):
     assert viewer.wait_drawn()
     panel = viewer.panel
     panel.selected.value = TARGET
-    _wait(lambda: tuple(panel.edit_xy.value) == session.scenario.target[:2], what="the target's fields")
+    wait_until(lambda: tuple(panel.edit_xy.value) == session.scenario.target[:2], what="the target's fields")
     before = tuple(panel.edit_xy.value)
     o1 = session.scenario.obstacle("O1").position
     panel.edit_xy.value = (o1[0], o1[1])  # inside O1's boundary sphere: refused

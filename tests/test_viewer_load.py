@@ -79,7 +79,6 @@ def test_each_frame_is_flushed_to_the_browsers(viewed, monkeypatch):
     assert drawn >= 2 and len(flushes) >= drawn - 1
 
 
-
 def test_a_frame_that_changes_nothing_sends_no_section_circles_again(viewed, monkeypatch):
     # the section circles of every obstacle went out again at every frame (a thousand segments
     # with the load benchmark's obstacles): now only when a circle or the plane moved

@@ -66,8 +66,6 @@ class Browser:
         self.ws.close()
 
 
-
-
 def _created(messages: list[dict]) -> set[str]:
     return {m["name"] for m in messages if "props" in m and "name" in m}
 

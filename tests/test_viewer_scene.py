@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import free_port
+from conftest import free_port, wait_until
 
 from quadavoid_app.scenario_io import load_scenario, save_scenario
 from quadavoid_app.session import LiveSession
@@ -205,20 +205,9 @@ def test_api_edits_move_the_scene(single):
     # ... and the editor shows them.
     viewer.panel.selected.value = "O1"
     assert viewer.wait_drawn()
-    _wait(lambda: tuple(viewer.panel.edit_xy.value) == (6.0, 16.0))
+    wait_until(lambda: tuple(viewer.panel.edit_xy.value) == (6.0, 16.0))
     assert viewer.panel.edit_z.value == pytest.approx(9.0)
     assert viewer.panel.edit_radius.value == pytest.approx(1.5)
-
-
-def _wait(cond, timeout=3.0):
-    import time
-
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.02)
-    assert cond()
 
 
 def test_a_gizmo_being_dragged_is_not_moved_by_the_server(single):
@@ -241,7 +230,7 @@ def test_added_and_removed_obstacles_rebuild_the_nodes(single):
     ids = [o.id for o in session.state().obstacles]
     assert ids == ["O1", "O2"]
     assert set(viewer.scene.obstacles) == {"O1", "O2"}
-    _wait(lambda: viewer.panel.selected.value == "O2")
+    wait_until(lambda: viewer.panel.selected.value == "O2")
     assert "O2" in viewer.panel.selected.options and TARGET in viewer.panel.selected.options
     _click(viewer.panel.remove_button)
     assert viewer.wait_drawn()
@@ -303,13 +292,13 @@ def test_controller_parameters_reach_the_session(single):
     panel.controller["d_active"].value = 20.0
     assert session.scenario.controller.d_active == pytest.approx(5.0)
     assert viewer.wait_drawn()
-    _wait(lambda: "d_active" in panel.status.content)
+    wait_until(lambda: "d_active" in panel.status.content)
     # The slider is put back to what the session holds.
-    _wait(lambda: panel.controller["d_active"].value == pytest.approx(5.0))
+    wait_until(lambda: panel.controller["d_active"].value == pytest.approx(5.0))
     # Values set over the API show in the panel.
     session.set_controller(k2=0.25)
     assert viewer.wait_drawn()
-    _wait(lambda: panel.controller["k2"].value == pytest.approx(0.25))
+    wait_until(lambda: panel.controller["k2"].value == pytest.approx(0.25))
     # The readouts name what is drawn.
     st = _step(session, viewer, 0.5)
     text = panel.readouts.content
@@ -330,13 +319,13 @@ def test_editor_moves_and_resizes_obstacles_and_the_target(single):
     assert session.scenario.obstacle("O1").radius == pytest.approx(2.5)
     panel.selected.value = TARGET
     assert viewer.wait_drawn()
-    _wait(lambda: tuple(panel.edit_xy.value) == (11.0, 23.0))
+    wait_until(lambda: tuple(panel.edit_xy.value) == (11.0, 23.0))
     panel.edit_xy.value = (12.0, 22.0)
     assert session.scenario.target == (12.0, 22.0, 10.0)
     # A target inside a sphere is refused and said so.
     panel.edit_xy.value = (7.0, 14.0)
     assert session.scenario.target == (12.0, 22.0, 10.0)
-    _wait(lambda: "target" in panel.status.content)
+    wait_until(lambda: "target" in panel.status.content)
 
 
 def test_download_is_the_trajectory_as_csv(single):
@@ -384,7 +373,7 @@ def test_save_and_picker(single, scenario_dir):
     save_scenario(replace(other, name="from-api"), scenario_dir)
     panel.request_scan()
     assert viewer.wait_drawn()
-    _wait(lambda: {"from-api", "edited-one"} <= set(panel._names.values()))
+    wait_until(lambda: {"from-api", "edited-one"} <= set(panel._names.values()))
     # The picker shows each file's title beside its name.
     label = panel.label_of("from-api")
     assert label.startswith(f"from-api · {other.title[:20]}") and label in panel.picker.options
@@ -396,7 +385,7 @@ def test_save_and_picker(single, scenario_dir):
     # A bad name is refused with words.
     panel.save_name.value = "../escape"
     _click(panel.save_button)
-    _wait(lambda: "name" in panel.status.content)
+    wait_until(lambda: "name" in panel.status.content)
     assert not (scenario_dir.parent / "escape.json").exists()
 
 
@@ -404,7 +393,7 @@ def test_plots_update_with_the_trajectory(multi):
     session, viewer = multi
     _step(session, viewer, 6.0)
     panel = viewer.panel
-    _wait(lambda: len(panel.plot_speed.data[0]) > 10)
+    wait_until(lambda: len(panel.plot_speed.data[0]) > 10)
     t, v, _ = panel.plot_speed.data
     assert t[-1] == pytest.approx(session.trajectory().t[-1])
     assert len(panel.plot_distance.data) == 1 + 3 + 2  # t, Dt per obstacle, D_active, D_detect
@@ -429,7 +418,7 @@ def test_a_scenario_without_obstacles(scenario_dir):
         assert len(plot.series) == len(plot.data) == 3  # t, D_active, D_detect
         _click(viewer.panel.remove_button)  # nothing to remove: said, not crashed
         assert viewer.wait_drawn()
-        _wait(lambda: "select an obstacle to remove" in viewer.panel.status.content)
+        wait_until(lambda: "select an obstacle to remove" in viewer.panel.status.content)
     finally:
         viewer.stop()
         session.stop()
