@@ -5,13 +5,20 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test bench lint clean browser
+DOCS_STAMP := $(VENV)/.installed-docs
+
+.PHONY: run test bench lint docs docs-check clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test,dev]'
 	touch $(STAMP)
+
+# The documentation's tools (MkDocs Material, mkdocstrings): the [docs] extras.
+$(DOCS_STAMP): pyproject.toml $(STAMP)
+	$(BIN)/pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
 
 # Inside the repository, runs and saved scenarios stay in ./data (ignored by git).
 run: $(STAMP)
@@ -38,5 +45,13 @@ lint: $(STAMP)
 	$(BIN)/ruff check quadavoid_app tests benchmarks examples
 	$(BIN)/mypy quadavoid_app
 
+# The documentation site: built from docs/ and served at http://127.0.0.1:8001 (it works offline).
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve --dev-addr 127.0.0.1:8001
+
+# A broken link, a missing page or a bad docstring fails the build (CI runs this).
+docs-check: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir .venv/site
+
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache site

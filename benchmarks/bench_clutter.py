@@ -37,25 +37,27 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from sitting import record  # noqa: E402
+
 from quadavoid_app.batch.aggregate import aggregate  # noqa: E402
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import load_batch_file, plan_batch  # noqa: E402
 from quadavoid_app.oracle import local_minima  # noqa: E402
 
 DENSITIES = {
-    # name: (obstacles, radius [m], spacing [m]) as in the fields
+    # the three densities, name: (obstacles, radius [m], spacing [m])
     "3-6": ((3, 6), (0.5, 2.0), 0.5),
     "8-15": ((8, 15), (0.5, 2.5), 0.3),
     "30-50": ((30, 50), (0.2, 1.0), 0.8),
 }
 
 
-# The escape's budget [s], the issue's. The paper's law alone creeps and loops for
+# The escape's budget [s]. The paper's law alone creeps and loops for
 # minutes before it gets on or settles: the stuck rule waits until the vehicle is at
 # rest for a stuck window or its state has kept recurring for STUCK_HOLD stuck windows
 # after the last progress (core/guidance/monitor.py), no fixed time, so the budget is
 # long enough for every run to end arrived or stuck: about twice the latest stuck event
-# and the latest arrival of the 3000 fields (README).
+# and the latest arrival of the 3000 fields (docs/clutter.md).
 BUDGET = 90.0
 BUDGET_NONE = 1800.0
 
@@ -99,6 +101,7 @@ def main() -> int:
             "arrival time p50 [s] | p95 [s] |")
     lines = [head, "|---" * 14 + "|"]
     notes = []
+    table: list[dict] = []
     escapes = ("follow", "none") if args.escape == "both" else (args.escape,)
     out = args.rows.open("w") if args.rows else None
     t0 = time.perf_counter()
@@ -139,12 +142,21 @@ def main() -> int:
                 f"{share} | {agg['stuck']} | {confirmed} | {agg['timeout']} | {pct(agg['path_ratio'], 50)} | "
                 f"{pct(agg['path_ratio'], 95)} | {pct(agg['arrival_time'], 50)} | "
                 f"{pct(agg['arrival_time'], 95)} |")
+            table.append({"density": density, "escape": escape, "budget [s]": budget(escape),
+                          "runs": agg["runs"], "solvable": agg["solvable"], "collided": agg["collided"],
+                          "arrived on solvable": share, "stuck": agg["stuck"],
+                          "of them true local minima": confirmed, "timeout": agg["timeout"],
+                          "path ratio p50": pct(agg["path_ratio"], 50),
+                          "path ratio p95": pct(agg["path_ratio"], 95),
+                          "arrival time p50 [s]": pct(agg["arrival_time"], 50),
+                          "arrival time p95 [s]": pct(agg["arrival_time"], 95)})
             print(lines[-1], flush=True)
             print(notes[-1], flush=True)
     print()
     print("\n".join(lines))
     print()
     print("\n".join(notes))
+    print(f"written: {record('clutter', table)}")
     print(f"\nwall time {time.perf_counter() - t0:.0f} s; "
           f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0

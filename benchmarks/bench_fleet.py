@@ -49,7 +49,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from sitting import header, load  # noqa: E402
+from sitting import header, load, record  # noqa: E402
 
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec, load_batch_file, plan_batch  # noqa: E402
@@ -183,6 +183,7 @@ def main() -> int:
             f"{'(min-max)':>13} {'M cpu/s':>8} {'x seq':>6}")
     print(head)
     print("-" * len(head))
+    table: list[dict] = []
     for workload in workloads:
         for n in sizes:
             runs = runs_for(workload, n, args.law, args.moving)
@@ -198,6 +199,10 @@ def main() -> int:
                       f"{medians[name] / 1e6:>10.2f} "
                       f"{f'({min(rates) / 1e6:.2f}-{max(rates) / 1e6:.2f})':>13} "
                       f"{steps / statistics.median(cpus) / 1e6:>8.2f} {ratio:>6}", flush=True)
+                table.append({"workload": workload, "N": n, "path": name, "law": args.law,
+                              "moving": args.moving, "M vehicle-steps/s": round(medians[name] / 1e6, 2),
+                              "min-max": f"{min(rates) / 1e6:.2f}-{max(rates) / 1e6:.2f}",
+                              "M per CPU s": round(steps / statistics.median(cpus) / 1e6, 2)})
             assert rows["sequential"] == rows["lockstep"], "the two paths gave different rows"
             if n == sizes[-1]:
                 phys, inner = physics_ns(runs)
@@ -206,7 +211,10 @@ def main() -> int:
                       f"{phys:.1f} ns ({100 * phys / total:.0f}%, of which inner loop {inner:.1f} ns), "
                       f"guidance, logging and bookkeeping {total - phys:.1f} ns "
                       f"({100 * (total - phys) / total:.0f}%)", flush=True)
+                table[-1].update({"physics [ns]": round(phys, 1),
+                                  "guidance, logging, bookkeeping [ns]": round(total - phys, 1)})
     print(f"load average after: {load()}")
+    print(f"written: {record('fleet', table)}")
     print(f"target: {TARGET / 1e6:.0f} M vehicle-steps/s on 2 cores (fields, N = 10000); "
           "'x seq' is lockstep over sequential in this run")
     return 0

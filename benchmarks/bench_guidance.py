@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from bench_fleet import ALL_WORKLOADS, runs_for  # noqa: E402
-from sitting import header, load  # noqa: E402
+from sitting import header, load, record  # noqa: E402
 
 from quadavoid_app.core import Fleet  # noqa: E402
 from quadavoid_app.core import layout as L  # noqa: E402
@@ -207,6 +207,7 @@ def main() -> int:
     args = p.parse_args()
     print(header())
     if args.stages:
+        stage_rows = []
         print(f"{'workload':<8} {'at [s]':>6} " + " ".join(f"{s:>{max(9, len(s))}}" for s in STAGES)
               + f" {'all':>6}   (CPU ns per update, each stage's share)")
         for workload in [w.strip() for w in args.workloads.split(",") if w.strip()]:
@@ -216,14 +217,22 @@ def main() -> int:
                 print(f"{workload:<8} {at:>6.1f} "
                       + " ".join(f"{v:>{max(9, len(s))}.0f}" for v, s in zip(shares, STAGES, strict=True))
                       + f" {ns[-1]:>6.0f}", flush=True)
+                stage_rows.append({"workload": workload, "at [s]": at,
+                                   **{f"{s} [ns]": round(v) for v, s in zip(shares, STAGES, strict=True)},
+                                   "all [ns]": round(ns[-1])})
         print(f"load average after: {load()}")
+        print(f"written: {record('guidance-stages', stage_rows)}")
         return 0
     print(f"{'workload':<8} {'all measured [ns]':>18} {'far skipped [ns]':>17} {'ratio':>6}")
+    rows = []
     for workload in [w.strip() for w in args.workloads.split(",") if w.strip()]:
         ns = per_update_ns(workload, args.vehicles, args.calls, args.repeats)
         print(f"{workload:<8} {ns[False]:>18.0f} {ns[True]:>17.0f} {ns[True] / ns[False]:>6.2f}",
               flush=True)
+        rows.append({"workload": workload, "every obstacle measured [ns]": round(ns[False]),
+                     "far ones skipped [ns]": round(ns[True]), "ratio": round(ns[True] / ns[False], 2)})
     print(f"load average after: {load()}")
+    print(f"written: {record('guidance', rows)}")
     return 0
 
 

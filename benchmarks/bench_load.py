@@ -54,6 +54,8 @@ import httpx
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from sitting import record  # noqa: E402
+
 BATCH = {"base": "paper-single-left", "overrides": {"sim.duration": 25.0},
          "grid": {"k1": [0.2, 0.3, 0.4, 0.5]}}
 TERMINAL = {"done", "cancelled", "failed", "interrupted"}
@@ -525,6 +527,40 @@ def print_soak(report: SoakReport) -> None:
     print(f"a new browser's first 2 s: {a / 1e6:.2f} MB at the start, {b / 1e6:.2f} MB at the end")
 
 
+def record_load(report: LoadReport, name: str) -> None:
+    """The load's headline figures as benchmarks/results/<name>.json (the docs' table)."""
+    p95 = {k: statistics.quantiles(v, n=100)[94] * 1e3 for k, v in report.latencies.items() if len(v) >= 2}
+    pose = report.pose
+    rows = [
+        {"figure": "requests", "target": "",
+         "measured": f"{report.requests} at {report.requests / report.seconds:.1f} req/s"},
+        {"figure": "answers 5xx", "measured": report.server_errors, "target": 0},
+        {"figure": "batch jobs at the end", "measured": f"{dict(report.jobs)}, {len(report.stuck)} stuck",
+         "target": "0 stuck"},
+        {"figure": "p95 per request kind",
+         "measured": ", ".join(f"{k} {v:.0f} ms" for k, v in sorted(p95.items())), "target": "< 250 ms"},
+        {"figure": "viewer pose updates during the load",
+         "measured": f"{pose['mean_hz']:.1f} Hz mean, worst second {pose['worst_1s_hz']:.0f} Hz, "
+                     f"worst gap {pose['worst_gap_s'] * 1e3:.0f} ms", "target": ">= 30 Hz"},
+    ]
+    print(f"written: {record(name, rows)}")
+
+
+def record_soak(report: SoakReport) -> None:
+    """The soak's figures as benchmarks/results/soak.json."""
+    (_, m0), (t1, m1) = report.samples[0], report.samples[-1]
+    a, b = report.first_payload
+    rows = [
+        {"figure": "RSS of the live process and the API's at the start", "measured": f"{m0:.0f} MB"},
+        {"figure": f"the same at {t1 / 60:.0f} simulated minutes", "measured": f"{m1:.0f} MB"},
+        {"figure": "growth after the first simulated hour",
+         "measured": f"{report.growth_per_hour():.2f} MB per simulated hour", "target": "< 5 MB"},
+        {"figure": "a new browser's first 2 s, at the start / the end",
+         "measured": f"{a / 1e6:.2f} / {b / 1e6:.2f} MB"},
+    ]
+    print(f"written: {record('soak', rows)}")
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--clients", type=int, default=16)
@@ -550,6 +586,7 @@ def main() -> int:
             if what:
                 print(f"\n=== {what} ===")
             print_load(report)
+            record_load(report, "load" if not nice else f"load-nice{nice}")
             out[f"load{nice or ''}"] = {"requests": report.requests, "server_errors": report.server_errors,
                            "stuck": len(report.stuck), "pose": report.pose, "jobs": dict(report.jobs),
                            "p95_ms": {k: statistics.quantiles(v, n=100)[94] * 1e3
@@ -561,6 +598,7 @@ def main() -> int:
             finally:
                 server.stop()
             print_soak(soak)
+            record_soak(soak)
             out["soak"] = {"growth_mb_per_sim_hour": soak.growth_per_hour(), "samples": soak.samples,
                            "first_payload": soak.first_payload}
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

@@ -41,6 +41,8 @@ sys.path.insert(0, str(ROOT))
 # crazyflow refuses to import after scipy unless scipy was imported in array-API mode
 os.environ.setdefault("SCIPY_ARRAY_API", "1")
 
+from sitting import record  # noqa: E402
+
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import load_batch_file, plan_batch  # noqa: E402
 from quadavoid_app.core import simulate  # noqa: E402
@@ -138,11 +140,15 @@ def main() -> int:
     head = f"{'simulator':<10} {'what':<36} {'rate':<18} {'real-time x':>12} {'M steps/s':>10}"
     print(head)
     print("-" * len(head))
+    table = []
     for sim, what, rate, rt, vs in rows:
+        table.append({"simulator": sim, "what": what, "rate": rate, "real-time x": round(rt) if rt else None,
+                      "M steps/s": float(f"{vs / 1e6:.3g}") if vs else None})
         rt_text = f"{rt:.0f}" if rt else "-"
         vs_text = f"{vs / 1e6:.3g}" if vs else "-"
         print(f"{sim:<10} {what:<36} {rate:<18} {rt_text:>12} {vs_text:>10}")
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"written: {record('peers', table)}")
     return 0
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from sitting import header, load  # noqa: E402
+from sitting import header, load, record  # noqa: E402
 
 from quadavoid_app.core import simulate  # noqa: E402
 from quadavoid_app.scenario_io import load_scenario  # noqa: E402
@@ -52,6 +52,7 @@ def main() -> int:
             f"{'(min-max)':>15} {'M steps/s':>10} {'x target':>9} {'cpu x':>7}")
     print(head)
     print("-" * len(head))
+    rows = []
     for sc in scenarios:
         walls, cpus = [], []
         for _ in range(args.repeats):
@@ -67,7 +68,13 @@ def main() -> int:
               f"{statistics.median(factors):>12.0f} {f'({min(factors):.0f}-{max(factors):.0f})':>15} "
               f"{steps / wall / 1e6:>10.2f} {statistics.median(factors) / TARGET:>9.2f} "
               f"{sim_t / statistics.median(cpus):>7.0f}")
+        rows.append({"scenario": sc.name, "outcome": res.outcome.value, "simulated [s]": round(sim_t, 2),
+                     "real-time x": round(statistics.median(factors)),
+                     "min-max": f"{min(factors):.0f}-{max(factors):.0f}",
+                     "M steps/s": round(steps / wall / 1e6, 2),
+                     "cpu x": round(sim_t / statistics.median(cpus))})
     print(f"load average after: {load()}")
+    print(f"written: {record('realtime', rows)}")
     print(f"target: {TARGET}x real time; 'x target' is the median over it; 'cpu x' is simulated s "
           "per s of this thread's CPU time (what the run gets on a loaded machine)")
     if args.parts:
@@ -94,6 +101,7 @@ def parts(scenarios: list, repeats: int) -> None:
     print()
     print(head)
     print("-" * len(head))
+    rows = []
     for sc in scenarios:
         start = Fleet([sc], halt=True, log=True)
         start.advance(3000)
@@ -119,7 +127,11 @@ def parts(scenarios: list, repeats: int) -> None:
         w, k, f = (1e9 * statistics.median(v) / steps for v in (whole, kernel, phys))
         print(f"{sc.name:<20} {w:>9.1f} {k:>8.1f} {f:>8.1f} {w - k:>8.1f} {k - f:>14.1f} "
               f"{1e9 / 1000 / TARGET:>7.1f}")
+        rows.append({"scenario": sc.name, "simulate [ns]": round(w, 1), "kernel [ns]": round(k, 1),
+                     "physics [ns]": round(f, 1), "Python [ns]": round(w - k, 1),
+                     "guidance, log, loop [ns]": round(k - f, 1), "budget [ns]": 1e9 / 1000 / TARGET})
     print(f"load average after: {load()}")
+    print(f"written: {record('realtime-parts', rows)}")
 
 
 if __name__ == "__main__":

@@ -28,6 +28,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from sitting import record  # noqa: E402
+
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec, load_batch_file, plan_batch  # noqa: E402
 from quadavoid_app.scenario_io import load_scenario  # noqa: E402
@@ -77,11 +79,16 @@ def main() -> int:
             rates[name].append(result.vehicle_steps / wall)
     ref = rates["spheres"]
     print(f"{'workload':<8} {'M steps/s':>10} {'(min-max)':>13} {'x target':>9} {'/ spheres':>10}")
+    rows = []
     for name, r in rates.items():
         ratio = statistics.median(a / b for a, b in zip(r, ref, strict=True))
         med = statistics.median(r)
         print(f"{name:<8} {med / 1e6:>10.2f} {f'({min(r) / 1e6:.2f}-{max(r) / 1e6:.2f})':>13} "
               f"{med / TARGET:>9.2f} {ratio:>10.2f}")
+        rows.append({"workload": name, "N": args.n, "M vehicle-steps/s": round(med / 1e6, 2),
+                     "min-max": f"{min(r) / 1e6:.2f}-{max(r) / 1e6:.2f}", "x target": round(med / TARGET, 2),
+                     "against spheres": round(ratio, 2)})
+    print(f"written: {record('shapes', rows)}")
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 

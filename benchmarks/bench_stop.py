@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 
 import httpx
-from sitting import ROOT, header, load
+from sitting import ROOT, header, load, record
 
 
 def _client(url: str, kind: int, stop: threading.Event) -> None:
@@ -111,9 +111,15 @@ def main() -> None:
                 times.setdefault((str(checkout), case), []).append(s)
                 print(f"  run {k + 1} {case:4} {checkout}: {s:5.2f} s, exit {code}, API's process left "
                       f"{api_left}, traceback {tb}, load {load()}", flush=True)
+    rows = []
     for (checkout, case), values in times.items():
         print(f"{checkout} {case}: median {statistics.median(values):.2f} s "
               f"({', '.join(f'{v:.2f}' for v in values)})")
+        rows.append({"checkout": Path(checkout).name, "case": "idle" if case == "idle" else
+                     f"after {args.load_seconds:g} s of {args.clients} clients",
+                     "median [s]": round(statistics.median(values), 2),
+                     "runs [s]": ", ".join(f"{v:.2f}" for v in values)})
+    print(f"written: {record('stop', rows)}")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,8 @@ import os
 import tracemalloc
 from pathlib import Path
 
+from sitting import record
+
 from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.session import FRAME_RATE, LiveSession
 
@@ -27,6 +29,7 @@ def main() -> None:
     period = sc.sim.dt * sc.sim.control_every
     per_minute = round(60.0 / period)
     held = []
+    rows = []
     for minute in range(1, 4):
         for _ in range(per_minute // 1000):
             s._playing = True
@@ -36,6 +39,8 @@ def main() -> None:
                     s.set_target((s.state().position[0] + 30.0, s.state().position[1] + 30.0, 10.0))
         held.append(tracemalloc.get_traced_memory()[0] - base)
         print(f"after {minute} min simulated: {len(s._frames)} frames, {held[-1] / 1e6:.2f} MB held")
+        rows.append({"simulated [min]": minute, "frames": len(s._frames),
+                     "held [MB]": round(held[-1] / 1e6, 2)})
     frames = list(s._frames)
     per_frame = sum(sum(a.nbytes for a in f.arrays.values()) for f in frames) / len(frames)
     print(f"array bytes per frame (3 obstacles): {per_frame:.0f} B; with object overhead about "
@@ -43,6 +48,7 @@ def main() -> None:
     print(f"default bound: 900 s x {FRAME_RATE:g} frames/s = {int(900 * FRAME_RATE)} frames "
           f"~ {int(900 * FRAME_RATE) * held[-1] / len(frames) / 1e6:.0f} MB; load average "
           f"{os.getloadavg()[0]:.1f}")
+    print(f"written: {record('timeline', rows)}")
 
 
 if __name__ == "__main__":

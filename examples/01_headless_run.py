@@ -10,25 +10,23 @@ runs it, prints the events and writes the figure set next to this file
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
 from pathlib import Path
 
-from quadavoid_app.core import Obstacle, simulate, validate
-from quadavoid_app.scenario_io import load_scenario
+import quadavoid_app as qa
 
 ROOT = Path(__file__).resolve().parent.parent
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "out" / "01"
 
-scenario = load_scenario("paper-single-left")  # shipped with the package (or yours of that name)
-# scenarios are frozen values: edits make new ones, validated like a file
-moved = validate(scenario.with_obstacle(Obstacle("O1", (7.0, 14.0, 10.0), 2.5)))
-moved = replace(moved, name="paper-single-left-moved")
+scenario = qa.load("paper-single-left")  # shipped with the package (or yours of that name)
+# scenarios are frozen values: a change makes a new one, validated like a file
+moved = qa.change(scenario, {"name": "paper-single-left-moved", "obstacles.0.position": [7.0, 14.0, 10.0],
+                             "obstacles.0.radius": 2.5})
 
 for sc in (scenario, moved):
-    result = simulate(sc)
+    result = qa.simulate(sc)
     print(f"{sc.name}: {result.outcome.value}, least clearance {result.min_clearance * 1000:.2f} mm")
-    for ev in result.events:
-        print("   ", ev.to_dict())
+    for event in qa.events(result):
+        print("   ", event)
 
-paths = result.plot(str(out), moved)
+paths = qa.plot(result, out, moved)
 print(f"{len(paths)} figures in {out}")

@@ -8,19 +8,18 @@ success rate and least clearance of each pair.
 
 from __future__ import annotations
 
-from quadavoid_app.batch import aggregate, plan_batch, run_batch
+import quadavoid_app as qa
 
-plan = plan_batch(  # base names: your scenarios folder, then the shipped ones
+result = qa.run_batch(  # base names: your scenarios folder, then the shipped ones
     {
         "name": "sweep-from-python",
         "base": "paper-multi-18-24",
         "grid": {"controller.k1": [0.2, 0.3, 0.4], "controller.k2": [0.3, 0.4, 0.6]},
     },
 )
-result = run_batch(plan)
 for row in result.rows:
     print(f"k1 = {row['controller.k1']:.1f}  k2 = {row['controller.k2']:.1f}  "
           f"{row['outcome']:<8}  least clearance {row['min_clearance'] * 1000:6.2f} mm")
-summary = aggregate(result.rows)
+summary = result.aggregate()
 print(f"{summary.runs} runs, success rate {summary.success_rate:.0%}, "
       f"{result.vehicle_steps / result.wall_time / 1e6:.1f} M vehicle-steps/s")

@@ -287,17 +287,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"quadavoid {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    s = sub.add_parser("serve", help="live viewer and JSON API in one process")
+    s = sub.add_parser(
+        "serve", help="the live flight in a 3D viewer, with the JSON API and its landing page",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=(
+            "Fly a scenario live and serve it. Two processes: the live process flies the\n"
+            "scenario in real time and serves the 3D viewer (--viser-port, default 8080);\n"
+            "it spawns the API's process, which serves the JSON API, its landing page and\n"
+            "the OpenAPI docs at /docs (--port, default 8000) on the same live flight, and\n"
+            "runs headless runs and batch jobs at a lower priority. Both listen on\n"
+            "127.0.0.1 unless --host says otherwise; beyond loopback a --token is required.\n"
+            "Stored runs, batch jobs and your scenarios live in the data folder (--data).\n"
+            "The flight starts when the viewer is first opened. Ctrl-C or SIGTERM stops both."),
+        epilog=("examples:\n"
+                "  quadavoid serve                            # paper-single-left, on 127.0.0.1\n"
+                "  quadavoid serve paper-multi-18-24 --data ./data\n"
+                "  quadavoid serve --host 0.0.0.0 --token \"$(openssl rand -hex 16)\"\n"
+                "  quadavoid serve --replay RUN_ID            # scrub a stored run, read-only"))
     s.add_argument("scenario", nargs="?", default=None,
                    help="file path or scenario name (default: paper-single-left)")
-    s.add_argument("--host", default="127.0.0.1")
-    s.add_argument("--port", type=_port, default=8000, help="API port")
-    s.add_argument("--viser-port", type=_port, default=8080, help="3D viewer port")
+    s.add_argument("--host", default="127.0.0.1",
+                   help="interface both processes listen on (default: 127.0.0.1, this machine only)")
+    s.add_argument("--port", type=_port, default=8000,
+                   help="port of the API's process: JSON API, landing page, /docs (default: 8000)")
+    s.add_argument("--viser-port", type=_port, default=8080,
+                   help="port of the live process's 3D viewer (default: 8080)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="Dask scheduler for the API's batch jobs (default: in-process)")
+                   help="Dask scheduler for the API's batch jobs, tcp://HOST:8786 (default: in-process)")
     s.add_argument("--token", default=None, metavar="SECRET",
-                   help="secret every request must present; needed to listen beyond loopback "
-                        "(default: $QUADAVOID_TOKEN)")
+                   help="secret every request must present (Authorization: Bearer SECRET; the printed "
+                        "links set a cookie for the page and the viewer); required to listen beyond "
+                        "loopback (default: $QUADAVOID_TOKEN)")
     s.add_argument("--allowed-host", action="append", metavar="NAME",
                    help="another host name the server answers to, besides loopback (repeatable)")
     s.add_argument("--max-queued-jobs", type=int, default=8, metavar="N",
@@ -307,7 +327,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_folder_options(s)
     s.set_defaults(func=_cmd_serve)
 
-    r = sub.add_parser("run", help="one headless run")
+    r = sub.add_parser(
+        "run", help="one headless run: the outcome, the events, files on request",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Fly one scenario to its end without a viewer and print the outcome, the least "
+                    "clearance, the path length and the event table.",
+        epilog=("examples:\n"
+                "  quadavoid run paper-single-left\n"
+                "  quadavoid run scenarios/paper-single-left.json --json\n"
+                "  quadavoid run paper-multi-18-24 --set k1=0.5 --set sim.duration=60 --out traj.csv\n"
+                "  quadavoid run paper-single-left --plot figures/ --animate flight.gif"))
     r.add_argument("scenario", help="file path or scenario name (see `quadavoid scenarios`)")
     r.add_argument("--json", action="store_true", help="print the run result as JSON")
     r.add_argument("--out", metavar="FILE", help="write the trajectory (.csv or .json)")
@@ -321,8 +350,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_folder_options(r)
     r.set_defaults(func=_cmd_run)
 
-    ls = sub.add_parser("scenarios", help="list the shipped scenarios and yours")
-    ls.add_argument("--json", action="store_true")
+    ls = sub.add_parser(
+        "scenarios", help="list the shipped scenarios and yours",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="List every scenario a name can load: the shipped ones and those in your "
+                    "scenarios folder (yours first where the names meet).",
+        epilog="examples:\n  quadavoid scenarios\n  quadavoid scenarios --json --data ./data")
+    ls.add_argument("--json", action="store_true", help="print the list as JSON")
     add_folder_options(ls)
     ls.set_defaults(func=_cmd_scenarios)
 

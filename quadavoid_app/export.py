@@ -1,4 +1,4 @@
-"""Trajectory exports (SPEC 5): CSV text and a JSON-ready dict, shared by the API and the CLI.
+"""Trajectory exports: CSV text and a JSON-ready dict, shared by the API and the CLI.
 
 Both carry the columns of :data:`~quadavoid_app.core.TRAJECTORY_COLUMNS` in
 export units (degrees for angles), one row per logged sample, followed by

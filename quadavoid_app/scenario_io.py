@@ -1,6 +1,6 @@
-"""Scenario files (SPEC 5): pydantic schema at the boundary, frozen values inside.
+"""Scenario files: pydantic schema at the boundary, frozen values inside.
 
-Files use degrees and the names of SPEC 5; :func:`scenario_from_dict` turns
+Files use degrees and the names of the scenario file format; :func:`scenario_from_dict` turns
 one into a validated :class:`~quadavoid_app.core.Scenario` and
 :func:`scenario_to_dict` turns one back. Unknown fields are errors. Every
 error is an :class:`~quadavoid_app.errors.InvalidInput` naming the field by

@@ -1,4 +1,4 @@
-"""Who may talk to the server: its host names, its own origin, its token (README, "Security").
+"""Who may talk to the server: its host names, its own origin, its token (docs/getting-started.md).
 
 One :class:`AccessPolicy` is shared by the two doors of the server, the API
 (:class:`~quadavoid_app.api.middleware.SiteGuard`) and the viewer's gate

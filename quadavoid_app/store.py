@@ -1,7 +1,7 @@
 """The run store: recent headless runs in one SQLite file, kept across restarts.
 
 Each stored run holds the scenario it ran (file form, so it can be run
-again: runs are deterministic) and its run result (SPEC 5). The store is
+again: runs are deterministic) and its run result. The store is
 bounded: after every insert only the ``capacity`` most recent runs remain.
 SQLite is embedded, so there is nothing to start; the file lives in the
 data folder (:func:`~quadavoid_app.paths.data_dir`: ``$QUADAVOID_DATA``, else
@@ -143,7 +143,7 @@ class StoredRun:
     scenario: dict[str, Any]
     """The scenario in file form (degrees), edits and overrides applied."""
     result: dict[str, Any]
-    """The run result of SPEC 5 (without the id)."""
+    """The run result as the API gives it (without the id)."""
 
     @property
     def created_iso(self) -> str:

@@ -1,4 +1,4 @@
-"""Bad requests (SPEC 6): 404 for unknown names and ids, 422 naming the field, 413 for big
+"""Bad requests: 404 for unknown names and ids, 422 naming the field, 413 for big
 bodies, limits on cost; nothing saved is lost, and the server keeps serving after each."""
 
 from __future__ import annotations

@@ -154,11 +154,12 @@ def test_run_by_name_returns_the_paper_events(client, scenario_dir):
     assert [e["type"] for e in run["events"]] == ["detect", "activate", "leave_cone", "complete", "arrive"]
     activate = run["events"][1]
     assert activate["side"] == "left" and activate["obstacle"] == "O1"
-    assert abs(activate["t"] - 4.9) < 0.3 and abs(activate["distance"] - 6.0) < 0.1   # SPEC 4
+    # the paper's activation: at 4.9 s, at D_active
+    assert abs(activate["t"] - 4.9) < 0.3 and abs(activate["distance"] - 6.0) < 0.1
     assert run["outcome"] == "arrived" and run["min_clearance"] >= 0
     for key in ["scenario", "outcome", "arrival_time", "min_clearance", "path_length", "events"]:
         assert key in run
-    assert "distance" not in run["events"][-1]  # absent fields stay absent (SPEC 5)
+    assert "distance" not in run["events"][-1]  # absent fields stay absent
     assert client.get(f"/api/runs/{run['id']}").json() == run
 
 

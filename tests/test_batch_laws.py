@@ -90,9 +90,9 @@ def test_random_speed_needs_random_fields():
 
 
 def test_the_relative_law_collides_on_none_of_the_moving_fields():
-    # The target of issue 10 on a part of its benchmark: the first 200 moving fields of
+    # The target for moving obstacles on a part of its benchmark: the first 200 moving fields of
     # examples/batch-laws.json, where the relative law collided on 16 before its barrier
-    # held the closing speed relative to each moving obstacle (README, docs/method.md).
+    # held the closing speed relative to each moving obstacle (docs/clutter.md, docs/method.md).
     data = json.loads(EXAMPLE.read_text())
     data["random"]["fields"] = 200
     data["grid"] = {"random.speed": [[0, 1.0]], "controller.law": ["thanh2018-relative"]}

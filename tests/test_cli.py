@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import subprocess
@@ -114,7 +115,7 @@ def test_plot_writes_the_figure_set(tmp_path):
     assert len(pngs) >= 8
 
 
-# --- what a first session reads --------------------------------------------------------
+# --- what a first use reads --------------------------------------------------------
 
 
 def test_a_mistyped_scenario_gets_a_suggestion():
@@ -152,3 +153,18 @@ def test_user_facing_text_names_no_internal_document():
         assert p.returncode == 0
         assert "SPEC" not in p.stdout, args
     assert "SPEC" not in (ROOT / "docs" / "viewer.md").read_text(encoding="utf-8")
+
+
+def test_help_tells_what_each_command_does_with_an_example():
+    from quadavoid_app.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, cmd in sub.choices.items():
+        text = cmd.format_help()
+        assert "examples:" in text and f"quadavoid {name} " in text.split("examples:")[1], name
+    serve = sub.choices["serve"].format_help()
+    assert "one process" not in serve
+    for words in ("Two processes", "live process", "API's process", "8080", "8000", "data folder",
+                  "--token", "127.0.0.1"):
+        assert words in serve, words

@@ -1,4 +1,4 @@
-"""The core imports numpy, numba and the standard library only (STYLE.md point 1)."""
+"""The core imports numpy, numba and the standard library only."""
 
 from __future__ import annotations
 

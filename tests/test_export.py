@@ -1,4 +1,4 @@
-"""Trajectory exports: CSV and JSON with the SPEC 5 columns, strict JSON, lower rates."""
+"""Trajectory exports: CSV and JSON with the export's columns, strict JSON, lower rates."""
 
 from __future__ import annotations
 

@@ -172,7 +172,7 @@ def test_cones_closing_the_circle_cover_every_direction():
 
 @given(angle, coord, coord, radius)
 def test_alpha_tie_is_exactly_zero(psi, ox, oy, r):
-    # an obstacle dead ahead, however the scene is rotated: alpha = 0, so left (SPEC 3.4)
+    # an obstacle dead ahead, however the scene is rotated: alpha = 0, so left
     d = math.hypot(ox, oy) + r + 1.0
     dt, psi_mo, alpha, beta = geometry.cone(0.0, 0.0, psi, d * math.cos(psi), d * math.sin(psi), r)
     assert alpha == 0.0

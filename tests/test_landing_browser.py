@@ -107,7 +107,7 @@ def test_landing_page_runs_and_plots(page, served, artifacts_dir):
     lo, hi = page.evaluate("document.getElementById('plot-speed').layout.xaxis.range")
     assert 0 < lo < hi < traj["rows"][-1][0]
 
-    # Downloads: the CSV link gives the SPEC columns
+    # Downloads: the CSV link gives the export's columns
     href = page.get_attribute("#csv-link", "href")
     assert href == f"/api/runs/{run_id}/trajectory?format=csv"
     text = page.request.get(server.url + href).text()

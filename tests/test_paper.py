@@ -1,4 +1,4 @@
-"""The paper's four simulations (SPEC 4) reproduced within the issue's tolerances."""
+"""The paper's four simulations reproduced within the stated tolerances."""
 
 from __future__ import annotations
 

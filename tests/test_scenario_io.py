@@ -1,4 +1,4 @@
-"""Scenario files: the format of SPEC 5 and every bad input of SPEC 6."""
+"""Scenario files: the file format and every bad input."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The stuck rule with the escape off (the paper's law alone): stuck only where the law can
-make no progress, hovering at rest or flying a cycle whose state keeps recurring (SPEC 3.3,
-made honest; docs/method.md, departure 3), never on a detour, a drift or a cycle that gets on."""
+make no progress, hovering at rest or flying a cycle whose state keeps recurring (the paper's
+stall, made honest; docs/method.md, departure 3), never on a detour, a drift or a cycle that gets on."""
 
 from __future__ import annotations
 

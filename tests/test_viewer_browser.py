@@ -237,7 +237,7 @@ def test_law_picker_and_ghost_show_two_vehicles_whose_paths_diverge(browser, liv
         st = session.state()
         assert viewer.wait_drawn()
         # the paper's law passes left of O1 to T; the potential field is held in the pocket
-        # between the three spheres (see the README's table of laws)
+        # between the three spheres (see the table of laws, docs/clutter.md)
         assert st.ghost.outcome == "arrived" and st.outcome == "stuck"
         gap = float(np.hypot(*np.subtract(st.ghost.position, st.position)[:2]))
         assert gap > 5.0, gap

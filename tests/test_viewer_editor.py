@@ -1,6 +1,6 @@
 """The viewer as an editor, server side through viser's handles: the timeline, flights that
 end, camera presets, layers, selection, click to place, undo/redo, the title, and the rough
-edges of a first session (plots after a reset, readouts after a paused drag, events, refused
+edges a first use meets (plots after a reset, readouts after a paused drag, events, refused
 entries)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The HTTP adapter: FastAPI JSON API and landing page on the live session (SPEC 5)."""
+"""The HTTP adapter: FastAPI JSON API and landing page on the live session."""
 
 from .app import create_app
 from .services import ApiLimits

@@ -1,4 +1,4 @@
-"""The one place where errors become HTTP answers (SPEC 5, 6).
+"""The one place where errors become HTTP answers.
 
 - :class:`~quadavoid_app.errors.NotFound` -> 404 ``{"detail": "scenario 'x' not found"}``
 - :class:`~quadavoid_app.errors.InvalidInput` -> 422 ``{"detail": "<field>: <message>", "field": ...}``

@@ -1,6 +1,6 @@
 """ASGI middleware in front of the API: who may ask, and what a request body may be.
 
-:class:`SiteGuard` is the server's security model (README, "Security"):
+:class:`SiteGuard` is the server's security model (docs/getting-started.md, "Security"):
 
 - the ``Host`` header must be one of the server's own names (loopback names
   by default, more by configuration), which defeats DNS rebinding;

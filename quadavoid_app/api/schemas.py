@@ -1,4 +1,4 @@
-"""Request and response bodies of the HTTP API (SPEC 5), with OpenAPI examples.
+"""Request and response bodies of the HTTP API, with OpenAPI examples.
 
 Named as in the FastAPI template: ``XCreate`` / ``XUpdate`` for what a
 client sends, ``XPublic`` for what it gets back. The scenario body is the

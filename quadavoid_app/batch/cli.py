@@ -36,8 +36,15 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``batch`` subcommand to an argparse subparsers object; return its parser."""
     b = subparsers.add_parser(
         "batch", help="a parameter sweep or random obstacle fields, many runs at once",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run a batch description (see examples/batch-*.json): a base scenario "
-                    "times a grid over named parameters and/or seeded random obstacle fields.")
+                    "times a grid over named parameters and/or seeded random obstacle fields. "
+                    "Flies in this process on every core, or on a Dask cluster with --scheduler; "
+                    "prints the aggregate and a table per grid point.",
+        epilog=("examples:\n"
+                "  quadavoid batch examples/batch-k1-k2-grid.json --out out/grid.csv --plot out/grid\n"
+                "  quadavoid batch examples/batch-random-fields.json --out out/fields.parquet\n"
+                "  quadavoid batch examples/batch-laws.json --scheduler tcp://HOST:8786"))
     b.add_argument("file", metavar="FILE", help="batch description (JSON)")
     b.add_argument("--out", metavar="FILE", help="one row per run, .csv or .parquet")
     b.add_argument("--plot", metavar="DIR",

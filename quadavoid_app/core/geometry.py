@@ -22,7 +22,7 @@ PI = math.pi
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
 # |alpha| below this is a tie (obstacle dead ahead) and counts as 0, so the
-# left turn of SPEC 3.4 does not depend on the rounding of a rotated scene [rad]
+# left turn does not depend on the rounding of a rotated scene [rad]
 ALPHA_TIE = 1e-9
 
 
@@ -83,7 +83,7 @@ def cone_at(dx, dy, dt, psi_m, boundary_radius):
     if dt > 1e-12:
         psi_mo = math.atan2(dy, dx)
     else:
-        psi_mo = psi_m  # on the centre: alpha = 0, turn left (SPEC 3.4)
+        psi_mo = psi_m  # on the centre: alpha = 0, turn left
     alpha = wrap(psi_m - psi_mo)
     if abs(alpha) < ALPHA_TIE:
         alpha = 0.0
@@ -239,8 +239,8 @@ def group_cones(f, k, m):
 
 @jit
 def choose_side(f, k, m, g):
-    """Turn direction for group g of :func:`group_cones`: +1 left, -1 right (SPEC 2,
-    several obstacles), from CONE_ALPHA and CONE_HALF of obstacles 0 .. m-1.
+    """Turn direction for group g of :func:`group_cones`: +1 left, -1 right (the paper's
+    rule for several obstacles), from CONE_ALPHA and CONE_HALF of obstacles 0 .. m-1.
 
     All members' alpha >= 0: left; all <= 0: right; mixed: compare the errors
     to the group's left edge (member N_1) and right edge (member P_n).

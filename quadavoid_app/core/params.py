@@ -127,15 +127,15 @@ class ControllerParams:
     """R_ob_max: largest obstacle radius accepted, used in eq. 29, in [m]. [T1]"""
     completion_margin: float = math.radians(0.5)
     """delta: the guidance tracks beta +/- delta, just outside the cone edge,
-    so that alpha leaves the cone in finite time (SPEC 3.1) in [rad]."""
+    so that alpha leaves the cone in finite time in [rad]."""
     guard_margin: float = math.radians(3.0)
-    """Approach heading kept this far outside an armed cone (SPEC 3.2) in [rad]."""
+    """Approach heading kept this far outside an armed cone in [rad]."""
     max_accel: float = 1.0
     """Largest rate at which the speed set point rises in [m/s^2]; it falls at once,
     since the slow-down near an obstacle is what keeps the vehicle out of it."""
     barrier_rate: float = 2.0
     """The speed towards a detected sphere is held below barrier_rate x clearance,
-    so lags in the inner loops cannot carry the vehicle into it (SPEC 3.1) in [1/s]."""
+    so lags in the inner loops cannot carry the vehicle into it in [1/s]."""
     kp_heading: float = 1.0
     """Kp_yaw of eq. 43: heading error to heading rate in [1/s]."""
     stop_radius: float = 1.0

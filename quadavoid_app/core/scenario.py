@@ -1,7 +1,7 @@
 """Scenarios as frozen values: start, target, obstacles and every parameter.
 
 Edits return new values (``scenario.with_obstacle(...)``). :func:`validate`
-holds the domain rules of SPEC section 6 that every input path shares (file,
+holds the domain rules that every input path shares (file,
 CLI, API, viewer); type checks and unknown fields are the file layer's job.
 Positions are world-frame (x east, y north, z up) in [m].
 """
@@ -41,7 +41,7 @@ class Limits:
     max_duration: float = 3600.0
     """Longest simulated duration in [s]: an hour."""
     max_dt: float = 0.01
-    """Largest physics step in [s] (SPEC 6: dt in (0, 0.01])."""
+    """Largest physics step in [s]: dt in (0, 0.01]."""
     max_log_rate: float = 1000.0
     """Highest trajectory sampling rate in [Hz]."""
     max_coordinate: float = 1.0e4
@@ -243,7 +243,7 @@ def _positive(value: float, field_name: str) -> None:
 
 
 def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
-    """Check the domain rules of SPEC section 6; return ``sc`` or raise InvalidInput.
+    """Check the domain rules of a scenario; return ``sc`` or raise InvalidInput.
 
     Args:
         sc: The scenario.
@@ -271,7 +271,7 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         if not math.isfinite(value) or not 0.0 <= value < math.radians(45.0):
             raise InvalidInput(f"controller.{name}_deg", "must be between 0 and 45 degrees")
     if c.completion_margin <= 0.0:
-        # with no margin alpha only tends to beta and never leaves the cone (SPEC 3.1)
+        # with no margin alpha only tends to beta and never leaves the cone
         raise InvalidInput("controller.completion_margin_deg", "must be greater than 0 degrees")
     if c.escape not in ("follow", "none"):
         raise InvalidInput("controller.escape", 'must be "follow" or "none"')
@@ -365,7 +365,7 @@ def _check_radius(radius: float, field_name: str, c: ControllerParams) -> None:
 
 
 def _check_shape(ob: Obstacle, where: str, c: ControllerParams) -> None:
-    """The fields of each shape (SPEC 7, Shapes)."""
+    """The fields of each shape (docs/scenarios.md, shapes)."""
     if ob.shape not in SHAPES:
         raise InvalidInput(f"{where}.shape", f"must be one of {', '.join(SHAPES)}")
     if ob.shape != "mesh":

@@ -76,7 +76,7 @@ class Event:
     """Collision-detection angle at the event in [deg] (leave_cone, complete)."""
 
     def to_dict(self) -> dict[str, Any]:
-        """The event as in SPEC 5 (absent fields left out)."""
+        """The event as the API and exports give it (absent fields left out)."""
         out: dict[str, Any] = {"t": round(self.t, 4), "type": self.type}
         if self.obstacle is not None:
             out["obstacle"] = self.obstacle
@@ -188,7 +188,7 @@ class RunResult:
     """Further metrics (max speed, max yaw rate)."""
 
     def to_dict(self) -> dict[str, Any]:
-        """The run result of SPEC 5."""
+        """The run result as the API and ``quadavoid run --json`` give it."""
         out: dict[str, Any] = {
             "scenario": self.scenario,
             "outcome": self.outcome.value,

@@ -1,4 +1,4 @@
-"""/api/scenarios: the files of the scenarios folder (SPEC 5).
+"""/api/scenarios: the files of the scenarios folder.
 
 Names are plain file names (``check_name``); a file is written only as
 ``<folder>/<name>.json``, atomically, after the whole scenario validated.
@@ -72,7 +72,7 @@ def put_one(name: NameParam, body: ScenarioFile, response: Response, scenario_di
     save_scenario(sc, scenario_dir)
     response.status_code = status.HTTP_200_OK if existed else status.HTTP_201_CREATED
     warnings = gain_bounds(sc.controller, sc.vehicle).warnings
-    if warnings:  # saved all the same: the bounds of eqs. 30-32 are advice (SPEC 2)
+    if warnings:  # saved all the same: the bounds of eqs. 30-32 are advice
         response.headers["X-Quadavoid-Warnings"] = json.dumps(list(warnings))
     return dump_file_model(parse_file_model(read_scenario(name, scenario_dir)))
 

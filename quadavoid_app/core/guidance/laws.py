@@ -136,7 +136,7 @@ def gain_law(e, dt, beta, k1, k2):
 @jit
 def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
               scratch_f, scratch_i):
-    """The paper's law (Thanh, Phi, Hong 2018) with the closures of SPEC 3.
+    """The paper's law (Thanh, Phi, Hong 2018) with the closures of docs/method.md.
 
     Avoid: eqs. 11 and 24-25 on the tracked member. Coast: straight on at v0.
     Approach (eqs. 43-49): where no detected obstacle blocks the segment to T, a
@@ -147,7 +147,7 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     if mode == MODE_AVOID:
         a = scratch_f[SF_ALPHA, track]
         b = scratch_f[SF_HALF, track]
-        e = side * (b + P[i, P_MARGIN]) - a  # eq. 11 with the completion margin (SPEC 3.1)
+        e = side * (b + P[i, P_MARGIN]) - a  # eq. 11 with the completion margin
         v_cmd, omega = gain_law(e, OF[i, track, OF_DT], b, P[i, P_K1], P[i, P_K2])
         return v_cmd, omega, True, 0.0, 0.0
     if mode == MODE_COAST:
@@ -167,7 +167,7 @@ def thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
             omega = P[i, P_KPHEAD] * wrap(psi_t - psi_m)
         return s, omega, False, vx, vy
     # area 1: constant speed, heading P-controller (eq. 43), the target bearing
-    # pushed out of any armed cone it lies in (the guard of SPEC 3.2)
+    # pushed out of any armed cone it lies in (the approach's guard, docs/method.md)
     rel_t = wrap(psi_t - psi_m)
     for g in range(n_groups):
         lo = scratch_f[SF_LOWER, g]

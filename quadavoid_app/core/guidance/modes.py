@@ -1,8 +1,8 @@
-"""The mode machine: cruise, avoid, coast, approach, arrived (SPEC 3), and follow.
+"""The mode machine: cruise, avoid, coast, approach, arrived, and follow.
 
 Avoid follows one group's edge member on a side kept for the whole avoidance;
 coast holds the heading until the obstacle is behind (definition 5); activation
-is armed in every mode but avoid (SPEC 3.2).
+is armed in every mode but avoid.
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def decide(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_gr
             mode = MODE_APPROACH
             track = -1
 
-    # activation, armed in every mode but avoid (SPEC 3.2)
+    # activation, armed in every mode but avoid
     # (a coast that has just left this group's cone is not re-armed by it: its course
     # lags the heading out of the cone for a moment, and would toggle avoid and coast)
     coasting_past = mode == MODE_COAST and track >= 0 and scratch_i[SI_GROUP, track] == threat
@@ -154,7 +154,7 @@ def decide(CF, CI, P, TGT, OBS, OI, OF, EV, i, t, m, px, py, psi_m, threat, n_gr
             and not line_blocked(TGT, OBS, OF, i, m, px, py, scratch_i)):
         threat = -1
     if mode != MODE_AVOID and threat >= 0 and not coasting_past:
-        # side hysteresis: a side remembered for any member wins (SPEC 3.3)
+        # side hysteresis: a side remembered for any member wins
         side = 0
         best = math.inf
         for j in range(m):

@@ -331,7 +331,7 @@ def section(CF, CI, i, t, mode, px, py, vx, vy, psi_m, d_t):
 
 @jit
 def check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_t):
-    """Stuck (SPEC 3.3, made honest): the vehicle can make no progress.
+    """Stuck (docs/method.md, departure 3): the vehicle can make no progress.
 
     Among obstacles at rest, after a stuck_window without stuck_progress [m] towards
     T: it hovers at rest (:func:`at_rest`), or the state at a local minimum of the

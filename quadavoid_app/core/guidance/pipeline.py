@@ -57,7 +57,7 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, s
     vx = X[i, X_VX]
     vy = X[i, X_VY]
     # The heading psi_m of eq. 3 is the body's yaw, as in the paper's figure 15: it is
-    # measured, smooth at any speed, and defined at rest (SPEC 3.4); the velocity set
+    # measured, smooth at any speed, and defined at rest; the velocity set
     # point is laid along it, so the course follows the yaw through the velocity loop.
     psi_m = wrap(X[i, X_PSI])
     CF[i, CF_PSI_M] = psi_m

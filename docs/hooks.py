@@ -1,0 +1,399 @@
+"""MkDocs hooks of quadavoid's documentation: tables made from the code and the measurements.
+
+Markers a page may hold, each on a line of its own:
+
+- ``<!-- results: NAME -->``: the figures of ``benchmarks/results/NAME.json``
+  (written by ``benchmarks/sitting.py: record``) as Markdown tables, with a
+  caption naming the machine, the date, the commit and the command;
+- ``<!-- scenario-schema -->``: every field of a scenario file, its unit,
+  default and bounds, from the pydantic models the loader validates with
+  (``quadavoid_app.scenario_io.ScenarioFile``), so that the page and the
+  validator cannot disagree; the JSON Schema itself is a file of the site,
+  ``scenario.schema.json``;
+- ``<!-- api-endpoints -->``: the HTTP API's endpoints from its OpenAPI
+  document, a file of the site too, ``openapi.json``.
+
+Pages listed in ``nav`` that do not exist (yet) are left out of it.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import logging
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger("mkdocs.hooks.quadavoid")
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results"
+MARKER = re.compile(r"^<!--\s*(results:\s*(?P<name>[A-Za-z0-9_.-]+)|(?P<kind>scenario-schema|api-endpoints))"
+                    r"\s*-->\s*$", re.MULTILINE)
+
+# --- nav: only the pages there are ----------------------------------------------------------
+
+
+def _prune(items: list[Any], docs_dir: Path) -> list[Any]:
+    out: list[Any] = []
+    for item in items:
+        if isinstance(item, dict):
+            (title, value), = item.items()
+            if isinstance(value, list):
+                kept = _prune(value, docs_dir)
+                if kept:
+                    out.append({title: kept})
+            elif isinstance(value, str) and not value.startswith(("http:", "https:")) \
+                    and not (docs_dir / value).is_file():
+                log.info("nav: %s (%s) is not written yet, left out", title, value)
+            else:
+                out.append(item)
+        elif isinstance(item, str) and not (docs_dir / item).is_file():
+            log.info("nav: %s is not written yet, left out", item)
+        else:
+            out.append(item)
+    return out
+
+
+def on_config(config: Any) -> Any:
+    if config.get("nav"):
+        config["nav"] = _prune(config["nav"], Path(config["docs_dir"]))
+    return config
+
+
+# --- results tables ---------------------------------------------------------------------------
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return str(v)
+        return f"{v:.6g}"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(_cell(x) for x in v)
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_cell(x)}" for k, x in v.items())
+    return str(v).replace("|", "\\|").replace("\n", " ")
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """Rows of flat dicts as one Markdown table, the columns in order of first appearance."""
+    columns: list[str] = []
+    for row in rows:
+        columns += [k for k in row if k not in columns]
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(_cell(row.get(c)) for c in columns) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def caption(doc: dict[str, Any]) -> str:
+    """Where a results file's figures were measured: machine, load, date, commit, command."""
+    m = doc.get("machine") or {}
+    load = m.get("load_average")
+    load_text = " ".join(f"{x:g}" for x in load) if isinstance(load, list) else (load or "not recorded")
+    parts = [f"{m.get('cpu', 'unknown CPU')}"]
+    if m.get("vector_width") and m["vector_width"] != "not recorded":
+        parts.append(f"{m['vector_width']}")
+    if m.get("cores"):
+        parts.append(f"{m['cores']} cores")
+    text = (f"Measured on {m.get('date', 'an unrecorded date')} on {', '.join(parts)}, "
+            f"load average {load_text}, commit `{m.get('commit', 'unknown')}`, with "
+            f"`{doc.get('command', 'an unrecorded command')}`.")
+    if doc.get("note"):
+        text += f" {doc['note']}"
+    return f"*{text}*"
+
+
+def render_results(name: str) -> str:
+    """The Markdown of ``benchmarks/results/<name>.json``: its tables and their caption."""
+    path = RESULTS / f"{name}.json"
+    if not path.is_file():
+        return (f"!!! note \"Not measured yet\"\n    No results recorded: `benchmarks/results/{name}.json` "
+                "is written by the benchmark when it runs.")
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    figures = doc.get("figures")
+    parts: list[str] = []
+    if isinstance(figures, list):
+        parts.append(table(figures))
+    elif isinstance(figures, dict):
+        for title, rows in figures.items():
+            parts.append(f"**{title}**\n\n" + (table(rows) if isinstance(rows, list) else _cell(rows)))
+    else:
+        parts.append(_cell(figures))
+    parts.append(caption(doc))
+    return "\n\n".join(parts)
+
+
+# --- the scenario file's fields ---------------------------------------------------------------
+
+
+def _dataclass_docs() -> dict[str, dict[str, str]]:
+    """Attribute docstrings of the parameter dataclasses (quadavoid_app/core/params.py), by class."""
+    tree = ast.parse((ROOT / "quadavoid_app" / "core" / "params.py").read_text(encoding="utf-8"))
+    out: dict[str, dict[str, str]] = {}
+    for node in tree.body:
+        if not isinstance(node, ast.ClassDef):
+            continue
+        docs: dict[str, str] = {}
+        body = node.body
+        for a, b in zip(body, body[1:], strict=False):
+            if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name) and isinstance(b, ast.Expr) \
+                    and isinstance(b.value, ast.Constant) and isinstance(b.value.value, str):
+                docs[a.target.id] = " ".join(b.value.value.split())
+        out[node.name] = docs
+    return out
+
+
+_SECTION_CLASS = {"controller": "ControllerParams", "vehicle": "VehicleParams", "inner": "InnerLoopGains",
+                  "sim": "SimParams"}
+
+
+def _resolve(schema: dict[str, Any], node: dict[str, Any]) -> dict[str, Any]:
+    ref = node.get("$ref")
+    if ref:
+        return schema["$defs"][ref.rsplit("/", 1)[1]]
+    for key in ("anyOf", "allOf"):
+        for sub in node.get(key, []):
+            if "$ref" in sub:
+                return schema["$defs"][sub["$ref"].rsplit("/", 1)[1]]
+            if sub.get("type") == "array" and "$ref" in sub.get("items", {}):
+                return schema["$defs"][sub["items"]["$ref"].rsplit("/", 1)[1]]
+    if node.get("type") == "array" and "$ref" in node.get("items", {}):
+        return schema["$defs"][node["items"]["$ref"].rsplit("/", 1)[1]]
+    return {}
+
+
+def _type(node: dict[str, Any]) -> str:
+    if "enum" in node:
+        return " or ".join(json.dumps(v) for v in node["enum"])
+    if "const" in node:
+        return json.dumps(node["const"])
+    if "anyOf" in node:
+        kinds = [_type(s) for s in node["anyOf"] if s.get("type") != "null"]
+        return " or ".join(dict.fromkeys(kinds))
+    kind = node.get("type")
+    if kind == "array":
+        items = node.get("prefixItems") or []
+        if items:
+            return f"[{len(items)} numbers]"
+        return f"list of {_type(node.get('items', {}))}"
+    if "$ref" in node:
+        return "object"
+    return {"number": "number", "integer": "integer", "string": "text", "boolean": "true/false",
+            "object": "object", None: "any"}.get(kind, str(kind))
+
+
+def _bounds(node: dict[str, Any]) -> str:
+    nodes = [node] + [s for s in node.get("anyOf", []) if isinstance(s, dict)]
+    nodes += [n.get("items", {}) for n in list(nodes) if isinstance(n.get("items"), dict)]
+    lo = hi = ""
+    for n in nodes:
+        if "minimum" in n:
+            lo = f">= {n['minimum']:g}"
+        if "exclusiveMinimum" in n:
+            lo = f"> {n['exclusiveMinimum']:g}"
+        if "maximum" in n:
+            hi = f"<= {n['maximum']:g}"
+        if "exclusiveMaximum" in n:
+            hi = f"< {n['exclusiveMaximum']:g}"
+        if "minItems" in n and n.get("type") == "array" and not n.get("prefixItems"):
+            lo = lo or f"at least {n['minItems']} items"
+        if "maxItems" in n and n.get("type") == "array" and not n.get("prefixItems"):
+            hi = hi or f"at most {n['maxItems']} items"
+        if "pattern" in n:
+            lo = lo or f"matches `{n['pattern']}`"
+    return ", ".join(x for x in (lo, hi) if x) or "-"
+
+
+_UNIT = re.compile(r"(?:in )?\[([^\]]+)\]")
+
+
+def _unit(text: str, name: str) -> str:
+    m = _UNIT.search(text)
+    if m:
+        return m.group(1)
+    if name.endswith("_deg"):
+        return "deg"
+    return ""
+
+
+def _default(node: dict[str, Any]) -> str:
+    if "default" not in node:
+        return "its section's defaults" if "$ref" in node else "-"
+    v = node["default"]
+    return "-" if v is None else f"`{json.dumps(v)}`"
+
+
+_TOP = {
+    "name": "The scenario's name: its file is NAME.json (letters, digits, '.', '_', '-'; at most 64).",
+    "title": "A human-readable title.",
+    "start": "Where and how the vehicle starts (below).",
+    "target": "The target T (below).",
+    "obstacles": "The obstacles, each one object (below).",
+    "controller": "The guidance: the paper's gains and ranges, and the choices beyond it (below).",
+    "vehicle": "The quadcopter's rigid body and rotors (below).",
+    "inner": "The inner loops' gains (below).",
+    "sim": "Step, duration and rates of the simulation (below).",
+}
+"""What the file's top-level fields hold, where the model gives no description."""
+
+
+def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str]) -> list[str]:
+    required = set(model.get("required", []))
+    lines = ["| field | type | unit | default | bounds | meaning |", "|---|---|---|---|---|---|"]
+    for name, node in model.get("properties", {}).items():
+        text = node.get("description") or docs.get(name.removesuffix("_deg")) or docs.get(name) or ""
+        text = re.sub(r"\s*\[(T1|B07|INNER|CG98|K86|FS98)\]", "", text)
+        default = "required" if name in required else _default(node)
+        unit = _unit(text, name)
+        if name.endswith("_deg"):
+            unit = unit.replace("rad", "deg")
+            text = text.replace("[rad", "[deg")
+        lines.append(f"| `{name}` | {_type(node)} | {unit or '-'} | {default} | {_bounds(node)} | "
+                     f"{text.replace('|', '/')} |")
+    return lines
+
+
+def scenario_schema() -> dict[str, Any]:
+    """The JSON Schema of a scenario file, from the model the loader validates with."""
+    from quadavoid_app.scenario_io import ScenarioFile
+
+    return ScenarioFile.model_json_schema()
+
+
+def render_scenario_schema() -> str:
+    schema = scenario_schema()
+    docs = _dataclass_docs()
+    out = ["### The file", "", *_rows(schema, schema, _TOP)]
+    props = schema["properties"]
+    for section in ("start", "target", "obstacles", "controller", "vehicle", "inner", "sim"):
+        model = _resolve(schema, props[section])
+        if not model:
+            continue
+        out += ["", f"### `{section}`", ""]
+        if model.get("description"):
+            out += [model["description"], ""]
+        out += _rows(schema, model, docs.get(_SECTION_CLASS.get(section, ""), {}))
+        if section == "obstacles":
+            path = _resolve(schema, model["properties"].get("path", {}))
+            if path:
+                out += ["", "### `obstacles[].path`", "", *_rows(schema, path, {})]
+    return "\n".join(out)
+
+
+# --- the HTTP API's endpoints -----------------------------------------------------------------
+
+
+def openapi_document() -> dict[str, Any]:
+    """The API's OpenAPI document, from its routers (no server, no live session needed)."""
+    from fastapi import FastAPI
+
+    from quadavoid_app import __version__
+    from quadavoid_app.api.app import DESCRIPTION
+    from quadavoid_app.api.routers import batches, health, meshes, runs, scenarios
+    from quadavoid_app.api.routers import session as session_routes
+
+    app = FastAPI(title="quadavoid", version=__version__, description=DESCRIPTION)
+    for module in (health, scenarios, meshes, runs, session_routes, batches):
+        app.include_router(module.router)
+    return app.openapi()
+
+
+def render_api_endpoints() -> str:
+    doc = openapi_document()
+    by_tag: dict[str, list[str]] = {}
+    for path, ops in doc["paths"].items():
+        for method, op in ops.items():
+            tag = (op.get("tags") or ["other"])[0]
+            summary = (op.get("summary") or "").replace("|", "/")
+            by_tag.setdefault(tag, []).append(f"| `{method.upper()}` | `{path}` | {summary} |")
+    out: list[str] = []
+    for tag, rows in by_tag.items():
+        out += [f"### {tag}", "", "| method | path | what it does |", "|---|---|---|", *rows, ""]
+    return "\n".join(out)
+
+
+# --- the hooks --------------------------------------------------------------------------------
+
+
+def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
+    def replace(m: re.Match[str]) -> str:
+        if m.group("name"):
+            return render_results(m.group("name"))
+        if m.group("kind") == "scenario-schema":
+            return render_scenario_schema()
+        return render_api_endpoints()
+
+    return MARKER.sub(replace, markdown)
+
+
+def on_files(files: Any, config: Any) -> Any:
+    # the generated documents are files of the site, so that pages link to them like any other
+    from mkdocs.structure.files import File
+
+    documents = {"scenario.schema.json": scenario_schema, "openapi.json": openapi_document}
+    for name, make in documents.items():
+        files.append(File.generated(config, name, content=json.dumps(make(), indent=2) + "\n"))
+    return files
+
+
+# --- the README's table of where the figures stand ------------------------------------------
+
+README_FIGURES = [
+    # (what, results file, rows by their values (None: all), column, "sum", "range" or "first", page)
+    ("collisions over 6000 clutter runs, escape on and off", "clutter", None, "collided", "sum",
+     "clutter.md"),
+    ("arrival with the escape, 30-50 obstacles", "clutter", {"density": "30-50", "escape": "follow"},
+     "arrived on solvable", "first", "clutter.md"),
+    ("collisions, relative law, 1000 moving fields", "laws",
+     {"obstacles": "moving, 0-1 m/s", "law": "thanh2018-relative"}, "collided", "first", "clutter.md"),
+    ("batch of 10 000 random fields, M vehicle-steps/s", "fleet", {"N": 10000, "path": "lockstep"},
+     "M vehicle-steps/s", "first", "speed.md"),
+    ("one vehicle, simulated s per CPU s", "realtime", None, "cpu x", "range", "speed.md"),
+    ("viewer pose updates under 16 API clients", "load", {"figure": "viewer pose updates during the load"},
+     "measured", "first", "speed.md"),
+]
+"""The figures the README shows, each read from its results file."""
+
+
+def readme_table(docs_url: str = "docs/") -> str:
+    """The README's table: a few figures from benchmarks/results/*.json, each with its date."""
+    lines = ["| figure | measured | on | details |", "|---|---|---|---|"]
+    for what, name, where, column, how, page in README_FIGURES:
+        doc = json.loads((RESULTS / f"{name}.json").read_text(encoding="utf-8"))
+        rows = [r for r in doc["figures"] if all(r.get(k) == v for k, v in (where or {}).items())]
+        values = [r[column] for r in rows if r.get(column) is not None]
+        if not values:
+            value: Any = "not measured"
+        elif how == "sum":
+            value = sum(values)
+        elif how == "range":
+            value = f"{min(values):g}-{max(values):g}"
+        else:
+            value = values[0]
+        date = (doc.get("machine") or {}).get("date", "")[:10]
+        lines.append(f"| {what} | {_cell(value)} | {date} | [{page.removesuffix('.md')}]({docs_url}{page}) |")
+    return "\n".join(lines)
+
+
+README_BEGIN = "<!-- figures: generated from benchmarks/results by `python docs/hooks.py` -->"
+README_END = "<!-- /figures -->"
+
+
+def readme_with_table(text: str) -> str:
+    """``text`` (the README) with the block between the figure markers made anew."""
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    return f"{head}{README_BEGIN}\n{readme_table()}\n{README_END}{tail}"
+
+
+if __name__ == "__main__":
+    readme = ROOT / "README.md"
+    readme.write_text(readme_with_table(readme.read_text(encoding="utf-8")), encoding="utf-8")
+    print(f"updated the figures of {readme}")
