@@ -44,6 +44,7 @@ bench: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check quadavoid_app tests benchmarks examples
 	$(BIN)/mypy quadavoid_app
+	$(BIN)/lint-imports
 
 # The documentation site: built from docs/ and served at http://127.0.0.1:8001 (it works offline).
 docs: $(DOCS_STAMP)

@@ -17,7 +17,7 @@ matplotlib load at the first call that needs them.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 __version__ = "0.1.0"
 
@@ -33,28 +33,10 @@ __all__ = [
     "BatchResult", "InvalidInput", "NotFound",
 ]
 
-if TYPE_CHECKING:
-    from .batch import BatchResult
-    from .core import Event, Obstacle, Outcome, RunResult, Scenario, Trajectory
-    from .errors import InvalidInput, NotFound
-    from .notebook import (
-        batch_frame,
-        change,
-        events,
-        from_dict,
-        list_scenarios,
-        load,
-        plot,
-        run_batch,
-        simulate,
-        to_dict,
-        trajectory_arrays,
-        trajectory_frame,
-    )
-
 
 def __getattr__(name: str) -> Any:
-    # PEP 562: the heavy modules load at first use, not at `import quadavoid_app`
+    # PEP 562: the heavy modules load at first use, not at `import quadavoid_app` (and the
+    # modules below, which import __version__ from here, never import them through it)
     import importlib
 
     if name in _NOTEBOOK:

@@ -153,10 +153,11 @@ def change(scenario: Scenario, changes: Mapping[str, Any] | None = None, /, *,
         >>> faster = qa.change(sc, {"obstacles.0.radius": 1.5}, k1=0.5, cruise_speed=3.0)
         >>> faster.controller.k1, faster.controller.cruise_speed, faster.obstacles[0].radius
         (0.5, 3.0, 1.5)
-        >>> qa.change(sc, {"controller.k1": -1})
-        Traceback (most recent call last):
-        ...
-        quadavoid_app.errors.InvalidInput: controller.k1: must be ... greater than 0
+        >>> try:
+        ...     qa.change(sc, {"controller.k1": -1})
+        ... except qa.InvalidInput as error:
+        ...     print(error)
+        controller.k1: must be ... greater than 0
     """
     from .scenario_io import apply_overrides, scenario_from_dict, scenario_to_dict
 

@@ -143,7 +143,7 @@ class StoredRun:
     scenario: dict[str, Any]
     """The scenario in file form (degrees), edits and overrides applied."""
     result: dict[str, Any]
-    """The run result as the API gives it (without the id)."""
+    """The run result as the API and ``--json`` give it (without the id)."""
 
     @property
     def created_iso(self) -> str:

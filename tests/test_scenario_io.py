@@ -1,4 +1,4 @@
-"""Scenario files: the file format and every bad input."""
+"""Scenario files: the format and every bad input it refuses."""
 
 from __future__ import annotations
 

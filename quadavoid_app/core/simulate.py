@@ -76,7 +76,7 @@ class Event:
     """Collision-detection angle at the event in [deg] (leave_cone, complete)."""
 
     def to_dict(self) -> dict[str, Any]:
-        """The event as the API and exports give it (absent fields left out)."""
+        """The event as the run result lists it (absent fields left out)."""
         out: dict[str, Any] = {"t": round(self.t, 4), "type": self.type}
         if self.obstacle is not None:
             out["obstacle"] = self.obstacle
@@ -188,7 +188,7 @@ class RunResult:
     """Further metrics (max speed, max yaw rate)."""
 
     def to_dict(self) -> dict[str, Any]:
-        """The run result as the API and ``quadavoid run --json`` give it."""
+        """The run result as the API and ``--json`` give it."""
         out: dict[str, Any] = {
             "scenario": self.scenario,
             "outcome": self.outcome.value,
@@ -202,12 +202,6 @@ class RunResult:
         }
         out.update({k: round(v, 5) if isinstance(v, float) else v for k, v in self.extra.items()})
         return out
-
-    def plot(self, out_dir: str, scenario: Scenario | None = None) -> list[str]:
-        """Write the paper's figure set as PNG files into ``out_dir``; return the paths."""
-        from ..plots import plot_run  # matplotlib stays out of the core
-
-        return plot_run(self, out_dir, scenario)
 
 
 def n_rows(sc: Scenario) -> int:
