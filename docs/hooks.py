@@ -244,7 +244,19 @@ _TOP = {
 """What the file's top-level fields hold, where the model gives no description."""
 
 
-def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str]) -> list[str]:
+def physical_bounds() -> dict[str, str]:
+    """``{"controller.k1": "(0, 10] 1/s", ...}``: the ranges the validator holds scenarios to
+    (``quadavoid_app.core.bounds.BOUNDS``), where that table exists."""
+    try:
+        from quadavoid_app.core import bounds
+    except ImportError:
+        return {}
+    return {b.field: b.range_text for b in getattr(bounds, "BOUNDS", ())}
+
+
+def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str],
+          section: str = "", ranges: dict[str, str] | None = None) -> list[str]:
+    ranges = ranges or {}
     required = set(model.get("required", []))
     lines = ["| field | type | unit | default | bounds | meaning |", "|---|---|---|---|---|---|"]
     for name, node in model.get("properties", {}).items():
@@ -255,7 +267,8 @@ def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str]) -
         if name.endswith("_deg"):
             unit = unit.replace("rad", "deg")
             text = text.replace("[rad", "[deg")
-        lines.append(f"| `{name}` | {_type(node)} | {unit or '-'} | {default} | {_bounds(node)} | "
+        limits = ranges.get(f"{section}.{name}") or _bounds(node)
+        lines.append(f"| `{name}` | {_type(node)} | {unit or '-'} | {default} | {limits} | "
                      f"{text.replace('|', '/')} |")
     return lines
 
@@ -267,10 +280,15 @@ def scenario_schema() -> dict[str, Any]:
     return ScenarioFile.model_json_schema()
 
 
-def render_scenario_schema() -> str:
+def render_scenario_schema(docs_dir: Path | None = None) -> str:
     schema = scenario_schema()
     docs = _dataclass_docs()
-    out = ["### The file", "", *_rows(schema, schema, _TOP)]
+    ranges = physical_bounds()
+    out = []
+    if ranges and docs_dir is not None and (docs_dir / "limits.md").is_file():
+        out += ["Each range is explained, with the rules that tie two fields together, on "
+                "[the limits page](limits.md).", ""]
+    out += ["### The file", "", *_rows(schema, schema, _TOP)]
     props = schema["properties"]
     for section in ("start", "target", "obstacles", "controller", "vehicle", "inner", "sim"):
         model = _resolve(schema, props[section])
@@ -279,7 +297,7 @@ def render_scenario_schema() -> str:
         out += ["", f"### `{section}`", ""]
         if model.get("description"):
             out += [model["description"], ""]
-        out += _rows(schema, model, docs.get(_SECTION_CLASS.get(section, ""), {}))
+        out += _rows(schema, model, docs.get(_SECTION_CLASS.get(section, ""), {}), section, ranges)
         if section == "obstacles":
             path = _resolve(schema, model["properties"].get("path", {}))
             if path:
@@ -327,7 +345,7 @@ def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
         if m.group("name"):
             return render_results(m.group("name"))
         if m.group("kind") == "scenario-schema":
-            return render_scenario_schema()
+            return render_scenario_schema(Path(config["docs_dir"]))
         return render_api_endpoints()
 
     return MARKER.sub(replace, markdown)

@@ -78,3 +78,16 @@ def test_the_nav_leaves_out_pages_not_written_yet(tmp_path):
     (tmp_path / "index.md").write_text("# x")
     nav = [{"Home": "index.md"}, {"Later": "later.md"}, {"Group": [{"Gone": "gone.md"}]}]
     assert hooks.on_config({"nav": nav, "docs_dir": str(tmp_path)})["nav"] == [{"Home": "index.md"}]
+
+
+def test_the_scenario_page_shows_the_validators_ranges(monkeypatch):
+    import sys
+    import types
+
+    from quadavoid_app import core
+
+    table = types.ModuleType("quadavoid_app.core.bounds")
+    table.BOUNDS = (types.SimpleNamespace(field="controller.k1", range_text="(0, 10] 1/s"),)  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "quadavoid_app.core.bounds", table)
+    monkeypatch.setattr(core, "bounds", table, raising=False)
+    assert "| `k1` | number | 1/s | `0.3` | (0, 10] 1/s |" in hooks.render_scenario_schema()
