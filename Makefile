@@ -42,7 +42,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_fleet.py
 
 lint: $(STAMP)
-	$(BIN)/ruff check quadavoid_app tests benchmarks examples
+	$(BIN)/ruff check quadavoid_app tests benchmarks examples docs
 	$(BIN)/mypy quadavoid_app
 	$(BIN)/lint-imports
 

@@ -13,7 +13,8 @@ Markers a page may hold, each on a line of its own:
 - ``<!-- api-endpoints -->``: the HTTP API's endpoints from its OpenAPI
   document, a file of the site too, ``openapi.json``.
 
-Pages listed in ``nav`` that do not exist (yet) are left out of it.
+Pages listed in ``nav`` that do not exist (yet) are left out of it; pages of
+``docs/`` that ``nav`` does not list are added at its end, by their title.
 """
 
 from __future__ import annotations
@@ -57,9 +58,35 @@ def _prune(items: list[Any], docs_dir: Path) -> list[Any]:
     return out
 
 
+def _listed(items: list[Any]) -> set[str]:
+    out: set[str] = set()
+    for item in items:
+        value = next(iter(item.values())) if isinstance(item, dict) else item
+        if isinstance(value, list):
+            out |= _listed(value)
+        elif isinstance(value, str):
+            out.add(value)
+    return out
+
+
+def _title(page: Path) -> str:
+    for line in page.read_text(encoding="utf-8").splitlines():
+        if line.startswith("# "):
+            return line[2:].strip()
+    return page.stem.replace("-", " ").capitalize()
+
+
 def on_config(config: Any) -> Any:
     if config.get("nav"):
-        config["nav"] = _prune(config["nav"], Path(config["docs_dir"]))
+        docs_dir = Path(config["docs_dir"])
+        nav = _prune(config["nav"], docs_dir)
+        # a page written but not listed yet still gets a place, by its title, at the end
+        listed = _listed(nav)
+        for page in sorted(docs_dir.glob("*.md")):
+            if page.name not in listed:
+                log.info("nav: %s is not listed in mkdocs.yml, added at the end", page.name)
+                nav.append({_title(page): page.name})
+        config["nav"] = nav
     return config
 
 

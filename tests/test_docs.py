@@ -74,10 +74,12 @@ def test_the_readme_stays_short_and_links_every_docs_page():
         assert f"(docs/{page}.md)" in readme, page
 
 
-def test_the_nav_leaves_out_pages_not_written_yet(tmp_path):
+def test_the_nav_leaves_out_pages_not_written_yet_and_adds_pages_not_listed(tmp_path):
     (tmp_path / "index.md").write_text("# x")
+    (tmp_path / "new-page.md").write_text("intro\n# A new page\n")
     nav = [{"Home": "index.md"}, {"Later": "later.md"}, {"Group": [{"Gone": "gone.md"}]}]
-    assert hooks.on_config({"nav": nav, "docs_dir": str(tmp_path)})["nav"] == [{"Home": "index.md"}]
+    assert hooks.on_config({"nav": nav, "docs_dir": str(tmp_path)})["nav"] == [
+        {"Home": "index.md"}, {"A new page": "new-page.md"}]
 
 
 def test_the_scenario_page_shows_the_validators_ranges(monkeypatch):
