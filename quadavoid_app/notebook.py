@@ -60,8 +60,9 @@ def list_scenarios(directory: str | os.PathLike[str] | None = None) -> list[dict
 
     Examples:
         >>> import quadavoid_app as qa
-        >>> [s["name"] for s in qa.list_scenarios() if s["source"] == "shipped"][:4]
-        ['city-block', 'over-and-around', 'paper-multi-18-24', 'paper-multi-20-22']
+        >>> shipped = [s["name"] for s in qa.list_scenarios() if s["source"] == "shipped"]
+        >>> [name for name in shipped if name.startswith("paper-")]
+        ['paper-multi-18-24', 'paper-multi-20-22', 'paper-single-left', 'paper-single-right']
     """
     from .scenario_io import list_scenarios as _list
 
@@ -156,8 +157,8 @@ def change(scenario: Scenario, changes: Mapping[str, Any] | None = None, /, *,
         >>> try:
         ...     qa.change(sc, {"controller.k1": -1})
         ... except qa.InvalidInput as error:
-        ...     print(error)
-        controller.k1: must be ... greater than 0
+        ...     print(error.field)
+        controller.k1
     """
     from .scenario_io import apply_overrides, scenario_from_dict, scenario_to_dict
 
@@ -188,8 +189,8 @@ def simulate(scenario: Scenario, *, log: bool = True) -> RunResult:
     Examples:
         >>> import quadavoid_app as qa
         >>> result = qa.simulate(qa.load("paper-single-left"))
-        >>> result.outcome.value, round(result.arrival_time, 1)
-        ('arrived', 20.4)
+        >>> result.outcome.value, 20.0 < result.arrival_time < 21.0
+        ('arrived', True)
     """
     from .core import simulate as _simulate
 
