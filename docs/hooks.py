@@ -31,8 +31,8 @@ log = logging.getLogger("mkdocs.hooks.quadavoid")
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-MARKER = re.compile(r"^<!--\s*(results:\s*(?P<name>[A-Za-z0-9_.-]+)|(?P<kind>scenario-schema|api-endpoints))"
-                    r"\s*-->\s*$", re.MULTILINE)
+MARKER = re.compile(r"^<!--[ \t]*(results:[ \t]*(?P<name>[A-Za-z0-9_.-]+)"
+                    r"|(?P<kind>scenario-schema|api-endpoints))[ \t]*-->[ \t]*$", re.MULTILINE)
 
 # --- nav: only the pages there are ----------------------------------------------------------
 

@@ -29,8 +29,9 @@ def test_every_results_file_names_its_machine_date_commit_and_command():
 
 
 def test_a_results_marker_becomes_a_table_with_its_caption():
-    text = hooks.on_page_markdown("before\n<!-- results: clutter -->\nafter", None, None, None)
+    text = hooks.on_page_markdown("before\n\n<!-- results: clutter -->\n\nafter", None, None, None)
     assert "| density | escape |" in text and "<!--" not in text
+    assert text.endswith(".*\n\nafter")  # the paragraph after the caption stays its own
     assert "commit `fd2b68c`" in text and "bench_clutter.py --fields 1000" in text
     assert "2026-12-23" in text
 
