@@ -94,3 +94,8 @@ def test_the_scenario_page_shows_the_validators_ranges(monkeypatch):
     monkeypatch.setitem(sys.modules, "quadavoid_app.core.bounds", table)
     monkeypatch.setattr(core, "bounds", table, raising=False)
     assert "| `k1` | number | 1/s | `0.3` | (0, 10] 1/s |" in hooks.render_scenario_schema()
+
+
+def test_every_benchmark_records_its_figures():
+    for bench in sorted((ROOT / "benchmarks").glob("bench_*.py")):
+        assert "record(" in bench.read_text(encoding="utf-8"), f"{bench.name} records no figures"
