@@ -279,7 +279,12 @@ def _did_you_mean(exc: QuadavoidError, args: argparse.Namespace) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``quadavoid`` command."""
-    p = _Parser(prog="quadavoid", description=__doc__.splitlines()[0])
+    p = _Parser(prog="quadavoid", description=__doc__.splitlines()[0],
+                formatter_class=argparse.RawDescriptionHelpFormatter,
+                epilog=("examples:\n"
+                        "  quadavoid serve                    # the live viewer and the API\n"
+                        "  quadavoid run paper-single-left    # one headless run\n"
+                        "  quadavoid COMMAND --help           # each command's options"))
     p.add_argument("--version", action="version", version=f"quadavoid {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
