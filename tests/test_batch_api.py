@@ -75,6 +75,22 @@ def test_start_poll_and_read_the_rows(server, scenario_dir):
     assert [b["id"] for b in client.get("/api/batches").json()] == [job["id"]]
 
 
+def test_a_job_without_the_oracle_leaves_its_columns_empty(server):
+    client, _ = server
+    body = {"name": "api-no-oracle", "base": "paper-single-left", "oracle": False,
+            "random": {"fields": 3, "obstacles": [1, 3], "radius": [0.5, 1.5]}}
+    r = client.post("/api/batches", json=body)
+    assert r.status_code == 202, r.text
+    poll(client, r.json()["id"], lambda b: b["status"] == "done")
+    rows = client.get(f"/api/batches/{r.json()['id']}").json()["rows"]
+    assert len(rows) == 3 and all(row["outcome"] for row in rows)
+    assert all(row["solvable"] is None and row["shortest_path"] is None for row in rows)
+    with_oracle = client.post("/api/batches", json={**body, "oracle": True}).json()["id"]
+    poll(client, with_oracle, lambda b: b["status"] == "done")
+    assert all(isinstance(row["solvable"], bool)
+               for row in client.get(f"/api/batches/{with_oracle}").json()["rows"])
+
+
 @pytest.mark.parametrize(("body", "field"), [
     ({"base": "paper-single-left", "grid": {"k1": [0.3, -1.0]}}, "grid"),
     ({"base": "paper-single-left", "grdi": {}}, "body.grdi"),

@@ -60,6 +60,34 @@ def test_parquet_rows_and_json_summary(tmp_path, capsys):
     assert table.schema.field("min_clearance").type == "double"
 
 
+def test_no_oracle_leaves_its_columns_empty_and_json_splits_the_time(tmp_path, capsys):
+    data = {"base": "paper-single-left", "random": {"fields": 4, "obstacles": [1, 3],
+                                                    "radius": [0.5, 1.5]}}
+    rows = {}
+    for flag in ([], ["--no-oracle"]):
+        out = tmp_path / f"rows{len(flag)}.csv"
+        code = main(["batch", str(write(tmp_path, data)), "--scenarios", str(SCENARIOS),
+                     "--out", str(out), "--json", "--no-progress", *flag])
+        cap = capsys.readouterr()
+        assert code == 0, cap.err
+        summary = json.loads(cap.out)
+        assert summary["flight_time"] > 0.0 and summary["oracle_time"] >= 0.0
+        with out.open() as f:
+            rows[bool(flag)] = list(csv.DictReader(f))
+    assert all(r["solvable"] == "True" for r in rows[False])
+    assert all(r["solvable"] == r["shortest_path"] == r["path_ratio"] == "" for r in rows[True])
+    keep = ("outcome", "path_length", "min_clearance", "steps")
+    assert [[r[k] for k in keep] for r in rows[False]] == [[r[k] for k in keep] for r in rows[True]]
+    # the description's own switch does the same, and the summary line names both times
+    code = main(["batch", str(write(tmp_path, {**data, "oracle": False})), "--scenarios",
+                 str(SCENARIOS), "--out", str(tmp_path / "off.csv"), "--no-progress"])
+    cap = capsys.readouterr()
+    assert code == 0, cap.err
+    assert "CPU time flight" in cap.out and "oracle 0.00 s" in cap.out
+    with (tmp_path / "off.csv").open() as f:
+        assert all(r["solvable"] == "" for r in csv.DictReader(f))
+
+
 @pytest.mark.parametrize(("data", "field"), [
     ({"base": "paper-single-left", "grid": {"k1": [0.3, -1]}}, "grid"),
     ({"base": "paper-single-left", "random": {"fields": 2, "obstacles": 1, "radius": [0.01, 1]}},

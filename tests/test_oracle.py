@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 
 from conftest import SCENARIOS
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from test_guidance import scenario, u_shape
 
 from quadavoid_app.core.simulate import simulate
-from quadavoid_app.oracle import local_minima, solvability
+from quadavoid_app.oracle import local_minima, solvabilities, solvability, solvability_of_circles
 from quadavoid_app.scenario_io import load_scenario, scenario_from_dict, scenario_to_dict
 
 
@@ -23,7 +25,91 @@ def test_one_sphere_is_tangents_and_an_arc():
     R, d = 2.35, 10.0  # R_mc + R_ob, distance to the centre
     exact = 2 * math.sqrt(d * d - R * R) + R * (math.pi - 2 * math.acos(R / d))
     assert found.solvable
-    assert exact <= found.shortest <= 1.005 * exact
+    assert math.isclose(found.shortest, exact, rel_tol=1e-12)
+    assert math.isclose(found.turned, math.pi - 2 * math.acos(R / d), rel_tol=1e-12)
+
+
+def one_circle(s, t, c, R):
+    """The shortest way from s to t around one circle: the line where it is open, else
+    the two tangents and the shorter arc between their points."""
+    (sx, sy), (tx, ty), (cx, cy) = s, t, c
+    ds, dt = math.hypot(sx - cx, sy - cy), math.hypot(tx - cx, ty - cy)
+    gamma = abs(math.atan2(sy - cy, sx - cx) - math.atan2(ty - cy, tx - cx))
+    gamma = min(gamma, 2 * math.pi - gamma)  # angle at the centre between s and t
+    arc = gamma - math.acos(R / ds) - math.acos(R / dt)
+    if arc <= 0.0:  # the line from s to t passes the circle
+        return math.hypot(tx - sx, ty - sy), 0.0
+    return math.sqrt(ds * ds - R * R) + math.sqrt(dt * dt - R * R) + R * arc, arc
+
+
+coordinate = st.floats(-20.0, 20.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(coordinate, coordinate, coordinate, coordinate, coordinate, coordinate, st.floats(0.1, 5.0))
+def test_around_one_circle_is_exact(sx, sy, tx, ty, cx, cy, R):
+    assume(math.hypot(sx - cx, sy - cy) > 1.01 * R and math.hypot(tx - cx, ty - cy) > 1.01 * R)
+    length, arc = one_circle((sx, sy), (tx, ty), (cx, cy), R)
+    found = solvability_of_circles((sx, sy), (tx, ty), [(cx, cy, R)])
+    assert found.solvable
+    assert math.isclose(found.shortest, length, rel_tol=1e-9, abs_tol=1e-9)
+    assert math.isclose(found.turned, arc, abs_tol=1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(2.0, 10.0), st.floats(0.5, 3.0), st.floats(0.0, 1.0), st.floats(2.0, 10.0))
+def test_around_two_joined_circles_is_tangents_outer_tangent_and_arcs(a, R, overlap, after):
+    # two equal circles on the line from s to t, closer than the corridor (or overlapping):
+    # the way goes over both, along their common outer tangent y = R
+    gap = 0.29 - overlap * 2.0 * R  # from 0.29 m apart to one on top of the other's centre
+    b = a + 2.0 * R + gap  # the second centre
+    L = b + R + after + 0.01
+    assume(a > 1.01 * R and L - b > 1.01 * R)
+    exact = (math.sqrt(a * a - R * R) + R * math.asin(R / a) + (b - a)
+             + R * math.asin(R / (L - b)) + math.sqrt((L - b) ** 2 - R * R))
+    found = solvability_of_circles((0.0, 0.0), (L, 0.0), [(a, 0.0, R), (b, 0.0, R)])
+    assert found.solvable
+    assert math.isclose(found.shortest, exact, rel_tol=1e-9)
+    assert math.isclose(found.turned, math.asin(R / a) + math.asin(R / (L - b)), abs_tol=1e-9)
+
+
+def test_two_circles_apart_by_the_corridor_or_more_let_the_line_through():
+    wide = solvability_of_circles((0.0, 0.0), (20.0, 0.0), [(10.0, 1.16, 1.0), (10.0, -1.16, 1.0)])
+    shut = solvability_of_circles((0.0, 0.0), (20.0, 0.0), [(10.0, 1.14, 1.0), (10.0, -1.14, 1.0)])
+    assert wide.shortest == 20.0  # a 0.32 m gap
+    # a 0.28 m gap is shut: round the pair, over the upper circle's far side
+    R, c = 1.0, math.hypot(10.0, 1.14)
+    exact = 2 * math.sqrt(c * c - R * R) + R * (2 * math.pi - 2 * math.atan2(10.0, 1.14)
+                                                - 2 * math.acos(R / c))
+    assert shut.solvable
+    assert math.isclose(shut.shortest, exact, rel_tol=1e-12)
+
+
+def test_many_fields_at_once_give_the_single_answers():
+    import random
+
+    rng = random.Random(7)
+    fields = [((rng.uniform(-3, 0), rng.uniform(-3, 3)), (rng.uniform(20, 23), rng.uniform(-3, 3)),
+               [(rng.uniform(3, 17), rng.uniform(-5, 5), rng.uniform(0.3, 2.5))
+                for _ in range(rng.randint(0, 7))]) for _ in range(60)]
+    ring = [(3 * math.cos(a), 3 * math.sin(a), 1.0) for a in (2 * math.pi * k / 10 for k in range(10))]
+    fields[20:20] = [((-10.0, 0.0), (0.0, 0.0), ring), ((0.0, 0.0), (9.0, 0.0), ring)]
+    together = solvabilities(fields, turned=True)
+    alone = [solvability_of_circles(*f) for f in fields]
+    assert together == alone
+    assert {f.solvable for f in alone} == {True, False}  # both kinds among them
+
+
+def test_a_start_inside_a_circle_or_a_target_closed_in_is_unsolvable():
+    inside = solvability_of_circles((10.0, 0.5), (20.0, 0.0), [(10.0, 0.0, 1.0)])
+    assert not inside.solvable and inside.shortest is None
+    # T inside a ring of overlapping circles, the start outside: no way in
+    ring = [(3 * math.cos(a), 3 * math.sin(a), 1.0) for a in (2 * math.pi * k / 10 for k in range(10))]
+    closed_in = solvability_of_circles((-10.0, 0.0), (0.0, 0.0), ring)
+    assert not closed_in.solvable
+    # the same ring with one circle left out has a way in through the opening
+    opened = solvability_of_circles((-10.0, 0.0), (0.0, 0.0), ring[1:])
+    assert opened.solvable and opened.shortest > 10.0
 
 
 def test_closed_ring_is_unsolvable():

@@ -50,6 +50,9 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="threads in-process (default: one per core)")
     b.add_argument("--block", type=_positive_int, default=None, metavar="N",
                    help="runs per block / Dask task (default: automatic)")
+    b.add_argument("--no-oracle", action="store_true",
+                   help="leave out the solvability oracle's columns (solvable, shortest_path, "
+                        "path_ratio): the flights alone")
     b.add_argument("--json", action="store_true", help="print the aggregate as JSON")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.set_defaults(func=run_batch_command)
@@ -96,15 +99,21 @@ def run_batch_command(args: argparse.Namespace) -> int:
 
     cancel = threading.Event()
     interrupted = False
+    result = None
     try:
-        run_batch(plan, scheduler=args.scheduler, threads=args.threads, block=args.block,
-                  cancel=cancel, on_rows=on_rows)
+        result = run_batch(plan, scheduler=args.scheduler, threads=args.threads, block=args.block,
+                           cancel=cancel, on_rows=on_rows,
+                           oracle=False if args.no_oracle else None)
     except KeyboardInterrupt:
         cancel.set()
         interrupted = True
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    # how the time went: CPU seconds flying and in the oracle, summed over the threads
+    # (None if interrupted)
+    flight = None if result is None else round(result.flight_time, 3)
+    judged = None if result is None else round(result.oracle_time, 3)
     rows.sort(key=lambda r: r["run"])
     agg = aggregate(rows)
     columns = row_columns(plan.grid_keys)
@@ -119,6 +128,7 @@ def run_batch_command(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"name": plan.name, "total": len(plan), "finished": len(rows),
                           "wall_time": round(wall, 3), "vehicle_steps": steps,
+                          "flight_time": flight, "oracle_time": judged,
                           "aggregate": agg.to_dict(), "rows_file": str(out) if out else None,
                           "plots": plots}, indent=2))
     else:
@@ -128,8 +138,10 @@ def run_batch_command(args: argparse.Namespace) -> int:
             print()
             print(grid)
         print()
+        split = "" if flight is None else (f"; CPU time flight {flight:.2f} s, "
+                                           f"oracle {judged:.2f} s")
         print(f"{len(rows)} of {len(plan)} runs in {wall:.2f} s, "
-              f"{steps / max(1e-9, wall) / 1e6:.2f} million vehicle-steps/s")
+              f"{steps / max(1e-9, wall) / 1e6:.2f} million vehicle-steps/s{split}")
         if out is not None:
             print(f"rows: {out} ({len(rows)} rows)")
         if plots:

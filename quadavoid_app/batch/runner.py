@@ -22,7 +22,6 @@ recorded with its error, the others with their results.
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import sys
@@ -37,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 from ..core import Fleet, gain_bounds
 from ..core.lockstep import LANES
 from ..errors import InvalidInput
-from ..oracle import plane_circles, solvability_of_circles
+from ..oracle import Problem, plane_circles, solvabilities
 from .spec import BatchPlan, RunSpec
 
 if TYPE_CHECKING:
@@ -46,6 +45,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ROW_METRICS",
     "BatchResult",
+    "BlockTimes",
     "run_batch",
     "run_rows",
     "row_columns",
@@ -107,23 +107,37 @@ def _row(run: RunSpec, metrics: dict[str, Any] | None, error: str | None) -> dic
     return row
 
 
-@functools.lru_cache(maxsize=4096)
-def _oracle(start: tuple[float, float], target: tuple[float, float],
-            circles: tuple[tuple[float, float, float], ...]) -> tuple[bool, float | None]:
-    found = solvability_of_circles(start, target, circles)
-    return found.solvable, found.shortest
+class BlockTimes:
+    """CPU time the blocks of a batch spent flying and in the oracle, summed over
+    the threads (or Dask workers) that ran them, in [s]."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.flight = 0.0
+        self.oracle = 0.0
+
+    def add(self, flight: float, oracle: float) -> None:
+        with self._lock:
+            self.flight += flight
+            self.oracle += oracle
 
 
 def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
     """Rows gain solvable, shortest_path [m] and path_ratio (flown / shortest); the
-    oracle runs once per distinct field, and only where every obstacle is at rest
-    (else the three stay None)."""
+    oracle judges the block's distinct fields together, and only those where every
+    obstacle is at rest (else the three stay None)."""
+    keys: dict[Problem, int] = {}
+    judged: list[tuple[dict[str, Any], int]] = []
     for run, row in zip(runs, rows, strict=True):
         sc = run.scenario
         if any(o.moving for o in sc.obstacles):
             continue
-        solvable, shortest = _oracle(sc.start[:2], sc.target[:2], plane_circles(sc))
-        row["solvable"] = solvable
+        key = (sc.start[:2], sc.target[:2], plane_circles(sc))
+        judged.append((row, keys.setdefault(key, len(keys))))
+    found = solvabilities(list(keys))
+    for row, k in judged:
+        shortest = found[k].shortest
+        row["solvable"] = found[k].solvable
         row["shortest_path"] = shortest
         flown = row.get("path_length")
         row["path_ratio"] = (flown / shortest if shortest and flown is not None
@@ -148,17 +162,24 @@ def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None,
 
 
 def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None,
-             lockstep: bool = True, oracle: bool = True) -> list[dict[str, Any]] | None:
+             lockstep: bool = True, oracle: bool = True,
+             times: BlockTimes | None = None) -> list[dict[str, Any]] | None:
     """Rows of ``runs`` flown together; a failure is isolated to its run.
 
     With ``oracle``, each row gets the solvability oracle's columns (see
     :mod:`quadavoid_app.oracle`). Returns None when cancelled before the rows
     were complete. ``lockstep=False`` flies the vehicles one after another
-    instead (the same rows, for comparison).
+    instead (the same rows, for comparison). ``times`` adds up the time spent
+    flying and in the oracle.
     """
+    # CPU time of this thread: what the work cost, whatever else the machine runs
+    t0 = time.thread_time()
     rows = _run_rows(runs, cancel, lockstep)
+    t1 = time.thread_time()
     if rows is not None and oracle:
         _add_oracle(runs, rows)
+    if times is not None:
+        times.add(t1 - t0, time.thread_time() - t1)
     return rows
 
 
@@ -190,11 +211,14 @@ def _error_text() -> str:
     return f"{type(exc).__name__}: {exc}" if exc is not None else "unknown error"
 
 
-def _dask_task(runs: list[RunSpec], oracle: bool = True) -> list[dict[str, Any]]:
-    """What a Dask worker runs: one block, errors captured per run."""
-    rows = run_rows(runs, None, oracle=oracle)
+def _dask_task(runs: list[RunSpec], oracle: bool = True
+               ) -> tuple[list[dict[str, Any]], float, float]:
+    """What a Dask worker runs: one block, errors captured per run; with the
+    block's flight and oracle times [s]."""
+    times = BlockTimes()
+    rows = run_rows(runs, None, oracle=oracle, times=times)
     assert rows is not None  # no cancel event on a worker
-    return rows
+    return rows, times.flight, times.oracle
 
 
 @dataclass(frozen=True)
@@ -213,6 +237,10 @@ class BatchResult:
     """True if it was cancelled before every run finished."""
     wall_time: float
     """Wall-clock time of the run in [s]."""
+    flight_time: float = 0.0
+    """CPU time the blocks spent flying, summed over threads or workers, in [s]."""
+    oracle_time: float = 0.0
+    """CPU time the blocks spent on the oracle's columns, summed likewise, in [s]."""
 
     @property
     def complete(self) -> bool:
@@ -251,10 +279,11 @@ def _auto_block(n_runs: int, workers: int) -> int:
 
 def _run_local(runs: Sequence[RunSpec], threads: int, block: int | None, cancel: threading.Event,
                deliver: Callable[[list[dict[str, Any]]], None], lockstep: bool,
-               oracle: bool = True) -> None:
+               oracle: bool = True, times: BlockTimes | None = None) -> None:
     size = block or _auto_block(len(runs), threads)
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="quadavoid-batch") as pool:
-        pending = {pool.submit(run_rows, b, cancel, lockstep, oracle) for b in _blocks(runs, size)}
+        pending = {pool.submit(run_rows, b, cancel, lockstep, oracle, times)
+                   for b in _blocks(runs, size)}
         try:
             while pending:
                 done, pending = wait_futures(pending, return_when=FIRST_COMPLETED)
@@ -284,7 +313,8 @@ def _connect(address: Any):
 
 
 def _run_dask(runs: Sequence[RunSpec], address: Any, block: int | None, cancel: threading.Event,
-              deliver: Callable[[list[dict[str, Any]]], None], oracle: bool = True) -> None:
+              deliver: Callable[[list[dict[str, Any]]], None], oracle: bool = True,
+              times: BlockTimes | None = None) -> None:
     client, owned = _connect(address)
     pending: set[Any] = set()
     try:
@@ -304,7 +334,9 @@ def _run_dask(runs: Sequence[RunSpec], address: Any, block: int | None, cancel: 
             pending.difference_update(done)
             for fut in sorted(done, key=lambda f: by_future[f][0].index):
                 try:
-                    rows = fut.result()
+                    rows, flight, judged = fut.result()
+                    if times is not None:
+                        times.add(flight, judged)
                 except Exception:  # noqa: BLE001 - a lost task or a worker that cannot import us
                     err = _error_text()
                     rows = [_row(r, None, err) for r in by_future[fut]]
@@ -324,7 +356,7 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
               cancel: threading.Event | None = None, on_rows: RowsFn | None = None,
               skip: frozenset[int] | set[int] = frozenset(), name: str | None = None,
               grid_keys: Sequence[str] | None = None, lockstep: bool = True,
-              oracle: bool = True) -> BatchResult:
+              oracle: bool | None = None) -> BatchResult:
     """Fly every run of ``plan`` and collect one row per run.
 
     Args:
@@ -344,8 +376,9 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         lockstep: Fly each block in lockstep (default); False flies its
             vehicles one after another, with the same rows (for benchmarks).
         oracle: Give each row the solvability oracle's columns (solvable,
-            shortest_path, path_ratio); off, they are None (the throughput
-            benchmark measures the flight alone).
+            shortest_path, path_ratio); off, they are None (for sweeps that
+            need only the flights). Default: the description's ``oracle``
+            (true), or true for a list of runs.
 
     Raises:
         InvalidInput: the scheduler cannot be reached.
@@ -353,6 +386,9 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
     runs = list(plan.runs) if isinstance(plan, BatchPlan) else list(plan)
     name = plan.name if isinstance(plan, BatchPlan) else (name or "batch")
     keys = tuple(plan.grid_keys if isinstance(plan, BatchPlan) else (grid_keys or ()))
+    if oracle is None:
+        oracle = bool(plan.description.get("oracle", True)) if isinstance(plan, BatchPlan) else True
+    times = BlockTimes()
     total = len(runs)
     todo = [r for r in runs if r.index not in skip]
     cancel = cancel or threading.Event()
@@ -373,11 +409,13 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         progress(done, total)
     if todo:
         if scheduler is None:
-            _run_local(todo, threads or default_threads(), block, cancel, deliver, lockstep, oracle)
+            _run_local(todo, threads or default_threads(), block, cancel, deliver, lockstep, oracle,
+                       times)
         else:
-            _run_dask(todo, scheduler, block, cancel, deliver, oracle)
+            _run_dask(todo, scheduler, block, cancel, deliver, oracle, times)
     collected.sort(key=lambda r: r["run"])
     return BatchResult(
         name=name, rows=tuple(collected), total=total, grid_keys=keys,
         cancelled=cancel.is_set() and len(collected) < len(todo), wall_time=time.perf_counter() - t0,
+        flight_time=times.flight, oracle_time=times.oracle,
     )

@@ -160,6 +160,10 @@ class BatchFile(_Strict):
     grid: dict[str, list[Any]] = Field(default_factory=dict,
                                        description="Dotted path -> values; the product is swept.")
     random: RandomFieldsModel | None = None
+    oracle: bool = Field(
+        True, description="Give each row the solvability oracle's columns (solvable, "
+                          "shortest_path, path_ratio); false leaves them empty, for sweeps "
+                          "that need only the flights.")
 
 
 @dataclass(frozen=True)
