@@ -20,7 +20,7 @@ Two parts, in one sitting:
 
 Figures go to benchmarks/results/oracle.json (benchmarks/sitting.py's record).
 
-    .venv/bin/python benchmarks/bench_oracle.py [--fields 200] [--batch 2000] [--against /work/base]
+    .venv/bin/python benchmarks/bench_oracle.py --against OLDER_CHECKOUT [--fields 200] [--batch 2000]
 """
 
 from __future__ import annotations
@@ -158,12 +158,18 @@ def batch_times(build: Path, fields: int, oracle: bool) -> dict:
             "oracle_cpu_s": out.get("oracle_time")}
 
 
+def _commit(root: Path) -> str:
+    done = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                          capture_output=True, text=True)
+    return done.stdout.strip() or "unknown"
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--fields", type=int, default=200, help="fields per density for the agreement")
     p.add_argument("--batch", type=int, default=2000, help="random fields for the cost")
     p.add_argument("--seed", type=int, default=2018)
-    p.add_argument("--against", type=Path, default=Path("/work/base"),
+    p.add_argument("--against", type=Path, required=True,
                    help="the older build's checkout (with its .venv)")
     p.add_argument("--densities", default=",".join(DENSITIES))
     args = p.parse_args()
@@ -175,7 +181,8 @@ def main() -> int:
         flips.extend(flipped)
         print(row, file=sys.stderr)
     cost = []
-    for name, build in (("this build", ROOT), (f"{args.against}", args.against)):
+    older = f"older build {_commit(args.against)}"
+    for name, build in (("this build", ROOT), (older, args.against)):
         on = batch_times(build, args.batch, True)
         off = batch_times(build, args.batch, False)
         row = {"build": name, "fields": args.batch, **{f"with_oracle_{k}": v for k, v in on.items()
@@ -185,9 +192,12 @@ def main() -> int:
             row["oracle_share_of_flight"] = round(on["oracle_cpu_s"] / on["flight_cpu_s"], 4)
         cost.append(row)
         print(row, file=sys.stderr)
-    record("oracle", {"agreement": agree, "cost": cost, "flipped": flips},
+    figures: dict = {"agreement": agree, "cost": cost}
+    if flips:  # fields whose solvable differs, with the gaps near the corridor's width
+        figures["flipped"] = flips
+    record("oracle", figures,
            command=f"python benchmarks/bench_oracle.py --fields {args.fields} --batch {args.batch} "
-                   f"--against {args.against}")
+                   f"--against <checkout of {_commit(args.against)}>")
     print(json.dumps({"agreement": agree, "cost": cost, "flipped": flips}, indent=1))
     return 0
 
