@@ -13,7 +13,7 @@ the shared plumbing: fly scenarios through the batch runner, count their outcome
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +25,7 @@ from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec  # noqa: E402
 from quadavoid_app.core import Scenario  # noqa: E402
 
-__all__ = ["OUTCOMES", "fly", "tally"]
+__all__ = ["OUTCOMES", "fly", "standalone", "tally"]
 
 OUTCOMES = ("collided", "arrived", "stuck", "timeout")
 """The outcomes every row counts, in its column order."""
@@ -50,3 +50,17 @@ def tally(family: str, variant: str, law: str, rows: Iterable[dict[str, Any]],
         out[name] = sum(1 for r in rows if r.get("outcome") == name)
     out.update(extra)
     return out
+
+
+def standalone(run: Callable[[int, int, list[str]], list[dict[str, Any]]], doc: str) -> None:
+    """A family flown alone (``python -m benchmarks.safety.<family> [--n] [--seed] [--laws]``):
+    its rows printed as they come."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--laws", default="thanh2018")
+    args = ap.parse_args()
+    for row in run(args.n, args.seed, args.laws.split(",")):
+        print(row)

@@ -20,7 +20,6 @@ d_stop(v) (the target: none).
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import replace
 from typing import Any
@@ -31,7 +30,7 @@ from quadavoid_app.core import Obstacle, Scenario, validate
 from quadavoid_app.core.guidance.safety import stopping_distance
 from quadavoid_app.core.params import ControllerParams, SimParams, VehicleParams
 
-from . import fly, tally
+from . import fly, standalone, tally
 
 FAMILY = "ahead"
 SPEEDS = (1.0, 2.0, 3.0, 4.0)
@@ -105,15 +104,5 @@ def run(n: int, seed: int, laws: list[str]) -> list[dict[str, Any]]:
     return rows
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--laws", default="thanh2018")
-    args = ap.parse_args()
-    for row in run(args.n, args.seed, args.laws.split(",")):
-        print(row)
-
-
 if __name__ == "__main__":
-    main()
+    standalone(run, __doc__)

@@ -36,8 +36,15 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``batch`` subcommand to an argparse subparsers object; return its parser."""
     b = subparsers.add_parser(
         "batch", help="a parameter sweep or random obstacle fields, many runs at once",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Run a batch description (see examples/batch-*.json): a base scenario "
-                    "times a grid over named parameters and/or seeded random obstacle fields.")
+                    "times a grid over named parameters and/or seeded random obstacle fields. "
+                    "Flies in this process on every core, or on a Dask cluster with --scheduler; "
+                    "prints the aggregate and a table per grid point.",
+        epilog=("examples:\n"
+                "  quadavoid batch examples/batch-k1-k2-grid.json --out out/grid.csv --plot out/grid\n"
+                "  quadavoid batch examples/batch-random-fields.json --out out/fields.parquet\n"
+                "  quadavoid batch examples/batch-laws.json --scheduler tcp://HOST:8786"))
     b.add_argument("file", metavar="FILE", help="batch description (JSON)")
     b.add_argument("--out", metavar="FILE", help="one row per run, .csv or .parquet")
     b.add_argument("--plot", metavar="DIR",
@@ -50,6 +57,9 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="threads in-process (default: one per core)")
     b.add_argument("--block", type=_positive_int, default=None, metavar="N",
                    help="runs per block / Dask task (default: automatic)")
+    b.add_argument("--no-oracle", action="store_true",
+                   help="leave out the solvability oracle's columns (solvable, shortest_path, "
+                        "path_ratio): the flights alone")
     b.add_argument("--json", action="store_true", help="print the aggregate as JSON")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.set_defaults(func=run_batch_command)
@@ -69,7 +79,7 @@ def run_batch_command(args: argparse.Namespace) -> int:
         raise InvalidInput("--out", "must end in .csv or .parquet")
     if args.worst < 0:
         raise InvalidInput("--worst", "must be 0 or more")
-    from ..cli import scenario_dir
+    from ..paths import scenario_dir
 
     plan = expand(load_batch_file(args.file), scenario_dir=scenario_dir(args), limits=CLI_LIMITS)
     parts = [f"{len({r.base for r in plan.runs})} base scenario(s)"]
@@ -96,15 +106,21 @@ def run_batch_command(args: argparse.Namespace) -> int:
 
     cancel = threading.Event()
     interrupted = False
+    result = None
     try:
-        run_batch(plan, scheduler=args.scheduler, threads=args.threads, block=args.block,
-                  cancel=cancel, on_rows=on_rows)
+        result = run_batch(plan, scheduler=args.scheduler, threads=args.threads, block=args.block,
+                           cancel=cancel, on_rows=on_rows,
+                           oracle=False if args.no_oracle else None)
     except KeyboardInterrupt:
         cancel.set()
         interrupted = True
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    # how the time went: CPU seconds flying and in the oracle, summed over the threads
+    # (None if interrupted)
+    flight = None if result is None else round(result.flight_time, 3)
+    judged = None if result is None else round(result.oracle_time, 3)
     rows.sort(key=lambda r: r["run"])
     agg = aggregate(rows)
     columns = row_columns(plan.grid_keys)
@@ -119,6 +135,7 @@ def run_batch_command(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"name": plan.name, "total": len(plan), "finished": len(rows),
                           "wall_time": round(wall, 3), "vehicle_steps": steps,
+                          "flight_time": flight, "oracle_time": judged,
                           "aggregate": agg.to_dict(), "rows_file": str(out) if out else None,
                           "plots": plots}, indent=2))
     else:
@@ -128,8 +145,10 @@ def run_batch_command(args: argparse.Namespace) -> int:
             print()
             print(grid)
         print()
+        split = "" if flight is None else (f"; CPU time flight {flight:.2f} s, "
+                                           f"oracle {judged:.2f} s")
         print(f"{len(rows)} of {len(plan)} runs in {wall:.2f} s, "
-              f"{steps / max(1e-9, wall) / 1e6:.2f} million vehicle-steps/s")
+              f"{steps / max(1e-9, wall) / 1e6:.2f} million vehicle-steps/s{split}")
         if out is not None:
             print(f"rows: {out} ({len(rows)} rows)")
         if plots:

@@ -47,6 +47,8 @@ from ..layout import (
     CF_VSPY,
     CF_VZ_MAX,
     CF_VZ_MIN,
+    CF_ZCEIL,
+    CF_ZFLOOR,
     OB_BASE,
     OB_R,
     OB_SHAPE,
@@ -356,9 +358,11 @@ def safety(X, CF, P, TGT, OBS, OF, i, t, m):
     uy = CF[i, CF_VSPY]
     fx = CF[i, CF_AFFX]
     fy = CF[i, CF_AFFY]
-    # the climb rate one update on: the climb loop towards the altitude loop's rate
+    # the climb rate one update on: the climb loop towards the altitude loop's rate, which
+    # aims at the target's altitude within the vertical barrier
     vmc = P[i, P_MAXCLIMB]
-    vz_sp = min(vmc, max(-vmc, P[i, P_KPALT] * (TGT[i, 2] - pz)))
+    z_aim = min(CF[i, CF_ZCEIL], max(CF[i, CF_ZFLOOR], TGT[i, 2]))  # the vertical barrier's
+    vz_sp = min(vmc, max(-vmc, P[i, P_KPALT] * (z_aim - pz)))
     vz1 = vz + min(0.5 * g, max(-0.5 * g, P[i, P_KPCLIMB] * (vz_sp - vz))) * dt_c
     # a quick look first: is any row within reach of a brake from one update on? (a
     # bound: the set point cannot change the speed by more than the tilt limit allows)
