@@ -14,8 +14,13 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 # Inside the repository, runs and saved scenarios stay in ./data (ignored by git).
+# `make run PORT=9000 VISER_PORT=9080` picks the ports of the API and of the 3D viewer,
+# `DATA=folder` the data folder.
+PORT ?= 8000
+VISER_PORT ?= 8080
+DATA ?= data
 run: $(STAMP)
-	$(BIN)/quadavoid serve --data data
+	$(BIN)/quadavoid serve --data $(DATA) --port $(PORT) --viser-port $(VISER_PORT)
 
 # The browser tests drive Debian's Chromium; install it when we can (root with apt-get).
 browser:

@@ -6,7 +6,7 @@ prints it as one line, the API turns it into a JSON ``detail``.
 
 from __future__ import annotations
 
-__all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy"]
+__all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy", "NotReady"]
 
 
 class QuadavoidError(Exception):
@@ -42,16 +42,29 @@ class NotFound(QuadavoidError):
         return type(self), (self.kind, self.name)
 
 
-class Busy(QuadavoidError):
-    """The server has as much work of this kind as it takes; try again after ``retry_after`` [s]."""
+class _TryAgain(QuadavoidError):
+    """Refused for now; ``retry_after`` [s] says when to try again (the API's Retry-After)."""
 
-    def __init__(self, message: str, *, retry_after: int = 10) -> None:
-        self.retry_after = int(retry_after)
+    default_retry_after = 10
+
+    def __init__(self, message: str, *, retry_after: int | None = None) -> None:
+        self.retry_after = int(retry_after if retry_after is not None else self.default_retry_after)
         super().__init__(message)
 
-    def __reduce__(self) -> tuple:
-        return _busy, (str(self), self.retry_after)
+    def __reduce__(self) -> tuple:  # pickled as made (the API's process gets the live session's errors)
+        return _try_again, (type(self), str(self), self.retry_after)
 
 
-def _busy(message: str, retry_after: int) -> Busy:
-    return Busy(message, retry_after=retry_after)
+def _try_again(kind: type[_TryAgain], message: str, retry_after: int) -> _TryAgain:
+    return kind(message, retry_after=retry_after)
+
+
+class Busy(_TryAgain):
+    """The server has as much work of this kind as it takes; try again after ``retry_after`` [s]."""
+
+
+class NotReady(_TryAgain):
+    """A part of the server is not ready yet (the kernel still compiling, the live process
+    starting again); try again after ``retry_after`` [s]. The API answers 503."""
+
+    default_retry_after = 2

@@ -20,18 +20,25 @@ tests, notebooks and scripts that want a real server next to their own code.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import gc
+import json
 import logging
 import multiprocessing
 import os
+import secrets
+import shutil
 import signal
 import socket
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime
 from multiprocessing.connection import Connection
+from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -41,7 +48,7 @@ import uvicorn
 from .batch.jobs import DEFAULT_MAX_QUEUED
 from .core import Scenario
 from .errors import QuadavoidError
-from .priority import lower_request_handling
+from .priority import lower_request_handling, lower_this_thread
 from .security import AccessPolicy, is_loopback
 
 __all__ = ["serve", "BackgroundServer", "DEFAULT_SCENARIO"]
@@ -144,16 +151,13 @@ def serve(
         max_queued_jobs: Batch jobs queued or running at once (429 beyond).
 
     Raises:
-        QuadavoidError: A bad scenario, an unusable data folder, a port in use, or a
-            non-loopback ``host`` without a token.
+        QuadavoidError: A bad scenario, an unusable data folder, a port in use, a
+            non-loopback ``host`` without a token, or a process that keeps ending.
     """
     from .paths import data_dir as default_data_dir
     from .paths import user_scenario_dir
     from .scenario_io import load_scenario, remove_leftover_saves
-    from .session import LiveSession
-    from .session_link import SessionHost
     from .store import RunStore
-    from .viewer.app import Viewer
 
     if not is_loopback(host) and not token:
         raise QuadavoidError(f"listening on {host} lets other machines reach the server: "
@@ -179,51 +183,351 @@ def serve(
             sc = scenario_from_dict(store.get(replay).scenario)
     finally:
         store.close()  # the API's process keeps its own
-    session = LiveSession(sc)
-    if replay is not None:
-        session.replay(sc, replay)
-    viewer = None
-    link: SessionHost | None = None
-    api: Any = None
-    context = multiprocessing.get_context("spawn")  # never a fork of this threaded process
-    # the API's process says once that it listens; a pipe, not an Event: an Event's semaphores
-    # are left to the resource tracker, which warns, when this process ends at a second Ctrl-C
-    started, listening = context.Pipe(duplex=False)
+    # private to this user (0700): the link's socket, the live scene kept for a restart, the status
+    runtime = Path(tempfile.mkdtemp(prefix="quadavoid-"))
+    what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
+            else f"live session {sc.name!r}")
+    key = secrets.token_bytes(32)
+    live = _LiveConfig(scenario=sc, replay=replay, host=host, viser_port=viser_port, scenario_dir=folder,
+                       policy=policy, link_address=str(runtime / "session"), link_key=key,
+                       scene_file=runtime / "scene.json")
+    shown = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host  # as Viewer.url
+    api = _ApiConfig(what=what, host=host, port=port, viewer_url=f"http://{shown}:{viser_port}",
+                     viewer_port=viser_port, scenario_dir=folder, data_dir=data, scheduler=scheduler,
+                     token=token, policy=policy, max_queued_jobs=max_queued_jobs,
+                     link_address=live.link_address, link_key=key, status_file=runtime / "status.json")
+    supervisor = _Supervisor(live, api)
     _honour_ctrl_c()
     old_term = _catch_sigterm()
     try:
-        session.start()  # paused at t = 0: the first browser on the viewer starts the flight
-        viewer = Viewer(session, host=host, port=viser_port, scenario_dir=folder, autoplay=True,
-                        policy=policy)
-        viewer.start()
-        link = SessionHost(session).start()
-        # what exists now lives as long as the server: out of the collector's full passes, which
-        # otherwise went over it all and held every thread (the viewer's too) for 100-200 ms
-        gc.freeze()
-        what = (f"replay of run {replay} ({sc.name}, read-only)" if replay is not None
-                else f"live session {sc.name!r}")
-        config = _ApiConfig(what=what, host=host, port=port, viewer_url=viewer.url, viewer_port=viewer.port,
-                            scenario_dir=folder, data_dir=data, scheduler=scheduler, token=token,
-                            policy=policy, max_queued_jobs=max_queued_jobs, link_address=link.address,
-                            link_key=link.authkey)
-        api = context.Process(target=_api_process, args=(config, listening), name="quadavoid-api")
-        api.start()
-        api.join()
-        if api.exitcode == _EXIT_NO_LISTEN:
-            raise QuadavoidError(f"could not listen on {host}:{port} (is the port in use?)")
-        if api.exitcode != 0:
-            raise QuadavoidError(f"the API's process ended unexpectedly (exit code {api.exitcode})")
+        supervisor.run()
     except (KeyboardInterrupt, _Terminate):
         pass
     finally:
         old_int = _quit_at_a_second_signal()
-        if api is not None and api.is_alive():
-            assert api.pid is not None
-            os.kill(api.pid, signal.SIGTERM)  # it stops uvicorn, the batch jobs and the workers
-            api.join(30.0)
-            if api.is_alive():
-                api.kill()
-                api.join()
+        supervisor.stop()
+        shutil.rmtree(runtime, ignore_errors=True)
+        _restore_signals(old_int, old_term)
+        if supervisor.listened:
+            print("quadavoid: stopped", flush=True)
+
+
+RESTART_WINDOW_S = 60.0
+"""A process that ends :data:`MAX_RESTARTS` times within this many seconds is not started again [s]."""
+MAX_RESTARTS = 5
+LIVE_START_TIMEOUT_S = 120.0
+"""Longest wait for a live process to have its viewer and link up [s] (imports on a loaded machine)."""
+
+
+def _how_it_ended(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "still running"
+    if exitcode < 0:
+        try:
+            return f"killed by {signal.Signals(-exitcode).name}"
+        except ValueError:
+            return f"killed by signal {-exitcode}"
+    return f"exit code {exitcode}"
+
+
+class _Supervisor:
+    """Starts the live process and the API's process, starts again the one that ends, and stops
+    both. What it sees goes to stderr (one line per restart) and to a small status file that the
+    API's ``GET /api/health`` shows (``processes``)."""
+
+    def __init__(self, live: _LiveConfig, api: _ApiConfig) -> None:
+        self._context = multiprocessing.get_context("spawn")  # never a fork of a threaded process
+        self._live_config = live
+        self._api_config = api
+        self._live: Any = None
+        self._api: Any = None
+        self._listening: Connection | None = None
+        self._spare: tuple[Any, Connection, Connection] | None = None
+        self.listened = False
+        """The API's process has listened at least once (the server was up)."""
+        self._status: dict[str, dict[str, Any]] = {
+            name: {"pid": None, "restarts": 0, "last_exit": None, "last_restart": None}
+            for name in ("live", "api")}
+        self._ends: dict[str, list[float]] = {"live": [], "api": []}
+
+    # --- the two processes ---------------------------------------------------------
+
+    def _start_live(self, restarted: bool) -> None:
+        """Start the live process and wait until its viewer listens and its link answers."""
+        ready, tell = self._context.Pipe(duplex=False)
+        proc = self._context.Process(target=_live_process, args=(self._live_config, tell),
+                                     name="quadavoid-live")
+        proc.start()
+        tell.close()
+        self._live = proc
+        self._note_started("live", proc.pid)
+        if not ready.poll(LIVE_START_TIMEOUT_S):
+            raise QuadavoidError("the live process did not start in time")
+        try:
+            kind, message = ready.recv()
+        except EOFError:  # it ended before saying anything
+            proc.join(5.0)
+            raise QuadavoidError(f"the live process ended at its start ({_how_it_ended(proc.exitcode)})") \
+                from None
+        finally:
+            ready.close()
+        if kind != "ok":
+            proc.join(10.0)
+            raise QuadavoidError(message)
+
+    def _spawn_api(self, restarted: bool, go: Connection | None) -> tuple[Any, Connection]:
+        listening, tell = self._context.Pipe(duplex=False)
+        config = replace(self._api_config, restarted=restarted)
+        proc = self._context.Process(target=_api_process, args=(config, tell, go), name="quadavoid-api")
+        proc.start()
+        tell.close()
+        if go is not None:
+            go.close()
+        return proc, listening
+
+    def _start_api(self, restarted: bool) -> None:
+        """Start the API's process: the spare if one waits (its imports done: it listens within a
+        second, where a new process took 14 s of imports on a loaded machine), else a new one."""
+        spare, self._spare = self._spare, None
+        if self._listening is not None:
+            self._listening.close()
+        if spare is not None and spare[0].is_alive():
+            proc, listening, go = spare
+            try:
+                go.send(True)
+            except OSError:  # it ended just now
+                proc = None
+            go.close()
+            if proc is not None:
+                self._api, self._listening = proc, listening
+                self._note_started("api", proc.pid)
+                return
+            listening.close()
+        self._api, self._listening = self._spawn_api(restarted, None)
+        self._note_started("api", self._api.pid)
+
+    def _start_spare(self) -> None:
+        """A second API process, imported and waiting, for when the one answering ends."""
+        if self._spare is not None and self._spare[0].is_alive():
+            return
+        wait_here, go = self._context.Pipe(duplex=False)
+        proc, listening = self._spawn_api(True, wait_here)
+        self._spare = (proc, listening, go)
+
+    def _note_started(self, name: str, pid: int | None) -> None:
+        self._status[name]["pid"] = pid
+        self._write_status()
+
+    def _write_status(self) -> None:
+        from .scenario_io import write_atomically
+
+        try:
+            write_atomically(self._api_config.status_file, json.dumps(self._status).encode())
+        except OSError:  # the status is shown, not needed
+            log.debug("the status file could not be written", exc_info=True)
+
+    def _ended(self, name: str, proc: Any) -> None:
+        """``proc`` ended without being asked: say so, and start it again (or give up)."""
+        proc.join()
+        how = _how_it_ended(proc.exitcode)
+        now = time.monotonic()
+        ends = [t for t in self._ends[name] if now - t < RESTART_WINDOW_S] + [now]
+        self._ends[name] = ends
+        what = "live process" if name == "live" else "API's process"
+        if name == "api" and not self.listened:
+            if proc.exitcode == _EXIT_NO_LISTEN:
+                cfg = self._api_config
+                raise QuadavoidError(f"could not listen on {cfg.host}:{cfg.port} (is the port in use?)")
+            raise QuadavoidError(f"the API's process ended unexpectedly ({how})")
+        if len(ends) > MAX_RESTARTS:
+            raise QuadavoidError(f"the {what} ended {len(ends)} times in {RESTART_WINDOW_S:g} s "
+                                 f"(last: {how}); not starting it again")
+        status = self._status[name]
+        status["restarts"] += 1
+        status["last_exit"] = how
+        status["last_restart"] = datetime.now(UTC).isoformat(timespec="seconds")
+        if name == "live":
+            print(f"quadavoid: the live process ended ({how}); starting it again with the scene "
+                  "it last had (paused at t = 0)", file=sys.stderr, flush=True)
+            self._start_live(restarted=True)
+        else:
+            print(f"quadavoid: the API's process ended ({how}); starting it again (batch jobs it "
+                  "was flying are marked interrupted: POST /api/batches/<id>/resume flies the rest)",
+                  file=sys.stderr, flush=True)
+            self._start_api(restarted=True)
+
+    def run(self) -> None:
+        """Start both, then watch them until a signal (or a process that keeps ending)."""
+        self._start_live(restarted=False)
+        self._start_api(restarted=False)
+        while True:
+            assert self._listening is not None
+            waiting: list[Any] = [self._live.sentinel, self._api.sentinel]
+            if not self._listening.closed:
+                waiting.append(self._listening)
+            woke = mp_wait(waiting)
+            if self._listening in woke:
+                try:
+                    self._listening.recv()
+                    self.listened = True
+                    self._start_spare()
+                except EOFError:  # ended before listening: its sentinel says the rest
+                    pass
+                self._listening.close()
+            if self._live.sentinel in woke:
+                self._ended("live", self._live)
+            if self._api.sentinel in woke:
+                self._ended("api", self._api)
+
+    def stop(self) -> None:
+        """Stop the spare and the API's process (its jobs, its workers) first, then the live one."""
+        if self._spare is not None:
+            spare, listening, go = self._spare
+            spare.kill()  # nothing of its own yet (no workers, no state), maybe still importing
+            spare.join()
+            go.close()
+            listening.close()
+        for proc in (self._api, self._live):
+            if proc is None or not proc.is_alive():
+                continue
+            assert proc.pid is not None
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(proc.pid, signal.SIGTERM)
+            proc.join(30.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+        if self._listening is not None:
+            self._listening.close()
+
+
+@dataclass(frozen=True)
+class _LiveConfig:
+    """What the live process is started with (pickled to it)."""
+
+    scenario: Scenario
+    replay: str | None
+    host: str
+    viser_port: int
+    scenario_dir: Path
+    policy: AccessPolicy
+    link_address: str
+    link_key: bytes
+    scene_file: Path
+    """Where the live process keeps its scene, for the one started after it if it ends."""
+
+
+def _last_scene(config: _LiveConfig) -> tuple[Scenario, str | None, str | None]:
+    """The scene to fly: the one the previous live process last had (kept in ``scene_file``),
+    else the configured one. Returns (scenario, replayed run id, ghost law)."""
+    from .scenario_io import scenario_from_dict
+
+    try:
+        kept = json.loads(config.scene_file.read_text())
+    except FileNotFoundError:
+        return config.scenario, config.replay, None
+    except (OSError, ValueError):
+        log.warning("the kept scene could not be read; flying the configured one", exc_info=True)
+        return config.scenario, config.replay, None
+    try:
+        sc = scenario_from_dict(kept["scenario"], config.scenario_dir)
+    except Exception:  # a mesh deleted meanwhile, say: the configured scene is better than none
+        log.warning("the kept scene does not load; flying the configured one", exc_info=True)
+        return config.scenario, config.replay, None
+    return sc, kept.get("replay"), kept.get("ghost")
+
+
+class _SceneKeeper:
+    """Writes the live session's scene (edits included, the replay, the ghost's law) to a file as
+    it changes, before the change is answered, so that a live process started after this one
+    ended flies the scene it last had. Only a change of the scene writes (an edit, a load; a
+    drag in the viewer about 20 times a second): the 60 publishes a second of a flight compare
+    two numbers and move on."""
+
+    def __init__(self, session: Any, path: Path) -> None:
+        self._session = session
+        self._path = path
+        self._key: tuple[Any, ...] | None = None
+        self._lock = threading.Lock()
+        self._unsubscribe: Callable[[], None] | None = None
+
+    def start(self) -> _SceneKeeper:
+        self._unsubscribe = self._session.subscribe(self._on_state)
+        self._on_state(self._session.state())
+        return self
+
+    def _on_state(self, state: Any) -> None:  # in the publishing thread
+        key = (state.version, state.replay, state.ghost.law if state.ghost is not None else None)
+        if key == self._key:
+            return
+        from .scenario_io import scenario_to_dict
+
+        with self._lock:
+            if key == self._key:
+                return
+            self._key = key
+            try:
+                sc, ghost = self._session.scenario, self._session.ghost_law
+                body = json.dumps({"scenario": scenario_to_dict(sc), "replay": state.replay, "ghost": ghost})
+                # no fsync: this outlives a process, not the machine
+                tmp = self._path.with_name(f".{self._path.name}.tmp")
+                tmp.write_text(body)
+                os.replace(tmp, self._path)
+            except Exception:  # kept for a restart only: never stop the session for it
+                log.warning("the live scene could not be kept", exc_info=True)
+
+    def stop(self) -> None:
+        if self._unsubscribe is not None:
+            self._unsubscribe()
+
+
+def _live_process(config: _LiveConfig, ready: Connection) -> None:
+    """The live process: the live session playing in real time, the viewer on it, and the link
+    the API's process calls it through, until SIGTERM or the end of the supervisor."""
+    from .session import LiveSession
+    from .session_link import SessionHost
+    from .viewer.app import Viewer
+
+    # a process group of its own: a Ctrl-C in the terminal reaches the supervisor only, which stops
+    # the API's process and then this one, in order
+    if hasattr(os, "setpgrp"):
+        os.setpgrp()
+    _catch_sigterm()
+    viewer = link = keeper = None
+    session = None
+    try:
+        sc, replay, ghost = _last_scene(config)
+        session = LiveSession(sc)
+        if replay is not None:
+            session.replay(sc, replay)
+        session.start()  # paused at t = 0: the first browser that draws the scene starts the flight
+        if ghost is not None:  # once the kernel is loaded (set_ghost waits for it)
+            threading.Thread(target=session.set_ghost, args=(ghost,), name="quadavoid-ghost",
+                             daemon=True).start()
+        viewer = Viewer(session, host=config.host, port=config.viser_port, scenario_dir=config.scenario_dir,
+                        autoplay=True, policy=config.policy)
+        viewer.start()
+        link = SessionHost(session, config.link_address, config.link_key).start()
+        keeper = _SceneKeeper(session, config.scene_file).start()
+        # what exists now lives as long as the process: out of the collector's full passes, which
+        # otherwise went over it all and held every thread (the viewer's too) for 100-200 ms
+        gc.freeze()
+        ready.send(("ok", ""))
+        ready.close()
+        parent = multiprocessing.parent_process()
+        if parent is not None:
+            parent.join()  # the supervisor ended (killed): end too
+    except (KeyboardInterrupt, _Terminate):
+        pass
+    except QuadavoidError as exc:
+        with contextlib.suppress(OSError):
+            ready.send(("error", str(exc)))
+        sys.exit(1)
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if keeper is not None:
+            keeper.stop()
         if viewer is not None:
             try:
                 viewer.stop()
@@ -231,10 +535,8 @@ def serve(
                 log.exception("viewer did not stop cleanly")
         if link is not None:
             link.close()
-        session.stop()
-        _restore_signals(old_int, old_term)
-        if started.poll():
-            print("quadavoid: stopped", flush=True)
+        if session is not None:
+            session.stop()
 
 
 _EXIT_NO_LISTEN = 3
@@ -295,22 +597,34 @@ class _ApiConfig:
     max_queued_jobs: int
     link_address: str
     link_key: bytes
+    status_file: Path
+    """The supervisor's status of both processes, shown by ``GET /api/health``."""
+    restarted: bool = False
+    """Started again after the previous one ended: no banner, a line on stderr instead."""
 
 
-def _api_process(config: _ApiConfig, listening: Connection) -> None:
-    """The API's process: uvicorn on the live session of the process that started it, until
-    SIGTERM, Ctrl-C or the end of that process."""
+def _api_process(config: _ApiConfig, listening: Connection, go: Connection | None = None) -> None:
+    """The API's process: uvicorn on the live session of the live process, until SIGTERM, Ctrl-C
+    or the end of the supervisor. With ``go``, a spare: imported, it waits until told to start
+    (or until ``go`` closes: then it ends)."""
+    # a process group of its own (and so of its workers): a Ctrl-C in the terminal reaches the
+    # supervisor only, which stops this one in order; it reached the workers too, which printed
+    # tracebacks from wherever it found them (most often still importing)
+    if hasattr(os, "setpgrp"):
+        os.setpgrp()
+    _catch_sigterm()
     from .api import create_app
     from .session import LiveSession
     from .session_link import RemoteSession
     from .store import RunStore
 
-    # a process group of its own (and so of its workers): a Ctrl-C in the terminal reaches the live
-    # process only, which stops this one in order; it reached the workers too, which printed
-    # tracebacks from wherever it found them (most often still importing)
-    if hasattr(os, "setpgrp"):
-        os.setpgrp()
-    _catch_sigterm()
+    if go is not None:
+        try:
+            go.recv()
+        except (EOFError, OSError, KeyboardInterrupt, _Terminate):  # not needed: the server stops
+            return
+        finally:
+            go.close()
     session = RemoteSession(config.link_address, config.link_key)
     app = None
     store = None
@@ -321,7 +635,11 @@ def _api_process(config: _ApiConfig, listening: Connection) -> None:
         app = create_app(live, scenario_dir=config.scenario_dir, store=store,
                          viewer_url=config.viewer_url, scheduler=config.scheduler, policy=config.policy,
                          max_queued_jobs=config.max_queued_jobs)
-        threading.Thread(target=_warm_workers_after_session, args=(session, app.state.runner.pool),
+        app.state.server_status_file = config.status_file
+        app.state.warm = threading.Event()
+        up = threading.Event()
+        threading.Thread(target=_warm_workers_after_session,
+                         args=(session, app.state.runner.pool, up, app.state.warm),
                          name="quadavoid-warm-workers", daemon=True).start()
         gc.freeze()
         # uvicorn's loop and the request threads it starts yield the CPU to the live process (the
@@ -330,8 +648,10 @@ def _api_process(config: _ApiConfig, listening: Connection) -> None:
         server = _AnnouncingServer(
             uvicorn.Config(_AnsweredAtStop(app), host=config.host, port=config.port, log_level="warning",
                            access_log=False, timeout_graceful_shutdown=STOP_GRACE_S),
-            lambda bound: _banner(config.what, bound, config.viewer_port, config.scheduler, config.token),
-            lambda: listening.send(True),
+            lambda bound: (f"quadavoid: the API's process is answering again on {_url(*bound)}"
+                           if config.restarted else
+                           _banner(config.what, bound, config.viewer_port, config.scheduler, config.token)),
+            lambda: _say_listening(listening, up),
         )
 
         def stop_with_parent() -> None:
@@ -369,18 +689,51 @@ def _api_process(config: _ApiConfig, listening: Connection) -> None:
         session.close()
 
 
-def _warm_workers_after_session(session: Any, pool: Any) -> None:
-    """Start the workers of headless runs, and load the kernel in each, once the live session has
-    its own (:meth:`~quadavoid_app.session.LiveSession.warm_up`, which the first flight waits
-    for): with a cold cache the three processes compiled the same kernel at once on the 2 cores,
-    and the workers then load what the live process compiled. A headless run asked for meanwhile
-    starts them itself."""
+def _say_listening(listening: Connection, up: threading.Event) -> None:
+    listening.send(True)
+    up.set()
+
+
+def _warm_workers_after_session(session: Any, pool: Any, up: threading.Event, done: threading.Event) -> None:
+    """As the server starts, start the workers of headless runs and load the kernel in each, and
+    load the batch jobs' kernel in this process, once the live session has its own
+    (:meth:`~quadavoid_app.session.LiveSession.warm_up`, which the first flight waits for): with a
+    cold cache the three processes compiled the same kernel at once on the 2 cores, and the others
+    then load what the live process compiled (a second or two with a warm cache). Loaded at the
+    first batch instead, a REST batch of 4 runs showed ``done: 0`` for 25 s. This thread, and so
+    the loading, runs at the batch jobs' lower priority. ``done`` is set once all is loaded
+    (``GET /api/health``: ``workers.ready``). A headless run asked for meanwhile starts the
+    workers itself. It begins once the API listens (``up``): an API's process started again after
+    a crash answers first."""
+    from .errors import NotReady
+
+    up.wait()
     try:
-        while session.state().warming:
+        while True:
+            try:
+                if not session.state().warming:
+                    break
+            except NotReady:  # the live process is (re)starting
+                pass
             time.sleep(0.25)
-        pool.warm()
+        loading = pool.warm()  # started from this thread: they inherit its priority, and lower it
+        lower_this_thread()
+        _warm_batch_kernel()
+        for future in loading:
+            future.result()
+        done.set()
     except Exception:  # the server stops meanwhile (the link or the pool closed)
         log.debug("the workers were not warmed", exc_info=True)
+
+
+def _warm_batch_kernel() -> None:
+    """Load the kernel as batch jobs fly it (blocks of vehicles in lockstep) in this process."""
+    from .core import Fleet
+    from .core.lockstep import LANES
+    from .scenario_io import load_named_scenario
+
+    sc = load_named_scenario(DEFAULT_SCENARIO)
+    Fleet([sc] * LANES, halt=True, log=False, lockstep=True).advance(1)
 
 
 def _check_port(host: str, port: int) -> None:

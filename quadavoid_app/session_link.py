@@ -15,6 +15,9 @@ returns its value (frozen dataclasses and arrays, pickled) or raises its
 error. The two processes talk over a Unix socket in a private folder, with
 a secret key (:mod:`multiprocessing.connection`); one connection per
 calling thread, so that requests in flight at once are answered at once.
+While the live process is down (it ended and is being started again), a call
+raises :class:`~quadavoid_app.errors.NotReady` (the API answers 503 with
+Retry-After) instead of waiting; the next call connects again.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from multiprocessing.connection import Client, Connection, Listener, answer_chal
 from typing import Any
 
 from .core import Obstacle, Scenario, Trajectory
+from .errors import NotReady
 from .export import Flight
 from .session import LiveSession, SessionState
 
@@ -48,6 +52,10 @@ REMOTE_CALLS = frozenset({
 """The session's methods another process may call."""
 _REMOTE_PROPERTIES = frozenset({"scenario", "max_obstacles"})
 
+LIVE_DOWN = "the live session's process is not answering (it is starting again); try again shortly"
+"""What a session call answers (503) while the live process is down."""
+LIVE_DOWN_RETRY_S = 2
+
 
 def _close_quietly(conn: Connection) -> None:
     with contextlib.suppress(OSError):
@@ -59,14 +67,26 @@ class SessionHost:
 
     Args:
         session: The live session.
+        address: The socket's path, in a folder private to this user; default one in a new
+            temporary folder. A live process started again after a crash listens on the same
+            path with the same key, so that the API's process finds it again.
+        authkey: The key callers must hold (default: a new random one).
     """
 
-    def __init__(self, session: LiveSession) -> None:
+    def __init__(self, session: LiveSession, address: str | None = None,
+                 authkey: bytes | None = None) -> None:
         self._session = session
-        self.authkey = secrets.token_bytes(32)
+        self.authkey = authkey if authkey is not None else secrets.token_bytes(32)
         """The key a caller must prove it holds."""
-        self._dir = tempfile.mkdtemp(prefix="quadavoid-")  # private to this user (0700)
-        self.address = os.path.join(self._dir, "session")
+        self._dir: str | None = None
+        if address is None:
+            self._dir = tempfile.mkdtemp(prefix="quadavoid-")  # private to this user (0700)
+            address = os.path.join(self._dir, "session")
+        else:
+            # left by a live process that was killed: a socket file outlives its process
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(address)
+        self.address = address
         """The socket's path."""
         # no authkey here: Listener.accept() would check it in the one accepting thread, where a
         # caller that connects and never answers held up every caller after it
@@ -148,7 +168,11 @@ class SessionHost:
         self._listener.close()
         for conn in connections:
             _close_quietly(conn)
-        shutil.rmtree(self._dir, ignore_errors=True)
+        if self._dir is not None:
+            shutil.rmtree(self._dir, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(self.address)
 
 
 class _Held:
@@ -187,31 +211,44 @@ class RemoteSession:
         with self._lock:
             return len(self._held)
 
-    def _connection(self) -> _Held:
+    def _connection(self) -> tuple[_Held, bool]:
+        """This thread's connection, and whether it was made just now."""
         held: _Held | None = getattr(self._local, "held", None)
-        if held is None:
-            if self._closed:
-                raise RuntimeError("the live session's link is closed")
-            held = _Held(Client(self._address, family="AF_UNIX", authkey=self._authkey))
-            weakref.finalize(held, _close_quietly, held.conn)
-            self._local.held = held
-            with self._lock:
-                self._held.add(held)
-        return held
+        if held is not None:
+            return held, False
+        if self._closed:
+            raise RuntimeError("the live session's link is closed")
+        try:
+            conn = Client(self._address, family="AF_UNIX", authkey=self._authkey)
+        except (OSError, EOFError):  # no socket, or nobody behind it: the live process is down
+            raise NotReady(LIVE_DOWN, retry_after=LIVE_DOWN_RETRY_S) from None
+        held = _Held(conn)
+        weakref.finalize(held, _close_quietly, held.conn)
+        self._local.held = held
+        with self._lock:
+            self._held.add(held)
+        return held, True
 
     def _call(self, name: str, *args: Any, **kwargs: Any) -> Any:
-        held = self._connection()
-        try:
-            held.conn.send((name, args, kwargs))
-            ok, value = held.conn.recv()
-        except BaseException:
-            # a call cut off midway leaves its answer unread: never reuse the connection
-            self._local.held = None
-            _close_quietly(held.conn)
-            raise
-        if ok:
-            return value
-        raise value
+        while True:
+            held, fresh = self._connection()
+            try:
+                held.conn.send((name, args, kwargs))
+                ok, value = held.conn.recv()
+            except BaseException as exc:
+                # a call cut off midway leaves its answer unread: never reuse the connection
+                self._local.held = None
+                _close_quietly(held.conn)
+                if isinstance(exc, (OSError, EOFError)):
+                    if not fresh:
+                        # made to a live process that has ended since (and was started again):
+                        # once more on a new connection
+                        continue
+                    raise NotReady(LIVE_DOWN, retry_after=LIVE_DOWN_RETRY_S) from None
+                raise
+            if ok:
+                return value
+            raise value
 
     def close(self) -> None:
         """Close every connection (the threads that made them need not be alive)."""

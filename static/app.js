@@ -158,6 +158,7 @@ async function showRun(id, run) {
     ]);
     window.currentRun = { id, result, scenario, traj };
     renderSummary(id, result);
+    await loadPlotly();
     renderFigures(result, scenario, traj);
     setState("ready", `${result.scenario}: ${result.outcome}` +
       (result.arrival_time !== null ? ` at t = ${fmt(result.arrival_time)} s` : "") +
@@ -277,10 +278,28 @@ function renderFigures(run, scenario, traj) {
       name: "obstacles", text: obstacles.map((o) => o.id), textposition: "top center",
       marker: { symbol: "x", size: 8, color: "#555" } },
   ];
+  // framed on what it shows (path, start, target, boundaries) at equal scales: the plot narrows
+  // rather than the range widening (x spanned -20...40 for a path inside 0...20)
+  const xs = [...col("x"), scenario.start.position[0], scenario.target.position[0]];
+  const ys = [...col("y"), scenario.start.position[1], scenario.target.position[1]];
+  obstacles.forEach((ob) => {
+    const R = ob.radius + rVehicle;
+    xs.push(ob.position[0] - R, ob.position[0] + R);
+    ys.push(ob.position[1] - R, ob.position[1] + R);
+  });
+  const framed = (v) => {
+    let lo = Infinity, hi = -Infinity;  // a loop: spreading 100 000 samples overflows the stack
+    for (const a of v) {
+      if (a !== null && Number.isFinite(a)) { lo = Math.min(lo, a); hi = Math.max(hi, a); }
+    }
+    const pad = Math.max(0.5, 0.06 * (hi - lo));
+    return [lo - pad, hi + pad];
+  };
   Plotly.react("plot-path", path, {
     title: TITLE("Path in the plane (colour: mode; dashed: boundary R)"), modebar: MODEBAR,
     margin: { l: 55, r: 30, t: 40, b: 45 }, shapes,
-    xaxis: { title: { text: "x [m]" } }, yaxis: { title: { text: "y [m]" }, scaleanchor: "x", scaleratio: 1 },
+    xaxis: { title: { text: "x [m]" }, range: framed(xs), constrain: "domain" },
+    yaxis: { title: { text: "y [m]" }, range: framed(ys), scaleanchor: "x", scaleratio: 1, constrain: "domain" },
     legend: { orientation: "h", y: -0.2 },
   }, PLOT_CONFIG);
 
@@ -384,10 +403,28 @@ function runFromHash() {
   return m ? m[1] : null;
 }
 
+// plotly.js, fetched beside the data once the page is up: the lists fill in at once, the
+// figures wait for it (a run's plots are the only ones)
+let plotlyReady = null;
+function loadPlotly() {
+  if (!plotlyReady) {
+    plotlyReady = new Promise((resolve) => {
+      const script = document.createElement("script");
+      script.src = "/vendor/plotly.min.js";
+      script.onload = () => resolve(true);
+      script.onerror = () => resolve(false);  // renderFigures says so
+      document.head.appendChild(script);
+    });
+  }
+  return plotlyReady;
+}
+
 async function init() {
   setState("loading", "Loading…");
+  const data = Promise.all([loadHealth(), loadScenarios(), loadRecent()]);
+  loadPlotly();
   try {
-    await Promise.all([loadHealth(), loadScenarios(), loadRecent()]);
+    await data;
   } catch (err) {
     setState("error", `The API did not answer: ${err.message}`);
     return;

@@ -199,26 +199,37 @@ def _listening_inode(port: int) -> str | None:
     return None
 
 
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
-def test_the_api_is_answered_by_another_process_that_ends_with_the_live_one(tmp_path, scenario_dir,
-                                                                            served):
+def test_the_api_is_answered_by_another_process_than_the_live_one_and_both_end_with_the_server(
+        tmp_path, scenario_dir, served):
     # requests handled in the live process held its interpreter lock, and the viewer's pose updates
-    # fell to 18 a second: the API's port belongs to a process of its own
+    # fell to 18 a second: the API's port belongs to a process of its own; a supervisor (the
+    # process started) watches both
     s = served(scenario_dir, tmp_path / "data", tmp_path)
     inode = _listening_inode(s.port)
     viewer_inode = _listening_inode(s.viser_port)
     assert inode is not None and viewer_inode is not None
-    assert viewer_inode in _socket_inodes(s.proc.pid)  # the viewer: the live process
-    assert inode not in _socket_inodes(s.proc.pid)
+    children = _children(s.proc.pid)
+    live = [pid for pid in children if viewer_inode in _socket_inodes(pid)]
+    api = [pid for pid in children if inode in _socket_inodes(pid)]
+    assert len(live) == 1 and len(api) == 1 and live != api
+    assert not {inode, viewer_inode} & _socket_inodes(s.proc.pid)
     assert httpx.post(s.url + "/api/session/step", json={"periods": 10}).json()["t"] == pytest.approx(0.1)
-    # the live process killed outright: the API's process does not stay behind holding its port
+    # the supervisor killed outright: neither process stays behind holding its port
     s.proc.kill()
     s.proc.communicate()
     deadline = time.monotonic() + 60
-    while not _port_is_free(s.port) and time.monotonic() < deadline:
+    while not (_port_is_free(s.port) and _port_is_free(s.viser_port)) and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert _port_is_free(s.port)
+    assert _port_is_free(s.port) and _port_is_free(s.viser_port)
 
 
 @pytest.mark.slow

@@ -216,3 +216,46 @@ def test_redoc_renders_offline(page, served):
     page.wait_for_function("document.body.innerText.includes('/api/session/replay')", timeout=30_000)
     page.wait_for_timeout(1500)
     assert not page.outside, page.outside
+
+
+def test_the_lists_do_not_wait_for_the_plotting_library_and_the_path_is_framed(browser, served):
+    server, _ = served
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    pg = context.new_page()
+    held: list = []
+
+    def hold_plotly(route):
+        held.append(route)  # answered only once the lists have shown
+
+    pg.route("**/vendor/plotly.min.js", hold_plotly)
+    try:
+        pg.goto(server.url + "/", wait_until="commit")
+        # before: plotly.js (3.5 MB) was a deferred script, and the page's requests waited for it:
+        # "loading…" for seconds on a busy server; here it would wait for ever
+        pg.wait_for_selector('#scenarios tbody tr[data-name="paper-single-left"]', timeout=60_000)
+        pg.wait_for_selector("#viewer-link", state="visible", timeout=60_000)
+        assert held, "the page asks for plotly.js beside its data"
+        pg.unroute("**/vendor/plotly.min.js")
+        for route in held:
+            route.continue_()
+        pg.click('#scenarios tbody tr[data-name="paper-single-left"] button.run')
+        pg.wait_for_selector('body[data-state="ready"]', timeout=60_000)
+        xs = pg.evaluate("window.currentRun.traj.rows.map(r => r[1])")
+        x_range = pg.evaluate("document.getElementById('plot-path')._fullLayout.xaxis.range")
+        y_range = pg.evaluate("document.getElementById('plot-path')._fullLayout.yaxis.range")
+        scenario = pg.evaluate("window.currentRun.scenario")
+        ob = scenario["obstacles"][0]
+        reach = ob["radius"] + scenario["vehicle"]["radius"]
+        lo = min(min(xs), ob["position"][0] - reach, scenario["start"]["position"][0])
+        hi = max(max(xs), ob["position"][0] + reach, scenario["target"]["position"][0])
+        # framed: all of it shown, and little else (before: -20...40 for a path inside 0...20)
+        assert x_range[0] <= lo and hi <= x_range[1]
+        assert x_range[1] - x_range[0] < 1.3 * (hi - lo), (x_range, lo, hi)
+        assert y_range[0] <= min(r[2] for r in pg.evaluate("window.currentRun.traj.rows"))
+        # at equal scales still: a metre is as long across as up
+        ratio = pg.evaluate("""(() => { const l = document.getElementById('plot-path')._fullLayout;
+            return (l.xaxis._length / (l.xaxis.range[1] - l.xaxis.range[0]))
+                 / (l.yaxis._length / (l.yaxis.range[1] - l.yaxis.range[0])); })()""")
+        assert abs(ratio - 1.0) < 0.02, ratio
+    finally:
+        context.close()

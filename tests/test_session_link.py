@@ -198,3 +198,28 @@ def test_a_thread_that_ends_closes_its_connection(linked):
     assert remote.connections == 0
     remote.state()
     assert remote.connections == 1
+
+
+def test_a_live_process_down_is_a_503_and_the_one_after_it_is_found_again(tmp_path):
+    from quadavoid_app.errors import NotReady
+
+    sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
+    address, key = str(tmp_path / "session"), b"k" * 32
+    first = SessionHost(LiveSession(sc), address, key).start()
+    remote = RemoteSession(address, key)
+    try:
+        assert remote.state().t == 0.0
+        first.close()  # the live process ended (a socket file may stay behind: see below)
+        with pytest.raises(NotReady) as down:
+            remote.state()
+        assert down.value.retry_after > 0
+        (tmp_path / "session").touch()  # what a killed process leaves
+        second_session = LiveSession(sc)
+        second_session.step(3)
+        second = SessionHost(second_session, address, key).start()
+        try:
+            assert remote.state().t == pytest.approx(0.03)  # the new one, on a new connection
+        finally:
+            second.close()
+    finally:
+        remote.close()

@@ -207,7 +207,26 @@ def test_a_refused_drag_is_said_and_the_gizmo_goes_back(live_viewer):
         browser.close()
 
 
-def test_the_first_browser_starts_a_paused_flight(scenario_dir):
+def _render_request(browser: Browser, seconds: float) -> dict | None:
+    """The server's request for a render, if one comes within ``seconds``."""
+    for _, msgs in browser.frames(seconds):
+        for m in msgs:
+            if m.get("type") == "GetRenderRequestMessage":
+                return m
+    return None
+
+
+def _draw(browser: Browser, request: dict) -> None:
+    """Answer a render request, as a browser does once it has drawn the scene."""
+    import imageio.v3 as iio
+    import numpy as np
+
+    jpeg = iio.imwrite("<bytes>", np.zeros((request["height"], request["width"], 3), np.uint8),
+                       extension=".jpeg")
+    browser.send({"type": "GetRenderResponseMessage", "payload": jpeg, "render_uuid": request["render_uuid"]})
+
+
+def test_the_first_browser_that_draws_starts_a_paused_flight(scenario_dir):
     from conftest import free_port
 
     from quadavoid_app.scenario_io import load_scenario
@@ -222,11 +241,20 @@ def test_the_first_browser_starts_a_paused_flight(scenario_dir):
         time.sleep(0.3)
         assert not session.state().playing and session.state().t == 0.0  # nobody watching yet
         first = Browser(viewer.url)
-        first.messages(1.0)
+        # connected, its camera sent, but nothing drawn yet: the clock waits (it started at the
+        # connection, and a fresh browser first showed the scene at 20.4 s, already arrived)
+        request = _render_request(first, 10.0)
+        assert request is not None
+        first.messages(0.5)
+        assert not session.state().playing and session.state().t == 0.0
+        _draw(first, request)
+        deadline = time.monotonic() + 10
+        while not session.state().playing and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert session.state().playing
         session.pause()
-        second = Browser(viewer.url)  # only the first connection plays
-        second.messages(0.5)
+        second = Browser(viewer.url)  # only the first drawn frame plays
+        assert _render_request(second, 1.0) is None
         assert not session.state().playing
         first.close()
         second.close()

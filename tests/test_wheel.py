@@ -48,8 +48,16 @@ def dist(tmp_path_factory) -> Path:
     for name in _tree():
         (src / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, src / name)
-    _check([sys.executable, "-m", "build", "--outdir", str(out), str(src)], timeout=600)
+    built = _check([sys.executable, "-m", "build", "--outdir", str(out), str(src)], timeout=600)
+    (out / "build.log").write_text(built.stdout + built.stderr)
     return out
+
+
+def test_the_build_has_no_packaging_warning(dist):
+    # a data folder inside a package (scenarios/meshes) not listed as a package made setuptools
+    # print about 40 lines of warning on every install, `make run` included
+    log = (dist / "build.log").read_text()
+    assert "absent from the `packages` configuration" not in log, log[-3000:]
 
 
 def _one(folder: Path, pattern: str) -> Path:

@@ -5,6 +5,8 @@
 - a body that fails the request schema -> 422, the detail naming each field by
   its dotted path (``body.scenario.obstacles[0].radius: ...``)
 - :class:`~quadavoid_app.errors.Busy` -> 429 with ``Retry-After`` (too many batch jobs waiting)
+- :class:`~quadavoid_app.errors.NotReady` -> 503 with ``Retry-After`` (the kernel still loading,
+  the live process starting again)
 - anything unexpected -> 500 with a JSON detail (and a log line); the server
   goes on serving.
 
@@ -21,7 +23,7 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
-from ..errors import Busy, InvalidInput, NotFound, QuadavoidError
+from ..errors import Busy, InvalidInput, NotFound, NotReady, QuadavoidError
 from ..validation import error_field, error_message, field_path
 from .schemas import ErrorPublic
 
@@ -40,6 +42,8 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     413: {"model": ErrorPublic, "description": "Body over the size limit"},
     415: {"model": ErrorPublic, "description": "A body not sent as application/json"},
     422: {"model": ErrorPublic, "description": "Invalid input or malformed JSON: the detail names the field"},
+    503: {"model": ErrorPublic, "description": "Not ready yet (the kernel loading, the live process "
+                                               "starting again): try again after Retry-After seconds"},
 }
 """The error answers every API route documents (for ``APIRouter(responses=...)``)."""
 
@@ -70,6 +74,12 @@ async def _busy(request: Request, exc: Exception) -> JSONResponse:
                         headers={"Retry-After": str(exc.retry_after)})
 
 
+async def _not_ready(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, NotReady)
+    return JSONResponse({"detail": str(exc)}, status_code=503,
+                        headers={"Retry-After": str(exc.retry_after)})
+
+
 async def _other_domain_error(request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": str(exc)}, status_code=422)
 
@@ -90,6 +100,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(NotFound, _not_found)
     app.add_exception_handler(InvalidInput, _invalid_input)
     app.add_exception_handler(Busy, _busy)
+    app.add_exception_handler(NotReady, _not_ready)
     app.add_exception_handler(QuadavoidError, _other_domain_error)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(Exception, _unexpected)

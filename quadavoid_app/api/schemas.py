@@ -87,13 +87,43 @@ class LimitsPublic(_Response):
     max_rate: float = Field(description="Highest trajectory sampling rate [Hz].")
 
 
+class ProcessPublic(_Response):
+    """One of the server's two processes, as its supervisor sees it."""
+
+    pid: int | None = Field(None, description="Its process id now.")
+    restarts: int = Field(0, description="Times it ended without being asked and was started again.")
+    last_exit: str | None = Field(None, description="How it last ended, e.g. `killed by SIGKILL`.")
+    last_restart: str | None = Field(None, description="When it was last started again (ISO 8601, UTC).")
+
+
+class ProcessesPublic(_Response):
+    live: ProcessPublic = Field(description="The live process: the session, the 3D viewer.")
+    api: ProcessPublic = Field(description="The API's process: this API, the batch jobs, the workers.")
+
+
+class WorkersPublic(_Response):
+    ready: bool = Field(description="The workers of headless runs are up and the kernel is loaded in "
+                                    "them and for batch jobs (from the server's start, not the first "
+                                    "request).")
+    pids: list[int] = Field(default_factory=list, description="Process ids of the workers.")
+    interrupted_jobs: list[str] = Field(
+        default_factory=list, description="Batch jobs this process found queued or running when it "
+                                          "started (the previous one ended): marked `interrupted`, "
+                                          "resumable.")
+
+
 class HealthPublic(_Response):
-    status: Literal["ok"] = "ok"
+    status: Literal["ok", "degraded"] = Field(
+        "ok", description="`degraded`: the live process is starting again; session calls answer 503.")
     version: str
-    session_scenario: str = Field(description="Scenario flying in the live session.")
+    session_scenario: str | None = Field(
+        description="Scenario flying in the live session (null while the live process starts again).")
     runs_stored: int
     viewer_url: str | None = Field(None, description="The live 3D viewer, when it runs.")
     limits: LimitsPublic
+    processes: ProcessesPublic | None = Field(
+        None, description="The two processes of `quadavoid serve` (null for an app served otherwise).")
+    workers: WorkersPublic | None = None
 
 
 # --- scenarios --------------------------------------------------------------------

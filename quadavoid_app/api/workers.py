@@ -28,7 +28,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, TypeVar
 
@@ -49,6 +49,22 @@ def _start_worker() -> None:
     # survive exec): terminate() must still end it
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     lower_this_thread()  # the worker's main thread computes every task: the live session comes first
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_end_with, args=(parent,), name="quadavoid-worker-watchdog",
+                         daemon=True).start()
+
+
+def _end_with(parent: Any) -> None:
+    """End this worker as soon as the process that started it has ended, however it ended.
+
+    A ``kill -9`` of the API's process left its workers (230 MB each) running under PID 1, and
+    with them the resource tracker (which ends once nobody holds its pipe). The parent's
+    sentinel, a pipe the parent holds open, says so the instant the parent is gone; a parent-death
+    signal (``PR_SET_PDEATHSIG``) would fire at the end of the parent's *thread* that started the
+    worker instead, and the pool starts workers from passing threads."""
+    parent.join()
+    os._exit(1)
 
 
 class WorkerPool:
@@ -93,12 +109,17 @@ class WorkerPool:
                     raise
         raise AssertionError("unreachable")  # pragma: no cover
 
-    def warm(self) -> None:
+    def warm(self) -> list[Future[None]]:
         """Start every worker now and load the compiled kernel in each (in the background),
-        so that the first requests do not wait for it."""
+        so that the first requests do not wait for it; returns the loads' futures."""
         executor = self._current()
-        for _ in range(self.workers):
-            executor.submit(_warm)
+        return [executor.submit(_warm) for _ in range(self.workers)]
+
+    def pids(self) -> list[int]:
+        """Process ids of the workers running now."""
+        with self._lock:
+            executor = self._executor
+        return sorted((getattr(executor, "_processes", None) or {}).keys()) if executor is not None else []
 
     @property
     def closed(self) -> bool:

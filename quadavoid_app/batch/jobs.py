@@ -158,19 +158,22 @@ class JobManager:
         self._jobs_lock = threading.Lock()
         self._queue: queue.Queue[_Job | None] = queue.Queue()
         self._closing = False
-        self._mark_interrupted()
+        self.interrupted_at_start: tuple[str, ...] = tuple(self._mark_interrupted())
+        """Jobs found queued or running at the start (the previous server ended meanwhile)."""
         self._thread = threading.Thread(target=self._work, name="quadavoid-batch-jobs", daemon=True)
         self._thread.start()
 
     # --- database ------------------------------------------------------------------
 
-    def _mark_interrupted(self) -> None:
+    def _mark_interrupted(self) -> list[str]:
         ids = [r[0] for r in self._db.read("SELECT id FROM batches WHERE status IN (?, ?)",
                                            (JobStatus.QUEUED, JobStatus.RUNNING))]
         for job_id in ids:
             self._finish(job_id, JobStatus.INTERRUPTED, None, (JobStatus.QUEUED, JobStatus.RUNNING))
         if ids:
-            log.info("marked %d unfinished batch job(s) interrupted", len(ids))
+            log.warning("marked %d unfinished batch job(s) interrupted (resumable): %s", len(ids),
+                        ", ".join(ids))
+        return ids
 
     def _rows(self, job_id: str, offset: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
         sql = "SELECT row FROM batch_rows WHERE batch_id = ? ORDER BY run LIMIT ? OFFSET ?"

@@ -53,6 +53,8 @@ _SCAN_S = 3.0
 """Time between two reads of the scenarios folder in [s]."""
 _IDLE_S = 0.1
 """Longest wait for a new state before the loop looks again in [s]."""
+FIRST_FRAME_TIMEOUT_S = 120.0
+"""Longest wait for a browser's first drawn frame [s] (software WebGL on a loaded machine is slow)."""
 
 
 class _TrailFeed:
@@ -87,8 +89,8 @@ class Viewer:
             :meth:`start`). A busy port is an error at :meth:`start`.
         scenario_dir: The scenarios folder of the picker and of "Save";
             default :func:`~quadavoid_app.scenario_io.default_scenario_dir`.
-        autoplay: Play the session when the first browser connects, if it is
-            still paused at t = 0 (what ``quadavoid serve`` wants).
+        autoplay: Play the session when the first browser has drawn the scene, if
+            it is still paused at t = 0 (what ``quadavoid serve`` wants).
         policy: Who may connect (default: loopback names, no token).
     """
 
@@ -99,6 +101,7 @@ class Viewer:
         self.policy = policy or AccessPolicy()
         self.gate: ViewerGate | None = None
         self._autoplay = autoplay
+        self._autoplay_lock = threading.Lock()
         self._host = host
         self._port = port
         self._dir = Path(scenario_dir) if scenario_dir is not None else default_scenario_dir()
@@ -207,13 +210,31 @@ class Viewer:
         if self.panel is not None:
             self.panel.request_scan()
         if self._autoplay:
-            # the first browser starts a flight nobody has started yet, so a newcomer
-            # sees it fly from the start instead of finding it long arrived
-            self._autoplay = False
-            state = self.session.state()
-            if not state.playing and state.t == 0.0:
-                self.session.play()
+            # the first browser that has drawn the scene starts a flight nobody has started yet,
+            # so a newcomer sees it fly from the start instead of finding it long arrived
+            threading.Thread(target=self._play_once_drawn, args=(client,), name="quadavoid-first-frame",
+                             daemon=True).start()
         self._wake.set()
+
+    def _play_once_drawn(self, client: viser.ClientHandle) -> None:
+        """Play once ``client`` has drawn a frame of the scene (unless someone played meanwhile).
+
+        A browser connects (and sends its camera) long before it has drawn the scene on a busy
+        machine: started at the connection, a fresh browser first showed the scene at 20.4 s,
+        the flight already arrived. A render asked of the browser comes back only once it has
+        drawn what was sent before the request, the whole scene included."""
+        try:
+            client.camera.get_render(8, 8, timeout=FIRST_FRAME_TIMEOUT_S)
+        except Exception:  # left, or never drew: the next browser (or Play) starts the flight
+            log.debug("no first frame from client %s", client.client_id, exc_info=True)
+            return
+        with self._autoplay_lock:
+            if not self._autoplay:
+                return
+            self._autoplay = False
+        state = self.session.state()
+        if not state.playing and state.t == 0.0:
+            self.session.play()
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         if self.scene is not None:

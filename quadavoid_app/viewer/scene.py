@@ -12,6 +12,8 @@ Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
 - ``/vehicle``: the quadcopter mesh, at the vehicle's position and attitude;
 - ``/vehicle_plane/{detect,active,velocity,collision}``: ranges, velocity
   vector and the collision label, following the vehicle without its tilt;
+  ``/vehicle_plane/arrival`` (a ring and its ``label``, of a constant size on
+  screen) once the vehicle has arrived;
 - ``/guidance/cones/<id>``, ``/guidance/tangents``, ``/guidance/tracked``:
   cones, all tangent lines in one node, the tracked tangent highlighted;
 - ``/obstacles/<id>``: the drag gizmo of an obstacle (its handle, a square
@@ -57,6 +59,8 @@ __all__ = [
     "camera_pose",
     "handles_shown",
     "ray_plane",
+    "min_size_scale",
+    "MIN_VEHICLE_PX",
     "ray_sphere",
     "STATE_COLORS",
     "COLLISION_COLOR",
@@ -113,6 +117,12 @@ _TRAIL_MAX_CHUNKS = 40
 """Closed trail chunks kept: beyond, the two oldest merge into one at half the sample density,
 so a long session's trail (nodes, points and a new browser's first payload) stays bounded."""
 _LINE_PX = 2.5
+MIN_VEHICLE_PX = 28.0
+"""The vehicle (and the ghost) is drawn at least this many pixels across: true to size when the
+camera is close, larger when it is far (in the top-down and frame-all views the true 0.7 m was
+a few pixels). It follows the camera that moved last when several browsers watch."""
+_SCALE_STEP = 1.05
+"""The drawn scale moves in steps of 5 %: not one scale message per frame as the vehicle flies."""
 """Width of tangent lines, ranges and trail on screen in [px]."""
 _LINE_LIFT = 0.04
 """Tangent lines are drawn this far above the cones [m]."""
@@ -142,6 +152,16 @@ def ray_sphere(origin: Vec3, direction: Vec3, centre: Vec3, radius: float) -> fl
     if s < 0.0:
         s = -b + math.sqrt(disc)
     return s if s >= 0.0 else None
+
+
+def min_size_scale(span: float, distance: float, fov: float, image_height: float,
+                   px: float = MIN_VEHICLE_PX) -> float:
+    """The scale at which an object ``span`` [m] across, ``distance`` [m] from a camera of vertical
+    field of view ``fov`` [rad] and ``image_height`` [px], is drawn ``px`` pixels across."""
+    if span <= 0.0 or distance <= 0.0 or image_height <= 0.0 or not 0.0 < fov < math.pi:
+        return 1.0
+    metres_per_px = 2.0 * distance * math.tan(fov / 2.0) / image_height
+    return px * metres_per_px / span
 
 
 def ray_plane(origin: Vec3, direction: Vec3, z: float) -> Vec3 | None:
@@ -567,7 +587,31 @@ class SceneView:
         self._grids: list[viser.GridHandle] = []
         self._grid_labels: list[viser.LabelHandle] = []
         self.vehicle_scale = 1.0
-        """The vehicle is drawn this many times its size (only the mesh: ranges and spheres stay true)."""
+        """The vehicle is drawn this many times its size (only the mesh: ranges and spheres stay true),
+        or larger when that would be under :data:`MIN_VEHICLE_PX` on screen."""
+        self._vehicle_span = 2.0 * max(scenario.vehicle.radius, scenario.vehicle.arm_length)
+        self.arrival_ring = s.add_line_segments("/vehicle_plane/arrival", unit_circle_segments(),
+                                                MODE_COLORS["arrived"], thickness=3.0,
+                                                thickness_units="screen", visible=False)
+        self.arrival_label = s.add_label("/vehicle_plane/arrival/label", "arrived", position=(0.0, 0.0, 1.2),
+                                         font_screen_scale=1.2, visible=False)
+
+    def drawn_scale(self, position: np.ndarray) -> float:
+        """The vehicle's drawn scale: the slider's, or what keeps it :data:`MIN_VEHICLE_PX` across
+        on the screen of the camera that moved last, whichever is larger."""
+        scale = float(self.vehicle_scale)
+        clients = list(self._server.get_clients().values())
+        if not clients:
+            return scale
+        cam = max(clients, key=lambda c: c.camera.update_timestamp).camera
+        try:
+            distance = float(np.linalg.norm(np.asarray(cam.position, dtype=float) - position))
+            needed = min_size_scale(self._vehicle_span, distance, float(cam.fov), float(cam.image_height))
+        except Exception:  # a camera not reported yet
+            return scale
+        if needed <= scale:
+            return scale
+        return float(_SCALE_STEP ** math.ceil(math.log(needed) / math.log(_SCALE_STEP)))
 
     def _build_layout(self, state: SessionState) -> None:
         """Grids with metre labels and the initial camera, sized to the scenario.
@@ -851,8 +895,18 @@ class SceneView:
         p = np.array(state.position, dtype=float)
         self.vehicle.position = p
         self.vehicle.wxyz = state.quat_wxyz
-        self.vehicle.scale = float(self.vehicle_scale)
+        drawn = self.drawn_scale(p)
+        self.vehicle.scale = drawn
         self.vehicle_plane.position = p
+        # at arrival a ring and a label that stay the same size on screen: the vehicle, at rest on
+        # the target, was hard to find in a view of the whole scene
+        arrived = state.outcome == "arrived" and state.cursor is None
+        if arrived:
+            self.arrival_ring.points = (unit_circle_segments() * max(1.0, 1.5 * drawn * self._vehicle_span)
+                                        ).astype(np.float32)
+            self.arrival_label.text = f"arrived, t = {state.end_t or state.t:.1f} s"
+        self.arrival_ring.visible = arrived
+        self.arrival_label.visible = arrived
         if self._ranges != (state.d_detect, state.d_active):
             self._ranges = (state.d_detect, state.d_active)
             self.detect_ring.points = (unit_circle_segments() * state.d_detect).astype(np.float32)
@@ -884,7 +938,7 @@ class SceneView:
             return
         self.ghost.position = g.position
         self.ghost.wxyz = g.quat_wxyz
-        self.ghost.scale = float(self.vehicle_scale)
+        self.ghost.scale = self.drawn_scale(np.array(g.position, dtype=float))
         self.ghost.visible = True
         self.ghost_label.text = f"ghost · {g.law}" + (f" ({g.outcome})" if g.outcome else "")
         self.vehicle_law.text = state.law + (f" ({state.outcome})" if state.outcome else "")

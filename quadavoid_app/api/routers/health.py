@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from ... import __version__
 from ...core import LIMITS
+from ...errors import NotReady
 from ..deps import SessionDep, SettingsDep, StoreDep
 from ..errors import ERROR_RESPONSES
 from ..schemas import HealthPublic
@@ -15,13 +17,39 @@ from ..schemas import HealthPublic
 router = APIRouter(prefix="/api/health", tags=["health"], responses=ERROR_RESPONSES)
 
 
+def _processes(request: Request) -> dict[str, Any] | None:
+    """The supervisor's view of both processes (``quadavoid serve`` only)."""
+    path = getattr(request.app.state, "server_status_file", None)
+    if path is None:
+        return None
+    try:
+        return json.loads(path.read_text())  # type: ignore[no-any-return]
+    except (OSError, ValueError):
+        return None
+
+
+def _workers(request: Request) -> dict[str, Any] | None:
+    warm = getattr(request.app.state, "warm", None)
+    if warm is None:
+        return None
+    return {"ready": warm.is_set(), "pids": request.app.state.runner.pool.pids(),
+            "interrupted_jobs": list(request.app.state.jobs.interrupted_at_start)}
+
+
 @router.get("", response_model=HealthPublic, summary="Server status and limits")
-def read_health(session: SessionDep, store: StoreDep, settings: SettingsDep) -> dict[str, Any]:
+def read_health(request: Request, session: SessionDep, store: StoreDep,
+                settings: SettingsDep) -> dict[str, Any]:
     lim = settings.limits
+    try:
+        scenario: str | None = session.scenario.name
+    except NotReady:  # the live process is starting again: the API still answers
+        scenario = None
     return {
-        "status": "ok",
+        "status": "ok" if scenario is not None else "degraded",
         "version": __version__,
-        "session_scenario": session.scenario.name,
+        "session_scenario": scenario,
+        "processes": _processes(request),
+        "workers": _workers(request),
         "runs_stored": len(store),
         "viewer_url": settings.viewer_url,
         "limits": {

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Path, Request, Response, status
+from starlette.concurrency import run_in_threadpool
 
 from ...core import check_name
 from ...errors import NotFound
@@ -48,7 +49,10 @@ async def put_mesh(name: MeshName, request: Request, response: Response, scenari
     """The body is the file itself. It must load as a closed (watertight) triangle mesh
     within the size limits; the request's body limit applies."""
     content = await request.body()
-    path, created = save_mesh(name, content, scenario_dir, max_bytes=limits.max_body)
+    # the check (load, cover) takes seconds for a large mesh: in a thread, so that the event loop
+    # goes on answering every other request meanwhile
+    path, created = await run_in_threadpool(save_mesh, name, content, scenario_dir,
+                                            max_bytes=limits.max_body)
     response.status_code = status.HTTP_201_CREATED if created else status.HTTP_200_OK
     return {"name": path.name, "mesh": f"{MESH_FOLDER}/{path.name}", "bytes": path.stat().st_size}
 

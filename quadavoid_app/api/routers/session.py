@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Body, Path, Query, Response, status
 
 from ...core import Scenario, check_name
-from ...errors import InvalidInput
+from ...errors import InvalidInput, NotReady
 from ...export import every_nth_flight
 from ...scenario_io import ScenarioFile, scenario_to_dict
 from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
@@ -53,6 +53,19 @@ def _check_live(sc: Scenario, limits: ApiLimits, prefix: str) -> None:
                                                "in the live session")
 
 
+WARMING_RETRY_S = 5
+"""Retry-After of a session call refused while the kernel loads [s]."""
+
+
+def _check_warm(session: Any) -> None:
+    """Refuse at once, with 503 and Retry-After, a call that would fly before the live process has
+    its compiled kernel: it waited for it, 42.6 s with a cold cache (minutes on a loaded machine)."""
+    if session.state().warming:
+        raise NotReady("the live session is still loading its compiled kernel (the first start after "
+                       "an install compiles it: a minute or more); try again shortly",
+                       retry_after=WARMING_RETRY_S)
+
+
 @router.get("", summary="Live state: t, mode, pose, guidance, obstacles, events", **_STATE)
 def read_state(session: SessionDep) -> dict[str, Any]:
     return session.state().to_dict()
@@ -89,6 +102,7 @@ def replay(body: SessionReplay, session: SessionDep, store: StoreDep, limits: Li
     run = store.get(body.run)
     sc = scenario_from_dict(run.scenario)
     _check_live(sc, limits, "")
+    _check_warm(session)
     state = session.replay(sc, run.id)
     if body.play:
         state = session.play()
@@ -118,6 +132,7 @@ def step(session: SessionDep, limits: LimitsDep,
     periods = body.periods if body is not None else 1
     if periods * session.scenario.sim.control_every > limits.max_steps:
         raise InvalidInput("periods", f"would take more than {limits.max_steps} physics steps")
+    _check_warm(session)
     return session.step(periods).to_dict()
 
 
@@ -125,6 +140,7 @@ def step(session: SessionDep, limits: LimitsDep,
 def set_ghost(body: GhostUpdate, session: SessionDep) -> dict[str, Any]:
     """Both vehicles start afresh from the start (paused) and fly the same scene at the same time,
     each its own law (the vehicle's is controller.law); every edit reaches both."""
+    _check_warm(session)
     try:
         return session.set_ghost(body.law).to_dict()
     except InvalidInput as exc:
