@@ -112,14 +112,15 @@ def _cmdline(pid: int) -> str:
         return ""
 
 
-def server_rss_mb(pid: int) -> dict[str, float]:
-    """RSS [MB] of the processes of the ``quadavoid serve`` whose live process is ``pid``, by role:
-    ``live`` (the session, its history and the viewer with its trail), ``api`` (uvicorn, the link's
-    client, the batch jobs) and ``workers`` (the workers of headless runs and downloads, with
-    anything they started; multiprocessing's resource trackers left out)."""
-    api = [c for c in _children(pid) if "resource_tracker" not in _cmdline(c)]
-    workers = [w for a in api for w in _children(a) if "resource_tracker" not in _cmdline(w)]
-    return {"live": _own_rss_mb(pid), "api": sum(_own_rss_mb(a) for a in api),
+def server_rss_mb(server: Server) -> dict[str, float]:
+    """RSS [MB] of the processes of a ``quadavoid serve``, by role: ``live`` (the session, its
+    history and the viewer with its trail), ``api`` (uvicorn, the link's client, the batch jobs)
+    and ``workers`` (the workers of headless runs and downloads, with anything they started;
+    multiprocessing's resource trackers left out). The supervisor and the API's spare, small and
+    idle, are left out."""
+    roles = server.roles()
+    workers = [w for w in _children(roles["api"]) if "resource_tracker" not in _cmdline(w)]
+    return {"live": _own_rss_mb(roles["live"]), "api": _own_rss_mb(roles["api"]),
             "workers": sum(rss_mb(w, tree=True) for w in workers)}
 
 
@@ -155,7 +156,13 @@ class Server:
 
     @property
     def pid(self) -> int:
+        """The supervisor's process id (the process started)."""
         return self.proc.pid
+
+    def roles(self) -> dict[str, int]:
+        """Process ids of the live process and the API's, as the server's health says."""
+        processes = httpx.get(self.url + "/api/health", timeout=60).json()["processes"]
+        return {name: int(processes[name]["pid"]) for name in ("live", "api")}
 
     def stop(self) -> None:
         if self.proc.poll() is None:
@@ -405,6 +412,103 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
     return report
 
 
+BESIDE_BATCH = {"name": "load-beside", "base": "paper-multi-18-24",
+                "grid": {"k1": [0.1 + 0.002 * i for i in range(150)],
+                         "k2": [0.3 + 0.01 * i for i in range(20)]}}
+"""3000 runs: both cores busy with a batch for the whole load (``--beside-batch``)."""
+READ_TARGET_MS = EDIT_TARGET_MS = 150.0
+"""p99 the session's reads and edits should stay under beside a batch [ms]."""
+
+
+def start_batch(server: Server) -> str:
+    """Submit :data:`BESIDE_BATCH` and wait until it flies; its id."""
+    with httpx.Client(base_url=server.url, timeout=120.0) as c:
+        job = c.post("/api/batches", json=BESIDE_BATCH).json()
+        while c.get(f"/api/batches/{job['id']}").json()["status"] == "queued":
+            time.sleep(0.2)
+    return str(job["id"])
+
+
+def _percentiles(lat: list[float]) -> tuple[float, float, float]:
+    q = statistics.quantiles(sorted(lat), n=100) if len(lat) >= 2 else [lat[0] if lat else math.nan] * 99
+    return q[49] * 1e3, q[94] * 1e3, q[98] * 1e3
+
+
+def latency_rows(report: LoadReport, clients: int, beside: bool) -> list[dict[str, Any]]:
+    """The session's reads and edits under the load, as table rows."""
+    rows = []
+    for what, kinds, target in (("session reads (GET /api/session)", ("state",), READ_TARGET_MS),
+                                ("session edits (PUT obstacle, PUT target)", ("obstacle", "target"),
+                                 EDIT_TARGET_MS)):
+        lat = [x for k in kinds for x in report.latencies.get(k, [])]
+        p50, p95, p99 = _percentiles(lat)
+        rows.append({"requests": what, "clients": clients, "beside a batch": "yes" if beside else "no",
+                     "count": len(lat), "p50 [ms]": round(p50, 1), "p95 [ms]": round(p95, 1),
+                     "p99 [ms]": round(p99, 1), "p99 target [ms]": target,
+                     "5xx": sum(n for k in kinds for st, n in report.statuses.get(k, Counter()).items()
+                                if st >= 500)})
+    return rows
+
+
+MEMORY_SCENE = {"name": "memory-soak", "start": {"position": [0.0, 0.0, 10.0]},
+                "target": {"position": [5000.0, 0.0, 10.0]},
+                "obstacles": [{"id": "O1", "position": [60.0, 30.0, 10.0], "radius": 1.0}],
+                "sim": {"duration": 3600.0}}
+"""A flight of more than 30 minutes (the target 5 km away at 2 m/s), so that the history fills:
+a flight that ends and plays again starts its history afresh."""
+
+
+def run_memory(server: Server, sim_minutes: float, *, time_scale: float = 10.0,
+               edit_every: float = 0.5, sample_every: float = 5.0) -> list[dict[str, float]]:
+    """Play :data:`MEMORY_SCENE` for ``sim_minutes`` simulated minutes at ``time_scale`` with an
+    edit every ``edit_every`` wall seconds (the obstacle moved beside the vehicle, the target
+    nudged), a viewer connected; the live process's RSS against simulated time."""
+    samples: list[dict[str, float]] = []
+    watcher = PoseWatcher(server.viewer_url)
+    live = server.roles()["live"]
+    with httpx.Client(base_url=server.url, timeout=120.0) as c:
+        c.post("/api/session/load", json={"scenario": MEMORY_SCENE})
+        c.put("/api/session/time-scale", json={"time_scale": time_scale})
+        c.post("/api/session/play")
+        next_sample = 0.0
+        t = 0.0
+        k = 0
+        try:
+            while t < sim_minutes * 60.0:
+                state = c.get("/api/session").json()
+                t = float(state["t"])
+                x = float(state["position"][0])
+                k += 1
+                c.put("/api/session/obstacles/O1", json={"position": [x + 60.0, 30.0 + (k % 7), 10.0]})
+                if k % 4 == 0:
+                    c.put("/api/session/target", json={"position": [5000.0, float(k % 3), 10.0]})
+                if t >= next_sample:
+                    samples.append({"simulated min": round(t / 60.0, 2),
+                                    "live MB": round(_own_rss_mb(live), 1)})
+                    next_sample += sample_every * time_scale
+                if state["ended"]:
+                    raise RuntimeError(f"the flight ended at t = {t:.0f} s ({state.get('outcome')})")
+                time.sleep(edit_every)
+        finally:
+            watcher.close()
+    return samples
+
+
+def memory_slopes(samples: list[dict[str, float]], fill_s: float = 900.0) -> dict[str, float]:
+    """MB per simulated minute while the history fills (before ``fill_s``) and after it is full."""
+    def slope(pts: list[tuple[float, float]]) -> float:
+        if len(pts) < 3:
+            return float("nan")
+        mt = statistics.fmean(t for t, _ in pts)
+        mm = statistics.fmean(m for _, m in pts)
+        return sum((t - mt) * (m - mm) for t, m in pts) / sum((t - mt) ** 2 for t, _ in pts)
+
+    pts = [(r["simulated min"], r["live MB"]) for r in samples]
+    fill = fill_s / 60.0
+    return {"filling": slope([p for p in pts if 1.0 <= p[0] < fill]),
+            "full": slope([p for p in pts if p[0] >= fill + 2.0])}
+
+
 def print_load(report: LoadReport) -> None:
     print(f"\nload: {report.requests} requests in {report.seconds:.0f} s = "
           f"{report.requests / report.seconds:.1f} req/s")
@@ -482,7 +586,7 @@ def run_soak(server: Server, sim_hours: float, *, fast: bool, sample_every: floa
     end = sim_hours * 3600.0
 
     def sample(t: float) -> None:
-        parts = server_rss_mb(server.pid)
+        parts = server_rss_mb(server)
         report.by_process.append(parts)
         report.samples.append((t, sum(parts[k] for k in SOAKED)))
 
@@ -534,7 +638,14 @@ def main() -> int:
     p.add_argument("--compare-nice", action="store_true",
                    help="run the load twice: background threads at normal priority, then lowered")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    p.add_argument("--beside-batch", action="store_true",
+                   help="a batch of 3000 runs flies on both cores all along the load")
+    p.add_argument("--memory-minutes", type=float, default=0.0,
+                   help="simulated minutes of play with edits, at 10x, measuring the live process (0: none)")
+    p.add_argument("--record", action="store_true",
+                   help="write the figures to benchmarks/results/load.json (sitting.record)")
     args = p.parse_args()
+    figures: dict[str, list[dict[str, Any]]] = {}
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="quadavoid-load-") as tmp:
@@ -544,9 +655,15 @@ def main() -> int:
             env = {"QUADAVOID_BACKGROUND_NICE": nice} if nice else None
             server = Server(Path(tmp) / f"load{nice}", env=env)
             try:
+                batch = start_batch(server) if args.beside_batch else None
                 report = run_load(server, args.clients, args.seconds)
+                if batch is not None:
+                    httpx.post(f"{server.url}/api/batches/{batch}/cancel", timeout=120)
             finally:
                 server.stop()
+            figures.setdefault("latency", []).extend(latency_rows(report, args.clients, args.beside_batch))
+            for row in figures["latency"][-2:]:
+                print(row)
             if what:
                 print(f"\n=== {what} ===")
             print_load(report)
@@ -563,7 +680,27 @@ def main() -> int:
             print_soak(soak)
             out["soak"] = {"growth_mb_per_sim_hour": soak.growth_per_hour(), "samples": soak.samples,
                            "first_payload": soak.first_payload}
+        if args.memory_minutes > 0:
+            server = Server(Path(tmp) / "memory")
+            try:
+                samples = run_memory(server, args.memory_minutes)
+            finally:
+                server.stop()
+            slopes = memory_slopes(samples)
+            every = max(1, len(samples) // 16)
+            figures["memory"] = samples[::every] + ([samples[-1]] if (len(samples) - 1) % every else [])
+            figures["memory growth"] = [
+                {"while": "the history fills (first 15 simulated min)", "MB per simulated min":
+                 round(slopes["filling"], 2)},
+                {"while": "the history is full (after 17 simulated min)", "MB per simulated min":
+                 round(slopes["full"], 2)}]
+            print("\nlive process RSS with edits:", samples[::every])
+            print("growth:", slopes)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    if args.record and figures:
+        from sitting import record
+
+        print("recorded", record("load", figures))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
     return 0
