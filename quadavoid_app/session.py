@@ -446,6 +446,7 @@ class LiveSession:
         self._ready = threading.Event()
         """Set once the kernel is compiled or loaded in this process (:meth:`warm_up`)."""
         self._warm_lock = threading.Lock()
+        self._warm_asked = threading.Event()
         self._load(validate(scenario))
 
     # --- state --------------------------------------------------------------------
@@ -1141,6 +1142,17 @@ class LiveSession:
         with self._lock:
             state = self._snapshot()
         self._publish(state)  # no longer warming
+
+    def wait_warm(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` [s] for the kernel (:meth:`warm_up`), starting its loading in
+        a background thread if nothing has yet; True once it is ready. For callers that must
+        answer at once rather than wait out a compile (a minute or more with a cold cache)."""
+        if self._ready.is_set():
+            return True
+        if not self._warm_asked.is_set():  # a race starts a second thread at worst: it waits, returns
+            self._warm_asked.set()
+            threading.Thread(target=self.warm_up, name="quadavoid-warm-up", daemon=True).start()
+        return self._ready.wait(timeout)
 
     def _run(self) -> None:
         self.warm_up()

@@ -47,7 +47,7 @@ log = logging.getLogger("quadavoid.session_link")
 REMOTE_CALLS = frozenset({
     "state", "trajectory", "flights", "flights_with_scenario", "load", "replay", "play", "pause", "reset",
     "step", "set_ghost", "set_time_scale", "set_controller", "add_obstacle", "set_obstacle",
-    "remove_obstacle", "set_target",
+    "remove_obstacle", "set_target", "wait_warm",
 })
 """The session's methods another process may call."""
 _REMOTE_PROPERTIES = frozenset({"scenario", "max_obstacles"})
@@ -318,6 +318,9 @@ class RemoteSession:
 
     def remove_obstacle(self, obstacle_id: str) -> SessionState:
         return self._call("remove_obstacle", obstacle_id)  # type: ignore[no-any-return]
+
+    def wait_warm(self, timeout: float) -> bool:
+        return bool(self._call("wait_warm", timeout))
 
     def set_target(self, position: tuple[float, float, float]) -> SessionState:
         return self._call("set_target", position)  # type: ignore[no-any-return]

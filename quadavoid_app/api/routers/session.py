@@ -55,12 +55,15 @@ def _check_live(sc: Scenario, limits: ApiLimits, prefix: str) -> None:
 
 WARMING_RETRY_S = 5
 """Retry-After of a session call refused while the kernel loads [s]."""
+WARMING_WAIT_S = 2.0
+"""How long a call that flies waits for the kernel before it is refused [s]: loading it from the
+cache takes a second or two, compiling it a minute or more."""
 
 
 def _check_warm(session: Any) -> None:
-    """Refuse at once, with 503 and Retry-After, a call that would fly before the live process has
-    its compiled kernel: it waited for it, 42.6 s with a cold cache (minutes on a loaded machine)."""
-    if session.state().warming:
+    """Refuse, with 503 and Retry-After, a call that would fly before the live process has its
+    compiled kernel: it waited for it, 42.6 s with a cold cache (minutes on a loaded machine)."""
+    if not session.wait_warm(WARMING_WAIT_S):
         raise NotReady("the live session is still loading its compiled kernel (the first start after "
                        "an install compiles it: a minute or more); try again shortly",
                        retry_after=WARMING_RETRY_S)
