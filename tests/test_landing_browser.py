@@ -235,8 +235,9 @@ def test_the_lists_do_not_wait_for_the_plotting_library_and_the_path_is_framed(b
         pg.wait_for_selector('#scenarios tbody tr[data-name="paper-single-left"]', timeout=60_000)
         pg.wait_for_selector("#viewer-link", state="visible", timeout=60_000)
         assert held, "the page asks for plotly.js beside its data"
-        pg.unroute("**/vendor/plotly.min.js")
-        for route in held:
+        release = list(held)
+        pg.route("**/vendor/plotly.min.js", lambda route: route.continue_())  # from now on
+        for route in release:
             route.continue_()
         pg.click('#scenarios tbody tr[data-name="paper-single-left"] button.run')
         pg.wait_for_selector('body[data-state="ready"]', timeout=60_000)
