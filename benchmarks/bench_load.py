@@ -53,6 +53,7 @@ import httpx
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))  # sitting, also when a test imports this file
 
 from sitting import record  # noqa: E402
 

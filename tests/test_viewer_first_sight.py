@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import free_port
-from test_viewer_browser import _aim, _from_above, _open, _wait
+from conftest import free_port, wait_until
+from test_viewer_browser import _aim, _from_above, _open
 
 from quadavoid_app.viewer.scene import MIN_VEHICLE_PX
 
@@ -45,10 +45,10 @@ def test_the_vehicle_keeps_a_size_on_screen_and_its_arrival_is_marked(browser, w
     page, client = _open(browser, viewer)
     try:
         # the real browser draws, answers the server's render request, and that starts the flight
-        _wait(lambda: session.state().playing, 120.0, "the first drawn frame to start the flight")
+        wait_until(lambda: session.state().playing, 120.0, "the first drawn frame to start the flight")
         session.pause()
         viewer.scene.set_camera("Top-down", client)
-        _wait(lambda: _from_above(client), 30.0, "the browser's camera to look from above")
+        wait_until(lambda: _from_above(client), 30.0, "the browser's camera to look from above")
         sc = session.scenario
         span = 2.0 * max(sc.vehicle.radius, sc.vehicle.arm_length)
         position = session.state().position
@@ -59,11 +59,11 @@ def test_the_vehicle_keeps_a_size_on_screen_and_its_arrival_is_marked(browser, w
 
         # before: at its true 0.7 m the vehicle was a few pixels in a view of the whole scene
         assert _pixels_across(client, 1.0, span, position) < MIN_VEHICLE_PX
-        _wait(lambda: drawn_px() >= MIN_VEHICLE_PX * 0.95, 30.0, "the vehicle drawn at its minimum size")
+        wait_until(lambda: drawn_px() >= MIN_VEHICLE_PX * 0.95, 30.0, "the vehicle drawn at its minimum size")
         # close up it is drawn true to size
         p = np.array(position)
         _aim(client, p + (0.0, -1.5, 1.0), p)
-        _wait(lambda: viewer.wait_drawn() and float(viewer.scene.vehicle.scale) == 1.0, 30.0,
+        wait_until(lambda: viewer.wait_drawn() and float(viewer.scene.vehicle.scale) == 1.0, 30.0,
               "the vehicle true to size close up")
         assert not viewer.scene.arrival_label.visible
         # flown to the end: a marker of constant size on screen says where it arrived
