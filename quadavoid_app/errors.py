@@ -6,7 +6,7 @@ prints it as one line, the API turns it into a JSON ``detail``.
 
 from __future__ import annotations
 
-__all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy"]
+__all__ = ["QuadavoidError", "InvalidInput", "Conflict", "NotFound", "Busy"]
 
 
 class QuadavoidError(Exception):
@@ -28,6 +28,15 @@ class InvalidInput(QuadavoidError):
 
     def __reduce__(self) -> tuple:  # pickled as made (the API's process gets the live session's errors)
         return type(self), (self.field, self.message)
+
+
+class Conflict(InvalidInput):
+    """A value that is valid in itself but that the flight as it is now cannot take: an
+    obstacle moved, resized or added onto the vehicle (the API answers 409).
+
+    It is an :class:`InvalidInput` (``field`` names the value refused), so every place
+    that reports a refused edit reports this one too.
+    """
 
 
 class NotFound(QuadavoidError):

@@ -1,11 +1,12 @@
 """Trajectory exports (SPEC 5): CSV text and a JSON-ready dict, shared by the API and the CLI.
 
-Both carry the columns of :data:`~quadavoid_app.core.TRAJECTORY_COLUMNS` in
-export units (degrees for angles), one row per logged sample, followed by
-the distance Dt to each obstacle and, when any obstacle moves, every
-obstacle's centre (``O1_x``, ``O1_y``, ``O1_z`` [m]). Non-finite numbers (an angle with no
+CSV, JSON and Parquet carry the same columns (:func:`export_header`): those
+of :data:`~quadavoid_app.core.TRAJECTORY_COLUMNS` in export units (degrees
+for angles), one row per logged sample, followed by the distance Dt to each
+obstacle (``dist_O1`` [m]) and, when any obstacle moves, every obstacle's
+centre (``O1_x``, ``O1_y``, ``O1_z`` [m]). Non-finite numbers (an angle with no
 obstacle in view, the clearance of a scene without obstacles) are empty
-cells in CSV and ``null`` in JSON, so the JSON is always strict JSON.
+cells in CSV and ``null`` in JSON and Parquet, so the JSON is always strict JSON.
 
 The live session may fly a ghost beside the vehicle (another law through the
 same scene): :func:`flights_csv` and :func:`flights_json` export both, each
@@ -34,6 +35,10 @@ __all__ = [
     "FlightLaw",
     "flights_csv",
     "flights_json",
+    "export_header",
+    "trajectory_parquet",
+    "flights_parquet",
+    "PARQUET_MEDIA_TYPE",
     "every_nth",
     "every_nth_flight",
 ]
@@ -51,7 +56,12 @@ Flight = tuple[str, FlightLaw, Trajectory]
 law is the one it flies, or, when the law was changed in flight, (the one it flies now,
 the one each sample was flown under)."""
 
+PARQUET_MEDIA_TYPE = "application/vnd.apache.parquet"
+"""The media type of a Parquet file (registered with IANA)."""
+
 _UNITS = dict(TRAJECTORY_COLUMNS)
+_TEXT_COLUMNS = frozenset(("mode", "obstacle", *LABEL_COLUMNS))
+"""Columns of strings; every other column holds numbers."""
 _DECIMALS = 6
 
 
@@ -93,6 +103,16 @@ def _position_names(traj: Trajectory) -> list[str]:
     if traj.obstacle_positions is None:
         return []
     return [f"{i}_{c}" for i in traj.obstacle_ids for c in "xyz"]
+
+
+def export_header(traj: Trajectory, columns: Sequence[str] | None = None, *,
+                  distances: bool = True) -> tuple[list[str], list[str]]:
+    """The names and units of the exported columns of ``traj``, as every format writes them:
+    the trajectory columns, then ``dist_<id>`` per obstacle and, when any obstacle moves,
+    ``<id>_x``, ``<id>_y``, ``<id>_z`` per obstacle (all [m])."""
+    names = export_columns(columns)
+    header = _csv_header(traj, names, distances)
+    return header, [_UNITS[c] for c in names] + ["m"] * (len(header) - len(names))
 
 
 def trajectory_csv(traj: Trajectory, columns: Sequence[str] | None = None, *,
@@ -166,14 +186,20 @@ def flights_json(flights: Sequence[Flight], columns: Sequence[str] | None = None
     as :func:`trajectory_json` gives it, with its ``law`` (the one it flies now),
     ``laws`` (the law each row was flown under) and ``ghost``: null, or the ghost's
     trajectory in the same shape with its ``law`` and ``laws``."""
-    def one(law: FlightLaw, traj: Trajectory) -> dict[str, Any]:
-        return {"law": _law_now(law), "laws": _row_laws(law, len(traj)), **trajectory_json(traj, columns)}
+    def one(label: str, law: FlightLaw, traj: Trajectory) -> dict[str, Any]:
+        laws = _row_laws(law, len(traj))
+        body = trajectory_json(traj, columns)
+        # the columns of flights_csv: each row ends with its vehicle and law
+        body["columns"] += list(LABEL_COLUMNS)
+        body["units"] += [""] * len(LABEL_COLUMNS)
+        for row, row_law in zip(body["rows"], laws, strict=True):
+            row += [label, row_law]
+        return {"law": _law_now(law), "laws": laws, **body}
 
-    _, law, traj = flights[0]
-    out = one(law, traj)
+    out = one(*flights[0])
     out["ghost"] = None
     if len(flights) > 1:
-        out["ghost"] = one(flights[1][1], flights[1][2])
+        out["ghost"] = one(*flights[1])
     return out
 
 
@@ -182,26 +208,28 @@ def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> d
 
     Shape::
 
-        {"columns": ["t", "x", ...], "units": ["s", "m", ...],
-         "rows": [[0.0, 1.0, ...], ...],          # one list per sample
+        {"columns": ["t", "x", ..., "dist_O1"], "units": ["s", "m", ..., "m"],
+         "rows": [[0.0, 1.0, ..., 15.65], ...],   # one list per sample, the CSV's columns
          "obstacles": ["O1", ...],
          "distances": [[15.65, ...], ...],        # Dt [m] per sample, per obstacle
          "samples": 1020}
 
     plus, when any obstacle moves, ``"obstacle_positions"``: per sample, per
-    obstacle, its centre [x, y, z] [m].
+    obstacle, its centre [x, y, z] [m] (also in the rows, as the CSV's
+    ``O1_x``, ``O1_y``, ``O1_z`` columns).
 
     ``mode`` and ``obstacle`` cells are strings (``obstacle`` is "" when none
     is in focus); every other cell is a number or null.
     """
     names = export_columns(columns)
-    cols = _column_lists(traj, names, distances=False)
-    dist_cols = [_numbers(traj.distances[:, j]) for j in range(len(traj.obstacle_ids))]
+    header, units = export_header(traj, names)
+    cols = _column_lists(traj, names, distances=True)
+    dist_cols = cols[len(names):len(names) + len(traj.obstacle_ids)]
     n = len(traj)
     dist_rows = [list(r) for r in zip(*dist_cols, strict=True)] if dist_cols else [[] for _ in range(n)]
     out: dict[str, Any] = {
-        "columns": names,
-        "units": [_UNITS[c] for c in names],
+        "columns": header,
+        "units": units,
         "rows": [list(r) for r in zip(*cols, strict=True)] if cols else [],
         "obstacles": list(traj.obstacle_ids),
         "distances": dist_rows,
@@ -215,6 +243,44 @@ def trajectory_json(traj: Trajectory, columns: Sequence[str] | None = None) -> d
             listed = [[[c if math.isfinite(c) else None for c in p] for p in row] for row in listed]
         out["obstacle_positions"] = listed
     return out
+
+
+def _parquet(header: list[str], units: list[str], cols: list[list[Any]]) -> bytes:
+    """A Parquet file of the columns ``cols`` named ``header``: strings for the text columns,
+    float64 (null for an undefined value) for the others; each column's unit in its field's
+    metadata (``unit``)."""
+    import pyarrow as pa  # a dependency; imported here so that CSV and JSON never load it
+    import pyarrow.parquet as pq
+
+    fields, arrays = [], []
+    for name, unit, col in zip(header, units, cols, strict=True):
+        kind = pa.string() if name in _TEXT_COLUMNS else pa.float64()
+        fields.append(pa.field(name, kind, metadata={"unit": unit}))
+        arrays.append(pa.array(col, type=kind))
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.Table.from_arrays(arrays, schema=pa.schema(fields)), sink)
+    return bytes(sink.getvalue().to_pybytes())
+
+
+def trajectory_parquet(traj: Trajectory, columns: Sequence[str] | None = None) -> bytes:
+    """The trajectory as a Parquet file: the columns of :func:`trajectory_csv`, one row per sample."""
+    names = export_columns(columns)
+    header, units = export_header(traj, names)
+    return _parquet(header, units, _column_lists(traj, names, distances=True))
+
+
+def flights_parquet(flights: Sequence[Flight], columns: Sequence[str] | None = None) -> bytes:
+    """The vehicles flown through one scene as one Parquet file: the columns and rows of
+    :func:`flights_csv` (each row ending with its vehicle and the law it was flown under)."""
+    names = export_columns(columns)
+    header, units = export_header(flights[0][2], names)
+    cols: list[list[Any]] = [[] for _ in range(len(header) + len(LABEL_COLUMNS))]
+    for label, law, traj in flights:
+        for col, values in zip(cols, _column_lists(traj, names, distances=True), strict=False):
+            col += values
+        cols[-2] += [label] * len(traj)
+        cols[-1] += _row_laws(law, len(traj))
+    return _parquet(header + list(LABEL_COLUMNS), units + [""] * len(LABEL_COLUMNS), cols)
 
 
 def every_nth(traj: Trajectory, n: int) -> Trajectory:

@@ -50,9 +50,10 @@ import numpy as np
 
 from .core import LAWS, Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
 from .core import layout as L
+from .core.sections import clearance
 from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
 from .core.transforms import euler_to_quat_wxyz
-from .errors import InvalidInput, NotFound
+from .errors import Conflict, InvalidInput, NotFound
 from .export import Flight, FlightLaw
 
 __all__ = ["ObstacleView", "GhostView", "SessionState", "LiveSession", "FRAME_RATE"]
@@ -250,7 +251,7 @@ class SessionState:
             "attitude_deg": [math.degrees(a) for a in self.euler],
             "quat_wxyz": list(self.quat_wxyz), "speed": self.speed,
             "yaw_rate_deg": math.degrees(self.yaw_rate), "heading_deg": _deg(self.heading),
-            "omega_cmd_deg": math.degrees(self.omega_cmd), "speed_cmd": self.speed_cmd,
+            "omega_cmd_deg": _deg(self.omega_cmd), "speed_cmd": _num(self.speed_cmd),
             "tracked": self.tracked, "side": self.side, "focus": self.focus,
             "alpha_deg": _deg(self.alpha), "beta_deg": _deg(self.beta), "e_deg": _deg(self.e),
             "distance": _num(self.distance), "clearance": _num(self.clearance),
@@ -897,17 +898,23 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def _edit(self, new: Scenario, group: str | None = None) -> SessionState:
+    def _edit(self, new: Scenario, group: str | None = None, field: str = "obstacles") -> SessionState:
         """Apply an edited scenario to the flying vehicle, keeping its state (an undo step).
 
         Args:
             new: The edited scenario.
             group: Edits of one group (one drag, one slider) in quick succession make one
                 undo step.
+            field: The field a refusal names.
+
+        Raises:
+            InvalidInput: ``new`` breaks a rule of :func:`~quadavoid_app.core.validate`.
+            Conflict: It puts an obstacle onto a vehicle where it flies now.
         """
         self._check_writable()
         validate(new, check_start=False)
         with self._lock:
+            self._check_clear_of_vehicles(new, field)
             now = time.monotonic()
             last = self._undo[-1] if self._undo else None
             if group is None or last is None or last[1] != group or now - last[2] > _GROUP_S:
@@ -917,6 +924,33 @@ class LiveSession:
                 self._undo[-1] = (last[0], group, now)
             self._redo.clear()
             return self._apply(new)
+
+    def _check_clear_of_vehicles(self, new: Scenario, field: str) -> None:
+        """Refuse ``new`` if an obstacle it moves, resizes or adds overlaps a vehicle now.
+
+        The vehicle (and the ghost) is where it flies; an obstacle put onto it would be a
+        collision made by the edit, not by the guidance, so it is refused like a target
+        inside a sphere. Obstacles the edit leaves as they are are not looked at (one the
+        vehicle has flown into stays a collision)."""
+        with self._lock:
+            before = {o.id: o for o in self._scenario.obstacles}
+            t = self._now()
+            f = self._fleet
+            names = ("the vehicle", "the ghost")
+            for ob in new.obstacles:
+                if before.get(ob.id) == ob:
+                    continue
+                dx, dy, dz = obstacle_displacement(ob, t) if ob.moving else (0.0, 0.0, 0.0)
+                rows = [(code, x + dx, y + dy, z + dz, r, lo + dz, hi + dz)
+                        for code, x, y, z, r, lo, hi in ob.rows()]
+                for i in range(len(f.scenarios)):
+                    at = (float(f.X[i, L.X_X]), float(f.X[i, L.X_Y]), float(f.X[i, L.X_Z]))
+                    gap = clearance(rows, at, new.vehicle.radius)
+                    if gap <= 0.0:
+                        where = ", ".join(f"{c:.2f}" for c in at)
+                        raise Conflict(field, f"would put obstacle {ob.id} onto {names[i]} at "
+                                              f"({where}) m, {-gap:.2f} m inside its boundary; "
+                                              f"keep it clear of {names[i]}")
 
     def _apply(self, new: Scenario) -> SessionState:
         with self._lock:
@@ -949,6 +983,7 @@ class LiveSession:
             self._check_writable()
             if not self._undo:
                 raise InvalidInput("undo", "nothing to undo")
+            self._check_clear_of_vehicles(self._undo[-1][0], "undo")
             previous = self._undo.pop()[0]
             self._redo.append(self._scenario)
             return self._apply(previous)
@@ -959,6 +994,7 @@ class LiveSession:
             self._check_writable()
             if not self._redo:
                 raise InvalidInput("redo", "nothing to redo")
+            self._check_clear_of_vehicles(self._redo[-1], "redo")
             self._undo.append((self._scenario, None, time.monotonic()))
             return self._apply(self._redo.pop())
 
@@ -987,7 +1023,7 @@ class LiveSession:
                 pos = tuple(float(c) - dc for c, dc in zip(position, d, strict=True))  # type: ignore[assignment]
             new = replace(old, position=pos,
                           radius=float(radius) if radius is not None else old.radius)
-            return self._edit(sc.with_obstacle(new), group)
+            return self._edit(sc.with_obstacle(new), group, "position" if position is not None else "radius")
 
     def add_obstacle(self, position: Vec3, radius: float, obstacle_id: str | None = None) -> Obstacle:
         """Add an obstacle; returns it (with its id)."""
@@ -997,7 +1033,7 @@ class LiveSession:
             if any(o.id == oid for o in sc.obstacles):
                 raise InvalidInput("id", f"obstacle {oid!r} exists already")
             ob = Obstacle(oid, tuple(float(c) for c in position), float(radius))  # type: ignore[arg-type]
-            self._edit(sc.with_obstacle(ob))
+            self._edit(sc.with_obstacle(ob), field="position")
             return ob
 
     def remove_obstacle(self, obstacle_id: str) -> SessionState:

@@ -126,3 +126,17 @@ def live_viewer(scenario_dir):
     yield session, viewer
     session.stop()
     viewer.stop()
+
+
+def put_just_ahead(session, obstacle_id: str, gap: float = 0.02):
+    """Move a sphere to just ahead of the flying vehicle, ``gap`` [m] clear of its boundary:
+    the vehicle, too fast to stop in that gap, flies into it within a few control periods.
+    (An obstacle put onto the vehicle itself is refused.) Returns the state after the move."""
+    import math
+
+    st = session.state()
+    x, y, z = st.position
+    vx, vy, _ = st.velocity
+    v = math.hypot(vx, vy)
+    reach = session.scenario.obstacle(obstacle_id).radius + session.scenario.vehicle.radius + gap
+    return session.set_obstacle(obstacle_id, position=(x + reach * vx / v, y + reach * vy / v, z))

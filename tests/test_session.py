@@ -6,7 +6,7 @@ import threading
 import time
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, put_just_ahead
 
 from quadavoid_app.errors import InvalidInput, NotFound
 from quadavoid_app.scenario_io import load_scenario
@@ -45,9 +45,9 @@ def test_paused_edit_shows_at_once(session):
     st = session.state()
     assert st.obstacle("O1").distance == pytest.approx(15.65, abs=0.01)  # observed at load
     x, y, z = st.position
-    st = session.set_obstacle("O1", position=(x + 1.0, y, z))  # onto the paused vehicle
-    assert st.obstacle("O1").distance == pytest.approx(1.0)
-    assert st.obstacle("O1").colliding
+    st = session.set_obstacle("O1", position=(x + 3.0, y, z))  # beside the paused vehicle
+    assert st.obstacle("O1").distance == pytest.approx(3.0)
+    assert not st.obstacle("O1").colliding
     assert st.t == 0.0
 
 
@@ -106,11 +106,11 @@ def test_bad_edits_are_refused_and_change_nothing(session):
     assert after.version == before.version
 
 
-def test_obstacle_dropped_on_the_vehicle_is_a_collision_and_the_numbers_stay_finite(session):
+def test_obstacle_the_vehicle_cannot_stop_for_is_a_collision_and_the_numbers_stay_finite(session):
     session.step(500)
     x, y, z = session.state().position
-    session.set_obstacle("O1", position=(x, y, z))
-    st = session.step(5)
+    put_just_ahead(session, "O1")
+    st = session.step(20)
     assert st.obstacle("O1").colliding
     assert "collision" in [e.type for e in st.events]
     assert st.outcome == "collided"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, put_just_ahead
 
 from quadavoid_app.core import simulate
 from quadavoid_app.errors import InvalidInput
@@ -42,10 +42,9 @@ def test_the_flight_pauses_at_arrival_and_play_flies_again(session):
 
 def test_the_flight_pauses_at_a_collision(session):
     session.step(100)
-    x, y, z = session.state().position
-    session.set_obstacle("O1", position=(x + 1.0, y, z))  # onto the vehicle
+    put_just_ahead(session, "O1")  # too close to stop
     st = session.play()
-    session.tick(0.05)
+    session.tick(0.25)
     st = session.state()
     assert st.outcome == "collided" and not st.playing
 
@@ -100,7 +99,7 @@ def test_history_is_bounded(tmp_path):
 
 def test_undo_and_redo_every_edit(session):
     o1 = session.scenario.obstacle("O1").position
-    session.set_obstacle("O1", position=(1.0, 2.0, 10.0))
+    session.set_obstacle("O1", position=(1.0, 5.0, 10.0))
     session.set_target((30.0, 30.0, 10.0))
     session.set_title("moved about")
     assert session.state().title == "moved about" and session.state().can_undo
@@ -114,7 +113,7 @@ def test_undo_and_redo_every_edit(session):
     with pytest.raises(InvalidInput, match="nothing to undo"):
         session.undo()
     session.redo()
-    assert session.scenario.obstacle("O1").position == (1.0, 2.0, 10.0)
+    assert session.scenario.obstacle("O1").position == (1.0, 5.0, 10.0)
     assert session.state().can_redo
     session.set_obstacle("O1", radius=1.5)  # a new edit drops what could be redone
     assert not session.state().can_redo

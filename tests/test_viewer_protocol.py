@@ -15,6 +15,7 @@ import msgpack
 import pytest
 import viser
 import zstandard
+from conftest import put_just_ahead
 from websockets.sync.client import connect
 
 CAMERA = {
@@ -125,24 +126,38 @@ def test_an_injected_drag_moves_the_obstacle_in_the_session(live_viewer):
         browser.close()
 
 
-def test_a_drag_into_the_vehicle_is_a_collision_not_a_crash(live_viewer):
+def test_a_drag_onto_the_vehicle_is_refused_and_snaps_back_not_a_crash(live_viewer):
     session, viewer = live_viewer
     browser = Browser(viewer.url)
     try:
         browser.messages(0.5)
         x, y, z = session.state().position
+        before = session.scenario.obstacle("O3").position
+        version = session.state().version
         name = "/obstacles/O3"
         browser.send({"type": "TransformControlsDragStartMessage", "name": name, "owner": ""})
         browser.send({"type": "TransformControlsUpdateMessage", "name": name, "wxyz": [1.0, 0.0, 0.0, 0.0],
                       "position": [x + 0.3, y, z], "owner": ""})
         browser.send({"type": "TransformControlsDragEndMessage", "name": name, "owner": ""})
-        end = time.monotonic() + 2.0
-        while time.monotonic() < end and session.scenario.obstacle("O3").position[0] != x + 0.3:
-            browser.messages(0.05)
-        # Paused, the guidance looks again at its next control period.
-        session.step(1)
-        st = session.state()
-        assert st.obstacle("O3").colliding
+        gizmo = viewer.scene.obstacles["O3"].gizmo
+        end = time.monotonic() + 5.0
+        said = False
+        while time.monotonic() < end:
+            said = said or any("onto the vehicle" in str(m) for m in browser.messages(0.05))
+            if said and all(abs(float(a) - b) < 1e-9 for a, b in zip(gizmo.position, before, strict=True)):
+                break
+        # refused: the obstacle stays where it was, the browser is told why, the gizmo is back
+        assert said
+        assert session.scenario.obstacle("O3").position == before
+        assert session.state().version == version
+        assert all(abs(float(a) - b) < 1e-9 for a, b in zip(gizmo.position, before, strict=True))
+        # the viewer goes on: just ahead of the vehicle (too close to stop) it is a collision
+        put_just_ahead(session, "O3")
+        for _ in range(30):
+            st = session.step(1)
+            if st.outcome == "collided":
+                break
+        assert st.obstacle("O3").colliding or "collision" in [e.type for e in st.events]
         texts = [m for m in browser.messages(0.8) if m["type"] == "GuiUpdateMessage"]
         assert any("COLLISION" in str(m) for m in texts)
         # The flight has ended (paused at its outcome); Play flies it again from the start.

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import free_port
+from conftest import free_port, put_just_ahead
 
 from quadavoid_app.scenario_io import load_scenario, save_scenario
 from quadavoid_app.session import LiveSession
@@ -176,8 +176,11 @@ def test_collision_is_shown_and_nothing_crashes(single):
     session, viewer = single
     st = _step(session, viewer, 2.0)
     x, y, z = st.position
-    session.set_obstacle("O1", position=(x + 0.5, y, z))  # the vehicle is now inside the sphere
-    st = _step(session, viewer, 0.1)
+    put_just_ahead(session, "O1")  # too close to stop: it flies into the sphere
+    for _ in range(30):
+        st = _step(session, viewer, 0.01)
+        if st.obstacle("O1").colliding:
+            break
     assert st.obstacle("O1").colliding
     nodes = viewer.scene.obstacles["O1"]
     assert tuple(nodes.boundary.color) == COLLISION_COLOR

@@ -4,6 +4,8 @@
 - :class:`~quadavoid_app.errors.InvalidInput` -> 422 ``{"detail": "<field>: <message>", "field": ...}``
 - a body that fails the request schema -> 422, the detail naming each field by
   its dotted path (``body.scenario.obstacles[0].radius: ...``)
+- :class:`~quadavoid_app.errors.Conflict` -> 409, as 422 (a live edit that would put an
+  obstacle onto the vehicle)
 - :class:`~quadavoid_app.errors.Busy` -> 429 with ``Retry-After`` (too many batch jobs waiting)
 - anything unexpected -> 500 with a JSON detail (and a log line); the server
   goes on serving.
@@ -19,13 +21,17 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.exception_handlers import http_exception_handler
+from fastapi.responses import JSONResponse, Response
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
-from ..errors import Busy, InvalidInput, NotFound, QuadavoidError
+from ..errors import Busy, Conflict, InvalidInput, NotFound, QuadavoidError
 from ..validation import error_field, error_message, field_path
 from .schemas import ErrorPublic
 
-__all__ = ["install_error_handlers", "field_path", "describe_validation_errors", "ERROR_RESPONSES"]
+__all__ = ["install_error_handlers", "field_path", "describe_validation_errors", "ERROR_RESPONSES",
+           "CONFLICT_RESPONSE"]
 
 log = logging.getLogger("quadavoid.api")
 
@@ -42,6 +48,12 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     422: {"model": ErrorPublic, "description": "Invalid input or malformed JSON: the detail names the field"},
 }
 """The error answers every API route documents (for ``APIRouter(responses=...)``)."""
+
+CONFLICT_RESPONSE: dict[int | str, dict[str, Any]] = {
+    409: {"model": ErrorPublic, "description": "The edit would put an obstacle onto the vehicle "
+                                               "(or the ghost) where it flies now"},
+}
+"""The answer of the live edits that can meet the vehicle."""
 
 
 def describe_validation_errors(errors: Sequence[dict[str, Any]]) -> tuple[str, list[dict[str, str]]]:
@@ -64,6 +76,11 @@ async def _invalid_input(request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=422)
 
 
+async def _conflict(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, Conflict)
+    return JSONResponse({"detail": str(exc), "field": exc.field}, status_code=409)
+
+
 async def _busy(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, Busy)
     return JSONResponse({"detail": str(exc)}, status_code=429,
@@ -80,6 +97,32 @@ async def _request_validation(request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": detail, "errors": items}, status_code=422)
 
 
+_HTTP_METHODS = frozenset(("get", "put", "post", "delete", "options", "head", "patch", "trace"))
+
+
+def allowed_methods(request: Request) -> list[str]:
+    """Every method the API's description documents at the request's path (FastAPI makes one
+    route per method, and the router's 405 names only the first route's); empty for a path
+    it does not describe."""
+    path = request.url.path
+    methods: set[str] = set()
+    for template, operations in request.app.openapi().get("paths", {}).items():
+        if compile_path(template)[0].match(path):
+            methods |= {m.upper() for m in operations if m in _HTTP_METHODS}
+    if "GET" in methods:
+        methods.add("HEAD")  # answered wherever GET is
+    return sorted(methods)
+
+
+async def _http_error(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, StarletteHTTPException)
+    if exc.status_code == 405:
+        allow = ", ".join(allowed_methods(request)) or (exc.headers or {}).get("Allow", "")
+        return JSONResponse({"detail": f"method {request.method} is not allowed here (allowed: {allow})"},
+                            status_code=405, headers={"Allow": allow})
+    return await http_exception_handler(request, exc)
+
+
 async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
     log.exception("unexpected error in %s %s", request.method, request.url.path, exc_info=exc)
     return JSONResponse({"detail": f"internal error ({type(exc).__name__})"}, status_code=500)
@@ -89,7 +132,9 @@ def install_error_handlers(app: FastAPI) -> None:
     """Register the handlers above on ``app``."""
     app.add_exception_handler(NotFound, _not_found)
     app.add_exception_handler(InvalidInput, _invalid_input)
+    app.add_exception_handler(Conflict, _conflict)
     app.add_exception_handler(Busy, _busy)
     app.add_exception_handler(QuadavoidError, _other_domain_error)
     app.add_exception_handler(RequestValidationError, _request_validation)
+    app.add_exception_handler(StarletteHTTPException, _http_error)
     app.add_exception_handler(Exception, _unexpected)

@@ -98,8 +98,8 @@ class BodyGuard:
         max_body: Largest body accepted in [bytes].
         body_timeout: Longest wait for the whole body in [s].
         api_prefix: Paths whose bodies must be JSON ...
-        binary_prefixes: ... except these, which also take raw bytes sent as
-            ``application/octet-stream`` (mesh files).
+        binary_prefixes: ... except these, which take raw bytes sent as
+            ``application/octet-stream`` (mesh files), and nothing else.
         drain_factor: An oversized body up to this many times ``max_body`` is
             read and dropped before the 413, so the client, still sending,
             gets the answer rather than a reset connection; a larger one is
@@ -160,12 +160,15 @@ class BodyGuard:
         if (body and scope.get("method") in _BODY_METHODS
                 and str(scope.get("path", "")).startswith(self.api_prefix)):
             ctype = (_header(headers, b"content-type") or b"").split(b";")[0].strip().lower()
-            # raw bytes where a route takes them (it checks them itself)
-            binary = (ctype == b"application/octet-stream"
-                      and str(scope.get("path", "")).startswith(self.binary_prefixes))
+            shown = ctype.decode("latin-1") or "none"
+            # raw bytes where a route takes them (it checks them itself), and only there
+            binary = bool(self.binary_prefixes) and str(scope.get("path", "")).startswith(self.binary_prefixes)
             is_json = ctype == b"application/json" or ctype.endswith(b"+json")
+            if binary and ctype != b"application/octet-stream":
+                await _answer(send, 415, "body: must be the file's bytes sent as 'Content-Type: "
+                                         f"application/octet-stream' (this one is {shown})")
+                return
             if not (binary or is_json):
-                shown = ctype.decode("latin-1") or "none"
                 await _answer(send, 415, f"body: must be JSON sent as 'Content-Type: application/json' "
                                          f"(this one is {shown})")
                 return

@@ -10,9 +10,9 @@ fields (more fields may be added).
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, model_validator
 
 from ..scenario_io import Num, ScenarioFile
 
@@ -31,6 +31,17 @@ __all__ = [
 
 Vec3 = tuple[Num, Num, Num]
 """A point [m]: three numbers (never a bool or a string), as in a scenario file."""
+
+
+def _number(v: Any) -> Any:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"must be a whole number (got {str(v)[:40]!r})")
+    return v
+
+
+Whole = Annotated[int, BeforeValidator(_number)]
+"""A whole number: an int, or a float with nothing after the point (JSON Schema's integer
+takes 869.0 as well as 869), never a bool or a string."""
 
 _EXAMPLE_SCENARIO: dict[str, Any] = {
     "name": "my-scene",
@@ -285,8 +296,10 @@ class SessionPublic(_Response):
     speed: float
     yaw_rate_deg: float
     heading_deg: float | None
-    omega_cmd_deg: float
-    speed_cmd: float
+    omega_cmd_deg: float | None = Field(description="Heading-rate set point [deg/s]; null before "
+                                                    "the guidance has set one.")
+    speed_cmd: float | None = Field(description="Speed set point [m/s]; null before the guidance "
+                                                "has set one.")
     tracked: str | None
     side: str | None
     focus: str | None
@@ -348,7 +361,7 @@ class SessionLoad(_Request):
 
 
 class SessionStep(_Request):
-    periods: StrictInt = Field(1, ge=1, le=10_000, description="Control periods to advance (pauses first).")
+    periods: Whole = Field(1, ge=1, le=10_000, description="Control periods to advance (pauses first).")
 
 
 class TimeScaleUpdate(_Request):

@@ -26,7 +26,7 @@ from fastapi.responses import JSONResponse, Response
 
 from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory
 from ..errors import InvalidInput
-from ..export import Flight
+from ..export import PARQUET_MEDIA_TYPE, Flight
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
@@ -50,6 +50,7 @@ __all__ = [
     "HeadlessRunner",
     "run_public",
     "trajectory_response",
+    "download_responses",
     "attachment",
 ]
 
@@ -189,7 +190,7 @@ class HeadlessRunner:
     def _simulate(self, sc: Scenario):
         return self.pool.call(simulate_scenario, sc)
 
-    def render(self, traj: Trajectory | list[Flight], fmt: Literal["csv", "json"],
+    def render(self, traj: Trajectory | list[Flight], fmt: Literal["csv", "json", "parquet"],
                extra: dict[str, Any] | None = None) -> bytes:
         """The body of a trajectory download, written in a worker process."""
         return self.pool.call(render_trajectory, traj, fmt, extra)
@@ -269,14 +270,24 @@ def attachment(filename: str) -> str:
     return f'attachment; filename="{_UNSAFE_IN_FILENAME.sub("_", filename)[:200] or "download"}"'
 
 
+def download_responses(description: str) -> dict[int | str, dict[str, Any]]:
+    """The OpenAPI answer of a download in CSV, JSON (the route's model) or Parquet."""
+    return {200: {"description": description, "content": {
+        "text/csv": {"schema": {"type": "string"}},
+        PARQUET_MEDIA_TYPE: {"schema": {"type": "string", "format": "binary"}}}}}
+
+
 def trajectory_response(runner: HeadlessRunner, traj: Trajectory | list[Flight],
-                        fmt: Literal["csv", "json"], rate: float, *, filename: str,
+                        fmt: Literal["csv", "json", "parquet"], rate: float, *, filename: str,
                         extra: dict[str, Any] | None = None) -> Response:
-    """The trajectory as a CSV download or as the JSON of :class:`~.schemas.TrajectoryPublic`,
-    its body written by ``runner``'s workers."""
+    """The trajectory as a CSV or Parquet download (the same columns) or as the JSON of
+    :class:`~.schemas.TrajectoryPublic`, its body written by ``runner``'s workers."""
     headers = {"X-Sample-Rate": f"{rate:g}"}
     if fmt == "csv":
         headers["Content-Disposition"] = attachment(f"{filename}.csv")
         return Response(runner.render(traj, "csv"), media_type="text/csv; charset=utf-8", headers=headers)
+    if fmt == "parquet":
+        headers["Content-Disposition"] = attachment(f"{filename}.parquet")
+        return Response(runner.render(traj, "parquet"), media_type=PARQUET_MEDIA_TYPE, headers=headers)
     body = runner.render(traj, "json", {"rate": rate, **(extra or {})})
     return Response(body, media_type=JSONResponse.media_type, headers=headers)

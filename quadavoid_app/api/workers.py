@@ -33,7 +33,15 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, TypeVar
 
 from ..core import RunResult, Scenario, Trajectory, simulate
-from ..export import Flight, flights_csv, flights_json, trajectory_csv, trajectory_json
+from ..export import (
+    Flight,
+    flights_csv,
+    flights_json,
+    flights_parquet,
+    trajectory_csv,
+    trajectory_json,
+    trajectory_parquet,
+)
 from ..priority import lower_this_thread
 
 __all__ = ["WorkerPool", "shared_pool", "render_trajectory", "simulate_scenario", "worker_info"]
@@ -170,15 +178,17 @@ def simulate_scenario(sc: Scenario) -> RunResult:
     return simulate(sc)
 
 
-def render_trajectory(traj: Trajectory | list[Flight], fmt: Literal["csv", "json"],
+def render_trajectory(traj: Trajectory | list[Flight], fmt: Literal["csv", "json", "parquet"],
                       extra: dict[str, Any] | None = None) -> bytes:
-    """The body of a trajectory download: CSV text, or the JSON of ``TrajectoryPublic`` with
-    ``extra`` fields added (written as :class:`fastapi.responses.JSONResponse` writes it).
-    ``traj`` is one run's trajectory, or the live session's vehicles, each labelled by its
-    law (:func:`~quadavoid_app.export.flights_csv`)."""
+    """The body of a trajectory download: CSV text, a Parquet file of the same columns, or
+    the JSON of ``TrajectoryPublic`` with ``extra`` fields added (written as
+    :class:`fastapi.responses.JSONResponse` writes it). ``traj`` is one run's trajectory, or
+    the live session's vehicles, each labelled by its law (:func:`~quadavoid_app.export.flights_csv`)."""
     if fmt == "csv":
         text = trajectory_csv(traj) if isinstance(traj, Trajectory) else flights_csv(traj)
         return text.encode("utf-8")
+    if fmt == "parquet":
+        return trajectory_parquet(traj) if isinstance(traj, Trajectory) else flights_parquet(traj)
     from fastapi.responses import JSONResponse
 
     body = trajectory_json(traj) if isinstance(traj, Trajectory) else flights_json(traj)

@@ -297,15 +297,23 @@ def write_rows(path: str | Path, rows: Sequence[dict[str, Any]], columns: Sequen
         tmp.write_text(rows_csv(rows, columns), encoding="utf-8")
         tmp.replace(p)
         return p
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_bytes(rows_parquet(rows, columns))
+    tmp.replace(p)
+    return p
+
+
+def rows_parquet(rows: Sequence[dict[str, Any]], columns: Sequence[str]) -> bytes:
+    """The rows as a Parquet file: the columns of :func:`rows_csv`, null for None (a swept
+    list or dict as its JSON text, as in the CSV)."""
     import pyarrow as pa  # a dependency; imported here so CSV-only users never load it
     import pyarrow.parquet as pq
 
     data = {c: [_cell(r.get(c)) for r in rows] for c in columns}
     table = pa.table({c: _column(v) for c, v in data.items()})
-    tmp = p.with_name(p.name + ".tmp")
-    pq.write_table(table, tmp)
-    tmp.replace(p)
-    return p
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    return bytes(sink.getvalue().to_pybytes())
 
 
 def _column(values: list[Any]):

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from ..errors import InvalidInput
 from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .bounds import bound, check_bounds
 from .sections import clearance
 
 __all__ = [
@@ -38,12 +39,12 @@ class Limits:
 
     max_obstacles: int = 64
     """Most obstacles in one scenario."""
-    max_duration: float = 3600.0
-    """Longest simulated duration in [s]: an hour."""
-    max_dt: float = 0.01
-    """Largest physics step in [s] (SPEC 6: dt in (0, 0.01])."""
-    max_log_rate: float = 1000.0
-    """Highest trajectory sampling rate in [Hz]."""
+    max_duration: float = bound("sim.duration").high
+    """Longest simulated duration in [s]: an hour (core/bounds.py)."""
+    max_dt: float = bound("sim.dt").high
+    """Largest physics step in [s] (core/bounds.py)."""
+    max_log_rate: float = bound("sim.log_rate").high
+    """Highest trajectory sampling rate in [Hz] (core/bounds.py)."""
     max_coordinate: float = 1.0e4
     """Largest |coordinate| in [m]."""
     max_steps: int = 3_600_000
@@ -254,77 +255,17 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
     check_name(sc.name)
     _finite(sc.start, "start.position")
     _finite(sc.target, "target.position")
-    if not math.isfinite(sc.start_speed) or sc.start_speed < 0.0:
-        raise InvalidInput("start.speed", "must be a finite number >= 0")
     if sc.start_heading is not None and not math.isfinite(sc.start_heading):
         raise InvalidInput("start.heading_deg", "must be a finite number")
 
     c, v, s = sc.controller, sc.vehicle, sc.sim
-    for name in ("k1", "k2", "d_detect", "d_active", "cruise_speed", "max_speed", "max_accel",
-                 "barrier_rate",
-                 "max_yaw_rate", "radius_min", "radius_max", "kp_heading",
-                 "stop_radius", "arrive_radius", "arrive_speed", "stuck_window",
-                 "stuck_progress", "stuck_radius", "follow_clearance"):
-        _positive(getattr(c, name), f"controller.{name}")
-    for name in ("completion_margin", "guard_margin"):
-        value = getattr(c, name)
-        if not math.isfinite(value) or not 0.0 <= value < math.radians(45.0):
-            raise InvalidInput(f"controller.{name}_deg", "must be between 0 and 45 degrees")
-    if c.completion_margin <= 0.0:
-        # with no margin alpha only tends to beta and never leaves the cone (SPEC 3.1)
-        raise InvalidInput("controller.completion_margin_deg", "must be greater than 0 degrees")
-    if c.escape not in ("follow", "none"):
-        raise InvalidInput("controller.escape", 'must be "follow" or "none"')
-    if c.d_active > c.d_detect:
-        raise InvalidInput("controller.d_active", "must not exceed controller.d_detect")
-    if c.radius_min > c.radius_max:
-        raise InvalidInput("controller.radius_min", "must not exceed controller.radius_max")
-    if c.cruise_speed > c.max_speed:
-        raise InvalidInput("controller.cruise_speed", "must not exceed controller.max_speed")
     if c.law not in LAWS:
         raise InvalidInput("controller.law", f"must be one of {', '.join(LAWS)} (got {c.law!r})")
-    _positive(c.apf_repulsion, "controller.apf_repulsion")
-    _positive(c.vo_horizon, "controller.vo_horizon")
-    for name in ("vo_margin", "relative_min_speed", "relative_clearance"):
-        if not math.isfinite(getattr(c, name)) or getattr(c, name) < 0.0:
-            raise InvalidInput(f"controller.{name}", "must be a finite number >= 0")
-    if c.vo_margin > c.d_detect:
-        # widened past what the vehicle senses, every obstacle would be met already inside
-        raise InvalidInput("controller.vo_margin", f"must not exceed controller.d_detect "
-                                                   f"({c.d_detect:g} m; got {c.vo_margin:g})")
-
-    for name in ("radius", "mass", "gravity", "arm_length", "thrust_coefficient",
-                 "drag_coefficient", "rotor_inertia", "rotor_speed_max", "max_tilt"):
-        _positive(getattr(v, name), f"vehicle.{name}")
-    for i, value in enumerate(v.inertia):
-        _positive(value, f"vehicle.inertia[{i}]")
-    if not math.isfinite(v.rotor_speed_min) or not 0.0 <= v.rotor_speed_min < v.hover_rotor_speed:
-        raise InvalidInput("vehicle.rotor_speed_min", "must be >= 0 and below the hover speed")
-    if v.rotor_speed_max <= v.hover_rotor_speed * 1.2:
-        raise InvalidInput(
-            "vehicle.rotor_speed_max",
-            f"must exceed 1.2 x the hover rotor speed ({v.hover_rotor_speed:.0f} rad/s) "
-            "to leave authority for control",
-        )
-    if v.max_tilt >= math.radians(60.0):
-        raise InvalidInput("vehicle.max_tilt_deg", "must be below 60 degrees")
-
-    for name in ("kp_velocity", "kp_attitude", "kp_rate", "kp_yaw", "kp_yaw_rate",
-                 "kp_altitude", "kp_climb", "max_climb_rate", "max_yaw_torque"):
-        _positive(getattr(sc.inner, name), f"inner.{name}")
-    for name in ("ki_velocity", "ki_climb"):
-        value = getattr(sc.inner, name)
-        if not math.isfinite(value) or value < 0.0:
-            raise InvalidInput(f"inner.{name}", "must be a finite number >= 0")
-
-    if not math.isfinite(s.dt) or not 0.0 < s.dt <= LIMITS.max_dt:
-        raise InvalidInput("sim.dt", f"must be in (0, {LIMITS.max_dt:g}] s")
-    if not math.isfinite(s.duration) or not 0.0 < s.duration <= LIMITS.max_duration:
-        raise InvalidInput("sim.duration", f"must be in (0, {LIMITS.max_duration:g}] s")
-    if not math.isfinite(s.control_rate) or not 0.0 < s.control_rate <= 1.0 / s.dt:
-        raise InvalidInput("sim.control_rate", "must be in (0, 1/dt] Hz")
-    if not math.isfinite(s.log_rate) or not 0.0 < s.log_rate <= min(LIMITS.max_log_rate, 1.0 / s.dt):
-        raise InvalidInput("sim.log_rate", f"must be in (0, min({LIMITS.max_log_rate:g}, 1/dt)] Hz")
+    if c.escape not in ("follow", "none"):
+        raise InvalidInput("controller.escape", 'must be "follow" or "none"')
+    broken = check_bounds(sc)  # every number within its physical range (core/bounds.py)
+    if broken is not None:
+        raise InvalidInput(*broken)
     if s.duration / s.dt > LIMITS.max_steps:
         raise InvalidInput("sim.dt", f"duration / dt must be at most {LIMITS.max_steps} steps")
     if s.duration * s.log_rate > LIMITS.max_samples:

@@ -18,12 +18,13 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Body, Depends, Path, Query, Request, Response, status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ...batch.aggregate import rows_csv
+from ...batch.aggregate import rows_csv, rows_parquet
 from ...batch.jobs import JobManager
 from ...batch.spec import BatchFile
 from ..errors import ERROR_RESPONSES
 from ..schemas import ErrorPublic
-from ..services import attachment
+from ...export import PARQUET_MEDIA_TYPE
+from ..services import attachment, download_responses
 
 __all__ = ["router", "get_jobs", "JobsDep", "BatchPublic"]
 
@@ -61,7 +62,7 @@ class AggregatePublic(_Response):
     stuck: int
     timeout: int
     failed: int = Field(description="Runs that raised; their rows carry the error.")
-    success_rate: float | None = Field(description="arrived / runs.")
+    success_rate: float | None = Field(None, description="arrived / runs; absent with no runs.")
     clearance: dict[str, float | None] = Field(description="Percentiles of the least Dt - R [m].")
     arrival_time: dict[str, float | None] = Field(description="Percentiles of the arrival time [s].")
 
@@ -131,18 +132,27 @@ def read_batch(batch_id: BatchId, jobs: JobsDep,
     return jobs.get(batch_id, rows=rows, offset=offset, limit=limit)
 
 
-@router.get("/{batch_id}/rows", summary="A batch's finished rows as CSV or JSON",
-            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "A JSON list of rows, or CSV with a header row"}})
+@router.get("/{batch_id}/rows", summary="A batch's finished rows as CSV, JSON or Parquet",
+            response_model=list[dict[str, Any]],
+            responses=download_responses("A JSON list of rows, CSV with a header row, or Parquet: "
+                                         "the job's columns in each"))
 def read_batch_rows(batch_id: BatchId, jobs: JobsDep,
-                    fmt: Annotated[Literal["csv", "json"], Query(alias="format")] = "json") -> Any:
-    """The rows finished so far (while it flies too), in run order."""
+                    fmt: Annotated[Literal["csv", "json", "parquet"],
+                                   Query(alias="format", description="csv, json or parquet.")] = "json",
+                    ) -> Any:
+    """The rows finished so far (while it flies too), in run order, each with the job's
+    ``columns`` (null where a value does not apply)."""
     job = jobs.get(batch_id, rows=False)
     rows = jobs.rows(batch_id)
+    columns = job["columns"]
+    name = f"{job['name']}-{batch_id}"
     if fmt == "csv":
-        return Response(rows_csv(rows, job["columns"]), media_type="text/csv",
-                        headers={"Content-Disposition": attachment(f"{job['name']}-{batch_id}.csv")})
-    return rows
+        return Response(rows_csv(rows, columns), media_type="text/csv",
+                        headers={"Content-Disposition": attachment(f"{name}.csv")})
+    if fmt == "parquet":
+        return Response(rows_parquet(rows, columns), media_type=PARQUET_MEDIA_TYPE,
+                        headers={"Content-Disposition": attachment(f"{name}.parquet")})
+    return [{c: r.get(c) for c in columns} for r in rows]
 
 
 @router.post("/{batch_id}/cancel", response_model=BatchPublic, response_model_exclude_none=True,

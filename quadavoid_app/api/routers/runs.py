@@ -9,12 +9,13 @@ from fastapi import APIRouter, Body, Path, Query, Response, status
 from ..deps import RunnerDep, ScenarioDirDep, StoreDep
 from ..errors import ERROR_RESPONSES
 from ..schemas import RunCreate, RunPublic, RunSummaryPublic, TrajectoryPublic
-from ..services import run_public, scenario_from_request, trajectory_response
+from ..services import download_responses, run_public, scenario_from_request, trajectory_response
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=ERROR_RESPONSES)
 
 RunId = Annotated[str, Path(description="Run id from POST /api/runs.", examples=["3f9a0c1b2d4e"])]
-FormatQuery = Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")]
+FormatQuery = Annotated[Literal["csv", "json", "parquet"],
+                        Query(alias="format", description="csv, json or parquet (the same columns).")]
 RateQuery = Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most "
                                           "1/dt; default the scenario's sim.log_rate (50 Hz).")]
 
@@ -61,11 +62,10 @@ def read_run_scenario(run_id: RunId, store: StoreDep) -> dict[str, Any]:
     return store.get(run_id).scenario
 
 
-@router.get("/{run_id}/trajectory", summary="A run's trajectory as CSV or JSON",
+@router.get("/{run_id}/trajectory", summary="A run's trajectory as CSV, JSON or Parquet",
             response_model=TrajectoryPublic,
-            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "JSON (TrajectoryPublic) or CSV with a header row"},
-})
+            responses=download_responses("JSON (TrajectoryPublic), CSV with a header row, or "
+                                         "Parquet: the same columns in each"))
 def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
                         fmt: FormatQuery = "json", rate: RateQuery = None) -> Response:
     """One row per sample with the trajectory columns (angles in degrees) and Dt to each

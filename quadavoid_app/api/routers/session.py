@@ -18,7 +18,7 @@ from ...errors import InvalidInput
 from ...export import every_nth_flight
 from ...scenario_io import ScenarioFile, scenario_to_dict
 from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
-from ..errors import ERROR_RESPONSES
+from ..errors import CONFLICT_RESPONSE, ERROR_RESPONSES
 from ..schemas import (
     ControllerUpdate,
     GhostUpdate,
@@ -33,7 +33,7 @@ from ..schemas import (
     TargetUpdate,
     TimeScaleUpdate,
 )
-from ..services import ApiLimits, scenario_from_request, trajectory_response
+from ..services import ApiLimits, download_responses, scenario_from_request, trajectory_response
 
 router = APIRouter(prefix="/api/session", tags=["session"], responses=ERROR_RESPONSES)
 
@@ -158,7 +158,7 @@ def set_controller(body: ControllerUpdate, session: SessionDep) -> dict[str, Any
 
 
 @router.post("/obstacles", response_model=ObstaclePublic, status_code=status.HTTP_201_CREATED,
-             summary="Add an obstacle")
+             summary="Add an obstacle", responses=CONFLICT_RESPONSE)
 def add_obstacle(body: ObstacleCreate, session: SessionDep) -> dict[str, Any]:
     if body.id is not None:
         check_name(body.id, "id")
@@ -166,8 +166,11 @@ def add_obstacle(body: ObstacleCreate, session: SessionDep) -> dict[str, Any]:
     return {"id": ob.id, "position": list(ob.position), "radius": ob.radius}
 
 
-@router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle", **_STATE)
+@router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle",
+            responses=CONFLICT_RESPONSE, **_STATE)
 def update_obstacle(obstacle_id: ObstacleId, body: ObstacleUpdate, session: SessionDep) -> dict[str, Any]:
+    """A moving obstacle is dropped where it is now and moves on from there. An obstacle
+    moved or grown onto the vehicle (or the ghost) where it flies now is refused (409)."""
     return session.set_obstacle(obstacle_id, position=body.position, radius=body.radius).to_dict()
 
 
@@ -183,12 +186,13 @@ def set_target(body: TargetUpdate, session: SessionDep) -> dict[str, Any]:
 
 @router.get("/trajectory", summary="The flown trajectory since the last load or reset, the "
             "ghost's too", response_model=SessionTrajectoryPublic,
-            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "JSON (SessionTrajectoryPublic) or CSV with a header "
-                                            "row, each row labelled by vehicle and law"}})
+            responses=download_responses("JSON (SessionTrajectoryPublic), CSV with a header row, "
+                                         "or Parquet: the same columns in each, each row "
+                                         "labelled by vehicle and law"))
 def read_trajectory(
     session: SessionDep, runner: RunnerDep,
-    fmt: Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")] = "json",
+    fmt: Annotated[Literal["csv", "json", "parquet"],
+                   Query(alias="format", description="csv, json or parquet (the same columns).")] = "json",
     rate: Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most the "
                                         "logged rate; default the logged rate.")] = None,
 ) -> Response:
