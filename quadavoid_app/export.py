@@ -1,4 +1,4 @@
-"""Trajectory exports (SPEC 5): CSV text and a JSON-ready dict, shared by the API and the CLI.
+"""Trajectory exports: CSV text and a JSON-ready dict, shared by the API and the CLI.
 
 CSV, JSON and Parquet carry the same columns (:func:`export_header`): those
 of :data:`~quadavoid_app.core.TRAJECTORY_COLUMNS` in export units (degrees

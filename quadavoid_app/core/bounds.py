@@ -4,7 +4,7 @@
 table, so the file loader, the API (runs, saved scenarios, batches, the live
 session's edits) and the command line's ``--set`` refuse the same values with
 the same words: the field, its range and its unit. The page ``docs/limits.md``
-is written from it (``python -m quadavoid_app.core.bounds``).
+is written from it (``python -m quadavoid_app.core.limits_page``).
 
 The ranges are wide: a 10 g micro drone to a 50 kg heavy lifter, the Moon's
 gravity to Jupiter's, gains from barely on to as fast as the physics step can
@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Bound", "BOUNDS", "Relation", "RELATIONS", "bound", "check_bounds", "limits_markdown"]
+__all__ = ["Bound", "BOUNDS", "Relation", "RELATIONS", "bound", "check_bounds", "field_value"]
 
 
 @dataclass(frozen=True)
@@ -180,7 +180,7 @@ def bound(field: str) -> Bound:
     return _BY_FIELD[field]
 
 
-def _value(sc: Any, field: str) -> Any:
+def field_value(sc: Any, field: str) -> Any:
     """The value of a bounded field in ``sc`` (a core Scenario), in the file's unit."""
     section, name = field.split(".", 1)
     if section == "start":
@@ -192,7 +192,7 @@ def _value(sc: Any, field: str) -> Any:
 
 
 def _values(sc: Any, b: Bound) -> Iterator[tuple[str, float]]:
-    value = _value(sc, b.field)
+    value = field_value(sc, b.field)
     if isinstance(value, tuple):
         for i, v in enumerate(value):
             yield f"{b.field}[{i}]", v
@@ -287,78 +287,3 @@ def check_bounds(sc: Any) -> tuple[str, str] | None:
                 field = "inner." + max(_INNER_GAINS, key=lambda g: getattr(sc.inner, g))
             return field, r.message
     return None
-
-
-def limits_markdown() -> str:
-    """The page docs/limits.md: every bound and relation, with units and reasons."""
-    out = [
-        "# Limits of the parameters",
-        "",
-        "Every scenario parameter has a range. A scenario file, an API request (a run, a saved",
-        "scenario, a batch and its overrides, a live edit such as `PATCH /api/session/controller`)",
-        "and the command line's `--set` are held to the same table: a value outside it is refused",
-        "with the field, its range and its unit (`422` over the API, one error line on the",
-        "command line), before anything flies.",
-        "",
-        "The ranges are wide (a 10 g micro drone to a 50 kg heavy lifter, the Moon's gravity to",
-        "Jupiter's); they exclude values under which the simulation stops meaning anything.",
-        "Angles are in degrees, as in scenario files. `(a, b]` excludes a, `[a, b)` excludes b.",
-        "",
-        "This page is written from the table the validator uses",
-        "(`quadavoid_app/core/bounds.py`; `python -m quadavoid_app.core.bounds > docs/limits.md`),",
-        "so the two cannot disagree.",
-        "",
-        "| Field | Range | Default | Why |",
-        "|---|---|---|---|",
-    ]
-    from .scenario import Scenario  # the defaults, read from a scenario with none given
-
-    defaults = Scenario("defaults", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), ())
-    for b in BOUNDS:
-        value = _value(defaults, b.field)
-        shown = ", ".join(f"{v:g}" for v in value) if isinstance(value, tuple) else f"{value:g}"
-        out.append(f"| `{b.field}` | {b.range_text} | {shown} | {b.reason} |")
-    out += [
-        "",
-        "## Rules between parameters",
-        "",
-        "Checked once every field is within its range.",
-        "",
-        "| Field | Rule | Why |",
-        "|---|---|---|",
-    ]
-    for r in RELATIONS:
-        out.append(f"| `{r.field}` | {r.rule} | {r.reason} |")
-    from .scenario import LIMITS
-
-    out += [
-        "",
-        "## Scenes and runs",
-        "",
-        "Bounds that keep one request from tying up the machine, and the obstacles' own:",
-        "",
-        "| Limit | Value |",
-        "|---|---|",
-        f"| Obstacles in one scenario | at most {LIMITS.max_obstacles} |",
-        f"| Any coordinate (start, target, obstacle, waypoint, cylinder height) | within "
-        f"+/-{LIMITS.max_coordinate:g} m |",
-        "| Obstacle radius (sphere, cylinder; a mesh's widest covering circle) | within "
-        "[controller.radius_min, controller.radius_max] |",
-        "| Mesh scale | (0, 100] |",
-        f"| Obstacle speed (each velocity component, or along a path) | within "
-        f"+/-{LIMITS.max_obstacle_speed:g} m/s |",
-        f"| Physics steps in one run (sim.duration / sim.dt) | at most {LIMITS.max_steps:,} |",
-        f"| Logged samples in one run (sim.duration x sim.log_rate) | at most "
-        f"{LIMITS.max_samples:,} |",
-        "",
-        "The live session refuses a few more: a physics step under 0.1 ms, a log rate over",
-        "200 Hz (it keeps up to 15 minutes of flight in memory), and an edit that moves, grows",
-        "or adds an obstacle onto the vehicle where it flies now (`409`, naming the vehicle; an",
-        "obstacle the vehicle flies into is a collision, as ever).",
-        "",
-    ]
-    return "\n".join(out)
-
-
-if __name__ == "__main__":
-    print(limits_markdown(), end="")

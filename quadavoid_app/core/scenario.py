@@ -1,7 +1,7 @@
 """Scenarios as frozen values: start, target, obstacles and every parameter.
 
 Edits return new values (``scenario.with_obstacle(...)``). :func:`validate`
-holds the domain rules of SPEC section 6 that every input path shares (file,
+holds the domain rules (the bad inputs refused) that every input path shares (file,
 CLI, API, viewer); type checks and unknown fields are the file layer's job.
 Positions are world-frame (x east, y north, z up) in [m].
 """
@@ -13,7 +13,7 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
-from ..errors import InvalidInput
+from .errors import InvalidInput
 from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
 from .bounds import bound, check_bounds
@@ -244,7 +244,7 @@ def _positive(value: float, field_name: str) -> None:
 
 
 def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
-    """Check the domain rules of SPEC section 6; return ``sc`` or raise InvalidInput.
+    """Check the domain rules every input path shares; return ``sc`` or raise InvalidInput.
 
     Args:
         sc: The scenario.
@@ -306,7 +306,7 @@ def _check_radius(radius: float, field_name: str, c: ControllerParams) -> None:
 
 
 def _check_shape(ob: Obstacle, where: str, c: ControllerParams) -> None:
-    """The fields of each shape (SPEC 7, Shapes)."""
+    """The fields of each shape (docs/method.md, obstacles in three dimensions)."""
     if ob.shape not in SHAPES:
         raise InvalidInput(f"{where}.shape", f"must be one of {', '.join(SHAPES)}")
     if ob.shape != "mesh":
