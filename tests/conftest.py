@@ -140,3 +140,31 @@ def put_just_ahead(session, obstacle_id: str, gap: float = 0.02):
     v = math.hypot(vx, vy)
     reach = session.scenario.obstacle(obstacle_id).radius + session.scenario.vehicle.radius + gap
     return session.set_obstacle(obstacle_id, position=(x + reach * vx / v, y + reach * vy / v, z))
+
+
+@pytest.fixture(scope="module")
+def real_api(tmp_path_factory):
+    """The API on a real uvicorn server over a live session of paper-single-left, with its own
+    scenarios folder, run store and batch jobs (flown in this process, whose kernel is loaded);
+    yields (an httpx client on it, the session, the app)."""
+    import httpx
+
+    from quadavoid_app.api import create_app
+    from quadavoid_app.batch.jobs import JobManager
+    from quadavoid_app.scenario_io import load_scenario
+    from quadavoid_app.server import BackgroundServer
+    from quadavoid_app.session import LiveSession
+    from quadavoid_app.store import RunStore
+
+    root = tmp_path_factory.mktemp("api")
+    shutil.copytree(SCENARIOS, root / "scenarios")
+    session = LiveSession(load_scenario("paper-single-left", root / "scenarios"))
+    store = RunStore.open(root / "data")
+    jobs = JobManager(store.path, scenario_dir=root / "scenarios", threads=1)
+    app = create_app(session, scenario_dir=root / "scenarios", store=store, jobs=jobs)
+    server = BackgroundServer(app).start()
+    with httpx.Client(base_url=server.url, timeout=60.0) as client:
+        yield client, session, app
+    server.stop()
+    jobs.close()
+    store.close()

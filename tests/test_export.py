@@ -60,13 +60,18 @@ def test_csv_angles_are_degrees(result):
 def test_json_matches_csv(result):
     traj = result.trajectory
     j = trajectory_json(traj)
-    assert j["columns"] == [c for c, _ in TRAJECTORY_COLUMNS]
-    assert j["units"] == [u for _, u in TRAJECTORY_COLUMNS]
+    # the CSV's columns: the trajectory's, then Dt to each obstacle
+    dists = ["dist_O1", "dist_O2", "dist_O3"]
+    assert j["columns"] == [c for c, _ in TRAJECTORY_COLUMNS] + dists
+    assert j["units"] == [u for _, u in TRAJECTORY_COLUMNS] + ["m"] * 3
     assert j["samples"] == len(traj) == len(j["rows"]) == len(j["distances"])
     assert j["obstacles"] == ["O1", "O2", "O3"]
-    rows = list(csv.reader(io.StringIO(trajectory_csv(traj))))[1:]
+    lines = list(csv.reader(io.StringIO(trajectory_csv(traj))))
+    assert lines[0] == j["columns"]
+    rows = lines[1:]
     k = len(traj) // 2
-    for value, text in zip(j["rows"][k] + j["distances"][k], rows[k], strict=True):
+    assert j["rows"][k][-3:] == j["distances"][k]
+    for value, text in zip(j["rows"][k], rows[k], strict=True):
         if value is None:
             assert text == ""
         elif isinstance(value, str):
@@ -90,7 +95,9 @@ def test_json_is_strict_json_without_obstacles(open_field):
 def test_column_choice_and_unknown_columns(result):
     text = trajectory_csv(result.trajectory, ["t", "x", "mode"], distances=False)
     assert text.splitlines()[0] == "t,x,mode"
-    assert trajectory_json(result.trajectory, ["t", "e"])["units"] == ["s", "deg"]
+    chosen = trajectory_json(result.trajectory, ["t", "e"])  # as the CSV: then Dt to each obstacle
+    assert chosen["columns"] == ["t", "e", "dist_O1", "dist_O2", "dist_O3"]
+    assert chosen["units"] == ["s", "deg", "m", "m", "m"]
     with pytest.raises(ValueError, match="nope"):
         export_columns(["t", "nope"])
 

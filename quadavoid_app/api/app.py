@@ -36,19 +36,25 @@ controller on 6-DOF quadcopter dynamics.
   or `{"scenario": {...}}` returns the run result (outcome, times, clearance, events) plus
   an `id`; the run is stored.
 - **session**: the live session the 3D viewer shows; edits appear there at its next frame.
-- **trajectories** (`/api/runs/{id}/trajectory`, `/api/session/trajectory`):
-  `?format=csv` is a header row and one row per sample; `?format=json` is
+- **trajectories** (`/api/runs/{id}/trajectory`, `/api/session/trajectory`) and a batch's
+  rows (`/api/batches/{id}/rows`): `?format=csv` is a header row and one row per sample;
+  `?format=parquet` the same columns as a Parquet file; `?format=json` is
   `{"columns": [...], "units": [...], "rows": [[...], ...], "obstacles": ["O1", ...],
-  "distances": [[Dt to each obstacle], ...], "samples": n, "rate": Hz}`.
-  Columns: t, x, y, z, vx, vy, vz, roll, pitch, yaw, speed, yaw_rate, mode,
-  obstacle, alpha, beta, e, clearance and more; angles in degrees; undefined values
-  are null (JSON) or empty (CSV). `?rate=` picks the sampling rate (default 50 Hz).
+  "distances": [[Dt to each obstacle], ...], "samples": n, "rate": Hz}`, its columns
+  those of the CSV. Columns: t, x, y, z, vx, vy, vz, roll, pitch, yaw, speed, yaw_rate,
+  mode, obstacle, alpha, beta, e, clearance and more, then `dist_<id>` per obstacle;
+  angles in degrees; undefined values are null (JSON, Parquet) or empty (CSV). `?rate=`
+  picks the sampling rate (default 50 Hz).
+
+Every parameter has a physical range (docs/limits.md): a value outside it is a 422 naming
+the field and its range, wherever it comes from.
 
 Errors are JSON with a readable `detail`: 404 unknown name or id, 422 invalid
-input (the detail names the field; malformed JSON too), 413 body over the limit
+input (the detail names the field; malformed JSON too), 409 a live edit that would put
+an obstacle onto the vehicle where it flies now, 413 body over the limit
 (see `/api/health`), 408 a body that did not arrive in time, 415 a body not sent
-as `Content-Type: application/json`, 429 too many batch jobs waiting (see
-`Retry-After`). The server answers only to its own host names (400 otherwise),
+as `Content-Type: application/json` (a mesh file: `application/octet-stream`), 429 too
+many batch jobs waiting (see `Retry-After`). The server answers only to its own host names (400 otherwise),
 refuses changes from pages of other origins (403) and, started with a token,
 wants `Authorization: Bearer <token>` (401 otherwise).
 """

@@ -162,7 +162,8 @@ class BodyGuard:
             ctype = (_header(headers, b"content-type") or b"").split(b";")[0].strip().lower()
             shown = ctype.decode("latin-1") or "none"
             # raw bytes where a route takes them (it checks them itself), and only there
-            binary = bool(self.binary_prefixes) and str(scope.get("path", "")).startswith(self.binary_prefixes)
+            path = str(scope.get("path", ""))
+            binary = bool(self.binary_prefixes) and path.startswith(self.binary_prefixes)
             is_json = ctype == b"application/json" or ctype.endswith(b"+json")
             if binary and ctype != b"application/octet-stream":
                 await _answer(send, 415, "body: must be the file's bytes sent as 'Content-Type: "

@@ -13,10 +13,10 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
+from .bounds import bound, check_bounds
 from .errors import InvalidInput
 from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
-from .bounds import bound, check_bounds
 from .sections import clearance
 
 __all__ = [

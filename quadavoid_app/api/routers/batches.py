@@ -21,9 +21,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from ...batch.aggregate import rows_csv, rows_parquet
 from ...batch.jobs import JobManager
 from ...batch.spec import BatchFile
+from ...export import PARQUET_MEDIA_TYPE
 from ..errors import ERROR_RESPONSES
 from ..schemas import ErrorPublic
-from ...export import PARQUET_MEDIA_TYPE
 from ..services import attachment, download_responses
 
 __all__ = ["router", "get_jobs", "JobsDep", "BatchPublic"]
