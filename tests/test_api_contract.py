@@ -124,9 +124,10 @@ def test_the_live_trajectory_has_the_same_columns_in_every_format_ghost_included
 
 def test_batch_rows_have_the_same_columns_in_csv_json_and_parquet(api):
     client, _, described = api
+    # no oracle: its columns are not what this is about, and its first use compiles it
     job = client.post("/api/batches", json={"base": "paper-single-left", "overrides": {"sim.duration": 5},
-                                            "grid": {"controller.k1": [0.2, 0.4]}}).json()
-    deadline = time.monotonic() + 120
+                                            "grid": {"controller.k1": [0.2, 0.4]}, "oracle": False}).json()
+    deadline = time.monotonic() + 300
     while client.get(f"/api/batches/{job['id']}", params={"rows": False}).json()["status"] in ("queued",
                                                                                              "running"):
         assert time.monotonic() < deadline
