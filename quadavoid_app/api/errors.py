@@ -7,6 +7,8 @@
 - :class:`~quadavoid_app.errors.Conflict` -> 409, as 422 (a live edit that would put an
   obstacle onto the vehicle)
 - :class:`~quadavoid_app.errors.Busy` -> 429 with ``Retry-After`` (too many batch jobs waiting)
+- :class:`~quadavoid_app.errors.NotReady` -> 503 with ``Retry-After`` (the kernel still loading,
+  the live process starting again)
 - anything unexpected -> 500 with a JSON detail (and a log line); the server
   goes on serving.
 
@@ -26,7 +28,7 @@ from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import compile_path
 
-from ..errors import Busy, Conflict, InvalidInput, NotFound, QuadavoidError
+from ..errors import Busy, Conflict, InvalidInput, NotFound, NotReady, QuadavoidError
 from ..validation import error_field, error_message, field_path
 from .schemas import ErrorPublic
 
@@ -46,6 +48,8 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     413: {"model": ErrorPublic, "description": "Body over the size limit"},
     415: {"model": ErrorPublic, "description": "A body not sent as application/json"},
     422: {"model": ErrorPublic, "description": "Invalid input or malformed JSON: the detail names the field"},
+    503: {"model": ErrorPublic, "description": "Not ready yet (the kernel loading, the live process "
+                                               "starting again): try again after Retry-After seconds"},
 }
 """The error answers every API route documents (for ``APIRouter(responses=...)``)."""
 
@@ -84,6 +88,12 @@ async def _conflict(request: Request, exc: Exception) -> JSONResponse:
 async def _busy(request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, Busy)
     return JSONResponse({"detail": str(exc)}, status_code=429,
+                        headers={"Retry-After": str(exc.retry_after)})
+
+
+async def _not_ready(request: Request, exc: Exception) -> JSONResponse:
+    assert isinstance(exc, NotReady)
+    return JSONResponse({"detail": str(exc)}, status_code=503,
                         headers={"Retry-After": str(exc.retry_after)})
 
 
@@ -134,6 +144,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(InvalidInput, _invalid_input)
     app.add_exception_handler(Conflict, _conflict)
     app.add_exception_handler(Busy, _busy)
+    app.add_exception_handler(NotReady, _not_ready)
     app.add_exception_handler(QuadavoidError, _other_domain_error)
     app.add_exception_handler(RequestValidationError, _request_validation)
     app.add_exception_handler(StarletteHTTPException, _http_error)
