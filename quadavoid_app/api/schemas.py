@@ -10,9 +10,9 @@ fields (more fields may be added).
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, model_validator
 
 from ..scenario_io import Num, ScenarioFile
 
@@ -31,6 +31,17 @@ __all__ = [
 
 Vec3 = tuple[Num, Num, Num]
 """A point [m]: three numbers (never a bool or a string), as in a scenario file."""
+
+
+def _number(v: Any) -> Any:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"must be a whole number (got {str(v)[:40]!r})")
+    return v
+
+
+Whole = Annotated[int, BeforeValidator(_number)]
+"""A whole number: an int, or a float with nothing after the point (JSON Schema's integer
+takes 869.0 as well as 869), never a bool or a string."""
 
 _EXAMPLE_SCENARIO: dict[str, Any] = {
     "name": "my-scene",
@@ -87,13 +98,43 @@ class LimitsPublic(_Response):
     max_rate: float = Field(description="Highest trajectory sampling rate [Hz].")
 
 
+class ProcessPublic(_Response):
+    """One of the server's two processes, as its supervisor sees it."""
+
+    pid: int | None = Field(None, description="Its process id now.")
+    restarts: int = Field(0, description="Times it ended without being asked and was started again.")
+    last_exit: str | None = Field(None, description="How it last ended, e.g. `killed by SIGKILL`.")
+    last_restart: str | None = Field(None, description="When it was last started again (ISO 8601, UTC).")
+
+
+class ProcessesPublic(_Response):
+    live: ProcessPublic = Field(description="The live process: the session, the 3D viewer.")
+    api: ProcessPublic = Field(description="The API's process: this API, the batch jobs, the workers.")
+
+
+class WorkersPublic(_Response):
+    ready: bool = Field(description="The workers of headless runs are up and the kernel is loaded in "
+                                    "them and for batch jobs (from the server's start, not the first "
+                                    "request).")
+    pids: list[int] = Field(default_factory=list, description="Process ids of the workers.")
+    interrupted_jobs: list[str] = Field(
+        default_factory=list, description="Batch jobs this process found queued or running when it "
+                                          "started (the previous one ended): marked `interrupted`, "
+                                          "resumable.")
+
+
 class HealthPublic(_Response):
-    status: Literal["ok"] = "ok"
+    status: Literal["ok", "degraded"] = Field(
+        "ok", description="`degraded`: the live process is starting again; session calls answer 503.")
     version: str
-    session_scenario: str = Field(description="Scenario flying in the live session.")
+    session_scenario: str | None = Field(
+        description="Scenario flying in the live session (null while the live process starts again).")
     runs_stored: int
     viewer_url: str | None = Field(None, description="The live 3D viewer, when it runs.")
     limits: LimitsPublic
+    processes: ProcessesPublic | None = Field(
+        None, description="The two processes of `quadavoid serve` (null for an app served otherwise).")
+    workers: WorkersPublic | None = None
 
 
 # --- scenarios --------------------------------------------------------------------
@@ -285,8 +326,10 @@ class SessionPublic(_Response):
     speed: float
     yaw_rate_deg: float
     heading_deg: float | None
-    omega_cmd_deg: float
-    speed_cmd: float
+    omega_cmd_deg: float | None = Field(description="Heading-rate set point [deg/s]; null before "
+                                                    "the guidance has set one.")
+    speed_cmd: float | None = Field(description="Speed set point [m/s]; null before the guidance "
+                                                "has set one.")
     tracked: str | None
     side: str | None
     focus: str | None
@@ -348,7 +391,7 @@ class SessionLoad(_Request):
 
 
 class SessionStep(_Request):
-    periods: StrictInt = Field(1, ge=1, le=10_000, description="Control periods to advance (pauses first).")
+    periods: Whole = Field(1, ge=1, le=10_000, description="Control periods to advance (pauses first).")
 
 
 class TimeScaleUpdate(_Request):

@@ -28,12 +28,20 @@ import signal
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, TypeVar
 
 from ..core import RunResult, Scenario, Trajectory, simulate
-from ..export import Flight, flights_csv, flights_json, trajectory_csv, trajectory_json
+from ..export import (
+    Flight,
+    flights_csv,
+    flights_json,
+    flights_parquet,
+    trajectory_csv,
+    trajectory_json,
+    trajectory_parquet,
+)
 from ..priority import lower_this_thread
 
 __all__ = ["WorkerPool", "shared_pool", "render_trajectory", "simulate_scenario", "worker_info"]
@@ -49,6 +57,22 @@ def _start_worker() -> None:
     # survive exec): terminate() must still end it
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     lower_this_thread()  # the worker's main thread computes every task: the live session comes first
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_end_with, args=(parent,), name="quadavoid-worker-watchdog",
+                         daemon=True).start()
+
+
+def _end_with(parent: Any) -> None:
+    """End this worker as soon as the process that started it has ended, however it ended.
+
+    A ``kill -9`` of the API's process left its workers (230 MB each) running under PID 1, and
+    with them the resource tracker (which ends once nobody holds its pipe). The parent's
+    sentinel, a pipe the parent holds open, says so the instant the parent is gone; a parent-death
+    signal (``PR_SET_PDEATHSIG``) would fire at the end of the parent's *thread* that started the
+    worker instead, and the pool starts workers from passing threads."""
+    parent.join()
+    os._exit(1)
 
 
 class WorkerPool:
@@ -93,12 +117,17 @@ class WorkerPool:
                     raise
         raise AssertionError("unreachable")  # pragma: no cover
 
-    def warm(self) -> None:
+    def warm(self) -> list[Future[None]]:
         """Start every worker now and load the compiled kernel in each (in the background),
-        so that the first requests do not wait for it."""
+        so that the first requests do not wait for it; returns the loads' futures."""
         executor = self._current()
-        for _ in range(self.workers):
-            executor.submit(_warm)
+        return [executor.submit(_warm) for _ in range(self.workers)]
+
+    def pids(self) -> list[int]:
+        """Process ids of the workers running now."""
+        with self._lock:
+            executor = self._executor
+        return sorted((getattr(executor, "_processes", None) or {}).keys()) if executor is not None else []
 
     @property
     def closed(self) -> bool:
@@ -170,15 +199,17 @@ def simulate_scenario(sc: Scenario) -> RunResult:
     return simulate(sc)
 
 
-def render_trajectory(traj: Trajectory | list[Flight], fmt: Literal["csv", "json"],
+def render_trajectory(traj: Trajectory | list[Flight], fmt: Literal["csv", "json", "parquet"],
                       extra: dict[str, Any] | None = None) -> bytes:
-    """The body of a trajectory download: CSV text, or the JSON of ``TrajectoryPublic`` with
-    ``extra`` fields added (written as :class:`fastapi.responses.JSONResponse` writes it).
-    ``traj`` is one run's trajectory, or the live session's vehicles, each labelled by its
-    law (:func:`~quadavoid_app.export.flights_csv`)."""
+    """The body of a trajectory download: CSV text, a Parquet file of the same columns, or
+    the JSON of ``TrajectoryPublic`` with ``extra`` fields added (written as
+    :class:`fastapi.responses.JSONResponse` writes it). ``traj`` is one run's trajectory, or
+    the live session's vehicles, each labelled by its law (:func:`~quadavoid_app.export.flights_csv`)."""
     if fmt == "csv":
         text = trajectory_csv(traj) if isinstance(traj, Trajectory) else flights_csv(traj)
         return text.encode("utf-8")
+    if fmt == "parquet":
+        return trajectory_parquet(traj) if isinstance(traj, Trajectory) else flights_parquet(traj)
     from fastapi.responses import JSONResponse
 
     body = trajectory_json(traj) if isinstance(traj, Trajectory) else flights_json(traj)

@@ -14,11 +14,11 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Body, Path, Query, Response, status
 
 from ...core import Scenario, check_name
-from ...errors import InvalidInput
+from ...errors import InvalidInput, NotReady
 from ...export import every_nth_flight
 from ...scenario_io import ScenarioFile, scenario_to_dict
 from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
-from ..errors import ERROR_RESPONSES
+from ..errors import CONFLICT_RESPONSE, ERROR_RESPONSES
 from ..schemas import (
     ControllerUpdate,
     GhostUpdate,
@@ -33,7 +33,7 @@ from ..schemas import (
     TargetUpdate,
     TimeScaleUpdate,
 )
-from ..services import ApiLimits, scenario_from_request, trajectory_response
+from ..services import ApiLimits, download_responses, scenario_from_request, trajectory_response
 
 router = APIRouter(prefix="/api/session", tags=["session"], responses=ERROR_RESPONSES)
 
@@ -51,6 +51,22 @@ def _check_live(sc: Scenario, limits: ApiLimits, prefix: str) -> None:
     if sc.sim.log_rate > limits.max_session_log_rate:
         raise InvalidInput(f"{p}sim.log_rate", f"must be at most {limits.max_session_log_rate:g} Hz "
                                                "in the live session")
+
+
+WARMING_RETRY_S = 5
+"""Retry-After of a session call refused while the kernel loads [s]."""
+WARMING_WAIT_S = 2.0
+"""How long a call that flies waits for the kernel before it is refused [s]: loading it from the
+cache takes a second or two, compiling it a minute or more."""
+
+
+def _check_warm(session: Any) -> None:
+    """Refuse, with 503 and Retry-After, a call that would fly before the live process has its
+    compiled kernel: it waited for it, 42.6 s with a cold cache (minutes on a loaded machine)."""
+    if not session.wait_warm(WARMING_WAIT_S):
+        raise NotReady("the live session is still loading its compiled kernel (the first start after "
+                       "an install compiles it: a minute or more); try again shortly",
+                       retry_after=WARMING_RETRY_S)
 
 
 @router.get("", summary="Live state: t, mode, pose, guidance, obstacles, events", **_STATE)
@@ -89,6 +105,7 @@ def replay(body: SessionReplay, session: SessionDep, store: StoreDep, limits: Li
     run = store.get(body.run)
     sc = scenario_from_dict(run.scenario)
     _check_live(sc, limits, "")
+    _check_warm(session)
     state = session.replay(sc, run.id)
     if body.play:
         state = session.play()
@@ -118,6 +135,7 @@ def step(session: SessionDep, limits: LimitsDep,
     periods = body.periods if body is not None else 1
     if periods * session.scenario.sim.control_every > limits.max_steps:
         raise InvalidInput("periods", f"would take more than {limits.max_steps} physics steps")
+    _check_warm(session)
     return session.step(periods).to_dict()
 
 
@@ -125,6 +143,7 @@ def step(session: SessionDep, limits: LimitsDep,
 def set_ghost(body: GhostUpdate, session: SessionDep) -> dict[str, Any]:
     """Both vehicles start afresh from the start (paused) and fly the same scene at the same time,
     each its own law (the vehicle's is controller.law); every edit reaches both."""
+    _check_warm(session)
     try:
         return session.set_ghost(body.law).to_dict()
     except InvalidInput as exc:
@@ -158,7 +177,7 @@ def set_controller(body: ControllerUpdate, session: SessionDep) -> dict[str, Any
 
 
 @router.post("/obstacles", response_model=ObstaclePublic, status_code=status.HTTP_201_CREATED,
-             summary="Add an obstacle")
+             summary="Add an obstacle", responses=CONFLICT_RESPONSE)
 def add_obstacle(body: ObstacleCreate, session: SessionDep) -> dict[str, Any]:
     if body.id is not None:
         check_name(body.id, "id")
@@ -166,8 +185,11 @@ def add_obstacle(body: ObstacleCreate, session: SessionDep) -> dict[str, Any]:
     return {"id": ob.id, "position": list(ob.position), "radius": ob.radius}
 
 
-@router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle", **_STATE)
+@router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle",
+            responses=CONFLICT_RESPONSE, **_STATE)
 def update_obstacle(obstacle_id: ObstacleId, body: ObstacleUpdate, session: SessionDep) -> dict[str, Any]:
+    """A moving obstacle is dropped where it is now and moves on from there. An obstacle
+    moved or grown onto the vehicle (or the ghost) where it flies now is refused (409)."""
     return session.set_obstacle(obstacle_id, position=body.position, radius=body.radius).to_dict()
 
 
@@ -183,12 +205,13 @@ def set_target(body: TargetUpdate, session: SessionDep) -> dict[str, Any]:
 
 @router.get("/trajectory", summary="The flown trajectory since the last load or reset, the "
             "ghost's too", response_model=SessionTrajectoryPublic,
-            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "JSON (SessionTrajectoryPublic) or CSV with a header "
-                                            "row, each row labelled by vehicle and law"}})
+            responses=download_responses("JSON (SessionTrajectoryPublic), CSV with a header row, "
+                                         "or Parquet: the same columns in each, each row "
+                                         "labelled by vehicle and law"))
 def read_trajectory(
     session: SessionDep, runner: RunnerDep,
-    fmt: Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")] = "json",
+    fmt: Annotated[Literal["csv", "json", "parquet"],
+                   Query(alias="format", description="csv, json or parquet (the same columns).")] = "json",
     rate: Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most the "
                                         "logged rate; default the logged rate.")] = None,
 ) -> Response:
