@@ -154,3 +154,18 @@ def test_band_section_is_the_widest_over_the_band_and_stops_at_the_vertical_limi
     cyl = _obs((L.SHAPE_CYLINDER, 0.0, 0.0, 1.5, 1.0, 0.0, 3.0))
     assert vertical_limits(cyl, 0, 0, 0.5, 5.0, R_MC) == (3.0 + R_MC + VERTICAL_MARGIN, math.inf)
     assert band_section(cyl, 0, 0, 2.0, 5.0, 2.0, 5.0, 0.0, R_MC)[0] == rb
+    # beside its side nothing bounds the altitude: its side is vertical
+    assert vertical_limits(cyl, 0, 0, 1.3, 2.0, R_MC) == (-math.inf, math.inf)
+
+
+def test_flying_around_a_tall_cylinder_keeps_the_altitude():
+    """Around a mast taller than the flight, after a climb: the vertical line near its
+    side meets the mast, but beside it nothing bounds the altitude (it used to be read as
+    an obstacle above, and the vehicle dived to under the mast's base)."""
+    sc = _scenario((0.0, 0.0, 1.5), (20.0, 1.0, 6.0),
+                   [_cylinder(1, (10.0, 0.8, 0.0), 1.0, 20.0)], speed=0.0, duration=40.0)
+    result = simulate(sc)
+    assert result.outcome.value == "arrived"
+    z = result.trajectory.samples[:, L.LG_Z]
+    t = result.trajectory.samples[:, L.LG_T]
+    assert z[t > 5.0].min() > 5.9

@@ -83,12 +83,16 @@ def vertical_limits(OBS, i, j, d, pz, r_mc):
     VERTICAL_MARGIN (sphere: within its centre's altitude +/- sqrt((R_B + m)^2 - d^2);
     cylinder: from base - R_mc - m to top + R_mc + m, where :func:`section` sees it):
     below that span it is a ceiling, above it a floor. (-inf, inf) where the line
-    misses it.
+    misses it, or beside a cylinder (pz within [base - R_mc, top + R_mc], where its
+    circle is seen whole at the vehicle's altitude).
     """
     rb = r_mc + OBS[i, j, OB_R] + VERTICAL_MARGIN
     if d >= rb:
         return -math.inf, math.inf
     if OBS[i, j, OB_SHAPE] == SHAPE_CYLINDER:
+        if OBS[i, j, OB_BASE] - r_mc <= pz <= OBS[i, j, OB_TOP] + r_mc:
+            # beside its side, which is vertical: climbing or sinking brings it no nearer
+            return -math.inf, math.inf
         lo = OBS[i, j, OB_BASE] - r_mc - VERTICAL_MARGIN
         hi = OBS[i, j, OB_TOP] + r_mc + VERTICAL_MARGIN
     else:
