@@ -6,18 +6,21 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 DOCS_STAMP := $(VENV)/.installed-docs
+# setuptools says, on every editable install, that a folder named like the package may shadow
+# it: true of any editable install and nothing to act on, so the install stays quiet
+INSTALL := PYTHONWARNINGS='ignore:Editable installation' $(BIN)/pip install --quiet
 
 .PHONY: run test bench lint docs docs-check clean browser
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,dev]'
+	$(INSTALL) -e '.[test,dev]'
 	touch $(STAMP)
 
 # The documentation's tools (MkDocs Material, mkdocstrings): the [docs] extras.
 $(DOCS_STAMP): pyproject.toml $(STAMP)
-	$(BIN)/pip install --quiet -e '.[docs]'
+	$(INSTALL) -e '.[docs]'
 	touch $(DOCS_STAMP)
 
 # Inside the repository, runs and saved scenarios stay in ./data (ignored by git).
