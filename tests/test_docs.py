@@ -45,11 +45,15 @@ def test_a_dict_of_tables_renders_one_table_each():
     assert "load average 0.5 1 1.5, commit `C`, with `python x.py`" in hooks.caption(doc)
 
 
-def test_every_results_marker_in_the_docs_has_its_file():
+def test_every_results_marker_in_the_docs_renders_its_file_or_says_it_is_not_measured():
     for page in (ROOT / "docs").glob("*.md"):
         text = page.read_text(encoding="utf-8")
         for name in re.findall(r"<!--\s*results:\s*([A-Za-z0-9_.-]+)\s*-->", text):
-            assert (ROOT / "benchmarks" / "results" / f"{name}.json").is_file(), (page.name, name)
+            shown = hooks.render_results(name)
+            if (ROOT / "benchmarks" / "results" / f"{name}.json").is_file():
+                assert shown.rstrip().endswith("*") and "Measured on" in shown, (page.name, name)
+            else:
+                assert "Not measured yet" in shown, (page.name, name)
 
 
 def test_the_scenario_page_lists_every_field_the_loader_takes():
