@@ -173,8 +173,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise InvalidInput("--rate", f"must be in (0, {min(LIMITS.max_log_rate, 1.0 / sc.sim.dt):g}] Hz")
         sc = replace(sc, sim=replace(sc.sim, log_rate=args.rate))
     out_path = Path(args.out) if args.out else None
-    if out_path is not None and out_path.suffix.lower() not in (".csv", ".json"):
-        raise InvalidInput("--out", "must end in .csv or .json")
+    if out_path is not None and out_path.suffix.lower() not in (".csv", ".json", ".mcap"):
+        raise InvalidInput("--out", "must end in .csv, .json or .mcap")
     anim_path = Path(args.animate) if args.animate else None
     if anim_path is not None and anim_path.suffix.lower() not in (".gif", ".mp4"):
         raise InvalidInput("--animate", "must end in .gif or .mp4")
@@ -183,7 +183,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from .export import trajectory_csv, trajectory_json
 
         out_path.parent.mkdir(parents=True, exist_ok=True)
-        if out_path.suffix.lower() == ".csv":
+        if out_path.suffix.lower() == ".mcap":
+            from .mcap_export import write_mcap
+
+            write_mcap(out_path, sc, result.trajectory, result.events)
+        elif out_path.suffix.lower() == ".csv":
             out_path.write_text(trajectory_csv(result.trajectory), encoding="utf-8")
         else:
             out_path.write_text(json.dumps(trajectory_json(result.trajectory)), encoding="utf-8")
@@ -335,7 +339,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "  quadavoid run paper-single-left --plot figures/ --animate flight.gif"))
     r.add_argument("scenario", help="file path or scenario name (see `quadavoid scenarios`)")
     r.add_argument("--json", action="store_true", help="print the run result as JSON")
-    r.add_argument("--out", metavar="FILE", help="write the trajectory (.csv or .json)")
+    r.add_argument("--out", metavar="FILE",
+                   help="write the trajectory (.csv or .json), or the whole run for Foxglove (.mcap)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a field, e.g. k1=0.5 or sim.duration=60 (repeatable)")
     r.add_argument("--rate", type=float, default=None, metavar="HZ",

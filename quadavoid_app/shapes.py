@@ -38,7 +38,7 @@ import trimesh
 from shapely import affinity
 from shapely.geometry import MultiPolygon, Polygon, box
 
-from .core.scenario import Column
+from .core.scenario import Column, Obstacle
 from .errors import InvalidInput
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "cover_polygon",
     "mesh_covering",
     "loaded_mesh",
+    "obstacle_body",
     "save_mesh",
 ]
 
@@ -362,3 +363,31 @@ def save_mesh(name: str, content: bytes, directory: Path,
     write_atomically(path, content, suffix=suffix,
                      check=lambda tmp: cover_mesh(load_mesh(tmp, f"{MESH_FOLDER}/{name}")))
     return path, created
+
+
+def obstacle_body(ob: Obstacle) -> tuple[np.ndarray, np.ndarray] | None:
+    """The real shape of a cylinder or mesh obstacle, relative to its ``position``
+    (its gizmo), as (vertices (n, 3), faces (m, 3)); None for a sphere.
+
+    A mesh is drawn from its file as the guidance loaded it; if the file can no
+    longer be read, the stack of cylinders covering it is drawn instead.
+    """
+    if ob.shape == "cylinder":
+        body = trimesh.creation.cylinder(radius=ob.radius, height=ob.height, sections=32)
+        body.apply_translation((0.0, 0.0, 0.5 * ob.height))
+    elif ob.shape == "mesh":
+        loaded = loaded_mesh(ob.mesh)
+        if loaded is not None:
+            body = loaded.copy()
+        else:
+            parts = []
+            for col in ob.columns:
+                part = trimesh.creation.cylinder(radius=col.radius, height=col.z_hi - col.z_lo, sections=24)
+                part.apply_translation((col.x, col.y, 0.5 * (col.z_lo + col.z_hi)))
+                parts.append(part)
+            body = trimesh.util.concatenate(parts)
+        body.apply_scale(ob.scale)
+        body.apply_transform(trimesh.transformations.rotation_matrix(ob.yaw, (0.0, 0.0, 1.0)))
+    else:
+        return None
+    return np.asarray(body.vertices, dtype=np.float32), np.asarray(body.faces, dtype=np.uint32)

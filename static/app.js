@@ -211,6 +211,7 @@ function renderSummary(id, run) {
   }
   $("#csv-link").href = `/api/runs/${id}/trajectory?format=csv`;
   $("#json-link").href = `/api/runs/${id}/trajectory?format=json`;
+  $("#mcap-link").href = `/api/runs/${id}/export?format=mcap`;
 }
 
 // --- figures --------------------------------------------------------------------

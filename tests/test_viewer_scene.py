@@ -357,6 +357,20 @@ def test_download_carries_the_ghost_labelled_by_its_law(single):
     assert float(rows[-1]["x"]) == pytest.approx(session.ghost_trajectory().raw("x")[-1], abs=1e-6)
 
 
+def test_download_for_foxglove_is_the_flight_as_mcap(single):
+    from mcap.reader import make_reader
+
+    session, viewer = single
+    _step(session, viewer, 1.0)
+    _click(viewer.panel.download_mcap)
+    name, content = viewer.panel.last_download
+    assert name == "paper-single-left-flight.mcap"
+    summary = make_reader(io.BytesIO(content)).get_summary()
+    counts = {summary.channels[c].topic: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts["/vehicle/pose"] == len(session.trajectory()) and counts["/scene"] == 1
+
+
 def test_save_and_picker(single, scenario_dir):
     session, viewer = single
     panel = viewer.panel

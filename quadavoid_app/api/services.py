@@ -280,3 +280,13 @@ def trajectory_response(runner: HeadlessRunner, traj: Trajectory | list[Flight],
         return Response(runner.render(traj, "csv"), media_type="text/csv; charset=utf-8", headers=headers)
     body = runner.render(traj, "json", {"rate": rate, **(extra or {})})
     return Response(body, media_type=JSONResponse.media_type, headers=headers)
+
+
+def mcap_response(scenario: Scenario | dict[str, Any], flights: list[tuple[str, Trajectory]],
+                  events: Any, *, filename: str) -> Response:
+    """A run (or the live session's vehicle and ghost) as an MCAP download for Foxglove."""
+    from ..mcap_export import mcap_bytes
+
+    sc = scenario if isinstance(scenario, Scenario) else scenario_from_dict(scenario)
+    return Response(mcap_bytes(sc, flights, events), media_type="application/octet-stream",
+                    headers={"Content-Disposition": attachment(f"{filename}.mcap")})

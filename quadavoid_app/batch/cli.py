@@ -50,7 +50,9 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
     b.add_argument("--plot", metavar="DIR",
                    help="write the heat map and the worst runs' paths as PNG files")
     b.add_argument("--worst", type=int, default=6, metavar="N",
-                   help="worst runs drawn with --plot (default 6)")
+                   help="worst runs drawn with --plot or written with --mcap (default 6)")
+    b.add_argument("--mcap", metavar="DIR",
+                   help="fly the worst runs again and write each as an MCAP file for Foxglove")
     b.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on this Dask scheduler (tcp://host:8786); default: in-process on every core")
     b.add_argument("--threads", type=_positive_int, default=None, metavar="N",
@@ -64,6 +66,22 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.set_defaults(func=run_batch_command)
     return b
+
+
+def _worst_mcap(rows: list[dict[str, Any]], plan: Any, out_dir: Path, worst: int) -> list[str]:
+    """The ``worst`` worst runs flown again (runs are deterministic) as MCAP files."""
+    from ..core import simulate
+    from ..mcap_export import write_mcap
+    from .plots import worst_runs
+
+    written = []
+    for row in worst_runs(rows, worst):
+        run = plan.runs[row["run"]]
+        result = simulate(run.scenario)
+        path = out_dir / f"run-{run.index:05d}-{row.get('outcome') or 'failed'}.mcap"
+        write_mcap(path, run.scenario, result.trajectory, result.events)
+        written.append(str(path))
+    return written
 
 
 def run_batch_command(args: argparse.Namespace) -> int:
@@ -131,6 +149,9 @@ def run_batch_command(args: argparse.Namespace) -> int:
         from .plots import plot_batch
 
         plots = plot_batch(rows, plan, args.plot, worst=args.worst)
+
+    if args.mcap and rows and not interrupted:
+        plots.extend(_worst_mcap(rows, plan, Path(args.mcap), args.worst))
 
     if args.json:
         print(json.dumps({"name": plan.name, "total": len(plan), "finished": len(rows),

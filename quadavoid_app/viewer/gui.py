@@ -184,6 +184,9 @@ class ControlPanel:
             self.time_scale = gui.add_slider("Time scale", 0.1, 10.0, 0.1, 1.0,
                                              marks=((0.1, "0.1x"), (1.0, "1x"), (5.0, "5x"), (10.0, "10x")))
             self.download = gui.add_button("Download trajectory (CSV)")
+            self.download_mcap = gui.add_button(
+                "Download for Foxglove (MCAP)",
+                hint="The flight with the scene, the collision cones, plots and events")
 
         with gui.add_folder("Readouts"):
             self.readouts = gui.add_markdown("")
@@ -270,6 +273,7 @@ class ControlPanel:
         self.run_buttons.on_click(self._on_run)
         self.time_scale.on_update(self._on_time_scale)
         self.download.on_click(self._on_download)
+        self.download_mcap.on_click(self._on_download_mcap)
         self.selected.on_update(self._on_select)
         self.edit_xy.on_update(self._on_edit_position)
         self.edit_z.on_update(self._on_edit_position)
@@ -449,6 +453,18 @@ class ControlPanel:
         flights = self._session.flights()  # the vehicle's, and the ghost's if one flies
         name = f"{self._session.scenario.name}-trajectory.csv"
         content = flights_csv(flights).encode()  # the same export as the API's
+        self.last_download = (name, content)
+        client = getattr(event, "client", None)
+        if client is not None:
+            client.send_file_download(name, content, save_immediately=True)
+
+    def _on_download_mcap(self, event: viser.GuiEvent) -> None:
+        from ..mcap_export import mcap_bytes
+
+        flights, sc = self._session.flights_with_scenario()
+        name = f"{sc.name}-flight.mcap"
+        content = mcap_bytes(sc, [(label, traj) for label, _, traj in flights],
+                             self._session.state().events)  # the same export as the API's
         self.last_download = (name, content)
         client = getattr(event, "client", None)
         if client is not None:

@@ -15,8 +15,7 @@ from functools import lru_cache
 import numpy as np
 import trimesh
 
-from ..core import Obstacle
-from ..shapes import loaded_mesh
+from ..shapes import obstacle_body
 
 __all__ = ["vehicle_mesh", "unit_wedge", "unit_circle_segments", "obstacle_body", "section_segments"]
 
@@ -92,34 +91,6 @@ def unit_circle_segments(n: int = 96) -> np.ndarray:
     segments = np.stack([pts[:-1], pts[1:]], axis=1)
     segments.setflags(write=False)
     return segments
-
-
-def obstacle_body(ob: Obstacle) -> tuple[np.ndarray, np.ndarray] | None:
-    """The real shape of a cylinder or mesh obstacle, relative to its ``position``
-    (its gizmo), as (vertices (n, 3), faces (m, 3)); None for a sphere.
-
-    A mesh is drawn from its file as the guidance loaded it; if the file can no
-    longer be read, the stack of cylinders covering it is drawn instead.
-    """
-    if ob.shape == "cylinder":
-        body = trimesh.creation.cylinder(radius=ob.radius, height=ob.height, sections=32)
-        body.apply_translation((0.0, 0.0, 0.5 * ob.height))
-    elif ob.shape == "mesh":
-        loaded = loaded_mesh(ob.mesh)
-        if loaded is not None:
-            body = loaded.copy()
-        else:
-            parts = []
-            for col in ob.columns:
-                part = trimesh.creation.cylinder(radius=col.radius, height=col.z_hi - col.z_lo, sections=24)
-                part.apply_translation((col.x, col.y, 0.5 * (col.z_lo + col.z_hi)))
-                parts.append(part)
-            body = trimesh.util.concatenate(parts)
-        body.apply_scale(ob.scale)
-        body.apply_transform(trimesh.transformations.rotation_matrix(ob.yaw, (0.0, 0.0, 1.0)))
-    else:
-        return None
-    return np.asarray(body.vertices, dtype=np.float32), np.asarray(body.faces, dtype=np.uint32)
 
 
 def section_segments(circles: list[tuple[float, float, float]], z: float, n: int = 48) -> np.ndarray:

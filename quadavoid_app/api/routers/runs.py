@@ -9,7 +9,7 @@ from fastapi import APIRouter, Body, Path, Query, Response, status
 from ..deps import RunnerDep, ScenarioDirDep, StoreDep
 from ..errors import ERROR_RESPONSES
 from ..schemas import RunCreate, RunPublic, RunSummaryPublic, TrajectoryPublic
-from ..services import run_public, scenario_from_request, trajectory_response
+from ..services import mcap_response, run_public, scenario_from_request, trajectory_response
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=ERROR_RESPONSES)
 
@@ -74,3 +74,19 @@ def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
     traj, actual = runner.trajectory(run, rate)
     return trajectory_response(runner, traj, fmt, actual, filename=f"{run.scenario_name}-{run.id}",
                                extra={"run": run.id, "scenario": run.scenario_name})
+
+
+@router.get("/{run_id}/export", summary="A run as an MCAP file for Foxglove",
+            response_class=Response,
+            responses={200: {"content": {"application/octet-stream": {
+                "schema": {"type": "string", "format": "binary"}}},
+                "description": "The run in Foxglove's schemas: the 3D scene, the collision "
+                               "cones, plots and events on the simulation's timeline"}})
+def export_run(run_id: RunId, store: StoreDep, runner: RunnerDep,
+               fmt: Annotated[Literal["mcap"], Query(alias="format", description="mcap.")] = "mcap",
+               ) -> Response:
+    """The run flown again at its own log rate (runs are deterministic), with its events."""
+    run = store.get(run_id)
+    traj, _ = runner.trajectory(run, None)
+    return mcap_response(run.scenario, [("vehicle", traj)], run.result.get("events") or [],
+                         filename=f"{run.scenario_name}-{run.id}")

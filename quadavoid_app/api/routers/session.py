@@ -33,7 +33,7 @@ from ..schemas import (
     TargetUpdate,
     TimeScaleUpdate,
 )
-from ..services import ApiLimits, scenario_from_request, trajectory_response
+from ..services import ApiLimits, mcap_response, scenario_from_request, trajectory_response
 
 router = APIRouter(prefix="/api/session", tags=["session"], responses=ERROR_RESPONSES)
 
@@ -203,3 +203,19 @@ def read_trajectory(
     runner.check_size(sum(len(traj) for _, _, traj in flights), len(flights[0][2].obstacle_ids))
     return trajectory_response(runner, flights, fmt, logged / every, filename=f"{sc.name}-live",
                                extra={"scenario": sc.name})
+
+
+@router.get("/export", summary="The flown trajectory since the last load or reset as an MCAP "
+            "file for Foxglove, the ghost's too", response_class=Response,
+            responses={200: {"content": {"application/octet-stream": {
+                "schema": {"type": "string", "format": "binary"}}},
+                "description": "The flight in Foxglove's schemas (the ghost as a second "
+                               "vehicle, ``ghost``)"}})
+def export_session(
+    session: SessionDep, runner: RunnerDep,
+    fmt: Annotated[Literal["mcap"], Query(alias="format", description="mcap.")] = "mcap",
+) -> Response:
+    flights, sc = session.flights_with_scenario()
+    runner.check_size(sum(len(traj) for _, _, traj in flights), len(flights[0][2].obstacle_ids))
+    return mcap_response(sc, [(label, traj) for label, _, traj in flights], session.state().events,
+                         filename=f"{sc.name}-live")
