@@ -328,11 +328,17 @@ def test_editor_moves_and_resizes_obstacles_and_the_target(single):
     wait_until(lambda: "target" in panel.status.content)
 
 
-def test_download_is_the_trajectory_as_csv(single):
+def _download(single, button: str) -> tuple[str, bytes]:
+    """A second of flight, then the panel's download ``button`` pressed: (file name, bytes)."""
     session, viewer = single
     _step(session, viewer, 1.0)
-    _click(viewer.panel.download)
-    name, content = viewer.panel.last_download
+    _click(getattr(viewer.panel, button))
+    return viewer.panel.last_download
+
+
+def test_download_is_the_trajectory_as_csv(single):
+    session, _ = single
+    name, content = _download(single, "download")
     assert name == "paper-single-left-trajectory.csv"
     lines = content.decode().splitlines()
     header = lines[0].split(",")
@@ -360,10 +366,8 @@ def test_download_carries_the_ghost_labelled_by_its_law(single):
 def test_download_for_foxglove_is_the_flight_as_mcap(single):
     from mcap.reader import make_reader
 
-    session, viewer = single
-    _step(session, viewer, 1.0)
-    _click(viewer.panel.download_mcap)
-    name, content = viewer.panel.last_download
+    session, _ = single
+    name, content = _download(single, "download_mcap")
     assert name == "paper-single-left-flight.mcap"
     summary = make_reader(io.BytesIO(content)).get_summary()
     counts = {summary.channels[c].topic: n
