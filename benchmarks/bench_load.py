@@ -679,7 +679,8 @@ def main() -> int:
     p.add_argument("--memory-minutes", type=float, default=0.0,
                    help="simulated minutes of play with edits, at 10x, measuring the live process (0: none)")
     p.add_argument("--record", action="store_true",
-                   help="write the figures to benchmarks/results/load.json (sitting.record)")
+                   help="write the reads, edits and memory figures to benchmarks/results/server.json "
+                        "(the server page's tables)")
     args = p.parse_args()
     figures: dict[str, list[dict[str, Any]]] = {}
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
@@ -738,7 +739,7 @@ def main() -> int:
     if args.record and figures:
         from sitting import record
 
-        print("recorded", record("load", figures))
+        print("recorded", record("server", figures))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))
     return 0

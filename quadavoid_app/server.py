@@ -1,17 +1,23 @@
 """The server: the live session, the 3D viewer and the JSON API (``quadavoid serve``).
 
-:func:`serve` runs two processes. The live process (the one started) builds
-the live session and plays it in real time, starts the Viser viewer on it
-and answers the session's calls from the other process
-(:class:`~quadavoid_app.session_link.SessionHost`). The API's process,
-spawned by it, runs uvicorn with the API and landing page on that same
-session (:class:`~quadavoid_app.session_link.RemoteSession`), the run store,
-the batch jobs and the workers of headless runs, at a lower priority. The
-two share no interpreter lock, so that a flood of requests does not take the
+:func:`serve` is a supervisor over two processes (docs/server.md). The live
+process builds the live session and plays it in real time, starts the Viser
+viewer on it and answers the session's calls from the other process
+(:class:`~quadavoid_app.session_link.SessionHost`). The API's process runs
+uvicorn with the API and landing page on that same session
+(:class:`~quadavoid_app.session_link.RemoteSession`), the run store, the
+batch jobs and the workers of headless runs, at a lower priority. The two
+share no interpreter lock, so that a flood of requests does not take the
 viewer's frames: in one process, handling requests held the lock most of
-the time under load and the pose updates fell to 18 a second. Ctrl-C or
-SIGTERM stops both, and frees both ports; either process ending stops the
-other.
+the time under load and the pose updates fell to 18 a second.
+
+The supervisor starts again a process that ends without being asked: the
+live one with the scene it last had (kept in a private folder at every
+edit), the API's from a spare that has done its imports (its batch jobs are
+marked interrupted, resumable); it says so on stderr and in a status file
+``GET /api/health`` shows. The workers end with the API's process, and both
+processes with the supervisor, however it ends. Ctrl-C or SIGTERM stops them
+in order and frees both ports.
 
 :class:`BackgroundServer` runs an app under uvicorn in a thread instead: for
 tests, notebooks and scripts that want a real server next to their own code.
