@@ -9,7 +9,16 @@ from __future__ import annotations
 
 from .core.errors import InvalidInput, QuadavoidError
 
-__all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy", "NotReady"]
+__all__ = ["QuadavoidError", "InvalidInput", "Conflict", "NotFound", "Busy", "NotReady"]
+
+
+class Conflict(InvalidInput):
+    """A value that is valid in itself but that the flight as it is now cannot take: an
+    obstacle moved, resized or added onto the vehicle (the API answers 409).
+
+    It is an :class:`InvalidInput` (``field`` names the value refused), so every place
+    that reports a refused edit reports this one too.
+    """
 
 
 class NotFound(QuadavoidError):
