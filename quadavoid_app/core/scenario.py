@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 from .bounds import bound, check_bounds
 from .errors import InvalidInput
-from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
+from .layout import MAX_WAYPOINTS, SAFETY_NAMES, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
 from .sections import clearance
 
@@ -263,6 +263,8 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("controller.law", f"must be one of {', '.join(LAWS)} (got {c.law!r})")
     if c.escape not in ("follow", "none"):
         raise InvalidInput("controller.escape", 'must be "follow" or "none"')
+    if c.safety not in SAFETY_NAMES:
+        raise InvalidInput("controller.safety", f'must be "brake" or "off" (got {c.safety!r})')
     broken = check_bounds(sc)  # every number within its physical range (core/bounds.py)
     if broken is not None:
         raise InvalidInput(*broken)
