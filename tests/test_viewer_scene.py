@@ -331,11 +331,17 @@ def test_editor_moves_and_resizes_obstacles_and_the_target(single):
     wait_until(lambda: "target" in panel.status.content)
 
 
-def test_download_is_the_trajectory_as_csv(single):
+def _download(single, button: str) -> tuple[str, bytes]:
+    """A second of flight, then the panel's download ``button`` pressed: (file name, bytes)."""
     session, viewer = single
     _step(session, viewer, 1.0)
-    _click(viewer.panel.download)
-    name, content = viewer.panel.last_download
+    _click(getattr(viewer.panel, button))
+    return viewer.panel.last_download
+
+
+def test_download_is_the_trajectory_as_csv(single):
+    session, _ = single
+    name, content = _download(single, "download")
     assert name == "paper-single-left-trajectory.csv"
     lines = content.decode().splitlines()
     header = lines[0].split(",")
@@ -358,6 +364,18 @@ def test_download_carries_the_ghost_labelled_by_its_law(single):
     assert [(r["vehicle"], r["law"]) for r in rows] == ([("vehicle", "thanh2018")] * n
                                                        + [("ghost", "vo")] * len(session.ghost_trajectory()))
     assert float(rows[-1]["x"]) == pytest.approx(session.ghost_trajectory().raw("x")[-1], abs=1e-6)
+
+
+def test_download_for_foxglove_is_the_flight_as_mcap(single):
+    from mcap.reader import make_reader
+
+    session, _ = single
+    name, content = _download(single, "download_mcap")
+    assert name == "paper-single-left-flight.mcap"
+    summary = make_reader(io.BytesIO(content)).get_summary()
+    counts = {summary.channels[c].topic: n
+              for c, n in summary.statistics.channel_message_counts.items()}
+    assert counts["/vehicle/pose"] == len(session.trajectory()) and counts["/scene"] == 1
 
 
 def test_save_and_picker(single, scenario_dir):
