@@ -58,29 +58,29 @@ STAGES = ("state and bearings", "move, perceive", "contact", "mode machine", "la
 
 
 @jit
-def _updates(skip_far, upto, calls, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, t, scratch_f,
+def _updates(skip_far, upto, calls, X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, t, scratch_f,
              scratch_i):
     """``calls`` updates of every vehicle at t: the pipeline's (``upto`` < 0), or the one
     cut short after stage ``upto`` (:func:`_cut`, far skipped)."""
     _updates_borrowed(skip_far, upto, calls, borrow(X), borrow(CF), borrow(CI), borrow(P),
-                      borrow(TGT), borrow(OBS), borrow(NOBS), borrow(OI), borrow(OF), borrow(EV),
+                      borrow(TGT), borrow(OBS), borrow(NOBS), borrow(TRI), borrow(OI), borrow(OF), borrow(EV),
                       t, borrow(scratch_f), borrow(scratch_i))
 
 
 @jit
-def _updates_borrowed(skip_far, upto, calls, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, t,
+def _updates_borrowed(skip_far, upto, calls, X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, t,
                       scratch_f, scratch_i):
     for _ in range(calls):
         for i in range(X.shape[0]):
             if upto < 0:
-                guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, skip_far, scratch_f,
+                guidance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, skip_far, scratch_f,
                          scratch_i)
             else:
-                _cut(upto, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_i)
+                _cut(upto, X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, scratch_f, scratch_i)
 
 
 @jit
-def _cut(upto, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratch_i):
+def _cut(upto, X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, scratch_f, scratch_i):
     """:func:`quadavoid_app.core.guidance.pipeline.guidance` with ``quiet``, cut short
     after stage ``upto`` (0 .. len(STAGES) - 1 of STAGES; the last: uncut). A cut update
     writes what it has into CF_OMEGA, so that nothing before the cut is left unused."""
@@ -107,7 +107,7 @@ def _cut(upto, X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, scratch_f, scratc
     if upto == 1:
         CF[i, L.CF_OMEGA] = n_groups + threat
         return
-    check_contact(CF, CI, OI, OF, EV, i, t, m)
+    check_contact(CF, CI, P, OBS, TRI, OI, OF, EV, i, t, m, px, py, pz)
     if upto == 2:
         CF[i, L.CF_OMEGA] = n_groups + threat
         return
@@ -152,7 +152,7 @@ def _flown(workload: str, n: int, steps: int):
     fleet = Fleet([r.scenario for r in runs_for(workload, n)], halt=False, log=False, lockstep=True)
     fleet.advance(steps)
     t = float(fleet.CI[0, L.CI_STEP]) * float(fleet.P[0, L.P_DT])
-    state = (fleet.X, fleet.CF, fleet.CI, fleet.P, fleet.TGT, fleet.OBS, fleet.NOBS, fleet.OI,
+    state = (fleet.X, fleet.CF, fleet.CI, fleet.P, fleet.TGT, fleet.OBS, fleet.NOBS, fleet.TRI, fleet.OI,
              fleet.OF, fleet.EV)
     return fleet, state, t
 

@@ -183,7 +183,7 @@ def _obstacle(o: ObstacleModel, where: str, directory: Path | None) -> Obstacle:
         scale = 1.0 if o.scale is None else o.scale
         return Obstacle(o.id, (x, y, z), scale * max(c.radius for c in cover.columns), shape="mesh",
                         mesh=o.mesh, yaw=math.radians(o.yaw_deg or 0.0), scale=scale,
-                        columns=cover.columns, **motion)
+                        columns=cover.columns, facets=cover.facets, **motion)
     assert o.radius is not None
     if o.shape == "cylinder":
         if o.base_z is not None and o.base_z != z:

@@ -5,21 +5,28 @@ spheres and vertical cylinders. A mesh is therefore turned, once, into a
 stack of vertical cylinders (:class:`~quadavoid_app.core.scenario.Column`)
 that covers it:
 
-1. the mesh is cut by horizontal planes every ``GRID_DZ`` metres
-   (``Trimesh.section``) and each cut's polygons are read with shapely;
-2. each cut is covered by circles: the minimum enclosing circle of the
+1. the mesh's height is divided into slabs of about ``GRID_DZ`` metres, and
+   each slab's shadow is taken: the part of the mesh inside the slab
+   projected onto the ground plane (:func:`slab_shadow`: the cuts just inside
+   its two faces, united with the projections of the triangles clipped to the
+   slab), as shapely polygons;
+2. each shadow is covered by circles: the minimum enclosing circle of the
    polygon, or, where that circle strays more than ``COVER_TOL`` from the
    polygon or is wider than ``MAX_CIRCLE_RADIUS``, the piece is cut in two
    across its long axis and each half covered the same way (at most
-   ``MAX_CIRCLES`` circles a cut). The covering error of a cut is the largest
+   ``MAX_CIRCLES`` circles a slab). The covering error of a slab is the largest
    distance from a point of one of its circles to the polygon;
-3. consecutive cuts whose coverings agree (same number of circles, centres
+3. consecutive slabs whose coverings agree (same number of circles, centres
    and radii within ``MERGE_TOL``) become one column, whose circle encloses
    all of theirs and whose height band spans them.
 
-Every circle encloses its piece, so the stack contains every cut; between
-two cuts (``GRID_DZ`` apart) a feature thinner than the grid can be missed,
-which the shipped meshes do not have. Nothing here runs inside the kernel.
+Every circle encloses its piece and every slab's column holds its whole
+shadow, so the stack contains the mesh: the section at any height inside a
+slab lies in the slab's shadow (a section at the slab's middle alone does not
+hold the rest of the slab: an icosphere's was up to 11 mm short of its surface).
+The covering is what the guidance steers round; collision and clearance are
+measured against the triangles themselves (:func:`mesh_triangles`, packed for
+the kernel's monitor). Nothing else here runs inside the kernel.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ import trimesh
 from shapely import affinity
 from shapely.geometry import MultiPolygon, Polygon, box
 
-from .core.scenario import Column
+from .core.scenario import Column, Facets
 from .errors import InvalidInput
 
 __all__ = [
@@ -87,6 +94,9 @@ class MeshCovering:
     """The mesh is closed (every cut is a closed polygon)."""
     bounds: tuple[tuple[float, float, float], tuple[float, float, float]]
     """Axis-aligned bounds (min, max) in the mesh's frame [m]."""
+    facets: Facets | None = None
+    """The mesh's own triangles, in its frame (collision and clearance are measured
+    against them)."""
 
 
 def resolve_mesh(name: str, directory: Path | Sequence[Path], field_name: str = "mesh") -> Path:
@@ -234,6 +244,39 @@ def _cut(mesh: trimesh.Trimesh, z: float) -> Polygon | MultiPolygon | None:
     return shapely.normalize(shapely.union_all(polys).simplify(1e-6))
 
 
+SLAB_INSET = 1e-6
+"""The cuts bounding a slab's shadow are taken this far inside its faces [m] (a cut
+exactly on a horizontal face of the mesh is ill-defined); the triangles clipped to
+the slab cover the rest."""
+
+
+def slab_shadow(mesh: trimesh.Trimesh, z_lo: float, z_hi: float) -> Polygon | MultiPolygon | None:
+    """The part of ``mesh`` between heights z_lo and z_hi [m], projected onto the
+    ground plane, as polygons in the xy plane (None where the slab misses the mesh).
+
+    A vertical line through the solid inside the slab either meets its surface
+    inside the slab (then it lies in the shadow of a triangle clipped to the slab)
+    or crosses the whole slab inside it (then it lies in the cuts at both faces):
+    the union of the two holds every section of the slab.
+    """
+    inset = min(SLAB_INSET, 0.25 * (z_hi - z_lo))
+    parts = [p for p in (_cut(mesh, z_lo + inset), _cut(mesh, z_hi - inset)) if p is not None]
+    tri = mesh.triangles
+    inside = np.nonzero((tri[:, :, 2].max(axis=1) >= z_lo) & (tri[:, :, 2].min(axis=1) <= z_hi))[0]
+    if len(inside):
+        part = mesh.submesh([inside], append=True)
+        part = trimesh.intersections.slice_mesh_plane(part, [0.0, 0.0, 1.0], [0.0, 0.0, z_lo])
+        part = trimesh.intersections.slice_mesh_plane(part, [0.0, 0.0, -1.0], [0.0, 0.0, z_hi])
+        if len(part.faces):
+            shadows = shapely.polygons(np.round(part.triangles[:, :, :2], 9))
+            parts += list(shadows[shapely.area(shadows) > 1e-12])
+    if not parts:
+        return None
+    # as _cut does: collinear vertices off, one vertex order, so that a prism's slabs
+    # give the same polygon
+    return shapely.normalize(shapely.union_all(parts).simplify(1e-6))
+
+
 def _encloses(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
     """The smallest circle enclosing circles a and b."""
     (ax, ay, ar), (bx, by, br) = a, b
@@ -253,13 +296,13 @@ def cover_mesh(mesh: trimesh.Trimesh, dz: float = GRID_DZ, tol: float = COVER_TO
     (x0, y0, z0), (x1, y1, z1) = mesh.bounds
     n = max(1, math.ceil((z1 - z0) / dz))
     step = (z1 - z0) / n
-    # cut mid-way through each slab of the grid; the slab's column spans the whole slab
+    # each slab's whole shadow: its column spans the slab and holds every section of it
     levels: list[tuple[float, float, list[tuple[float, float, float]]]] = []
     error = 0.0
     last: Polygon | MultiPolygon | None = None
     circles: list[tuple[float, float, float]] = []
     for k in range(n):
-        poly = _cut(mesh, z0 + (k + 0.5) * step)
+        poly = slab_shadow(mesh, z0 + k * step, z0 + (k + 1) * step)
         if poly is None:
             continue
         if last is None or not shapely.equals_exact(poly, last, tolerance=1e-7):  # prisms: once
@@ -286,8 +329,11 @@ def cover_mesh(mesh: trimesh.Trimesh, dz: float = GRID_DZ, tol: float = COVER_TO
         close()
         open_, first, lo, hi = list(circles), list(circles), z_lo, z_hi
     close()
+    corners = np.array(mesh.triangles, dtype=float)
+    corners.flags.writeable = False
     return MeshCovering(tuple(columns), error, bool(mesh.is_watertight),
-                        (tuple(float(v) for v in mesh.bounds[0]), tuple(float(v) for v in mesh.bounds[1])))  # type: ignore[arg-type]
+                        (tuple(float(v) for v in mesh.bounds[0]), tuple(float(v) for v in mesh.bounds[1])),  # type: ignore[arg-type]
+                        Facets(corners))
 
 
 @lru_cache(maxsize=64)

@@ -140,7 +140,7 @@ def _log(X, CF, CI, LG, LD, OF, NOBS, i, t):
 
 
 @jit
-def updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step, ctrl_phase,
+def updates_due(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, step, ctrl_phase,
                 log_phase, scratch_f, scratch_i):
     """The guidance update and the sample due at ``step`` of vehicle i, before its physics.
 
@@ -153,7 +153,7 @@ def updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step, ctrl_
     if ctrl_phase == 0:
         # a fleet that logs nothing (batches; the live session logs) is quiet: it skips the
         # obstacles sure to be beyond the sensor and publishes no readouts
-        _guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, LD.shape[1] == 0, scratch_f,
+        _guidance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, LD.shape[1] == 0, scratch_f,
                   scratch_i)
     halted = P[i, P_HALT] != 0.0 and CI[i, CI_OUTCOME] != OUT_NONE
     if log_phase == 0 or halted:
@@ -178,7 +178,7 @@ def next_phase(phase, period):
 
 
 @jit
-def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
+def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
                  scratch_i, Xf, CFf, Pf):
     halt = P[i, P_HALT] != 0.0
     n_total = P[i, P_NSTEPS]
@@ -191,7 +191,7 @@ def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, n_steps, s
         if halt and CI[i, CI_OUTCOME] != OUT_NONE:
             break
         if ctrl_phase == 0 or log_phase == 0:
-            if not updates_due(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, step,
+            if not updates_due(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, step,
                                ctrl_phase, log_phase, scratch_f, scratch_i):
                 break
         physics_step(Xf, i * N_X, CFf, i * N_CF, Pf, i * N_P, 1, TGT[i, 2])
@@ -222,7 +222,7 @@ def guidance_scratch(OBS: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @jit
-def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps):
+def advance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps):
     """Advance every vehicle by up to ``n_steps`` physics steps, one vehicle after another.
 
     A vehicle whose parameter ``P_HALT`` is set stops at its first outcome
@@ -236,15 +236,15 @@ def advance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, scratch_f, scratch
     # every array borrowed (no reference counts below; see _compile.borrow): the caller
     # holds them until the call returns
     _advance_all(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
-                 borrow(NOBS), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
+                 borrow(NOBS), borrow(TRI), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                  n_steps, borrow(scratch_f), borrow(scratch_i))
 
 
 @jit
-def _advance_all(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i):
+def _advance_all(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i):
     Xf = X.reshape(X.size)
     CFf = CF.reshape(CF.size)
     Pf = P.reshape(P.size)
     for i in range(X.shape[0]):
-        _advance_one(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
+        _advance_one(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
                      scratch_i, Xf, CFf, Pf)

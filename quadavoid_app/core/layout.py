@@ -95,7 +95,12 @@ OB_SHAPE, OB_BASE, OB_TOP = 14, 15, 16
 # ... and for a path the waypoints as offsets from the first, (dx, dy, dz) from OB_WP on
 OB_WP = 17
 MAX_WAYPOINTS = 8
-N_OB = OB_WP + 3 * MAX_WAYPOINTS
+# ... and for a mesh's covering column, its own triangles (core/facets.py): the first
+# row of the fleet's triangle table that reaches the column's height band and how many
+# (0: not a mesh; collision and clearance are then the row's shape's)
+OB_TRI0 = OB_WP + 3 * MAX_WAYPOINTS
+OB_NTRI = OB_TRI0 + 1
+N_OB = OB_NTRI + 1
 
 MOTION_STATIC, MOTION_VELOCITY, MOTION_PATH = range(3)
 SHAPE_SPHERE, SHAPE_CYLINDER = 0, 1

@@ -13,6 +13,8 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 
+import numpy as np
+
 from ..errors import InvalidInput
 from .layout import MAX_WAYPOINTS, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
@@ -21,6 +23,7 @@ from .sections import clearance
 __all__ = [
     "SHAPES",
     "Column",
+    "Facets",
     "Obstacle",
     "ObstaclePath",
     "Scenario",
@@ -93,6 +96,33 @@ class Column:
     """Top face's height in [m]."""
 
 
+@dataclass(frozen=True, eq=False)
+class Facets:
+    """A mesh's own triangles, in its own frame (before its yaw, scale and position):
+    what collision and clearance are measured against (core/facets.py)."""
+
+    corners: np.ndarray
+    """(n, 3, 3): each triangle's three corners (x, y, z) in [m]; not written to."""
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Facets) and (
+            other is self or np.array_equal(self.corners, other.corners))
+
+    def __hash__(self) -> int:
+        return hash(self.corners.tobytes())
+
+    def placed(self, position: Vec3, yaw: float, scale: float) -> np.ndarray:
+        """The corners (n, 3, 3) [m] in the world frame: scaled, turned by ``yaw`` [rad]
+        about +z, then moved to ``position``, as :meth:`Obstacle.rows` places the columns."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        v = self.corners * scale
+        out = np.empty_like(v)
+        out[..., 0] = position[0] + (c * v[..., 0] - s * v[..., 1])
+        out[..., 1] = position[1] + (s * v[..., 0] + c * v[..., 1])
+        out[..., 2] = position[2] + v[..., 2]
+        return out
+
+
 Row = tuple[int, float, float, float, float, float, float]
 """One obstacle row of the kernel: (shape code, x, y, z, R_ob, base, top), see core.layout."""
 
@@ -122,6 +152,9 @@ class Obstacle:
     """Mesh: uniform scale factor."""
     columns: tuple[Column, ...] = ()
     """Mesh: the stack of cylinders covering it, in its own frame (quadavoid_app.shapes)."""
+    facets: Facets | None = None
+    """Mesh: its own triangles; collision and clearance are measured against them
+    (without them, against the covering, which contains the mesh)."""
     velocity: Vec3 | None = None
     """Constant velocity in [m/s]; None (and no path) for an obstacle at rest."""
     path: ObstaclePath | None = None

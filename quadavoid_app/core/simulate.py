@@ -18,10 +18,11 @@ import numpy as np
 
 from . import kernel, lockstep
 from . import layout as L
+from .facets import N_TRI
 from .gains import gain_bounds
 from .guidance.motion import obstacle_track
 from .params import LAWS
-from .scenario import Obstacle, Row, Scenario
+from .scenario import Facets, Obstacle, Row, Scenario
 
 __all__ = [
     "Outcome",
@@ -74,6 +75,8 @@ class Event:
     """left or right (activate)."""
     alpha_deg: float | None = None
     """Collision-detection angle at the event in [deg] (leave_cone, complete)."""
+    reason: str | None = None
+    """Why the run is stuck (stuck): one of STUCK_REASONS."""
 
     def to_dict(self) -> dict[str, Any]:
         """The event as in SPEC 5 (absent fields left out)."""
@@ -86,7 +89,15 @@ class Event:
             out["distance"] = round(self.distance, 4)
         if self.alpha_deg is not None:
             out["alpha_deg"] = round(self.alpha_deg, 3)
+        if self.reason is not None:
+            out["reason"] = self.reason
         return out
+
+
+STUCK_REASONS = {1: "at rest", 2: "recurring", 3: "no progress"}
+"""A stuck event's reason by its kernel code (core/guidance/monitor.py): hovering at
+rest; flying a cycle whose state keeps recurring; no progress for five stuck windows
+(among moving obstacles, or with the escape engaged)."""
 
 
 # Exported columns, with the unit of each (angles in degrees in exports).
@@ -314,6 +325,10 @@ class Fleet:
         self.NOBS = np.zeros(n, dtype=np.int64)
         self.OI = np.zeros((n, m, L.N_OI), dtype=np.int64)
         self.OF = np.zeros((n, m, L.N_OF))
+        self.TRI = np.zeros((0, N_TRI))
+        """The mesh obstacles' triangles (core/facets.py), shared by the fleet's rows."""
+        self._bands: dict[tuple, tuple[Facets, list[tuple[int, int]]]] = {}
+        """A placed mesh -> its triangles and each column's (first row of TRI, count)."""
         self.owner: list[list[int]] = [[] for _ in range(n)]
         """owner[i][j]: the scenario obstacle that kernel row j of vehicle i belongs to."""
         self._mesh_seen: list[set[str]] = [set() for _ in range(n)]
@@ -469,7 +484,12 @@ class Fleet:
         self.OF[i, :, L.OF_LOOK_DT] = 0.0  # measured afresh: the distance bound is of the old rows
         j = 0
         for ob in sc.obstacles:
-            j += pack_obstacle(self.OBS[i, j:], ob, self.time(i))
+            rows_of = pack_obstacle(self.OBS[i, j:], ob, self.time(i))
+            if ob.shape == "mesh" and ob.facets is not None:
+                for c, (start, count) in enumerate(self._facet_bands(ob)):
+                    self.OBS[i, j + c, L.OB_TRI0] = start
+                    self.OBS[i, j + c, L.OB_NTRI] = count
+            j += rows_of
         self.owner[i] = owner
         self.scenarios[i] = sc
         keys = self._row_keys(i)
@@ -481,6 +501,33 @@ class Fleet:
             kept = old_track < len(old_keys) and old_keys[old_track] in keys
             self.CI[i, L.CI_TRACK] = keys.index(old_keys[old_track]) if kept else -1
         self.NOBS[i] = m
+
+    def _facet_bands(self, ob: Obstacle) -> list[tuple[int, int]]:
+        """Mesh ``ob``'s triangles in the fleet's table, placed where the mesh is at
+        t = 0: for each covering column, the first row and the count of the triangles
+        that reach its height band (one copy a band; a placed mesh once a fleet)."""
+        assert ob.facets is not None
+        key = (id(ob.facets), ob.position, ob.yaw, ob.scale)
+        known = self._bands.get(key)
+        if known is not None and known[0] is ob.facets:
+            return known[1]
+        corners = ob.facets.placed(ob.position, ob.yaw, ob.scale)
+        z_lo, z_hi = corners[:, :, 2].min(axis=1), corners[:, :, 2].max(axis=1)
+        bands: dict[tuple[float, float], tuple[int, int]] = {}
+        out = []
+        parts = [self.TRI]
+        size = len(self.TRI)
+        for row in ob.rows():
+            band = (row[5], row[6])  # the column's bottom and top faces [m]
+            if band not in bands:
+                near = corners[(z_hi >= band[0]) & (z_lo <= band[1])].reshape(-1, N_TRI)
+                bands[band] = (size, len(near))
+                parts.append(near)
+                size += len(near)
+            out.append(bands[band])
+        self.TRI = np.concatenate(parts)
+        self._bands[key] = (ob.facets, out)  # the facets held: their id stays theirs
+        return out
 
     def _row_keys(self, i: int) -> list[tuple[str, int]]:
         """(obstacle id, column) of each kernel row of vehicle i."""
@@ -507,7 +554,7 @@ class Fleet:
     def advance(self, n_steps: int) -> None:
         """Advance every vehicle by up to ``n_steps`` physics steps."""
         advance = lockstep.advance_lockstep if self.lockstep else kernel.advance
-        advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS,
+        advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS, self.TRI,
                 self.OI, self.OF, self.EV, self.LG, self.LD, self.scratch_f, self.scratch_i,
                 int(n_steps))
 
@@ -553,6 +600,8 @@ class Fleet:
                            side=side if kind == "activate" else None)
             elif kind in ("leave_cone", "complete"):
                 ev = Event(float(row[L.EV_T]), kind, ob, alpha_deg=math.degrees(value))
+            elif kind == "stuck":
+                ev = Event(float(row[L.EV_T]), kind, reason=STUCK_REASONS.get(int(row[L.EV_SIDE])))
             else:
                 ev = Event(float(row[L.EV_T]), kind)
             out.append(ev)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from .._compile import jit
+from ..facets import EXACT_REACH, surface_distance
 from ..geometry import in_arc, norm_below, wrap
 from ..layout import (
     CF_ALPHA,
@@ -37,10 +38,12 @@ from ..layout import (
     MODE_AVOID,
     MODE_COAST,
     MODE_CRUISE,
+    MODE_FOLLOW,
     MOTION_STATIC,
     N_CROSS,
     N_TRAIL,
     OB_MOTION,
+    OB_NTRI,
     OBS_CLEARED,
     OBS_DETECTED,
     OBS_THREAT,
@@ -62,6 +65,7 @@ from ..layout import (
     P_ARRV,
     P_CTRL_EVERY,
     P_DT,
+    P_RMC,
     P_STUCKP,
     P_STUCKR,
     P_STUCKW,
@@ -76,17 +80,24 @@ __all__ = ["STUCK_WINDOWS", "STUCK_HOLD", "check_contact", "check_arrival", "che
 
 
 @jit
-def check_contact(CF, CI, OI, OF, EV, i, t, m):
+def check_contact(CF, CI, P, OBS, TRI, OI, OF, EV, i, t, m, px, py, pz):
     """Collision with any obstacle's boundary and the clearance min(Dt - R) [m], in 3D
-    (OF_D3 and OF_RB; in the paper's plane they are Dt and R)."""
+    (OF_D3 and OF_RB; in the paper's plane they are Dt and R). A mesh's covering
+    column that is within EXACT_REACH of the vehicle is measured against the mesh's
+    own triangles (:func:`..facets.surface_distance`, vehicle at (px, py, pz) [m]):
+    the covering contains the mesh, so the clearance it gives is a lower bound, and
+    the exact one decides contact."""
     min_clear = math.inf
     for j in range(m):
         dt = OF[i, j, OF_D3]
         R = OF[i, j, OF_RB]
         clear = dt - R
+        if OBS[i, j, OB_NTRI] > 0.0 and clear < EXACT_REACH:
+            clear = surface_distance(OBS, TRI, i, j, px, py, pz) - P[i, P_RMC]
+            dt = clear + R
         if clear < min_clear:
             min_clear = clear
-        if dt < R:
+        if clear < 0.0:
             if OI[i, j, OI_COLLIDING] == 0:
                 OI[i, j, OI_COLLIDING] = 1
                 event(EV, CI, i, t, EVT_COLLISION, j, dt, 0)
@@ -193,6 +204,10 @@ CYCLE_PERIOD = 0.02
 # 201 and 217 s and arrive at 380 and 430 s); no tolerance on the laps tells it apart,
 # only how long it lasts (docs/method.md, departure 3).
 STUCK_HOLD = 15.0
+# Why a run was declared stuck, in its stuck event's side: at rest, a state that kept
+# recurring, or no progress for STUCK_WINDOWS stuck_windows (among movers, or with the
+# escape engaged)
+STUCK_AT_REST, STUCK_RECURRING, STUCK_NO_PROGRESS = 1, 2, 3
 
 
 @jit
@@ -338,8 +353,11 @@ def check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_t):
     distance to T recurs (:func:`recurs`) with no progress over the cycles compared,
     and has kept recurring for STUCK_HOLD stuck_windows (:func:`recurs_held`); a
     detour or a drift that travels is never stuck, however long it takes. Among
-    obstacles that move: for STUCK_WINDOWS stuck_windows no progress, and revisiting
-    (see :func:`revisiting`); or for twice as long no progress, revisiting or not."""
+    obstacles that move, and also while the escape is engaged (its plan, remade as the
+    vehicle moves, need not bring back one state: it can swing in a patch for ever):
+    for STUCK_WINDOWS stuck_windows no progress, and revisiting (see
+    :func:`revisiting`); or for twice as long no progress, revisiting or not. The
+    stuck event's side tells which rule ended the run (STUCK_AT_REST ...)."""
     record_trail(CF, CI, P, i, t, px, py)
     crossed = section(CF, CI, i, t, mode, px, py, vx, vy, psi_m, d_t)
     if mode == MODE_ARRIVED:
@@ -349,15 +367,21 @@ def check_stuck(CF, CI, P, OBS, EV, i, t, m, mode, px, py, vx, vy, psi_m, d_t):
     window = P[i, P_STUCKW]
     if not no_progress(CF, P, i, t, d_t, window):
         return
-    if _any_moving(OBS, i, m):
-        if (t - CF[i, CF_BEST_T] <= STUCK_WINDOWS * window
-                or not (t - CF[i, CF_BEST_T] > 2.0 * STUCK_WINDOWS * window
-                        or revisiting(CF, CI, P, i, px, py, window))):
-            return
-    elif not (at_rest(CF, CI, P, i, px, py, vx, vy)
-              or (crossed and recurs(CF, CI, P, i) and recurs_held(CF, P, i, t))):
+    moving = _any_moving(OBS, i, m)
+    reason = 0
+    if ((moving or mode == MODE_FOLLOW) and t - CF[i, CF_BEST_T] > STUCK_WINDOWS * window
+            and (t - CF[i, CF_BEST_T] > 2.0 * STUCK_WINDOWS * window
+                 or revisiting(CF, CI, P, i, px, py, window))):
+        reason = STUCK_NO_PROGRESS
+    elif moving:
         return
-    event(EV, CI, i, t, EVT_STUCK, -1, d_t, 0)
+    elif at_rest(CF, CI, P, i, px, py, vx, vy):
+        reason = STUCK_AT_REST
+    elif crossed and recurs(CF, CI, P, i) and recurs_held(CF, P, i, t):
+        reason = STUCK_RECURRING
+    else:
+        return
+    event(EV, CI, i, t, EVT_STUCK, -1, d_t, reason)
     set_outcome(CF, CI, i, t, OUT_STUCK)
     CF[i, CF_BEST_D] = d_t
     CF[i, CF_BEST_T] = t

@@ -36,7 +36,7 @@ __all__ = ["guidance"]
 
 
 @jit
-def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, scratch_i):
+def guidance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, quiet, scratch_f, scratch_i):
     """One outer-loop update of vehicle i at time t [s]: move the obstacles to t,
     perceive, monitor contact, decide the mode, the law's set point, shape it,
     monitor progress, publish. The laws without cones (APF, VO) skip the mode
@@ -78,7 +78,7 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, OI, OF, EV, i, t, quiet, scratch_f, s
     n_groups, threat = perceive(CI, P, OBS, NOBS, OI, OF, EV, i, t, px, py, pz, psi_m, psi_c,
                                 moving, d_t, kind == LAW_RELATIVE, vx, vy, quiet,
                                 scratch_f, scratch_i)
-    check_contact(CF, CI, OI, OF, EV, i, t, m)
+    check_contact(CF, CI, P, OBS, TRI, OI, OF, EV, i, t, m, px, py, pz)
     if kind == LAW_APF or kind == LAW_VO:
         mode = CI[i, CI_MODE]
         if (mode == MODE_AVOID or mode == MODE_COAST or mode == MODE_APPROACH

@@ -1,0 +1,1 @@
+"""Safety benchmark families (see benchmarks/bench_safety.py)."""
