@@ -4,6 +4,7 @@ chatter coalesced, and the escape that ends (core/guidance/events.py, escape.py)
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -64,3 +65,25 @@ def test_an_avoidance_completed_and_begun_again_at_once_is_coalesced():
     event(EV, CI, 0, 2.5, L.EVT_COMPLETE, 4, 0.5, L.SIDE_LEFT)
     event(EV, CI, 0, 2.5, L.EVT_ACTIVATE, 4, 1.0, L.SIDE_RIGHT)
     assert CI[0, L.CI_NEV] == 5
+
+
+def test_an_escape_that_cannot_get_on_ends_stuck_not_in_a_timeout():
+    # T inside a closed ring of overlapping spheres (unreachable): the escape engages and
+    # wanders round the ring, replanning as it goes, its state never quite the same; it
+    # flew on to the 900 s limit. Now it ends stuck, no progress for five stuck windows.
+    ring = [(4.0 * math.cos(2 * math.pi * k / 12), 4.0 * math.sin(2 * math.pi * k / 12), 1.0)
+            for k in range(12)]
+    sc = scenario_from_dict({
+        "name": "ring", "start": {"position": [-8, 0, 10]}, "target": {"position": [0, 0, 10]},
+        "obstacles": [{"id": f"O{k}", "position": [x, y, 10], "radius": r}
+                      for k, (x, y, r) in enumerate(ring)],
+        "controller": {"escape": "follow"}, "sim": {"duration": 900.0}})
+    fleet = Fleet([sc], halt=True, log=False)
+    fleet.run()
+    res = fleet.result(0)
+    assert res.outcome.value == "stuck"
+    engaged = [e.t for e in res.events if e.type == "follow"]
+    stuck = [e for e in res.events if e.type == "stuck"]
+    assert engaged and stuck and stuck[-1].reason == "no progress"
+    window = sc.controller.stuck_window
+    assert 5 * window < res.end_time - engaged[0] <= 10 * window + 1.0

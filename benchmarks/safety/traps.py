@@ -11,8 +11,14 @@ The U is open, so every case is solvable (round the mouth). Flown for 900 s,
 with the escape on (``controller.escape = "follow"``) and off (the paper's law
 alone).
 
-Targets: escape on, every run arrives, none times out; escape off, no run
-collides and every run ends (arrived or stuck).
+A quarter as many closed cases put T inside a ring of overlapping spheres
+(radius 3-6 m, spheres 0.8-1.2 m, neighbours' boundary circles overlapping by
+0.4 m or more), the vehicle 3-8 m outside it: unreachable, flown with the
+escape on.
+
+Targets: U, escape on: every run arrives, none times out; U, escape off: no
+run collides and every run ends (arrived or stuck); closed: every run ends
+stuck, none times out.
 
     .venv/bin/python -m benchmarks.safety.traps [--n 200] [--seed 1] [--laws thanh2018]
 """
@@ -74,6 +80,24 @@ def u_trap(rng: np.random.Generator) -> dict:
             "obstacles": [(*place(x, y), r) for x, y in local]}
 
 
+def ring(rng: np.random.Generator) -> dict:
+    """One closed case: T inside a ring of overlapping spheres (unreachable), the
+    vehicle outside it."""
+    R = rng.uniform(3.0, 6.0)
+    r = rng.uniform(0.8, 1.2)
+    # neighbours' boundary circles (R_ob + R_mc) overlap by at least 0.4 m
+    n = math.ceil(math.pi / math.asin(min(1.0, (r + 0.35 - 0.2) / R)))
+    a0 = rng.uniform(0.0, 2.0 * math.pi)
+    ox, oy = rng.uniform(-20.0, 20.0, 2)
+    bearing = rng.uniform(-math.pi, math.pi)
+    d = R + r + rng.uniform(3.0, 8.0)
+    start = (ox + d * math.cos(bearing), oy + d * math.sin(bearing))
+    return {"start": start, "target": (ox, oy), "speed": float(rng.uniform(0.0, 2.0)),
+            "heading_deg": math.degrees(bearing + math.pi + rng.uniform(-0.5, 0.5)),
+            "obstacles": [(ox + R * math.cos(a0 + 2 * math.pi * k / n),
+                           oy + R * math.sin(a0 + 2 * math.pi * k / n), r) for k in range(n)]}
+
+
 def scenario(case: dict, escape: str, law: str, duration: float = DURATION):
     """The case as a validated scenario."""
     (sx, sy), (tx, ty) = case["start"], case["target"]
@@ -89,10 +113,10 @@ def scenario(case: dict, escape: str, law: str, duration: float = DURATION):
     })
 
 
-def cases(n: int, seed: int) -> list[dict]:
-    """n seeded U-trap cases."""
-    rng = np.random.default_rng([seed, 21])
-    return [u_trap(rng) for _ in range(n)]
+def cases(n: int, seed: int, closed: bool = False) -> list[dict]:
+    """n seeded U-trap cases (``closed``: rings round T)."""
+    rng = np.random.default_rng([seed, 22 if closed else 21])
+    return [ring(rng) if closed else u_trap(rng) for _ in range(n)]
 
 
 def fly(scenarios: list) -> list[dict]:
@@ -104,16 +128,17 @@ def fly(scenarios: list) -> list[dict]:
 
 def run(n: int, seed: int, laws: list[str]) -> list[dict]:
     """Rows of the family: one per escape setting and law (see the module's docstring)."""
-    drawn = cases(n, seed)
+    drawn = {"U": cases(n, seed), "closed ring": cases(max(1, n // 4), seed, closed=True)}
     rows = []
     for law in laws:
-        for escape in ("follow", "none"):
-            out = fly([scenario(c, escape, law) for c in drawn])
+        for (kind, escape) in (("U", "follow"), ("U", "none"), ("closed ring", "follow")):
+            out = fly([scenario(c, escape, law) for c in drawn[kind]])
             outcomes = [m["outcome"] or "timeout" for m in out]
             ends = [m["end_time"] for m in out if m["outcome"] == "arrived"]
             rows.append({
-                "family": "traps", "variant": f"escape {'on' if escape == 'follow' else 'off'}",
-                "law": law, "cases": n,
+                "family": "traps",
+                "variant": f"{kind}, escape {'on' if escape == 'follow' else 'off'}",
+                "law": law, "cases": len(out),
                 "collided": outcomes.count("collided"), "arrived": outcomes.count("arrived"),
                 "stuck": outcomes.count("stuck"), "timeout": outcomes.count("timeout"),
                 "arrival_p50_s": round(float(np.median(ends)), 1) if ends else None,
