@@ -13,7 +13,8 @@ Markers a page may hold, each on a line of its own:
 - ``<!-- api-endpoints -->``: the HTTP API's endpoints from its OpenAPI
   document, a file of the site too, ``openapi.json``.
 
-Pages listed in ``nav`` that do not exist (yet) are left out of it.
+Pages listed in ``nav`` that do not exist (yet) are left out of it; pages of
+``docs/`` that ``nav`` does not list are added at its end, by their title.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ log = logging.getLogger("mkdocs.hooks.quadavoid")
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
-MARKER = re.compile(r"^<!--\s*(results:\s*(?P<name>[A-Za-z0-9_.-]+)|(?P<kind>scenario-schema|api-endpoints))"
-                    r"\s*-->\s*$", re.MULTILINE)
+MARKER = re.compile(r"^<!--[ \t]*(results:[ \t]*(?P<name>[A-Za-z0-9_.-]+)"
+                    r"|(?P<kind>scenario-schema|api-endpoints))[ \t]*-->[ \t]*$", re.MULTILINE)
 
 # --- nav: only the pages there are ----------------------------------------------------------
 
@@ -57,9 +58,35 @@ def _prune(items: list[Any], docs_dir: Path) -> list[Any]:
     return out
 
 
+def _listed(items: list[Any]) -> set[str]:
+    out: set[str] = set()
+    for item in items:
+        value = next(iter(item.values())) if isinstance(item, dict) else item
+        if isinstance(value, list):
+            out |= _listed(value)
+        elif isinstance(value, str):
+            out.add(value)
+    return out
+
+
+def _title(page: Path) -> str:
+    for line in page.read_text(encoding="utf-8").splitlines():
+        if line.startswith("# "):
+            return line[2:].strip()
+    return page.stem.replace("-", " ").capitalize()
+
+
 def on_config(config: Any) -> Any:
     if config.get("nav"):
-        config["nav"] = _prune(config["nav"], Path(config["docs_dir"]))
+        docs_dir = Path(config["docs_dir"])
+        nav = _prune(config["nav"], docs_dir)
+        # a page written but not listed yet still gets a place, by its title, at the end
+        listed = _listed(nav)
+        for page in sorted(docs_dir.glob("*.md")):
+            if page.name not in listed:
+                log.info("nav: %s is not listed in mkdocs.yml, added at the end", page.name)
+                nav.append({_title(page): page.name})
+        config["nav"] = nav
     return config
 
 
@@ -244,7 +271,19 @@ _TOP = {
 """What the file's top-level fields hold, where the model gives no description."""
 
 
-def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str]) -> list[str]:
+def physical_bounds() -> dict[str, str]:
+    """``{"controller.k1": "(0, 10] 1/s", ...}``: the ranges the validator holds scenarios to
+    (``quadavoid_app.core.bounds.BOUNDS``), where that table exists."""
+    try:
+        from quadavoid_app.core import bounds
+    except ImportError:
+        return {}
+    return {b.field: b.range_text for b in getattr(bounds, "BOUNDS", ())}
+
+
+def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str],
+          section: str = "", ranges: dict[str, str] | None = None) -> list[str]:
+    ranges = ranges or {}
     required = set(model.get("required", []))
     lines = ["| field | type | unit | default | bounds | meaning |", "|---|---|---|---|---|---|"]
     for name, node in model.get("properties", {}).items():
@@ -255,7 +294,8 @@ def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str]) -
         if name.endswith("_deg"):
             unit = unit.replace("rad", "deg")
             text = text.replace("[rad", "[deg")
-        lines.append(f"| `{name}` | {_type(node)} | {unit or '-'} | {default} | {_bounds(node)} | "
+        limits = ranges.get(f"{section}.{name}") or _bounds(node)
+        lines.append(f"| `{name}` | {_type(node)} | {unit or '-'} | {default} | {limits} | "
                      f"{text.replace('|', '/')} |")
     return lines
 
@@ -267,10 +307,15 @@ def scenario_schema() -> dict[str, Any]:
     return ScenarioFile.model_json_schema()
 
 
-def render_scenario_schema() -> str:
+def render_scenario_schema(docs_dir: Path | None = None) -> str:
     schema = scenario_schema()
     docs = _dataclass_docs()
-    out = ["### The file", "", *_rows(schema, schema, _TOP)]
+    ranges = physical_bounds()
+    out = []
+    if ranges and docs_dir is not None and (docs_dir / "limits.md").is_file():
+        out += ["Each range is explained, with the rules that tie two fields together, on "
+                "[the limits page](limits.md).", ""]
+    out += ["### The file", "", *_rows(schema, schema, _TOP)]
     props = schema["properties"]
     for section in ("start", "target", "obstacles", "controller", "vehicle", "inner", "sim"):
         model = _resolve(schema, props[section])
@@ -279,7 +324,7 @@ def render_scenario_schema() -> str:
         out += ["", f"### `{section}`", ""]
         if model.get("description"):
             out += [model["description"], ""]
-        out += _rows(schema, model, docs.get(_SECTION_CLASS.get(section, ""), {}))
+        out += _rows(schema, model, docs.get(_SECTION_CLASS.get(section, ""), {}), section, ranges)
         if section == "obstacles":
             path = _resolve(schema, model["properties"].get("path", {}))
             if path:
@@ -327,7 +372,7 @@ def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
         if m.group("name"):
             return render_results(m.group("name"))
         if m.group("kind") == "scenario-schema":
-            return render_scenario_schema()
+            return render_scenario_schema(Path(config["docs_dir"]))
         return render_api_endpoints()
 
     return MARKER.sub(replace, markdown)
