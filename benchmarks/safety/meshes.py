@@ -12,7 +12,10 @@ vehicle's radius. Counted per mesh and law: runs reported ``arrived`` whose
 trimesh clearance was ever below -TOL (a penetration hidden), runs reported
 ``collided`` whose trimesh clearance at the collision was above TOL (a false
 collision), and the largest difference between the run's reported least
-clearance and trimesh's. Targets: 0 and 0, and the difference within 1 mm.
+clearance and trimesh's over the runs that came within EXACT_REACH (1 m) of the
+covering, where the monitor measures the mesh itself; ``beyond_reach`` counts
+the passes that stayed farther, whose reported clearance is the covering's (a
+lower bound). Targets: 0 and 0, and the difference within 1 mm.
 
     .venv/bin/python -m benchmarks.safety.meshes [--n 240] [--seed 1] [--laws thanh2018]
 """
@@ -33,6 +36,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from quadavoid_app.core import Fleet, Obstacle  # noqa: E402
+from quadavoid_app.core.facets import EXACT_REACH  # noqa: E402
 from quadavoid_app.scenario_io import scenario_from_dict  # noqa: E402
 from quadavoid_app.shapes import cover_mesh  # noqa: E402
 
@@ -157,7 +161,10 @@ def run(n: int, seed: int, laws: list[str]) -> list[dict]:
                 "stuck": outcomes.count("stuck"), "timeout": outcomes.count("timeout"),
                 "arrived_penetrating": sum(f["outcome"] == "arrived" and f["exact"] < -TOL for f in mine),
                 "false_collided": sum(f["outcome"] == "collided" and f["exact_end"] > TOL for f in mine),
-                "clearance_error_mm": round(1000.0 * max(abs(f["reported"] - f["exact"]) for f in mine), 3),
+                "clearance_error_mm": round(1000.0 * max(
+                    [abs(f["reported"] - f["exact"]) for f in mine if f["reported"] < EXACT_REACH],
+                    default=0.0), 3),
+                "beyond_reach": sum(f["reported"] >= EXACT_REACH for f in mine),
                 "least_clearance_mm": round(1000.0 * min(f["exact"] for f in mine), 1),
             })
     return rows
