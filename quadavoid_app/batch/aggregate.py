@@ -77,6 +77,10 @@ class Aggregate:
     """arrived_solvable / solvable."""
     path_ratio: dict[str, float | None] | None = None
     """Percentiles of flown / shortest path length over the runs that arrived."""
+    avoidable: int | None = None
+    """Runs whose field the avoidability oracle calls avoidable (None: no oracle columns)."""
+    collided_avoidable: int | None = None
+    """Of those, the runs that collided."""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able values."""
@@ -102,7 +106,16 @@ def aggregate(rows: Iterable[dict[str, Any]]) -> Aggregate:
         clearance=_percentiles([r.get("min_clearance") for r in ok]),
         arrival_time=_percentiles([r.get("arrival_time") for r in ok if r.get("outcome") == "arrived"]),
         **_solvable_summary(ok),
+        **_avoidable_summary(ok),
     )
+
+
+def _avoidable_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    ok = [r for r in rows if r.get("avoidable")]
+    if not any(r.get("avoidable") is not None for r in rows):
+        return {}
+    return {"avoidable": len(ok),
+            "collided_avoidable": sum(1 for r in ok if r.get("outcome") == "collided")}
 
 
 def _solvable_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -164,6 +177,9 @@ def format_aggregate(agg: Aggregate) -> str:
         f"{'arrival time [s]':<20}" + "".join(f"{_fmt(agg.arrival_time[f'p{p}'], '.3f'):>10}"
                                               for p in PERCENTILES),
     ]
+    if agg.avoidable is not None:
+        lines.insert(2, f"avoidable (oracle): {agg.avoidable}, of which collided: "
+                        f"{agg.collided_avoidable}")
     if agg.solvable is not None and agg.path_ratio is not None:
         share = "-" if agg.arrival_on_solvable is None else f"{100 * agg.arrival_on_solvable:.1f} %"
         lines.insert(2, f"solvable (oracle): {agg.solvable}, of which arrived: "

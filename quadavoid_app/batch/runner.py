@@ -34,6 +34,8 @@ from concurrent.futures import wait as wait_futures
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from ..avoidability import HORIZON as AVOID_HORIZON
+from ..avoidability import avoidable
 from ..core import Fleet, gain_bounds
 from ..core.lockstep import LANES
 from ..errors import InvalidInput
@@ -53,7 +55,7 @@ __all__ = [
 ]
 
 ROW_METRICS = ("outcome", "arrival_time", "min_clearance", "path_length", "end_time", "steps",
-               "gains_ok", "solvable", "shortest_path", "path_ratio", "error")
+               "gains_ok", "solvable", "avoidable", "shortest_path", "path_ratio", "error")
 """Columns every row ends with, after its run, scenario, parameters and field."""
 
 SLICE_STEPS = 2000
@@ -102,7 +104,7 @@ def _row(run: RunSpec, metrics: dict[str, Any] | None, error: str | None) -> dic
             steps=int(round(metrics["end_time"] / sc.sim.dt)),
         )
     row["gains_ok"] = gain_bounds(sc.controller, sc.vehicle).ok
-    row.update(solvable=None, shortest_path=None, path_ratio=None)
+    row.update(solvable=None, avoidable=None, shortest_path=None, path_ratio=None)
     row["error"] = error
     return row
 
@@ -130,6 +132,39 @@ def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
                              and row.get("outcome") == "arrived" else None)
 
 
+def _field_key(sc: Any) -> tuple[Any, ...]:
+    """What the avoidability oracle's verdict depends on: a sweep over gains that leaves
+    the field, the start and the limits alone asks it once."""
+    c = sc.controller
+    return (sc.start, sc.start_speed, sc.heading0, sc.obstacles, sc.vehicle.radius,
+            c.max_speed, c.max_accel, min(AVOID_HORIZON, sc.sim.duration))
+
+
+_avoidable_cache: dict[tuple[Any, ...], bool] = {}
+_avoidable_lock = threading.Lock()
+
+
+def add_avoidability(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
+    """Rows gain ``avoidable`` (:mod:`quadavoid_app.avoidability`: some escape within the
+    vehicle's speed and acceleration limits keeps clear of every obstacle, moving or at
+    rest, up to its horizon or the run's duration if shorter), once per distinct field;
+    rows of a failed run keep None."""
+    for run, row in zip(runs, rows, strict=True):
+        if row.get("outcome") is None:
+            continue
+        sc = run.scenario
+        key = _field_key(sc)
+        with _avoidable_lock:
+            found = _avoidable_cache.get(key)
+        if found is None:
+            found = avoidable(sc, horizon=key[-1])
+            with _avoidable_lock:
+                if len(_avoidable_cache) >= 4096:
+                    _avoidable_cache.clear()
+                _avoidable_cache[key] = found
+        row["avoidable"] = found
+
+
 def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None,
          lockstep: bool = True) -> list[dict[str, Any]] | None:
     """Fly ``runs`` as one fleet to their outcomes; None if cancelled first."""
@@ -152,13 +187,15 @@ def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None,
     """Rows of ``runs`` flown together; a failure is isolated to its run.
 
     With ``oracle``, each row gets the solvability oracle's columns (see
-    :mod:`quadavoid_app.oracle`). Returns None when cancelled before the rows
+    :mod:`quadavoid_app.oracle`) and the avoidability oracle's (see
+    :func:`add_avoidability`). Returns None when cancelled before the rows
     were complete. ``lockstep=False`` flies the vehicles one after another
     instead (the same rows, for comparison).
     """
     rows = _run_rows(runs, cancel, lockstep)
     if rows is not None and oracle:
         _add_oracle(runs, rows)
+        add_avoidability(runs, rows)
     return rows
 
 
@@ -343,7 +380,7 @@ def run_batch(plan: BatchPlan | Sequence[RunSpec], *, scheduler: Any = None, thr
         name, grid_keys: For a plain list of runs.
         lockstep: Fly each block in lockstep (default); False flies its
             vehicles one after another, with the same rows (for benchmarks).
-        oracle: Give each row the solvability oracle's columns (solvable,
+        oracle: Give each row the oracles' columns (solvable, avoidable,
             shortest_path, path_ratio); off, they are None (the throughput
             benchmark measures the flight alone).
 

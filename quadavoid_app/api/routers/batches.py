@@ -64,6 +64,10 @@ class AggregatePublic(_Response):
     success_rate: float | None = Field(description="arrived / runs.")
     clearance: dict[str, float | None] = Field(description="Percentiles of the least Dt - R [m].")
     arrival_time: dict[str, float | None] = Field(description="Percentiles of the arrival time [s].")
+    avoidable: int | None = Field(None, description="Runs whose field some escape within the "
+                                                    "vehicle's limits keeps clear of every "
+                                                    "obstacle (the avoidability oracle).")
+    collided_avoidable: int | None = Field(None, description="Of those, the runs that collided.")
 
 
 class BatchPublic(_Response):
@@ -79,7 +83,8 @@ class BatchPublic(_Response):
     grid_keys: list[str] = Field(description="The swept parameters (dotted paths).")
     columns: list[str] = Field(description="Keys of each row: run, scenario, the swept parameters, "
                                            "field_seed, field_index, obstacles, outcome, arrival_time, "
-                                           "min_clearance, path_length, end_time, steps, gains_ok, error.")
+                                           "min_clearance, path_length, end_time, steps, gains_ok, "
+                                           "solvable, avoidable, shortest_path, path_ratio, error.")
     aggregate: AggregatePublic | None = Field(None, description="Once the job has stopped.")
     error: str | None = Field(None, description="Why the job failed.")
     rows: list[dict[str, Any]] | None = Field(None, description="One per finished run, in run order, "

@@ -33,12 +33,23 @@ from ..layout import (
 )
 from .perceive import SF_ALPHA, SF_ALPHA_C, SF_HALF, SI_ACTIVE
 
-__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "radial_limit", "relative_barrier", "shape"]
+__all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "radial_limit", "relative_barrier", "sidestep",
+           "shape"]
 
 # Largest acceleration feedforward from the guidance to the velocity loop [m/s^2].
 FEEDFORWARD_MAX = 3.0
 # Below this clearance the yaw rate of a velocity set point shrinks in proportion [m].
 YAW_CLEARANCE = 0.5
+# A mover whose bearing is more than acos(SIDE_COS) (60 deg) off the course closes from
+# behind or from the side (:func:`sidestep`).
+SIDE_COS = 0.5
+# The miss distance beyond the boundary circle a step aside opens [m] ...
+SIDESTEP_MARGIN = 0.5
+# ... by the closest approach, taken as at least this far off [s] ...
+SIDESTEP_MIN_TIME = 1.0
+# ... once it is at most this far off [s] (the time D_active gives at cruise): a slow
+# mover far away does not keep the vehicle drifting off T.
+SIDESTEP_HORIZON = 3.0
 
 
 @jit
@@ -72,13 +83,28 @@ def _moving(OBS, i, j, scratch_i):
 
 
 @jit
+def _any_moving(OBS, i, m, scratch_i):
+    """Some detected obstacle moves in the plane."""
+    for j in range(m):
+        if _moving(OBS, i, j, scratch_i):
+            return True
+    return False
+
+
+@jit
 def _relative_bound(P, OBS, OF, i, j, vx, vy):
-    """The barrier towards moving obstacle j as a half-plane of velocity set points,
-    n . v_sp <= b: returns (nx, ny, b [m/s]), n the unit bearing to it."""
+    """The barrier towards obstacle j as a half-plane of velocity set points,
+    n . v_sp <= b: returns (nx, ny, b [m/s]), n the unit bearing to it.
+
+    Towards a moving obstacle it holds the closing speed relative to it; towards one at
+    rest, the static barrier (:func:`radial_limit`) on the whole set point, never below
+    zero, so that braking to rest always keeps every obstacle at rest."""
     ovx = OBS[i, j, OB_VX]
     ovy = OBS[i, j, OB_VY]
     nx = math.cos(OF[i, j, OF_PSI_MO])
     ny = math.sin(OF[i, j, OF_PSI_MO])
+    if ovx == 0.0 and ovy == 0.0:
+        return nx, ny, max(0.0, radial_limit(P, OF, i, j, vx * nx + vy * ny))
     # the clearance above relative_clearance, negative within it: the set point then
     # moves away from the obstacle faster than it closes
     c = OF[i, j, OF_DT] - OF[i, j, OF_R] - P[i, P_REL_CLEAR]
@@ -87,12 +113,25 @@ def _relative_bound(P, OBS, OF, i, j, vx, vy):
 
 
 @jit
-def _violation(P, OBS, OF, i, m, vx, vy, ux, uy, with_speed, scratch_i):
+def _bounding(P, OBS, OF, i, j, vx, vy, movers, scratch_i):
+    """Obstacle j takes part in the relative barrier: detected and moving (if ``movers``),
+    or detected, at rest and near enough that its half-plane can cut a set point within
+    v_max."""
+    if scratch_i[SI_ACTIVE, j] == 0:
+        return False
+    if OBS[i, j, OB_VX] != 0.0 or OBS[i, j, OB_VY] != 0.0:
+        return movers
+    _, _, b = _relative_bound(P, OBS, OF, i, j, vx, vy)
+    return b < P[i, P_VMAX]
+
+
+@jit
+def _violation(P, OBS, OF, i, m, vx, vy, ux, uy, with_speed, movers, scratch_i):
     """How far the set point (ux, uy) [m/s] breaks the worst of the relative barriers (and,
     ``with_speed``, the speed limit v_max) [m/s]; 0 when it keeps them all."""
     worst = max(0.0, math.sqrt(ux * ux + uy * uy) - P[i, P_VMAX]) if with_speed else 0.0
     for j in range(m):
-        if _moving(OBS, i, j, scratch_i):
+        if _bounding(P, OBS, OF, i, j, vx, vy, movers, scratch_i):
             nx, ny, b = _relative_bound(P, OBS, OF, i, j, vx, vy)
             worst = max(worst, nx * ux + ny * uy - b)
     return worst
@@ -107,15 +146,33 @@ def relative_barrier(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i):
     line or where two meet), or, where they cannot all hold (closing from two sides at
     once), the one that breaks them least. Unlike the static barrier, which only
     brakes, it can push the set point away from an obstacle that closes faster than
-    the vehicle flies away from it."""
-    if _violation(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, False, scratch_i) <= 0.0:
-        return vx_sp, vy_sp  # (always, with no moving obstacle in sight)
+    the vehicle flies away from it.
+
+    While a moving obstacle is in sight, the detected obstacles at rest take part too,
+    each with the static barrier as a half-plane (:func:`_relative_bound`): the set
+    point the law builds in a mover's frame (the mover's velocity plus its own) and
+    every push away from a mover are then held, like the law's own speed, under what
+    the static barrier allows towards each sphere at rest, so that evading a mover
+    never drives the vehicle into a sphere at rest. With no moving obstacle in sight
+    the set point is left as it is."""
+    if not _any_moving(OBS, i, m, scratch_i):
+        return vx_sp, vy_sp
+    return _project(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, True, scratch_i)
+
+
+@jit
+def _project(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, movers, scratch_i):
+    """The set point nearest (vx_sp, vy_sp) [m/s] within the half-planes of
+    :func:`_relative_bound` (of the moving obstacles too if ``movers``), or the one that
+    breaks them least; see :func:`relative_barrier`."""
+    if _violation(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, False, movers, scratch_i) <= 0.0:
+        return vx_sp, vy_sp
     best_v = math.inf
     best_d = math.inf
     best_x = vx_sp
     best_y = vy_sp
     for j in range(m):
-        if not _moving(OBS, i, j, scratch_i):
+        if not _bounding(P, OBS, OF, i, j, vx, vy, movers, scratch_i):
             continue
         nx, ny, b = _relative_bound(P, OBS, OF, i, j, vx, vy)
         for k in range(j, m):
@@ -124,7 +181,7 @@ def relative_barrier(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i):
                 d = nx * vx_sp + ny * vy_sp - b
                 ux = vx_sp - d * nx
                 uy = vy_sp - d * ny
-            elif _moving(OBS, i, k, scratch_i):
+            elif _bounding(P, OBS, OF, i, k, vx, vy, movers, scratch_i):
                 # where lines j and k meet
                 mx, my, c = _relative_bound(P, OBS, OF, i, k, vx, vy)
                 det = nx * my - ny * mx
@@ -134,7 +191,7 @@ def relative_barrier(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i):
                 uy = (nx * c - mx * b) / det
             else:
                 continue
-            v = _violation(P, OBS, OF, i, m, vx, vy, ux, uy, True, scratch_i)
+            v = _violation(P, OBS, OF, i, m, vx, vy, ux, uy, True, movers, scratch_i)
             d2 = (ux - vx_sp) ** 2 + (uy - vy_sp) ** 2
             if v < best_v - 1e-12 or (v <= best_v + 1e-12 and d2 < best_d):
                 best_v = v
@@ -146,6 +203,68 @@ def relative_barrier(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i):
         best_x *= P[i, P_VMAX] / s
         best_y *= P[i, P_VMAX] / s
     return best_x, best_y
+
+
+@jit
+def sidestep(P, OBS, OF, i, m, psi_m, vx, vy, ux, uy, scratch_i):
+    """The velocity set point (ux, uy) [m/s] with a step aside from every detected mover
+    that closes from behind or from the side (its bearing more than SIDE_ANGLE off the
+    course, or the heading at rest) on a course that would pass within its boundary
+    circle plus SIDESTEP_MARGIN: the set point's component across the mover's relative
+    motion, away from it, is raised to what opens that miss distance by the closest
+    approach (twice over, for the velocity loop's lag), at most v_max, once that closest
+    approach is at most SIDESTEP_HORIZON away. The cone laws look
+    ahead; this makes an obstacle overtaking the vehicle, or coming at it from the side,
+    one it gets out of the way of, sideways rather than by outrunning it.
+    Returns (ux, uy, whether it stepped aside)."""
+    stepped = False
+    course = math.atan2(vy, vx) if norm_above(vx, vy, 0.3) else psi_m
+    for j in range(m):
+        if not _moving(OBS, i, j, scratch_i):
+            continue
+        psi_mo = OF[i, j, OF_PSI_MO]
+        if math.cos(wrap(psi_mo - course)) > SIDE_COS:
+            continue  # ahead: the law's cones see it
+        # the mover's position and velocity relative to the vehicle
+        rx = OF[i, j, OF_DT] * math.cos(psi_mo)
+        ry = OF[i, j, OF_DT] * math.sin(psi_mo)
+        wx = OBS[i, j, OB_VX] - vx
+        wy = OBS[i, j, OB_VY] - vy
+        w2 = wx * wx + wy * wy
+        closing = -(rx * wx + ry * wy)
+        if w2 < 1e-9 or closing <= 0.0:
+            continue
+        t_c = closing / w2  # time of the closest approach [s]
+        if t_c > SIDESTEP_HORIZON:
+            continue
+        # from the mover to the vehicle at the closest approach
+        qx = -(rx + wx * t_c)
+        qy = -(ry + wy * t_c)
+        miss = math.sqrt(qx * qx + qy * qy)
+        need = OF[i, j, OF_R] + SIDESTEP_MARGIN
+        if miss >= need:
+            continue
+        if miss < 1e-6:  # dead on: step to the left of its relative motion
+            qx = -wy
+            qy = wx
+            miss = 0.0
+        qn = math.sqrt(qx * qx + qy * qy)
+        nx = qx / qn
+        ny = qy / qn
+        lateral = min(P[i, P_VMAX], 2.0 * (need - miss) / max(t_c, SIDESTEP_MIN_TIME))
+        # the relative lateral speed needed, as the vehicle's: the mover's own across it
+        lateral += OBS[i, j, OB_VX] * nx + OBS[i, j, OB_VY] * ny
+        now = ux * nx + uy * ny
+        if now < lateral:
+            ux += (lateral - now) * nx
+            uy += (lateral - now) * ny
+            stepped = True
+    if stepped:
+        s = math.sqrt(ux * ux + uy * uy)
+        if s > P[i, P_VMAX]:
+            ux *= P[i, P_VMAX] / s
+            uy *= P[i, P_VMAX] / s
+    return ux, uy, stepped
 
 
 @jit
@@ -255,8 +374,14 @@ def shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, relative, v
                 vx_sp -= (radial - limit) * nx
                 vy_sp -= (radial - limit) * ny
         v_cmd = math.sqrt(vx_sp * vx_sp + vy_sp * vy_sp)
-    if relative:
-        vx_sp, vy_sp = relative_barrier(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i)
+    if _any_moving(OBS, i, m, scratch_i):
+        vx_sp, vy_sp, stepped = sidestep(P, OBS, OF, i, m, psi_m, vx, vy, vx_sp, vy_sp,
+                                         scratch_i)
+        if relative:
+            vx_sp, vy_sp = _project(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, True, scratch_i)
+        elif stepped:
+            # the step aside keeps the static barrier towards every sphere at rest
+            vx_sp, vy_sp = _project(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, False, scratch_i)
     CF[i, CF_VSPX] = vx_sp
     CF[i, CF_VSPY] = vy_sp
     CF[i, CF_OMEGA] = omega

@@ -1,0 +1,321 @@
+"""Avoidability oracle: could any escape within the vehicle's limits keep clear of every
+obstacle, moving or at rest, over a horizon?
+
+Outside the kernel, in the flight plane (the start's altitude), as the
+solvability oracle (:mod:`.oracle`) is for fields at rest:
+
+- each obstacle is the circle it cuts in the plane at each instant (a sphere's
+  section, a cylinder's or a mesh column's boundary circle R_ob + R_mc where
+  the plane meets it), centred where its motion puts it (the kernel's own
+  motion, :func:`.core.guidance.motion.obstacle_track`);
+- the vehicle is a point mass in the plane that starts at the start with the
+  scenario's start velocity and may change its velocity by at most
+  ``max_accel`` [m/s^2] in any direction (the guidance's own rate limit on the
+  set point; the airframe can brake harder, so this errs on the side of
+  "unavoidable") up to ``max_speed`` [m/s];
+- a space-time search: from the start state, every ``step`` [s] each state
+  branches into holding its velocity or accelerating at the limit in one of
+  eight directions; the branches that touch a circle (tested every ``step/5``
+  with each circle widened by how far vehicle and obstacle can move between two
+  tests, so a pass between tests cannot be missed) are cut, and the survivors,
+  merged by cell of position and velocity, are thinned to a beam of the
+  ``beam`` that keep most clearance. ``avoidable`` is true when a branch
+  survives to the horizon.
+
+What it proves: where it says avoidable, the escape it returns (positions and
+velocities every step) is a trajectory within those limits that keeps a
+positive clearance from every boundary circle, continuously, from t = 0 to the
+horizon. What it does not prove: where it says unavoidable, no such escape was
+found among the ones the beam kept; a finer step or a wider beam might find
+one, so "unavoidable" is the search's verdict, not a proof. Nothing is said
+beyond the horizon, about altitude changes (the escape stays in the plane), or
+about reaching T (the solvability oracle's question).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core import Scenario
+from .core import layout as L
+from .core._compile import jit
+from .core.guidance.motion import obstacle_track
+from .core.simulate import pack_obstacle
+
+__all__ = ["Avoidability", "avoidability", "avoidable", "plane_tracks"]
+
+SUBSTEPS = 5
+"""Clearance tests per search step."""
+HORIZON = 25.0
+"""Default horizon [s]: the straight flight of the benchmark's fields and then some."""
+
+
+@dataclass(frozen=True)
+class Avoidability:
+    """What the avoidability oracle found for one scenario."""
+
+    avoidable: bool
+    """Some escape within the limits keeps clear of every obstacle up to ``horizon``."""
+    horizon: float
+    """The horizon searched [s]."""
+    clearance: float | None
+    """The escape's least clearance from the boundary circles [m] (None: none found)."""
+    escape: np.ndarray | None
+    """The escape found, (steps + 1, 4): x, y [m], vx, vy [m/s] every ``step``."""
+
+
+def plane_tracks(sc: Scenario, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The boundary circles the obstacles cut in the start's plane at ``times`` [s]:
+    centres (len(times), n, 2) [m] and radii (len(times), n) [m] (0 where the plane
+    misses an obstacle at that time), one per kernel row (a mesh's covering columns
+    each), the vehicle's radius included."""
+    rows: list[np.ndarray] = []
+    for ob in sc.obstacles:
+        out = np.zeros((len(ob.rows()), L.N_OB))
+        pack_obstacle(out, ob, 0.0)
+        rows.extend(out)
+    m = len(rows)
+    times = np.asarray(times, dtype=float)
+    if m == 0:
+        return np.zeros((len(times), 0, 2)), np.zeros((len(times), 0))
+    obs = np.array(rows).reshape(1, m, L.N_OB)
+    pos = np.empty((len(times), m, 3))
+    obstacle_track(obs, 0, m, times, pos)
+    z = float(sc.start[2])
+    r_mc = float(sc.vehicle.radius)
+    rb = obs[0, :, L.OB_R] + r_mc
+    lift = pos[:, :, 2] - obs[0, :, L.OB_Z0]
+    cyl = obs[0, :, L.OB_SHAPE] == L.SHAPE_CYLINDER
+    dz = z - pos[:, :, 2]
+    sphere_r = np.sqrt(np.maximum(rb * rb - dz * dz, 0.0))
+    base = obs[0, :, L.OB_BASE] + lift
+    top = obs[0, :, L.OB_TOP] + lift
+    cyl_r = np.where((z >= base - r_mc) & (z <= top + r_mc), rb, 0.0)
+    radii = np.where(cyl, cyl_r, sphere_r)
+    return pos[:, :, :2], radii
+
+
+@jit
+def _gaps_ok(centres, radii, speeds, k, x, y, v, dt_sub):
+    """True if (x, y) [m], flying at speed v [m/s], is clear of every circle at sample k
+    by more than a touch between samples could hide; and the least such excess [m]."""
+    least = math.inf
+    for j in range(centres.shape[1]):
+        r = radii[k, j]
+        if r <= 0.0:
+            continue
+        # between two samples the distance changes by at most (v + obstacle speed) dt_sub,
+        # so clear by half that at both ends is clear in between
+        hide = 0.5 * (v + speeds[j]) * dt_sub
+        gap = math.sqrt((x - centres[k, j, 0]) ** 2 + (y - centres[k, j, 1]) ** 2) - r - hide
+        if gap <= 0.0:
+            return False, gap
+        least = min(least, gap)
+    return True, least
+
+
+@jit
+def _advance(x, y, vx, vy, ax, ay, dt, v_max):
+    """One sample of the point mass: velocity changed by (ax, ay) dt and held within v_max,
+    position moved by the mean of the velocities at both ends."""
+    nx = vx + ax * dt
+    ny = vy + ay * dt
+    s = math.sqrt(nx * nx + ny * ny)
+    if s > v_max:
+        nx *= v_max / s
+        ny *= v_max / s
+    return x + 0.5 * (vx + nx) * dt, y + 0.5 * (vy + ny) * dt, nx, ny
+
+
+@jit
+def _manoeuvre(centres, radii, speeds, x, y, vx, vy, theta, t_acc, stop, a_max, v_max,
+               dt_sub, out):
+    """Fly one simple escape from (x, y, vx, vy): accelerate at a_max along theta [rad] for
+    t_acc [s], then hold the velocity or (``stop``) brake at a_max to rest and hover.
+    Writes the samples into out (n, 4); returns the least excess clearance [m], or -1
+    at the first touch."""
+    n = centres.shape[0]
+    least = math.inf
+    out[0, 0] = x
+    out[0, 1] = y
+    out[0, 2] = vx
+    out[0, 3] = vy
+    for k in range(1, n):
+        t = k * dt_sub
+        ax = 0.0
+        ay = 0.0
+        if t <= t_acc + 1e-9:
+            ax = a_max * math.cos(theta)
+            ay = a_max * math.sin(theta)
+        elif stop:
+            s = math.sqrt(vx * vx + vy * vy)
+            if s > a_max * dt_sub:
+                ax = -a_max * vx / s
+                ay = -a_max * vy / s
+            else:
+                ax = -vx / dt_sub
+                ay = -vy / dt_sub
+        x, y, vx, vy = _advance(x, y, vx, vy, ax, ay, dt_sub, v_max)
+        speed = math.sqrt(vx * vx + vy * vy) + a_max * dt_sub
+        ok, gap = _gaps_ok(centres, radii, speeds, k, x, y, speed, dt_sub)
+        if not ok:
+            return -1.0
+        least = min(least, gap)
+        out[k, 0] = x
+        out[k, 1] = y
+        out[k, 2] = vx
+        out[k, 3] = vy
+    return least
+
+
+@jit
+def _simple_escapes(centres, radii, speeds, x, y, vx, vy, a_max, v_max, dt_sub, out):
+    """The first simple escape (:func:`_manoeuvre`) that keeps clear, tried from the
+    shortest push to the longest, each in 16 directions, braking first; its least excess
+    clearance [m] with its samples in out, or -1 if none does."""
+    durations = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 1e9)
+    for t_acc in durations:
+        for stop in (True, False):
+            if t_acc == 0.0 and not stop:
+                theta_n = 1  # holding the start velocity: one direction is enough
+            else:
+                theta_n = 16
+            for a in range(theta_n):
+                theta = 2.0 * math.pi * a / 16.0
+                least = _manoeuvre(centres, radii, speeds, x, y, vx, vy, theta, t_acc, stop,
+                                   a_max, v_max, dt_sub, out)
+                if least >= 0.0:
+                    return least
+    return -1.0
+
+
+@jit
+def _beam(centres, radii, speeds, x, y, vx, vy, a_max, v_max, dt_sub, substeps, beam,
+          states, parents):
+    """Beam search over piecewise-constant accelerations (hold, or a_max in one of eight
+    directions, for ``substeps`` samples each): states (levels, beam, 5) hold x, y, vx,
+    vy and the least excess clearance, parents (levels, beam) the state each came from.
+    Returns (index of the clearest state at the last level, or -1; states per level)."""
+    n_levels = states.shape[0]
+    n_act = 9
+    cand = np.empty((beam * n_act, 5))
+    cpar = np.empty(beam * n_act, np.int64)
+    states[0, 0, 0] = x
+    states[0, 0, 1] = y
+    states[0, 0, 2] = vx
+    states[0, 0, 3] = vy
+    states[0, 0, 4] = math.inf
+    count = 1
+    for lev in range(1, n_levels):
+        nc = 0
+        for b in range(count):
+            for act in range(n_act):
+                ax = 0.0
+                ay = 0.0
+                if act > 0:
+                    ax = a_max * math.cos(0.25 * math.pi * (act - 1))
+                    ay = a_max * math.sin(0.25 * math.pi * (act - 1))
+                px = states[lev - 1, b, 0]
+                py = states[lev - 1, b, 1]
+                pvx = states[lev - 1, b, 2]
+                pvy = states[lev - 1, b, 3]
+                least = states[lev - 1, b, 4]
+                ok = True
+                for s in range(1, substeps + 1):
+                    px, py, pvx, pvy = _advance(px, py, pvx, pvy, ax, ay, dt_sub, v_max)
+                    k = (lev - 1) * substeps + s
+                    speed = math.sqrt(pvx * pvx + pvy * pvy) + a_max * dt_sub
+                    ok, gap = _gaps_ok(centres, radii, speeds, k, px, py, speed, dt_sub)
+                    if not ok:
+                        break
+                    least = min(least, gap)
+                if ok:
+                    cand[nc, 0] = px
+                    cand[nc, 1] = py
+                    cand[nc, 2] = pvx
+                    cand[nc, 3] = pvy
+                    cand[nc, 4] = least
+                    cpar[nc] = b
+                    nc += 1
+        if nc == 0:
+            return -1
+        # one state per cell of position and velocity (0.25 m, 0.25 m/s), the clearest
+        # ones first, up to the beam
+        order = np.argsort(-cand[:nc, 4])
+        count = 0
+        for q in range(nc):
+            c = order[q]
+            dup = False
+            for r in range(count):
+                if (abs(states[lev, r, 0] - cand[c, 0]) < 0.25
+                        and abs(states[lev, r, 1] - cand[c, 1]) < 0.25
+                        and abs(states[lev, r, 2] - cand[c, 2]) < 0.25
+                        and abs(states[lev, r, 3] - cand[c, 3]) < 0.25):
+                    dup = True
+                    break
+            if dup:
+                continue
+            states[lev, count, :] = cand[c, :]
+            parents[lev, count] = cpar[c]
+            count += 1
+            if count == beam:
+                break
+    best = 0
+    for r in range(count):
+        if states[n_levels - 1, r, 4] > states[n_levels - 1, best, 4]:
+            best = r
+    return best
+
+
+def avoidability(sc: Scenario, *, horizon: float = HORIZON, step: float = 0.5,
+                 beam: int = 48, max_speed: float | None = None,
+                 max_accel: float | None = None) -> Avoidability:
+    """Search for an escape that keeps clear of every obstacle up to ``horizon`` [s];
+    see the module's docstring.
+
+    Args:
+        sc: The scenario (its start, start speed and heading, obstacles and motions).
+        horizon: How long the escape must keep clear [s].
+        step: The beam search's time step [s] (tests every step / SUBSTEPS).
+        beam: States the beam search keeps per step.
+        max_speed: Speed limit [m/s] (default the controller's max_speed).
+        max_accel: Acceleration limit [m/s^2] (default the controller's max_accel).
+    """
+    v_max = float(sc.controller.max_speed if max_speed is None else max_speed)
+    a_max = float(sc.controller.max_accel if max_accel is None else max_accel)
+    levels = max(1, int(math.ceil(horizon / step)))
+    dt_sub = step / SUBSTEPS
+    times = dt_sub * np.arange(levels * SUBSTEPS + 1)
+    centres, radii = plane_tracks(sc, times)
+    if centres.shape[1]:
+        speeds = np.linalg.norm(np.diff(centres, axis=0), axis=2).max(axis=0) / dt_sub
+    else:
+        speeds = np.zeros(0)
+    heading = sc.heading0
+    x, y = float(sc.start[0]), float(sc.start[1])
+    vx, vy = sc.start_speed * math.cos(heading), sc.start_speed * math.sin(heading)
+    samples = np.empty((len(times), 4))
+    least = _simple_escapes(centres, radii, speeds, x, y, vx, vy, a_max, v_max, dt_sub, samples)
+    if least >= 0.0:
+        return Avoidability(True, horizon, float(least), samples[::SUBSTEPS].copy())
+    states = np.zeros((levels + 1, beam, 5))
+    parents = np.zeros((levels + 1, beam), np.int64)
+    best = _beam(centres, radii, speeds, x, y, vx, vy, a_max, v_max, dt_sub, SUBSTEPS, beam,
+                 states, parents)
+    if best < 0:
+        return Avoidability(False, horizon, None, None)
+    path = [states[levels, best]]
+    j = best
+    for lev in range(levels, 0, -1):
+        j = int(parents[lev, j])
+        path.append(states[lev - 1, j])
+    escape = np.array(path[::-1])
+    return Avoidability(True, horizon, float(escape[-1, 4]), escape[:, :4].copy())
+
+
+def avoidable(sc: Scenario, **kwargs: float) -> bool:
+    """:func:`avoidability`'s verdict alone."""
+    return avoidability(sc, **kwargs).avoidable  # type: ignore[arg-type]
