@@ -1,33 +1,15 @@
 """The one exception family of quadavoid.
 
-Every error a user can cause derives from :class:`QuadavoidError`; the CLI
+Every error a user can cause derives from :class:`QuadavoidError` (defined with
+:class:`InvalidInput` in :mod:`.core.errors`, below everything that raises them); the CLI
 prints it as one line, the API turns it into a JSON ``detail``.
 """
 
 from __future__ import annotations
 
-__all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy"]
+from .core.errors import InvalidInput, QuadavoidError
 
-
-class QuadavoidError(Exception):
-    """Base class of every error quadavoid raises on purpose."""
-
-
-class InvalidInput(QuadavoidError):
-    """An input value is wrong; ``field`` names it by its dotted path.
-
-    Attributes:
-        field: Dotted path of the offending field, e.g. ``obstacles[0].radius``.
-        message: What is wrong with it, in words.
-    """
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        self.message = message
-        super().__init__(f"{field}: {message}" if field else message)
-
-    def __reduce__(self) -> tuple:  # pickled as made (the API's process gets the live session's errors)
-        return type(self), (self.field, self.message)
+__all__ = ["QuadavoidError", "InvalidInput", "NotFound", "Busy", "NotReady"]
 
 
 class NotFound(QuadavoidError):
@@ -42,16 +24,29 @@ class NotFound(QuadavoidError):
         return type(self), (self.kind, self.name)
 
 
-class Busy(QuadavoidError):
-    """The server has as much work of this kind as it takes; try again after ``retry_after`` [s]."""
+class _TryAgain(QuadavoidError):
+    """Refused for now; ``retry_after`` [s] says when to try again (the API's Retry-After)."""
 
-    def __init__(self, message: str, *, retry_after: int = 10) -> None:
-        self.retry_after = int(retry_after)
+    default_retry_after = 10
+
+    def __init__(self, message: str, *, retry_after: int | None = None) -> None:
+        self.retry_after = int(retry_after if retry_after is not None else self.default_retry_after)
         super().__init__(message)
 
-    def __reduce__(self) -> tuple:
-        return _busy, (str(self), self.retry_after)
+    def __reduce__(self) -> tuple:  # pickled as made (the API's process gets the live session's errors)
+        return _try_again, (type(self), str(self), self.retry_after)
 
 
-def _busy(message: str, retry_after: int) -> Busy:
-    return Busy(message, retry_after=retry_after)
+def _try_again(kind: type[_TryAgain], message: str, retry_after: int) -> _TryAgain:
+    return kind(message, retry_after=retry_after)
+
+
+class Busy(_TryAgain):
+    """The server has as much work of this kind as it takes; try again after ``retry_after`` [s]."""
+
+
+class NotReady(_TryAgain):
+    """A part of the server is not ready yet (the kernel still compiling, the live process
+    starting again); try again after ``retry_after`` [s]. The API answers 503."""
+
+    default_retry_after = 2
