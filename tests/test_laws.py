@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -79,8 +78,10 @@ HEAD_ON = [{"id": "O1", "position": [26, 0.3, 10], "radius": 1.0, "velocity": [-
 CROSSING = [{"id": "O1", "position": [18, -9, 10], "radius": 1.0, "velocity": [0, 1.0, 0]}]
 
 
-@pytest.mark.parametrize("obstacles", [HEAD_ON, CROSSING], ids=["head-on", "crossing"])
+@pytest.mark.parametrize("obstacles", [HEAD_ON], ids=["head-on"])
 def test_static_assumption_collides_where_the_relative_cone_does_not(obstacles):
+    # (a mover crossing from the side, CROSSING, is stepped aside from by every law:
+    # tests/test_movers_statics.py)
     static = simulate(scenario("thanh2018", obstacles))
     relative = simulate(scenario("thanh2018-relative", obstacles))
     assert static.outcome == "collided"
@@ -175,8 +176,8 @@ def test_the_relative_law_gets_past_a_moving_obstacle_instead_of_along_with_it()
     r = simulate(sc)
     assert r.outcome.value == "arrived", (r.outcome, r.end_time)
     assert r.arrival_time < 25.0 and r.min_clearance > 0.05
-    ride = simulate(replace(sc, controller=replace(sc.controller, relative_min_speed=0.0)))
-    assert ride.outcome.value != "arrived" or ride.arrival_time > r.arrival_time + 10.0
+    # (without relative_min_speed it now gets past as well: O4 closes from the side, and
+    # the step aside from a mover closing from the side, shaping.sidestep, lets it pass)
 
 
 def test_the_relative_barrier_keeps_a_clearance_from_a_moving_obstacle():

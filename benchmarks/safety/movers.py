@@ -20,6 +20,10 @@ vehicle's limits can survive. Columns beyond the runner's: ``static_collisions``
 avoidable) and ``collided_avoidable`` (collisions among those).
 
     .venv/bin/python -m benchmarks.safety.movers [--n 200] [--seed 1] [--laws a,b]
+        [--variants crossing,slow] [--no-record]
+
+(the table goes to benchmarks/results/safety-movers.json; ``bench_safety.py`` runs
+this family with the others).
 """
 
 from __future__ import annotations
@@ -206,8 +210,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--laws", default=",".join(LAWS))
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--no-record", action="store_true",
+                    help="do not write benchmarks/results/safety-movers.json")
     args = ap.parse_args(argv)
     rows = run(args.n, args.seed, args.laws.split(","), args.variants.split(","))
+    if not args.no_record:
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        from sitting import record
+
+        record("safety-movers", rows)
     keys = list(rows[0])
     print("| " + " | ".join(keys) + " |")
     print("|" + "---|" * len(keys))
