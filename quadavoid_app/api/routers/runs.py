@@ -9,12 +9,19 @@ from fastapi import APIRouter, Body, Path, Query, Response, status
 from ..deps import RunnerDep, ScenarioDirDep, StoreDep
 from ..errors import ERROR_RESPONSES
 from ..schemas import RunCreate, RunPublic, RunSummaryPublic, TrajectoryPublic
-from ..services import run_public, scenario_from_request, trajectory_response
+from ..services import (
+    download_responses,
+    mcap_response,
+    run_public,
+    scenario_from_request,
+    trajectory_response,
+)
 
 router = APIRouter(prefix="/api/runs", tags=["runs"], responses=ERROR_RESPONSES)
 
 RunId = Annotated[str, Path(description="Run id from POST /api/runs.", examples=["3f9a0c1b2d4e"])]
-FormatQuery = Annotated[Literal["csv", "json"], Query(alias="format", description="csv or json.")]
+FormatQuery = Annotated[Literal["csv", "json", "parquet"],
+                        Query(alias="format", description="csv, json or parquet (the same columns).")]
 RateQuery = Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most "
                                           "1/dt; default the scenario's sim.log_rate (50 Hz).")]
 
@@ -61,11 +68,10 @@ def read_run_scenario(run_id: RunId, store: StoreDep) -> dict[str, Any]:
     return store.get(run_id).scenario
 
 
-@router.get("/{run_id}/trajectory", summary="A run's trajectory as CSV or JSON",
+@router.get("/{run_id}/trajectory", summary="A run's trajectory as CSV, JSON or Parquet",
             response_model=TrajectoryPublic,
-            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "JSON (TrajectoryPublic) or CSV with a header row"},
-})
+            responses=download_responses("JSON (TrajectoryPublic), CSV with a header row, or "
+                                         "Parquet: the same columns in each"))
 def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
                         fmt: FormatQuery = "json", rate: RateQuery = None) -> Response:
     """One row per sample with the trajectory columns (angles in degrees) and Dt to each
@@ -74,3 +80,19 @@ def read_run_trajectory(run_id: RunId, store: StoreDep, runner: RunnerDep,
     traj, actual = runner.trajectory(run, rate)
     return trajectory_response(runner, traj, fmt, actual, filename=f"{run.scenario_name}-{run.id}",
                                extra={"run": run.id, "scenario": run.scenario_name})
+
+
+@router.get("/{run_id}/export", summary="A run as an MCAP file for Foxglove",
+            response_class=Response,
+            responses={200: {"content": {"application/octet-stream": {
+                "schema": {"type": "string", "format": "binary"}}},
+                "description": "The run in Foxglove's schemas: the 3D scene, the collision "
+                               "cones, plots and events on the simulation's timeline"}})
+def export_run(run_id: RunId, store: StoreDep, runner: RunnerDep,
+               fmt: Annotated[Literal["mcap"], Query(alias="format", description="mcap.")] = "mcap",
+               ) -> Response:
+    """The run flown again at its own log rate (runs are deterministic), with its events."""
+    run = store.get(run_id)
+    traj, _ = runner.trajectory(run, None)
+    return mcap_response(run.scenario, [("vehicle", traj)], run.result.get("events") or [],
+                         filename=f"{run.scenario_name}-{run.id}")
