@@ -73,6 +73,20 @@ def machine() -> dict:
 RESULTS = ROOT / "benchmarks" / "results"
 
 
+def _argv_from_root() -> list[str]:
+    """This process's command line, its script named from the repository's root (a result
+    file says how to run it again in any checkout, not where it once ran)."""
+    import sys
+
+    argv = list(sys.argv)
+    if argv:
+        try:
+            argv[0] = str(Path(argv[0]).resolve().relative_to(ROOT))
+        except ValueError:
+            pass
+    return argv
+
+
 def record(name: str, figures: object, command: str | None = None) -> Path:
     """Write a benchmark's figures to ``benchmarks/results/<name>.json`` with the machine.
 
@@ -82,13 +96,12 @@ def record(name: str, figures: object, command: str | None = None) -> Path:
     """
     import json
     import shlex
-    import sys
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"{name}.json"
     doc = {
         "benchmark": name,
-        "command": command or "python " + shlex.join(sys.argv),
+        "command": command or "python " + shlex.join(_argv_from_root()),
         "machine": machine(),
         "figures": figures,
     }

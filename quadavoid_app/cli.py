@@ -296,14 +296,18 @@ def build_parser() -> argparse.ArgumentParser:
         "serve", help="the live flight in a 3D viewer, with the JSON API and its landing page",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         description=(
-            "Fly a scenario live and serve it. Two processes: the live process flies the\n"
-            "scenario in real time and serves the 3D viewer (--viser-port, default 8080);\n"
-            "it spawns the API's process, which serves the JSON API, its landing page and\n"
-            "the OpenAPI docs at /docs (--port, default 8000) on the same live flight, and\n"
-            "runs headless runs and batch jobs at a lower priority. Both listen on\n"
-            "127.0.0.1 unless --host says otherwise; beyond loopback a --token is required.\n"
-            "Stored runs, batch jobs and your scenarios live in the data folder (--data).\n"
-            "The flight starts when the viewer is first opened. Ctrl-C or SIGTERM stops both."),
+            "Fly a scenario live and serve it. Two processes under a supervisor: the live\n"
+            "process flies the scenario in real time and serves the 3D viewer (--viser-port,\n"
+            "default 8080); the API's process serves the JSON API, its landing page and the\n"
+            "OpenAPI docs at /docs (--port, default 8000) on the same live flight, and runs\n"
+            "headless runs and batch jobs at a lower priority (their workers end with it).\n"
+            "The supervisor starts again a process that ends: the live one with the scene it\n"
+            "last had, the API's with its batch jobs marked interrupted and resumable; it says\n"
+            "so on stderr and in GET /api/health. Both listen on 127.0.0.1 unless --host says\n"
+            "otherwise; beyond loopback a --token is required. Stored runs, batch jobs and\n"
+            "your scenarios live in the data folder (--data). The flight starts when a browser\n"
+            "has first drawn the viewer, or at Play. Ctrl-C or SIGTERM stops everything.\n"
+            "From a checkout: make run PORT=8000 VISER_PORT=8080 DATA=./data"),
         epilog=("examples:\n"
                 "  quadavoid serve                            # paper-single-left, on 127.0.0.1\n"
                 "  quadavoid serve paper-multi-18-24 --data ./data\n"
