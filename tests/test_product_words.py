@@ -33,6 +33,11 @@ PROCESS_WORDS = [
     r"\bthe round (that|before|after|which)\b",               # "the round that made it"
     r"\bround's\b",
     r"/work/",                                               # paths of the workplace
+    r"\bsprints?\b",
+    r"\bwt-[a-z]",                                          # work trees of branches
+    r"\b(on|at|from) main (at|as of) [0-9a-f]{7}",              # "collided on main at 8cb98e0"
+    r"\b(on|at) main at\b",                                   # "collided on main at 10.7 s"
+    r"\bmain at [0-9a-f]{7}\b",                                # "(main at 8cb98e0)"
 ]
 # The contract's and style guide's names, matched as written (a quoted "SPEC" in a test's
 # assertion is the check, not a citation).
@@ -84,6 +89,10 @@ def find_process_words(text: str) -> list[tuple[int, str]]:
     "other developers' work ran alongside",
     "10 M (clutter issue): met",
     "the round that made it",
+    "collided on main at 10.7 s",
+    "measured on main at 8cb98e0",
+    "landed from the branch in wt-safety-brake",
+    "the next sprint",
     "the domain rules of SPEC section 6",
 ])
 def test_the_patterns_catch_the_words_of_the_making(text):
