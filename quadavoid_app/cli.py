@@ -254,8 +254,9 @@ def add_folder_options(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     help="your data folder: stored runs, batch jobs and scenarios/ "
                          "(default: $QUADAVOID_DATA or ~/.local/share/quadavoid)")
     sp.add_argument("--scenario-dir", "--scenarios", dest="scenario_dir", type=Path, default=None,
-                    metavar="DIR", help="your scenarios, listed beside the shipped ones (the server saves there) "
-                                        "(default: $QUADAVOID_SCENARIOS or scenarios/ in the data folder)")
+                    metavar="DIR", help="your scenarios, listed beside the shipped ones (the server "
+                                        "saves there; default: $QUADAVOID_SCENARIOS or scenarios/ in "
+                                        "the data folder)")
     return sp
 
 

@@ -170,8 +170,8 @@ def test_the_relative_law_keeps_off_an_obstacle_closing_from_the_side():
 def test_the_relative_law_gets_past_a_moving_obstacle_instead_of_along_with_it():
     # Field 168: eq. 24's relative speed k1 Dt cos(beta) vanishes at the boundary; avoiding
     # O4 the vehicle came to rest relative to it and rode along it (without the least
-    # relative speed it collided at 10.7 s; with the relative barrier alone, carried along until stuck at 46 s). At
-    # least relative_min_speed relative to the obstacle it gets past.
+    # relative speed it collided at 10.7 s; with the relative barrier alone, carried along
+    # until stuck at 46 s). At least relative_min_speed relative to the obstacle it gets past.
     sc = _moving_field(168)
     r = simulate(sc)
     assert r.outcome.value == "arrived", (r.outcome, r.end_time)
