@@ -56,7 +56,8 @@ markdown_extensions:
   - pymdownx.superfences
   - pymdownx.details
 
-# Pages not written yet are left out of the nav by docs/hooks.py (on_config).
+# A page listed here that does not exist is left out of the nav by docs/hooks.py (on_config)
+# with a warning, which fails `mkdocs build --strict`.
 nav:
   - Home: index.md
   - Getting started: getting-started.md

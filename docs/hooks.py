@@ -48,11 +48,11 @@ def _prune(items: list[Any], docs_dir: Path) -> list[Any]:
                     out.append({title: kept})
             elif isinstance(value, str) and not value.startswith(("http:", "https:")) \
                     and not (docs_dir / value).is_file():
-                log.info("nav: %s (%s) is not written yet, left out", title, value)
+                log.warning("nav: %s (%s) does not exist, left out", title, value)
             else:
                 out.append(item)
         elif isinstance(item, str) and not (docs_dir / item).is_file():
-            log.info("nav: %s is not written yet, left out", item)
+            log.warning("nav: %s does not exist, left out", item)
         else:
             out.append(item)
     return out
