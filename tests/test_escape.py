@@ -4,6 +4,7 @@ clutter fields its earlier boundary follower did not get out of."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from conftest import SCENARIOS
@@ -151,10 +152,13 @@ def clutter_field(index, obstacles, radius, spacing, escape):
     return plan_batch(batch, scenario_dir=SCENARIOS).runs[index].scenario
 
 
-def fly_dense_field(index):
+def fly_dense_field(index, safety="brake"):
     """Field ``index`` of the 30-50 density flown with the escape on: it must arrive
     without touching a sphere; returns the result for the test's own checks."""
-    r = simulate(clutter_field(index, (30, 50), (0.2, 1.0), 0.8, "follow"))
+    sc = clutter_field(index, (30, 50), (0.2, 1.0), 0.8, "follow")
+    if safety != sc.controller.safety:
+        sc = replace(sc, controller=replace(sc.controller, safety=safety))
+    r = simulate(sc)
     assert r.outcome.value == "arrived"
     assert r.min_clearance > 0.0
     return r
@@ -162,9 +166,12 @@ def fly_dense_field(index):
 
 def test_escape_leaves_a_pocket_it_entered_through_a_narrow_gap():
     # 30-50 field 12: the law slips into a pocket through a gap narrower than twice the
-    # earlier follower's 0.5 m clearance, which then circled the pocket until stuck
-    r = fly_dense_field(12)
+    # earlier follower's 0.5 m clearance, which then circled the pocket until stuck. The
+    # safety layer keeps the vehicle out of that gap (it arrives with no escape), so the
+    # pocket is flown with the layer off
+    r = fly_dense_field(12, safety="off")
     assert "follow" in [e.type for e in r.events]
+    assert "follow" not in [e.type for e in fly_dense_field(12).events]
 
 
 def test_escape_hands_back_only_with_the_line_to_t_open():
