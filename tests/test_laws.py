@@ -15,10 +15,11 @@ from quadavoid_app.errors import InvalidInput
 from quadavoid_app.scenario_io import load_scenario, scenario_from_dict, scenario_to_dict
 
 
-def scenario(law, obstacles, duration=60.0):
+def scenario(law, obstacles, duration=60.0, safety="brake"):
     return scenario_from_dict({
         "name": "t", "start": {"position": [0, 0, 10]}, "target": {"position": [40, 0, 10]},
-        "obstacles": obstacles, "controller": {"law": law}, "sim": {"duration": duration}})
+        "obstacles": obstacles, "controller": {"law": law, "safety": safety},
+        "sim": {"duration": duration}})
 
 
 # --- closed forms ------------------------------------------------------------------------
@@ -81,11 +82,13 @@ CROSSING = [{"id": "O1", "position": [18, -9, 10], "radius": 1.0, "velocity": [0
 @pytest.mark.parametrize("obstacles", [HEAD_ON], ids=["head-on"])
 def test_static_assumption_collides_where_the_relative_cone_does_not(obstacles):
     # (a mover crossing from the side, CROSSING, is stepped aside from by every law:
-    # tests/test_movers_statics.py)
-    static = simulate(scenario("thanh2018", obstacles))
-    relative = simulate(scenario("thanh2018-relative", obstacles))
+    # tests/test_movers_statics.py). The laws alone, without the safety layer, which
+    # saves the paper's law here too
+    static = simulate(scenario("thanh2018", obstacles, safety="off"))
+    relative = simulate(scenario("thanh2018-relative", obstacles, safety="off"))
     assert static.outcome == "collided"
     assert "collision" in [e.type for e in static.events]
+    assert simulate(scenario("thanh2018", obstacles)).outcome == "arrived"
     assert relative.outcome == "arrived"
     assert relative.min_clearance > 0.0
     assert "collision" not in [e.type for e in relative.events]
