@@ -153,6 +153,7 @@ def test_barrier_keeps_low_k2_out_of_the_sphere(k1, k2):
     r = simulate(sc)
     assert r.min_clearance >= 0.0
     assert r.outcome.value != "collided"
-    # without the barrier the lagging 6-DOF vehicle grazes the sphere here
-    loose = replace(sc, controller=replace(sc.controller, barrier_rate=1e9))
+    # without the barrier (and without the safety layer, which would stop it short) the
+    # lagging 6-DOF vehicle grazes the sphere here
+    loose = replace(sc, controller=replace(sc.controller, barrier_rate=1e9, safety="off"))
     assert simulate(loose).outcome.value == "collided"

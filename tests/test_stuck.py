@@ -5,6 +5,7 @@ made honest; docs/method.md, departure 3), never on a detour, a drift or a cycle
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -20,6 +21,11 @@ from quadavoid_app.oracle import local_minima
 from quadavoid_app.scenario_io import load_scenario
 
 FIELDS = ROOT / "tests" / "fields"
+
+
+def _law_alone(sc):
+    """The scenario with the safety layer off: the stuck rule judges the paper's law itself."""
+    return replace(sc, controller=replace(sc.controller, safety="off"))
 """Fields of benchmarks/bench_clutter.py (seed 2018), the escape off, as scenario files."""
 WINDOW = 20.0  # the default stuck_window [s]
 
@@ -99,8 +105,10 @@ def test_a_cycle_that_does_not_hold_is_not_stuck(name, arrival):
     # 30-50 fields 73 and 358 shadow a cycle that does not hold them: the state at the
     # minima of the distance to T came back twice to 0.2 and 4 mm, which ended them stuck
     # at 119 and 144 s, and went on recurring for 201 and 217 s before they left it and
-    # found their way; held for STUCK_HOLD windows, the rule lets them arrive
-    r = simulate(load_scenario(str(FIELDS / f"{name}.json")), log=False)
+    # found their way; held for STUCK_HOLD windows, the rule lets them arrive. The paper's
+    # law alone (the safety layer off): with the layer on, field 73 is braked to rest in
+    # front of a sphere and ends stuck at 80.5 s, field 358 arrives at 128.5 s
+    r = simulate(_law_alone(load_scenario(str(FIELDS / f"{name}.json"))), log=False)
     assert r.outcome.value == "arrived"
     assert abs(r.arrival_time - arrival) < 1.0
     assert not [e for e in r.events if e.type == "stuck"]
@@ -109,8 +117,9 @@ def test_a_cycle_that_does_not_hold_is_not_stuck(name, arrival):
 def test_a_creep_of_fourteen_minutes_arrives_within_the_limit():
     # 30-50 field 90 loops in laps of about 14 s that drift by 1-2.5 cm, the distance to T
     # falling slowly, never the same state: not stuck, it timed out at the old limit of
-    # 600 s (the file's 900 s was refused) and arrives at 864 s
-    r = simulate(load_scenario(str(FIELDS / "clutter-30-50-90.json")), log=False)
+    # 600 s (the file's 900 s was refused) and arrives at 864 s. The paper's law alone (with
+    # the safety layer on its laps recur and it ends stuck at 695.8 s)
+    r = simulate(_law_alone(load_scenario(str(FIELDS / "clutter-30-50-90.json"))), log=False)
     assert r.outcome.value == "arrived"
     assert 800.0 < r.arrival_time < 900.0
     assert r.min_clearance > 0.0
