@@ -56,7 +56,10 @@ def test_runs_and_jobs_write_the_same_file_without_failing(tmp_path):
             store.add({"name": "s"}, result)
             store.recent(20)
         elif kind == 1:
-            ids.append(jobs.submit(TINY)["id"])
+            try:
+                ids.append(jobs.submit(TINY)["id"])
+            except Busy:
+                pass  # the queue is full (a fast machine submits faster than one thread flies): an answer
         elif kind == 2 and ids:
             jobs.cancel(ids[-1], wait=0.2)
         elif kind == 3 and ids:
