@@ -9,14 +9,19 @@ priority (Linux: a nice value per thread, inherited by the threads and
 processes it starts), so that background work runs on what the live loop
 leaves; :func:`lower_request_handling` does the same, by less, for the
 threads that serve HTTP requests. Elsewhere both do nothing.
+:func:`end_with_parent` ends a background process as soon as the process
+that started it has ended, however it ended.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import threading
+from typing import Any
 
-__all__ = ["BACKGROUND_NICE", "REQUEST_NICE", "lower_this_thread", "lower_request_handling"]
+__all__ = ["BACKGROUND_NICE", "REQUEST_NICE", "lower_this_thread", "lower_request_handling",
+           "end_with_parent"]
 
 BACKGROUND_NICE = 10
 """Nice value added to background threads (0 is normal, 19 the lowest priority);
@@ -52,3 +57,22 @@ def lower_request_handling() -> bool:
     thread stalls every other.
     """
     return lower_this_thread(int(os.environ.get("QUADAVOID_REQUEST_NICE", REQUEST_NICE)))
+
+
+def end_with_parent() -> None:
+    """End this process (a multiprocessing child) as soon as its parent has ended, however it ended.
+
+    A ``kill -9`` of the API's process left its workers (230 MB each) running under PID 1, and
+    with them the resource tracker (which ends once nobody holds its pipe). The parent's
+    sentinel, a pipe the parent holds open, says so the instant the parent is gone; a parent-death
+    signal (``PR_SET_PDEATHSIG``) would fire at the end of the parent's *thread* that started the
+    child instead, and a process pool starts its workers from passing threads."""
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_end_with, args=(parent,), name="quadavoid-parent-watchdog",
+                         daemon=True).start()
+
+
+def _end_with(parent: Any) -> None:
+    parent.join()
+    os._exit(1)

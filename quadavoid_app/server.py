@@ -54,7 +54,7 @@ import uvicorn
 from .batch.jobs import DEFAULT_MAX_QUEUED
 from .core import Scenario
 from .errors import QuadavoidError
-from .priority import lower_request_handling, lower_this_thread
+from .priority import lower_request_handling
 from .security import AccessPolicy, is_loopback
 
 __all__ = ["serve", "BackgroundServer", "DEFAULT_SCENARIO"]
@@ -640,12 +640,12 @@ def _api_process(config: _ApiConfig, listening: Connection, go: Connection | Non
         live: LiveSession = session  # type: ignore[assignment]
         app = create_app(live, scenario_dir=config.scenario_dir, store=store,
                          viewer_url=config.viewer_url, scheduler=config.scheduler, policy=config.policy,
-                         max_queued_jobs=config.max_queued_jobs)
+                         max_queued_jobs=config.max_queued_jobs, batch_process=True)
         app.state.server_status_file = config.status_file
         app.state.warm = threading.Event()
         up = threading.Event()
         threading.Thread(target=_warm_workers_after_session,
-                         args=(session, app.state.runner.pool, up, app.state.warm),
+                         args=(session, app.state.runner.pool, app.state.jobs, up, app.state.warm),
                          name="quadavoid-warm-workers", daemon=True).start()
         gc.freeze()
         # uvicorn's loop and the request threads it starts yield the CPU to the live process (the
@@ -700,17 +700,18 @@ def _say_listening(listening: Connection, up: threading.Event) -> None:
     up.set()
 
 
-def _warm_workers_after_session(session: Any, pool: Any, up: threading.Event, done: threading.Event) -> None:
-    """As the server starts, start the workers of headless runs and load the kernel in each, and
-    load the batch jobs' kernel in this process, once the live session has its own
+def _warm_workers_after_session(session: Any, pool: Any, jobs: Any, up: threading.Event,
+                                done: threading.Event) -> None:
+    """As the server starts, start the workers of headless runs and the batch jobs' process and
+    load the kernel in each, once the live session has its own
     (:meth:`~quadavoid_app.session.LiveSession.warm_up`, which the first flight waits for): with a
-    cold cache the three processes compiled the same kernel at once on the 2 cores, and the others
+    cold cache the processes compiled the same kernel at once on the 2 cores, and the others
     then load what the live process compiled (a second or two with a warm cache). Loaded at the
-    first batch instead, a REST batch of 4 runs showed ``done: 0`` for 25 s. This thread, and so
-    the loading, runs at the batch jobs' lower priority. ``done`` is set once all is loaded
-    (``GET /api/health``: ``workers.ready``). A headless run asked for meanwhile starts the
-    workers itself. It begins once the API listens (``up``): an API's process started again after
-    a crash answers first."""
+    first batch instead, a REST batch of 4 runs showed ``done: 0`` for 25 s. The processes run
+    at the batch jobs' lower priority. ``done`` is set once all is loaded
+    (``GET /api/health``: ``workers.ready``). A headless run or a batch asked for meanwhile
+    starts its process itself. It begins once the API listens (``up``): an API's process started
+    again after a crash answers first."""
     from .errors import NotReady
 
     up.wait()
@@ -722,24 +723,13 @@ def _warm_workers_after_session(session: Any, pool: Any, up: threading.Event, do
             except NotReady:  # the live process is (re)starting
                 pass
             time.sleep(0.25)
-        loading = pool.warm()  # started from this thread: they inherit its priority, and lower it
-        lower_this_thread()
-        _warm_batch_kernel()
+        loading = pool.warm()
+        jobs.warm()
         for future in loading:
             future.result()
         done.set()
     except Exception:  # the server stops meanwhile (the link or the pool closed)
         log.debug("the workers were not warmed", exc_info=True)
-
-
-def _warm_batch_kernel() -> None:
-    """Load the kernel as batch jobs fly it (blocks of vehicles in lockstep) in this process."""
-    from .core import Fleet
-    from .core.lockstep import LANES
-    from .scenario_io import load_named_scenario
-
-    sc = load_named_scenario(DEFAULT_SCENARIO)
-    Fleet([sc] * LANES, halt=True, log=False, lockstep=True).advance(1)
 
 
 def _check_port(host: str, port: int) -> None:

@@ -113,12 +113,14 @@ def test_a_killed_api_process_is_started_again_its_workers_end_and_its_jobs_resu
     s = served(scenario_dir, tmp_path / "data", tmp_path)
     api = _owner_of_port(s.proc.pid, s.port)
     live = _owner_of_port(s.proc.pid, s.viser_port)
-    # the workers of headless runs are up from the start, and the batch jobs' kernel loaded, without
-    # a request asking for them (before: at the first batch; a REST batch of 4 runs showed done: 0
-    # for 25 s), below the API's priority, itself below the live process's
+    # the workers of headless runs and the batch jobs' process are up from the start, their kernel
+    # loaded, without a request asking for them (before: at the first batch; a REST batch of 4 runs
+    # showed done: 0 for 25 s), below the API's priority, itself below the live process's; the
+    # batch jobs fly in a process of their own, not in the API's (there they held its request
+    # threads' GIL: session reads p99 4.5 s beside a batch)
     health = _wait(lambda: (h := _health(s.url)) and h["workers"]["ready"] and h, "the workers are ready")
     workers = health["workers"]["pids"]
-    assert len(workers) == 2 and sorted(_children(api)) == sorted(workers)
+    assert len(workers) == 3 and sorted(_children(api)) == sorted(workers)
     nice = {pid: os.getpriority(os.PRIO_PROCESS, pid) for pid in [live, api, *workers]}
     assert all(nice[w] > nice[api] > nice[live] for w in workers), nice
     r = httpx.post(s.url + "/api/batches", json=LONG_BATCH, timeout=SLOW)

@@ -73,6 +73,7 @@ def create_app(
     jobs: JobManager | None = None,
     policy: AccessPolicy | None = None,
     max_queued_jobs: int = DEFAULT_MAX_QUEUED,
+    batch_process: bool = False,
 ) -> FastAPI:
     """The API and landing page on the live ``session``.
 
@@ -91,6 +92,8 @@ def create_app(
         policy: Who may ask (host names, origin, token); default loopback names
             and no token, see :mod:`quadavoid_app.security`.
         max_queued_jobs: Batch jobs queued or flying at once (429 beyond).
+        batch_process: Fly the batch jobs in a process of their own (``quadavoid serve``),
+            not in threads of this one (see :mod:`quadavoid_app.batch.process`).
     """
     limits = limits or ApiLimits()
     if max_body is not None:
@@ -122,7 +125,8 @@ def create_app(
     app.state.static_dir = Path(static_dir) if static_dir is not None else default_static_dir()
     app.state.scheduler = scheduler
     app.state.jobs = jobs or JobManager(store.path, scenario_dir=settings.scenario_dir,
-                                        scheduler=scheduler, max_queued=max_queued_jobs)
+                                        scheduler=scheduler, max_queued=max_queued_jobs,
+                                        process=batch_process)
 
     install_error_handlers(app)
     app.add_middleware(BodyGuard, max_body=limits.max_body, body_timeout=limits.body_timeout,

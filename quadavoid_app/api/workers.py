@@ -42,7 +42,7 @@ from ..export import (
     trajectory_json,
     trajectory_parquet,
 )
-from ..priority import lower_this_thread
+from ..priority import end_with_parent, lower_this_thread
 
 __all__ = ["WorkerPool", "shared_pool", "render_trajectory", "simulate_scenario", "worker_info"]
 
@@ -57,22 +57,7 @@ def _start_worker() -> None:
     # survive exec): terminate() must still end it
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     lower_this_thread()  # the worker's main thread computes every task: the live session comes first
-    parent = multiprocessing.parent_process()
-    if parent is not None:
-        threading.Thread(target=_end_with, args=(parent,), name="quadavoid-worker-watchdog",
-                         daemon=True).start()
-
-
-def _end_with(parent: Any) -> None:
-    """End this worker as soon as the process that started it has ended, however it ended.
-
-    A ``kill -9`` of the API's process left its workers (230 MB each) running under PID 1, and
-    with them the resource tracker (which ends once nobody holds its pipe). The parent's
-    sentinel, a pipe the parent holds open, says so the instant the parent is gone; a parent-death
-    signal (``PR_SET_PDEATHSIG``) would fire at the end of the parent's *thread* that started the
-    worker instead, and the pool starts workers from passing threads."""
-    parent.join()
-    os._exit(1)
+    end_with_parent()
 
 
 class WorkerPool:

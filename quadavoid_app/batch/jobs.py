@@ -41,8 +41,9 @@ from ..errors import Busy, InvalidInput, NotFound, QuadavoidError
 from ..priority import lower_this_thread
 from ..store import Database
 from .aggregate import aggregate
+from .process import BatchProcess, BatchProcessEnded, load_kernel
 from .runner import row_columns, run_batch
-from .spec import API_LIMITS, BatchFile, BatchLimits, check, parse_batch, plan_batch
+from .spec import API_LIMITS, NO_LIMITS, BatchFile, BatchLimits, check, parse_batch, plan_batch
 
 __all__ = ["JobStatus", "JobManager", "TERMINAL", "DEFAULT_MAX_QUEUED"]
 
@@ -62,9 +63,6 @@ class JobStatus:
     FAILED = "failed"
     INTERRUPTED = "interrupted"
 
-
-_NO_LIMITS = BatchLimits(max_runs=10**12, max_vehicle_steps=10**18, max_bases=10**6, max_grid_axes=10**3,
-                         max_grid_values=10**9, max_fields=10**9, max_description_bytes=10**12)
 
 TERMINAL = frozenset({JobStatus.DONE, JobStatus.CANCELLED, JobStatus.FAILED, JobStatus.INTERRUPTED})
 """States in which a job has stopped and carries its aggregate and rows."""
@@ -138,12 +136,16 @@ class JobManager:
         capacity: Finished jobs kept; older ones are dropped on submit.
         max_queued: Most jobs waiting or flying at once; one more is refused
             with :class:`~quadavoid_app.errors.Busy`.
+        process: Fly the jobs in a process of their own (:class:`~.process.BatchProcess`,
+            started by :meth:`warm` or the first job, ended by :meth:`close`) rather than in
+            threads of this one: what a server does, so that the jobs' Python work does not
+            hold its request threads' GIL.
     """
 
     def __init__(self, db_path: str | os.PathLike[str], *, scenario_dir: str | os.PathLike[str] | None = None,
                  scheduler: str | None = None, limits: BatchLimits = API_LIMITS,
                  threads: int | None = None, capacity: int = 50,
-                 max_queued: int = DEFAULT_MAX_QUEUED) -> None:
+                 max_queued: int = DEFAULT_MAX_QUEUED, process: bool = False) -> None:
         if max_queued < 1:
             raise ValueError("max_queued must be at least 1")
         self.db_path = Path(db_path)
@@ -158,6 +160,7 @@ class JobManager:
         self._jobs_lock = threading.Lock()
         self._queue: queue.Queue[_Job | None] = queue.Queue()
         self._closing = False
+        self._process = BatchProcess(threads=threads, scheduler=scheduler) if process else None
         self.interrupted_at_start: tuple[str, ...] = tuple(self._mark_interrupted())
         """Jobs found queued or running at the start (the previous server ended meanwhile)."""
         self._thread = threading.Thread(target=self._work, name="quadavoid-batch-jobs", daemon=True)
@@ -227,7 +230,8 @@ class JobManager:
     # --- the worker thread ---------------------------------------------------------
 
     def _work(self) -> None:
-        lower_this_thread()  # and the threads it starts: the live session comes first
+        if self._process is None:  # flown here: this thread and the ones it starts yield the CPU
+            lower_this_thread()
         while True:
             job = self._queue.get()
             if job is None:
@@ -264,20 +268,46 @@ class JobManager:
         error: str | None = None
         status = JobStatus.DONE
         try:
-            # submit() checked sizes, bases and each swept value; this validates every run
-            plan = plan_batch(job.description, scenario_dir=self.scenario_dir, allow_paths=False,
-                              limits=_NO_LIMITS)
-            result = run_batch(plan, scheduler=self.scheduler, threads=self.threads,
-                               cancel=job.cancel, skip=job.skip,
-                               on_rows=lambda rows: self._persist(job.id, rows))
-            if len(result.rows) + len(job.skip) < result.total:
+            flown, total = self._fly_runs(job)
+            if flown + len(job.skip) < total:
                 status = JobStatus.INTERRUPTED if self._closing else JobStatus.CANCELLED
+        except BatchProcessEnded as exc:  # killed, say: what it finished is kept, the rest resumable
+            log.warning("batch job %s: %s; marked interrupted (resumable)", job.id, exc)
+            status = JobStatus.INTERRUPTED
         except QuadavoidError as exc:
             status, error = JobStatus.FAILED, str(exc)
         except Exception as exc:  # noqa: BLE001 - recorded on the job
             log.exception("batch job %s failed", job.id)
             status, error = JobStatus.FAILED, f"{type(exc).__name__}: {exc}"
         self._finish(job.id, status, error, (JobStatus.RUNNING,))
+
+    def _fly_runs(self, job: _Job) -> tuple[int, int]:
+        """Fly the job's runs but those it has; (runs flown now, runs of the whole job)."""
+        def persist(rows: list[dict[str, Any]]) -> None:
+            self._persist(job.id, rows)
+
+        if self._process is not None:
+            return self._process.fly(job.description, scenario_dir=self.scenario_dir, skip=job.skip,
+                                     cancel=job.cancel, on_rows=persist)
+        # submit() checked sizes, bases and each swept value; this validates every run
+        plan = plan_batch(job.description, scenario_dir=self.scenario_dir, allow_paths=False,
+                          limits=NO_LIMITS)
+        result = run_batch(plan, scheduler=self.scheduler, threads=self.threads,
+                           cancel=job.cancel, skip=job.skip, on_rows=persist)
+        return len(result.rows), result.total
+
+    def warm(self) -> None:
+        """Start the jobs' process now and load the compiled kernel in it (with ``process``);
+        else load it in this process. Returns once loaded."""
+        if self._process is not None:
+            self._process.warm()
+            return
+        load_kernel()
+
+    @property
+    def process_pid(self) -> int | None:
+        """The jobs' process id, while it runs (with ``process``)."""
+        return self._process.pid if self._process is not None else None
 
     # --- commands ------------------------------------------------------------------
 
@@ -430,6 +460,8 @@ class JobManager:
             job.cancel.set()
         self._queue.put(None)
         self._thread.join(timeout)
+        if self._process is not None:
+            self._process.close()
         # jobs still queued never started: interrupted, so that resume() can fly them later
         self._mark_interrupted()
         self._db.close()

@@ -104,6 +104,9 @@ CLI_LIMITS = BatchLimits()
 API_LIMITS = BatchLimits(max_runs=20_000, max_vehicle_steps=1_000_000_000, max_bases=16,
                          max_grid_values=200, max_fields=20_000)
 """Per request on the API: at most about two minutes of both cores."""
+NO_LIMITS = BatchLimits(max_runs=10**12, max_vehicle_steps=10**18, max_bases=10**6, max_grid_axes=10**3,
+                        max_grid_values=10**9, max_fields=10**9, max_description_bytes=10**12)
+"""Bounds nothing: for expanding again a batch that was checked when it was submitted."""
 
 
 class _Strict(BaseModel):

@@ -32,7 +32,9 @@ def _workers(request: Request) -> dict[str, Any] | None:
     warm = getattr(request.app.state, "warm", None)
     if warm is None:
         return None
-    return {"ready": warm.is_set(), "pids": request.app.state.runner.pool.pids(),
+    jobs = request.app.state.jobs.process_pid
+    return {"ready": warm.is_set(),
+            "pids": request.app.state.runner.pool.pids() + ([jobs] if jobs is not None else []),
             "interrupted_jobs": list(request.app.state.jobs.interrupted_at_start)}
 
 

@@ -1,0 +1,80 @@
+"""Batch jobs flown in a process of their own (as ``quadavoid serve`` flies them): the same rows
+as in this process, errors and cancelling as there, and a killed batch process leaves its job
+interrupted with its rows, resumable on a new one."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+from test_batch_jobs import LARGE, SCENARIOS, SMALL, wait_for
+
+from quadavoid_app.batch.jobs import TERMINAL, JobManager, JobStatus
+from quadavoid_app.batch.runner import run_batch
+from quadavoid_app.batch.spec import plan_batch
+
+pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="reads process priorities")
+
+SLOW = 120.0
+"""Generous bound for a process's start on a loaded machine (imports, the kernel loading) [s]."""
+
+
+@pytest.fixture(scope="module")
+def jobs(tmp_path_factory):
+    manager = JobManager(tmp_path_factory.mktemp("data") / "runs.sqlite3", scenario_dir=SCENARIOS,
+                         process=True)
+    manager.warm()
+    yield manager
+    pid = manager.process_pid
+    manager.close()
+    assert pid is None or not Path(f"/proc/{pid}").exists() or \
+        Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+
+
+def test_jobs_fly_in_their_own_process_with_the_rows_of_this_one(jobs):
+    pid = jobs.process_pid
+    assert pid is not None and pid != os.getpid()
+    # below this process's priority, as the workers of headless runs
+    assert os.getpriority(os.PRIO_PROCESS, pid) > os.getpriority(os.PRIO_PROCESS, 0)
+    job = jobs.submit(SMALL)
+    wait_for(jobs, job["id"], lambda j: j["status"] in TERMINAL, SLOW)
+    done = jobs.get(job["id"])
+    assert done["status"] == JobStatus.DONE
+    expected = run_batch(plan_batch(SMALL, scenario_dir=SCENARIOS))
+    assert done["rows"] == list(expected.rows)
+    assert done["aggregate"] == expected.aggregate().to_dict()
+    assert jobs.process_pid == pid  # one process for every job
+
+
+def test_a_run_found_invalid_there_fails_the_job_with_its_error(jobs):
+    bad = {"base": "paper-single-left",
+           "grid": {"controller.d_active": [6.0, 9.0], "controller.d_detect": [10.0, 8.0]}}
+    job = jobs.submit(bad)
+    done = wait_for(jobs, job["id"], lambda j: j["status"] in TERMINAL, SLOW)
+    assert done["status"] == JobStatus.FAILED
+    assert done["error"].startswith("grid:") and "d_active" in done["error"]
+
+
+def test_cancel_there_and_a_killed_batch_process(jobs):
+    job = jobs.submit(LARGE)
+    wait_for(jobs, job["id"], lambda j: j["progress"]["done"] > 0, SLOW)
+    assert jobs.cancel(job["id"], wait=SLOW)["status"] == JobStatus.CANCELLED
+    kept = len(jobs.get(job["id"])["rows"])
+    assert 0 < kept < 400
+    jobs.resume(job["id"])
+    wait_for(jobs, job["id"], lambda j: j["progress"]["done"] > kept, SLOW)
+    killed = jobs.process_pid
+    assert killed is not None
+    os.kill(killed, signal.SIGKILL)
+    # the job stops as interrupted, what it finished kept; resumed, a new process flies the rest
+    stopped = wait_for(jobs, job["id"], lambda j: j["status"] in TERMINAL, SLOW)
+    assert stopped["status"] == JobStatus.INTERRUPTED and stopped["progress"]["done"] > kept
+    jobs.resume(job["id"])
+    done = wait_for(jobs, job["id"], lambda j: j["status"] in TERMINAL, SLOW)
+    assert done["status"] == JobStatus.DONE and done["progress"]["done"] == 400
+    assert jobs.process_pid not in (None, killed)
+    rows = jobs.get(job["id"])["rows"]
+    assert [r["run"] for r in rows] == list(range(400))
