@@ -225,6 +225,24 @@ LIVE_START_TIMEOUT_S = 120.0
 """Longest wait for a live process to have its viewer and link up [s] (imports on a loaded machine)."""
 
 
+def _wake(spare: tuple[Any, Connection, Connection] | None) -> tuple[Any, Connection] | None:
+    """Tell a waiting spare (process, the pipe it speaks on, the pipe it waits on) to start;
+    (process, the pipe it speaks on), or None if there is none or it has ended."""
+    if spare is None:
+        return None
+    proc, said, go = spare
+    try:
+        if proc.is_alive():
+            go.send(True)
+            return proc, said
+    except OSError:  # it ended just now
+        pass
+    finally:
+        go.close()
+    said.close()
+    return None
+
+
 def _how_it_ended(exitcode: int | None) -> str:
     if exitcode is None:
         return "still running"
@@ -249,6 +267,8 @@ class _Supervisor:
         self._api: Any = None
         self._listening: Connection | None = None
         self._spare: tuple[Any, Connection, Connection] | None = None
+        self._live_spare: tuple[Any, Connection, Connection] | None = None
+        self._live_warm: Connection | None = None
         self.listened = False
         """The API's process has listened at least once (the server was up)."""
         self._status: dict[str, dict[str, Any]] = {
@@ -258,28 +278,54 @@ class _Supervisor:
 
     # --- the two processes ---------------------------------------------------------
 
-    def _start_live(self, restarted: bool) -> None:
-        """Start the live process and wait until its viewer listens and its link answers."""
+    def _spawn_live(self, go: Connection | None) -> tuple[Any, Connection]:
         ready, tell = self._context.Pipe(duplex=False)
-        proc = self._context.Process(target=_live_process, args=(self._live_config, tell),
+        proc = self._context.Process(target=_live_process, args=(self._live_config, tell, go),
                                      name="quadavoid-live")
         proc.start()
         tell.close()
+        if go is not None:
+            go.close()
+        return proc, ready
+
+    def _start_live(self, restarted: bool) -> None:
+        """Start the live process and wait until its viewer listens and its link answers: the
+        spare if one waits (imported, its kernel loaded: it serves within a second or two, where
+        a new process took 18 s of imports and kernel loading on a loaded machine), else a new
+        one."""
+        if self._live_warm is not None:
+            self._live_warm.close()
+            self._live_warm = None
+        woken = _wake(self._live_spare)
+        self._live_spare = None
+        proc, ready = woken if woken is not None else self._spawn_live(None)
         self._live = proc
         self._note_started("live", proc.pid)
         if not ready.poll(LIVE_START_TIMEOUT_S):
+            ready.close()
             raise QuadavoidError("the live process did not start in time")
         try:
             kind, message = ready.recv()
         except EOFError:  # it ended before saying anything
+            ready.close()
             proc.join(5.0)
             raise QuadavoidError(f"the live process ended at its start ({_how_it_ended(proc.exitcode)})") \
                 from None
-        finally:
-            ready.close()
         if kind != "ok":
+            ready.close()
             proc.join(10.0)
             raise QuadavoidError(message)
+        self._live_warm = ready  # says "warm" once its session has the kernel: then a spare starts
+
+    def _start_live_spare(self) -> None:
+        """A second live process, imported and its kernel loaded, waiting, for when the live one
+        ends. Started once the live one has its kernel: with a cold cache two would compile it at
+        once on the same cores."""
+        if self._live_spare is not None and self._live_spare[0].is_alive():
+            return
+        wait_here, go = self._context.Pipe(duplex=False)
+        proc, ready = self._spawn_live(wait_here)
+        self._live_spare = (proc, ready, go)
 
     def _spawn_api(self, restarted: bool, go: Connection | None) -> tuple[Any, Connection]:
         listening, tell = self._context.Pipe(duplex=False)
@@ -294,22 +340,11 @@ class _Supervisor:
     def _start_api(self, restarted: bool) -> None:
         """Start the API's process: the spare if one waits (its imports done: it listens within a
         second, where a new process took 14 s of imports on a loaded machine), else a new one."""
-        spare, self._spare = self._spare, None
+        woken = _wake(self._spare)
+        self._spare = None
         if self._listening is not None:
             self._listening.close()
-        if spare is not None and spare[0].is_alive():
-            proc, listening, go = spare
-            try:
-                go.send(True)
-            except OSError:  # it ended just now
-                proc = None
-            go.close()
-            if proc is not None:
-                self._api, self._listening = proc, listening
-                self._note_started("api", proc.pid)
-                return
-            listening.close()
-        self._api, self._listening = self._spawn_api(restarted, None)
+        self._api, self._listening = woken if woken is not None else self._spawn_api(restarted, None)
         self._note_started("api", self._api.pid)
 
     def _start_spare(self) -> None:
@@ -366,12 +401,20 @@ class _Supervisor:
         """Start both, then watch them until a signal (or a process that keeps ending)."""
         self._start_live(restarted=False)
         self._start_api(restarted=False)
+        spare_wanted = False
         while True:
             assert self._listening is not None
             waiting: list[Any] = [self._live.sentinel, self._api.sentinel]
             if not self._listening.closed:
                 waiting.append(self._listening)
+            if self._live_warm is not None:
+                waiting.append(self._live_warm)
             woke = mp_wait(waiting)
+            if self._live_warm is not None and self._live_warm in woke:
+                with contextlib.suppress(EOFError, OSError):
+                    spare_wanted = self._live_warm.recv()[0] == "warm"
+                self._live_warm.close()
+                self._live_warm = None
             if self._listening in woke:
                 try:
                     self._listening.recv()
@@ -380,6 +423,9 @@ class _Supervisor:
                 except EOFError:  # ended before listening: its sentinel says the rest
                     pass
                 self._listening.close()
+            if spare_wanted and self.listened:  # the live one has its kernel, the API answers
+                self._start_live_spare()
+                spare_wanted = False
             if self._live.sentinel in woke:
                 self._ended("live", self._live)
             if self._api.sentinel in woke:
@@ -387,12 +433,15 @@ class _Supervisor:
 
     def stop(self) -> None:
         """Stop the spare and the API's process (its jobs, its workers) first, then the live one."""
-        if self._spare is not None:
-            spare, listening, go = self._spare
-            spare.kill()  # nothing of its own yet (no workers, no state), maybe still importing
-            spare.join()
-            go.close()
-            listening.close()
+        for waiting in (self._spare, self._live_spare):
+            if waiting is not None:
+                spare, said, go = waiting
+                spare.kill()  # nothing of its own yet (no workers, no state), maybe still importing
+                spare.join()
+                go.close()
+                said.close()
+        if self._live_warm is not None:
+            self._live_warm.close()
         for proc in (self._api, self._live):
             if proc is None or not proc.is_alive():
                 continue
@@ -487,9 +536,12 @@ class _SceneKeeper:
             self._unsubscribe()
 
 
-def _live_process(config: _LiveConfig, ready: Connection) -> None:
+def _live_process(config: _LiveConfig, ready: Connection, go: Connection | None = None) -> None:
     """The live process: the live session playing in real time, the viewer on it, and the link
-    the API's process calls it through, until SIGTERM or the end of the supervisor."""
+    the API's process calls it through, until SIGTERM or the end of the supervisor. With ``go``,
+    a spare: imported and its kernel loaded, it waits until told to start (or until ``go``
+    closes: then it ends). Once its session has the kernel, it says ``warm`` on ``ready``."""
+    from .scenario_io import list_scenarios
     from .session import LiveSession
     from .session_link import SessionHost
     from .viewer.app import Viewer
@@ -499,6 +551,17 @@ def _live_process(config: _LiveConfig, ready: Connection) -> None:
     if hasattr(os, "setpgrp"):
         os.setpgrp()
     _catch_sigterm()
+    if go is not None:
+        try:
+            LiveSession(config.scenario).warm_up()  # the compiled kernel, loaded from the cache
+            # the viewer's list of scenarios, which covers their meshes (2.5 s) and keeps the
+            # coverings in this process: the viewer's start took 6 s of a restart without it
+            list_scenarios(config.scenario_dir)
+            go.recv()
+        except (EOFError, OSError, KeyboardInterrupt, _Terminate):  # not needed: the server stops
+            return
+        finally:
+            go.close()
     viewer = link = keeper = None
     session = None
     try:
@@ -519,7 +582,8 @@ def _live_process(config: _LiveConfig, ready: Connection) -> None:
         # otherwise went over it all and held every thread (the viewer's too) for 100-200 ms
         gc.freeze()
         ready.send(("ok", ""))
-        ready.close()
+        threading.Thread(target=_say_warm, args=(session, ready), name="quadavoid-say-warm",
+                         daemon=True).start()
         parent = multiprocessing.parent_process()
         if parent is not None:
             parent.join()  # the supervisor ended (killed): end too
@@ -543,6 +607,18 @@ def _live_process(config: _LiveConfig, ready: Connection) -> None:
             link.close()
         if session is not None:
             session.stop()
+
+
+def _say_warm(session: Any, ready: Connection) -> None:
+    """Tell the supervisor once the live session has its kernel (it then starts a spare)."""
+    try:
+        while not session.wait_warm(60.0):
+            pass
+        ready.send(("warm", ""))
+    except (OSError, EOFError):  # the supervisor is gone or stopping
+        pass
+    finally:
+        ready.close()
 
 
 _EXIT_NO_LISTEN = 3

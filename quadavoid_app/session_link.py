@@ -62,6 +62,12 @@ def _close_quietly(conn: Connection) -> None:
         conn.close()
 
 
+def _shut_down(conn: Connection) -> None:
+    """Shut an open connection's socket down both ways, leaving its descriptor to its owner."""
+    with contextlib.suppress(OSError), socket.socket(fileno=os.dup(conn.fileno())) as sock:
+        sock.shutdown(socket.SHUT_RDWR)
+
+
 class SessionHost:
     """Answers :class:`RemoteSession` calls on ``session``, in threads of this process.
 
@@ -151,23 +157,27 @@ class SessionHost:
                     log.exception("session call %s: the answer could not be sent", name)
                     conn.send((False, RuntimeError(f"session call {name}: {exc!r}")))
         finally:
+            # this thread alone closes its connection, under the lock that close() shuts the
+            # open ones down under: closed from close()'s thread as well, the same descriptor
+            # was closed twice (EBADF here), or a descriptor reused meanwhile by another socket
             with self._lock:
                 self._connections.discard(conn)
-            conn.close()
+                conn.close()
 
     def close(self) -> None:
         """Stop answering; callers get a closed connection."""
         with self._lock:
             self._closed = True
-            connections = list(self._connections)
+            # wakes each serving thread from its recv() with an end of file (closing the
+            # descriptor under it would not); each then closes its own connection
+            for conn in self._connections:
+                _shut_down(conn)
         if self._thread is not None:
             # closing the listener does not wake the thread blocked in accept(): a connection does
             with contextlib.suppress(OSError), socket.socket(socket.AF_UNIX) as wake:
                 wake.connect(self.address)
             self._thread.join(timeout=5.0)
         self._listener.close()
-        for conn in connections:
-            _close_quietly(conn)
         if self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
         else:

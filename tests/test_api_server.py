@@ -222,7 +222,14 @@ def test_the_api_is_answered_by_another_process_than_the_live_one_and_both_end_w
     api = [pid for pid in children if inode in _socket_inodes(pid)]
     assert len(live) == 1 and len(api) == 1 and live != api
     assert not {inode, viewer_inode} & _socket_inodes(s.proc.pid)
-    assert httpx.post(s.url + "/api/session/step", json={"periods": 10}).json()["t"] == pytest.approx(0.1)
+    # 503 while the kernel loads (the spares and workers load theirs beside it): try again
+    deadline = time.monotonic() + 120
+    def step() -> httpx.Response:
+        return httpx.post(s.url + "/api/session/step", json={"periods": 10}, timeout=120)
+
+    while (stepped := step()).status_code == 503 and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert stepped.json()["t"] == pytest.approx(0.1)
     # the supervisor killed outright: neither process stays behind holding its port
     s.proc.kill()
     s.proc.communicate()

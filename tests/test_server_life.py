@@ -43,6 +43,18 @@ def _tree(pid: int) -> list[int]:
     return out
 
 
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:  # it has just ended
+        return b""
+
+
+def _started(pid: int) -> set[int]:
+    """``pid``'s children but multiprocessing's resource tracker."""
+    return {c for c in _children(pid) if b"resource_tracker" not in _cmdline(c)}
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -162,7 +174,13 @@ def test_a_killed_live_process_comes_back_with_its_scene_and_the_api_keeps_answe
     assert live != api and s.proc.pid not in (live, api)  # a supervisor above both
     r = httpx.put(s.url + "/api/session/obstacles/O1", json={"position": [9.0, 4.0, 10.0]}, timeout=SLOW)
     assert r.status_code == 200, r.text
-    served.remember([live])
+    # beside them, once the live session has its kernel, a spare of each: imported, the spare live
+    # process with its kernel loaded, waiting (before: a new live process took 18 s of imports and
+    # kernel loading to serve again at load 13, against 10 s)
+    spares = _wait(lambda: len(kids := _started(s.proc.pid) - {live, api}) == 2 and kids,
+                   "a spare API process and a spare live process wait")
+    doomed = [live, *_tree(live)]
+    served.remember(doomed)
 
     os.kill(live, signal.SIGKILL)
     # before: the API's process ended with it; now it answers throughout, the session calls at once
@@ -178,7 +196,15 @@ def test_a_killed_live_process_comes_back_with_its_scene_and_the_api_keeps_answe
     assert back["processes"]["live"]["last_exit"] == "killed by SIGKILL"
     assert back["processes"]["api"]["pid"] == api  # the API's process went on
     new_live = _owner_of_port(s.proc.pid, s.viser_port)
-    assert new_live != live
+    assert new_live != live and new_live in spares  # the spare took over
+    for pid in doomed:  # nothing of the killed process is left running
+        _wait(lambda pid=pid: not _alive(pid), f"process {pid} of the killed live process ends", 60)
+    state = _wait(lambda: (r := httpx.get(s.url + "/api/session", timeout=SLOW)).status_code == 200
+                  and not r.json()["warming"] and r.json(), "the new live process serves its session")
+    assert state["t"] == 0.0
+    assert httpx.get(f"http://127.0.0.1:{s.viser_port}/", timeout=SLOW).status_code == 200
+    # and a new spare live process waits again
+    _wait(lambda: len(_started(s.proc.pid) - {new_live, api}) == 2, "a new spare live process")
     scene = httpx.get(s.url + "/api/session/scenario", timeout=SLOW).json()
     assert [o["position"] for o in scene["obstacles"] if o["id"] == "O1"] == [[9.0, 4.0, 10.0]]
     stepped = httpx.post(s.url + "/api/session/step", json={"periods": 10}, timeout=SLOW)

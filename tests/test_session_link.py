@@ -10,7 +10,7 @@ from multiprocessing import AuthenticationError
 from multiprocessing.connection import Client
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, wait_until
 from fastapi.testclient import TestClient
 
 from quadavoid_app.api import create_app
@@ -198,6 +198,36 @@ def test_a_thread_that_ends_closes_its_connection(linked):
     assert remote.connections == 0
     remote.state()
     assert remote.connections == 1
+
+
+def test_closing_the_host_ends_the_threads_serving_connections_still_open():
+    # close() closed each open connection's descriptor from its own thread: a serving thread
+    # blocked in recv() on it was not woken, and closed the same descriptor again when it ended
+    # (OSError: Bad file descriptor), or one that another socket had been given meanwhile
+    session = LiveSession(load_scenario(str(SCENARIOS / "paper-single-left.json")))
+    host = SessionHost(session).start()
+    callers = [RemoteSession(host.address, host.authkey) for _ in range(3)]
+    for remote in callers:
+        assert remote.state().t == 0.0  # each holds a connection open, served by a thread there
+
+    def serving() -> int:
+        return sum(t.name == "quadavoid-session-call" and t.is_alive() for t in threading.enumerate())
+
+    wait_until(lambda: serving() >= 3, what="a thread serves each caller")
+    errors: list[BaseException] = []
+    hook, threading.excepthook = threading.excepthook, lambda args: errors.append(args.exc_value)
+    try:
+        host.close()
+        wait_until(lambda: serving() == 0, what="the serving threads end")
+    finally:
+        threading.excepthook = hook
+        for remote in callers:
+            remote.close()
+        session.stop()
+    assert errors == []
+    for remote in callers:  # the callers see the link closed
+        with pytest.raises(Exception):  # noqa: B017, PT011 - NotReady, or the connection's error
+            remote.state()
 
 
 def test_a_live_process_down_is_a_503_and_the_one_after_it_is_found_again(tmp_path):
