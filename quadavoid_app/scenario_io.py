@@ -233,7 +233,7 @@ class ControllerModel(_Strict):
     arrive_speed: Num = _C.arrive_speed
     stuck_window: Num = _C.stuck_window
     stuck_progress: Num = _C.stuck_progress
-    law: str = _C.law
+    law: str = Field(default=_C.law, description="Guidance law: thanh2018, thanh2018-relative, apf or vo.")
     apf_repulsion: Num = _C.apf_repulsion
     vo_horizon: Num = _C.vo_horizon
     vo_margin: Num = _C.vo_margin
@@ -241,7 +241,8 @@ class ControllerModel(_Strict):
     relative_clearance: Num = _C.relative_clearance
     stuck_radius: Num = _C.stuck_radius
     escape: Literal["follow", "none"] = "follow"
-    safety: Literal["brake", "off"] = "brake"
+    safety: Literal["brake", "off"] = Field(
+        default="brake", description="The safety layer after the laws: brake (default) or off.")
     follow_clearance: Num = _C.follow_clearance
 
 

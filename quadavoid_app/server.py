@@ -46,7 +46,7 @@ from datetime import UTC, datetime
 from multiprocessing.connection import Connection
 from multiprocessing.connection import wait as mp_wait
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from urllib.parse import quote
 
 import uvicorn
@@ -56,6 +56,9 @@ from .core import Scenario
 from .errors import QuadavoidError
 from .priority import lower_request_handling, lower_this_thread
 from .security import AccessPolicy, is_loopback
+
+if TYPE_CHECKING:
+    from .session.calls import SessionCalls
 
 __all__ = ["serve", "BackgroundServer", "DEFAULT_SCENARIO"]
 
@@ -620,7 +623,6 @@ def _api_process(config: _ApiConfig, listening: Connection, go: Connection | Non
         os.setpgrp()
     _catch_sigterm()
     from .api import create_app
-    from .session import LiveSession
     from .session_link import RemoteSession
     from .store import RunStore
 
@@ -636,9 +638,8 @@ def _api_process(config: _ApiConfig, listening: Connection, go: Connection | Non
     store = None
     try:
         store = RunStore.open(config.data_dir)
-        # the API adapts the live session through the link, with LiveSession's methods
-        live: LiveSession = session  # type: ignore[assignment]
-        app = create_app(live, scenario_dir=config.scenario_dir, store=store,
+        # the API adapts the live session through the link, with the session's calls
+        app = create_app(session.calls, scenario_dir=config.scenario_dir, store=store,
                          viewer_url=config.viewer_url, scheduler=config.scheduler, policy=config.policy,
                          max_queued_jobs=config.max_queued_jobs)
         app.state.server_status_file = config.status_file
@@ -700,7 +701,8 @@ def _say_listening(listening: Connection, up: threading.Event) -> None:
     up.set()
 
 
-def _warm_workers_after_session(session: Any, pool: Any, up: threading.Event, done: threading.Event) -> None:
+def _warm_workers_after_session(session: SessionCalls, pool: Any, up: threading.Event,
+                                done: threading.Event) -> None:
     """As the server starts, start the workers of headless runs and load the kernel in each, and
     load the batch jobs' kernel in this process, once the live session has its own
     (:meth:`~quadavoid_app.session.LiveSession.warm_up`, which the first flight waits for): with a

@@ -23,6 +23,7 @@ Retry-After) instead of waiting; the next call connects again.
 from __future__ import annotations
 
 import contextlib
+import inspect
 import logging
 import os
 import secrets
@@ -31,26 +32,23 @@ import socket
 import tempfile
 import threading
 import weakref
+from collections.abc import Callable
 from multiprocessing import AuthenticationError
 from multiprocessing.connection import Client, Connection, Listener, answer_challenge, deliver_challenge
-from typing import Any
+from typing import Any, cast
 
-from .core import Obstacle, Scenario, Trajectory
 from .errors import NotReady
-from .export import Flight
-from .session import LiveSession, SessionState
+from .session.calls import SessionCalls, call_signatures, property_names
 
 __all__ = ["SessionHost", "RemoteSession", "REMOTE_CALLS"]
 
 log = logging.getLogger("quadavoid.session_link")
 
-REMOTE_CALLS = frozenset({
-    "state", "trajectory", "flights", "flights_with_scenario", "load", "replay", "play", "pause", "reset",
-    "step", "set_ghost", "set_time_scale", "set_controller", "add_obstacle", "set_obstacle",
-    "remove_obstacle", "set_target", "wait_warm",
-})
-"""The session's methods another process may call."""
-_REMOTE_PROPERTIES = frozenset({"scenario", "max_obstacles"})
+REMOTE_SIGNATURES = call_signatures()
+"""The session's methods another process may call, and their signatures: those of
+:class:`~quadavoid_app.session.calls.SessionCalls`."""
+REMOTE_CALLS = frozenset(REMOTE_SIGNATURES)
+_REMOTE_PROPERTIES = property_names()
 
 LIVE_DOWN = "the live session's process is not answering (it is starting again); try again shortly"
 """What a session call answers (503) while the live process is down."""
@@ -73,7 +71,7 @@ class SessionHost:
         authkey: The key callers must hold (default: a new random one).
     """
 
-    def __init__(self, session: LiveSession, address: str | None = None,
+    def __init__(self, session: SessionCalls, address: str | None = None,
                  authkey: bytes | None = None) -> None:
         self._session = session
         self.authkey = authkey if authkey is not None else secrets.token_bytes(32)
@@ -189,8 +187,9 @@ class _Held:
 class RemoteSession:
     """The live session of another process (a :class:`SessionHost`), for the API.
 
-    Has what the API uses of :class:`~quadavoid_app.session.LiveSession`, with
-    the same arguments, values and errors.
+    Has the methods and properties of
+    :class:`~quadavoid_app.session.calls.SessionCalls` (made from it below), with the
+    same arguments, values and errors; :attr:`calls` is this object typed as one.
 
     Args:
         address: The host's socket path.
@@ -258,69 +257,28 @@ class RemoteSession:
         for h in held:
             _close_quietly(h.conn)
 
-    # --- what the API uses of LiveSession ---------------------------------------------
-
     @property
-    def scenario(self) -> Scenario:
-        return self._call("scenario")  # type: ignore[no-any-return]
+    def calls(self) -> SessionCalls:
+        """This link as the session's calls (made from :class:`SessionCalls` below)."""
+        return cast("SessionCalls", self)
 
-    @property
-    def max_obstacles(self) -> int:
-        return int(self._call("max_obstacles"))
 
-    def state(self) -> SessionState:
-        return self._call("state")  # type: ignore[no-any-return]
+def _remote_method(name: str, signature: inspect.Signature) -> Callable[..., Any]:
+    def call(self: RemoteSession, *args: Any, **kwargs: Any) -> Any:
+        signature.bind(self, *args, **kwargs)  # a wrong argument fails here, as it would there
+        return self._call(name, *args, **kwargs)
 
-    def trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
-        return self._call("trajectory", since, until)  # type: ignore[no-any-return]
+    call.__name__ = call.__qualname__ = name
+    call.__signature__ = signature  # type: ignore[attr-defined]
+    call.__doc__ = f"{name} of the live session, called in its process."
+    return call
 
-    def flights(self, since: float | None = None, until: float | None = None) -> list[Flight]:
-        return self._call("flights", since, until)  # type: ignore[no-any-return]
 
-    def flights_with_scenario(self) -> tuple[list[Flight], Scenario]:
-        return self._call("flights_with_scenario")  # type: ignore[no-any-return]
+def _remote_property(name: str) -> property:
+    return property(lambda self: self._call(name), doc=f"{name} of the live session, read in its process.")
 
-    def load(self, scenario: Scenario) -> SessionState:
-        return self._call("load", scenario)  # type: ignore[no-any-return]
 
-    def replay(self, scenario: Scenario, label: str) -> SessionState:
-        return self._call("replay", scenario, label)  # type: ignore[no-any-return]
-
-    def play(self) -> SessionState:
-        return self._call("play")  # type: ignore[no-any-return]
-
-    def pause(self) -> SessionState:
-        return self._call("pause")  # type: ignore[no-any-return]
-
-    def reset(self) -> SessionState:
-        return self._call("reset")  # type: ignore[no-any-return]
-
-    def step(self, periods: int = 1) -> SessionState:
-        return self._call("step", periods)  # type: ignore[no-any-return]
-
-    def set_ghost(self, law: str | None) -> SessionState:
-        return self._call("set_ghost", law)  # type: ignore[no-any-return]
-
-    def set_time_scale(self, scale: float) -> SessionState:
-        return self._call("set_time_scale", scale)  # type: ignore[no-any-return]
-
-    def set_controller(self, **changes: Any) -> SessionState:
-        return self._call("set_controller", **changes)  # type: ignore[no-any-return]
-
-    def add_obstacle(self, position: tuple[float, float, float], radius: float,
-                     obstacle_id: str | None = None) -> Obstacle:
-        return self._call("add_obstacle", position, radius, obstacle_id)  # type: ignore[no-any-return]
-
-    def set_obstacle(self, obstacle_id: str, position: tuple[float, float, float] | None = None,
-                     radius: float | None = None) -> SessionState:
-        return self._call("set_obstacle", obstacle_id, position=position,  # type: ignore[no-any-return]
-                          radius=radius)
-
-    def remove_obstacle(self, obstacle_id: str) -> SessionState:
-        return self._call("remove_obstacle", obstacle_id)  # type: ignore[no-any-return]
-
-    def wait_warm(self, timeout: float) -> bool:
-        return bool(self._call("wait_warm", timeout))
-
-    def set_target(self, position: tuple[float, float, float]) -> SessionState:
-        return self._call("set_target", position)  # type: ignore[no-any-return]
+for _name, _signature in REMOTE_SIGNATURES.items():
+    setattr(RemoteSession, _name, _remote_method(_name, _signature))
+for _name in _REMOTE_PROPERTIES:
+    setattr(RemoteSession, _name, _remote_property(_name))

@@ -217,7 +217,7 @@ def test_a_dragged_moving_obstacle_is_dropped_where_it_is_and_moves_on():
 def test_a_loop_woken_late_still_publishes_at_the_publish_rate(session, monkeypatch):
     # the loop's clock and waits, faked: each wait of the loop comes back 12 ms later (a busy
     # machine) instead of 4. Publishing 1/60 s after each late publish gave 42 states a second.
-    import quadavoid_app.session as session_module
+    import quadavoid_app.session.live as session_module
 
     clock = [100.0]
     waits = [0]

@@ -3,6 +3,7 @@ session, answers as it does and raises its errors; a stranger without the key is
 
 from __future__ import annotations
 
+import inspect
 import socket
 import struct
 import threading
@@ -16,7 +17,8 @@ from fastapi.testclient import TestClient
 from quadavoid_app.api import create_app
 from quadavoid_app.errors import InvalidInput, NotFound
 from quadavoid_app.scenario_io import load_scenario
-from quadavoid_app.session import LiveSession
+from quadavoid_app.session import LiveSession, SessionPublic
+from quadavoid_app.session.calls import SessionCalls, call_signatures, property_names
 from quadavoid_app.session_link import REMOTE_CALLS, RemoteSession, SessionHost
 from quadavoid_app.store import RunStore
 
@@ -51,7 +53,51 @@ def test_calls_reach_the_one_session_and_answer_as_it_does(linked):
     assert len(flights[0][2]) == len(session.trajectory()) > 0 and sc == session.scenario
     remote.set_ghost("apf")
     assert [label for label, _, _ in remote.flights()] == ["vehicle", "ghost"]
-    assert set(REMOTE_CALLS) <= {n for n in dir(LiveSession) if not n.startswith("_")}
+
+
+def _signature(fn) -> inspect.Signature:
+    return inspect.signature(fn, eval_str=True)  # the types themselves, not their names
+
+
+def test_the_session_and_the_link_have_the_declared_calls_with_the_declared_signatures():
+    # the calls were written four times (route, RemoteSession, the host's list, LiveSession) and
+    # had drifted: RemoteSession.set_obstacle had lost ``group``
+    declared = call_signatures()
+    assert set(REMOTE_CALLS) == set(declared) and "set_obstacle" in declared
+    for name, signature in declared.items():
+        here = getattr(LiveSession, name)
+        assert _signature(here) == signature, name  # names, kinds, defaults and types
+        assert _signature(getattr(RemoteSession, name)) == signature, name
+    for name in property_names():
+        assert isinstance(getattr(LiveSession, name), property), name
+        assert _signature(getattr(LiveSession, name).fget) == _signature(getattr(SessionCalls, name).fget)
+        assert isinstance(getattr(RemoteSession, name), property), name
+    public = {n for n in dir(RemoteSession) if not n.startswith("_")}
+    assert public == set(declared) | property_names() | {"calls", "close", "connections"}
+
+
+def test_a_call_with_a_wrong_argument_fails_in_the_callers_process(linked):
+    session, remote = linked
+    with pytest.raises(TypeError, match="colour"):
+        remote.set_obstacle("O1", colour="red")
+    st = remote.set_obstacle("O1", radius=1.5, group="radius:O1")  # the argument it had lost
+    assert st.obstacle("O1").radius == 1.5
+
+
+def test_the_served_state_has_exactly_the_declared_fields(linked):
+    # ten fields of the state reached clients only as undeclared extras (title, cursor, live_t, ...)
+    session, remote = linked
+    session.set_ghost("apf")
+    session.step(600)
+    session.scrub(5.0)  # after the detection (3.84 s) and the activation (4.84 s)
+    served = remote.state().to_dict()
+    schema = SessionPublic.model_json_schema(mode="serialization", by_alias=True)
+    assert set(served) == set(schema["properties"])
+    for name, model in (("obstacles", "ObstacleStatePublic"), ("events", "EventPublic")):
+        declared = set(schema["$defs"][model]["properties"])
+        assert served[name] and all(set(item) <= declared for item in served[name]), name
+    assert set(served["ghost"]) == set(schema["$defs"]["GhostPublic"]["properties"])
+    assert served["cursor"] == 5.0 and served["title"] == session.scenario.title
 
 
 def test_errors_cross_with_their_type_and_field(linked):
@@ -165,7 +211,7 @@ def test_closing_the_host_ends_its_accepting_thread():
 def test_the_api_on_the_link_answers_as_on_the_session(linked, tmp_path, scenario_dir):
     session, remote = linked
     store = RunStore.open(tmp_path / "data")
-    app = create_app(remote, scenario_dir=scenario_dir, store=store)  # type: ignore[arg-type]
+    app = create_app(remote.calls, scenario_dir=scenario_dir, store=store)
     try:
         with TestClient(app, base_url="http://127.0.0.1") as client:
             assert client.get("/api/session").json()["t"] == 0.0

@@ -363,13 +363,11 @@ def test_readouts_agree_with_the_scene_after_a_paused_drag(multi):
 
 
 def test_the_events_readout_says_how_many_it_shows(multi):
-    from dataclasses import replace
-
     session, viewer = multi
     st = _step(session, viewer, 20.0)
     n = len(st.events)
     assert f"Events ({n}):" in viewer.panel.events.content
-    many = replace(st, events=st.events * 3)  # more than the readout lists
+    many = st.model_copy(update={"events": st.events * 3})  # more than the readout lists
     text = viewer.panel._events(many)
     assert f"the last 8 of {3 * n}" in text and len(text.splitlines()) == 9
 

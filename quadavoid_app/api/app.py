@@ -15,7 +15,7 @@ from .. import __version__
 from ..batch.jobs import DEFAULT_MAX_QUEUED, JobManager
 from ..paths import static_dir as default_static_dir
 from ..security import AccessPolicy
-from ..session import LiveSession
+from ..session.calls import SessionCalls
 from ..store import RunStore
 from .errors import install_error_handlers
 from .middleware import BodyGuard, SiteGuard
@@ -61,7 +61,7 @@ wants `Authorization: Bearer <token>` (401 otherwise).
 
 
 def create_app(
-    session: LiveSession,
+    session: SessionCalls,
     *,
     scenario_dir: str | os.PathLike[str],
     store: RunStore,

@@ -11,14 +11,14 @@ from typing import Annotated
 
 from fastapi import Depends, Request
 
-from ..session import LiveSession
+from ..session.calls import SessionCalls
 from ..store import RunStore
 from .services import ApiLimits, ApiSettings, HeadlessRunner
 
 __all__ = ["SessionDep", "StoreDep", "RunnerDep", "SettingsDep", "LimitsDep", "ScenarioDirDep"]
 
 
-def get_session(request: Request) -> LiveSession:
+def get_session(request: Request) -> SessionCalls:
     return request.app.state.session
 
 
@@ -42,7 +42,7 @@ def get_scenario_dir(request: Request) -> Path:
     return request.app.state.settings.scenario_dir
 
 
-SessionDep = Annotated[LiveSession, Depends(get_session)]
+SessionDep = Annotated[SessionCalls, Depends(get_session)]
 StoreDep = Annotated[RunStore, Depends(get_store)]
 RunnerDep = Annotated[HeadlessRunner, Depends(get_runner)]
 SettingsDep = Annotated[ApiSettings, Depends(get_settings)]

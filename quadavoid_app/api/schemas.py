@@ -15,6 +15,20 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, model_validator
 
 from ..scenario_io import Num, ScenarioFile
+from ..session.schema import (
+    ControllerUpdate,
+    EventPublic,
+    GhostPublic,
+    GhostUpdate,
+    ObstacleBase,
+    ObstacleCreate,
+    ObstaclePublic,
+    ObstacleStatePublic,
+    ObstacleUpdate,
+    SessionPublic,
+    TargetUpdate,
+    Vec3,
+)
 
 __all__ = [
     "Vec3", "ErrorPublic", "FieldErrorPublic",
@@ -26,12 +40,8 @@ __all__ = [
     "SessionTrajectoryPublic",
     "ObstacleStatePublic", "SessionPublic", "SessionLoad", "SessionStep", "TimeScaleUpdate",
     "ControllerUpdate", "ObstacleBase", "ObstacleCreate", "ObstacleUpdate", "ObstaclePublic",
-    "TargetUpdate",
+    "TargetUpdate", "GhostPublic", "GhostUpdate",
 ]
-
-Vec3 = tuple[Num, Num, Num]
-"""A point [m]: three numbers (never a bool or a string), as in a scenario file."""
-
 
 def _number(v: Any) -> Any:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
@@ -158,18 +168,6 @@ class ScenarioSummaryPublic(_Response):
 # --- runs -------------------------------------------------------------------------
 
 
-class EventPublic(_Response):
-    """An event of the guidance; fields that do not apply are absent."""
-
-    t: float = Field(description="Simulated time [s].")
-    type: Literal["detect", "activate", "leave_cone", "complete", "arrive", "collision", "stuck",
-                  "follow", "leave_follow"]
-    obstacle: str | None = None
-    side: Literal["left", "right"] | None = None
-    distance: float | None = Field(None, description="Dt [m] (detect, activate), clearance (collision).")
-    alpha_deg: float | None = Field(None, description="alpha [deg] (leave_cone, complete).")
-
-
 class RunBase(_Response):
     """The result of a run: outcome, times, clearance, events."""
 
@@ -278,87 +276,6 @@ class SessionTrajectoryPublic(TrajectoryPublic):
 # --- live session -----------------------------------------------------------------
 
 
-class ObstacleStatePublic(_Response):
-    id: str
-    position: list[float]
-    radius: float
-    boundary_radius: float
-    distance: float | None
-    bearing_deg: float | None
-    alpha_deg: float | None
-    beta_deg: float | None
-    state: Literal["unseen", "detected", "threat", "tracked", "cleared"]
-    group: int
-    colliding: bool
-
-
-class GhostPublic(_Response):
-    """The ghost: a second vehicle flying another law through the same scene at the same time."""
-
-    law: str = Field(description="The law it flies.")
-    position: list[float]
-    velocity: list[float]
-    quat_wxyz: list[float]
-    mode: Literal["cruise", "avoid", "coast", "approach", "arrived"]
-    outcome: Literal["arrived", "collided", "stuck", "timeout"] | None
-    end_t: float | None = Field(description="Time of its outcome [s]; null while it flies.")
-    speed: float
-    yaw_rate_deg: float
-    clearance: float | None
-    min_clearance: float | None
-    events: list[EventPublic]
-
-
-class SessionPublic(_Response):
-    """A snapshot of the live session (angles in degrees)."""
-
-    scenario: str
-    version: int = Field(description="Bumped by every edit, load and reset.")
-    t: float = Field(description="Simulated time [s].")
-    playing: bool
-    time_scale: float
-    mode: Literal["cruise", "avoid", "coast", "approach", "arrived", "follow"]
-    outcome: str | None
-    position: list[float]
-    velocity: list[float]
-    attitude_deg: list[float] = Field(description="roll, pitch, yaw [deg].")
-    quat_wxyz: list[float]
-    speed: float
-    yaw_rate_deg: float
-    heading_deg: float | None
-    omega_cmd_deg: float | None = Field(description="Heading-rate set point [deg/s]; null before "
-                                                    "the guidance has set one.")
-    speed_cmd: float | None = Field(description="Speed set point [m/s]; null before the guidance "
-                                                "has set one.")
-    tracked: str | None
-    side: str | None
-    focus: str | None
-    alpha_deg: float | None
-    beta_deg: float | None
-    e_deg: float | None
-    distance: float | None
-    clearance: float | None
-    min_clearance: float | None
-    start: list[float]
-    target: list[float]
-    d_detect: float
-    d_active: float
-    obstacles: list[ObstacleStatePublic]
-    events: list[EventPublic]
-    rotor_speeds: list[float]
-    epoch: int = Field(description="Bumped by load and reset only: the flight started afresh.")
-    seq: int = Field(description="Increases with every snapshot; the larger is the newer.")
-    warnings: list[str] = Field(description="Gain bounds of eqs. 30-32 the current gains break.")
-    law: str = Field(description="The law the vehicle flies (controller.law).")
-    end_t: float | None = Field(description="Time of the vehicle's outcome [s]; null while it flies.")
-    ghost: GhostPublic | None = Field(description="The second vehicle flying another law; null: none.")
-    ended: bool = Field(description="The flight has ended: the vehicle, and the ghost if one flies, "
-                                    "has its outcome.")
-    warming: bool = Field(description="The kernel is still being compiled (or loaded from the cache) "
-                                      "at the server's start: the flight does not advance yet; Play "
-                                      "takes effect, and a step is done, once it is ready.")
-
-
 class SessionReplay(_Request):
     """Replay a stored run in the live session, read-only (runs are deterministic)."""
 
@@ -397,89 +314,3 @@ class SessionStep(_Request):
 class TimeScaleUpdate(_Request):
     time_scale: Num = Field(ge=0.1, le=10.0, description="Simulated seconds per wall-clock second.",
                               examples=[2.0])
-
-
-class ControllerUpdate(_Request):
-    """Controller parameters to change, in file units (degrees); others keep their values."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
-                              json_schema_extra={"examples": [{"k1": 0.4, "d_active": 5.0}]})
-
-    k1: Num | None = None
-    k2: Num | None = None
-    d_detect: Num | None = None
-    d_active: Num | None = None
-    cruise_speed: Num | None = None
-    max_speed: Num | None = None
-    max_yaw_rate_deg: Num | None = None
-    radius_min: Num | None = None
-    radius_max: Num | None = None
-    completion_margin_deg: Num | None = None
-    guard_margin_deg: Num | None = None
-    kp_heading: Num | None = None
-    stop_radius: Num | None = None
-    arrive_radius: Num | None = None
-    arrive_speed: Num | None = None
-    stuck_window: Num | None = None
-    stuck_progress: Num | None = None
-    law: str | None = Field(None, description="Guidance law: thanh2018, thanh2018-relative, apf or vo.")
-    apf_repulsion: Num | None = None
-    vo_horizon: Num | None = None
-    vo_margin: Num | None = None
-    relative_min_speed: Num | None = None
-    relative_clearance: Num | None = None
-    stuck_radius: Num | None = None
-    escape: Literal["follow", "none"] | None = None
-    safety: Literal["brake", "off"] | None = Field(
-        None, description="The safety layer after the laws: brake (default) or off.")
-    follow_clearance: Num | None = None
-
-
-class GhostUpdate(_Request):
-    """The ghost: a second vehicle flying another law through the same scene at the same time."""
-
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"law": "vo"}, {"law": None}]})
-
-    law: str | None = Field(description="thanh2018, thanh2018-relative, apf or vo; null: no ghost.")
-
-
-class ObstacleBase(_Request):
-    position: Vec3 = Field(description="Centre [m].", examples=[[8, 15, 10]])
-    radius: Num = Field(description="R_ob [m].", examples=[2.0])
-
-
-class ObstacleCreate(ObstacleBase):
-    """A new obstacle; without an id it gets the next free ``O<n>``."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
-                              json_schema_extra={"examples": [{"position": [20, 18, 10], "radius": 1.5}]})
-
-    id: str | None = Field(None, examples=["O2"])
-
-
-class ObstacleUpdate(_Request):
-    """Move and/or resize an obstacle."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
-                              json_schema_extra={"examples": [{"position": [9, 15, 10]},
-                                                              {"position": [9, 15, 10], "radius": 2.5}]})
-
-    position: Vec3 | None = Field(None, description="New centre [m].")
-    radius: Num | None = Field(None, description="New R_ob [m].")
-
-    @model_validator(mode="after")
-    def _something(self) -> ObstacleUpdate:
-        if self.position is None and self.radius is None:
-            raise ValueError("give 'position' and/or 'radius'")
-        return self
-
-
-class ObstaclePublic(_Response):
-    id: str
-    position: list[float]
-    radius: float
-
-
-class TargetUpdate(_Request):
-    position: Vec3 = Field(description="New target T [m]; its z is the altitude held.",
-                           examples=[[12, 22, 10]])

@@ -33,7 +33,7 @@ from ..core import Trajectory
 from ..core.layout import LG_MODE, MODE_NAMES
 from ..scenario_io import default_scenario_dir
 from ..security import AccessPolicy
-from ..session import LiveSession, SessionState
+from ..session import LiveSession, SessionPublic
 from .gate import ViewerGate
 from .gui import CLICK_MODES, ENDINGS, ControlPanel
 from .scene import SceneView, TrailUpdate
@@ -64,7 +64,7 @@ class _TrailFeed:
         self._t = -math.inf
         self._epoch = -1
 
-    def update(self, state: SessionState, traj: Trajectory) -> TrailUpdate:
+    def update(self, state: SessionPublic, traj: Trajectory) -> TrailUpdate:
         # A load or reset starts a new epoch, a branch cuts the history: start the trail afresh.
         restart = state.epoch != self._epoch or (len(traj) > 0 and float(traj.t[-1]) < self._t)
         if restart:
@@ -113,7 +113,7 @@ class Viewer:
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._state_lock = threading.Lock()
-        self._latest: SessionState | None = None
+        self._latest: SessionPublic | None = None
         self._trail = _TrailFeed()
         self._ghost_trail = _TrailFeed()
         self.frames = 0
@@ -196,7 +196,7 @@ class Viewer:
 
     # --- following the session ----------------------------------------------------
 
-    def _on_state(self, state: SessionState) -> None:
+    def _on_state(self, state: SessionPublic) -> None:
         with self._state_lock:
             latest = self._latest
             # Publishes from several threads can arrive out of order: keep the newest.
@@ -255,7 +255,7 @@ class Viewer:
         assert self.scene is not None and self.panel is not None
         self.scene.set_camera(self.panel.camera.value, event.client)
 
-    def _announce_end(self, state: SessionState) -> None:
+    def _announce_end(self, state: SessionPublic) -> None:
         """Tell every browser once when a flight reaches its outcome (it has paused)."""
         key = (state.epoch, state.outcome)
         if not state.ended or state.outcome is None or state.cursor is not None or state.read_only:
@@ -281,7 +281,7 @@ class Viewer:
                 pass
         self.ended_messages.append(message)
 
-    def draw(self, state: SessionState, *, panel: bool) -> None:
+    def draw(self, state: SessionPublic, *, panel: bool) -> None:
         """Draw one frame from ``state`` now (the drawing thread, or a test before start)."""
         assert self.server is not None and self.scene is not None and self.panel is not None
         trail = traj = ghost_trail = ghost_traj = None
@@ -337,7 +337,7 @@ class Viewer:
 
     def _run(self) -> None:
         last_frame = last_panel = last_scan = 0.0
-        drawn: SessionState | None = None
+        drawn: SessionPublic | None = None
         drawn_version = -1
         last_error = ""
         while not self._stop.is_set():

@@ -25,7 +25,7 @@ from ..core import LAWS, Scenario, Trajectory, gain_bounds
 from ..errors import InvalidInput, NotFound, QuadavoidError
 from ..export import flights_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
-from ..session import FRAME_RATE, LiveSession, SessionState
+from ..session import FRAME_RATE, LiveSession, SessionPublic
 from .scene import CAMERA_PRESETS, LAYERS, STATE_COLORS
 
 __all__ = ["ControlPanel", "TARGET", "NOTHING", "CLICK_MODES", "NO_GHOST"]
@@ -590,7 +590,7 @@ class ControlPanel:
             if self.picker.value != current:
                 self.picker.value = current  # type: ignore[misc]  # viser types the generic handle's value read-only
 
-    def update(self, state: SessionState, traj: Trajectory, ghost_traj: Trajectory | None = None, *,
+    def update(self, state: SessionPublic, traj: Trajectory, ghost_traj: Trajectory | None = None, *,
                scan: bool = False) -> None:
         """Bring readouts, plots and controls in line with the session (one thread only).
 
@@ -614,7 +614,7 @@ class ControlPanel:
         self.events.content = self._events(state)
         self._update_plots(state, traj, ghost_traj if state.ghost is not None else None)
 
-    def _sync_timeline(self, state: SessionState) -> None:
+    def _sync_timeline(self, state: SessionPublic) -> None:
         lo = round(state.history_start, 2)
         hi = max(round(state.live_t, 2), lo + 0.01)
         if self.timeline.min != lo:
@@ -647,7 +647,7 @@ class ControlPanel:
             self.status.content = text
             self._status_shown = text
 
-    def _sync_controls(self, state: SessionState) -> None:
+    def _sync_controls(self, state: SessionPublic) -> None:
         self._version = state.version
         sc = self._session.scenario
         if sc.name != self._scenario_name:
@@ -683,7 +683,7 @@ class ControlPanel:
         self.edit_radius.max = sc.controller.radius_max
         self._sync_selected(state, force=True)
 
-    def _sync_selected(self, state: SessionState, force: bool = False) -> None:
+    def _sync_selected(self, state: SessionPublic, force: bool = False) -> None:
         which = self.selected.value
         sc = self._session.scenario  # the editor edits the present, also while scrubbed
         editable = not state.read_only
@@ -713,7 +713,7 @@ class ControlPanel:
         if self.edit_z.value != round(pos[2], 3):
             self.edit_z.value = round(pos[2], 3)  # type: ignore[misc]  # viser types the generic handle's value read-only
 
-    def _readouts(self, state: SessionState) -> str:
+    def _readouts(self, state: SessionPublic) -> str:
         lines = []
         colliding = [o.id for o in state.obstacles if o.colliding]
         if colliding:
@@ -763,7 +763,7 @@ class ControlPanel:
             lines.extend(f"| {k} | {v} | {w} |" for k, v, w in rows)
         return "\n".join(lines)
 
-    def _events(self, state: SessionState) -> str:
+    def _events(self, state: SessionPublic) -> str:
         if not state.events:
             return "Events: none yet"
         n = len(state.events)
@@ -784,7 +784,7 @@ class ControlPanel:
             out.append("- " + " ".join(bits))
         return "\n".join(out)
 
-    def _update_plots(self, state: SessionState, traj: Trajectory, ghost: Trajectory | None) -> None:
+    def _update_plots(self, state: SessionPublic, traj: Trajectory, ghost: Trajectory | None) -> None:
         # The time axis spans the flight (to the present, or to its end); while scrubbed the
         # lines stop at the time shown, which is the plots' cursor.
         t_end = max(state.live_t, state.t, 0.1)

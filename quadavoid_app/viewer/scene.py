@@ -1,10 +1,10 @@
-"""The 3D scene: nodes for everything the guidance sees, updated from a SessionState.
+"""The 3D scene: nodes for everything the guidance sees, updated from a SessionPublic.
 
-Every number drawn comes from the :class:`~quadavoid_app.session.SessionState`
+Every number drawn comes from the :class:`~quadavoid_app.session.SessionPublic`
 the guidance produced: a collision cone is the triangle from the vehicle to
 the two tangent points at bearings psi_mo +/- beta and distance
 sqrt(Dt^2 - R^2) (eqs. 4-10), with psi_mo, beta and Dt read from the
-obstacle's :class:`~quadavoid_app.session.ObstacleView`, never recomputed
+obstacle's :class:`~quadavoid_app.session.ObstacleStatePublic`, never recomputed
 from positions.
 
 Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
@@ -50,7 +50,7 @@ import viser
 
 from ..core import Obstacle
 from ..errors import NotFound, QuadavoidError
-from ..session import LiveSession, ObstacleView, SessionState
+from ..session import LiveSession, ObstacleStatePublic, SessionPublic
 from .meshes import obstacle_body, section_segments, unit_circle_segments, unit_wedge, vehicle_mesh
 
 __all__ = [
@@ -175,7 +175,7 @@ def ray_plane(origin: Vec3, direction: Vec3, z: float) -> Vec3 | None:
     return (float(origin[0] + s * direction[0]), float(origin[1] + s * direction[1]), float(z))
 
 
-def scene_bounds(state: SessionState) -> tuple[np.ndarray, np.ndarray]:
+def scene_bounds(state: SessionPublic) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) corners of what a "Frame all" view shows [m]."""
     pts = [np.array(state.start), np.array(state.target), np.array(state.position)]
     for ob in state.obstacles:
@@ -185,7 +185,7 @@ def scene_bounds(state: SessionState) -> tuple[np.ndarray, np.ndarray]:
     return xyz.min(axis=0), xyz.max(axis=0)
 
 
-def camera_pose(state: SessionState, preset: str, fov: float = math.radians(50.0),
+def camera_pose(state: SessionPublic, preset: str, fov: float = math.radians(50.0),
                 aspect: float = 1.5) -> tuple[Vec3, Vec3]:
     """(camera position, look-at point) of a preset, with room around the scene.
 
@@ -249,7 +249,7 @@ def _yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
     return (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
 
 
-def tangent_length(ob: ObstacleView) -> float:
+def tangent_length(ob: ObstacleStatePublic) -> float:
     """Distance from the vehicle to the tangent points, sqrt(Dt^2 - R^2) in [m] (0 inside)."""
     d, r = ob.distance, ob.boundary_radius
     if not (math.isfinite(d) and d > r):
@@ -257,7 +257,7 @@ def tangent_length(ob: ObstacleView) -> float:
     return math.sqrt(d * d - r * r)
 
 
-def cone_visible(ob: ObstacleView) -> bool:
+def cone_visible(ob: ObstacleStatePublic) -> bool:
     """A cone and its tangent lines are drawn for a detected obstacle the vehicle is outside of."""
     return ob.state != "unseen" and not ob.colliding and tangent_length(ob) > 0.0 and math.isfinite(ob.beta)
 
@@ -289,7 +289,7 @@ class TrailUpdate:
 class _ObstacleNodes:
     """The handles of one obstacle."""
 
-    def __init__(self, scene: viser.SceneApi, ob: ObstacleView, shape: Obstacle | None = None) -> None:
+    def __init__(self, scene: viser.SceneApi, ob: ObstacleStatePublic, shape: Obstacle | None = None) -> None:
         name = f"/obstacles/{ob.id}"
         self.id = ob.id
         self.kind = ob.shape
@@ -613,7 +613,7 @@ class SceneView:
             return scale
         return float(_SCALE_STEP ** math.ceil(math.log(needed) / math.log(_SCALE_STEP)))
 
-    def _build_layout(self, state: SessionState) -> None:
+    def _build_layout(self, state: SessionPublic) -> None:
         """Grids with metre labels and the initial camera, sized to the scenario.
 
         The metre grid lies in the flight plane (the target's altitude), where
@@ -664,7 +664,7 @@ class SceneView:
         self.start.position = state.start
         self._layers_shown = None  # new grid labels
 
-    def _rebuild_obstacles(self, state: SessionState) -> None:
+    def _rebuild_obstacles(self, state: SessionPublic) -> None:
         # Only the obstacles that came or went (or changed kind): rebuilding every node at each
         # added obstacle sent all their meshes again and held the viewer for seconds when a
         # script added a dozen.
@@ -716,7 +716,7 @@ class SceneView:
             return True
 
     def _drag(self, event: viser.TransformControlsEvent,
-              apply: Callable[[float, float, str], SessionState]) -> None:
+              apply: Callable[[float, float, str], SessionPublic]) -> None:
         """One drag event of a gizmo: send its (x, y) to the session, keep the height.
 
         The moves of one drag are one undo step (one edit group)."""
@@ -740,7 +740,7 @@ class SceneView:
             self._end_drag(name, version)
 
     def _make_obstacle_drag(self, obstacle_id: str) -> Callable[[viser.TransformControlsEvent], None]:
-        def apply(x: float, y: float, group: str) -> SessionState:
+        def apply(x: float, y: float, group: str) -> SessionPublic:
             try:
                 z = self._session.scenario.obstacle(obstacle_id).position[2]
             except KeyError:
@@ -753,7 +753,7 @@ class SceneView:
         return on_drag
 
     def _on_target_drag(self, event: viser.TransformControlsEvent) -> None:
-        def apply(x: float, y: float, group: str) -> SessionState:
+        def apply(x: float, y: float, group: str) -> SessionPublic:
             return self._session.set_target((x, y, self._session.scenario.target[2]), group=group)
 
         self._drag(event, apply)
@@ -812,7 +812,7 @@ class SceneView:
         return list(self._server.get_clients().values())
 
     def set_camera(self, preset: str, client: viser.ClientHandle | None = None,
-                   state: SessionState | None = None) -> None:
+                   state: SessionPublic | None = None) -> None:
         """Put the camera of ``client`` (of every browser when None) at a preset."""
         if preset not in CAMERA_PRESETS:
             raise ValueError(preset)
@@ -832,7 +832,7 @@ class SceneView:
         if preset != "Follow":
             self._framed = scene_bounds(state)
 
-    def frame_clients(self, state: SessionState) -> None:
+    def frame_clients(self, state: SessionPublic) -> None:
         """Frame the whole scene in every browser (a scenario was loaded)."""
         self._framed = scene_bounds(state)
         for c in self._clients(None):
@@ -842,7 +842,7 @@ class SceneView:
     def forget_client(self, client_id: int) -> None:
         self._follow.discard(client_id)
 
-    def _follow_vehicle(self, state: SessionState) -> None:
+    def _follow_vehicle(self, state: SessionPublic) -> None:
         if not self._follow:
             return
         clients = self._server.get_clients()
@@ -857,7 +857,7 @@ class SceneView:
                     c.camera.position = eye
                     c.camera.look_at = look
 
-    def _keep_in_view(self, state: SessionState) -> None:
+    def _keep_in_view(self, state: SessionPublic) -> None:
         """Re-frame every browser when an obstacle or the target is placed outside the framed box."""
         if self._framed is None:
             return
@@ -869,7 +869,7 @@ class SceneView:
 
     # --- per frame ----------------------------------------------------------------
 
-    def update(self, state: SessionState, trail: TrailUpdate | None = None,
+    def update(self, state: SessionPublic, trail: TrailUpdate | None = None,
                ghost_trail: TrailUpdate | None = None) -> None:
         """Bring every node in line with ``state`` (call from one thread, inside ``server.atomic()``).
 
@@ -926,7 +926,7 @@ class SceneView:
         self.trail.set_head(p, state.mode, shown=state.cursor is None)
         self._update_ghost(state, ghost_trail)
 
-    def _update_ghost(self, state: SessionState, trail: TrailUpdate | None) -> None:
+    def _update_ghost(self, state: SessionPublic, trail: TrailUpdate | None) -> None:
         """The ghost (another law in the same scene): translucent, with its own trail; and
         the vehicle's law over the vehicle, so that a user tells the two apart."""
         g = state.ghost
@@ -954,7 +954,7 @@ class SceneView:
         except KeyError:
             return None
 
-    def _update_sections(self, state: SessionState, p: np.ndarray) -> None:
+    def _update_sections(self, state: SessionPublic, p: np.ndarray) -> None:
         """The section circles in use this instant, in the plane of the vehicle.
 
         Drawn again only when a circle or the plane moved by half a millimetre or more: the
@@ -1001,7 +1001,7 @@ class SceneView:
         for h in labels:
             h.visible = on["labels"]
 
-    def _update_obstacles(self, state: SessionState, p: np.ndarray) -> None:
+    def _update_obstacles(self, state: SessionPublic, p: np.ndarray) -> None:
         segments: list[np.ndarray] = []
         colors: list[RGB] = []
         tracked_segment: np.ndarray | None = None

@@ -1,14 +1,14 @@
 """/api/session: the live session, the second adapter beside the viewer.
 
-Every command goes through :class:`~quadavoid_app.session.LiveSession`,
-which publishes the new state to its subscribers (the viewer) before the
-answer leaves, so an edit made here is drawn at the viewer's next frame,
+Every command is one of the session's calls
+(:class:`~quadavoid_app.session.calls.SessionCalls`); the session publishes
+the new state to its subscribers (the viewer) before the answer leaves, so an
+edit made here is drawn at the viewer's next frame,
 and a drag in the viewer shows in the next GET here.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Path, Query, Response, status
@@ -17,6 +17,7 @@ from ...core import Scenario, check_name
 from ...errors import InvalidInput, NotReady
 from ...export import every_nth_flight
 from ...scenario_io import ScenarioFile, scenario_to_dict
+from ...session.calls import SessionCalls
 from ..deps import LimitsDep, RunnerDep, ScenarioDirDep, SessionDep, StoreDep
 from ..errors import CONFLICT_RESPONSE, ERROR_RESPONSES
 from ..schemas import (
@@ -44,9 +45,12 @@ from ..services import (
 router = APIRouter(prefix="/api/session", tags=["session"], responses=ERROR_RESPONSES)
 
 ObstacleId = Annotated[str, Path(description="Obstacle id.", examples=["O1"])]
-_STATE: dict[str, Any] = {"response_model": SessionPublic, "response_model_exclude_unset": True}
-_DEG_FIELDS = {"max_yaw_rate_deg": "max_yaw_rate", "completion_margin_deg": "completion_margin",
-               "guard_margin_deg": "guard_margin"}
+_STATE: dict[str, Any] = {"response_model": SessionPublic}
+
+
+def _answer(state: SessionPublic) -> Response:
+    """The state's JSON form (:meth:`SessionPublic.to_json`), which ``response_model`` describes."""
+    return Response(state.to_json(), media_type="application/json")
 
 
 def _check_live(sc: Scenario, limits: ApiLimits, prefix: str) -> None:
@@ -66,7 +70,7 @@ WARMING_WAIT_S = 2.0
 cache takes a second or two, compiling it a minute or more."""
 
 
-def _check_warm(session: Any) -> None:
+def _check_warm(session: SessionCalls) -> None:
     """Refuse, with 503 and Retry-After, a call that would fly before the live process has its
     compiled kernel: it waited for it, 42.6 s with a cold cache (minutes on a loaded machine)."""
     if not session.wait_warm(WARMING_WAIT_S):
@@ -76,8 +80,8 @@ def _check_warm(session: Any) -> None:
 
 
 @router.get("", summary="Live state: t, mode, pose, guidance, obstacles, events", **_STATE)
-def read_state(session: SessionDep) -> dict[str, Any]:
-    return session.state().to_dict()
+def read_state(session: SessionDep) -> Response:
+    return _answer(session.state())
 
 
 @router.get("/scenario", response_model=ScenarioFile, response_model_exclude_none=True,
@@ -89,7 +93,7 @@ def read_scenario(session: SessionDep) -> dict[str, Any]:
 
 @router.post("/load", summary="Load a scenario (paused unless play is true)", **_STATE)
 def load(body: SessionLoad, session: SessionDep, scenario_dir: ScenarioDirDep,
-         limits: LimitsDep) -> dict[str, Any]:
+         limits: LimitsDep) -> Response:
     req = scenario_from_request(body.name, body.scenario, None, scenario_dir)
     prefix = "scenario" if body.scenario is not None else ""
     _check_live(req.scenario, limits, prefix)
@@ -99,11 +103,11 @@ def load(body: SessionLoad, session: SessionDep, scenario_dir: ScenarioDirDep,
         raise InvalidInput(f"{prefix}.{exc.field}" if prefix else exc.field, exc.message) from None
     if body.play:
         state = session.play()
-    return state.to_dict()
+    return _answer(state)
 
 
 @router.post("/replay", summary="Replay a stored run, read-only (the viewer's timeline scrubs it)", **_STATE)
-def replay(body: SessionReplay, session: SessionDep, store: StoreDep, limits: LimitsDep) -> dict[str, Any]:
+def replay(body: SessionReplay, session: SessionDep, store: StoreDep, limits: LimitsDep) -> Response:
     """The run is flown again in the live session to its end at once (runs are deterministic),
     and shown from its start; Play moves through it, edits are refused until a scenario is loaded."""
     from ...scenario_io import scenario_from_dict
@@ -115,71 +119,63 @@ def replay(body: SessionReplay, session: SessionDep, store: StoreDep, limits: Li
     state = session.replay(sc, run.id)
     if body.play:
         state = session.play()
-    return state.to_dict()
+    return _answer(state)
 
 
 @router.post("/play", summary="Play in real time", **_STATE)
-def play(session: SessionDep) -> dict[str, Any]:
-    return session.play().to_dict()
+def play(session: SessionDep) -> Response:
+    return _answer(session.play())
 
 
 @router.post("/pause", summary="Pause", **_STATE)
-def pause(session: SessionDep) -> dict[str, Any]:
-    return session.pause().to_dict()
+def pause(session: SessionDep) -> Response:
+    return _answer(session.pause())
 
 
 @router.post("/reset", summary="Restart the current scenario (edits kept) from its start, paused", **_STATE)
-def reset(session: SessionDep) -> dict[str, Any]:
-    return session.reset().to_dict()
+def reset(session: SessionDep) -> Response:
+    return _answer(session.reset())
 
 
 @router.post("/step", summary="Advance by control periods (pauses first)", **_STATE)
 def step(session: SessionDep, limits: LimitsDep,
          body: Annotated[SessionStep | None, Body(openapi_examples={
              "one period": {"value": {"periods": 1}}, "one second": {"value": {"periods": 100}}})] = None,
-         ) -> dict[str, Any]:
+         ) -> Response:
     periods = body.periods if body is not None else 1
     if periods * session.scenario.sim.control_every > limits.max_steps:
         raise InvalidInput("periods", f"would take more than {limits.max_steps} physics steps")
     _check_warm(session)
-    return session.step(periods).to_dict()
+    return _answer(session.step(periods))
 
 
 @router.put("/ghost", summary="Fly a ghost: a second vehicle with another law (null: none)", **_STATE)
-def set_ghost(body: GhostUpdate, session: SessionDep) -> dict[str, Any]:
+def set_ghost(body: GhostUpdate, session: SessionDep) -> Response:
     """Both vehicles start afresh from the start (paused) and fly the same scene at the same time,
     each its own law (the vehicle's is controller.law); every edit reaches both."""
     _check_warm(session)
     try:
-        return session.set_ghost(body.law).to_dict()
+        return _answer(session.set_ghost(body.law))
     except InvalidInput as exc:
         raise InvalidInput(exc.field.removeprefix("ghost."), exc.message) from None
 
 
 @router.put("/time-scale", summary="Simulated seconds per wall-clock second", **_STATE)
-def set_time_scale(body: TimeScaleUpdate, session: SessionDep) -> dict[str, Any]:
-    return session.set_time_scale(body.time_scale).to_dict()
+def set_time_scale(body: TimeScaleUpdate, session: SessionDep) -> Response:
+    return _answer(session.set_time_scale(body.time_scale))
 
 
 @router.patch("/controller", summary="Change controller parameters mid-flight", **_STATE)
-def set_controller(body: ControllerUpdate, session: SessionDep) -> dict[str, Any]:
+def set_controller(body: ControllerUpdate, session: SessionDep) -> Response:
     """Fields as in a scenario file (degrees); the guidance uses them from its next update."""
-    changes: dict[str, Any] = {}
-    for name, value in body.model_dump(exclude_none=True).items():
-        if name in _DEG_FIELDS:
-            changes[_DEG_FIELDS[name]] = math.radians(value)
-        else:
-            changes[name] = value
+    changes = body.changes()
     if not changes:
-        return session.state().to_dict()
+        return _answer(session.state())
     try:
-        return session.set_controller(**changes).to_dict()
+        return _answer(session.set_controller(**changes))
     except InvalidInput as exc:
-        field = exc.field.removeprefix("controller.")
-        for deg, rad in _DEG_FIELDS.items():
-            if field == rad:
-                field = deg
-        raise InvalidInput(field, exc.message) from None
+        raise InvalidInput(ControllerUpdate.field_name(exc.field.removeprefix("controller.")),
+                           exc.message) from None
 
 
 @router.post("/obstacles", response_model=ObstaclePublic, status_code=status.HTTP_201_CREATED,
@@ -193,20 +189,20 @@ def add_obstacle(body: ObstacleCreate, session: SessionDep) -> dict[str, Any]:
 
 @router.put("/obstacles/{obstacle_id}", summary="Move and/or resize an obstacle",
             responses=CONFLICT_RESPONSE, **_STATE)
-def update_obstacle(obstacle_id: ObstacleId, body: ObstacleUpdate, session: SessionDep) -> dict[str, Any]:
+def update_obstacle(obstacle_id: ObstacleId, body: ObstacleUpdate, session: SessionDep) -> Response:
     """A moving obstacle is dropped where it is now and moves on from there. An obstacle
     moved or grown onto the vehicle (or the ghost) where it flies now is refused (409)."""
-    return session.set_obstacle(obstacle_id, position=body.position, radius=body.radius).to_dict()
+    return _answer(session.set_obstacle(obstacle_id, position=body.position, radius=body.radius))
 
 
 @router.delete("/obstacles/{obstacle_id}", summary="Remove an obstacle", **_STATE)
-def remove_obstacle(obstacle_id: ObstacleId, session: SessionDep) -> dict[str, Any]:
-    return session.remove_obstacle(obstacle_id).to_dict()
+def remove_obstacle(obstacle_id: ObstacleId, session: SessionDep) -> Response:
+    return _answer(session.remove_obstacle(obstacle_id))
 
 
 @router.put("/target", summary="Move the target", **_STATE)
-def set_target(body: TargetUpdate, session: SessionDep) -> dict[str, Any]:
-    return session.set_target(body.position).to_dict()
+def set_target(body: TargetUpdate, session: SessionDep) -> Response:
+    return _answer(session.set_target(body.position))
 
 
 @router.get("/trajectory", summary="The flown trajectory since the last load or reset, the "

@@ -44,19 +44,28 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
-from .core import LAWS, Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
-from .core import layout as L
-from .core.sections import clearance
-from .core.simulate import Event, Outcome, n_rows, obstacle_displacement
-from .core.transforms import euler_to_quat_wxyz
-from .errors import Conflict, InvalidInput, NotFound
-from .export import Flight, FlightLaw
+from ..core import LAWS, Fleet, Obstacle, Scenario, Trajectory, gain_bounds, validate
+from ..core import layout as L
+from ..core.sections import clearance
+from ..core.simulate import Event, n_rows, obstacle_displacement
+from ..core.transforms import euler_to_quat_wxyz
+from ..errors import Conflict, InvalidInput, NotFound
+from ..export import Flight, FlightLaw
+from .schema import (
+    GhostPublic,
+    Mode,
+    ObstacleStateName,
+    ObstacleStatePublic,
+    OutcomeName,
+    SessionPublic,
+    ShapeName,
+)
 
-__all__ = ["ObstacleView", "GhostView", "SessionState", "LiveSession", "FRAME_RATE"]
+__all__ = ["LiveSession", "FRAME_RATE"]
 
 Vec3 = tuple[float, float, float]
 MAX_HISTORY_SAMPLES = 100_000
@@ -71,202 +80,6 @@ _STATE_ARRAYS = ("X", "CF", "CI", "TGT", "OBS", "OI", "OF")
 """The fleet's per-vehicle arrays that make up the state of a flight (a timeline frame):
 row 0 the vehicle, row 1 the ghost if one flies."""
 _PER_OBSTACLE = ("OBS", "OI", "OF")
-
-
-@dataclass(frozen=True)
-class ObstacleView:
-    """One obstacle and what the guidance made of it at its last update."""
-
-    id: str
-    position: Vec3
-    """Centre in [m]."""
-    radius: float
-    """R_ob in [m]."""
-    boundary_radius: float
-    """R = R_mc + R_ob in [m]."""
-    distance: float
-    """Dt in [m]."""
-    bearing: float
-    """psi_mo, bearing from the vehicle in [rad]."""
-    alpha: float
-    """psi_m - psi_mo in [rad]."""
-    beta: float
-    """Cone half-angle asin(R/Dt) in [rad] (pi/2 inside the sphere)."""
-    state: str
-    """unseen, detected, threat, tracked or cleared."""
-    group: int
-    """Index of its merged-cone group, -1 when not detected."""
-    colliding: bool
-    """The vehicle is inside its boundary (measured in 3D)."""
-    shape: str = "sphere"
-    """sphere, cylinder or mesh."""
-    sections: tuple[tuple[float, float, float], ...] = ()
-    """The circles (x, y, radius) [m] the guidance sees of it at the vehicle's
-    altitude: its section by that plane; none when the plane misses it."""
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "id": self.id, "position": list(self.position), "radius": self.radius,
-            "boundary_radius": self.boundary_radius, "distance": _num(self.distance),
-            "bearing_deg": _deg(self.bearing), "alpha_deg": _deg(self.alpha),
-            "beta_deg": _deg(self.beta), "state": self.state, "group": self.group,
-            "colliding": self.colliding, "shape": self.shape,
-            "sections": [list(c) for c in self.sections],
-        }
-
-
-@dataclass(frozen=True)
-class GhostView:
-    """The ghost: a second vehicle flying another law through the same scene at the same time."""
-
-    law: str
-    """The law it flies, one of :data:`~quadavoid_app.core.LAWS`."""
-    position: Vec3
-    """[m]."""
-    velocity: Vec3
-    """[m/s]."""
-    quat_wxyz: tuple[float, float, float, float]
-    mode: str
-    outcome: str | None
-    end_t: float | None
-    """Time of its outcome [s]; None while it flies."""
-    speed: float
-    """Horizontal speed in [m/s]."""
-    yaw_rate: float
-    """Measured yaw rate in [rad/s]."""
-    clearance: float
-    """Least Dt - R now in [m]."""
-    min_clearance: float
-    """Least Dt - R so far in [m]."""
-    events: tuple[Event, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "law": self.law, "position": list(self.position), "velocity": list(self.velocity),
-            "quat_wxyz": list(self.quat_wxyz), "mode": self.mode, "outcome": self.outcome,
-            "end_t": self.end_t, "speed": self.speed, "yaw_rate_deg": math.degrees(self.yaw_rate),
-            "clearance": _num(self.clearance), "min_clearance": _num(self.min_clearance),
-            "events": [e.to_dict() for e in self.events],
-        }
-
-
-@dataclass(frozen=True)
-class SessionState:
-    """A snapshot of the live session, as drawn and as served."""
-
-    scenario: str
-    version: int
-    """Bumped by every edit, load and reset: redraw what depends on the scene."""
-    epoch: int
-    """Bumped by load and reset only: the flight started afresh."""
-    seq: int
-    """Increases with every snapshot: of two states, the larger seq is the newer."""
-    t: float
-    """Simulated time in [s]."""
-    playing: bool
-    time_scale: float
-    mode: str
-    outcome: str | None
-    position: Vec3
-    velocity: Vec3
-    euler: Vec3
-    """(roll, pitch, yaw) in [rad]."""
-    quat_wxyz: tuple[float, float, float, float]
-    speed: float
-    """Horizontal speed in [m/s]."""
-    yaw_rate: float
-    """Measured yaw rate in [rad/s]."""
-    heading: float
-    """psi_m used by the guidance in [rad]."""
-    omega_cmd: float
-    """Heading-rate set point in [rad/s]."""
-    speed_cmd: float
-    """Speed set point in [m/s]."""
-    tracked: str | None
-    """Obstacle tracked by the guidance (avoid, coast)."""
-    side: str | None
-    focus: str | None
-    """Obstacle the readouts alpha, beta, e, distance refer to."""
-    alpha: float
-    beta: float
-    """Signed: beta+ (left) or beta- (right) in [rad]."""
-    e: float
-    distance: float
-    clearance: float
-    """Least Dt - R now in [m]."""
-    min_clearance: float
-    start: Vec3
-    target: Vec3
-    d_detect: float
-    d_active: float
-    obstacles: tuple[ObstacleView, ...]
-    events: tuple[Event, ...]
-    rotor_speeds: tuple[float, float, float, float]
-    warnings: tuple[str, ...] = ()
-    """Gain bounds (eqs. 30-32) that the current gains break."""
-    title: str = ""
-    """The scenario's title."""
-    cursor: float | None = None
-    """The scrubbed time asked for [s], or None: the present. ``t`` is then the time of
-    the frame shown, the latest at or before it (frames are 1/FRAME_RATE apart)."""
-    live_t: float = 0.0
-    """The present: simulated time of the flight, whatever is shown [s]."""
-    history_start: float = 0.0
-    """Earliest time the timeline still holds [s]."""
-    replay: str | None = None
-    """The stored run replayed (read-only), if any."""
-    can_undo: bool = False
-    can_redo: bool = False
-    law: str = LAWS[0]
-    """The law the vehicle flies."""
-    end_t: float | None = None
-    """Time of the vehicle's outcome [s]; None while it flies."""
-    ghost: GhostView | None = None
-    """The second vehicle, flying another law, if one flies."""
-    ended: bool = False
-    """The flight has ended: the vehicle (and the ghost) has its outcome."""
-    warming: bool = False
-    """The kernel is still being compiled (or loaded from numba's cache) in this process: the
-    flight does not advance yet; Play takes effect, and a step is done, once it is ready."""
-
-    @property
-    def read_only(self) -> bool:
-        """A replay: edits are refused."""
-        return self.replay is not None
-
-    def obstacle(self, obstacle_id: str) -> ObstacleView:
-        for ob in self.obstacles:
-            if ob.id == obstacle_id:
-                return ob
-        raise KeyError(obstacle_id)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready view, angles in degrees (``_deg`` fields)."""
-        return {
-            "scenario": self.scenario, "version": self.version, "epoch": self.epoch,
-            "seq": self.seq, "t": round(self.t, 4),
-            "playing": self.playing, "time_scale": self.time_scale, "mode": self.mode,
-            "outcome": self.outcome, "position": list(self.position),
-            "velocity": list(self.velocity),
-            "attitude_deg": [math.degrees(a) for a in self.euler],
-            "quat_wxyz": list(self.quat_wxyz), "speed": self.speed,
-            "yaw_rate_deg": math.degrees(self.yaw_rate), "heading_deg": _deg(self.heading),
-            "omega_cmd_deg": _deg(self.omega_cmd), "speed_cmd": _num(self.speed_cmd),
-            "tracked": self.tracked, "side": self.side, "focus": self.focus,
-            "alpha_deg": _deg(self.alpha), "beta_deg": _deg(self.beta), "e_deg": _deg(self.e),
-            "distance": _num(self.distance), "clearance": _num(self.clearance),
-            "min_clearance": _num(self.min_clearance), "start": list(self.start),
-            "target": list(self.target), "d_detect": self.d_detect, "d_active": self.d_active,
-            "obstacles": [o.to_dict() for o in self.obstacles],
-            "events": [e.to_dict() for e in self.events],
-            "rotor_speeds": list(self.rotor_speeds), "warnings": list(self.warnings),
-            "title": self.title, "cursor": None if self.cursor is None else round(self.cursor, 4),
-            "live_t": round(self.live_t, 4), "history_start": round(self.history_start, 4),
-            "replay": self.replay, "read_only": self.read_only,
-            "can_undo": self.can_undo, "can_redo": self.can_redo, "law": self.law,
-            "end_t": self.end_t, "ended": self.ended, "warming": self.warming,
-            "ghost": self.ghost.to_dict() if self.ghost is not None else None,
-        }
 
 
 @dataclass(frozen=True)
@@ -384,8 +197,8 @@ class _SampleLog:
         return now, [LAWS[int(i)] for i in rows]
 
 
-_OUTCOME_NAMES = {L.OUT_ARRIVED: Outcome.ARRIVED.value, L.OUT_COLLIDED: Outcome.COLLIDED.value,
-                  L.OUT_STUCK: Outcome.STUCK.value, L.OUT_TIMEOUT: Outcome.TIMEOUT.value}
+_OUTCOME_NAMES: dict[int, OutcomeName] = {
+    L.OUT_ARRIVED: "arrived", L.OUT_COLLIDED: "collided", L.OUT_STUCK: "stuck", L.OUT_TIMEOUT: "timeout"}
 
 
 def _position_at(ob: Obstacle, t: float) -> Vec3:
@@ -394,14 +207,6 @@ def _position_at(ob: Obstacle, t: float) -> Vec3:
         return ob.position
     d = obstacle_displacement(ob, t)
     return (ob.position[0] + d[0], ob.position[1] + d[1], ob.position[2] + d[2])
-
-
-def _num(x: float) -> float | None:
-    return None if not math.isfinite(x) else x
-
-
-def _deg(x: float) -> float | None:
-    return None if not math.isfinite(x) else math.degrees(x)
 
 
 class LiveSession:
@@ -428,7 +233,7 @@ class LiveSession:
         publish_rate: float = 60.0,
     ) -> None:
         self._lock = threading.RLock()
-        self._subscribers: list[Callable[[SessionState], None]] = []
+        self._subscribers: list[Callable[[SessionPublic], None]] = []
         self._max_obstacles = max_obstacles
         self._history = history
         self._max_events = max_events
@@ -518,12 +323,12 @@ class LiveSession:
         """The session's lock, for adapters that read several things at once."""
         return self._lock
 
-    def state(self) -> SessionState:
+    def state(self) -> SessionPublic:
         """A consistent snapshot of what is shown: the present, or the scrubbed time."""
         with self._lock:
             return self._snapshot()
 
-    def _snapshot(self) -> SessionState:
+    def _snapshot(self) -> SessionPublic:
         if self._cursor is not None:
             frame = self._frame_at(self._cursor)
 
@@ -538,11 +343,11 @@ class LiveSession:
                                  tuple(self._ghost_events), observed=self._observed)
 
     def _build_state(self, sc: Scenario, a: dict[str, np.ndarray], t: float, events: tuple[Event, ...],
-                     ghost_events: tuple[Event, ...], observed: bool) -> SessionState:
+                     ghost_events: tuple[Event, ...], observed: bool) -> SessionPublic:
         """The state from the fleet's arrays ``a`` (row 0 the vehicle, row 1 the ghost) at time t."""
         x, cf, ci, of_, oi, tgt = a["X"][0], a["CF"][0], a["CI"][0], a["OF"][0], a["OI"][0], a["TGT"][0]
         ids = [o.id for o in sc.obstacles]
-        obstacles: list[ObstacleView] = []
+        obstacles: list[ObstacleStatePublic] = []
         owner: list[int] = []  # kernel row -> obstacle (a mesh has one row per covering column)
         row_xy: list[tuple[float, float]] = []
         for k, ob in enumerate(sc.obstacles):
@@ -556,15 +361,15 @@ class LiveSession:
             # a mesh shows its nearest column's geometry, and all its section circles
             j = min(rows, key=lambda r: of_[r, L.OF_D3] - of_[r, L.OF_RB])
             of = of_[j]
-            obstacles.append(ObstacleView(
+            obstacles.append(ObstacleStatePublic(
                 id=ob.id, position=_position_at(ob, t), radius=ob.radius,
                 boundary_radius=sc.vehicle.radius + ob.radius,
                 distance=float(of[L.OF_DT]), bearing=float(of[L.OF_PSI_MO]),
                 alpha=float(of[L.OF_ALPHA]), beta=float(of[L.OF_BETA]),
-                state=L.OBSTACLE_STATE_NAMES[int(oi[j, L.OI_STATE])],
+                state=cast(ObstacleStateName, L.OBSTACLE_STATE_NAMES[int(oi[j, L.OI_STATE])]),
                 group=int(oi[j, L.OI_GROUP]),
                 colliding=bool(of[L.OF_D3] < of[L.OF_RB]),
-                shape=ob.shape,
+                shape=cast(ShapeName, ob.shape),
                 sections=tuple((float(row_xy[r][0]), float(row_xy[r][1]), float(of_[r, L.OF_R]))
                                for r in rows if of_[r, L.OF_R] > 0.0),
             ))
@@ -590,10 +395,10 @@ class LiveSession:
                 e = beta - alpha
         self._seq += 1
         frames = self._frames
-        return SessionState(
+        return SessionPublic(
             scenario=sc.name, version=self._version, epoch=self._epoch, seq=self._seq,
             t=t, playing=self._playing,
-            time_scale=self._time_scale, mode=L.MODE_NAMES[mode],
+            time_scale=self._time_scale, mode=cast(Mode, L.MODE_NAMES[mode]),
             outcome=outcome,
             position=(float(x[L.X_X]), float(x[L.X_Y]), float(x[L.X_Z])),
             velocity=(float(x[L.X_VX]), float(x[L.X_VY]), float(x[L.X_VZ])),
@@ -623,17 +428,17 @@ class LiveSession:
             warming=not self._ready.is_set(),
         )
 
-    def _ghost_view(self, a: dict[str, np.ndarray], events: tuple[Event, ...]) -> GhostView:
+    def _ghost_view(self, a: dict[str, np.ndarray], events: tuple[Event, ...]) -> GhostPublic:
         assert self._ghost_law is not None
         x, cf, ci = a["X"][1], a["CF"][1], a["CI"][1]
         roll, pitch, yaw = float(x[L.X_PHI]), float(x[L.X_THETA]), float(x[L.X_PSI])
         outcome = _OUTCOME_NAMES.get(int(ci[L.CI_OUTCOME]))
-        return GhostView(
+        return GhostPublic(
             law=self._ghost_law,
             position=(float(x[L.X_X]), float(x[L.X_Y]), float(x[L.X_Z])),
             velocity=(float(x[L.X_VX]), float(x[L.X_VY]), float(x[L.X_VZ])),
             quat_wxyz=tuple(float(q) for q in euler_to_quat_wxyz(roll, pitch, yaw)),  # type: ignore[arg-type]
-            mode=L.MODE_NAMES[int(ci[L.CI_MODE])], outcome=outcome,
+            mode=cast(Mode, L.MODE_NAMES[int(ci[L.CI_MODE])]), outcome=outcome,
             end_t=float(cf[L.CF_END_T]) if outcome is not None else None,
             speed=float(math.hypot(x[L.X_VX], x[L.X_VY])), yaw_rate=float(x[L.X_DPSI]),
             clearance=float(cf[L.CF_CLEAR]), min_clearance=float(cf[L.CF_MIN_CLEAR]),
@@ -707,7 +512,7 @@ class LiveSession:
         with self._lock:
             return self._frames[0].t, self._now()
 
-    def scrub(self, t: float) -> SessionState:
+    def scrub(self, t: float) -> SessionPublic:
         """Show the flight as it was at time ``t`` (paused); the present at or after it."""
         if not math.isfinite(t):
             raise InvalidInput("t", "must be a finite time in seconds")
@@ -720,7 +525,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def branch(self) -> SessionState:
+    def branch(self) -> SessionPublic:
         """Fly on from the scrubbed time: the vehicle (and the ghost) and the guidance as
         they were then, the scene as it is now; the history after that time is dropped (paused)."""
         with self._lock:
@@ -762,7 +567,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def replay(self, scenario: Scenario, label: str) -> SessionState:
+    def replay(self, scenario: Scenario, label: str) -> SessionPublic:
         """Replay a stored run read-only: fly ``scenario`` to its end now, show its start.
 
         Args:
@@ -788,7 +593,7 @@ class LiveSession:
         self._replay = label
         self._cursor = self._frames[0].t
 
-    def set_ghost(self, law: str | None) -> SessionState:
+    def set_ghost(self, law: str | None) -> SessionPublic:
         """Fly a ghost: a second vehicle with law ``law`` through the same scene at the same
         time; None removes it. Both start afresh from the start (paused), so that the two
         paths are compared from the same instant; a replay is flown again with it. Removing
@@ -822,7 +627,7 @@ class LiveSession:
             raise InvalidInput("session", f"the replay of run {self._replay} is read-only: "
                                           "load a scenario to edit")
 
-    def load(self, scenario: Scenario) -> SessionState:
+    def load(self, scenario: Scenario) -> SessionPublic:
         """Replace the scenario and start it afresh (paused); ends a replay."""
         validate(scenario)
         with self._lock:
@@ -835,7 +640,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def reset(self) -> SessionState:
+    def reset(self) -> SessionPublic:
         """Restart the current scenario, edits included, from its start (paused).
 
         A replay goes back to its start instead."""
@@ -849,7 +654,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def play(self) -> SessionState:
+    def play(self) -> SessionPublic:
         """Play: from the present if the timeline was scrubbed; a flight that has ended
         (or a replay at its end) starts again from the start."""
         with self._lock:
@@ -862,10 +667,10 @@ class LiveSession:
                 self._load(self._scenario)
             return self._set_playing(True)
 
-    def pause(self) -> SessionState:
+    def pause(self) -> SessionPublic:
         return self._set_playing(False)
 
-    def _set_playing(self, playing: bool) -> SessionState:
+    def _set_playing(self, playing: bool) -> SessionPublic:
         with self._lock:
             self._playing = playing
             self._sim_debt = 0.0
@@ -873,7 +678,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def step(self, periods: int = 1) -> SessionState:
+    def step(self, periods: int = 1) -> SessionPublic:
         """Advance by ``periods`` control periods (pauses first; stops at the outcome)."""
         if not 1 <= periods <= 10_000:
             raise InvalidInput("periods", "must be between 1 and 10000")
@@ -889,7 +694,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def set_time_scale(self, scale: float) -> SessionState:
+    def set_time_scale(self, scale: float) -> SessionPublic:
         """Simulated seconds per wall-clock second, within [0.1, 10]."""
         if not (math.isfinite(scale) and self.MIN_TIME_SCALE <= scale <= self.MAX_TIME_SCALE):
             raise InvalidInput("time_scale", f"must be within [{self.MIN_TIME_SCALE}, {self.MAX_TIME_SCALE}]")
@@ -899,7 +704,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def _edit(self, new: Scenario, group: str | None = None, field: str = "obstacles") -> SessionState:
+    def _edit(self, new: Scenario, group: str | None = None, field: str = "obstacles") -> SessionPublic:
         """Apply an edited scenario to the flying vehicle, keeping its state (an undo step).
 
         Args:
@@ -953,7 +758,7 @@ class LiveSession:
                                               f"({where}) m, {-gap:.2f} m inside its boundary; "
                                               f"keep it clear of {names[i]}")
 
-    def _apply(self, new: Scenario) -> SessionState:
+    def _apply(self, new: Scenario) -> SessionPublic:
         with self._lock:
             if len(new.obstacles) > self._max_obstacles:
                 raise InvalidInput("obstacles", f"the live session holds at most {self._max_obstacles}")
@@ -978,7 +783,7 @@ class LiveSession:
         self._publish(state)
         return state
 
-    def undo(self) -> SessionState:
+    def undo(self) -> SessionPublic:
         """Take back the last edit."""
         with self._lock:
             self._check_writable()
@@ -989,7 +794,7 @@ class LiveSession:
             self._redo.append(self._scenario)
             return self._apply(previous)
 
-    def redo(self) -> SessionState:
+    def redo(self) -> SessionPublic:
         """Make the last undone edit again."""
         with self._lock:
             self._check_writable()
@@ -999,7 +804,7 @@ class LiveSession:
             self._undo.append((self._scenario, None, time.monotonic()))
             return self._apply(self._redo.pop())
 
-    def set_title(self, title: str) -> SessionState:
+    def set_title(self, title: str) -> SessionPublic:
         """Change the scenario's title."""
         title = str(title).strip()
         if len(title) > 200:
@@ -1008,7 +813,7 @@ class LiveSession:
             return self._edit(replace(self._scenario, title=title), group="title")
 
     def set_obstacle(self, obstacle_id: str, position: Vec3 | None = None,
-                     radius: float | None = None, group: str | None = None) -> SessionState:
+                     radius: float | None = None, group: str | None = None) -> SessionPublic:
         """Move and/or resize an obstacle (``group``: see :meth:`_edit`)."""
         with self._lock:
             sc = self._scenario
@@ -1037,7 +842,7 @@ class LiveSession:
             self._edit(sc.with_obstacle(ob), field="position")
             return ob
 
-    def remove_obstacle(self, obstacle_id: str) -> SessionState:
+    def remove_obstacle(self, obstacle_id: str) -> SessionPublic:
         with self._lock:
             try:
                 new = self._scenario.without_obstacle(obstacle_id)
@@ -1045,11 +850,11 @@ class LiveSession:
                 raise NotFound("obstacle", obstacle_id) from None
             return self._edit(new)
 
-    def set_target(self, position: Vec3, group: str | None = None) -> SessionState:
+    def set_target(self, position: Vec3, group: str | None = None) -> SessionPublic:
         with self._lock:
             return self._edit(self._scenario.with_target(position), group)
 
-    def set_controller(self, **changes: Any) -> SessionState:
+    def set_controller(self, **changes: Any) -> SessionPublic:
         """Change controller parameters (ControllerParams field names, internal units)."""
         with self._lock:
             sc = self._scenario
@@ -1118,7 +923,7 @@ class LiveSession:
             self._cursor = cursor
         return True
 
-    def subscribe(self, fn: Callable[[SessionState], None]) -> Callable[[], None]:
+    def subscribe(self, fn: Callable[[SessionPublic], None]) -> Callable[[], None]:
         """Call ``fn(state)`` at every publish; returns a function that unsubscribes."""
         with self._lock:
             self._subscribers.append(fn)
@@ -1130,7 +935,7 @@ class LiveSession:
 
         return unsubscribe
 
-    def _publish(self, state: SessionState) -> None:
+    def _publish(self, state: SessionPublic) -> None:
         with self._lock:
             subscribers = list(self._subscribers)
         for fn in subscribers:
