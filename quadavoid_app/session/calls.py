@@ -83,7 +83,8 @@ def _members() -> dict[str, Any]:
 def call_signatures() -> dict[str, inspect.Signature]:
     """Each method of :class:`SessionCalls` and its signature (``self`` first, the types
     themselves rather than their names)."""
-    return {name: inspect.signature(m, eval_str=True) for name, m in _members().items() if inspect.isfunction(m)}
+    return {name: inspect.signature(m, eval_str=True) for name, m in _members().items()
+            if inspect.isfunction(m)}
 
 
 def property_names() -> frozenset[str]:
