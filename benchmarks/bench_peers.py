@@ -12,7 +12,9 @@ What is timed, each the median of ``--repeats`` runs after a warm-up:
   6-DOF rigid body, RK4 at 1 kHz, cascaded inner loop, the avoidance guidance at
   100 Hz, trajectory logged at 50 Hz (real-time factor, one core);
 - quadavoid, a fleet: N random fields of 3 to 6 obstacles through the batch
-  runner in lockstep, float64, same dynamics, every core (vehicle-steps/s);
+  runner in lockstep, float64, same dynamics, every core (vehicle-steps/s),
+  twice: with the default columns (the oracles' verdicts on each field, what
+  ``quadavoid batch`` gives) and the flight alone (``quadavoid batch --no-oracle``);
 - rotorpy: ``Environment.run`` with its Crazyflie parameters, SE(3) controller
   and a hover trajectory in free space, at its default 100 Hz (real-time factor);
 - crazyflow: ``Sim`` with its default dynamics and integrator (first
@@ -41,7 +43,7 @@ sys.path.insert(0, str(ROOT))
 # crazyflow refuses to import after scipy unless scipy was imported in array-API mode
 os.environ.setdefault("SCIPY_ARRAY_API", "1")
 
-from sitting import record  # noqa: E402
+from sitting import header, record  # noqa: E402
 
 from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import load_batch_file, plan_batch  # noqa: E402
@@ -72,11 +74,17 @@ def quadavoid_rows(repeats: int, n: int) -> list[Row]:
     batch["random"]["fields"] = n
     runs = list(plan_batch(batch, scenario_dir=ROOT / "scenarios").runs)
     steps = run_batch(runs).vehicle_steps  # the warm-up
-    fleet_wall = timed(lambda: run_batch(runs), max(1, repeats // 2), warm_up=False)
+    # with the default columns (the solvability and avoidability oracles' verdicts, what
+    # `quadavoid batch` gives) and the flight alone (`quadavoid batch --no-oracle`)
+    with_oracle = timed(lambda: run_batch(runs), max(1, repeats // 2), warm_up=False)
+    flight = timed(lambda: run_batch(runs, oracle=False), max(1, repeats // 2), warm_up=False)
+    cores = default_threads()
     return [
         ("quadavoid", "1 vehicle, avoidance", "1 kHz RK4, f64", end / wall, None),
-        ("quadavoid", f"{n} vehicles, avoidance, {default_threads()} cores", "1 kHz RK4, f64", 0.0,
-         steps / fleet_wall),
+        ("quadavoid", f"{n} vehicles, avoidance, {cores} cores, with the oracle", "1 kHz RK4, f64", 0.0,
+         steps / with_oracle),
+        ("quadavoid", f"{n} vehicles, avoidance, {cores} cores, flight alone", "1 kHz RK4, f64", 0.0,
+         steps / flight),
     ]
 
 
@@ -128,8 +136,7 @@ def main() -> int:
     p.add_argument("--n", type=int, default=10000, help="vehicles in the fleet figures")
     p.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per peer run")
     args = p.parse_args()
-    print(f"cores: {default_threads()}, load average before: "
-          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(header())
     rows = quadavoid_rows(args.repeats, args.n)
     for name, fn in (("rotorpy", lambda: rotorpy_rows(args.repeats, args.seconds)),
                      ("crazyflow", lambda: crazyflow_rows(args.repeats, args.seconds, args.n))):
@@ -137,7 +144,7 @@ def main() -> int:
             rows.extend(fn())
         except ImportError as exc:
             print(f"{name}: not installed ({exc.name}), skipped")
-    head = f"{'simulator':<10} {'what':<36} {'rate':<18} {'real-time x':>12} {'M steps/s':>10}"
+    head = f"{'simulator':<10} {'what':<52} {'rate':<18} {'real-time x':>12} {'M steps/s':>10}"
     print(head)
     print("-" * len(head))
     table = []
@@ -146,7 +153,7 @@ def main() -> int:
                       "M steps/s": float(f"{vs / 1e6:.3g}") if vs else None})
         rt_text = f"{rt:.0f}" if rt else "-"
         vs_text = f"{vs / 1e6:.3g}" if vs else "-"
-        print(f"{sim:<10} {what:<36} {rate:<18} {rt_text:>12} {vs_text:>10}")
+        print(f"{sim:<10} {what:<52} {rate:<18} {rt_text:>12} {vs_text:>10}")
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"written: {record('peers', table)}")
     return 0

@@ -5,7 +5,9 @@ from __future__ import annotations
 import importlib.util
 import json
 import re
+from pathlib import Path
 
+import pytest
 from conftest import ROOT
 
 spec = importlib.util.spec_from_file_location("docs_hooks", ROOT / "docs" / "hooks.py")
@@ -16,16 +18,103 @@ spec.loader.exec_module(hooks)
 RESULTS = sorted((ROOT / "benchmarks" / "results").glob("*.json"))
 
 
-def test_every_results_file_names_its_machine_date_commit_and_command():
-    assert RESULTS
-    for path in RESULTS:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-        assert doc["benchmark"] == path.stem and doc["command"], path.name
-        assert {"cpu", "cores", "load_average", "date", "commit"} <= set(doc["machine"]), path.name
-        figures = doc["figures"]
-        tables = figures.values() if isinstance(figures, dict) else [figures]
-        for rows in tables:
-            assert rows and all(isinstance(r, dict) for r in rows), path.name
+PLACEHOLDER = re.compile(r"[<>;]|\.\.\.|\be\.g\.|\bnot recorded\b|\bcheckout of\b|\(")
+"""What a command that was not run as written holds: a placeholder, two commands, a remark."""
+DATE = re.compile(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC")
+COMMIT = re.compile(r"[0-9a-f]{7,40}(\+changes)?")
+
+# Files whose command does not (yet) name the script that writes them: the check must
+# fail on each while it is listed (strict), so that a fixed file is taken off the list.
+NOT_REPRODUCIBLE = {"safety-mesh": "bench_safety.py records 'safety', not this file"}
+
+
+def writer(command: str) -> Path | None:
+    """The benchmark script a recorded command runs (``benchmarks/x.py`` or ``-m benchmarks.x``)."""
+    words = command.split()
+    for k, word in enumerate(words):
+        if word.endswith(".py") and word.startswith("benchmarks/"):
+            return ROOT / word
+        if word == "-m" and k + 1 < len(words) and words[k + 1].startswith("benchmarks."):
+            return ROOT / (words[k + 1].replace(".", "/") + ".py")
+    return None
+
+
+def reproducibility_problems(path) -> list[str]:
+    """What keeps a results file from naming its machine, date and the command that wrote it."""
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    problems = []
+    m = doc.get("machine") or {}
+    cpu = str(m.get("cpu", ""))
+    if not cpu or "not recorded" in cpu or cpu == "unknown":
+        problems.append(f"CPU {cpu!r}")
+    if m.get("vector_width") not in ("AVX-512", "AVX2", "scalar/other"):
+        problems.append(f"vector width {m.get('vector_width')!r}")
+    if not isinstance(m.get("cores"), int) or m["cores"] < 1:
+        problems.append(f"cores {m.get('cores')!r}")
+    load = m.get("load_average")
+    if not (isinstance(load, list) and len(load) == 3 and all(isinstance(x, (int, float)) for x in load)):
+        problems.append(f"load average {load!r}")
+    if not DATE.fullmatch(str(m.get("date", ""))):
+        problems.append(f"date {m.get('date')!r}")
+    if not COMMIT.fullmatch(str(m.get("commit", ""))):
+        problems.append(f"commit {m.get('commit')!r}")
+    command = str(doc.get("command") or "")
+    if PLACEHOLDER.search(command):
+        problems.append(f"command {command!r} is not one command as run")
+    script = writer(command)
+    if script is None or not script.is_file():
+        problems.append(f"command {command!r} runs no benchmark script")
+    else:
+        source = script.read_text(encoding="utf-8")
+        if f'"{path.stem}"' not in source and f"'{path.stem}'" not in source:
+            problems.append(f"{script.name} does not record {path.stem!r}")
+        for option in re.findall(r"(?<!\S)(--[a-z][a-z0-9-]*)", command):
+            if f'"{option}"' not in source:
+                problems.append(f"{script.name} takes no {option}")
+    return problems
+
+
+@pytest.mark.parametrize("path", [
+    pytest.param(p, id=p.stem, marks=[pytest.mark.xfail(reason=NOT_REPRODUCIBLE[p.stem], strict=True)]
+                 if p.stem in NOT_REPRODUCIBLE else []) for p in RESULTS])
+def test_every_results_file_names_its_machine_date_and_the_command_that_wrote_it(path):
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    assert doc["benchmark"] == path.stem, path.name
+    figures = doc["figures"]
+    tables = figures.values() if isinstance(figures, dict) else [figures]
+    for rows in tables:
+        assert rows and all(isinstance(r, dict) for r in rows), path.name
+    assert reproducibility_problems(path) == []
+
+
+def test_the_reproducibility_check_refuses_what_a_rerun_cannot_repeat(tmp_path):
+    good = {"benchmark": "realtime", "command": "python benchmarks/bench_realtime.py --repeats 5",
+            "figures": [{"a": 1}], "machine": {"cpu": "AMD EPYC", "vector_width": "AVX2", "cores": 2,
+                                               "load_average": [1.0, 2.0, 3.0],
+                                               "date": "2026-12-25 10:00 UTC", "commit": "7c8f286"}}
+
+    def problems(**change):
+        doc = json.loads(json.dumps(good))
+        for key, value in change.items():
+            if key in doc["machine"]:
+                doc["machine"][key] = value
+            else:
+                doc[key] = value
+        path = tmp_path / f"{doc['benchmark']}.json"
+        path.write_text(json.dumps(doc))
+        return reproducibility_problems(path)
+
+    assert problems() == []
+    assert problems(cpu="the shared 2-core machine (model not recorded)")
+    assert problems(load_average="0.7-1.9") and problems(commit="not recorded")
+    assert problems(date="2026-12-23 20:19-20:28 UTC")
+    assert problems(command="python benchmarks/bench_oracle.py --against <checkout of 0fc0474>")
+    assert problems(command="quadavoid batch examples/batch-laws.json --out out/laws.csv")
+    assert problems(command="python benchmarks/bench_realtime.py --repeats 5; python benchmarks/x.py")
+    assert problems(command="python benchmarks/bench_realtime.py --no-such-option")
+    assert problems(benchmark="safety-mesh", command="python benchmarks/bench_safety.py --families meshes")
+    altitude = "python -m benchmarks.safety.altitude --n 2 --record"
+    assert problems(benchmark="safety-altitude", command=altitude) == []
 
 
 def test_a_results_marker_becomes_a_table_with_its_caption():

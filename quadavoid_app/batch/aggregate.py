@@ -29,6 +29,7 @@ __all__ = [
     "format_aggregate",
     "format_grid",
     "LAW_KEY",
+    "law_tables",
     "format_laws",
     "rows_csv",
     "write_rows",
@@ -240,47 +241,66 @@ LAW_KEY = "controller.law"
 """The grid key of the guidance law: a sweep over it gets :func:`format_laws`'s tables."""
 
 
-def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
-    """One table per point of the other swept keys (one table without), one line per law.
+def law_tables(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> list[dict[str, Any]]:
+    """One table per point of the other swept keys (one table without), one row per law.
 
-    Columns: runs, collisions, arrivals on the solvable fields (when the table's
-    rows carry the solvability oracle's verdict, which judges fields at rest;
-    else all arrivals), stuck, timeouts, the median path ratio (flown /
-    shortest, of the runs that arrived; without a verdict the median path
-    length), the median arrival time and the least clearance. Empty when the
-    sweep is not over the law.
+    Each table is ``{"point": {key: value, ...}, "judged": bool, "laws": [row, ...]}``;
+    a row holds the law, runs, collisions, arrivals (on the solvable fields when
+    the table's rows carry the solvability oracle's verdict, which judges fields
+    at rest: ``arrived`` and ``solvable``; else all arrivals), stuck, timeouts,
+    the median path ratio (flown / shortest, of the runs that arrived; without a
+    verdict the median path length [m]), the median arrival time [s] and the
+    least clearance [mm]. Empty when the sweep is not over the law.
     """
     if LAW_KEY not in keys:
-        return ""
+        return []
     others = [k for k in keys if k != LAW_KEY]
-    tables: dict[tuple[Any, ...], dict[Any, list[dict[str, Any]]]] = {}
+    groups: dict[tuple[Any, ...], dict[Any, list[dict[str, Any]]]] = {}
+    points: dict[tuple[Any, ...], dict[str, Any]] = {}
     for r in rows:
         hk = tuple(point_key(r.get(k)) for k in others)
-        tables.setdefault(hk, {}).setdefault(r.get(LAW_KEY), []).append(r)
-    out: list[str] = []
-    for hk, by_law in tables.items():
+        groups.setdefault(hk, {}).setdefault(r.get(LAW_KEY), []).append(r)
+        points.setdefault(hk, {k: r.get(k) for k in others})
+    tables: list[dict[str, Any]] = []
+    for hk, by_law in groups.items():
         # the oracle judges fields of obstacles at rest; a table of moving fields has no verdict
         judged = any(r.get("solvable") is not None for group in by_law.values() for r in group)
-        arrived_head = "arrived/solvable" if judged else "arrived"
-        path_head = "path ratio p50" if judged else "path p50 [m]"
-        if others:
-            out.append(", ".join(f"{_short(k)} = {v}" for k, v in zip(others, hk, strict=True)))
-        out.append(f"{'law':<20}{'runs':>6}{'collided':>10}{arrived_head:>18}{'stuck':>7}{'timeout':>9}"
-                   f"{path_head:>16}{'arrival p50 [s]':>17}{'least clear [mm]':>18}")
+        laws = []
         for law, group in by_law.items():
             a = aggregate(group)
             if judged:
                 ok = [r for r in group if r.get("solvable")]
-                arrived = f"{sum(r.get('outcome') == 'arrived' for r in ok)}/{len(ok)}"
+                arrived, solvable = sum(r.get("outcome") == "arrived" for r in ok), len(ok)
                 paths = [r["path_ratio"] for r in group if r.get("path_ratio") is not None]
-                path = _fmt(float(np.median(paths)) if paths else None, ".3f")
             else:
-                arrived = str(a.arrived)
+                arrived, solvable = a.arrived, None
                 paths = [r["path_length"] for r in group if r.get("path_length") is not None]
-                path = _fmt(float(np.median(paths)) if paths else None, ".2f")
-            out.append(f"{str(law):<20}{a.runs:>6}{a.collided:>10}{arrived:>18}{a.stuck:>7}"
-                       f"{a.timeout:>9}{path:>16}{_fmt(a.arrival_time['p50'], '.2f'):>17}"
-                       f"{_fmt(_mm(a.clearance['p0']), '.1f'):>18}")
+            laws.append({"law": law, "runs": a.runs, "collided": a.collided, "arrived": arrived,
+                         "solvable": solvable, "stuck": a.stuck, "timeout": a.timeout,
+                         "path": float(np.median(paths)) if paths else None,
+                         "arrival p50 [s]": a.arrival_time["p50"],
+                         "least clearance [mm]": _mm(a.clearance["p0"])})
+        tables.append({"point": points[hk], "judged": judged, "laws": laws})
+    return tables
+
+
+def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
+    """:func:`law_tables` as text: one table per point of the other swept keys, one line per law."""
+    out: list[str] = []
+    for t in law_tables(rows, keys):
+        judged = t["judged"]
+        arrived_head = "arrived/solvable" if judged else "arrived"
+        path_head = "path ratio p50" if judged else "path p50 [m]"
+        if t["point"]:
+            out.append(", ".join(f"{_short(k)} = {point_key(v)}" for k, v in t["point"].items()))
+        out.append(f"{'law':<20}{'runs':>6}{'collided':>10}{arrived_head:>18}{'stuck':>7}{'timeout':>9}"
+                   f"{path_head:>16}{'arrival p50 [s]':>17}{'least clear [mm]':>18}")
+        for r in t["laws"]:
+            arrived = f"{r['arrived']}/{r['solvable']}" if judged else str(r["arrived"])
+            path = _fmt(r["path"], ".3f" if judged else ".2f")
+            out.append(f"{str(r['law']):<20}{r['runs']:>6}{r['collided']:>10}{arrived:>18}{r['stuck']:>7}"
+                       f"{r['timeout']:>9}{path:>16}{_fmt(r['arrival p50 [s]'], '.2f'):>17}"
+                       f"{_fmt(r['least clearance [mm]'], '.1f'):>18}")
         out.append("")
     return "\n".join(out).rstrip()
 
