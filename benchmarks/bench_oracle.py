@@ -183,6 +183,7 @@ def main() -> int:
     cost = []
     older = f"older build {_commit(args.against)}"
     for name, build in (("this build", ROOT), (older, args.against)):
+        batch_times(build, 8, True)  # warm-up: the kernel loads from (or first fills) numba's cache
         on = batch_times(build, args.batch, True)
         off = batch_times(build, args.batch, False)
         row = {"build": name, "fields": args.batch, **{f"with_oracle_{k}": v for k, v in on.items()
@@ -195,9 +196,7 @@ def main() -> int:
     figures: dict = {"agreement": agree, "cost": cost}
     if flips:  # fields whose solvable differs, with the gaps near the corridor's width
         figures["flipped"] = flips
-    record("oracle", figures,
-           command=f"python benchmarks/bench_oracle.py --fields {args.fields} --batch {args.batch} "
-                   f"--against <checkout of {_commit(args.against)}>")
+    record("oracle", figures)
     print(json.dumps({"agreement": agree, "cost": cost, "flipped": flips}, indent=1))
     return 0
 

@@ -205,6 +205,10 @@ def sitting(old: Path, new: Path, fields: int, flight_fields: int, repeats: int,
         for what, n in (("end to end", fields), ("flight alone", flight_fields)):
             files[what] = Path(tmp) / f"{n}.json"
             files[what].write_text(json.dumps(dict(base, random=dict(base["random"], fields=n))))
+        warm = Path(tmp) / "warm.json"
+        warm.write_text(json.dumps(dict(base, random=dict(base["random"], fields=8))))
+        for build in builds.values():  # the kernel loads from (or first fills) numba's cache
+            _run(build, ["-m", "quadavoid_app.cli", "batch", str(warm), "--json", "--no-progress"])
         for k in range(repeats):
             order = ["old", "new"] if k % 2 == 0 else ["new", "old"]
             for build in order:

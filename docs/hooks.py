@@ -392,13 +392,15 @@ def on_files(files: Any, config: Any) -> Any:
 
 README_FIGURES = [
     # (what, results file, rows by their values (None: all), column, "sum", "range" or "first", page)
-    ("collisions over 6000 clutter runs, escape on and off", "clutter", None, "collided", "sum",
+    ("collisions in the clutter runs, escape on and off", "clutter", None, "collided", "sum",
      "clutter.md"),
     ("arrival with the escape, 30-50 obstacles", "clutter", {"density": "30-50", "escape": "follow"},
      "arrived on solvable", "first", "clutter.md"),
-    ("collisions, relative law, 1000 moving fields", "laws",
+    ("collisions, relative law, moving obstacles", "laws",
      {"obstacles": "moving, 0-1 m/s", "law": "thanh2018-relative"}, "collided", "first", "clutter.md"),
-    ("batch of 10 000 random fields, M vehicle-steps/s", "fleet", {"N": 10000, "path": "lockstep"},
+    ("`quadavoid batch` end to end, times faster than an older build", "sitting", {"build": "new"},
+     "x old (batch wall)", "first", "speed.md"),
+    ("batch of 1000 random fields, M vehicle-steps/s", "fleet", {"N": 1000, "path": "lockstep"},
      "M vehicle-steps/s", "first", "speed.md"),
     ("one vehicle, simulated s per CPU s", "realtime", None, "cpu x", "range", "speed.md"),
     ("viewer pose updates under 16 API clients", "load", {"figure": "viewer pose updates during the load"},

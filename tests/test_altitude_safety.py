@@ -1,7 +1,7 @@
 """Guidance that sees in 3D while the vehicle changes altitude (core/guidance/altitude.py).
 
 The flights rebuild the situations where the planar guidance, seeing only the
-section at its altitude, used to collide: a target at another altitude with a
+section at its altitude, collides: a target at another altitude with a
 sphere on the climb or descent line, a cylinder whose top the climb crosses, a
 random 3D field, and a vehicle settling onto an altitude beside a sphere. Each
 starts at 2 m/s towards the target (a scenario's default), clear of everything
@@ -160,8 +160,8 @@ def test_band_section_is_the_widest_over_the_band_and_stops_at_the_vertical_limi
 
 def test_flying_around_a_tall_cylinder_keeps_the_altitude():
     """Around a mast taller than the flight, after a climb: the vertical line near its
-    side meets the mast, but beside it nothing bounds the altitude (it used to be read as
-    an obstacle above, and the vehicle dived to under the mast's base)."""
+    side meets the mast, but beside it nothing bounds the altitude (read as an obstacle
+    above, it would make the vehicle dive to under the mast's base)."""
     sc = _scenario((0.0, 0.0, 1.5), (20.0, 1.0, 6.0),
                    [_cylinder(1, (10.0, 0.8, 0.0), 1.0, 20.0)], speed=0.0, duration=40.0)
     result = simulate(sc)

@@ -192,11 +192,11 @@ def test_escape_engages_on_a_loop_too_wide_to_revisit():
 
 
 def test_the_field_where_the_escape_touched_a_sphere_arrives_untouched():
-    # 30-50 field 884: the law left the vehicle wedged at rest a few micrometres off a
-    # sphere for 11 s; the escape engaged there and, turning along its way, touched
-    # the sphere (-1e-7 m). With the line to T open past it the law now hands over to
-    # the approach (docs/method.md, departure 15): the run arrives untouched without
-    # the escape, which so no longer starts from that wedge here
+    # 30-50 field 884: without departure 15 the law leaves the vehicle wedged at rest a
+    # few micrometres off a sphere for 11 s, and an escape engaged there touches the
+    # sphere (-1e-7 m) as it turns along its way. With the line to T open past it the
+    # law hands over to the approach (docs/method.md, departure 15): the run arrives
+    # untouched without the escape, which never starts from that wedge
     r = fly_dense_field(884)
     assert "follow" not in r.trajectory.column("mode")
 

@@ -38,6 +38,13 @@ PROCESS_WORDS = [
     r"\b(on|at|from) main (at|as of) [0-9a-f]{7}",              # "collided on main at 8cb98e0"
     r"\b(on|at) main at\b",                                   # "collided on main at 10.7 s"
     r"\bmain at [0-9a-f]{7}\b",                                # "(main at 8cb98e0)"
+    # history told as the product's: what a rule or a build did before it changed
+    r"\bthe rules? before\b",                                  # "The rules before."
+    r"\b(on|in|of) the build before\b",                        # "On the build before this rule"
+    r"\btoday's (main|build|code|kernel|planar|law)\b",         # "today's planar law"
+    r"\bnone since(?=[;.,)])",                                 # "a first run; none since;"
+    r"\b(the|an?) (earlier|previous) (\w+ )?(rules?|fix|fixes|plan|build|version|oracle|kernel)\b",
+    r"\bit used to\b|(?<!is )(?<!are )(?<!be )used to (collide|decide|jump|be read)\b",  # "rounding used to"
 ]
 # The contract's and style guide's names, matched as written (a quoted "SPEC" in a test's
 # assertion is the check, not a citation).
@@ -94,6 +101,12 @@ def find_process_words(text: str) -> list[tuple[int, str]]:
     "landed from the branch in wt-safety-brake",
     "the next sprint",
     "the domain rules of SPEC section 6",
+    "**The rules before.** The first fired on a wall",
+    "On the build before this rule, on the same cases, that U timed out",
+    "today's planar law sees each section",
+    "the only collisions of a first 1000-field run; none since; with",
+    "Against the earlier grid oracle",
+    "a tie that rounding used to decide",
 ])
 def test_the_patterns_catch_the_words_of_the_making(text):
     assert find_process_words(text)
@@ -107,6 +120,8 @@ def test_the_patterns_catch_the_words_of_the_making(text):
     "Copyright (c) 2026 The quadavoid developers",
     'assert "SPEC" not in p.stdout',
     "rounded to 4 digits, the round trip of a file",
+    "measures an older build and this one in one sitting",
+    "the rule is used to decide which side",
 ])
 def test_product_words_pass(text):
     assert not find_process_words(text)

@@ -128,7 +128,7 @@ def test_a_creep_of_fourteen_minutes_arrives_within_the_limit():
 def test_a_cycle_is_stuck_once_its_state_has_kept_recurring():
     # a U of spheres, T behind its bottom: the law flies the same loop inside it; its state
     # at a minimum of the distance to T has come back twice at about 92 s, within the five
-    # windows without progress the old rule waited, and it is stuck once that has gone on
+    # windows without progress a rule of progress alone would wait, and it is stuck once that has gone on
     # for STUCK_HOLD windows (at about 394 s)
     start, target, obstacles = u_shape(12.0, 3.0, 1.0)
     sc = scenario(start, target, obstacles, duration=600.0, escape="none")
