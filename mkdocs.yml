@@ -23,6 +23,12 @@ theme:
 hooks:
   - docs/hooks.py
 
+# The offline plugin would load its file:// WebWorker shim from a CDN; this copy (MIT, see its
+# header) keeps the search working with no network.
+extra:
+  polyfills:
+    - assets/javascripts/iframe-worker-shim.js
+
 exclude_docs: |
   hooks.py
 

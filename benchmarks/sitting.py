@@ -248,6 +248,7 @@ def sitting(old: Path, new: Path, fields: int, flight_fields: int, repeats: int,
                 "x old (batch wall)": round(med["old"]["batch [s]"] / m["batch [s]"], 2),
                 "x old (command)": None if m["command [s]"] is None
                 else round(med["old"]["command [s]"] / m["command [s]"], 2),
+                "x old (CPU)": round(med["old"]["CPU [s]"] / m["CPU [s]"], 2),
                 "load": f"{min(loads):.1f}-{max(loads):.1f}"})
     return rows
 

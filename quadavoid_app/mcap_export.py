@@ -206,11 +206,23 @@ def _scene_update(sc: Scenario, t: float, offsets: np.ndarray | None, labels: Se
     return SceneUpdate(entities=entities)
 
 
-def _cones(sc: Scenario, traj: Trajectory, k: int, packed: np.ndarray, owner: np.ndarray,
-           offsets: np.ndarray | None, label: str) -> Any:
-    """The collision cones at sample k: two tangent lines per obstacle row in view."""
-    from foxglove.messages import LinePrimitive, LinePrimitiveLineType, Point3, SceneEntity, SceneUpdate
+def packed_rows(sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The scenario's obstacle rows as the kernel packs them (1, rows, N_OB), and the
+    obstacle each row belongs to (rows,)."""
+    rows = [row for ob in sc.obstacles for row in ob.rows()]
+    owner = np.array([m for m, ob in enumerate(sc.obstacles) for _ in ob.rows()], dtype=int)
+    packed = np.zeros((1, len(rows), N_OB))
+    if rows:
+        pack_rows(rows, packed[0])
+    return packed, owner
 
+
+def cone_lines(sc: Scenario, traj: Trajectory, k: int, packed: np.ndarray, owner: np.ndarray,
+               offsets: np.ndarray | None) -> list[tuple[tuple[float, float, float],
+                                                         tuple[float, float, float], bool]]:
+    """The collision cones at sample k, as the guidance sees them at the vehicle's altitude:
+    two tangent lines per obstacle row in view, each (from [m], to [m], tracked), tracked
+    being the obstacle the guidance avoids or follows (else one within D_detect)."""
     from .oracle import _section_radii
 
     s = traj.samples[k]
@@ -226,7 +238,7 @@ def _cones(sc: Scenario, traj: Trajectory, k: int, packed: np.ndarray, owner: np
     # the obstacle the guidance avoids (or follows) now; others in range are detected
     avoiding = L.MODE_NAMES[int(s[L.LG_MODE])] in ("avoid", "follow")
     tracked = int(s[L.LG_OBSTACLE]) if avoiding else -1
-    points, colors = [], []
+    out = []
     for j in range(rows.shape[1]):
         radius = float(radii[j])
         cx, cy = float(rows[0, j, L.OB_X]), float(rows[0, j, L.OB_Y])
@@ -234,22 +246,31 @@ def _cones(sc: Scenario, traj: Trajectory, k: int, packed: np.ndarray, owner: np
         if radius <= 0.0 or d <= radius:
             continue
         m = int(owner[j])
-        if m == tracked:
-            color = _TRACKED
-        elif d <= sc.controller.d_detect:
-            color = _DETECTED
-        else:
+        if m != tracked and d > sc.controller.d_detect:
             continue
         bearing, beta = math.atan2(cy - py, cx - px), math.asin(radius / d)
         reach = math.sqrt(d * d - radius * radius)
         for side in (1.0, -1.0):
             a = bearing + side * beta
-            points += [Point3(x=px, y=py, z=pz),
-                       Point3(x=px + reach * math.cos(a), y=py + reach * math.sin(a), z=pz)]
-            colors += [_color(color), _color(color)]
+            out.append(((px, py, pz), (px + reach * math.cos(a), py + reach * math.sin(a), pz),
+                        m == tracked))
+    return out
+
+
+def _cones(sc: Scenario, traj: Trajectory, k: int, packed: np.ndarray, owner: np.ndarray,
+           offsets: np.ndarray | None, label: str) -> Any:
+    """The collision cones at sample k (:func:`cone_lines`) as one line list."""
+    from foxglove.messages import LinePrimitive, LinePrimitiveLineType, Point3, SceneEntity, SceneUpdate
+
+    points, colors = [], []
+    for a, b, tracked in cone_lines(sc, traj, k, packed, owner, offsets):
+        color = _color(_TRACKED if tracked else _DETECTED)
+        points += [Point3(x=a[0], y=a[1], z=a[2]), Point3(x=b[0], y=b[1], z=b[2])]
+        colors += [color, color]
     lines = [LinePrimitive(type=LinePrimitiveLineType.LineList, pose=_pose(0.0, 0.0, 0.0),
                            thickness=0.05, points=points, colors=colors)] if points else []
-    return SceneUpdate(entities=[SceneEntity(timestamp=_stamp(float(s[L.LG_T])), frame_id="world",
+    t = float(traj.samples[k, L.LG_T])
+    return SceneUpdate(entities=[SceneEntity(timestamp=_stamp(t), frame_id="world",
                                              id=f"{label}/cones", lines=lines)])
 
 
@@ -344,11 +365,7 @@ def write_mcap(path: str | os.PathLike[str], scenario: Scenario,
         channel.log(msg, log_time=_ns(t))
         counts[topic] = counts.get(topic, 0) + 1
 
-    rows = [row for ob in scenario.obstacles for row in ob.rows()]
-    owner = np.array([m for m, ob in enumerate(scenario.obstacles) for _ in ob.rows()], dtype=int)
-    packed = np.zeros((1, len(rows), N_OB))
-    if rows:
-        pack_rows(rows, packed[0])
+    packed, owner = packed_rows(scenario)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     writer = foxglove.open_mcap(str(path), allow_overwrite=True, context=ctx)
     try:

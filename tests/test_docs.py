@@ -192,3 +192,17 @@ def test_the_scenario_page_shows_the_validators_ranges(monkeypatch):
 def test_every_benchmark_records_its_figures():
     for bench in sorted((ROOT / "benchmarks").glob("bench_*.py")):
         assert "record(" in bench.read_text(encoding="utf-8"), f"{bench.name} records no figures"
+
+
+def test_the_site_loads_nothing_from_another_host():
+    # web fonts off, and the offline plugin's file:// worker shim a file of the site (the
+    # plugin loads it from a CDN unless a polyfill of that name is given)
+    config = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
+    assert re.search(r"^  font: false\b", config, re.MULTILINE)
+    assert re.search(r"^  - offline$", config, re.MULTILINE)
+    polyfills = re.search(r"^  polyfills:\n((?:    - .+\n)+)", config, re.MULTILINE)
+    assert polyfills, "extra.polyfills"
+    scripts = [line.strip()[2:] for line in polyfills.group(1).splitlines()]
+    assert any("iframe-worker" in p for p in scripts)
+    for script in scripts:
+        assert "://" not in script and (ROOT / "docs" / script).is_file(), script
