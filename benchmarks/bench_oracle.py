@@ -145,10 +145,13 @@ def batch_times(build: Path, fields: int, oracle: bool) -> dict:
         cmd.append("--no-oracle")
     t = time.perf_counter()
     try:
-        if not oracle and b"--no-oracle" not in subprocess.run([str(exe), "batch", "--help"],
-                                                               capture_output=True).stdout:
+        if not oracle and b"--no-oracle" not in subprocess.run(
+                [str(exe), "batch", "--help"], capture_output=True,
+                env={**os.environ, "PYTHONPATH": str(build)}).stdout:
             return {}  # that build cannot leave the columns out
-        done = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=build)
+        # that build's own code, whatever this process was started with
+        done = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=build,
+                              env={**os.environ, "PYTHONPATH": str(build)})
     finally:
         os.unlink(fh.name)
     whole = time.perf_counter() - t

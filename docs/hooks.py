@@ -413,6 +413,9 @@ def readme_table(docs_url: str = "docs/") -> str:
     """The README's table: a few figures from benchmarks/results/*.json, each with its date."""
     lines = ["| figure | measured | on | details |", "|---|---|---|---|"]
     for what, name, where, column, how, page in README_FIGURES:
+        if not (RESULTS / f"{name}.json").is_file():
+            lines.append(f"| {what} | not measured yet | - | [{page.removesuffix('.md')}]({docs_url}{page}) |")
+            continue
         doc = json.loads((RESULTS / f"{name}.json").read_text(encoding="utf-8"))
         rows = [r for r in doc["figures"] if all(r.get(k) == v for k, v in (where or {}).items())]
         values = [r[column] for r in rows if r.get(column) is not None]

@@ -173,8 +173,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise InvalidInput("--rate", f"must be in (0, {min(LIMITS.max_log_rate, 1.0 / sc.sim.dt):g}] Hz")
         sc = replace(sc, sim=replace(sc.sim, log_rate=args.rate))
     out_path = Path(args.out) if args.out else None
-    if out_path is not None and out_path.suffix.lower() not in (".csv", ".json", ".mcap"):
-        raise InvalidInput("--out", "must end in .csv, .json or .mcap")
+    if out_path is not None and out_path.suffix.lower() not in (".csv", ".json", ".mcap", ".rrd"):
+        raise InvalidInput("--out", "must end in .csv, .json, .mcap or .rrd")
     anim_path = Path(args.animate) if args.animate else None
     if anim_path is not None and anim_path.suffix.lower() not in (".gif", ".mp4"):
         raise InvalidInput("--animate", "must end in .gif or .mp4")
@@ -187,6 +187,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
             from .mcap_export import write_mcap
 
             write_mcap(out_path, sc, result.trajectory, result.events)
+        elif out_path.suffix.lower() == ".rrd":
+            from .rerun_export import write_rrd
+
+            try:
+                write_rrd(out_path, sc, result.trajectory, result.events)
+            except ImportError as exc:
+                raise InvalidInput("--out", str(exc)) from exc
         elif out_path.suffix.lower() == ".csv":
             out_path.write_text(trajectory_csv(result.trajectory), encoding="utf-8")
         else:
@@ -350,7 +357,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", help="file path or scenario name (see `quadavoid scenarios`)")
     r.add_argument("--json", action="store_true", help="print the run result as JSON")
     r.add_argument("--out", metavar="FILE",
-                   help="write the trajectory (.csv or .json), or the whole run for Foxglove (.mcap)")
+                   help="write the trajectory (.csv or .json), or the whole run for Foxglove (.mcap) "
+                        "or Rerun (.rrd, with the rerun extra)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a field, e.g. k1=0.5 or sim.duration=60 (repeatable)")
     r.add_argument("--rate", type=float, default=None, metavar="HZ",

@@ -138,6 +138,32 @@ def _pose(x: float, y: float, z: float,
                 orientation=Quaternion(w=q[0], x=q[1], y=q[2], z=q[3]))
 
 
+def obstacle_shapes(ob: Any, offset: np.ndarray, r_mc: float) -> dict[str, list[Any]]:
+    """One obstacle's body and boundary as plain shapes, moved by ``offset`` [m]:
+    ``spheres`` (centre, radius, is_boundary), ``cylinders`` (centre, radius, height,
+    is_boundary; centre at mid-height) and ``meshes`` (vertices (n, 3) [m] about the
+    obstacle's position, faces (m, 3), the position)."""
+    x, y, z = (float(a) + float(b) for a, b in zip(ob.position, offset, strict=True))
+    out: dict[str, list[Any]] = {"spheres": [], "cylinders": [], "meshes": []}
+    if ob.shape == "sphere":
+        out["spheres"] += [((x, y, z), float(ob.radius), False), ((x, y, z), float(ob.radius) + r_mc, True)]
+        return out
+    if ob.shape == "cylinder":
+        out["cylinders"].append(((x, y, z + 0.5 * ob.height), float(ob.radius), float(ob.height), False))
+    else:
+        from .shapes import obstacle_body
+
+        body = obstacle_body(ob)
+        if body is not None:
+            out["meshes"].append((np.asarray(body[0], dtype=float), np.asarray(body[1]), (x, y, z)))
+    # a cylinder's or mesh column's boundary: the row's cylinder widened and lengthened by R_mc
+    for _, cx, cy, _cz, radius, base, top in ob.rows():
+        out["cylinders"].append(((cx + float(offset[0]), cy + float(offset[1]),
+                                  0.5 * (base + top) + float(offset[2])),
+                                 radius + r_mc, top - base + 2 * r_mc, True))
+    return out
+
+
 def _shape_primitives(ob: Any, offset: np.ndarray, r_mc: float) -> dict[str, list[Any]]:
     """The primitives of one obstacle (its body and its boundary), moved by ``offset`` [m]."""
     from foxglove.messages import (
@@ -148,35 +174,20 @@ def _shape_primitives(ob: Any, offset: np.ndarray, r_mc: float) -> dict[str, lis
         Vector3,
     )
 
-    x, y, z = (float(a) + float(b) for a, b in zip(ob.position, offset, strict=True))
+    shapes = obstacle_shapes(ob, offset, r_mc)
     out: dict[str, list[Any]] = {"spheres": [], "cylinders": [], "triangles": []}
-    if ob.shape == "sphere":
-        for radius, color in ((ob.radius, _OBSTACLE), (ob.radius + r_mc, _BOUNDARY)):
-            out["spheres"].append(SpherePrimitive(pose=_pose(x, y, z), size=Vector3(
-                x=2 * radius, y=2 * radius, z=2 * radius), color=_color(color)))
-        return out
-    if ob.shape == "cylinder":
+    for (x, y, z), radius, boundary in shapes["spheres"]:
+        out["spheres"].append(SpherePrimitive(pose=_pose(x, y, z), size=Vector3(
+            x=2 * radius, y=2 * radius, z=2 * radius), color=_color(_BOUNDARY if boundary else _OBSTACLE)))
+    for (x, y, z), radius, height, boundary in shapes["cylinders"]:
         out["cylinders"].append(CylinderPrimitive(
-            pose=_pose(x, y, z + 0.5 * ob.height),
-            size=Vector3(x=2 * ob.radius, y=2 * ob.radius, z=ob.height),
-            bottom_scale=1.0, top_scale=1.0, color=_color(_OBSTACLE)))
-    else:
-        from .shapes import obstacle_body
-
-        body = obstacle_body(ob)
-        if body is not None:
-            vertices, faces = body
-            tri = vertices[faces.reshape(-1)].astype(float)
-            out["triangles"].append(TriangleListPrimitive(
-                pose=_pose(x, y, z), points=[Point3(x=p[0], y=p[1], z=p[2]) for p in tri],
-                color=_color(_OBSTACLE)))
-    # a cylinder's or mesh column's boundary: the row's cylinder widened and lengthened by R_mc
-    for _, cx, cy, _cz, radius, base, top in ob.rows():
-        out["cylinders"].append(CylinderPrimitive(
-            pose=_pose(cx + float(offset[0]), cy + float(offset[1]),
-                       0.5 * (base + top) + float(offset[2])),
-            size=Vector3(x=2 * (radius + r_mc), y=2 * (radius + r_mc), z=top - base + 2 * r_mc),
-            bottom_scale=1.0, top_scale=1.0, color=_color(_BOUNDARY)))
+            pose=_pose(x, y, z), size=Vector3(x=2 * radius, y=2 * radius, z=height),
+            bottom_scale=1.0, top_scale=1.0, color=_color(_BOUNDARY if boundary else _OBSTACLE)))
+    for vertices, faces, (x, y, z) in shapes["meshes"]:
+        tri = vertices[faces.reshape(-1)]
+        out["triangles"].append(TriangleListPrimitive(
+            pose=_pose(x, y, z), points=[Point3(x=p[0], y=p[1], z=p[2]) for p in tri],
+            color=_color(_OBSTACLE)))
     return out
 
 

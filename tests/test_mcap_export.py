@@ -132,6 +132,44 @@ def test_the_scene_has_the_obstacle_its_boundary_the_target_and_cones_by_state(p
     assert math.hypot(tip.x - ob.position[0], tip.y - ob.position[1]) == pytest.approx(R, abs=1e-9)
 
 
+def test_the_file_is_what_foxglove_reads(paper):
+    """What Foxglove's reader relies on, checked without it: an indexed file (a summary
+    with chunk indexes and statistics, so that a player seeks), each channel's message
+    encoding matching its schema's (protobuf with a FileDescriptorSet that defines the
+    schema's message, JSON with a JSON Schema), and on each channel log times that never
+    go back, equal to the messages' own timestamps."""
+    import json as _json
+
+    from google.protobuf import descriptor_pb2
+    from mcap.reader import make_reader
+
+    _, _, path, _ = paper
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.chunk_indexes and summary.statistics.message_count > 0
+        for ch in summary.channels.values():
+            schema = summary.schemas[ch.schema_id]
+            if ch.message_encoding == "protobuf":
+                assert schema.encoding == "protobuf", ch.topic
+                files = descriptor_pb2.FileDescriptorSet.FromString(schema.data).file
+                names = {f"{fd.package}.{m.name}" for fd in files for m in fd.message_type}
+                assert schema.name in names, ch.topic
+            else:
+                assert (ch.message_encoding, schema.encoding) == ("json", "jsonschema"), ch.topic
+                assert _json.loads(schema.data)["type"] == "object", ch.topic
+        last: dict[str, int] = {}
+        protobuf = DecoderFactory()
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert message.log_time >= last.get(channel.topic, 0), channel.topic
+            last[channel.topic] = message.log_time
+            if channel.message_encoding == "protobuf":
+                decoded = protobuf.decoder_for("protobuf", schema)(message.data)
+                stamp = getattr(decoded, "timestamp", None)
+                if stamp is not None and decoded.HasField("timestamp"):
+                    assert stamp.seconds * 10**9 + stamp.nanos == message.log_time, channel.topic
+
+
 def test_a_moving_obstacle_moves_in_the_scene(tmp_path):
     sc = scenario_from_dict({
         "name": "drift",
