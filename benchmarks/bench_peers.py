@@ -149,7 +149,8 @@ def main() -> int:
     print("-" * len(head))
     table = []
     for sim, what, rate, rt, vs in rows:
-        table.append({"simulator": sim, "what": what, "rate": rate, "real-time x": round(rt) if rt else None,
+        table.append({"simulator": sim, "what": what, "rate": rate,
+                      "real-time x": float(f"{rt:.3g}") if rt else None,
                       "M steps/s": float(f"{vs / 1e6:.3g}") if vs else None})
         rt_text = f"{rt:.0f}" if rt else "-"
         vs_text = f"{vs / 1e6:.3g}" if vs else "-"

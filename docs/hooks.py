@@ -398,10 +398,10 @@ README_FIGURES = [
      "arrived on solvable", "first", "clutter.md"),
     ("collisions, relative law, moving obstacles", "laws",
      {"obstacles": "moving, 0-1 m/s", "law": "thanh2018-relative"}, "collided", "first", "clutter.md"),
-    ("`quadavoid batch` end to end, times faster than an older build", "sitting", {"build": "new"},
-     "x old (batch wall)", "first", "speed.md"),
-    ("batch of 1000 random fields, M vehicle-steps/s", "fleet", {"N": 1000, "path": "lockstep"},
-     "M vehicle-steps/s", "first", "speed.md"),
+    ("`quadavoid batch` end to end, CPU time of an older build over this one's", "sitting",
+     {"build": "new"}, "x old (CPU)", "first", "speed.md"),
+    ("batch of 1000 random fields, M vehicle-steps per CPU s", "fleet", {"N": 1000, "path": "lockstep"},
+     "M per CPU s", "first", "speed.md"),
     ("one vehicle, simulated s per CPU s", "realtime", None, "cpu x", "range", "speed.md"),
     ("viewer pose updates under 16 API clients", "load", {"figure": "viewer pose updates during the load"},
      "measured", "first", "speed.md"),
@@ -414,7 +414,8 @@ def readme_table(docs_url: str = "docs/") -> str:
     lines = ["| figure | measured | on | details |", "|---|---|---|---|"]
     for what, name, where, column, how, page in README_FIGURES:
         if not (RESULTS / f"{name}.json").is_file():
-            lines.append(f"| {what} | not measured yet | - | [{page.removesuffix('.md')}]({docs_url}{page}) |")
+            link = f"[{page.removesuffix('.md')}]({docs_url}{page})"
+            lines.append(f"| {what} | not measured yet | - | {link} |")
             continue
         doc = json.loads((RESULTS / f"{name}.json").read_text(encoding="utf-8"))
         rows = [r for r in doc["figures"] if all(r.get(k) == v for k, v in (where or {}).items())]

@@ -25,7 +25,11 @@ COMMIT = re.compile(r"[0-9a-f]{7,40}(\+changes)?")
 
 # Files whose command does not (yet) name the script that writes them: the check must
 # fail on each while it is listed (strict), so that a fixed file is taken off the list.
-NOT_REPRODUCIBLE = {"safety-mesh": "bench_safety.py records 'safety', not this file"}
+NOT_REPRODUCIBLE = {
+    "safety-mesh": "bench_safety.py records 'safety', not this file",
+    **{name: "recorded without the CPU model, the load average and a command as run"
+       for name in ("load", "soak", "stop")},
+}
 
 
 def writer(command: str) -> Path | None:
@@ -121,8 +125,9 @@ def test_a_results_marker_becomes_a_table_with_its_caption():
     text = hooks.on_page_markdown("before\n\n<!-- results: clutter -->\n\nafter", None, None, None)
     assert "| density | escape |" in text and "<!--" not in text
     assert text.endswith(".*\n\nafter")  # the paragraph after the caption stays its own
-    assert "commit `fd2b68c`" in text and "bench_clutter.py --fields 1000" in text
-    assert "2026-12-23" in text
+    doc = json.loads((ROOT / "benchmarks" / "results" / "clutter.json").read_text(encoding="utf-8"))
+    assert f"commit `{doc['machine']['commit']}`" in text and f"`{doc['command']}`" in text
+    assert doc["machine"]["date"] in text and doc["machine"]["cpu"] in text
 
 
 def test_a_dict_of_tables_renders_one_table_each():

@@ -1,6 +1,6 @@
 """Guidance that sees in 3D while the vehicle changes altitude (beyond the paper).
 
-The paper's law is planar, and today's planar law sees each obstacle's section at
+The paper's law is planar, and the planar law sees each obstacle's section at
 the vehicle's altitude. A vehicle climbing or sinking towards its target's
 altitude would then see a sphere above or below only once level with it, too
 late to turn. While it changes altitude, therefore:
