@@ -74,7 +74,7 @@ nav:
   - HTTP API: api.md
   - Batch runs and Dask: batch.md
   - Python API: python.md
-  - Recordings (MCAP): mcap.md
+  - Recordings (MCAP, Rerun): mcap.md
   - The method: method.md
   - Benchmarks:
       - Safety: safety.md
