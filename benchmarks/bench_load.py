@@ -632,11 +632,16 @@ def print_soak(report: SoakReport) -> None:
     print(f"a new browser's first 2 s: {a / 1e6:.2f} MB at the start, {b / 1e6:.2f} MB at the end")
 
 
-def record_load(report: LoadReport, name: str) -> None:
+def record_load(report: LoadReport, name: str, clients: int, beside: bool) -> None:
     """The load's headline figures as benchmarks/results/<name>.json (the docs' table)."""
     p95 = {k: statistics.quantiles(v, n=100)[94] * 1e3 for k, v in report.latencies.items() if len(v) >= 2}
     pose = report.pose
-    rows = [
+    session = [{"figure": f"p50 / p99 {row['requests']}, {clients} clients"
+                          f"{', beside a 3000-run batch' if beside else ''}",
+                "measured": f"{row['p50 [ms]']:.0f} / {row['p99 [ms]']:.0f} ms ({row['count']} requests)",
+                "target": f"p99 < {row['p99 target [ms]']:g} ms"}
+               for row in latency_rows(report, clients, beside)]
+    rows = [*session,
         {"figure": "requests", "target": "",
          "measured": f"{report.requests} at {report.requests / report.seconds:.1f} req/s"},
         {"figure": "answers 5xx", "measured": report.server_errors, "target": 0},
@@ -705,7 +710,7 @@ def main() -> int:
             if what:
                 print(f"\n=== {what} ===")
             print_load(report)
-            record_load(report, "load" if not nice else f"load-nice{nice}")
+            record_load(report, "load" if not nice else f"load-nice{nice}", args.clients, args.beside_batch)
             out[f"load{nice or ''}"] = {"requests": report.requests, "server_errors": report.server_errors,
                            "stuck": len(report.stuck), "pose": report.pose, "jobs": dict(report.jobs),
                            "p95_ms": {k: statistics.quantiles(v, n=100)[94] * 1e3
