@@ -72,5 +72,6 @@ nav:
   - The method: method.md
   - Benchmarks:
       - Safety: safety.md
+      - Many vehicles: swarm.md
       - Clutter and the laws: clutter.md
       - Speed: speed.md

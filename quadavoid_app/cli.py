@@ -178,6 +178,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     anim_path = Path(args.animate) if args.animate else None
     if anim_path is not None and anim_path.suffix.lower() not in (".gif", ".mp4"):
         raise InvalidInput("--animate", "must end in .gif or .mp4")
+    if sc.vehicles:
+        return _run_scene(args, sc, out_path, anim_path)
     result = simulate(sc)
     if out_path is not None:
         from .export import trajectory_csv, trajectory_json
@@ -210,6 +212,60 @@ def _cmd_run(args: argparse.Namespace) -> int:
             print(f"  plots: {len(plots)} PNG files in {args.plot}")
         if anim_path is not None:
             print(f"  animation: {anim_path} (top-down, real time)")
+    return 0
+
+
+def _run_scene(args: argparse.Namespace, sc: Any, out_path: Path | None,
+               anim_path: Path | None) -> int:
+    """``run`` on a scenario of several vehicles: every vehicle's outcome; one file for all."""
+    from .core import simulate_scene
+
+    if args.plot:
+        raise InvalidInput("--plot", "draws one vehicle's run; this scenario has several "
+                           "(export them with --out)")
+    if anim_path is not None:
+        raise InvalidInput("--animate", "draws one vehicle's run; this scenario has several "
+                           "(export them with --out)")
+    result = simulate_scene(sc)
+    if out_path is not None:
+        from .export import flights_csv, scene_flights, scene_json
+
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        flights = scene_flights(sc, result)
+        suffix = out_path.suffix.lower()
+        if suffix == ".mcap":
+            from .mcap_export import write_scene_mcap
+
+            write_scene_mcap(out_path, sc, result)
+        elif suffix == ".csv":
+            out_path.write_text(flights_csv(flights), encoding="utf-8")
+        else:
+            out_path.write_text(json.dumps(scene_json(flights)), encoding="utf-8")
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+        return 0
+    d = result.to_dict()
+    span = d["makespan"]
+    head = f"{result.scenario}: {d['outcome']}, {d['arrived']} of {d['n_vehicles']} vehicles arrived"
+    lines = [head + (f", the last at t = {span:.2f} s" if span is not None else "")]
+    sep = d["min_separation"]
+    if sep is not None:
+        lines.append(f"  least separation {sep:.3f} m (between two vehicles' surfaces, 3D)")
+    hit = d["first_collision"]
+    if hit is not None:
+        lines.append(f"  first collision at t = {hit['t']:.2f} s: {hit['vehicle']} with {hit['with']}")
+    lines.append(f"  {'vehicle':<10} {'outcome':<9} {'t [s]':>8} {'path [m]':>9} {'clearance [m]':>14}")
+    for r in result.vehicles:
+        v = r.to_dict()
+        when = v["arrival_time"] if v["arrival_time"] is not None else v["end_time"]
+        clear = "-" if v["min_clearance"] is None else f"{v['min_clearance']:.3f}"
+        lines.append(f"  {r.vehicle:<10} {v['outcome']:<9} {when:8.2f} {v['path_length']:9.2f} "
+                     f"{clear:>14}")
+    print("\n".join(lines))
+    if out_path is not None:
+        samples = sum(len(r.trajectory) for r in result.vehicles)
+        print(f"  trajectories: {out_path} ({samples} samples of {len(result.vehicles)} vehicles "
+              f"at {sc.sim.log_rate:g} Hz)")
     return 0
 
 

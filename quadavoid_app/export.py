@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .core import TRAJECTORY_COLUMNS, Trajectory
+from .core import TRAJECTORY_COLUMNS, Scenario, SceneResult, Trajectory
 
 __all__ = [
     "DISTANCE_PREFIX",
@@ -31,6 +31,8 @@ __all__ = [
     "trajectory_csv",
     "trajectory_json",
     "LABEL_COLUMNS",
+    "scene_flights",
+    "scene_json",
     "Flight",
     "FlightLaw",
     "flights_csv",
@@ -290,4 +292,34 @@ def every_nth(traj: Trajectory, n: int) -> Trajectory:
     if n == 1:
         return traj
     positions = None if traj.obstacle_positions is None else traj.obstacle_positions[::n]
-    return Trajectory(traj.samples[::n], traj.distances[::n], traj.obstacle_ids, positions)
+    return Trajectory(traj.samples[::n], traj.distances[::n], traj.obstacle_ids, positions,
+                      traj.vehicle, traj.vehicle_ids)
+
+
+def scene_flights(scenario: Scenario, result: SceneResult) -> list[Flight]:
+    """A scene's vehicles as flights for :func:`flights_csv` and :func:`scene_json`:
+    (vehicle id, its law, its trajectory) each, in the scenario's order."""
+    laws = {f.vehicle_id: f.controller.law for f in scenario.flights()}
+    return [(r.vehicle, laws.get(r.vehicle, scenario.controller.law), r.trajectory)
+            for r in result.vehicles]
+
+
+def scene_json(flights: Sequence[Flight], columns: Sequence[str] | None = None) -> dict[str, Any]:
+    """The vehicles of a scene as one JSON-ready dict: the columns of :func:`flights_csv`
+    (each row ending with its ``vehicle`` and ``law``), every vehicle's rows in turn,
+    ``vehicles`` their ids and ``samples`` the rows' count; ``obstacles`` and
+    ``distances`` (a row per row) as in :func:`trajectory_json`."""
+    rows: list[list[Any]] = []
+    distances: list[list[Any]] = []
+    head: dict[str, Any] = {}
+    for label, law, traj in flights:
+        body = trajectory_json(traj, columns)
+        if not head:
+            head = {"columns": body["columns"] + list(LABEL_COLUMNS),
+                    "units": body["units"] + [""] * len(LABEL_COLUMNS),
+                    "obstacles": body["obstacles"]}
+        for row, row_law in zip(body["rows"], _row_laws(law, len(traj)), strict=True):
+            rows.append(row + [label, row_law])
+        distances += body["distances"]
+    return {**head, "rows": rows, "distances": distances,
+            "vehicles": [label for label, _, _ in flights], "samples": len(rows)}

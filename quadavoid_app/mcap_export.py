@@ -26,6 +26,11 @@ second one, ``ghost``):
   the vehicle's frame); once at t = 0, and at every sample when an obstacle moves;
 - ``/events`` (``foxglove.Log``): each event of the run at its time.
 
+A scene of several vehicles (:func:`write_scene_mcap`) has the per-vehicle topics,
+frame, body, cones and trail of each vehicle under ``vehicle/<id>`` (``/tf`` world ->
+``vehicle/<id>``, ``/vehicle/<id>/pose`` ...), each in its own colour, every
+vehicle's target (``target/<id>``), and its events named by the vehicle.
+
 The read-back tests (tests/test_mcap_export.py) open the file with the ``mcap``
 reader.
 """
@@ -48,7 +53,8 @@ from .core.sections import pack_rows
 from .core.simulate import Event
 from .core.transforms import euler_to_quat_wxyz
 
-__all__ = ["TOPICS", "VEHICLE_TOPICS", "mcap_bytes", "write_mcap"]
+__all__ = ["TOPICS", "VEHICLE_TOPICS", "mcap_bytes", "write_mcap", "write_scene_mcap",
+           "scene_label"]
 
 TOPICS = {
     "/tf": "foxglove.FrameTransform",
@@ -74,6 +80,10 @@ _TARGET = {"r": 0.1, "g": 0.75, "b": 0.3, "a": 1.0}
 _VEHICLE = {"r": 0.2, "g": 0.4, "b": 0.9, "a": 0.9}
 _GHOST = {"r": 0.6, "g": 0.6, "b": 0.6, "a": 0.6}
 _TRAIL = {"r": 0.2, "g": 0.4, "b": 0.9, "a": 1.0}
+_PALETTE = ((0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16),
+            (0.58, 0.4, 0.74), (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.5, 0.5, 0.5),
+            (0.74, 0.74, 0.13), (0.09, 0.75, 0.81))
+"""Colours of the vehicles of a scene, in turn (matplotlib's tab10)."""
 _TRACKED = {"r": 0.9, "g": 0.1, "b": 0.1, "a": 1.0}
 """The cone of the obstacle the guidance avoids or follows."""
 _DETECTED = {"r": 0.95, "g": 0.75, "b": 0.1, "a": 1.0}
@@ -180,6 +190,20 @@ def _shape_primitives(ob: Any, offset: np.ndarray, r_mc: float) -> dict[str, lis
     return out
 
 
+def scene_label(vehicle_id: str) -> str:
+    """The frame and topic prefix of a scene's vehicle: ``vehicle/<id>``."""
+    return f"vehicle/{vehicle_id}"
+
+
+def _vehicle_color(label: str, labels: Sequence[str], alpha: float = 0.9) -> _RGBA:
+    if label == "vehicle":
+        return _VEHICLE
+    if label == "ghost":
+        return _GHOST
+    r, g, b = _PALETTE[labels.index(label) % len(_PALETTE)]
+    return {"r": r, "g": g, "b": b, "a": alpha}
+
+
 def _scene_update(sc: Scenario, t: float, offsets: np.ndarray | None, labels: Sequence[str]) -> Any:
     from foxglove.messages import CylinderPrimitive, SceneEntity, SceneUpdate, SpherePrimitive, Vector3
 
@@ -192,17 +216,20 @@ def _scene_update(sc: Scenario, t: float, offsets: np.ndarray | None, labels: Se
         entities.append(SceneEntity(timestamp=stamp, frame_id="world", id=f"obstacle/{ob.id}",
                                     spheres=parts["spheres"], cylinders=parts["cylinders"],
                                     triangles=parts["triangles"]))
-    tx, ty, tz = (float(v) for v in sc.target)
-    entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="target", spheres=[
-        SpherePrimitive(pose=_pose(tx, ty, tz), size=Vector3(x=0.5, y=0.5, z=0.5),
-                        color=_color(_TARGET))]))
+    targets = [(f"target/{v.id}", v.target, _vehicle_color(scene_label(v.id), labels, 1.0))
+               for v in sc.vehicles] or [("target", sc.target, _TARGET)]
+    for name, where, color in targets:
+        tx, ty, tz = (float(c) for c in where)
+        entities.append(SceneEntity(timestamp=stamp, frame_id="world", id=name, spheres=[
+            SpherePrimitive(pose=_pose(tx, ty, tz), size=Vector3(x=0.5, y=0.5, z=0.5),
+                            color=_color(color))]))
     for label in labels:
         entities.append(SceneEntity(
             timestamp=stamp, frame_id=label, id=f"{label}/body", frame_locked=True, cylinders=[
                 CylinderPrimitive(pose=_pose(0.0, 0.0, 0.0),
                                   size=Vector3(x=2 * r_mc, y=2 * r_mc, z=0.06), bottom_scale=1.0,
                                   top_scale=1.0,
-                                  color=_color(_VEHICLE if label == "vehicle" else _GHOST))]))
+                                  color=_color(_vehicle_color(label, labels)))]))
     return SceneUpdate(entities=entities)
 
 
@@ -253,7 +280,7 @@ def _cones(sc: Scenario, traj: Trajectory, k: int, packed: np.ndarray, owner: np
                                              id=f"{label}/cones", lines=lines)])
 
 
-def _trail(traj: Trajectory, k: int, label: str, every: int) -> Any:
+def _trail(traj: Trajectory, k: int, label: str, every: int, labels: Sequence[str]) -> Any:
     from foxglove.messages import LinePrimitive, LinePrimitiveLineType, Point3, SceneEntity, SceneUpdate
 
     s = traj.samples
@@ -261,7 +288,7 @@ def _trail(traj: Trajectory, k: int, label: str, every: int) -> Any:
     if picks[-1] != k:
         picks.append(k)
     points = [Point3(x=float(s[i, L.LG_X]), y=float(s[i, L.LG_Y]), z=float(s[i, L.LG_Z])) for i in picks]
-    color = _TRAIL if label == "vehicle" else _GHOST
+    color = _TRAIL if label == "vehicle" else _vehicle_color(label, labels, 1.0)
     return SceneUpdate(entities=[SceneEntity(
         timestamp=_stamp(float(s[k, L.LG_T])), frame_id="world", id=f"{label}/trail",
         lines=[LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_pose(0.0, 0.0, 0.0),
@@ -282,7 +309,7 @@ def _state(traj: Trajectory, k: int) -> dict[str, Any]:
         "clearance": _number(float(s[L.LG_CLEARANCE])),
         "mode": L.MODE_NAMES[int(s[L.LG_MODE])],
         "mode_index": int(s[L.LG_MODE]),
-        "obstacle": traj.obstacle_ids[j] if j >= 0 else "",
+        "obstacle": traj.focus_name(j),
     }
 
 
@@ -308,7 +335,7 @@ def _as_event(e: Event | dict[str, Any]) -> Event:
 
 def write_mcap(path: str | os.PathLike[str], scenario: Scenario,
                flights: Sequence[tuple[str, Trajectory]] | Trajectory,
-               events: Iterable[Event | dict[str, Any]] = (), *,
+               events: Iterable[Event | dict[str, Any] | tuple[str, Event]] = (), *,
                trail_period: float = 1.0) -> dict[str, int]:
     """Write one run (or the live session's vehicle and ghost) as an MCAP file.
 
@@ -317,7 +344,7 @@ def write_mcap(path: str | os.PathLike[str], scenario: Scenario,
         scenario: The scenario flown (obstacles, target, vehicle radius, D_detect).
         flights: The trajectory, or (label, trajectory) per vehicle, ``vehicle`` first.
         events: The run's events (:class:`~quadavoid_app.core.simulate.Event` or
-            their dicts), written to ``/events``.
+            their dicts, or (label, event) to name the vehicle), written to ``/events``.
         trail_period: Simulated time between two updates of ``/trail`` [s].
 
     Returns:
@@ -391,16 +418,28 @@ def write_mcap(path: str | os.PathLike[str], scenario: Scenario,
                 log(guidance, "/guidance", _cones(scenario, traj, k, packed, owner, offsets, label),
                     t)
                 if k % every_trail == every_trail - 1 or k == len(traj) - 1:
-                    log(trail, "/trail", _trail(traj, k, label, thin), t)
+                    log(trail, "/trail", _trail(traj, k, label, thin, labels), t)
                 if label == labels[0] and offsets is not None and k > 0:
                     log(scene, "/scene", _scene_update(scenario, t, offsets[k], labels), t)
-        for e in sorted((_as_event(e) for e in events), key=lambda e: e.t):
+        named = [(e[0], _as_event(e[1])) if isinstance(e, tuple) else ("guidance", _as_event(e))
+                 for e in events]
+        for name, e in sorted(named, key=lambda item: item[1].t):
             level = getattr(LogLevel, _LEVELS.get(e.type, "Info"))
             log(events_ch, "/events", Log(timestamp=_stamp(e.t), level=level,
-                                          message=_event_text(e), name="guidance"), e.t)
+                                          message=_event_text(e), name=name), e.t)
     finally:
         writer.close()
     return counts
+
+
+def write_scene_mcap(path: str | os.PathLike[str], scenario: Scenario, result: Any, *,
+                     trail_period: float = 1.0) -> dict[str, int]:
+    """Write the run of a scene of several vehicles (a
+    :class:`~quadavoid_app.core.simulate.SceneResult`) as one MCAP file: each vehicle
+    under :func:`scene_label`, its events named by it."""
+    flights = [(scene_label(r.vehicle), r.trajectory) for r in result.vehicles]
+    events = [(scene_label(r.vehicle), e) for r in result.vehicles for e in r.events]
+    return write_mcap(path, scenario, flights, events, trail_period=trail_period)
 
 
 def _log_dt(traj: Trajectory) -> float:

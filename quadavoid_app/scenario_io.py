@@ -29,6 +29,7 @@ from .core import (
     ObstaclePath,
     Scenario,
     SimParams,
+    SwarmVehicle,
     VehicleParams,
     check_name,
     validate,
@@ -243,6 +244,7 @@ class ControllerModel(_Strict):
     escape: Literal["follow", "none"] = "follow"
     safety: Literal["brake", "off"] = "brake"
     follow_clearance: Num = _C.follow_clearance
+    reciprocity: Literal["reciprocal", "full"] = "reciprocal"
 
 
 class VehicleModel(_Strict):
@@ -280,6 +282,21 @@ class SimModel(_Strict):
     log_rate: Num = _S.log_rate
 
 
+def _placed(v: Any) -> Any:
+    """A vehicle's start or target given as a bare [x, y, z] is its position."""
+    return {"position": v} if isinstance(v, (list, tuple)) else v
+
+
+class SwarmVehicleModel(_Strict):
+    id: str = Field(description="Unique id among the vehicles.", examples=["A"])
+    start: Annotated[StartModel, BeforeValidator(_placed)] = Field(
+        description="As the scenario's start ({position, speed, heading_deg}), or a bare [x, y, z].")
+    target: Annotated[TargetModel, BeforeValidator(_placed)] = Field(
+        description="As the scenario's target ({position}), or a bare [x, y, z].")
+    controller: dict[str, Any] | None = Field(
+        None, description="This vehicle's own controller fields, over the scenario's.")
+
+
 class ScenarioFile(_Strict):
     """A scenario file. Only name, start, target and obstacles are required."""
 
@@ -299,8 +316,10 @@ class ScenarioFile(_Strict):
 
     name: str
     title: str = ""
-    start: StartModel
-    target: TargetModel
+    start: StartModel | None = Field(None, description="The vehicle's start (one vehicle).")
+    target: TargetModel | None = Field(None, description="The vehicle's target (one vehicle).")
+    vehicles: list[SwarmVehicleModel] | None = Field(
+        None, description="Several vehicles in one scene, in place of start and target.")
     obstacles: list[ObstacleModel]
     controller: ControllerModel = Field(default_factory=ControllerModel)
     vehicle: VehicleModel = Field(default_factory=VehicleModel)
@@ -323,6 +342,12 @@ def dump_file_model(m: ScenarioFile) -> dict[str, Any]:
     its own shape's fields only (a sphere: id, shape, position, radius)."""
     out = m.model_dump(mode="json")
     out["obstacles"] = [{k: v for k, v in ob.items() if v is not None} for ob in out["obstacles"]]
+    for key in ("start", "target", "vehicles"):
+        if out.get(key) is None:
+            out.pop(key, None)
+    for v in out.get("vehicles", []):
+        if v.get("controller") is None:
+            v.pop("controller", None)
     return out
 
 
@@ -356,18 +381,57 @@ def model_to_scenario(m: ScenarioFile, directory: Path | None = None) -> Scenari
     vehicle = _section_to_params(m.vehicle, VehicleParams)
     inner = _section_to_params(m.inner, InnerLoopGains)
     sim = _section_to_params(m.sim, SimParams)
-    heading = m.start.heading_deg
+    vehicles = _vehicles(m)
+    if vehicles:
+        start, target = vehicles[0].start, vehicles[0].target
+        speed, heading = vehicles[0].start_speed, vehicles[0].start_heading
+    else:
+        if m.start is None:
+            raise InvalidInput("start", "is required (or vehicles, for several)")
+        if m.target is None:
+            raise InvalidInput("target", "is required (or vehicles, for several)")
+        start, target = _vec(m.start.position), _vec(m.target.position)
+        speed = m.start.speed
+        heading = None if m.start.heading_deg is None else math.radians(m.start.heading_deg)
     sc = Scenario(
         name=m.name,
         title=m.title,
-        start=tuple(float(x) for x in m.start.position),  # type: ignore[arg-type]
-        start_speed=m.start.speed,
-        start_heading=None if heading is None else math.radians(heading),
-        target=tuple(float(x) for x in m.target.position),  # type: ignore[arg-type]
+        start=start,
+        start_speed=speed,
+        start_heading=heading,
+        target=target,
         obstacles=tuple(_obstacle(o, f"obstacles[{k}]", directory) for k, o in enumerate(m.obstacles)),
-        controller=controller, vehicle=vehicle, inner=inner, sim=sim,
+        controller=controller, vehicle=vehicle, inner=inner, sim=sim, vehicles=vehicles,
     )
     return validate(sc)
+
+
+def _vehicles(m: ScenarioFile) -> tuple[SwarmVehicle, ...]:
+    """The file's vehicles as core values, each controller over the scenario's."""
+    if m.vehicles is None:
+        return ()
+    if m.start is not None or m.target is not None:
+        raise InvalidInput("vehicles", "give either start and target (one vehicle) or "
+                           "vehicles, not both")
+    if not m.vehicles:
+        raise InvalidInput("vehicles", "must hold at least one vehicle")
+    out = []
+    base = m.controller.model_dump()
+    for k, v in enumerate(m.vehicles):
+        own = None
+        if v.controller is not None:
+            try:
+                section = ControllerModel.model_validate({**base, **v.controller})
+            except ValidationError as exc:
+                err = invalid_input(exc)
+                raise InvalidInput(f"vehicles[{k}].controller.{err.field}".rstrip("."),
+                                   err.message) from None
+            own = _section_to_params(section, ControllerParams)
+        heading = v.start.heading_deg
+        out.append(SwarmVehicle(v.id, _vec(v.start.position), _vec(v.target.position), own,
+                                float(v.start.speed),
+                                None if heading is None else math.radians(heading)))
+    return tuple(out)
 
 
 def scenario_from_dict(data: Any, directory: Path | None = None) -> Scenario:
@@ -378,14 +442,13 @@ def scenario_from_dict(data: Any, directory: Path | None = None) -> Scenario:
 
 def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
     """The file form of ``sc`` (degrees); ``full=False`` leaves out sections at their defaults."""
-    start: dict[str, Any] = {"position": list(sc.start), "speed": sc.start_speed}
-    if sc.start_heading is not None:
-        start["heading_deg"] = _deg(sc.start_heading)
-    out: dict[str, Any] = {
-        "name": sc.name,
-        "title": sc.title,
-        "start": start,
-        "target": {"position": list(sc.target)},
+    out: dict[str, Any] = {"name": sc.name, "title": sc.title}
+    if sc.vehicles:
+        out["vehicles"] = [_vehicle_to_dict(v, sc.controller) for v in sc.vehicles]
+    else:
+        out["start"] = _start_to_dict(sc.start, sc.start_speed, sc.start_heading)
+        out["target"] = {"position": list(sc.target)}
+    out |= {
         "obstacles": [obstacle_to_dict(o) for o in sc.obstacles],
         "controller": _params_to_section(sc.controller, ControllerModel),
         "vehicle": _params_to_section(sc.vehicle, VehicleModel),
@@ -400,6 +463,27 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
             else:
                 out[section] = {k: val for k, val in out[section].items()
                                 if defaults[section].get(k) != val}
+    return out
+
+
+def _start_to_dict(position: tuple[float, float, float], speed: float,
+                   heading: float | None) -> dict[str, Any]:
+    start: dict[str, Any] = {"position": list(position), "speed": speed}
+    if heading is not None:
+        start["heading_deg"] = _deg(heading)
+    return start
+
+
+def _vehicle_to_dict(v: SwarmVehicle, controller: ControllerParams) -> dict[str, Any]:
+    """One vehicle's file form; its controller only where it differs from the scenario's."""
+    out: dict[str, Any] = {"id": v.id, "start": _start_to_dict(v.start, v.start_speed, v.start_heading),
+                           "target": {"position": list(v.target)}}
+    if v.controller is not None:
+        own = _params_to_section(v.controller, ControllerModel)
+        base = _params_to_section(controller, ControllerModel)
+        diff = {k: val for k, val in own.items() if base.get(k) != val}
+        if diff:
+            out["controller"] = diff
     return out
 
 

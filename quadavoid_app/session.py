@@ -453,6 +453,9 @@ class LiveSession:
     # --- state --------------------------------------------------------------------
 
     def _load(self, scenario: Scenario) -> None:
+        if scenario.vehicles:
+            raise InvalidInput("vehicles", "the live session flies one vehicle; fly a scene of "
+                               "several headless (quadavoid run, POST /api/runs)")
         if len(scenario.obstacles) > self._max_obstacles:
             raise InvalidInput("obstacles", f"the live session holds at most {self._max_obstacles}")
         self._scenario = scenario

@@ -72,6 +72,13 @@ def _compiled_kernel(_private_user_folders: Path) -> None:
     sc = load_scenario(str(SCENARIOS / "paper-single-left.json"))
     simulate(sc)
     Fleet([sc]).observe()
+    from dataclasses import replace
+
+    from quadavoid_app.core import SwarmVehicle
+
+    pair = (SwarmVehicle("A", (0.0, 0.0, 10.0), (5.0, 0.0, 10.0)),
+            SwarmVehicle("B", (0.0, 5.0, 10.0), (5.0, 5.0, 10.0)))
+    Fleet([replace(sc, vehicles=pair)]).advance(1)  # the path of scenes of several vehicles
 
 
 def wait_until(cond, timeout: float = 20.0, what: str = "condition", interval: float = 0.02) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from conftest import SCENARIOS
 
-from quadavoid_app.core import simulate
+from quadavoid_app.core import simulate, simulate_scene
 from quadavoid_app.scenario_io import load_scenario
 
 
@@ -13,6 +13,11 @@ from quadavoid_app.scenario_io import load_scenario
 def test_scenario_loads_and_runs(path):
     sc = load_scenario(str(path))
     assert sc.name == path.stem
+    if sc.vehicles:  # a scene of several vehicles: each to an outcome, none in contact
+        scene = simulate_scene(sc, log=False)
+        assert all(r.outcome is not None for r in scene.vehicles)
+        assert min(r.min_clearance for r in scene.vehicles) >= -0.01
+        return
     r = simulate(sc)
     assert r.outcome is not None
     assert r.min_clearance >= -0.01

@@ -26,7 +26,7 @@ from fastapi.responses import JSONResponse, Response
 
 from ..core import LIMITS, TRAJECTORY_COLUMNS, Scenario, Trajectory
 from ..errors import InvalidInput
-from ..export import PARQUET_MEDIA_TYPE, Flight
+from ..export import PARQUET_MEDIA_TYPE, Flight, scene_flights
 from ..scenario_io import (
     ScenarioFile,
     apply_overrides,
@@ -39,7 +39,7 @@ from ..scenario_io import (
     scenario_from_dict,
 )
 from ..store import RunStore, StoredRun
-from .workers import WorkerPool, render_trajectory, shared_pool, simulate_scenario
+from .workers import WorkerPool, render_trajectory, shared_pool, simulate_scenario, simulate_scene_of
 
 __all__ = [
     "ApiLimits",
@@ -159,7 +159,7 @@ class HeadlessRunner:
         self.limits = limits
         self.pool = pool or shared_pool(limits.max_concurrent_runs)
         self._owns_pool = pool is not None
-        self._cache: OrderedDict[tuple[str, int], Trajectory] = OrderedDict()
+        self._cache: OrderedDict[tuple[str, int], Trajectory | list[Flight]] = OrderedDict()
         self._cache_lock = threading.Lock()
 
     def check(self, sc: Scenario, prefix: str = "") -> Scenario:
@@ -172,7 +172,7 @@ class HeadlessRunner:
                 f"duration / dt = {steps} physics steps, more than the limit of {self.limits.max_steps}; "
                 "raise sim.dt or shorten sim.duration",
             )
-        samples = steps // sc.sim.log_every + 1
+        samples = (steps // sc.sim.log_every + 1) * sc.n_vehicles  # one trajectory each
         self.check_size(samples, len(sc.obstacles), f"{p}sim.log_rate")
         return sc
 
@@ -204,14 +204,20 @@ class HeadlessRunner:
     def run(self, req: ScenarioRequest, prefix: str = "") -> StoredRun:
         """Run ``req`` headless, store it, and return the stored run."""
         sc = self.check(req.scenario, prefix)
+        if sc.vehicles:
+            scene = self.pool.call(simulate_scene_of, sc)
+            stored = self.store.add(req.file, scene.to_dict())
+            self._remember((stored.id, sc.sim.log_every), scene_flights(sc, scene))
+            return stored
         result = self._simulate(sc)
         stored = self.store.add(req.file, result.to_dict())
         self._remember((stored.id, sc.sim.log_every), result.trajectory)
         return stored
 
-    def trajectory(self, run: StoredRun, rate: float | None) -> tuple[Trajectory, float]:
+    def trajectory(self, run: StoredRun, rate: float | None) -> tuple[Trajectory | list[Flight], float]:
         """The trajectory of a stored run at ``rate`` [Hz] (default: the run's own), and the
-        rate it really has (a whole number of physics steps per sample)."""
+        rate it really has (a whole number of physics steps per sample); a run of several
+        vehicles gives each vehicle's, as (id, law, trajectory)."""
         sc = scenario_from_dict(run.scenario)
         dt = sc.sim.dt
         if rate is None:
@@ -224,9 +230,16 @@ class HeadlessRunner:
                                            f"(1/dt for this run)")
             every = max(1, round(min(1.0 / dt / rate, 1e9)))  # a tiny rate gives one sample
         end = run.result.get("end_time") or sc.sim.duration
-        self.check_size(int(end / (every * dt)) + 1, len(sc.obstacles))
+        self.check_size((int(end / (every * dt)) + 1) * sc.n_vehicles, len(sc.obstacles))
         key = (run.id, every)
         traj = self._recall(key)
+        if traj is None and sc.vehicles:
+            sim = replace(sc.sim, log_rate=1.0 / (every * dt))
+            scene = self.pool.call(simulate_scene_of, replace(sc, sim=sim))
+            if scene.to_dict()["events"] != run.result.get("events"):
+                log.warning("run %s did not replay identically", run.id)
+            traj = scene_flights(sc, scene)
+            self._remember(key, traj)
         if traj is None:
             sim = replace(sc.sim, log_rate=1.0 / (every * dt))
             result = self._simulate(replace(sc, sim=sim))
@@ -236,15 +249,16 @@ class HeadlessRunner:
             self._remember(key, traj)
         return traj, 1.0 / (every * dt)
 
-    def _recall(self, key: tuple[str, int]) -> Trajectory | None:
+    def _recall(self, key: tuple[str, int]) -> Trajectory | list[Flight] | None:
         with self._cache_lock:
             traj = self._cache.get(key)
             if traj is not None:
                 self._cache.move_to_end(key)
             return traj
 
-    def _remember(self, key: tuple[str, int], traj: Trajectory) -> None:
-        if len(traj) > 20_000:
+    def _remember(self, key: tuple[str, int], traj: Trajectory | list[Flight]) -> None:
+        size = len(traj) if isinstance(traj, Trajectory) else sum(len(f[2]) for f in traj)
+        if size > 20_000:
             return
         with self._cache_lock:
             self._cache[key] = traj

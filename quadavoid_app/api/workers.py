@@ -32,12 +32,13 @@ from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, TypeVar
 
-from ..core import RunResult, Scenario, Trajectory, simulate
+from ..core import RunResult, Scenario, SceneResult, Trajectory, simulate, simulate_scene
 from ..export import (
     Flight,
     flights_csv,
     flights_json,
     flights_parquet,
+    scene_json,
     trajectory_csv,
     trajectory_json,
     trajectory_parquet,
@@ -199,6 +200,11 @@ def simulate_scenario(sc: Scenario) -> RunResult:
     return simulate(sc)
 
 
+def simulate_scene_of(sc: Scenario) -> SceneResult:
+    """One headless run of a scene of several vehicles."""
+    return simulate_scene(sc)
+
+
 def render_trajectory(traj: Trajectory | list[Flight], fmt: Literal["csv", "json", "parquet"],
                       extra: dict[str, Any] | None = None) -> bytes:
     """The body of a trajectory download: CSV text, a Parquet file of the same columns, or
@@ -212,7 +218,12 @@ def render_trajectory(traj: Trajectory | list[Flight], fmt: Literal["csv", "json
         return trajectory_parquet(traj) if isinstance(traj, Trajectory) else flights_parquet(traj)
     from fastapi.responses import JSONResponse
 
-    body = trajectory_json(traj) if isinstance(traj, Trajectory) else flights_json(traj)
+    if isinstance(traj, Trajectory):
+        body = trajectory_json(traj)
+    elif traj and traj[0][2].vehicle:  # the vehicles of a scene, not a vehicle and its ghost
+        body = scene_json(traj)
+    else:
+        body = flights_json(traj)
     if extra:
         body.update(extra)
     return bytes(JSONResponse(body).body)

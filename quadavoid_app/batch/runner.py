@@ -126,13 +126,13 @@ class BlockTimes:
 
 def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
     """Rows gain solvable, shortest_path [m] and path_ratio (flown / shortest); the
-    oracle judges the block's distinct fields together, and only those where every
-    obstacle is at rest (else the three stay None)."""
+    oracle judges the block's distinct fields together, and only those of one vehicle
+    where every obstacle is at rest (else the three stay None)."""
     keys: dict[Problem, int] = {}
     judged: list[tuple[dict[str, Any], int]] = []
     for run, row in zip(runs, rows, strict=True):
         sc = run.scenario
-        if any(o.moving for o in sc.obstacles):
+        if sc.vehicles or any(o.moving for o in sc.obstacles):
             continue
         key = (sc.start[:2], sc.target[:2], plane_circles(sc))
         judged.append((row, keys.setdefault(key, len(keys))))
@@ -164,7 +164,7 @@ def add_avoidability(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> Non
     rest, up to its horizon or the run's duration if shorter), once per distinct field;
     rows of a failed run keep None."""
     for run, row in zip(runs, rows, strict=True):
-        if row.get("outcome") is None:
+        if row.get("outcome") is None or run.scenario.vehicles:
             continue
         sc = run.scenario
         key = _field_key(sc)
@@ -191,9 +191,10 @@ def _fly(runs: Sequence[RunSpec], cancel: threading.Event | None,
         n = min(SLICE_STEPS, n_total - flown)
         fleet.advance(n)
         flown += n
-        if all(fleet.outcome(i) is not None for i in range(len(runs))):
+        if all(fleet.scene_done(s) for s in range(len(runs))):
             break
-    return [_row(r, fleet.metrics(i), None) for i, r in enumerate(runs)]
+    # a run of several vehicles is one scene, its row the scene's summary
+    return [_row(r, fleet.scene_metrics(s), None) for s, r in enumerate(runs)]
 
 
 def run_rows(runs: Sequence[RunSpec], cancel: threading.Event | None = None,

@@ -2,12 +2,23 @@
 
 from .gains import GainBounds, gain_bounds
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
-from .scenario import LIMITS, Obstacle, ObstaclePath, Scenario, check_name, validate
-from .simulate import TRAJECTORY_COLUMNS, Event, Fleet, Outcome, RunResult, Trajectory, simulate
+from .scenario import LIMITS, Obstacle, ObstaclePath, Scenario, SwarmVehicle, check_name, validate
+from .simulate import (
+    TRAJECTORY_COLUMNS,
+    Event,
+    Fleet,
+    Outcome,
+    RunResult,
+    SceneResult,
+    Trajectory,
+    simulate,
+    simulate_scene,
+)
 
 __all__ = [
     "ControllerParams", "InnerLoopGains", "SimParams", "VehicleParams",
-    "LAWS", "Obstacle", "ObstaclePath", "Scenario", "validate", "check_name", "LIMITS",
+    "LAWS", "Obstacle", "ObstaclePath", "Scenario", "SwarmVehicle", "validate", "check_name", "LIMITS",
     "GainBounds", "gain_bounds",
-    "Event", "Fleet", "Outcome", "RunResult", "Trajectory", "simulate", "TRAJECTORY_COLUMNS",
+    "Event", "Fleet", "Outcome", "RunResult", "SceneResult", "Trajectory", "simulate",
+    "simulate_scene", "TRAJECTORY_COLUMNS",
 ]

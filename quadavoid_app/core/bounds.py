@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Bound", "BOUNDS", "Relation", "RELATIONS", "bound", "check_bounds", "field_value"]
+__all__ = ["MAX_VEHICLES", "Bound", "BOUNDS", "Relation", "RELATIONS", "bound", "check_bounds", "field_value"]
 
 
 @dataclass(frozen=True)
@@ -66,6 +66,10 @@ class Bound:
         """What an error about this field says."""
         return f"must be a finite number in {self.range_text} ({self.reason})"
 
+
+MAX_VEHICLES = 256
+"""Most vehicles in one scene (``vehicles``): each guidance update of each sees its
+neighbours, so a scene's cost grows with the count (core/swarm.py)."""
 
 _SPEED = "multirotors fly below about 30 m/s"
 _LOOP = ("a proportional loop; past this it is as fast as the physics step can sample "

@@ -117,6 +117,12 @@ OB_NTRI = OB_TRI0 + 1
 N_OB = OB_NTRI + 1
 
 MOTION_STATIC, MOTION_VELOCITY, MOTION_PATH = range(3)
+# another vehicle of the scene (core/swarm.py): put where it is, with its velocity, before
+# each guidance update; the obstacle motion above leaves it where it was put
+MOTION_VEHICLE = 3
+# a vehicle's row: the share of the avoidance of it that this vehicle takes (0.5 with
+# reciprocity, 1 for all of it); in the column a path's speed takes, unused by a vehicle
+OB_SHARE = OB_SPEED
 SHAPE_SPHERE, SHAPE_CYLINDER = 0, 1
 
 OI_DETECTED, OI_SIDE_MEM, OI_STATE, OI_COLLIDING, OI_GROUP, OI_CLEARED = range(6)

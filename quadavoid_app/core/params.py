@@ -22,6 +22,8 @@ Sources:
           potentials.
     [FS98] P. Fiorini, Z. Shiller, "Motion planning in dynamic environments
           using velocity obstacles", IJRR 17(7), 1998.
+    [BG11] J. van den Berg, S. J. Guy, M. Lin, D. Manocha, "Reciprocal n-body
+          collision avoidance", Robotics Research (ISRR 2009), Springer, 2011: ORCA.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ __all__ = [
 ]
 
 
-LAWS = ("thanh2018", "thanh2018-relative", "apf", "vo")
+LAWS = ("thanh2018", "thanh2018-relative", "apf", "vo", "orca")
 """Guidance laws by name (``controller.law``), in the order of their kernel numbers."""
 
 
@@ -157,7 +159,8 @@ class ControllerParams:
     law: str = "thanh2018"
     """The guidance law, one of :data:`LAWS`: ``thanh2018`` the paper's law [T1];
     ``thanh2018-relative`` the same law on the velocity relative to each
-    obstacle [CG98]; ``apf`` a potential field [K86]; ``vo`` velocity obstacles [FS98]."""
+    obstacle [CG98]; ``apf`` a potential field [K86]; ``vo`` velocity obstacles [FS98];
+    ``orca`` optimal reciprocal collision avoidance [BG11]."""
     apf_repulsion: float = 4.0
     """eta of the FIRAS repulsion [K86], v_rep = eta (1/rho - 1/rho_0) / rho^2 along the
     outward normal, rho the clearance Dt - R and rho_0 = D_detect - R (the clearance at
@@ -198,6 +201,12 @@ class ControllerParams:
     """Clearance from the boundary spheres the escape's way keeps where there is room
     (nearer, each step costs more), and that the line to T must keep for it to hand
     back, in [m]."""
+    reciprocity: str = "reciprocal"
+    """With several vehicles in a scene (core/swarm.py): "reciprocal" sees each other
+    vehicle as moving at the mean of its velocity and this vehicle's, so that each takes
+    half of the change in their relative velocity (the reciprocal velocity obstacle of van
+    den Berg, Lin and Manocha 2008, as ORCA shares the avoidance); "full" sees it at its own
+    velocity, as any moving obstacle, and takes all of it. Nothing changes with one vehicle."""
 
     @property
     def kp_position(self) -> float:

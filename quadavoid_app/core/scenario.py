@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .bounds import bound, check_bounds
+from .bounds import MAX_VEHICLES, bound, check_bounds
 from .errors import InvalidInput
 from .layout import MAX_WAYPOINTS, SAFETY_NAMES, SHAPE_CYLINDER, SHAPE_SPHERE
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
@@ -28,6 +28,7 @@ __all__ = [
     "Obstacle",
     "ObstaclePath",
     "Scenario",
+    "SwarmVehicle",
     "validate",
     "check_name",
     "LIMITS",
@@ -189,6 +190,24 @@ class Obstacle:
 
 
 @dataclass(frozen=True)
+class SwarmVehicle:
+    """One vehicle of a scene of several (``Scenario.vehicles``)."""
+
+    id: str
+    """Unique id within the scenario, e.g. ``"A"``; events name the others by it."""
+    start: Vec3
+    """Start position in [m]."""
+    target: Vec3
+    """Target position in [m]."""
+    controller: ControllerParams | None = None
+    """Its own guidance parameters; None: the scenario's."""
+    start_speed: float = 2.0
+    """Initial speed along the start heading in [m/s]."""
+    start_heading: float | None = None
+    """Initial heading in [rad]; None means the bearing to its target."""
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything one run needs."""
 
@@ -210,6 +229,28 @@ class Scenario:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     inner: InnerLoopGains = field(default_factory=InnerLoopGains)
     sim: SimParams = field(default_factory=SimParams)
+    vehicles: tuple[SwarmVehicle, ...] = ()
+    """Several vehicles in one scene (start, target and controller each); empty: one
+    vehicle, from ``start`` to ``target``. With vehicles, ``start`` and ``target`` are
+    the first one's."""
+    vehicle_id: str = ""
+    """Which of a scene's vehicles this is (:meth:`flights`); "" for a scene of one."""
+
+    @property
+    def n_vehicles(self) -> int:
+        """Vehicles in the scene."""
+        return max(1, len(self.vehicles))
+
+    def flights(self) -> tuple[Scenario, ...]:
+        """One scenario per vehicle: this one for a scene of one; for a scene of several,
+        each vehicle's start, target and controller in this scenario, with its id."""
+        if not self.vehicles:
+            return (self,)
+        return tuple(replace(self, start=v.start, target=v.target, start_speed=v.start_speed,
+                             start_heading=v.start_heading,
+                             controller=v.controller or self.controller, vehicles=(),
+                             vehicle_id=v.id)
+                     for v in self.vehicles)
 
     @property
     def heading0(self) -> float:
@@ -286,12 +327,17 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
             on the vehicle is reported as a collision, not refused.
     """
     check_name(sc.name)
+    if sc.vehicles:
+        return _validate_vehicles(sc, check_start)
     _finite(sc.start, "start.position")
     _finite(sc.target, "target.position")
     if sc.start_heading is not None and not math.isfinite(sc.start_heading):
         raise InvalidInput("start.heading_deg", "must be a finite number")
 
     c, v, s = sc.controller, sc.vehicle, sc.sim
+    if c.reciprocity not in RECIPROCITY:
+        raise InvalidInput("controller.reciprocity",
+                           f'must be "reciprocal" or "full" (got {c.reciprocity!r})')
     if c.law not in LAWS:
         raise InvalidInput("controller.law", f"must be one of {', '.join(LAWS)} (got {c.law!r})")
     if c.escape not in ("follow", "none"):
@@ -327,6 +373,52 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
             raise InvalidInput("target.position", f"is inside the {boundary} of {ob.id}")
     if math.dist(sc.start, sc.target) <= c.arrive_radius:
         raise InvalidInput("target.position", "is on the start position")
+    return sc
+
+
+RECIPROCITY = ("reciprocal", "full")
+"""``controller.reciprocity``: how a vehicle shares the avoidance with the others (core/swarm.py)."""
+
+
+def _validate_vehicles(sc: Scenario, check_start: bool) -> Scenario:
+    """A scene of several vehicles: each flight by the rules of one (its fields named
+    ``vehicles[k]...``), unique ids, no two starts or targets overlapping."""
+    if len(sc.vehicles) > MAX_VEHICLES:
+        raise InvalidInput("vehicles", f"at most {MAX_VEHICLES} vehicles in one scene "
+                           f"(got {len(sc.vehicles)})")
+    seen: dict[str, int] = {}
+    for k, sv in enumerate(sc.vehicles):
+        check_name(sv.id, f"vehicles[{k}].id")
+        if sv.id in seen:
+            raise InvalidInput(f"vehicles[{k}].id", f"duplicate vehicle id {sv.id!r}")
+        seen[sv.id] = k
+    for k, flight in enumerate(sc.flights()):
+        try:
+            validate(flight, check_start=check_start)
+        except InvalidInput as exc:
+            own = sc.vehicles[k].controller is not None and exc.field.startswith("controller.")
+            if exc.field.startswith(("start.", "target.")) or own:
+                raise InvalidInput(f"vehicles[{k}].{exc.field}", exc.message) from None
+            raise
+    gap = 2.0 * sc.vehicle.radius
+    for what, points in (("start", [v.start for v in sc.vehicles]),
+                         ("target", [v.target for v in sc.vehicles])):
+        if what == "start" and not check_start:
+            continue
+        pts = np.asarray(points, dtype=float)
+        order = np.argsort(pts[:, 0], kind="stable")
+        for a in range(len(order)):  # sorted by x: only neighbours within gap in x are compared
+            for b in range(a + 1, len(order)):
+                p, q = int(order[a]), int(order[b])
+                if pts[q, 0] - pts[p, 0] >= gap:
+                    break
+                if math.dist(points[p], points[q]) < gap:
+                    late, early = max(p, q), min(p, q)
+                    raise InvalidInput(
+                        f"vehicles[{late}].{what}.position",
+                        f"overlaps vehicle {sc.vehicles[early].id!r}'s {what} (centres "
+                        f"{math.dist(points[p], points[q]):.3g} m apart, closer than 2 x "
+                        f"vehicle.radius = {gap:g} m)")
     return sc
 
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from . import kernel, lockstep
+from . import kernel, lockstep, swarm
 from . import layout as L
 from .facets import N_TRI
 from .gains import gain_bounds
@@ -29,7 +29,9 @@ __all__ = [
     "Event",
     "Trajectory",
     "RunResult",
+    "SceneResult",
     "Fleet",
+    "simulate_scene",
     "simulate",
     "obstacle_displacement",
     "TRAJECTORY_COLUMNS",
@@ -133,6 +135,10 @@ class Trajectory:
     """Ids of the M obstacles, in the order of ``distances``' columns."""
     obstacle_positions: np.ndarray | None = None
     """(n, M, 3) centre of each obstacle at each sample in [m]; None when none moves."""
+    vehicle: str = ""
+    """The vehicle's id in a scene of several; "" for a scene of one."""
+    vehicle_ids: tuple[str, ...] = ()
+    """The ids of the scene's vehicles (a focus on another vehicle names it)."""
 
     def __len__(self) -> int:
         return int(self.samples.shape[0])
@@ -151,9 +157,17 @@ class Trajectory:
         if name == "mode":
             return [L.MODE_NAMES[int(m)] for m in self.samples[:, L.LG_MODE]]
         if name == "obstacle":
-            return [self.obstacle_ids[int(j)] if j >= 0 else "" for j in self.samples[:, L.LG_OBSTACLE]]
+            return [self.focus_name(int(j)) for j in self.samples[:, L.LG_OBSTACLE]]
         values = self.raw(name)
         return np.degrees(values) if name in _DEGREES else values
+
+    def focus_name(self, j: int) -> str:
+        """The id of what a sample's focus ``j`` names: an obstacle (j >= 0), another
+        vehicle of the scene, or nothing ("")."""
+        if j >= 0:
+            return self.obstacle_ids[j]
+        k = swarm.vehicle_of_code(j)
+        return self.vehicle_ids[k] if 0 <= k < len(self.vehicle_ids) else ""
 
     def rows(self, columns: Sequence[str] | None = None) -> list[list[Any]]:
         """Rows of export values (None where not finite) in the order of ``columns``."""
@@ -197,10 +211,13 @@ class RunResult:
     """Broken gain bounds (eqs. 30-32) and other notes on the scenario."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Further metrics (max speed, max yaw rate)."""
+    vehicle: str = ""
+    """The vehicle's id in a scene of several; "" for a scene of one."""
 
     def to_dict(self) -> dict[str, Any]:
         """The run result as the API and ``--json`` give it."""
-        out: dict[str, Any] = {
+        out: dict[str, Any] = {"vehicle": self.vehicle} if self.vehicle else {}
+        out |= {
             "scenario": self.scenario,
             "outcome": self.outcome.value,
             "arrival_time": None if self.arrival_time is None else round(self.arrival_time, 4),
@@ -213,6 +230,81 @@ class RunResult:
         }
         out.update({k: round(v, 5) if isinstance(v, float) else v for k, v in self.extra.items()})
         return out
+
+
+def summary_outcome(outcomes: Sequence[Outcome | None]) -> Outcome:
+    """A scene's outcome from its vehicles': arrived when all arrived; else collided if
+    any collided, stuck if any is stuck, timeout otherwise."""
+    for kind in (Outcome.COLLIDED, Outcome.STUCK):
+        if kind in outcomes:
+            return kind
+    if all(o == Outcome.ARRIVED for o in outcomes):
+        return Outcome.ARRIVED
+    return Outcome.TIMEOUT
+
+
+@dataclass(frozen=True)
+class SceneResult:
+    """The run of a scene of several vehicles: each vehicle's result and a summary."""
+
+    scenario: str
+    """Scenario name."""
+    vehicles: tuple[RunResult, ...]
+    """Each vehicle's result, in the scenario's order (``vehicle`` names it)."""
+    min_separation: float
+    """Least clearance between two vehicles' surfaces over the run, 3D, in [m]."""
+
+    @property
+    def outcome(self) -> Outcome:
+        """All arrived; else collided if any collided, stuck if any is stuck, or timeout."""
+        return summary_outcome([r.outcome for r in self.vehicles])
+
+    @property
+    def makespan(self) -> float | None:
+        """When the last vehicle arrived in [s]; None unless all arrived."""
+        times = [r.arrival_time for r in self.vehicles]
+        return None if any(t is None for t in times) else max(t for t in times if t is not None)
+
+    def first_collision(self) -> dict[str, Any] | None:
+        """The earliest collision: time, vehicle, and what it hit (an obstacle's or a
+        vehicle's id), or None."""
+        best: dict[str, Any] | None = None
+        for r in self.vehicles:
+            for e in r.events:
+                if e.type == "collision" and (best is None or e.t < best["t"]):
+                    best = {"t": round(e.t, 4), "vehicle": r.vehicle, "with": e.obstacle}
+        return best
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary and every vehicle's result, as the API and ``--json`` give them."""
+        by = {o.value: [r.vehicle for r in self.vehicles if r.outcome == o] for o in Outcome}
+        span = self.makespan
+        each = [r.to_dict() for r in self.vehicles]
+        clear = [d["min_clearance"] for d in each if d["min_clearance"] is not None]
+        events = sorted(({"vehicle": r.vehicle, **e.to_dict()} for r in self.vehicles
+                         for e in r.events), key=lambda e: e["t"])
+        return {
+            "scenario": self.scenario,
+            "outcome": self.outcome.value,
+            # a run's fields, of the scene: the last arrival, the least clearance, the paths
+            # summed, the last end, every vehicle's events (named by it) in time order
+            "arrival_time": None if span is None else round(span, 4),
+            "min_clearance": min(clear) if clear else None,
+            "path_length": round(sum(d["path_length"] for d in each), 4),
+            "end_time": max(d["end_time"] for d in each),
+            "events": events,
+            "warnings": sorted({w for d in each for w in d["warnings"]}),
+            "gains_ok": all(d["gains_ok"] for d in each),
+            "n_vehicles": len(self.vehicles),
+            "arrived": len(by["arrived"]),
+            "collided": by["collided"],
+            "stuck": by["stuck"],
+            "timeout": by["timeout"],
+            "first_collision": self.first_collision(),
+            "makespan": None if span is None else round(span, 4),
+            "min_separation": None if math.isinf(self.min_separation) else _sig(self.min_separation),
+            "vehicles": each,
+        }
 
 
 def n_rows(sc: Scenario) -> int:
@@ -281,8 +373,12 @@ def obstacle_positions(row: np.ndarray, times: np.ndarray) -> np.ndarray:
 class Fleet:
     """N vehicles, each flying its own scenario, advanced together.
 
+    A scenario of several vehicles (``Scenario.vehicles``) is a scene: its vehicles
+    take consecutive rows (:attr:`scenes`), advance in lockstep and see each other
+    (:mod:`.swarm`). Rows are vehicles: ``scenarios[i]`` is row i's flight.
+
     Args:
-        scenarios: One scenario per vehicle (validated beforehand).
+        scenarios: One scenario per scene (validated beforehand).
         halt: Stop each vehicle at its first outcome (headless runs, batches).
         log: Keep trajectory samples (off for batches that want only metrics).
         log_capacity: Samples kept per vehicle before :meth:`drain_log`;
@@ -305,10 +401,25 @@ class Fleet:
         max_obstacles: int | None = None,
         lockstep: bool = False,
     ) -> None:
-        self.scenarios = list(scenarios)
+        self.sources = list(scenarios)
+        """The scenarios as given, one per scene."""
+        self.scenes: list[tuple[int, int]] = []
+        """Each scene's first row and number of vehicles."""
+        flights: list[Scenario] = []
+        for sc in self.sources:
+            own = sc.flights()
+            self.scenes.append((len(flights), len(own)))
+            flights += own
+        self.scenarios = flights
+        self.swarm = any(count > 1 for _, count in self.scenes)
+        """Some scene has several vehicles: the fleet flies through :mod:`.swarm`."""
         self.lockstep = lockstep
         n = len(self.scenarios)
-        m = max([n_rows(s) for s in self.scenarios] + [max_obstacles or 0, 1])
+        self._slots = np.zeros(n, dtype=np.int64)
+        for first, count in self.scenes:
+            self._slots[first:first + count] = swarm.slots_for(count)
+        m = max([n_rows(s) + int(k) for s, k in zip(self.scenarios, self._slots, strict=True)]
+                + [(max_obstacles or 0) + int(self._slots.max(initial=0)), 1])
         self.halt = halt
         self.X = np.zeros((n, L.N_X))
         self.CF = np.zeros((n, L.N_CF))
@@ -337,6 +448,19 @@ class Fleet:
         self.EV = np.zeros((n, ecap, L.N_EV))
         # the guidance's work rows, with the escape's plan: allocated once, not a call
         self.scratch_f, self.scratch_i = kernel.guidance_scratch(self.OBS)
+        self.SCN = np.array(self.scenes, dtype=np.int64).reshape(-1, 2)
+        self.VEH = np.zeros((n, swarm.N_V), dtype=np.int64)
+        self.SEP = np.full(n, math.inf)
+        self.VOCC = np.full((n, max(1, int(self._slots.max(initial=0)))), -1, dtype=np.int64)
+        for first, count in self.scenes:
+            for k in range(count):
+                i = first + k
+                self.VEH[i, swarm.V_FIRST] = first
+                self.VEH[i, swarm.V_COUNT] = count
+                self.VEH[i, swarm.V_NSLOT] = self._slots[i]
+                self.VEH[i, swarm.V_RECIP] = self.scenarios[i].controller.reciprocity == "reciprocal"
+                if count > 1 and self._slots[i] == count - 1:  # all pairs: slot q, the q-th other
+                    self.VOCC[i, :count - 1] = [first + q for q in range(count) if q != k]
         for i, sc in enumerate(self.scenarios):
             self._pack(i, sc)
 
@@ -477,8 +601,13 @@ class Fleet:
             rows += ob_rows
             owner += [k] * len(ob_rows)
         m = len(rows)
-        if m > self.OBS.shape[1]:
-            raise ValueError(f"at most {self.OBS.shape[1]} obstacle rows in this fleet")
+        n_slot = int(self._slots[i])
+        if m + n_slot > self.OBS.shape[1]:
+            raise ValueError(f"at most {self.OBS.shape[1] - n_slot} obstacle rows in this fleet")
+        # the neighbour slots (core/swarm.py) follow the obstacle rows, their memory kept
+        s0 = int(self.VEH[i, swarm.V_SLOT0])
+        slots = (self.OBS[i, s0:s0 + n_slot].copy(), self.OI[i, s0:s0 + n_slot].copy(),
+                 self.OF[i, s0:s0 + n_slot].copy())
         old_oi = self.OI[i].copy()
         self.OBS[i] = 0.0
         self.OI[i] = 0
@@ -491,6 +620,11 @@ class Fleet:
                     self.OBS[i, j + c, L.OB_TRI0] = start
                     self.OBS[i, j + c, L.OB_NTRI] = count
             j += rows_of
+        self.OBS[i, m:m + n_slot], self.OI[i, m:m + n_slot], self.OF[i, m:m + n_slot] = slots
+        self.VEH[i, swarm.V_SLOT0] = m
+        if n_slot and s0 == 0 and not self.OBS[i, m:m + n_slot, L.OB_MOTION].any():
+            self.OBS[i, m:m + n_slot, L.OB_MOTION] = L.MOTION_VEHICLE  # new slots: see_others fills
+            self.OBS[i, m:m + n_slot, L.OB_X:L.OB_Y + 1] = swarm.PARK
         self.owner[i] = owner
         self.scenarios[i] = sc
         keys = self._row_keys(i)
@@ -501,7 +635,7 @@ class Fleet:
         if old_track >= 0:
             kept = old_track < len(old_keys) and old_keys[old_track] in keys
             self.CI[i, L.CI_TRACK] = keys.index(old_keys[old_track]) if kept else -1
-        self.NOBS[i] = m
+        self.NOBS[i] = m + n_slot
 
     def _facet_bands(self, ob: Obstacle) -> list[tuple[int, int]]:
         """Mesh ``ob``'s triangles in the fleet's table, placed where the mesh is at
@@ -554,6 +688,12 @@ class Fleet:
 
     def advance(self, n_steps: int) -> None:
         """Advance every vehicle by up to ``n_steps`` physics steps."""
+        if self.swarm:
+            swarm.advance_scenes(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS,
+                                 self.TRI, self.OI, self.OF, self.EV, self.LG, self.LD,
+                                 self.scratch_f, self.scratch_i, int(n_steps), self.SCN, self.VEH,
+                                 self.VOCC, self.SEP)
+            return
         advance = lockstep.advance_lockstep if self.lockstep else kernel.advance
         advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS, self.TRI,
                 self.OI, self.OF, self.EV, self.LG, self.LD, self.scratch_f, self.scratch_i,
@@ -585,12 +725,17 @@ class Fleet:
         """The events, a mesh's detection reported once while any of its columns stays
         detected (``seen``: the meshes reported already)."""
         ids = [o.id for o in self.scenarios[i].obstacles]
+        mates = self.vehicle_ids(i)
         out = []
         for row in self.EV[i, start:int(self.CI[i, L.CI_NEV])]:
             kind = L.EVENT_NAMES[int(row[L.EV_TYPE])]
-            k = self.row_owner(i, int(row[L.EV_OBSTACLE]))
+            code = int(row[L.EV_OBSTACLE])
+            k = self.row_owner(i, code)
             ob = ids[k] if k >= 0 else None
-            if kind == "detect" and ob is not None and self.is_mesh(i, k):
+            mate = swarm.vehicle_of_code(code)
+            if 0 <= mate < len(mates):
+                ob = mates[mate]  # another vehicle of the scene, by its id
+            if kind == "detect" and ob is not None and k >= 0 and self.is_mesh(i, k):
                 if ob in seen:
                     continue  # another column of the same mesh: the mesh was detected once
                 seen.add(ob)
@@ -607,6 +752,59 @@ class Fleet:
                 ev = Event(float(row[L.EV_T]), kind)
             out.append(ev)
         return out
+
+    def vehicle_ids(self, i: int) -> tuple[str, ...]:
+        """The ids of the vehicles in row i's scene (() for a scene of one)."""
+        first, count = int(self.VEH[i, swarm.V_FIRST]), int(self.VEH[i, swarm.V_COUNT])
+        if count <= 1:
+            return ()
+        return tuple(self.scenarios[first + k].vehicle_id for k in range(count))
+
+    def min_separation(self, i: int) -> float:
+        """Least clearance [m] between vehicle i's surface and another vehicle's, 3D, over
+        the guidance updates so far (inf in a scene of one)."""
+        return float(self.SEP[i])
+
+    def scene_rows(self, s: int) -> range:
+        """The rows of scene s."""
+        first, count = self.scenes[s]
+        return range(first, first + count)
+
+    def scene_done(self, s: int) -> bool:
+        """Every vehicle of scene s has an outcome."""
+        return all(self.outcome(i) is not None for i in self.scene_rows(s))
+
+    def scene_metrics(self, s: int) -> dict[str, Any]:
+        """Outcome and metrics of scene s: a scene of one, its vehicle's
+        (:meth:`metrics`); of several, the summary (the outcome of
+        :func:`summary_outcome`, the makespan as arrival_time, the least clearance
+        and the path lengths summed) with the vehicles' counts by outcome and the
+        least separation between two vehicles."""
+        rows = self.scene_rows(s)
+        if len(rows) == 1:
+            return self.metrics(rows[0])
+        each = [self.metrics(i) for i in rows]
+        outcomes = [self.outcome(i) for i in rows]
+        done = all(o is not None for o in outcomes)
+        arrivals = [m["arrival_time"] for m in each]
+        out: dict[str, Any] = {
+            "outcome": summary_outcome(outcomes).value if done else None,
+            "end_time": max(m["end_time"] for m in each),
+            "arrival_time": None if None in arrivals else max(arrivals),
+            "min_clearance": min(m["min_clearance"] for m in each),
+            "path_length": sum(m["path_length"] for m in each),
+            "n_vehicles": len(rows),
+            "min_separation": min(self.min_separation(i) for i in rows),
+        }
+        for o in Outcome:
+            out[f"n_{o.value}"] = sum(1 for x in outcomes if x == o)
+        return out
+
+    def scene_result(self, s: int) -> SceneResult:
+        """The :class:`SceneResult` of scene s."""
+        rows = self.scene_rows(s)
+        return SceneResult(self.sources[s].name, tuple(self.result(i) for i in rows),
+                           min(self.min_separation(i) for i in rows))
 
     def drain_events(self, i: int) -> list[Event]:
         """Events of vehicle i since the last drain; empties its buffer."""
@@ -645,7 +843,8 @@ class Fleet:
                 track[0, k, L.OB_X0:L.OB_Z0 + 1] = ob.position
             positions = np.empty((n, m, 3))
             obstacle_track(track, 0, m, samples[:, L.LG_T].copy(), positions)
-        return Trajectory(samples, distances, tuple(o.id for o in obstacles), positions)
+        return Trajectory(samples, distances, tuple(o.id for o in obstacles), positions,
+                          self.scenarios[i].vehicle_id, self.vehicle_ids(i))
 
     def drain_log(self, i: int) -> Trajectory:
         """Samples of vehicle i since the last drain; empties its buffer."""
@@ -690,11 +889,23 @@ class Fleet:
             trajectory=traj,
             warnings=tuple(warnings),
             extra=extra,
+            vehicle=sc.vehicle_id,
         )
 
 
 def simulate(scenario: Scenario, *, log: bool = True) -> RunResult:
-    """Run one scenario headless to its end and return its :class:`RunResult`."""
+    """Run one scenario of one vehicle headless to its end and return its
+    :class:`RunResult` (a scene of several: :func:`simulate_scene`)."""
+    if scenario.vehicles:
+        raise ValueError(f"{scenario.name} has {len(scenario.vehicles)} vehicles: simulate_scene flies it")
     fleet = Fleet([scenario], halt=True, log=log)
     fleet.run()
     return fleet.result(0)
+
+
+def simulate_scene(scenario: Scenario, *, log: bool = True) -> SceneResult:
+    """Run a scenario of any number of vehicles headless until every vehicle has ended,
+    and return its :class:`SceneResult` (one vehicle: one result in it)."""
+    fleet = Fleet([scenario], halt=True, log=log)
+    fleet.run()
+    return fleet.scene_result(0)

@@ -94,5 +94,12 @@ def export_run(run_id: RunId, store: StoreDep, runner: RunnerDep,
     """The run flown again at its own log rate (runs are deterministic), with its events."""
     run = store.get(run_id)
     traj, _ = runner.trajectory(run, None)
-    return mcap_response(run.scenario, [("vehicle", traj)], run.result.get("events") or [],
+    events = run.result.get("events") or []
+    if isinstance(traj, list):  # a scene's vehicles, each under its own frame and topics
+        from ...mcap_export import scene_label
+
+        return mcap_response(run.scenario, [(scene_label(v), t) for v, _, t in traj],
+                             [(scene_label(e.get("vehicle", "")), e) for e in events],
+                             filename=f"{run.scenario_name}-{run.id}")
+    return mcap_response(run.scenario, [("vehicle", traj)], events,
                          filename=f"{run.scenario_name}-{run.id}")

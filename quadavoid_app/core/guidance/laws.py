@@ -25,8 +25,12 @@ The laws beside the paper's (sources in :mod:`..params`):
 - :func:`vo`: velocity obstacles: of the velocities up to v0, the one outside
   every detected obstacle's velocity obstacle (horizon tau) closest to the
   preferred velocity towards T, flown as APF's direction is.
+- :func:`orca`: optimal reciprocal collision avoidance (van den Berg, Guy, Lin and
+  Manocha 2011): a half-plane of permitted velocities per detected obstacle, the
+  velocity closest to the preferred one within all of them and v0 by a
+  two-dimensional linear program, as the velocity set point.
 
-APF and VO have no cones to follow: they run without the mode machine's avoid
+APF, VO and ORCA have no cones to follow: they run without the mode machine's avoid
 and coast, so they report detect, collision, arrive and stuck, and nothing else.
 """
 
@@ -40,6 +44,9 @@ from ..layout import (
     MODE_ARRIVED,
     MODE_AVOID,
     MODE_COAST,
+    MOTION_VEHICLE,
+    OB_MOTION,
+    OB_SHARE,
     OB_VX,
     OB_VY,
     OB_X,
@@ -49,8 +56,10 @@ from ..layout import (
     OI_SIDE_MEM,
     P_APF_REP,
     P_ARRR,
+    P_CTRL_EVERY,
     P_DACT,
     P_DDET,
+    P_DT,
     P_GUARD,
     P_K1,
     P_K2,
@@ -63,13 +72,15 @@ from ..layout import (
     P_VO_TAU,
     SIDE_LEFT,
     SIDE_RIGHT,
+    X_VX,
+    X_VY,
 )
-from .perceive import SF_ALPHA, SF_GMIN_DT, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
+from .perceive import N_SF, SF_ALPHA, SF_GMIN_DT, SF_HALF, SF_LOWER, SF_UPPER, SI_ACTIVE, SI_GROUP
 
 __all__ = [
-    "LAW_THANH2018", "LAW_RELATIVE", "LAW_APF", "LAW_VO", "CONE_LAWS",
+    "LAW_THANH2018", "LAW_RELATIVE", "LAW_APF", "LAW_VO", "LAW_ORCA", "CONE_LAWS",
     "line_blocked", "gain_law", "thanh2018", "thanh2018_relative", "apf_repulsion", "apf",
-    "vo_time_to_collision", "vo", "law",
+    "vo_time_to_collision", "vo", "orca_line", "orca", "law",
 ]
 
 LAW_THANH2018 = 0
@@ -80,6 +91,8 @@ LAW_APF = 2
 """Artificial potential field (Khatib 1986)."""
 LAW_VO = 3
 """Velocity obstacles (Fiorini and Shiller 1998)."""
+LAW_ORCA = 4
+"""Optimal reciprocal collision avoidance (van den Berg, Guy, Lin and Manocha 2011)."""
 CONE_LAWS = (LAW_THANH2018, LAW_RELATIVE)
 """The laws that follow cones through the mode machine's avoid and coast."""
 
@@ -89,6 +102,15 @@ APF_MIN_CLEARANCE = 0.05
 # The VO law's sampling of the velocities reachable in one guidance period.
 VO_HEADINGS = 24
 VO_SPEEDS = 4
+
+
+@jit
+def vehicle_share(OBS, i, j):
+    """The share of the avoidance of row j that vehicle i takes: for another vehicle
+    of its scene, OB_SHARE (a half with reciprocity, core/swarm.py); for an obstacle, all."""
+    if OBS[i, j, OB_MOTION] == MOTION_VEHICLE:
+        return OBS[i, j, OB_SHARE]
+    return 1.0
 
 
 @jit
@@ -210,6 +232,9 @@ def thanh2018_relative(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track,
     speed vanishes at the boundary, where at rest relative to a moving obstacle the
     vehicle would ride along it. The barrier on the closing speed relative to each
     moving obstacle is the shaping's (:func:`.shaping.relative_barrier`).
+    Tracking another vehicle that takes its share of the avoidance (reciprocity,
+    :func:`vehicle_share`), the set point moves from the vehicle's velocity only by its
+    share of the way to this one.
     """
     v_cmd, omega, along, vx, vy = thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode,
                                             track, side, n_groups, d_t, scratch_f, scratch_i)
@@ -228,6 +253,13 @@ def thanh2018_relative(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track,
             if abs(a) < b:
                 e = side * (b + P[i, P_MARGIN]) - a
                 omega = P[i, P_K1] * math.sin(e) + P[i, P_K2] * e
+        share = vehicle_share(OBS, i, track)
+        if share < 1.0:
+            # another vehicle that avoids too: this one makes its share of the change of
+            # the relative velocity, from its own velocity towards the set point (the
+            # other the rest); at one half, each takes half, as in ORCA
+            return (share * v_cmd, omega, True, (1.0 - share) * X[i, X_VX] + share * ovx,
+                    (1.0 - share) * X[i, X_VY] + share * ovy)
         return v_cmd, omega, True, ovx, ovy
     return v_cmd, omega, along, vx, vy
 
@@ -322,14 +354,16 @@ def vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
     tx = TGT[i, 0]
     ty = TGT[i, 1]
     s, pvx, pvy = target_velocity(v0, P[i, P_KPPOS], px, py, tx, ty, d_t)
-    if _vo_first_hit(OBS, OF, active, i, m, px, py, pvx, pvy, margin) > tau:
+    ux = X[i, X_VX]
+    uy = X[i, X_VY]
+    if _vo_first_hit(OBS, OF, active, i, m, px, py, pvx, pvy, margin, ux, uy) > tau:
         best_vx = pvx
         best_vy = pvy
     else:
         best_cost = math.inf
         best_vx = 0.0
         best_vy = 0.0
-        best_hit = _vo_first_hit(OBS, OF, active, i, m, px, py, 0.0, 0.0, margin)
+        best_hit = _vo_first_hit(OBS, OF, active, i, m, px, py, 0.0, 0.0, margin, ux, uy)
         hit_vx = 0.0
         hit_vy = 0.0
         if best_hit > tau:
@@ -345,7 +379,7 @@ def vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
                     sp = min(v0, max(0.0, pvx * ch + pvy * sh))
                 vx = sp * ch
                 vy = sp * sh
-                hit = _vo_first_hit(OBS, OF, active, i, m, px, py, vx, vy, margin)
+                hit = _vo_first_hit(OBS, OF, active, i, m, px, py, vx, vy, margin, ux, uy)
                 if hit > tau:
                     cost = (vx - pvx) ** 2 + (vy - pvy) ** 2
                     if cost < best_cost:
@@ -371,17 +405,203 @@ def vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
 
 
 @jit
-def _vo_first_hit(OBS, OF, active, i, m, px, py, vx, vy, margin):
+def _vo_first_hit(OBS, OF, active, i, m, px, py, vx, vy, margin, ux, uy):
     """Earliest time [s] the vehicle at velocity (vx, vy) meets a detected obstacle's
-    boundary circle widened by margin [m]."""
+    boundary circle widened by margin [m]. Another vehicle that takes its share of the
+    avoidance (:func:`vehicle_share`) is met as in a reciprocal velocity obstacle (van
+    den Berg, Lin and Manocha 2008): the candidate is the vehicle's velocity (ux, uy)
+    [m/s] moved by its share of the change, tested as the whole change."""
     first = math.inf
     for j in range(m):
         if active[j] != 0:
+            wx = vx
+            wy = vy
+            share = vehicle_share(OBS, i, j)
+            if share < 1.0:
+                wx = ux + (vx - ux) / share
+                wy = uy + (vy - uy) / share
             t_hit = vo_time_to_collision(OBS[i, j, OB_X] - px, OBS[i, j, OB_Y] - py,
-                                         vx - OBS[i, j, OB_VX], vy - OBS[i, j, OB_VY],
+                                         wx - OBS[i, j, OB_VX], wy - OBS[i, j, OB_VY],
                                          OF[i, j, OF_R] + margin)
             first = min(first, t_hit)
     return first
+
+
+# ORCA's half-planes, one per detected obstacle, in the scratch rows after perception's
+# (the escape's plan, which also uses them, never runs under a law without cones): the
+# normal's angle [rad] and the offset c [m/s] of the permitted side {v : v . n >= c}
+SF_ORCA_ANGLE = N_SF
+SF_ORCA_OFFSET = N_SF + 1
+# The fallback where the half-planes leave no velocity: candidates as the VO law's
+ORCA_HEADINGS = 24
+ORCA_SPEEDS = 4
+
+
+@jit
+def orca_line(dx, dy, wx, wy, r, tau, dt_ctrl):
+    """The velocity obstacle's nearest boundary to the relative velocity (wx, wy) [m/s]
+    of a circle of radius r [m] centred (dx, dy) [m] away, horizon tau [s] (ORCA, van
+    den Berg et al. 2011, section 5.2): returns (ux, uy, nx, ny), u [m/s] the least
+    change of the relative velocity that takes it to the boundary and n the boundary's
+    outward normal there. Already inside the circle, the horizon is the guidance
+    period dt_ctrl [s]: the change that separates them within it."""
+    d2 = dx * dx + dy * dy
+    r2 = r * r
+    if d2 <= r2:
+        cx = wx - dx / dt_ctrl
+        cy = wy - dy / dt_ctrl
+        cl = math.hypot(cx, cy)
+        if cl < 1e-12:  # no way out is better than another: straight away from the centre
+            dl = max(math.sqrt(d2), 1e-12)
+            return -dx / dl * r / dt_ctrl, -dy / dl * r / dt_ctrl, -dx / dl, -dy / dl
+        nx = cx / cl
+        ny = cy / cl
+        return (r / dt_ctrl - cl) * nx, (r / dt_ctrl - cl) * ny, nx, ny
+    # the truncated cone: the cutoff disc (centre d / tau, radius r / tau) and two legs
+    cx = wx - dx / tau
+    cy = wy - dy / tau
+    c2 = cx * cx + cy * cy
+    along = cx * dx + cy * dy
+    if along < 0.0 and along * along > r2 * c2:
+        # nearest the cutoff arc, the part of the boundary facing the origin
+        cl = math.sqrt(c2)
+        nx = cx / cl
+        ny = cy / cl
+        return (r / tau - cl) * nx, (r / tau - cl) * ny, nx, ny
+    leg = math.sqrt(d2 - r2)
+    if dx * wy - dy * wx > 0.0:
+        # the leg counterclockwise of the centre's bearing: the bearing turned by
+        # +asin(r / |d|); the cone lies clockwise of it, so outwards is counterclockwise
+        ex = (dx * leg - dy * r) / d2
+        ey = (dx * r + dy * leg) / d2
+        nx = -ey
+        ny = ex
+    else:
+        ex = (dx * leg + dy * r) / d2
+        ey = (-dx * r + dy * leg) / d2
+        nx = ey
+        ny = -ex
+    s = wx * ex + wy * ey
+    return s * ex - wx, s * ey - wy, nx, ny
+
+
+@jit
+def _orca_solve(scratch_f, k_lines, vmax, pvx, pvy):
+    """The velocity closest to (pvx, pvy) [m/s] within speed vmax and the first k_lines
+    half-planes (an incremental two-dimensional linear program); (vx, vy, True), or
+    (0, 0, False) when they leave none."""
+    vx = pvx
+    vy = pvy
+    sp = math.hypot(vx, vy)
+    if sp > vmax:
+        vx *= vmax / sp
+        vy *= vmax / sp
+    for k in range(k_lines):
+        a = scratch_f[SF_ORCA_ANGLE, k]
+        nx = math.cos(a)
+        ny = math.sin(a)
+        c = scratch_f[SF_ORCA_OFFSET, k]
+        if vx * nx + vy * ny >= c - 1e-12:
+            continue
+        # the best point on the line v . n = c: q + t e, q = c n, e along the line
+        qx = c * nx
+        qy = c * ny
+        ex = -ny
+        ey = nx
+        # within the speed limit: |q + t e|^2 <= vmax^2 (q . e = 0)
+        disc = vmax * vmax - c * c
+        if disc < 0.0:
+            return 0.0, 0.0, False
+        t_lo = -math.sqrt(disc)
+        t_hi = -t_lo
+        for j in range(k):
+            b = scratch_f[SF_ORCA_ANGLE, j]
+            mx = math.cos(b)
+            my = math.sin(b)
+            denom = ex * mx + ey * my
+            rhs = scratch_f[SF_ORCA_OFFSET, j] - (qx * mx + qy * my)
+            if abs(denom) < 1e-12:
+                if rhs > 1e-12:
+                    return 0.0, 0.0, False  # parallel, and this line lies outside that one
+                continue
+            if denom > 0.0:
+                t_lo = max(t_lo, rhs / denom)
+            else:
+                t_hi = min(t_hi, rhs / denom)
+            if t_lo > t_hi:
+                return 0.0, 0.0, False
+        t = min(t_hi, max(t_lo, (pvx - qx) * ex + (pvy - qy) * ey))
+        vx = qx + t * ex
+        vy = qy + t * ey
+    return vx, vy, True
+
+
+@jit
+def _orca_least_violation(scratch_f, k_lines, vmax, psi_m):
+    """Where the half-planes leave no velocity: the candidate (headings evenly round the
+    circle, speeds evenly up to vmax, and rest) whose worst violation is the least."""
+    best = -math.inf
+    bx = 0.0
+    by = 0.0
+    for a in range(ORCA_HEADINGS):
+        h = psi_m + 2.0 * math.pi * a / ORCA_HEADINGS
+        for b in range(ORCA_SPEEDS + 1):
+            sp = vmax * b / ORCA_SPEEDS
+            vx = sp * math.cos(h)
+            vy = sp * math.sin(h)
+            worst = math.inf
+            for k in range(k_lines):
+                g = scratch_f[SF_ORCA_ANGLE, k]
+                worst = min(worst, vx * math.cos(g) + vy * math.sin(g) - scratch_f[SF_ORCA_OFFSET, k])
+            if worst > best:  # rest (b = 0) is the same candidate at every heading
+                best = worst
+                bx = vx
+                by = vy
+    return bx, by
+
+
+@jit
+def orca(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
+         scratch_f, scratch_i):
+    """ORCA (van den Berg, Guy, Lin and Manocha 2011), in this vehicle's dynamics.
+
+    For each detected obstacle (its boundary circle at the vehicle's altitude widened
+    by vo_margin, its velocity, horizon vo_horizon): the least change u of the relative
+    velocity that leaves its velocity obstacle (:func:`orca_line`), and the half-plane of
+    velocities {v : (v - (v_now + share u)) . n >= 0}, share one half for another vehicle
+    that does the same (reciprocity, :func:`vehicle_share`) and all of it for an
+    obstacle. The velocity closest to the preferred one (v0 towards T, slowing within
+    stop_radius) within them and within v0 is the velocity set point; where they leave
+    none, the one that violates them least. The heading turns towards it with the
+    heading gain of eq. 43.
+    """
+    v0 = P[i, P_V0]
+    tau = P[i, P_VO_TAU]
+    margin = P[i, P_VO_MARGIN]
+    dt_ctrl = P[i, P_DT] * P[i, P_CTRL_EVERY]
+    ux = X[i, X_VX]
+    uy = X[i, X_VY]
+    s, pvx, pvy = target_velocity(v0, P[i, P_KPPOS], px, py, TGT[i, 0], TGT[i, 1], d_t)
+    k_lines = 0
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0 or OF[i, j, OF_R] <= 0.0:
+            continue
+        ovx = OBS[i, j, OB_VX]
+        ovy = OBS[i, j, OB_VY]
+        cx, cy, nx, ny = orca_line(OBS[i, j, OB_X] - px, OBS[i, j, OB_Y] - py, ux - ovx,
+                                   uy - ovy, OF[i, j, OF_R] + margin, tau, dt_ctrl)
+        share = vehicle_share(OBS, i, j)
+        scratch_f[SF_ORCA_ANGLE, k_lines] = math.atan2(ny, nx)
+        scratch_f[SF_ORCA_OFFSET, k_lines] = (ux + share * cx) * nx + (uy + share * cy) * ny
+        k_lines += 1
+    vx, vy, found = _orca_solve(scratch_f, k_lines, v0, pvx, pvy)
+    if not found:
+        vx, vy = _orca_least_violation(scratch_f, k_lines, v0, psi_m)
+    speed = math.hypot(vx, vy)
+    omega = 0.0
+    if speed > 0.1 and d_t > P[i, P_ARRR] + 0.25 and mode != MODE_ARRIVED:
+        omega = P[i, P_KPHEAD] * wrap(math.atan2(vy, vx) - psi_m)
+    return speed, omega, False, vx, vy
 
 
 @jit
@@ -400,5 +620,8 @@ def law(kind, X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_
     if kind == LAW_VO:
         return vo(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups, d_t,
                   scratch_f, scratch_i)
+    if kind == LAW_ORCA:
+        return orca(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
+                    d_t, scratch_f, scratch_i)
     return thanh2018(X, P, TGT, OBS, OI, OF, i, m, px, py, psi_m, mode, track, side, n_groups,
                      d_t, scratch_f, scratch_i)

@@ -29,7 +29,7 @@ from ..layout import (
 )
 from .altitude import altitude_band, sweep_drift, vertical_barrier
 from .escape import follow
-from .laws import LAW_APF, LAW_RELATIVE, LAW_VO, law
+from .laws import LAW_APF, LAW_ORCA, LAW_RELATIVE, LAW_VO, law
 from .modes import decide
 from .monitor import check_arrival, check_contact, check_stuck, publish
 from .motion import move_obstacles
@@ -45,7 +45,7 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, quiet, scratch
     """One outer-loop update of vehicle i at time t [s]: move the obstacles to t,
     perceive, monitor contact, decide the mode, the law's set point, shape it,
     monitor progress, publish; the safety layer (:mod:`.safety`) has the last word on the
-    set point. The laws without cones (APF, VO) skip the mode
+    set point. The laws without cones (APF, VO, ORCA) skip the mode
     machine's avoid and coast: they cruise until they arrive.
 
     ``quiet``: a fleet that neither logs nor draws (batches). Obstacles sure to be
@@ -89,7 +89,7 @@ def guidance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, quiet, scratch
                                 moving, d_t, kind == LAW_RELATIVE, vx, vy, quiet,
                                 scratch_f, scratch_i, z_lo, z_hi, drift)
     check_contact(CF, CI, P, OBS, TRI, OI, OF, EV, i, t, m, px, py, pz)
-    if kind == LAW_APF or kind == LAW_VO:
+    if kind == LAW_APF or kind == LAW_VO or kind == LAW_ORCA:
         mode = CI[i, CI_MODE]
         if (mode == MODE_AVOID or mode == MODE_COAST or mode == MODE_APPROACH
                 or mode == MODE_FOLLOW):
