@@ -19,7 +19,7 @@ time over the vehicles' physics steps). ``--scaling`` adds one row per N of a sw
 flown by one law, to N = 256, for the cost per vehicle-step against N.
 
     .venv/bin/python benchmarks/bench_swarm.py [--sizes 2,4,8,16,32,64] [--laws ...]
-        [--families swap,crossing,random] [--seeds 3] [--scaling 256] [--no-record]
+        [--families swap,crossing,random] [--seeds 3] [--scaling 256] [--rvo2] [--no-record]
 """
 
 from __future__ import annotations
@@ -160,6 +160,70 @@ def fly(sc: Scenario) -> dict[str, Any]:
     }
 
 
+def fly_rvo2(pairs: list[tuple[list[float], list[float]]], obstacles: list[dict] | None,
+             duration: float) -> dict[str, Any] | None:
+    """The same starts and targets flown by ORCA itself as kinematic points (the RVO2
+    library through its binding ``pyrvo``, the optional extra ``orca``): the vehicle's
+    radius, cruise speed as the speed limit, D_detect as the neighbour distance, the VO
+    horizon, a 10 ms step, obstacles as 16-gons round their circles; None without it."""
+    try:
+        import pyrvo
+    except ImportError:
+        return None
+    r_mc, cruise, dt = 0.35, 2.0, 0.01
+    sim = pyrvo.RVOSimulator(dt, 8.0, 16, 5.0, 5.0, r_mc, cruise)
+    ids = [sim.add_agent((float(s[0]), float(s[1]))) for s, _ in pairs]
+    for ob in obstacles or []:
+        x, y, rad = ob["position"][0], ob["position"][1], ob["radius"]
+        ring = rad / math.cos(math.pi / 16)  # the polygon contains the circle
+        sim.add_obstacle([(x + ring * math.cos(2 * math.pi * k / 16),
+                           y + ring * math.sin(2 * math.pi * k / 16)) for k in range(16)])
+    if obstacles:
+        sim.process_obstacles()
+    n = len(pairs)
+    goal = np.array([t[:2] for _, t in pairs])
+    arrive = np.full(n, np.nan)
+    path = np.zeros(n)
+    last = np.array([s[:2] for s, _ in pairs], dtype=float)
+    vv: set[int] = set()
+    vo: set[int] = set()
+    sep = math.inf
+    steps = 0
+    t0 = time.thread_time()
+    for step in range(int(duration / dt)):
+        pos = np.array([sim.get_agent_position(a).to_tuple() for a in ids])
+        path += np.hypot(*(pos - last).T)
+        last = pos
+        gap = goal - pos
+        dist = np.hypot(gap[:, 0], gap[:, 1])
+        done = dist < 0.1
+        arrive[done & np.isnan(arrive)] = step * dt
+        if done.all():
+            break
+        for k, a in enumerate(ids):
+            speed = min(cruise, 2.0 * dist[k])  # the approach slows within 1 m, as ours
+            v = gap[k] / dist[k] * speed if dist[k] > 1e-9 else np.zeros(2)
+            sim.set_agent_pref_velocity(a, (float(v[0]), float(v[1])))
+        d = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+        np.fill_diagonal(d, np.inf)
+        sep = min(sep, float(d.min()) - 2 * r_mc)
+        vv.update(int(k) for k in np.nonzero(d.min(axis=1) < 2 * r_mc)[0])
+        for ob in obstacles or []:
+            c = np.hypot(pos[:, 0] - ob["position"][0], pos[:, 1] - ob["position"][1])
+            vo.update(int(k) for k in np.nonzero(c < ob["radius"] + r_mc)[0])
+        sim.do_step()
+        steps += n
+    cpu = time.thread_time() - t0
+    arrived = int(np.sum(~np.isnan(arrive)))
+    ratios = [path[k] / math.dist(pairs[k][0][:2], pairs[k][1][:2]) for k in range(n)
+              if not np.isnan(arrive[k])]
+    return {"vehicles": n, "vv": len(vv), "vo": len(vo - vv), "min_sep": round(sep, 3),
+            "deadlocks": n - arrived, "arrived_pct": round(100.0 * arrived / n, 1),
+            "makespan": round(float(np.nanmax(arrive)), 2) if arrived == n else None,
+            "path_ratio": round(float(np.mean(ratios)), 3) if ratios else None,
+            "cpu_us_per_vehicle_step": round(1e6 * cpu / max(1, steps), 3)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="2,4,8,16,32,64", help="vehicles per scene (swap, crossing)")
@@ -170,6 +234,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3, help="random scenes per size")
     ap.add_argument("--scaling", type=int, default=0,
                     help="largest N of the cost-per-step rows (a swap, thanh2018-relative); 0: none")
+    ap.add_argument("--rvo2", action="store_true",
+                    help="also fly ORCA itself as kinematic points (needs the extra 'orca': pyrvo)")
     ap.add_argument("--no-record", action="store_true")
     args = ap.parse_args()
     print(header())
@@ -177,27 +243,36 @@ def main() -> None:
     laws = [s for s in args.laws.split(",") if s]
     recips = [s for s in args.reciprocity.split(",") if s]
     families = [s for s in args.families.split(",") if s]
+    fly(_scene("warm-up", swap(2), "vo", "full"))  # the compiled kernel loaded before any timing
     rows: list[dict[str, Any]] = []
     for family in families:
-        for law in laws:
+        for law in laws + (["rvo2"] if args.rvo2 else []):
             for rec in recips:
                 cases: list[tuple[str, Any]] = []
+                if law == "rvo2" and rec != recips[0]:
+                    continue  # ORCA itself is reciprocal by construction
+                # (pairs, obstacles) of each scene of each size
+                cases: list[tuple[int, list[tuple[list, list | None]]]] = []
                 if family == "swap":
-                    cases = [(str(n), [_scene(f"swap-{n}", swap(n), law, rec)]) for n in sizes]
+                    cases = [(n, [(swap(n), None)]) for n in sizes]
                 elif family == "crossing":
-                    cases = [(str(n), [_scene(f"crossing-{n}", crossing(n), law, rec)])
-                             for n in sizes if n >= 4]
+                    cases = [(n, [(crossing(n), None)]) for n in sizes if n >= 4]
                 else:
-                    for n in (int(s) for s in args.random_sizes.split(",") if s):
-                        scs = []
-                        for seed in range(args.seeds):
-                            pairs, obs = random_field(n, seed)
-                            scs.append(_scene(f"random-{n}-{seed}", pairs, law, rec, obs))
-                        cases.append((str(n), scs))
-                for size, scs in cases:
-                    got = [fly(sc) for sc in scs]
-                    row: dict[str, Any] = {"family": family, "n": int(size), "law": law,
-                                           "reciprocity": rec, "scenes": len(got)}
+                    cases = [(n, [random_field(n, seed) for seed in range(args.seeds)])
+                             for n in (int(s) for s in args.random_sizes.split(",") if s)]
+                for size, scenes in cases:
+                    if law == "rvo2":
+                        flown = [fly_rvo2(p, o, _scene("x", p, "vo", rec, o).sim.duration)
+                                 for p, o in scenes]
+                        got = [g for g in flown if g is not None]
+                        if not got:
+                            print("rvo2: pyrvo is not installed (pip install '.[orca]')")
+                            break
+                    else:
+                        got = [fly(_scene(f"{family}-{size}", p, law, rec, o)) for p, o in scenes]
+                    row: dict[str, Any] = {"family": family, "n": size, "law": law,
+                                           "reciprocity": "reciprocal" if law == "rvo2" else rec,
+                                           "scenes": len(got)}
                     for key in ("vv", "vo", "deadlocks"):
                         row[key] = sum(g[key] for g in got)
                     row["min_sep"] = min(g["min_sep"] for g in got)

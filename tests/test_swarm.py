@@ -230,9 +230,8 @@ def test_cli_runs_a_scene_and_exports_one_file_for_all(tmp_path, capsys) -> None
     assert d["outcome"] == "arrived" and d["n_vehicles"] == 2
     assert [v["vehicle"] for v in d["vehicles"]] == ["A", "B"]
     assert {e["vehicle"] for e in d["events"]} == {"A", "B"}
-    with pytest.raises(InvalidInput) as err:
-        main(["run", str(path), "--plot", str(tmp_path)])
-    assert err.value.field == "--plot"
+    assert main(["run", str(path), "--plot", str(tmp_path)]) != 0
+    assert "--plot: draws one vehicle's run" in capsys.readouterr().err
 
 
 def test_mcap_of_a_scene_has_each_vehicle_under_its_own_frame(tmp_path) -> None:
