@@ -392,14 +392,16 @@ def on_files(files: Any, config: Any) -> Any:
 
 README_FIGURES = [
     # (what, results file, rows by their values (None: all), column, "sum", "range" or "first", page)
-    ("collisions over 6000 clutter runs, escape on and off", "clutter", None, "collided", "sum",
+    ("collisions in the clutter runs, escape on and off", "clutter", None, "collided", "sum",
      "clutter.md"),
     ("arrival with the escape, 30-50 obstacles", "clutter", {"density": "30-50", "escape": "follow"},
      "arrived on solvable", "first", "clutter.md"),
-    ("collisions, relative law, 1000 moving fields", "laws",
+    ("collisions, relative law, moving obstacles", "laws",
      {"obstacles": "moving, 0-1 m/s", "law": "thanh2018-relative"}, "collided", "first", "clutter.md"),
-    ("batch of 10 000 random fields, M vehicle-steps/s", "fleet", {"N": 10000, "path": "lockstep"},
-     "M vehicle-steps/s", "first", "speed.md"),
+    ("`quadavoid batch` end to end, CPU time of an older build over this one's", "sitting",
+     {"build": "new"}, "x old (CPU)", "first", "speed.md"),
+    ("batch of 1000 random fields, M vehicle-steps per CPU s", "fleet", {"N": 1000, "path": "lockstep"},
+     "M per CPU s", "first", "speed.md"),
     ("one vehicle, simulated s per CPU s", "realtime", None, "cpu x", "range", "speed.md"),
     ("viewer pose updates under 16 API clients", "load", {"figure": "viewer pose updates during the load"},
      "measured", "first", "speed.md"),
@@ -411,6 +413,10 @@ def readme_table(docs_url: str = "docs/") -> str:
     """The README's table: a few figures from benchmarks/results/*.json, each with its date."""
     lines = ["| figure | measured | on | details |", "|---|---|---|---|"]
     for what, name, where, column, how, page in README_FIGURES:
+        if not (RESULTS / f"{name}.json").is_file():
+            link = f"[{page.removesuffix('.md')}]({docs_url}{page})"
+            lines.append(f"| {what} | not measured yet | - | {link} |")
+            continue
         doc = json.loads((RESULTS / f"{name}.json").read_text(encoding="utf-8"))
         rows = [r for r in doc["figures"] if all(r.get(k) == v for k, v in (where or {}).items())]
         values = [r[column] for r in rows if r.get(column) is not None]
