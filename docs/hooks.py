@@ -403,8 +403,8 @@ README_FIGURES = [
     ("batch of 1000 random fields, M vehicle-steps per CPU s", "fleet", {"N": 1000, "path": "lockstep"},
      "M per CPU s", "first", "speed.md"),
     ("one vehicle, simulated s per CPU s", "realtime", None, "cpu x", "range", "speed.md"),
-    ("viewer pose updates under 32 API clients beside a batch", "load", {"figure": "viewer pose updates during the load"},
-     "measured", "first", "speed.md"),
+    ("viewer pose updates under 32 API clients beside a batch", "load",
+     {"figure": "viewer pose updates during the load"}, "measured", "first", "speed.md"),
 ]
 """The figures the README shows, each read from its results file."""
 
