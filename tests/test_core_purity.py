@@ -20,3 +20,29 @@ def test_core_imports_no_adapter_library():
     assert "numpy" in top
     leaked = [m for m in FORBIDDEN if m in top]
     assert not leaked, f"the core pulled in {leaked}"
+
+
+# The modules outside the core that still read the kernel's packed arrays by their columns
+# (core/layout.py): the exports and the oracles. This list only shrinks: the session, the
+# viewer and the API read the fleet through its typed readout (core/readout.py).
+STILL_READING_COLUMNS = {"mcap_export.py", "oracle.py", "avoidability.py", "animation.py"}
+
+
+def test_no_module_outside_the_core_names_a_kernel_column():
+    import re
+    from pathlib import Path
+
+    import quadavoid_app
+
+    root = Path(quadavoid_app.__file__).parent
+    column = re.compile(r"\blayout\b.*import|\bimport\b.*\blayout\b|from \.+core\.layout")
+    reading = set()
+    for path in root.rglob("*.py"):
+        rel = path.relative_to(root)
+        if rel.parts[0] == "core":
+            continue
+        if any(column.search(line) for line in path.read_text().splitlines()):
+            reading.add(str(rel))
+    assert reading == STILL_READING_COLUMNS, (
+        f"these modules outside the core import the kernel's layout: {sorted(reading)}; read "
+        "the fleet through its readout (Fleet.view/save, Trajectory) instead")

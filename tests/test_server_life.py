@@ -245,8 +245,8 @@ def app_server(tmp_path, scenario_dir):
 def test_session_calls_during_the_warm_up_answer_at_once(app_server):
     srv, session, app = app_server
     # the kernel still compiling (held here: a cold cache takes a minute or more)
-    session._ready.clear()
-    with session._warm_lock:
+    session._warmup._ready.clear()
+    with session._warmup._lock:
         assert session.state().warming
         with httpx.Client(base_url=srv.url, timeout=10.0) as client:
             # before: both waited for the compile (42.6 s), and here until the client gave up

@@ -217,7 +217,7 @@ def test_a_dragged_moving_obstacle_is_dropped_where_it_is_and_moves_on():
 def test_a_loop_woken_late_still_publishes_at_the_publish_rate(session, monkeypatch):
     # the loop's clock and waits, faked: each wait of the loop comes back 12 ms later (a busy
     # machine) instead of 4. Publishing 1/60 s after each late publish gave 42 states a second.
-    import quadavoid_app.session.live as session_module
+    import quadavoid_app.session.runner as runner_module
 
     clock = [100.0]
     waits = [0]
@@ -243,9 +243,9 @@ def test_a_loop_woken_late_still_publishes_at_the_publish_rate(session, monkeypa
     session.subscribe(lambda st: published.append(clock[0]))
     session.play()
     published.clear()
-    monkeypatch.setattr(session_module, "time", FakeTime)
-    monkeypatch.setattr(session, "_stop", Stop())
-    session._run()
+    monkeypatch.setattr(runner_module, "time", FakeTime)
+    monkeypatch.setattr(session._runner, "_stop", Stop())
+    session._runner.run()
     assert session.state().playing
     rate = (len(published) - 1) / (published[-1] - published[0])
     assert rate == pytest.approx(60.0, rel=0.03)

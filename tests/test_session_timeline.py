@@ -90,7 +90,7 @@ def test_branch_needs_a_scrubbed_time(session):
 def test_history_is_bounded(tmp_path):
     s = LiveSession(load_scenario(str(SCENARIOS / "paper-single-left.json")), history=2.0)
     s.step(500)  # 5 s of flight, 2 s kept
-    assert len(s._frames) <= 2.0 * FRAME_RATE
+    assert len(s._timeline) <= 2.0 * FRAME_RATE
     st = s.state()
     assert 2.9 <= st.history_start <= 3.2
     assert len(s.trajectory()) <= 2.0 * s.scenario.sim.log_rate

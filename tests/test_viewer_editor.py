@@ -133,7 +133,7 @@ def test_the_timeline_slider_scrubs_scene_readouts_and_plots(multi):
     assert not panel.branch_button.disabled
     panel.branch_button.value = True
     assert session.state().cursor == pytest.approx(2.5)
-    assert "Press again" in panel.status.content or "Press again" in panel._status[0]
+    assert "Press again" in panel.status.content or "Press again" in panel.status_text()
     panel.branch_button.value = True
     st = session.state()
     assert st.cursor is None and st.playing and st.live_t == pytest.approx(2.5, abs=0.05)
@@ -384,4 +384,4 @@ def test_a_refused_entry_reverts_at_once(multi):
     # at once, with no drawing in between
     assert tuple(panel.edit_xy.value) == before
     assert session.scenario.target[:2] == pytest.approx(before)
-    assert "⚠" in panel._status[0] and "target" in panel._status[0]
+    assert "⚠" in panel.status_text() and "target" in panel.status_text()

@@ -394,7 +394,7 @@ def test_save_and_picker(single, scenario_dir):
     save_scenario(replace(other, name="from-api"), scenario_dir)
     panel.request_scan()
     assert viewer.wait_drawn()
-    wait_until(lambda: {"from-api", "edited-one"} <= set(panel._names.values()))
+    wait_until(lambda: {"from-api", "edited-one"} <= set(panel.scenario_names))
     # The picker shows each file's title beside its name.
     label = panel.label_of("from-api")
     assert label.startswith(f"from-api · {other.title[:20]}") and label in panel.picker.options

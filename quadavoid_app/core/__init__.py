@@ -2,6 +2,7 @@
 
 from .gains import GainBounds, gain_bounds
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .readout import FleetState, ObstacleReadout, VehicleReadout
 from .scenario import LIMITS, Obstacle, ObstaclePath, Scenario, check_name, validate
 from .simulate import TRAJECTORY_COLUMNS, Event, Fleet, Outcome, RunResult, Trajectory, simulate
 
@@ -10,4 +11,5 @@ __all__ = [
     "LAWS", "Obstacle", "ObstaclePath", "Scenario", "validate", "check_name", "LIMITS",
     "GainBounds", "gain_bounds",
     "Event", "Fleet", "Outcome", "RunResult", "Trajectory", "simulate", "TRAJECTORY_COLUMNS",
+    "FleetState", "VehicleReadout", "ObstacleReadout",
 ]

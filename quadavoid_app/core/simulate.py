@@ -12,7 +12,7 @@ import enum
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from .facets import N_TRI
 from .gains import gain_bounds
 from .guidance.motion import obstacle_track
 from .params import LAWS
+from .readout import SAVED, FleetState
 from .scenario import Facets, Obstacle, Row, Scenario
 
 __all__ = [
@@ -134,6 +135,9 @@ class Trajectory:
     obstacle_positions: np.ndarray | None = None
     """(n, M, 3) centre of each obstacle at each sample in [m]; None when none moves."""
 
+    WIDTH: ClassVar[int] = L.N_LG
+    """Values per raw sample (the columns of ``samples``)."""
+
     def __len__(self) -> int:
         return int(self.samples.shape[0])
 
@@ -141,6 +145,15 @@ class Trajectory:
     def t(self) -> np.ndarray:
         """Sample times in [s]."""
         return self.samples[:, L.LG_T]
+
+    @staticmethod
+    def times(samples: np.ndarray) -> np.ndarray:
+        """The times [s] of raw ``samples`` (rows as in :attr:`samples`)."""
+        return samples[:, L.LG_T]
+
+    def modes(self, start: int = 0) -> tuple[str, ...]:
+        """The guidance's mode at each sample from index ``start`` on."""
+        return tuple(L.MODE_NAMES[int(m)] for m in self.samples[start:, L.LG_MODE])
 
     def raw(self, name: str) -> np.ndarray:
         """A numeric column in internal units (radians), by export name."""
@@ -568,6 +581,30 @@ class Fleet:
         self.advance(int(self.P[:, L.P_NSTEPS].max()) + 1)
 
     # --- reading ------------------------------------------------------------------
+
+    def save(self) -> FleetState:
+        """The state of the flight now (copies, the obstacle rows in use), to be read out or
+        flown on from later (:meth:`restore`)."""
+        return FleetState.of(self._arrays(), int(self.NOBS.max(initial=0)))
+
+    def view(self) -> FleetState:
+        """The state now, to be read out at once: the fleet's own arrays (no copy), valid until
+        it advances or is edited."""
+        return FleetState.of(self._arrays(), int(self.NOBS.max(initial=0)), copy=False)
+
+    def restore(self, state: FleetState) -> None:
+        """Put the vehicles back in a saved ``state`` (:meth:`save`), their logs and events
+        empty. The obstacles should be those of then (:meth:`set_obstacles`) for the
+        guidance's memory of them to fit; set those of now afterwards."""
+        state.restore_into(self._arrays())
+
+    def _arrays(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in SAVED}
+
+    def position(self, i: int) -> tuple[float, float, float]:
+        """Where vehicle i is now [m]."""
+        x = self.X[i]
+        return (float(x[L.X_X]), float(x[L.X_Y]), float(x[L.X_Z]))
 
     def time(self, i: int) -> float:
         """Simulated time of vehicle i in [s]."""

@@ -30,7 +30,6 @@ import numpy as np
 import viser
 
 from ..core import Trajectory
-from ..core.layout import LG_MODE, MODE_NAMES
 from ..scenario_io import default_scenario_dir
 from ..security import AccessPolicy
 from ..session import LiveSession, SessionPublic
@@ -75,7 +74,7 @@ class _TrailFeed:
         if len(t):
             self._t = max(self._t, float(t[-1]))
         xyz = np.stack([traj.raw("x")[start:], traj.raw("y")[start:], traj.raw("z")[start:]], axis=1)
-        modes = tuple(MODE_NAMES[int(m)] for m in traj.samples[start:, LG_MODE])
+        modes = traj.modes(start)
         return TrailUpdate(xyz, modes, restart)
 
 

@@ -1,9 +1,12 @@
 """The control panel: scenario picker, run controls, parameters, editor, readouts, plots.
 
-Callbacks (viser's thread pool, or the caller's thread when a test assigns
-``handle.value``) only call session commands and record messages; the
-viewer's drawing thread writes the panel's handles in :meth:`ControlPanel.update`.
-Every refused input is caught and shown on the status line, naming the field.
+A class per folder of the panel builds its handles and wires their callbacks beside
+them; :class:`ControlPanel` composes the folders. Callbacks (viser's thread pool, or
+the caller's thread when a test assigns ``handle.value``) only call session commands
+and record messages, through one guard (a value the panel sets itself is no command)
+and one error handler (every refused input is shown on the status line, naming the
+field): :meth:`_Context.callback`. The viewer's drawing thread writes the panel's
+handles in :meth:`ControlPanel.update`.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -22,7 +25,7 @@ import viser
 import viser.uplot as uplot
 
 from ..core import LAWS, Scenario, Trajectory, gain_bounds
-from ..errors import InvalidInput, NotFound, QuadavoidError
+from ..errors import QuadavoidError
 from ..export import flights_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
 from ..session import FRAME_RATE, LiveSession, SessionPublic
@@ -123,8 +126,9 @@ def rounded(sc: Scenario) -> Scenario:
     return replace(sc, start=mm(sc.start), target=mm(sc.target), obstacles=obstacles)  # type: ignore[arg-type]
 
 
-class ControlPanel:
-    """The GUI of one viser server, driving one live session.
+class _Context:
+    """What the panel's folders share: the session, the status line, the own-update guard
+    and the error handler of every callback.
 
     Args:
         server: The viser server.
@@ -133,36 +137,90 @@ class ControlPanel:
     """
 
     def __init__(self, server: viser.ViserServer, session: LiveSession, scenario_dir: Path) -> None:
-        self._server = server
-        self._session = session
-        self._dir = scenario_dir
+        self.gui = server.gui
+        self.session = session
+        self.dir = scenario_dir
+        self.lock = threading.Lock()
         self._local = threading.local()
-        self._lock = threading.Lock()
         self._status: tuple[str, float] | None = None
-        self._status_shown: str | None = None
         self._notified: tuple[str, float] | None = None
-        self._scan_requested = True
-        self._select_request: str | None = None
-        self._version: int | None = None
-        self._scenario_name = session.scenario.name
-        self._obstacle_ids: tuple[str, ...] | None = None
-        self.last_download: tuple[str, bytes] | None = None
-        """Filename and content of the last CSV handed out (also kept when no browser asked)."""
-        self.last_saved: Path | None = None
+        self.version: int | None = None
+        """The session's version the editor fields were filled from; None: refill them."""
+        self.revert: Callable[[], None] = lambda: None
+        """Puts the edit fields back on the session's values (set by the panel)."""
+
+    def report(self, message: str, client: viser.ClientHandle | None = None) -> None:
+        """Show ``message`` on the status line for a few seconds (any thread), and
+        as a notification to ``client`` unless it was just told the same."""
+        now = time.monotonic()
+        with self.lock:
+            self._status = (message, now)
+            repeat = self._notified is not None and self._notified[0] == message \
+                and now - self._notified[1] < _STATUS_SECONDS
+            if client is not None and not repeat:
+                self._notified = (message, now)
+        if client is not None and not repeat:
+            try:
+                client.add_notification("quadavoid", message, auto_close_seconds=6.0, color="red")
+            except Exception:  # a client that just left
+                pass
+
+    def status(self) -> str:
+        """The status line's text now."""
+        with self.lock:
+            status = self._status
+        if status is not None and time.monotonic() - status[1] < _STATUS_SECONDS:
+            return status[0]
+        return ""
+
+    def fail(self, exc: Exception, event: Any = None) -> None:
+        self.report(f"⚠ {exc}", getattr(event, "client", None))
+
+    @contextmanager
+    def syncing(self) -> Iterator[None]:
+        """Assigning a handle's value runs its callbacks in this thread: mark them as ours."""
+        self._local.syncing = True
+        try:
+            yield
+        finally:
+            self._local.syncing = False
+
+    def ours(self) -> bool:
+        return bool(getattr(self._local, "syncing", False))
+
+    def callback(self, fn: Callable[[viser.GuiEvent], object], *, revert: bool = False,
+                 guard: bool = True, errors: tuple[type[Exception], ...] = (QuadavoidError,),
+                 ) -> Callable[[viser.GuiEvent], None]:
+        """``fn`` as a handle's callback: skipped when the panel itself set the value
+        (``guard``), a refusal shown on the status line naming the field, and with ``revert``
+        the edit fields put back on the session's values."""
+
+        def cb(event: viser.GuiEvent) -> None:
+            if guard and self.ours():
+                return
+            try:
+                fn(event)
+            except errors as exc:
+                self.fail(exc, event)
+                if revert:
+                    self.revert()
+
+        return cb
+
+
+class _ScenarioFolder:
+    """Scenario: the picker, reload, the title and saving."""
+
+    def __init__(self, ctx: _Context, sc: Scenario) -> None:
+        self._ctx = ctx
+        gui = ctx.gui
+        self._scenario_name = sc.name
         self._names: dict[str, str] = {}
         """Picker label -> scenario name."""
         self._entries: dict[str, dict[str, Any]] = {}
         """The scenarios folder's listing by name, as last read."""
-        self._build()
-
-    # --- building -----------------------------------------------------------------
-
-    def _build(self) -> None:
-        gui = self._server.gui
-        sc = self._session.scenario
-        gui.configure_theme(control_width="large")
-        self.status = gui.add_markdown("")
-
+        self.scan_requested = True
+        self.last_saved: Path | None = None
         with gui.add_folder("Scenario"):
             self.picker = gui.add_dropdown("Scenario", (sc.name,), initial_value=sc.name,
                                            hint="Loads the scenario file (the folder is re-read every few s)")
@@ -172,7 +230,83 @@ class ControlPanel:
             self.save_name = gui.add_text("Save as", f"{sc.name}-edited")
             self.save_button = gui.add_button("Save scenario",
                                               hint="Writes the edited scene as a scenario file")
+        self.picker.on_update(ctx.callback(self._on_pick))
+        self.reload_button.on_click(self._load_picked)
+        self.title.on_update(ctx.callback(lambda _: ctx.session.set_title(self.title.value), revert=True))
+        self.save_button.on_click(ctx.callback(self._on_save, errors=(QuadavoidError, OSError)))
 
+    def picked_name(self) -> str:
+        """The scenario name of the picker's choice (the picker shows "name · title")."""
+        return self._names.get(self.picker.value, self.picker.value)
+
+    def label_of(self, name: str) -> str:
+        """The picker's label of scenario ``name``."""
+        return next((label for label, n in self._names.items() if n == name), name)
+
+    def _on_pick(self, event: viser.GuiEvent) -> None:
+        if self.picked_name() != self._ctx.session.scenario.name:
+            self._load_picked(event)
+
+    def _load_picked(self, event: viser.GuiEvent) -> None:
+        name = self.picked_name()
+        try:
+            self._ctx.session.load(load_named_scenario(name, self._ctx.dir))
+            self._ctx.report(f"Loaded {name}")
+        except QuadavoidError as exc:
+            self._ctx.fail(exc, event)
+            self.refresh()  # puts the picker back on the scenario that is loaded, now
+
+    def _on_save(self, event: viser.GuiEvent) -> None:
+        name = self.save_name.value.strip()
+        sc = self._ctx.session.scenario
+        title = sc.title
+        source = self._entries.get(sc.name)
+        if source is not None and title == source["title"] and len(sc.obstacles) != source["obstacles"]:
+            # the file's title counted its obstacles: say that this one differs
+            title = f"{title} (edited: {len(sc.obstacles)} obstacles)"
+        sc = rounded(replace(sc, name=name, title=title))
+        self.last_saved = save_scenario(sc, self._ctx.dir)
+        self._ctx.report(f"Saved {self.last_saved.name}")
+        self.scan_requested = True
+
+    def refresh(self) -> None:
+        """Re-read the scenarios folder into the picker."""
+        self.scan_requested = False
+        try:
+            entries = {e["name"]: e for e in list_scenarios(self._ctx.dir) if "error" not in e}
+        except OSError:
+            entries = {}
+        self._entries = entries
+        sc = self._ctx.session.scenario
+        titles = {name: e["title"] for name, e in entries.items()}
+        titles.setdefault(sc.name, sc.title)
+        names = {_picker_label(name, titles[name]): name for name in sorted(titles)}
+        self._names = names
+        current = self.label_of(sc.name)
+        with self._ctx.syncing():
+            if tuple(names) != tuple(self.picker.options):
+                self.picker.options = tuple(names)
+            if self.picker.value != current:
+                self.picker.value = current  # type: ignore[misc]  # viser types the generic handle's value read-only
+
+    def sync(self, sc: Scenario) -> None:
+        if sc.name != self._scenario_name:
+            self._scenario_name = sc.name
+            self.save_name.value = f"{sc.name}-edited"  # type: ignore[misc]  # viser types the generic handle's value read-only
+        if self.title.value != sc.title:
+            self.title.value = sc.title  # type: ignore[misc]  # viser types the generic handle's value read-only
+
+
+class _RunFolder:
+    """Run: play / pause / step / reset, the timeline and its branch, the time scale, downloads."""
+
+    def __init__(self, ctx: _Context) -> None:
+        self._ctx = ctx
+        gui = ctx.gui
+        session = ctx.session
+        self.last_download: tuple[str, bytes] | None = None
+        """Filename and content of the last file handed out (also kept when no browser asked)."""
+        self._branch_armed: float | None = None
         with gui.add_folder("Run"):
             self.run_buttons = gui.add_button_group("Run", ("Play", "Pause", "Step", "Reset"))
             self.timeline = gui.add_slider(
@@ -187,434 +321,66 @@ class ControlPanel:
             self.download_mcap = gui.add_button(
                 "Download for Foxglove (MCAP)",
                 hint="The flight with the scene, the collision cones, plots and events")
-
-        with gui.add_folder("Readouts"):
-            self.readouts = gui.add_markdown("")
-            self.events = gui.add_markdown("")
-
-        with gui.add_folder("Plots"):
-            empty = (np.zeros(1), np.zeros(1))
-            x_scale = {"x": uplot.Scale(time=False, auto=True)}
-            self.plot_speed = gui.add_uplot(
-                (np.zeros(1),) * 3,
-                (uplot.Series(label="t [s]"), uplot.Series(label="v [m/s]", stroke="#3c82f0", width=2),
-                 uplot.Series(label="v cmd", stroke="#999999", width=1, dash=(4.0, 4.0))),
-                title="Speed v [m/s]", scales=x_scale, aspect=2.0)
-            self.plot_rate = gui.add_uplot(
-                (np.zeros(1),) * 3,
-                (uplot.Series(label="t [s]"), uplot.Series(label="ω [deg/s]", stroke="#e12d3c", width=2),
-                 uplot.Series(label="ω cmd", stroke="#999999", width=1, dash=(4.0, 4.0))),
-                title="Heading rate ω [deg/s]", scales=x_scale, aspect=2.0)
-            self.plot_angles = gui.add_uplot(
-                (np.zeros(1),) * 4,
-                (uplot.Series(label="t [s]"), uplot.Series(label="α", stroke="#e12d3c", width=2),
-                 uplot.Series(label="β+", stroke="#3c82f0", width=1.5),
-                 uplot.Series(label="β-", stroke="#28b45a", width=1.5)),
-                title="α against β [deg]", scales=x_scale, aspect=2.0)
-            self.plot_distance = gui.add_uplot(empty, (uplot.Series(label="t [s]"), uplot.Series(label="Dt")),
-                                               title="Dt [m]", scales=x_scale, aspect=2.0)
-        self._distance_series: tuple[str, ...] | None = None
-        self._vehicle_series: tuple[str, str | None] | None = None
-        self._x_range: tuple[float, float] | None = None
-
-        with gui.add_folder("Controller"):
-            self.law = gui.add_dropdown(
-                "Law", LAWS, initial_value=sc.controller.law,
-                hint="thanh2018: the paper's law; thanh2018-relative: its cones on the velocity "
-                     "relative to each obstacle; apf: potential field; vo: velocity obstacles")
-            self.ghost = gui.add_dropdown(
-                "Ghost law", (NO_GHOST, *LAWS), initial_value=NO_GHOST,
-                hint="A second vehicle, drawn translucent with its own trail, flies this law "
-                     "through the same scene at the same time (both start again from the start)")
-            self.controller: dict[str, viser.GuiSliderHandle[float]] = {}
-            for label, field, lo, hi, step, deg in _CONTROLLER_FIELDS:
-                value = getattr(sc.controller, field)
-                shown = math.degrees(value) if deg else value
-                slider = gui.add_slider(label, lo, hi, step, float(min(max(shown, lo), hi)))
-                slider.on_update(self._make_controller_cb(field, deg))
-                self.controller[field] = slider
-            self.gains = gui.add_markdown("")
-
-        with gui.add_folder("View"):
-            self.camera = gui.add_button_group("Camera", CAMERA_PRESETS)
-            self.layers = {name: gui.add_checkbox(name, True) for name in LAYERS}
-            self.vehicle_scale = gui.add_slider(
-                "vehicle drawn ×", 1.0, 5.0, 0.5, 1.0,
-                hint="Enlarges the vehicle mesh only; spheres and ranges stay true")
-
-        with gui.add_folder("Edit"):
-            self.undo_button = gui.add_button("Undo", disabled=True, hint="Takes back the last edit")
-            self.redo_button = gui.add_button("Redo", disabled=True, hint="Makes the last undone edit again")
-            self.click_mode = gui.add_dropdown(
-                "Click in the plane", tuple(CLICK_MODES), initial_value="selects",
-                hint="A click on an object selects it (its handle appears; Escape deselects); "
-                     "on empty ground it deselects, or places an obstacle or the target")
-            ids = (NOTHING,) + tuple(o.id for o in sc.obstacles) + (TARGET,)
-            self.selected = gui.add_dropdown("Object", ids, initial_value=NOTHING)
-            self.edit_xy = gui.add_vector2("x, y [m]", (0.0, 0.0), step=0.1)
-            self.edit_z = gui.add_number("height z [m]", 0.0, step=0.1)
-            self.edit_radius = gui.add_slider("radius R_ob [m]", sc.controller.radius_min,
-                                              sc.controller.radius_max, 0.05,
-                                              float(sc.obstacles[0].radius) if sc.obstacles else 1.0)
-            self.add_button = gui.add_button("Add obstacle", hint="Adds one ahead of the vehicle")
-            self.remove_button = gui.add_button("Remove obstacle", color="red")
-
-        self.picker.on_update(self._on_pick)
-        self.law.on_update(self._on_law)
-        self.ghost.on_update(self._on_ghost)
-        self.title.on_update(self._on_title)
-        self.timeline.on_update(self._on_timeline)
-        self.branch_button.on_click(self._on_branch)
-        self.undo_button.on_click(self._on_undo)
-        self.redo_button.on_click(self._on_redo)
-        self._branch_armed: float | None = None
-        self.save_button.on_click(self._on_save)
-        self.reload_button.on_click(self._on_reload)
-        self.run_buttons.on_click(self._on_run)
-        self.time_scale.on_update(self._on_time_scale)
+        self.run_buttons.on_click(ctx.callback(self._on_run, guard=False))
+        self.timeline.on_update(ctx.callback(lambda _: session.scrub(float(self.timeline.value))))
+        self.branch_button.on_click(ctx.callback(self._on_branch, guard=False))
+        self.time_scale.on_update(
+            ctx.callback(lambda _: session.set_time_scale(float(self.time_scale.value))))
         self.download.on_click(self._on_download)
         self.download_mcap.on_click(self._on_download_mcap)
-        self.selected.on_update(self._on_select)
-        self.edit_xy.on_update(self._on_edit_position)
-        self.edit_z.on_update(self._on_edit_position)
-        self.edit_radius.on_update(self._on_edit_radius)
-        self.add_button.on_click(self._on_add)
-        self.remove_button.on_click(self._on_remove)
 
-    # --- messages -----------------------------------------------------------------
-
-    def report(self, message: str, client: viser.ClientHandle | None = None) -> None:
-        """Show ``message`` on the status line for a few seconds (any thread), and
-        as a notification to ``client`` unless it was just told the same."""
-        now = time.monotonic()
-        with self._lock:
-            self._status = (message, now)
-            repeat = self._notified is not None and self._notified[0] == message \
-                and now - self._notified[1] < _STATUS_SECONDS
-            if client is not None and not repeat:
-                self._notified = (message, now)
-        if client is not None and not repeat:
-            try:
-                client.add_notification("quadavoid", message, auto_close_seconds=6.0, color="red")
-            except Exception:  # a client that just left
-                pass
-
-    def _fail(self, exc: Exception, event: Any = None) -> None:
-        self.report(f"⚠ {exc}", getattr(event, "client", None))
-
-    def request_scan(self) -> None:
-        """Re-read the scenarios folder at the next update (any thread)."""
-        self._scan_requested = True
-
-    @contextmanager
-    def _syncing(self) -> Iterator[None]:
-        # Assigning a handle's value runs its callbacks in this thread: mark them as ours.
-        self._local.syncing = True
-        try:
-            yield
-        finally:
-            self._local.syncing = False
-
-    def _ours(self) -> bool:
-        return bool(getattr(self._local, "syncing", False))
-
-    # --- callbacks (any thread) ---------------------------------------------------
-
-    def picked_name(self) -> str:
-        """The scenario name of the picker's choice (the picker shows "name · title")."""
-        return self._names.get(self.picker.value, self.picker.value)
-
-    def label_of(self, name: str) -> str:
-        """The picker's label of scenario ``name``."""
-        return next((label for label, n in self._names.items() if n == name), name)
-
-    def _on_pick(self, event: viser.GuiEvent) -> None:
-        if self._ours():
-            return
-        if self.picked_name() != self._session.scenario.name:
-            self._load_picked(event)
-
-    def _on_reload(self, event: viser.GuiEvent) -> None:
-        self._load_picked(event)
-
-    def request_select(self, name: str | None) -> None:
-        """Select an obstacle, the target, or nothing (None) at the next update (any thread)."""
-        with self._lock:
-            self._select_request = name if name is not None else NOTHING
-        self._version = None
-
-    def _on_title(self, event: viser.GuiEvent) -> None:
-        if self._ours():
-            return
-        try:
-            self._session.set_title(self.title.value)
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-            self._revert()
-
-    def _on_timeline(self, event: viser.GuiEvent) -> None:
-        if self._ours():
-            return
-        try:
-            self._session.scrub(float(self.timeline.value))
-        except QuadavoidError as exc:
-            self._fail(exc, event)
+    def _on_run(self, event: viser.GuiEvent) -> None:
+        choice = self.run_buttons.value
+        s = self._ctx.session
+        if choice == "Play":
+            s.play()
+        elif choice == "Pause":
+            s.pause()
+        elif choice == "Step":
+            s.step(max(1, round(_STEP_SECONDS * s.scenario.sim.control_rate)))
+        elif choice == "Reset":
+            s.reset()
 
     def _on_branch(self, event: viser.GuiEvent) -> None:
         now = time.monotonic()
-        st = self._session.state()
+        st = self._ctx.session.state()
         if st.cursor is None:
-            self.report("⚠ scrub the timeline to an earlier time first", getattr(event, "client", None))
+            self._ctx.report("⚠ scrub the timeline to an earlier time first", getattr(event, "client", None))
             return
         if self._branch_armed is None or now - self._branch_armed > _CONFIRM_S:
             self._branch_armed = now
             self.branch_button.label = f"Confirm: fly on from t = {st.t:.2f} s"
-            self.report(f"Press again to fly on from t = {st.t:.2f} s: the flight after it is dropped")
+            self._ctx.report(f"Press again to fly on from t = {st.t:.2f} s: the flight after it is dropped")
             return
         self._branch_armed = None
         self.branch_button.label = "Fly on from here"
-        try:
-            self._session.branch()
-            self._session.play()
-            self.report(f"Flying on from t = {st.t:.2f} s (a new branch)")
-        except QuadavoidError as exc:
-            self._fail(exc, event)
+        self._ctx.session.branch()
+        self._ctx.session.play()
+        self._ctx.report(f"Flying on from t = {st.t:.2f} s (a new branch)")
 
-    def _on_undo(self, event: viser.GuiEvent) -> None:
-        try:
-            self._session.undo()
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-
-    def _on_redo(self, event: viser.GuiEvent) -> None:
-        try:
-            self._session.redo()
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-
-    def _revert(self) -> None:
-        """Put the edit fields back on the session's values at once (a refused entry)."""
-        state = self._session.state()
-        with self._syncing():
-            self._sync_selected(state, force=True)
-            if self.title.value != self._session.scenario.title:
-                self.title.value = self._session.scenario.title  # type: ignore[misc]  # viser types the generic handle's value read-only
-        self._version = None
-
-    def _load_picked(self, event: viser.GuiEvent) -> None:
-        name = self.picked_name()
-        try:
-            self._session.load(load_named_scenario(name, self._dir))
-            self.report(f"Loaded {name}")
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-            self.refresh_scenarios()  # puts the picker back on the scenario that is loaded, now
-
-    def _on_save(self, event: viser.GuiEvent) -> None:
-        name = self.save_name.value.strip()
-        try:
-            sc = self._session.scenario
-            title = sc.title
-            source = self._entries.get(sc.name)
-            if source is not None and title == source["title"] and len(sc.obstacles) != source["obstacles"]:
-                # the file's title counted its obstacles: say that this one differs
-                title = f"{title} (edited: {len(sc.obstacles)} obstacles)"
-            sc = rounded(replace(sc, name=name, title=title))
-            self.last_saved = save_scenario(sc, self._dir)
-            self.report(f"Saved {self.last_saved.name}")
-            self.request_scan()
-        except (QuadavoidError, OSError) as exc:
-            self._fail(exc, event)
-
-    def _on_run(self, event: viser.GuiEvent) -> None:
-        choice = self.run_buttons.value
-        s = self._session
-        try:
-            if choice == "Play":
-                s.play()
-            elif choice == "Pause":
-                s.pause()
-            elif choice == "Step":
-                s.step(max(1, round(_STEP_SECONDS * s.scenario.sim.control_rate)))
-            elif choice == "Reset":
-                s.reset()
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-
-    def _on_time_scale(self, event: viser.GuiEvent) -> None:
-        if self._ours():
-            return
-        try:
-            self._session.set_time_scale(float(self.time_scale.value))
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-
-    def _on_download(self, event: viser.GuiEvent) -> None:
-        flights = self._session.flights()  # the vehicle's, and the ghost's if one flies
-        name = f"{self._session.scenario.name}-trajectory.csv"
-        content = flights_csv(flights).encode()  # the same export as the API's
+    def _hand_out(self, event: viser.GuiEvent, name: str, content: bytes) -> None:
         self.last_download = (name, content)
         client = getattr(event, "client", None)
         if client is not None:
             client.send_file_download(name, content, save_immediately=True)
+
+    def _on_download(self, event: viser.GuiEvent) -> None:
+        session = self._ctx.session
+        flights = session.flights()  # the vehicle's, and the ghost's if one flies
+        name = f"{session.scenario.name}-trajectory.csv"
+        self._hand_out(event, name, flights_csv(flights).encode())  # the same export as the API's
 
     def _on_download_mcap(self, event: viser.GuiEvent) -> None:
         from ..mcap_export import mcap_bytes
 
-        flights, sc = self._session.flights_with_scenario()
-        name = f"{sc.name}-flight.mcap"
+        flights, sc = self._ctx.session.flights_with_scenario()
         content = mcap_bytes(sc, [(label, traj) for label, _, traj in flights],
-                             self._session.state().events)  # the same export as the API's
-        self.last_download = (name, content)
-        client = getattr(event, "client", None)
-        if client is not None:
-            client.send_file_download(name, content, save_immediately=True)
+                             self._ctx.session.state().events)  # the same export as the API's
+        self._hand_out(event, f"{sc.name}-flight.mcap", content)
 
-    def _on_law(self, event: viser.GuiEvent) -> None:
-        if self._ours() or self.law.value == self._session.scenario.controller.law:
-            return
-        try:
-            self._session.set_controller(law=self.law.value)
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-            self._revert()
-
-    def _on_ghost(self, event: viser.GuiEvent) -> None:
-        law = None if self.ghost.value == NO_GHOST else self.ghost.value
-        if self._ours() or law == self._session.ghost_law:
-            return
-        try:
-            self._session.set_ghost(law)
-            self.report(f"Ghost flying {law} beside the vehicle, both from the start" if law else
-                        "Ghost removed")
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-            self._revert()
-
-    def _make_controller_cb(self, field: str, degrees: bool):
-        def cb(event: viser.GuiEvent) -> None:
-            if self._ours():
-                return
-            value = float(self.controller[field].value)
-            value = math.radians(value) if degrees else value
-            if math.isclose(getattr(self._session.scenario.controller, field), value, rel_tol=1e-9):
-                return
-            try:
-                self._session.set_controller(**{field: value})
-            except QuadavoidError as exc:
-                self._fail(exc, event)
-
-        return cb
-
-    def _on_select(self, event: viser.GuiEvent) -> None:
-        if self._ours():
-            return
-        self._version = None  # refill the editor fields at the next update
-
-    def _on_edit_position(self, event: viser.GuiEvent) -> None:
-        if self._ours():
-            return
-        x, y = (float(c) for c in self.edit_xy.value)
-        z = float(self.edit_z.value)
-        which = self.selected.value
-        if which == NOTHING:
-            return
-        try:
-            if which == TARGET:
-                self._session.set_target((x, y, z))
-            else:
-                self._session.set_obstacle(which, position=(x, y, z))
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-            self._revert()
-
-    def _on_edit_radius(self, event: viser.GuiEvent) -> None:
-        if self._ours():
-            return
-        which = self.selected.value
-        if which in (TARGET, NOTHING):
-            return
-        try:
-            self._session.set_obstacle(which, radius=float(self.edit_radius.value), group=f"radius:{which}")
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-            self._revert()
-
-    def _on_add(self, event: viser.GuiEvent) -> None:
-        st = self._session.state()
-        sc = self._session.scenario
-        ahead = min(sc.controller.d_detect, 6.0)
-        heading = st.heading if math.isfinite(st.heading) else 0.0
-        pos = (st.position[0] + ahead * math.cos(heading), st.position[1] + ahead * math.sin(heading),
-               sc.target[2])
-        radius = min(max(1.0, sc.controller.radius_min), sc.controller.radius_max)
-        try:
-            ob = self._session.add_obstacle(pos, radius)
-            with self._lock:
-                self._select_request = ob.id
-            self.report(f"Added {ob.id}")
-        except QuadavoidError as exc:
-            self._fail(exc, event)
-
-    def _on_remove(self, event: viser.GuiEvent) -> None:
-        which = self.selected.value
-        if which in (TARGET, NOTHING):
-            self.report("⚠ select an obstacle to remove" if which == NOTHING else
-                        "⚠ the target cannot be removed", getattr(event, "client", None))
-            return
-        try:
-            self._session.remove_obstacle(which)
-            self.report(f"Removed {which}")
-        except (InvalidInput, NotFound) as exc:
-            self._fail(exc, event)
-
-    # --- drawing (the viewer's thread) --------------------------------------------
-
-    def refresh_scenarios(self) -> None:
-        """Re-read the scenarios folder into the picker."""
-        self._scan_requested = False
-        try:
-            entries = {e["name"]: e for e in list_scenarios(self._dir) if "error" not in e}
-        except OSError:
-            entries = {}
-        self._entries = entries
-        sc = self._session.scenario
-        titles = {name: e["title"] for name, e in entries.items()}
-        titles.setdefault(sc.name, sc.title)
-        names = {_picker_label(name, titles[name]): name for name in sorted(titles)}
-        self._names = names
-        current = self.label_of(sc.name)
-        with self._syncing():
-            if tuple(names) != tuple(self.picker.options):
-                self.picker.options = tuple(names)
-            if self.picker.value != current:
-                self.picker.value = current  # type: ignore[misc]  # viser types the generic handle's value read-only
-
-    def update(self, state: SessionPublic, traj: Trajectory, ghost_traj: Trajectory | None = None, *,
-               scan: bool = False) -> None:
-        """Bring readouts, plots and controls in line with the session (one thread only).
-
-        Args:
-            state: What is shown (the present, or the scrubbed time).
-            traj: The flown trajectory up to ``state.t``.
-            ghost_traj: The ghost's, if one flies.
-        """
-        if scan or self._scan_requested:
-            self.refresh_scenarios()
-        with self._syncing():
-            self._update_status()
-            if state.version != self._version:
-                self._sync_controls(state)
-            else:
-                self._sync_selected(state)
-            if not math.isclose(self.time_scale.value, state.time_scale):
-                self.time_scale.value = round(state.time_scale, 1)  # type: ignore[misc]  # viser types the generic handle's value read-only
-            self._sync_timeline(state)
-        self.readouts.content = self._readouts(state)
-        self.events.content = self._events(state)
-        self._update_plots(state, traj, ghost_traj if state.ghost is not None else None)
-
-    def _sync_timeline(self, state: SessionPublic) -> None:
+    def sync(self, state: SessionPublic) -> None:
+        if not math.isclose(self.time_scale.value, state.time_scale):
+            self.time_scale.value = round(state.time_scale, 1)  # type: ignore[misc]  # viser types the generic handle's value read-only
         lo = round(state.history_start, 2)
         hi = max(round(state.live_t, 2), lo + 0.01)
         if self.timeline.min != lo:
@@ -631,89 +397,22 @@ class ControlPanel:
         if not scrubbed and self._branch_armed is not None:
             self._branch_armed = None
             self.branch_button.label = "Fly on from here"
-        editable = not state.read_only
-        if self.undo_button.disabled == (editable and state.can_undo):
-            self.undo_button.disabled = not (editable and state.can_undo)
-        if self.redo_button.disabled == (editable and state.can_redo):
-            self.redo_button.disabled = not (editable and state.can_redo)
 
-    def _update_status(self) -> None:
-        with self._lock:
-            status = self._status
-        text = ""
-        if status is not None and time.monotonic() - status[1] < _STATUS_SECONDS:
-            text = status[0]
-        if text != self._status_shown:
-            self.status.content = text
-            self._status_shown = text
 
-    def _sync_controls(self, state: SessionPublic) -> None:
-        self._version = state.version
-        sc = self._session.scenario
-        if sc.name != self._scenario_name:
-            self._scenario_name = sc.name
-            self.save_name.value = f"{sc.name}-edited"  # type: ignore[misc]  # viser types the generic handle's value read-only
-        if self.title.value != sc.title:
-            self.title.value = sc.title  # type: ignore[misc]  # viser types the generic handle's value read-only
-        if self.law.value != sc.controller.law:
-            self.law.value = sc.controller.law  # type: ignore[misc]  # viser types the generic handle's value read-only
-        ghost = state.ghost.law if state.ghost is not None else NO_GHOST
-        if self.ghost.value != ghost:
-            self.ghost.value = ghost  # type: ignore[misc]  # viser types the generic handle's value read-only
-        for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
-            value = getattr(sc.controller, field)
-            shown = float(min(max(math.degrees(value) if deg else value, lo), hi))
-            slider = self.controller[field]
-            if not math.isclose(slider.value, shown, rel_tol=1e-9, abs_tol=1e-12):
-                slider.value = shown  # type: ignore[misc]  # viser types the generic handle's value read-only
-        bounds = gain_bounds(sc.controller, sc.vehicle)
-        self.gains.content = ("Gains within eqs. 30-32." if bounds.ok else
-                              "\n".join(f"⚠ {w}" for w in bounds.warnings))
-        ids = tuple(o.id for o in sc.obstacles)
-        if ids != self._obstacle_ids:
-            self._obstacle_ids = ids
-            self.selected.options = (NOTHING,) + ids + (TARGET,)
-        with self._lock:
-            request, self._select_request = self._select_request, None
-        if request is not None and request in self.selected.options:
-            self.selected.value = request  # type: ignore[misc]  # viser types the generic handle's value read-only
-        if self.selected.value not in self.selected.options:
-            self.selected.value = NOTHING  # type: ignore[misc]  # viser types the generic handle's value read-only
-        self.edit_radius.min = sc.controller.radius_min
-        self.edit_radius.max = sc.controller.radius_max
-        self._sync_selected(state, force=True)
+class _ReadoutsFolder:
+    """Readouts: the flight's numbers and its events."""
 
-    def _sync_selected(self, state: SessionPublic, force: bool = False) -> None:
-        which = self.selected.value
-        sc = self._session.scenario  # the editor edits the present, also while scrubbed
-        editable = not state.read_only
-        if which == NOTHING:
-            for h in (self.edit_xy, self.edit_z, self.edit_radius, self.remove_button):
-                h.disabled = True
-            return
-        if which == TARGET:
-            pos = sc.target
-            self.edit_radius.disabled = True
-            self.remove_button.disabled = True
-        else:
-            try:
-                ob = sc.obstacle(which)
-            except KeyError:
-                return
-            pos = ob.position
-            self.edit_radius.disabled = not editable
-            self.remove_button.disabled = not editable
-            if force or not math.isclose(self.edit_radius.value, ob.radius):
-                if self.edit_radius.value != ob.radius:
-                    self.edit_radius.value = ob.radius  # type: ignore[misc]  # viser types the generic handle's value read-only
-        self.edit_xy.disabled = self.edit_z.disabled = not editable
-        xy = (round(pos[0], 3), round(pos[1], 3))
-        if tuple(self.edit_xy.value) != xy:
-            self.edit_xy.value = xy  # type: ignore[misc]  # viser types the generic handle's value read-only
-        if self.edit_z.value != round(pos[2], 3):
-            self.edit_z.value = round(pos[2], 3)  # type: ignore[misc]  # viser types the generic handle's value read-only
+    def __init__(self, ctx: _Context) -> None:
+        with ctx.gui.add_folder("Readouts"):
+            self.readouts = ctx.gui.add_markdown("")
+            self.events = ctx.gui.add_markdown("")
 
-    def _readouts(self, state: SessionPublic) -> str:
+    def sync(self, state: SessionPublic) -> None:
+        self.readouts.content = self.readouts_text(state)
+        self.events.content = self.events_text(state)
+
+    @staticmethod
+    def readouts_text(state: SessionPublic) -> str:
         lines = []
         colliding = [o.id for o in state.obstacles if o.colliding]
         if colliding:
@@ -763,7 +462,8 @@ class ControlPanel:
             lines.extend(f"| {k} | {v} | {w} |" for k, v, w in rows)
         return "\n".join(lines)
 
-    def _events(self, state: SessionPublic) -> str:
+    @staticmethod
+    def events_text(state: SessionPublic) -> str:
         if not state.events:
             return "Events: none yet"
         n = len(state.events)
@@ -784,7 +484,38 @@ class ControlPanel:
             out.append("- " + " ".join(bits))
         return "\n".join(out)
 
-    def _update_plots(self, state: SessionPublic, traj: Trajectory, ghost: Trajectory | None) -> None:
+
+class _PlotsFolder:
+    """Plots: speed, heading rate, alpha against beta and the distances, the ghost's too."""
+
+    def __init__(self, ctx: _Context) -> None:
+        gui = ctx.gui
+        with gui.add_folder("Plots"):
+            empty = (np.zeros(1), np.zeros(1))
+            x_scale = {"x": uplot.Scale(time=False, auto=True)}
+            self.plot_speed = gui.add_uplot(
+                (np.zeros(1),) * 3,
+                (uplot.Series(label="t [s]"), uplot.Series(label="v [m/s]", stroke="#3c82f0", width=2),
+                 uplot.Series(label="v cmd", stroke="#999999", width=1, dash=(4.0, 4.0))),
+                title="Speed v [m/s]", scales=x_scale, aspect=2.0)
+            self.plot_rate = gui.add_uplot(
+                (np.zeros(1),) * 3,
+                (uplot.Series(label="t [s]"), uplot.Series(label="ω [deg/s]", stroke="#e12d3c", width=2),
+                 uplot.Series(label="ω cmd", stroke="#999999", width=1, dash=(4.0, 4.0))),
+                title="Heading rate ω [deg/s]", scales=x_scale, aspect=2.0)
+            self.plot_angles = gui.add_uplot(
+                (np.zeros(1),) * 4,
+                (uplot.Series(label="t [s]"), uplot.Series(label="α", stroke="#e12d3c", width=2),
+                 uplot.Series(label="β+", stroke="#3c82f0", width=1.5),
+                 uplot.Series(label="β-", stroke="#28b45a", width=1.5)),
+                title="α against β [deg]", scales=x_scale, aspect=2.0)
+            self.plot_distance = gui.add_uplot(empty, (uplot.Series(label="t [s]"), uplot.Series(label="Dt")),
+                                               title="Dt [m]", scales=x_scale, aspect=2.0)
+        self._distance_series: tuple[str, ...] | None = None
+        self._vehicle_series: tuple[str, str | None] | None = None
+        self._x_range: tuple[float, float] | None = None
+
+    def sync(self, state: SessionPublic, traj: Trajectory, ghost: Trajectory | None) -> None:
         # The time axis spans the flight (to the present, or to its end); while scrubbed the
         # lines stop at the time shown, which is the plots' cursor.
         t_end = max(state.live_t, state.t, 0.1)
@@ -856,7 +587,352 @@ class ControlPanel:
         self.plot_distance.series = tuple(series)
         self._distance_series = ids
 
+
+class _ControllerFolder:
+    """Controller: the law, the ghost's law, the gains and ranges, and the gain bounds."""
+
+    def __init__(self, ctx: _Context, sc: Scenario) -> None:
+        self._ctx = ctx
+        gui = ctx.gui
+        with gui.add_folder("Controller"):
+            self.law = gui.add_dropdown(
+                "Law", LAWS, initial_value=sc.controller.law,
+                hint="thanh2018: the paper's law; thanh2018-relative: its cones on the velocity "
+                     "relative to each obstacle; apf: potential field; vo: velocity obstacles")
+            self.ghost = gui.add_dropdown(
+                "Ghost law", (NO_GHOST, *LAWS), initial_value=NO_GHOST,
+                hint="A second vehicle, drawn translucent with its own trail, flies this law "
+                     "through the same scene at the same time (both start again from the start)")
+            self.controller: dict[str, viser.GuiSliderHandle[float]] = {}
+            for label, field, lo, hi, step, deg in _CONTROLLER_FIELDS:
+                value = getattr(sc.controller, field)
+                shown = math.degrees(value) if deg else value
+                slider = gui.add_slider(label, lo, hi, step, float(min(max(shown, lo), hi)))
+                slider.on_update(ctx.callback(self._make_slider_cb(field, deg)))
+                self.controller[field] = slider
+            self.gains = gui.add_markdown("")
+        self.law.on_update(ctx.callback(self._on_law, revert=True))
+        self.ghost.on_update(ctx.callback(self._on_ghost, revert=True))
+
+    def _on_law(self, event: viser.GuiEvent) -> None:
+        if self.law.value != self._ctx.session.scenario.controller.law:
+            self._ctx.session.set_controller(law=self.law.value)
+
+    def _on_ghost(self, event: viser.GuiEvent) -> None:
+        law = None if self.ghost.value == NO_GHOST else self.ghost.value
+        if law == self._ctx.session.ghost_law:
+            return
+        self._ctx.session.set_ghost(law)
+        self._ctx.report(f"Ghost flying {law} beside the vehicle, both from the start" if law else
+                         "Ghost removed")
+
+    def _make_slider_cb(self, field: str, degrees: bool) -> Callable[[viser.GuiEvent], None]:
+        def cb(event: viser.GuiEvent) -> None:
+            value = float(self.controller[field].value)
+            value = math.radians(value) if degrees else value
+            if not math.isclose(getattr(self._ctx.session.scenario.controller, field), value, rel_tol=1e-9):
+                self._ctx.session.set_controller(**{field: value})
+
+        return cb
+
+    def sync(self, sc: Scenario, state: SessionPublic) -> None:
+        if self.law.value != sc.controller.law:
+            self.law.value = sc.controller.law  # type: ignore[misc]  # viser types the generic handle's value read-only
+        ghost = state.ghost.law if state.ghost is not None else NO_GHOST
+        if self.ghost.value != ghost:
+            self.ghost.value = ghost  # type: ignore[misc]  # viser types the generic handle's value read-only
+        for _label, field, lo, hi, _step, deg in _CONTROLLER_FIELDS:
+            value = getattr(sc.controller, field)
+            shown = float(min(max(math.degrees(value) if deg else value, lo), hi))
+            slider = self.controller[field]
+            if not math.isclose(slider.value, shown, rel_tol=1e-9, abs_tol=1e-12):
+                slider.value = shown  # type: ignore[misc]  # viser types the generic handle's value read-only
+        bounds = gain_bounds(sc.controller, sc.vehicle)
+        self.gains.content = ("Gains within eqs. 30-32." if bounds.ok else
+                              "\n".join(f"⚠ {w}" for w in bounds.warnings))
+
+
+class _ViewFolder:
+    """View: the camera presets, the layers drawn and the vehicle's drawn size (the viewer
+    wires the camera and the scene reads the others at each frame)."""
+
+    def __init__(self, ctx: _Context) -> None:
+        gui = ctx.gui
+        with gui.add_folder("View"):
+            self.camera = gui.add_button_group("Camera", CAMERA_PRESETS)
+            self.layers = {name: gui.add_checkbox(name, True) for name in LAYERS}
+            self.vehicle_scale = gui.add_slider(
+                "vehicle drawn ×", 1.0, 5.0, 0.5, 1.0,
+                hint="Enlarges the vehicle mesh only; spheres and ranges stay true")
+
+
+class _EditFolder:
+    """Edit: undo / redo, what a click does, the selected object's fields, add and remove."""
+
+    def __init__(self, ctx: _Context, sc: Scenario) -> None:
+        self._ctx = ctx
+        gui = ctx.gui
+        session = ctx.session
+        self._obstacle_ids: tuple[str, ...] | None = None
+        self._select_request: str | None = None
+        with gui.add_folder("Edit"):
+            self.undo_button = gui.add_button("Undo", disabled=True, hint="Takes back the last edit")
+            self.redo_button = gui.add_button("Redo", disabled=True, hint="Makes the last undone edit again")
+            self.click_mode = gui.add_dropdown(
+                "Click in the plane", tuple(CLICK_MODES), initial_value="selects",
+                hint="A click on an object selects it (its handle appears; Escape deselects); "
+                     "on empty ground it deselects, or places an obstacle or the target")
+            ids = (NOTHING,) + tuple(o.id for o in sc.obstacles) + (TARGET,)
+            self.selected = gui.add_dropdown("Object", ids, initial_value=NOTHING)
+            self.edit_xy = gui.add_vector2("x, y [m]", (0.0, 0.0), step=0.1)
+            self.edit_z = gui.add_number("height z [m]", 0.0, step=0.1)
+            self.edit_radius = gui.add_slider("radius R_ob [m]", sc.controller.radius_min,
+                                              sc.controller.radius_max, 0.05,
+                                              float(sc.obstacles[0].radius) if sc.obstacles else 1.0)
+            self.add_button = gui.add_button("Add obstacle", hint="Adds one ahead of the vehicle")
+            self.remove_button = gui.add_button("Remove obstacle", color="red")
+        self.undo_button.on_click(ctx.callback(lambda _: session.undo(), guard=False))
+        self.redo_button.on_click(ctx.callback(lambda _: session.redo(), guard=False))
+        self.selected.on_update(ctx.callback(self._on_select))
+        self.edit_xy.on_update(ctx.callback(self._on_edit_position, revert=True))
+        self.edit_z.on_update(ctx.callback(self._on_edit_position, revert=True))
+        self.edit_radius.on_update(ctx.callback(self._on_edit_radius, revert=True))
+        self.add_button.on_click(ctx.callback(self._on_add, guard=False))
+        self.remove_button.on_click(ctx.callback(self._on_remove, guard=False))
+
+    def request_select(self, name: str | None) -> None:
+        """Select an obstacle, the target, or nothing (None) at the next update (any thread)."""
+        with self._ctx.lock:
+            self._select_request = name if name is not None else NOTHING
+        self._ctx.version = None
+
+    def _on_select(self, event: viser.GuiEvent) -> None:
+        self._ctx.version = None  # refill the editor fields at the next update
+
+    def _on_edit_position(self, event: viser.GuiEvent) -> None:
+        x, y = (float(c) for c in self.edit_xy.value)
+        z = float(self.edit_z.value)
+        which = self.selected.value
+        if which == NOTHING:
+            return
+        if which == TARGET:
+            self._ctx.session.set_target((x, y, z))
+        else:
+            self._ctx.session.set_obstacle(which, position=(x, y, z))
+
+    def _on_edit_radius(self, event: viser.GuiEvent) -> None:
+        which = self.selected.value
+        if which not in (TARGET, NOTHING):
+            self._ctx.session.set_obstacle(which, radius=float(self.edit_radius.value),
+                                           group=f"radius:{which}")
+
+    def _on_add(self, event: viser.GuiEvent) -> None:
+        session = self._ctx.session
+        st = session.state()
+        sc = session.scenario
+        ahead = min(sc.controller.d_detect, 6.0)
+        heading = st.heading if math.isfinite(st.heading) else 0.0
+        pos = (st.position[0] + ahead * math.cos(heading), st.position[1] + ahead * math.sin(heading),
+               sc.target[2])
+        radius = min(max(1.0, sc.controller.radius_min), sc.controller.radius_max)
+        ob = session.add_obstacle(pos, radius)
+        with self._ctx.lock:
+            self._select_request = ob.id
+        self._ctx.report(f"Added {ob.id}")
+
+    def _on_remove(self, event: viser.GuiEvent) -> None:
+        which = self.selected.value
+        if which in (TARGET, NOTHING):
+            self._ctx.report("⚠ select an obstacle to remove" if which == NOTHING else
+                             "⚠ the target cannot be removed", getattr(event, "client", None))
+            return
+        self._ctx.session.remove_obstacle(which)
+        self._ctx.report(f"Removed {which}")
+
+    def sync_history(self, state: SessionPublic) -> None:
+        editable = not state.read_only
+        if self.undo_button.disabled == (editable and state.can_undo):
+            self.undo_button.disabled = not (editable and state.can_undo)
+        if self.redo_button.disabled == (editable and state.can_redo):
+            self.redo_button.disabled = not (editable and state.can_redo)
+
+    def sync_objects(self, sc: Scenario, state: SessionPublic) -> None:
+        """The objects to pick from (the scene changed), the selection asked for, and the
+        selected one's fields."""
+        ids = tuple(o.id for o in sc.obstacles)
+        if ids != self._obstacle_ids:
+            self._obstacle_ids = ids
+            self.selected.options = (NOTHING,) + ids + (TARGET,)
+        with self._ctx.lock:
+            request, self._select_request = self._select_request, None
+        if request is not None and request in self.selected.options:
+            self.selected.value = request  # type: ignore[misc]  # viser types the generic handle's value read-only
+        if self.selected.value not in self.selected.options:
+            self.selected.value = NOTHING  # type: ignore[misc]  # viser types the generic handle's value read-only
+        self.edit_radius.min = sc.controller.radius_min
+        self.edit_radius.max = sc.controller.radius_max
+        self.sync_selected(state, force=True)
+
+    def sync_selected(self, state: SessionPublic, force: bool = False) -> None:
+        which = self.selected.value
+        sc = self._ctx.session.scenario  # the editor edits the present, also while scrubbed
+        editable = not state.read_only
+        if which == NOTHING:
+            for h in (self.edit_xy, self.edit_z, self.edit_radius, self.remove_button):
+                h.disabled = True
+            return
+        if which == TARGET:
+            pos = sc.target
+            self.edit_radius.disabled = True
+            self.remove_button.disabled = True
+        else:
+            try:
+                ob = sc.obstacle(which)
+            except KeyError:
+                return
+            pos = ob.position
+            self.edit_radius.disabled = not editable
+            self.remove_button.disabled = not editable
+            if force or not math.isclose(self.edit_radius.value, ob.radius):
+                if self.edit_radius.value != ob.radius:
+                    self.edit_radius.value = ob.radius  # type: ignore[misc]  # viser types the generic handle's value read-only
+        self.edit_xy.disabled = self.edit_z.disabled = not editable
+        xy = (round(pos[0], 3), round(pos[1], 3))
+        if tuple(self.edit_xy.value) != xy:
+            self.edit_xy.value = xy  # type: ignore[misc]  # viser types the generic handle's value read-only
+        if self.edit_z.value != round(pos[2], 3):
+            self.edit_z.value = round(pos[2], 3)  # type: ignore[misc]  # viser types the generic handle's value read-only
+
     def selected_object(self) -> str | None:
         """The selected obstacle id or "target"; None when nothing is selected."""
         which = self.selected.value
         return None if which == NOTHING else which
+
+
+class ControlPanel:
+    """The GUI of one viser server, driving one live session: a folder each (scenario, run,
+    readouts, plots, controller, view, edit), each building its handles and wiring their
+    callbacks; this class composes them and brings them in line with the session.
+
+    Args:
+        server: The viser server.
+        session: The live session every control acts on.
+        scenario_dir: The scenarios folder of the picker and of "Save".
+    """
+
+    def __init__(self, server: viser.ViserServer, session: LiveSession, scenario_dir: Path) -> None:
+        self._session = session
+        self._ctx = ctx = _Context(server, session, scenario_dir)
+        sc = session.scenario
+        server.gui.configure_theme(control_width="large")
+        self.status = server.gui.add_markdown("")
+        self._status_shown: str | None = None
+        self.scenario_folder = _ScenarioFolder(ctx, sc)
+        self.run = _RunFolder(ctx)
+        self.readout = _ReadoutsFolder(ctx)
+        self.plots = _PlotsFolder(ctx)
+        self.control = _ControllerFolder(ctx, sc)
+        self.view = _ViewFolder(ctx)
+        self.edit = _EditFolder(ctx, sc)
+        ctx.revert = self._revert
+        f, r, o, p, c, v, e = (self.scenario_folder, self.run, self.readout, self.plots, self.control,
+                               self.view, self.edit)
+        # the handles by their names, for the viewer and the tests
+        self.picker, self.reload_button, self.title = f.picker, f.reload_button, f.title
+        self.save_name, self.save_button = f.save_name, f.save_button
+        self.run_buttons, self.timeline, self.branch_button = r.run_buttons, r.timeline, r.branch_button
+        self.time_scale, self.download, self.download_mcap = r.time_scale, r.download, r.download_mcap
+        self.readouts, self.events = o.readouts, o.events
+        self.plot_speed, self.plot_rate = p.plot_speed, p.plot_rate
+        self.plot_angles, self.plot_distance = p.plot_angles, p.plot_distance
+        self.law, self.ghost, self.controller, self.gains = c.law, c.ghost, c.controller, c.gains
+        self.camera, self.layers, self.vehicle_scale = v.camera, v.layers, v.vehicle_scale
+        self.undo_button, self.redo_button, self.click_mode = e.undo_button, e.redo_button, e.click_mode
+        self.selected, self.edit_xy, self.edit_z = e.selected, e.edit_xy, e.edit_z
+        self.edit_radius, self.add_button, self.remove_button = e.edit_radius, e.add_button, e.remove_button
+
+    @property
+    def last_download(self) -> tuple[str, bytes] | None:
+        """Filename and content of the last file handed out (also kept when no browser asked)."""
+        return self.run.last_download
+
+    @property
+    def last_saved(self) -> Path | None:
+        return self.scenario_folder.last_saved
+
+    def status_text(self) -> str:
+        """What the status line says now (also before the next frame shows it)."""
+        return self._ctx.status()
+
+    @property
+    def scenario_names(self) -> list[str]:
+        """The scenarios the picker offers."""
+        return list(self.scenario_folder._names.values())
+
+    def report(self, message: str, client: viser.ClientHandle | None = None) -> None:
+        """Show ``message`` on the status line for a few seconds (any thread), and
+        as a notification to ``client`` unless it was just told the same."""
+        self._ctx.report(message, client)
+
+    def request_scan(self) -> None:
+        """Re-read the scenarios folder at the next update (any thread)."""
+        self.scenario_folder.scan_requested = True
+
+    def request_select(self, name: str | None) -> None:
+        """Select an obstacle, the target, or nothing (None) at the next update (any thread)."""
+        self.edit.request_select(name)
+
+    def picked_name(self) -> str:
+        return self.scenario_folder.picked_name()
+
+    def label_of(self, name: str) -> str:
+        return self.scenario_folder.label_of(name)
+
+    def refresh_scenarios(self) -> None:
+        """Re-read the scenarios folder into the picker."""
+        self.scenario_folder.refresh()
+
+    def selected_object(self) -> str | None:
+        """The selected obstacle id or "target"; None when nothing is selected."""
+        return self.edit.selected_object()
+
+    def _events(self, state: SessionPublic) -> str:
+        return self.readout.events_text(state)
+
+    def _revert(self) -> None:
+        """Put the edit fields back on the session's values at once (a refused entry)."""
+        state = self._session.state()
+        with self._ctx.syncing():
+            self.edit.sync_selected(state, force=True)
+            if self.title.value != self._session.scenario.title:
+                self.title.value = self._session.scenario.title  # type: ignore[misc]  # viser types the generic handle's value read-only
+        self._ctx.version = None
+
+    def update(self, state: SessionPublic, traj: Trajectory, ghost_traj: Trajectory | None = None, *,
+               scan: bool = False) -> None:
+        """Bring readouts, plots and controls in line with the session (one thread only).
+
+        Args:
+            state: What is shown (the present, or the scrubbed time).
+            traj: The flown trajectory up to ``state.t``.
+            ghost_traj: The ghost's, if one flies.
+        """
+        if scan or self.scenario_folder.scan_requested:
+            self.refresh_scenarios()
+        with self._ctx.syncing():
+            text = self._ctx.status()
+            if text != self._status_shown:
+                self.status.content = text
+                self._status_shown = text
+            if state.version != self._ctx.version:
+                self._ctx.version = state.version
+                sc = self._session.scenario
+                self.scenario_folder.sync(sc)
+                self.control.sync(sc, state)
+                self.edit.sync_objects(sc, state)
+            else:
+                self.edit.sync_selected(state)
+            self.run.sync(state)
+            self.edit.sync_history(state)
+        self.readout.sync(state)
+        self.plots.sync(state, traj, ghost_traj if state.ghost is not None else None)
