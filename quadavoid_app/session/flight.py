@@ -54,6 +54,9 @@ class Flight:
 
     def load(self, scenario: Scenario, flown: Sequence[Scenario]) -> None:
         """Start afresh: ``flown`` is the scenario of each vehicle (the vehicle's, the ghost's)."""
+        if scenario.vehicles:
+            raise InvalidInput("vehicles", "the live session flies one vehicle; fly a scene of "
+                               "several headless (quadavoid run, POST /api/runs)")
         self.check_size(scenario)
         self.scenario = scenario
         self.fleet = Fleet(
