@@ -82,6 +82,7 @@ from ..layout import (
 __all__ = [
     "STOP_DELAY",
     "STOP_EFFICIENCY",
+    "STOP_CREEP",
     "CLIMB_STOP_DELAY",
     "CLIMB_STOP_DECEL",
     "SAFETY_MARGIN",
@@ -100,6 +101,11 @@ decelerates. Fitted on the model by benchmarks/bench_stopping.py."""
 STOP_EFFICIENCY = 0.990
 """Mean deceleration of a full brake as a fraction of g tan(max_tilt) [-]. Fitted on the
 model by benchmarks/bench_stopping.py."""
+STOP_CREEP = 0.150
+"""Below about 0.6 m/s a full brake carries the vehicle STOP_CREEP x v [s x m/s]: the
+brake's landing on zero speed (BRAKE_GAIN) and the time to tilt back dominate its
+deceleration, so the quadratic fit above falls short by up to a third (measured by
+benchmarks/bench_stopping.py --speeds 0.05,0.1,0.2,0.3,0.5,0.7: 0.150 v within 1.2 mm)."""
 CLIMB_STOP_DELAY = 0.187
 """Dead time of a vertical stop (climb-rate set point held at 0) [s]. Fitted on the model
 by benchmarks/bench_stopping.py."""
@@ -111,18 +117,15 @@ Fitted on the model by benchmarks/bench_stopping.py."""
 SAFETY_MARGIN = 0.05
 """Clearance [m] a braking path must keep for the laws' set point to pass unchanged:
 above the stopping model's error (a few cm on the fit, bench_stopping.py)."""
-KEEP_FRACTION = 0.25
-"""Nearer than SAFETY_MARGIN / KEEP_FRACTION, a brake must keep this fraction of the
-clearance there is now [-]. The shaping's barrier lets the clearance to a sphere shrink
-at most as exp(-barrier_rate t) (shaping.radial_limit), so a brake (0.3-0.5 s at cruise speed) that
-starts on its edge still keeps about half of it: where the laws hold their barrier the
-layer stays out of their way, even at the millimetres the paper's runs pass at."""
-KEEP_FLOOR = 1e-4
-"""... and never less than this [m] (the paper's runs pass no nearer than 0.47 mm), unless
-the vehicle is nearer already: then no nearer than it is."""
-KEEP_TOLERANCE = 1e-6
-"""How much nearer than now a way may start [m]: the rounding of two measurements of
-the same clearance, far below anything physical."""
+KEEP_FRACTION = 0.05
+"""Nearer than SAFETY_MARGIN / KEEP_FRACTION (1 m), a brake must keep this fraction of
+the clearance there is now [-]: the stopping model's error scales with how near the
+brake comes, and a vehicle that flies the edge of a law's cone passes an obstacle within
+millimetres, on a brake path that keeps most of them (a tangent). The layer engages only
+where the brake would go inside the obstacle, or within what the model's error could
+hide: measured on brakes flown from law-alone clutter flight near obstacles (the real
+brake against the model, docs/method.md), every brake the model kept outside by at
+least this fraction stayed outside."""
 BRAKE_GAIN = 8.0
 """While braking the acceleration asked is BRAKE_GAIN x speed [1/s] up to the tilt
 limit: full authority until the last decimetres per second, then a landing on zero
@@ -154,8 +157,9 @@ def brake_decel(P, i):
 def stopping_distance(v, g, tan_tilt):
     """d_stop(v) [m]: how far a full brake from level flight at speed v [m/s] carries the
     vehicle, g [m/s^2] and tan_tilt the tangent of the tilt limit, on the measured model
-    STOP_DELAY v + v^2 / (2 STOP_EFFICIENCY g tan_tilt)."""
-    return STOP_DELAY * v + v * v / (2.0 * STOP_EFFICIENCY * g * tan_tilt)
+    STOP_DELAY v + v^2 / (2 STOP_EFFICIENCY g tan_tilt), and at least STOP_CREEP v (the
+    slow brake's landing)."""
+    return max(STOP_DELAY * v + v * v / (2.0 * STOP_EFFICIENCY * g * tan_tilt), STOP_CREEP * v)
 
 
 @jit
@@ -206,9 +210,12 @@ def _clearance(OBS, i, j, x, y, z, t, r_mc):
 
 
 @jit
-def _segment_clearance(OBS, i, j, x, y, z, ux, uy, d, r_mc):
-    """Clearance [m] between static obstacle row j and the vehicle swept along the level
-    segment from (x, y, z) [m] over d [m] along the unit (ux, uy): exact, no sampling."""
+def _segment_clearance(OBS, i, j, x, y, ux, uy, d, z_lo, z_hi, r_mc):
+    """A lower bound [m] on the clearance between static obstacle row j and the vehicle
+    swept along the segment from (x, y) [m] over d [m] along the unit (ux, uy), its
+    altitude anywhere within [z_lo, z_hi] [m] meanwhile: the nearest the segment comes
+    to the centre or axis, with the nearest altitude of the band (exact for a level
+    segment, z_lo = z_hi; no sampling)."""
     dx = OBS[i, j, OB_X] - x
     dy = OBS[i, j, OB_Y] - y
     s = min(d, max(0.0, dx * ux + dy * uy))  # the segment's point nearest the axis or centre
@@ -217,11 +224,11 @@ def _segment_clearance(OBS, i, j, x, y, z, ux, uy, d, r_mc):
     r = OBS[i, j, OB_R]
     if OBS[i, j, OB_SHAPE] == SHAPE_CYLINDER:
         h = max(0.0, math.sqrt(ex * ex + ey * ey) - r)
-        v = max(0.0, OBS[i, j, OB_BASE] - z, z - OBS[i, j, OB_TOP])
+        v = max(0.0, OBS[i, j, OB_BASE] - z_hi, z_lo - OBS[i, j, OB_TOP])
         if v <= 0.0:
             return h - r_mc
         return math.sqrt(h * h + v * v) - r_mc
-    dz = OBS[i, j, OB_Z] - z
+    dz = max(0.0, OBS[i, j, OB_Z] - z_hi, z_lo - OBS[i, j, OB_Z])
     return math.sqrt(ex * ex + ey * ey + dz * dz) - r - r_mc
 
 
@@ -247,9 +254,10 @@ def _way_reach(P, i, s_h, s_z, way):
 def _way_clearance(OBS, OF, P, i, m, offset, px, py, pz, vx, vy, vz, way, nx, ny):
     """Least clearance [m] over the way out ``way`` flown ahead from (px, py, pz) [m] at
     velocity (vx, vy, vz) [m/s] (``offset`` [m] from where OF was measured), against every
-    row it could reach. A brake in level flight among obstacles at rest is a segment,
-    measured exactly; otherwise the way is flown in steps and each step's clearance
-    counts half a step's relative motion less. (nx, ny): the unit normal out of the
+    row it could reach. A brake among obstacles at rest is a segment, measured exactly
+    (with the nearest altitude its vertical stop passes: :func:`_segment_clearance`);
+    otherwise the way is flown in steps and each step's clearance counts half a step's
+    relative motion less. (nx, ny): the unit normal out of the
     nearest obstacle, for the slide."""
     r_mc = P[i, P_RMC]
     a_b = brake_decel(P, i)
@@ -259,19 +267,22 @@ def _way_clearance(OBS, OF, P, i, m, offset, px, py, pz, vx, vy, vz, way, nx, ny
     s_z = abs(vz)
     d_way, horizon = _way_reach(P, i, s_h, s_z, way)
     w_ob = 0.0
-    level = way == 0 and s_z * horizon < 1e-3
     for j in range(m):
         w_j = _speed_of(OBS, i, j)
         if OF[i, j, OF_D3] - OF[i, j, OF_RB] <= offset + d_way + w_j * horizon + SAFETY_MARGIN:
             w_ob = max(w_ob, w_j)
     least = math.inf
-    if level and w_ob == 0.0:
+    if way == 0 and w_ob == 0.0:
+        # the brake among obstacles at rest: a straight segment, while the climb or sink
+        # stops within its own stopping distance (the altitude anywhere in between)
         d = stopping_distance(s_h, P[i, P_G], P[i, P_TAN_TILT])
+        z_end = pz + (1.0 if vz >= 0.0 else -1.0) * climb_stopping_distance(vz)
+        z_lo = min(pz, z_end)
+        z_hi = max(pz, z_end)
         for j in range(m):
             if OF[i, j, OF_D3] - OF[i, j, OF_RB] <= offset + d_way + SAFETY_MARGIN:
-                # (the climb within 1 mm over the stop: counted against the clearance)
-                least = min(least, _segment_clearance(OBS, i, j, px, py, pz, ux, uy, d, r_mc)
-                            - s_z * horizon)
+                least = min(least, _segment_clearance(OBS, i, j, px, py, ux, uy, d, z_lo,
+                                                      z_hi, r_mc))
         return least
     # a turn: the acceleration at phi from straight back (-u), towards the left for phi > 0
     ax = 0.0
@@ -382,10 +393,9 @@ def safety(X, CF, P, TGT, OBS, OF, i, t, m):
     if not near:
         return
     # the brake must keep SAFETY_MARGIN or, nearer already (the paper's law flies its
-    # cone's edge within millimetres), KEEP_FRACTION of the clearance there is now, and
-    # nearer than KEEP_FLOOR what there is now (so that sliding along the obstacle or
-    # leaving it always passes: the laws get out of where they got in)
-    keep = min(SAFETY_MARGIN, max(KEEP_FLOOR, KEEP_FRACTION * c_now), c_now - KEEP_TOLERANCE)
+    # cone's edge within millimetres), KEEP_FRACTION of the clearance there is now (so
+    # that sliding along the obstacle or leaving it always passes)
+    keep = min(SAFETY_MARGIN, KEEP_FRACTION * c_now)
     if _brake_after(OBS, OF, P, i, m, px, py, pz, vx, vy, vz, vz1, ux, uy, fx, fy) >= keep:
         return
     CF[i, CF_SAFE_N] += 1.0
