@@ -167,11 +167,11 @@ def fly_dense_field(index, safety="brake"):
 def test_escape_leaves_a_pocket_it_entered_through_a_narrow_gap():
     # 30-50 field 12: the law slips into a pocket through a gap narrower than twice the
     # earlier follower's 0.5 m clearance, which then circled the pocket until stuck. The
-    # safety layer keeps the vehicle out of that gap (it arrives with no escape), so the
-    # pocket is flown with the layer off
-    r = fly_dense_field(12, safety="off")
-    assert "follow" in [e.type for e in r.events]
-    assert "follow" not in [e.type for e in fly_dense_field(12).events]
+    # safety layer leaves the law's pass through the gap alone (no brake from it could
+    # come inside a sphere), so with the layer on as off the escape leads it out
+    for safety in ("off", "brake"):
+        r = fly_dense_field(12, safety=safety)
+        assert "follow" in [e.type for e in r.events]
 
 
 def test_escape_hands_back_only_with_the_line_to_t_open():
