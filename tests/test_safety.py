@@ -83,3 +83,29 @@ def test_a_bad_safety_value_names_the_field(value):
     with pytest.raises(InvalidInput) as info:
         validate(scenario_from_dict(doc))
     assert info.value.field == "controller.safety"
+
+
+@pytest.mark.parametrize("speed", [0.1, 0.3, 1.0, 3.0])
+def test_the_stopping_model_covers_a_full_brake_flown_on_the_model(speed):
+    # a full brake from level flight (the layer's own brake, the 6-DOF physics at 1 kHz):
+    # the model the layer decides on must not fall short of it by more than 2 mm (the fit
+    # is within 1.4 mm from 1 to 5 m/s).
+    # Below about 0.6 m/s the quadratic fit alone did (by 4 and 9 mm at 0.1 and 0.3 m/s):
+    # the brake's landing on zero speed is slower than its full deceleration
+    from quadavoid_app.core import Scenario
+    from quadavoid_app.core.guidance import safety as S
+    from quadavoid_app.core.inner_loop import physics_step
+
+    sc = Scenario(name="stop", start=(0.0, 0.0, 10.0), target=(1000.0, 0.0, 10.0), obstacles=(),
+                  start_speed=speed, start_heading=0.0)
+    fleet = Fleet([sc], halt=False, log=False)
+    X, CF, P = fleet.X, fleet.CF, fleet.P
+    every = int(P[0, L.P_CTRL_EVERY])
+    far = 0.0
+    for step in range(3000):
+        if step % every == 0:
+            S.brake(CF, P, 0, X[0, L.X_VX], X[0, L.X_VY], True)
+        physics_step(X.reshape(-1), 0, CF.reshape(-1), 0, P.reshape(-1), 0, 1, fleet.TGT[0, 2])
+        far = max(far, X[0, L.X_X])
+    model = S.stopping_distance(speed, P[0, L.P_G], P[0, L.P_TAN_TILT])
+    assert far < model + 2e-3, (far, model)
