@@ -127,11 +127,11 @@ def test_a_creep_of_fourteen_minutes_arrives_within_the_limit():
 
 @pytest.mark.parametrize("name", ["clutter-30-50-0", "clutter-30-50-73", "clutter-30-50-90"])
 def test_the_safety_layer_leaves_the_law_to_arrive_where_it_arrives_alone(name):
-    # 30-50 fields 0, 73 and 90 arrive with the law alone (88, 380 and 864 s). The layer
-    # (on by default) once engaged wherever a brake from the cone's edge would come within
-    # a quarter of the clearance there was, about half the rows: braked to rest in front of
-    # a sphere field 73 ended stuck at 80.5 s, field 90's laps recurred (stuck at 695.8 s),
-    # field 0 ended stuck at 473.6 s. It engages only where a brake could come inside the
+    # 30-50 fields 0, 73 and 90 arrive with the law alone (88, 380 and 864 s). A layer
+    # that engages wherever a brake from the cone's edge comes within a quarter of the
+    # clearance there is (about half the rows) brakes field 73 to rest in front of a
+    # sphere (stuck at 80.5 s), makes field 90's laps recur (stuck at 695.8 s) and field 0
+    # stuck at 473.6 s. The layer engages only where a brake could come inside the
     # obstacle, or within the model's error of it
     r = simulate(load_scenario(str(FIELDS / f"{name}.json")), log=False)
     assert r.outcome.value == "arrived", (r.outcome, r.end_time)
