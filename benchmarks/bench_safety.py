@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import safety  # noqa: E402
+from safety import markdown  # noqa: E402
 from sitting import header, record  # noqa: E402
 
 from quadavoid_app.core import LAWS  # noqa: E402
@@ -34,24 +35,6 @@ from quadavoid_app.core import LAWS  # noqa: E402
 def families() -> list[str]:
     """Every family module of the package, by name."""
     return sorted(m.name for m in pkgutil.iter_modules(safety.__path__) if not m.name.startswith("_"))
-
-
-def markdown(rows: list[dict[str, Any]]) -> str:
-    """The rows as one Markdown table, columns in the order they first appear."""
-    cols: list[str] = []
-    for r in rows:
-        cols.extend(k for k in r if k not in cols)
-
-    def cell(v: Any) -> str:
-        if v is None:
-            return ""
-        if isinstance(v, float):
-            return f"{v:.3g}"
-        return str(v)
-
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows]
-    return "\n".join(lines)
 
 
 def main() -> None:

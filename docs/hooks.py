@@ -5,6 +5,8 @@ Markers a page may hold, each on a line of its own:
 - ``<!-- results: NAME -->``: the figures of ``benchmarks/results/NAME.json``
   (written by ``benchmarks/sitting.py: record``) as Markdown tables, with a
   caption naming the machine, the date, the commit and the command;
+  ``<!-- results: NAME KEY=VALUE -->`` shows only the rows whose KEY is VALUE
+  (one family of the safety table, say);
 - ``<!-- scenario-schema -->``: every field of a scenario file, its unit,
   default and bounds, from the pydantic models the loader validates with
   (``quadavoid_app.scenario_io.ScenarioFile``), so that the page and the
@@ -32,6 +34,7 @@ log = logging.getLogger("mkdocs.hooks.quadavoid")
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"
 MARKER = re.compile(r"^<!--[ \t]*(results:[ \t]*(?P<name>[A-Za-z0-9_.-]+)"
+                    r"(?:[ \t]+(?P<key>[A-Za-z0-9_]+)=(?P<value>[A-Za-z0-9_.-]+))?"
                     r"|(?P<kind>scenario-schema|api-endpoints))[ \t]*-->[ \t]*$", re.MULTILINE)
 
 # --- nav: only the pages there are ----------------------------------------------------------
@@ -137,14 +140,22 @@ def caption(doc: dict[str, Any]) -> str:
     return f"*{text}*"
 
 
-def render_results(name: str) -> str:
-    """The Markdown of ``benchmarks/results/<name>.json``: its tables and their caption."""
+def render_results(name: str, key: str | None = None, value: str | None = None) -> str:
+    """The Markdown of ``benchmarks/results/<name>.json``: its tables and their caption
+    (with ``key``, only the rows whose ``key`` is ``value``)."""
     path = RESULTS / f"{name}.json"
     if not path.is_file():
         return (f"!!! note \"Not measured yet\"\n    No results recorded: `benchmarks/results/{name}.json` "
                 "is written by the benchmark when it runs.")
     doc = json.loads(path.read_text(encoding="utf-8"))
     figures = doc.get("figures")
+    if key is not None:
+        def keep(rows: Any) -> Any:
+            if not isinstance(rows, list):
+                return rows
+            return [r for r in rows if isinstance(r, dict) and str(r.get(key)) == value]
+        figures = (keep(figures) if not isinstance(figures, dict)
+                   else {title: keep(rows) for title, rows in figures.items()})
     parts: list[str] = []
     if isinstance(figures, list):
         parts.append(table(figures))
@@ -370,7 +381,7 @@ def render_api_endpoints() -> str:
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Any) -> str:
     def replace(m: re.Match[str]) -> str:
         if m.group("name"):
-            return render_results(m.group("name"))
+            return render_results(m.group("name"), m.group("key"), m.group("value"))
         if m.group("kind") == "scenario-schema":
             return render_scenario_schema(Path(config["docs_dir"]))
         return render_api_endpoints()

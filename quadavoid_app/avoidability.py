@@ -289,6 +289,10 @@ def avoidability(sc: Scenario, *, horizon: float = HORIZON, step: float = 0.5,
     levels = max(1, int(math.ceil(horizon / step)))
     dt_sub = step / SUBSTEPS
     times = dt_sub * np.arange(levels * SUBSTEPS + 1)
+    if not any(ob.moving for ob in sc.obstacles):
+        found = _at_rest(sc, times, horizon, a_max, v_max, dt_sub)
+        if found is not None:
+            return found
     centres, radii = plane_tracks(sc, times)
     if centres.shape[1]:
         speeds = np.linalg.norm(np.diff(centres, axis=0), axis=2).max(axis=0) / dt_sub
@@ -314,6 +318,29 @@ def avoidability(sc: Scenario, *, horizon: float = HORIZON, step: float = 0.5,
         path.append(states[lev - 1, j])
     escape = np.array(path[::-1])
     return Avoidability(True, horizon, float(escape[-1, 4]), escape[:, :4].copy())
+
+
+def _at_rest(sc: Scenario, times: np.ndarray, horizon: float, a_max: float, v_max: float,
+             dt_sub: float) -> Avoidability | None:
+    """Where nothing moves, the first simple escape (brake at once to rest, then hover)
+    flown only until it has come to rest: from then on nothing changes, so its clearance
+    over the rest of the horizon is the last sample's. The same verdict, clearance and
+    escape as the whole search's first try, at a fraction of its cost (a default batch
+    of fields at rest asks this of every field); None where that escape touches (the
+    whole search decides)."""
+    speed = float(sc.start_speed)
+    k_rest = min(len(times) - 1, int(math.ceil(speed / (a_max * dt_sub))) + 2)
+    centres, radii = plane_tracks(sc, times[:k_rest + 1])
+    speeds = np.zeros(centres.shape[1])
+    heading = sc.heading0
+    samples = np.empty((len(times), 4))
+    least = _manoeuvre(centres, radii, speeds, float(sc.start[0]), float(sc.start[1]),
+                       speed * math.cos(heading), speed * math.sin(heading), 0.0, 0.0, True,
+                       a_max, v_max, dt_sub, samples[:k_rest + 1])
+    if least < 0.0:
+        return None
+    samples[k_rest + 1:] = samples[k_rest]
+    return Avoidability(True, horizon, float(least), samples[::SUBSTEPS].copy())
 
 
 def avoidable(sc: Scenario, **kwargs: float) -> bool:

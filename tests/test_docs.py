@@ -36,6 +36,17 @@ def test_a_results_marker_becomes_a_table_with_its_caption():
     assert "2026-12-23" in text
 
 
+def test_a_results_marker_with_a_key_shows_only_those_rows(tmp_path, monkeypatch):
+    rows = [{"family": "movers", "collided": 0}, {"family": "traps", "collided": 7}]
+    doc = {"benchmark": "t", "command": "python t.py", "figures": rows,
+           "machine": {"cpu": "CPU", "cores": 2, "load_average": [1, 1, 1], "date": "D", "commit": "C"}}
+    (tmp_path / "t.json").write_text(json.dumps(doc))
+    monkeypatch.setattr(hooks, "RESULTS", tmp_path)
+    text = hooks.on_page_markdown("<!-- results: t family=movers -->\n", None, None, None)
+    assert "| family | collided |" in text and "| movers | 0 |" in text and "<!--" not in text
+    assert "traps" not in text and "Measured on" in text
+
+
 def test_a_dict_of_tables_renders_one_table_each():
     tables = {"at rest": [{"law": "apf", "stuck": 152}], "moving": [{"law": "vo", "stuck": 0}]}
     doc = {"benchmark": "x", "command": "python x.py", "figures": tables,
@@ -48,8 +59,9 @@ def test_a_dict_of_tables_renders_one_table_each():
 def test_every_results_marker_in_the_docs_renders_its_file_or_says_it_is_not_measured():
     for page in (ROOT / "docs").glob("*.md"):
         text = page.read_text(encoding="utf-8")
-        for name in re.findall(r"<!--\s*results:\s*([A-Za-z0-9_.-]+)\s*-->", text):
-            shown = hooks.render_results(name)
+        for name, key, value in re.findall(
+                r"<!--\s*results:\s*([A-Za-z0-9_.-]+)(?:\s+(\w+)=([\w.-]+))?\s*-->", text):
+            shown = hooks.render_results(name, key or None, value or None)
             if (ROOT / "benchmarks" / "results" / f"{name}.json").is_file():
                 assert shown.rstrip().endswith("*") and "Measured on" in shown, (page.name, name)
             else:

@@ -93,3 +93,39 @@ def test_the_relative_law_steps_aside_from_an_overtaker_while_another_comes_head
     ]))
     assert r.outcome.value == "arrived", (r.outcome, _hit(r), r.end_time)
     assert r.min_clearance > 0.1
+
+
+def test_overtaken_in_a_gap_between_spheres_the_vehicle_dodges_instead_of_being_squeezed():
+    # A sphere at 2.6 m/s (1.3x cruise) overtakes the vehicle just as it passes between
+    # two spheres at rest. Fleeing it in its frame and held off O4 by the barrier, the
+    # relative law was pressed onto O4 (the step aside had no room there). The dodge looks
+    # ahead at the mover and the spheres at rest together and steps out of the mover's way
+    # where there is room.
+    r = simulate(_scenario([
+        {"id": "O1", "radius": 1.159, "position": [-4.963, 0.274, 10.0],
+         "velocity": [2.639, -0.087, 0.0]},
+        {"id": "O4", "radius": 1.325, "position": [9.521, -2.746, 10.0]},
+        {"id": "O6", "radius": 1.372, "position": [16.097, 0.534, 10.0]},
+        {"id": "O7", "radius": 1.323, "position": [10.32, -4.32, 10.0]},
+        {"id": "O9", "radius": 0.912, "position": [9.051, 0.966, 10.0]},
+    ]))
+    assert r.outcome.value == "arrived", (r.outcome, _hit(r), r.end_time)
+    assert r.min_clearance > 0.0
+
+
+def test_between_a_mover_from_behind_and_one_head_on_the_vehicle_gets_out_of_both_ways():
+    # One sphere overtakes the vehicle from behind (2.7 m/s) while another comes head-on
+    # (2.1 m/s): the relative law, answering one tracked obstacle at a time, slowed to a
+    # stop between them and was run into from behind.
+    r = simulate(_scenario([
+        {"id": "O1", "radius": 0.854, "position": [-6.55, -2.97, 10.0],
+         "velocity": [2.657, 0.327, 0.0]},
+        {"id": "O2", "radius": 1.14, "position": [10.351, 17.73, 10.0],
+         "velocity": [0.939, -1.788, 0.0]},
+        {"id": "O3", "radius": 0.98, "position": [36.387, -5.134, 10.0],
+         "velocity": [-2.037, 0.516, 0.0]},
+        {"id": "O4", "radius": 0.567, "position": [24.198, -16.323, 10.0],
+         "velocity": [-0.527, 1.699, 0.0]},
+    ]))
+    assert r.outcome.value == "arrived", (r.outcome, _hit(r), r.end_time)
+    assert r.min_clearance > 0.1

@@ -25,7 +25,7 @@ from quadavoid_app.batch.runner import default_threads, run_batch  # noqa: E402
 from quadavoid_app.batch.spec import RunSpec  # noqa: E402
 from quadavoid_app.core import Scenario  # noqa: E402
 
-__all__ = ["OUTCOMES", "fly", "standalone", "tally"]
+__all__ = ["OUTCOMES", "fly", "markdown", "standalone", "tally"]
 
 OUTCOMES = ("collided", "arrived", "stuck", "timeout")
 """The outcomes every row counts, in its column order."""
@@ -52,15 +52,35 @@ def tally(family: str, variant: str, law: str, rows: Iterable[dict[str, Any]],
     return out
 
 
-def standalone(run: Callable[[int, int, list[str]], list[dict[str, Any]]], doc: str) -> None:
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """Rows as one Markdown table, the columns in the order they first appear (blank where
+    a row has none)."""
+    cols: list[str] = []
+    for r in rows:
+        cols.extend(k for k in r if k not in cols)
+
+    def cell(v: Any) -> str:
+        if v is None:
+            return ""
+        if isinstance(v, float):
+            return f"{v:.3g}"
+        return str(v)
+
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def standalone(run: Callable[[int, int, list[str]], list[dict[str, Any]]], doc: str, *,
+               n: int = 200, seed: int = 0, laws: str = "thanh2018") -> None:
     """A family flown alone (``python -m benchmarks.safety.<family> [--n] [--seed] [--laws]``):
-    its rows printed as they come."""
+    its table printed, no results file written (``benchmarks/bench_safety.py`` records the
+    whole table as ``safety``). ``n``, ``seed`` and ``laws`` are the family's defaults."""
     import argparse
 
     ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--laws", default="thanh2018")
+    ap.add_argument("--n", type=int, default=n, help="cases per law")
+    ap.add_argument("--seed", type=int, default=seed)
+    ap.add_argument("--laws", default=laws, help="comma-separated guidance laws")
     args = ap.parse_args()
-    for row in run(args.n, args.seed, args.laws.split(",")):
-        print(row)
+    print(markdown(run(args.n, args.seed, [x for x in args.laws.split(",") if x])))

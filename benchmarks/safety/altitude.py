@@ -19,27 +19,19 @@ Columns beyond the shared ones: ``min_clearance_m`` (the least over the cases)
 and ``arrived_pct``.
 
     .venv/bin/python -m benchmarks.safety.altitude [--n 200] [--seed 0] [--laws thanh2018]
-        [--failures] [--record]
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import random
-import shlex
-import sys
-from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parent.parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from quadavoid_app.core import Obstacle, Scenario, validate
+from quadavoid_app.core.params import ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from quadavoid_app.core.sections import clearance
 
-from benchmarks.safety import fly, tally  # noqa: E402
-from quadavoid_app.core import Obstacle, Scenario, validate  # noqa: E402
-from quadavoid_app.core.params import ControllerParams, InnerLoopGains, SimParams, VehicleParams  # noqa: E402
-from quadavoid_app.core.sections import clearance  # noqa: E402
+from . import fly, standalone, tally
 
 __all__ = ["run", "stopping_distance", "VARIANTS"]
 
@@ -169,34 +161,5 @@ def run(n: int, seed: int, laws: list[str]) -> list[dict[str, Any]]:
     return rows
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--laws", default="thanh2018")
-    ap.add_argument("--failures", action="store_true", help="also print the cases that did not arrive")
-    ap.add_argument("--record", action="store_true",
-                    help="write the rows to benchmarks/results/safety-altitude.json")
-    args = ap.parse_args()
-    laws = [x for x in args.laws.split(",") if x]
-    rows = run(args.n, args.seed, laws)
-    for row in rows:
-        print(row)
-    if args.record:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        from sitting import record
-
-        print(record("safety-altitude", rows,
-                     ".venv/bin/python -m benchmarks.safety.altitude " + shlex.join(sys.argv[1:])))
-    if args.failures:
-        for variant in VARIANTS:
-            for law in laws:
-                scs = cases(variant, args.n, args.seed, law)
-                for sc, r in zip(scs, fly(scs), strict=True):
-                    if r.get("outcome") != "arrived":
-                        print(variant, law, r.get("outcome"), round(r["min_clearance"], 4), sc.start,
-                              sc.target, [(o.shape, o.position, o.radius, o.height) for o in sc.obstacles])
-
-
 if __name__ == "__main__":
-    main()
+    standalone(run, __doc__)

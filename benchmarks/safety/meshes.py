@@ -22,23 +22,18 @@ lower bound). Targets: 0 and 0, and the difference within 1 mm.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import trimesh
 
-ROOT = Path(__file__).resolve().parent.parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from quadavoid_app.core import Fleet, Obstacle
+from quadavoid_app.core.facets import EXACT_REACH
+from quadavoid_app.scenario_io import scenario_from_dict
+from quadavoid_app.shapes import cover_mesh
 
-from quadavoid_app.core import Fleet, Obstacle  # noqa: E402
-from quadavoid_app.core.facets import EXACT_REACH  # noqa: E402
-from quadavoid_app.scenario_io import scenario_from_dict  # noqa: E402
-from quadavoid_app.shapes import cover_mesh  # noqa: E402
+from . import standalone
 
 TOL = 1e-6
 """Clearance [m] within which a run's ending is not counted against it (rounding)."""
@@ -170,16 +165,5 @@ def run(n: int, seed: int, laws: list[str]) -> list[dict]:
     return rows
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--n", type=int, default=240)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--laws", default="thanh2018")
-    args = ap.parse_args()
-    for row in run(args.n, args.seed, args.laws.split(",")):
-        print(row)
-    return 0
-
-
 if __name__ == "__main__":
-    raise SystemExit(main())
+    standalone(run, __doc__, n=240, seed=1)

@@ -20,32 +20,26 @@ vehicle's limits can survive. Columns beyond the runner's: ``static_collisions``
 avoidable) and ``collided_avoidable`` (collisions among those).
 
     .venv/bin/python -m benchmarks.safety.movers [--n 200] [--seed 1] [--laws a,b]
-        [--variants crossing,slow] [--no-record]
 
-(the table goes to benchmarks/results/safety-movers.json; ``bench_safety.py`` runs
-this family with the others).
+(prints the family's table; ``benchmarks/bench_safety.py`` runs it with the others and
+records the whole table).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
 import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from quadavoid_app.avoidability import avoidable
+from quadavoid_app.core import LAWS, Fleet, Scenario
+from quadavoid_app.errors import InvalidInput
+from quadavoid_app.scenario_io import scenario_from_dict
 
-from quadavoid_app.avoidability import avoidable  # noqa: E402
-from quadavoid_app.core import LAWS, Fleet, Scenario  # noqa: E402
-from quadavoid_app.errors import InvalidInput  # noqa: E402
-from quadavoid_app.scenario_io import scenario_from_dict  # noqa: E402
+from . import standalone
 
 FAMILY = "movers"
 KINDS = ("crossing", "head-on", "overtaking", "overtaken", "turning")
@@ -204,27 +198,5 @@ def run(n: int, seed: int, laws: list[str],
     return rows
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=200, help="cases per variant")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--laws", default=",".join(LAWS))
-    ap.add_argument("--variants", default=",".join(VARIANTS))
-    ap.add_argument("--no-record", action="store_true",
-                    help="do not write benchmarks/results/safety-movers.json")
-    args = ap.parse_args(argv)
-    rows = run(args.n, args.seed, args.laws.split(","), args.variants.split(","))
-    if not args.no_record:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        from sitting import record
-
-        record("safety-movers", rows)
-    keys = list(rows[0])
-    print("| " + " | ".join(keys) + " |")
-    print("|" + "---|" * len(keys))
-    for r in rows:
-        print("| " + " | ".join(str(r[k]) for k in keys) + " |")
-
-
 if __name__ == "__main__":
-    main()
+    standalone(run, __doc__, seed=1, laws=",".join(LAWS))

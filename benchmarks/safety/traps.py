@@ -25,19 +25,14 @@ stuck, none times out.
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from quadavoid_app.core import Fleet
+from quadavoid_app.scenario_io import scenario_from_dict
 
-from quadavoid_app.core import Fleet  # noqa: E402
-from quadavoid_app.scenario_io import scenario_from_dict  # noqa: E402
+from . import standalone
 
 DURATION = 900.0
 """Simulated time a run gets [s] (the budget the loops were seen to fill)."""
@@ -147,18 +142,5 @@ def run(n: int, seed: int, laws: list[str]) -> list[dict]:
     return rows
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--laws", default="thanh2018")
-    ap.add_argument("--show", action="store_true", help="print the cases that do not arrive")
-    args = ap.parse_args()
-    rows = run(args.n, args.seed, args.laws.split(","))
-    for row in rows:
-        print(row)
-    return 0
-
-
 if __name__ == "__main__":
-    raise SystemExit(main())
+    standalone(run, __doc__, seed=1)

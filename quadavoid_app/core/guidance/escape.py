@@ -88,6 +88,12 @@ PLAN_CLEAR_COST = 3.0
 PLAN_BLOCKED_COST = 1000.0
 # The plan's square reaches at most this far from the vehicle [m] (D_detect beyond).
 PLAN_MAX_REACH = 12.0
+# The memory's grid (:func:`memory_costs`): cells of this size [m], as many as the plan's
+# square has, centred on T and fixed in the world; its cells within MEMORY_WALL of a
+# boundary circle are walls, so that no step between two free cells can cross one
+# (half a diagonal step).
+MEMORY_CELL = 0.5
+MEMORY_WALL = 0.5 * 1.4142135623730951 * MEMORY_CELL
 # Cells of the largest square, the width of the guidance's scratch rows in a fleet with
 # obstacles (.kernel.guidance_scratch)
 PLAN_CELLS = (2 * round(PLAN_MAX_REACH / PLAN_CELL) + 1) ** 2
@@ -95,7 +101,8 @@ PLAN_CELLS = (2 * round(PLAN_MAX_REACH / PLAN_CELL) + 1) ** 2
 # The plan's scratch rows, after perception's, one entry per cell: float ...
 SF_CLEAR = N_SF  # clearance from the nearest boundary circle [m]
 SF_COST = N_SF + 1  # cost to go [m]
-N_SF_PLAN = N_SF + 2
+SF_MEMORY = N_SF + 2  # the memory grid's cost to go [m]
+N_SF_PLAN = N_SF + 3
 # ... and int
 SI_NEXT = N_SI  # the next cell of the way, -1 for none
 SI_HEAP = N_SI + 1  # the heap of cells to settle
@@ -258,6 +265,119 @@ def _pop(scratch_f, scratch_i, size):
 
 
 @jit
+def _neighbour(a, b, n, q, h):
+    """Neighbour q (0-8, 4 the cell itself) of cell (a, b) of an n x n grid of cells of
+    h [m]: (its index, or -1 for none, and the step's length [m])."""
+    da = q // 3 - 1
+    db = q % 3 - 1
+    a2 = a + da
+    b2 = b + db
+    if q == 4 or a2 < 0 or a2 >= n or b2 < 0 or b2 >= n:
+        return -1, 0.0
+    return a2 * n + b2, h * (1.4142135623730951 if da != 0 and db != 0 else 1.0)
+
+
+@jit
+def _clearances(OBS, OI, OF, i, m, px, py, x0, y0, h, n, far, scratch_f):
+    """Each cell's clearance from the boundary circles of the plan (:func:`circle`) into
+    SF_CLEAR (set to inf beforehand), as far as ``far`` [m] beyond each circle, on the grid
+    of n x n cells of h [m] from (x0, y0) [m]; returns (px, py)'s least clearance [m]."""
+    here = math.inf
+    for j in range(m):
+        ox, oy, R = circle(OBS, OI, OF, i, j)
+        if not R > 0.0:
+            continue
+        here = min(here, math.hypot(ox - px, oy - py) - R)
+        reach = R + far
+        ia = max(0, int(math.floor((ox - reach - x0) / h)))
+        ib = min(n - 1, int(math.ceil((ox + reach - x0) / h)))
+        ja = max(0, int(math.floor((oy - reach - y0) / h)))
+        jb = min(n - 1, int(math.ceil((oy + reach - y0) / h)))
+        for a in range(ia, ib + 1):
+            dx = x0 + a * h - ox
+            for b in range(ja, jb + 1):
+                dy = y0 + b * h - oy
+                c = math.sqrt(dx * dx + dy * dy) - R
+                k = a * n + b
+                if c < scratch_f[SF_CLEAR, k]:
+                    scratch_f[SF_CLEAR, k] = c
+    return here
+
+
+@jit
+def memory_costs(TGT, OBS, OI, OF, i, m, scratch_f, scratch_i):
+    """The length of the shortest way to T round every boundary circle this escape has
+    seen (:func:`circle`), from each cell of the memory's grid (SF_MEMORY; inf for a
+    wall): Dijkstra from T's cell over a grid of MEMORY_CELL centred on T and fixed in
+    the world, its edge cells starting at their straight distance to T (beyond it,
+    what has not been seen is free). Returns the grid's side in cells.
+
+    The plan's square moves with the vehicle and forgets what falls out of it: without
+    this, an edge cell whose line to T a wall left behind crosses was only "dearer by
+    PLAN_BLOCKED_COST", all of them alike, and from the mouth of a U the way out could
+    lead back in, and from inside back out. The memory's costs only change when the
+    escape sees a new obstacle (finitely often), so between sightings they are one fixed
+    map with no minimum but T: a way that follows them cannot come round in a loop."""
+    h = MEMORY_CELL
+    half = (int(math.sqrt(scratch_f.shape[1] + 0.5)) - 1) // 2
+    n = 2 * half + 1
+    tx = TGT[i, 0]
+    ty = TGT[i, 1]
+    x0 = tx - half * h
+    y0 = ty - half * h
+    for k in range(n * n):
+        scratch_f[SF_CLEAR, k] = math.inf
+        scratch_f[SF_MEMORY, k] = math.inf
+        scratch_i[SI_POS, k] = -1
+    _clearances(OBS, OI, OF, i, m, tx, ty, x0, y0, h, n, MEMORY_WALL + h, scratch_f)
+    # the costs go in SF_COST while the heap (keyed by SF_COST) runs, then to SF_MEMORY
+    for k in range(n * n):
+        scratch_f[SF_COST, k] = math.inf
+    size = _lower(scratch_f, scratch_i, 0, half * n + half, 0.0)
+    for e in range(n):
+        for a, b in ((e, 0), (e, n - 1), (0, e), (n - 1, e)):
+            k = a * n + b
+            if scratch_f[SF_CLEAR, k] >= MEMORY_WALL:
+                c = math.hypot(x0 + a * h - tx, y0 + b * h - ty)
+                if c < scratch_f[SF_COST, k]:
+                    size = _lower(scratch_f, scratch_i, size, k, c)
+    while size > 0:
+        k, size = _pop(scratch_f, scratch_i, size)
+        c = scratch_f[SF_COST, k]
+        scratch_f[SF_MEMORY, k] = c
+        a = k // n
+        b = k - a * n
+        for q in range(9):
+            k2, step = _neighbour(a, b, n, q, h)
+            if k2 < 0 or scratch_f[SF_CLEAR, k2] < MEMORY_WALL:
+                continue
+            if c + step < scratch_f[SF_COST, k2]:
+                size = _lower(scratch_f, scratch_i, size, k2, c + step)
+    return n
+
+
+@jit
+def _memory_cost(TGT, i, n, qx, qy, scratch_f):
+    """The memory's cost to go from (qx, qy) [m] (:func:`memory_costs`): the least, over
+    the memory cells round it, of the cell's cost and the distance to it; inf where all
+    of them are walls or it lies off the memory's grid."""
+    h = MEMORY_CELL
+    half = (n - 1) // 2
+    x0 = TGT[i, 0] - half * h
+    y0 = TGT[i, 1] - half * h
+    a0 = int(math.floor((qx - x0) / h))
+    b0 = int(math.floor((qy - y0) / h))
+    best = math.inf
+    for a in range(a0, a0 + 2):
+        for b in range(b0, b0 + 2):
+            if 0 <= a < n and 0 <= b < n:
+                c = scratch_f[SF_MEMORY, a * n + b]
+                if c < math.inf:
+                    best = min(best, c + math.hypot(x0 + a * h - qx, y0 + b * h - qy))
+    return best
+
+
+@jit
 def plan(CF, P, TGT, OBS, OI, OF, i, m, px, py, scratch_f, scratch_i):
     """The way to T from (px, py) [m] round the boundary circles this escape has seen
     (:func:`circle`): stores the farthest point of it in sight, at most
@@ -288,31 +408,17 @@ def plan(CF, P, TGT, OBS, OI, OF, i, m, px, py, scratch_f, scratch_i):
     tx = TGT[i, 0]
     ty = TGT[i, 1]
     c_pref = max(P[i, P_FOLLOWC], h)
+    # T beyond the square: the memory's costs first (they use the rows the square uses next)
+    n_mem = 0
+    if abs(tx - px) > half * h or abs(ty - py) > half * h:
+        n_mem = memory_costs(TGT, OBS, OI, OF, i, m, scratch_f, scratch_i)
     for k in range(n * n):
         scratch_f[SF_CLEAR, k] = math.inf
         scratch_f[SF_COST, k] = math.inf
         scratch_i[SI_NEXT, k] = -1
         scratch_i[SI_POS, k] = -1
     # each cell's clearance from the boundary circles, as far out as it costs anything
-    here = math.inf
-    for j in range(m):
-        ox, oy, R = circle(OBS, OI, OF, i, j)
-        if not R > 0.0:
-            continue
-        here = min(here, math.hypot(ox - px, oy - py) - R)
-        reach = R + c_pref + h
-        ia = max(0, int(math.floor((ox - reach - x0) / h)))
-        ib = min(n - 1, int(math.ceil((ox + reach - x0) / h)))
-        ja = max(0, int(math.floor((oy - reach - y0) / h)))
-        jb = min(n - 1, int(math.ceil((oy + reach - y0) / h)))
-        for a in range(ia, ib + 1):
-            dx = x0 + a * h - ox
-            for b in range(ja, jb + 1):
-                dy = y0 + b * h - oy
-                c = math.sqrt(dx * dx + dy * dy) - R
-                k = a * n + b
-                if c < scratch_f[SF_CLEAR, k]:
-                    scratch_f[SF_CLEAR, k] = c
+    here = _clearances(OBS, OI, OF, i, m, px, py, x0, y0, h, n, c_pref + h, scratch_f)
     wall = min(PLAN_MIN_CLEAR, 0.5 * max(here, 0.0))
 
     size = 0
@@ -329,7 +435,11 @@ def plan(CF, P, TGT, OBS, OI, OF, i, m, px, py, scratch_f, scratch_i):
                 qy = y0 + b * h
                 c = math.hypot(qx - tx, qy - ty)
                 if not in_sight(OBS, OI, OF, i, m, qx, qy, tx, ty, 0.0):
-                    c += PLAN_BLOCKED_COST  # a boundary seen on the way out
+                    # a boundary seen on the way out: the memory's way round, if it has one
+                    c_mem = math.inf
+                    if n_mem > 0:
+                        c_mem = _memory_cost(TGT, i, n_mem, qx, qy, scratch_f)
+                    c = c_mem if c_mem < math.inf else c + PLAN_BLOCKED_COST
                 if c < scratch_f[SF_COST, k]:
                     size = _lower(scratch_f, scratch_i, size, k, c)
     start = half * n + half
@@ -341,24 +451,18 @@ def plan(CF, P, TGT, OBS, OI, OF, i, m, px, py, scratch_f, scratch_i):
         a = k // n
         b = k - a * n
         pen_k = max(0.0, 1.0 - scratch_f[SF_CLEAR, k] / c_pref)
-        for da in range(-1, 2):
-            for db in range(-1, 2):
-                if da == 0 and db == 0:
-                    continue
-                a2 = a + da
-                b2 = b + db
-                if a2 < 0 or a2 >= n or b2 < 0 or b2 >= n:
-                    continue
-                k2 = a2 * n + b2
-                clear2 = scratch_f[SF_CLEAR, k2]
-                if clear2 < wall:
-                    continue
-                step = h * (1.4142135623730951 if da != 0 and db != 0 else 1.0)
-                pen = 0.5 * (pen_k + max(0.0, 1.0 - clear2 / c_pref))
-                c2 = c + step * (1.0 + PLAN_CLEAR_COST * pen)
-                if c2 < scratch_f[SF_COST, k2]:
-                    scratch_i[SI_NEXT, k2] = k
-                    size = _lower(scratch_f, scratch_i, size, k2, c2)
+        for q in range(9):
+            k2, step = _neighbour(a, b, n, q, h)
+            if k2 < 0:
+                continue
+            clear2 = scratch_f[SF_CLEAR, k2]
+            if clear2 < wall:
+                continue
+            pen = 0.5 * (pen_k + max(0.0, 1.0 - clear2 / c_pref))
+            c2 = c + step * (1.0 + PLAN_CLEAR_COST * pen)
+            if c2 < scratch_f[SF_COST, k2]:
+                scratch_i[SI_NEXT, k2] = k
+                size = _lower(scratch_f, scratch_i, size, k2, c2)
     if scratch_f[SF_COST, start] == math.inf:
         CF[i, CF_ESC_AIMX] = px
         CF[i, CF_ESC_AIMY] = py

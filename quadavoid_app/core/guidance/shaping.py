@@ -28,13 +28,14 @@ from ..layout import (
     P_KPV,
     P_MAXACC,
     P_REL_CLEAR,
+    P_V0,
     P_VMAX,
     P_WMAXYAW,
 )
 from .perceive import SF_ALPHA, SF_ALPHA_C, SF_HALF, SI_ACTIVE
 
 __all__ = ["FEEDFORWARD_MAX", "YAW_CLEARANCE", "radial_limit", "relative_barrier", "sidestep",
-           "shape"]
+           "dodge", "shape"]
 
 # Largest acceleration feedforward from the guidance to the velocity loop [m/s^2].
 FEEDFORWARD_MAX = 3.0
@@ -50,6 +51,19 @@ SIDESTEP_MIN_TIME = 1.0
 # ... once it is at most this far off [s] (the time D_active gives at cruise): a slow
 # mover far away does not keep the vehicle drifting off T.
 SIDESTEP_HORIZON = 3.0
+# The dodge (:func:`dodge`) looks this far ahead for a mover meeting the vehicle [s] ...
+DODGE_HORIZON = 3.0
+# ... in steps of this [s] ...
+DODGE_STEP = 0.1
+# ... and for a sphere at rest only this far [s]: the laws and the barrier steer round what
+# stands still, the dodge only must not run into it.
+DODGE_STATIC_HORIZON = 1.5
+# The miss distance beyond a mover's boundary circle a dodge keeps [m].
+DODGE_MARGIN = 0.3
+# The set points a dodge chooses among: headings round the circle, at these multiples of
+# cruise (within v_max), and rest.
+DODGE_HEADINGS = 24
+DODGE_SPEEDS = (0.5, 1.0, 1.5, 2.0)
 
 
 @jit
@@ -268,6 +282,98 @@ def sidestep(P, OBS, OF, i, m, psi_m, vx, vy, ux, uy, scratch_i):
 
 
 @jit
+def _dodge_clearance(P, OBS, OF, i, m, vx, vy, ux, uy, movers, statics, scratch_i):
+    """Least clearance [m] over the next DODGE_HORIZON of the vehicle flying towards the set
+    point (ux, uy) [m/s] from (vx, vy) [m/s] (the velocity loop's first-order response,
+    kp_velocity), from the boundary circles of the detected movers moving on at their
+    velocity (if ``movers``) and of the detected spheres at rest over
+    DODGE_STATIC_HORIZON (if ``statics``), less DODGE_MARGIN for a mover: (least over
+    movers, least over spheres at rest)."""
+    k = P[i, P_KPV]
+    n = int(round(DODGE_HORIZON / DODGE_STEP))
+    n_s = int(round(DODGE_STATIC_HORIZON / DODGE_STEP))
+    least_m = math.inf
+    least_s = math.inf
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] == 0:
+            continue
+        wx = OBS[i, j, OB_VX]
+        wy = OBS[i, j, OB_VY]
+        mover = wx != 0.0 or wy != 0.0
+        if (mover and not movers) or (not mover and not statics):
+            continue
+        ox = OF[i, j, OF_DT] * math.cos(OF[i, j, OF_PSI_MO])
+        oy = OF[i, j, OF_DT] * math.sin(OF[i, j, OF_PSI_MO])
+        R = OF[i, j, OF_R] + (DODGE_MARGIN if mover else 0.0)
+        for s in range(1, (n if mover else n_s) + 1):
+            t = s * DODGE_STEP
+            lag = (1.0 - math.exp(-k * t)) / k
+            dx = ux * t + (vx - ux) * lag - ox - wx * t
+            dy = uy * t + (vy - uy) * lag - oy - wy * t
+            c = math.sqrt(dx * dx + dy * dy) - R
+            if mover:
+                least_m = min(least_m, c)
+            else:
+                least_s = min(least_s, c)
+    return least_m, least_s
+
+
+@jit
+def dodge(P, OBS, OF, i, m, vx, vy, ux, uy, scratch_i):
+    """The velocity set point (ux, uy) [m/s], or, where flying it would bring a detected
+    mover within DODGE_MARGIN of the vehicle's boundary circle within DODGE_HORIZON, the
+    set point nearest it that keeps every mover that far off over the horizon and runs
+    into no detected sphere at rest over DODGE_STATIC_HORIZON (the vehicle at (vx, vy)
+    [m/s] following the set point with the velocity loop's lag; the movers on at their
+    velocity). Where none does, the one that keeps the most clearance. The cone laws
+    answer one tracked obstacle at a time, the step aside one mover from behind: squeezed
+    between a mover and a sphere at rest, or between two movers, each answer can run the
+    vehicle into the other. Returns (ux, uy, whether it dodged)."""
+    least_m, _ = _dodge_clearance(P, OBS, OF, i, m, vx, vy, ux, uy, True, False, scratch_i)
+    if least_m >= 0.0:
+        return ux, uy, False
+    # nearer than the margin already: keep at least what there is now, less a rounding
+    now = math.inf
+    for j in range(m):
+        if scratch_i[SI_ACTIVE, j] != 0:
+            now = min(now, OF[i, j, OF_DT] - OF[i, j, OF_R])
+    floor_s = min(0.0, 0.5 * now)
+    v0 = P[i, P_V0]
+    best_x = ux
+    best_y = uy
+    best_d = math.inf
+    worst_x = 0.0
+    worst_y = 0.0
+    worst_c = -math.inf
+    n_c = DODGE_HEADINGS * len(DODGE_SPEEDS) + 1
+    for c in range(n_c):
+        if c == n_c - 1:
+            cx = 0.0
+            cy = 0.0
+        else:
+            h = 2.0 * math.pi * (c % DODGE_HEADINGS) / DODGE_HEADINGS
+            sp = min(P[i, P_VMAX], v0 * DODGE_SPEEDS[c // DODGE_HEADINGS])
+            cx = sp * math.cos(h)
+            cy = sp * math.sin(h)
+        c_m, c_s = _dodge_clearance(P, OBS, OF, i, m, vx, vy, cx, cy, True, True, scratch_i)
+        if c_m >= 0.0 and c_s >= floor_s:
+            d2 = (cx - ux) ** 2 + (cy - uy) ** 2
+            if d2 < best_d:
+                best_d = d2
+                best_x = cx
+                best_y = cy
+        elif best_d == math.inf:
+            worst = min(c_m, c_s - floor_s)
+            if worst > worst_c:
+                worst_c = worst
+                worst_x = cx
+                worst_y = cy
+    if best_d == math.inf:
+        return worst_x, worst_y, True
+    return best_x, best_y, True
+
+
+@jit
 def shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, relative, vx, vy, v_cmd,
           omega, along_heading, vx_sp, vy_sp, scratch_f, scratch_i):
     """Limit a law's set point (see :mod:`.laws`) and hand it to the inner loop
@@ -382,6 +488,7 @@ def shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, relative, v
         elif stepped:
             # the step aside keeps the static barrier towards every sphere at rest
             vx_sp, vy_sp = _project(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, False, scratch_i)
+        vx_sp, vy_sp, _ = dodge(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i)
     CF[i, CF_VSPX] = vx_sp
     CF[i, CF_VSPY] = vy_sp
     CF[i, CF_OMEGA] = omega
