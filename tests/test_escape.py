@@ -29,6 +29,7 @@ from quadavoid_app.core.guidance.escape import (
 )
 from quadavoid_app.core.guidance.perceive import N_SI, SI_ACTIVE
 from quadavoid_app.core.kernel import guidance_scratch
+from quadavoid_app.scenario_io import scenario_from_dict
 
 
 def planned(start, target, obstacles, seen=None):
@@ -248,3 +249,26 @@ def test_the_plan_reads_only_cells_it_has_written():
     assert ev0 == ev1
     assert np.array_equal(x0, x1) and np.array_equal(ci0, ci1)
     assert np.array_equal(cf0, cf1, equal_nan=True)
+
+
+def test_from_the_mouth_of_a_u_the_escape_goes_round_it_instead_of_swinging_in_and_out():
+    # The vehicle starts inside a U of overlapping spheres (rotated 54 deg), T behind its
+    # bottom. The escape planned over the square of the sensor's reach round the vehicle:
+    # out at the mouth the bottom had left the square, every way out of it crossed a wall
+    # seen before and was as dear as any other, and the nearest to T led back in; inside,
+    # the way led out again. It swung 3 m in and out every 8 s until stuck at 120 s. The
+    # memory's map of every wall seen gives the way round the outside its true length.
+    spheres = [[7.277, 6.876], [6.177, 5.352], [5.076, 3.827], [3.976, 2.302], [2.875, 0.777],
+               [15.79, 0.732], [11.388, -5.367], [14.088, 1.961], [9.686, -4.138],
+               [12.385, 3.19], [7.983, -2.909], [10.683, 4.418], [6.281, -1.68], [8.98, 5.647],
+               [4.578, -0.451]]
+    sc = scenario_from_dict({
+        "name": "u", "start": {"position": [12.403, -0.699, 10], "speed": 0.414,
+                               "heading_deg": 167.464},
+        "target": {"position": [-0.863, 9.866, 10]},
+        "obstacles": [{"id": f"O{k}", "position": [x, y, 10], "radius": 1.079}
+                      for k, (x, y) in enumerate(spheres)],
+        "controller": {"escape": "follow"}, "sim": {"duration": 200}})
+    r = simulate(sc)
+    assert r.outcome.value == "arrived", (r.outcome, r.end_time)
+    assert r.min_clearance > 0.0 and r.end_time < 80.0

@@ -332,7 +332,8 @@ def dodge(P, OBS, OF, i, m, vx, vy, ux, uy, scratch_i):
     least_m, _ = _dodge_clearance(P, OBS, OF, i, m, vx, vy, ux, uy, True, False, scratch_i)
     if least_m >= 0.0:
         return ux, uy, False
-    # nearer than the margin already: keep at least what there is now, less a rounding
+    # a candidate may come no nearer a sphere at rest than half the least clearance there
+    # is now (where the vehicle is in contact already, so that it can still leave)
     now = math.inf
     for j in range(m):
         if scratch_i[SI_ACTIVE, j] != 0:
