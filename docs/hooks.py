@@ -156,6 +156,10 @@ def render_results(name: str, key: str | None = None, value: str | None = None) 
             return [r for r in rows if isinstance(r, dict) and str(r.get(key)) == value]
         figures = (keep(figures) if not isinstance(figures, dict)
                    else {title: keep(rows) for title, rows in figures.items()})
+        if not figures or (isinstance(figures, dict) and not any(figures.values())):
+            return (f"!!! note \"Not measured yet\"\n    `benchmarks/results/{name}.json` holds no "
+                    f"rows with {key} {value} yet: they are written by the benchmark when it runs "
+                    f"them (`{doc.get('command', 'its command')}` did not).")
     parts: list[str] = []
     if isinstance(figures, list):
         parts.append(table(figures))

@@ -45,6 +45,7 @@ def test_a_results_marker_with_a_key_shows_only_those_rows(tmp_path, monkeypatch
     text = hooks.on_page_markdown("<!-- results: t family=movers -->\n", None, None, None)
     assert "| family | collided |" in text and "| movers | 0 |" in text and "<!--" not in text
     assert "traps" not in text and "Measured on" in text
+    assert "Not measured yet" in hooks.render_results("t", "family", "ahead")
 
 
 def test_a_dict_of_tables_renders_one_table_each():
@@ -62,7 +63,8 @@ def test_every_results_marker_in_the_docs_renders_its_file_or_says_it_is_not_mea
         for name, key, value in re.findall(
                 r"<!--\s*results:\s*([A-Za-z0-9_.-]+)(?:\s+(\w+)=([\w.-]+))?\s*-->", text):
             shown = hooks.render_results(name, key or None, value or None)
-            if (ROOT / "benchmarks" / "results" / f"{name}.json").is_file():
+            if (ROOT / "benchmarks" / "results" / f"{name}.json").is_file() and not (
+                    key and "Not measured yet" in shown):
                 assert shown.rstrip().endswith("*") and "Measured on" in shown, (page.name, name)
             else:
                 assert "Not measured yet" in shown, (page.name, name)
