@@ -117,8 +117,10 @@ def test_the_reproducibility_check_refuses_what_a_rerun_cannot_repeat(tmp_path):
     assert problems(command="python benchmarks/bench_realtime.py --repeats 5; python benchmarks/x.py")
     assert problems(command="python benchmarks/bench_realtime.py --no-such-option")
     assert problems(benchmark="safety-mesh", command="python benchmarks/bench_safety.py --families meshes")
-    altitude = "python -m benchmarks.safety.altitude --n 2 --record"
-    assert problems(benchmark="safety-altitude", command=altitude) == []
+    whole = "python benchmarks/bench_safety.py --families movers --n 2"
+    assert problems(benchmark="safety", command=whole) == []
+    # a family flown alone records nothing: a file naming it is not what it writes
+    assert problems(benchmark="safety-altitude", command="python -m benchmarks.safety.altitude --n 2")
 
 
 def test_a_results_marker_becomes_a_table_with_its_caption():
