@@ -117,8 +117,10 @@ def test_the_reproducibility_check_refuses_what_a_rerun_cannot_repeat(tmp_path):
     assert problems(command="python benchmarks/bench_realtime.py --repeats 5; python benchmarks/x.py")
     assert problems(command="python benchmarks/bench_realtime.py --no-such-option")
     assert problems(benchmark="safety-mesh", command="python benchmarks/bench_safety.py --families meshes")
-    altitude = "python -m benchmarks.safety.altitude --n 2 --record"
-    assert problems(benchmark="safety-altitude", command=altitude) == []
+    whole = "python benchmarks/bench_safety.py --families movers --n 2"
+    assert problems(benchmark="safety", command=whole) == []
+    # a family flown alone records nothing: a file naming it is not what it writes
+    assert problems(benchmark="safety-altitude", command="python -m benchmarks.safety.altitude --n 2")
 
 
 def test_a_results_marker_becomes_a_table_with_its_caption():
@@ -128,6 +130,18 @@ def test_a_results_marker_becomes_a_table_with_its_caption():
     doc = json.loads((ROOT / "benchmarks" / "results" / "clutter.json").read_text(encoding="utf-8"))
     assert f"commit `{doc['machine']['commit']}`" in text and f"`{doc['command']}`" in text
     assert doc["machine"]["date"] in text and doc["machine"]["cpu"] in text
+
+
+def test_a_results_marker_with_a_key_shows_only_those_rows(tmp_path, monkeypatch):
+    rows = [{"family": "movers", "collided": 0}, {"family": "traps", "collided": 7}]
+    doc = {"benchmark": "t", "command": "python t.py", "figures": rows,
+           "machine": {"cpu": "CPU", "cores": 2, "load_average": [1, 1, 1], "date": "D", "commit": "C"}}
+    (tmp_path / "t.json").write_text(json.dumps(doc))
+    monkeypatch.setattr(hooks, "RESULTS", tmp_path)
+    text = hooks.on_page_markdown("<!-- results: t family=movers -->\n", None, None, None)
+    assert "| family | collided |" in text and "| movers | 0 |" in text and "<!--" not in text
+    assert "traps" not in text and "Measured on" in text
+    assert "Not measured yet" in hooks.render_results("t", "family", "ahead")
 
 
 def test_a_dict_of_tables_renders_one_table_each():
@@ -142,9 +156,11 @@ def test_a_dict_of_tables_renders_one_table_each():
 def test_every_results_marker_in_the_docs_renders_its_file_or_says_it_is_not_measured():
     for page in (ROOT / "docs").glob("*.md"):
         text = page.read_text(encoding="utf-8")
-        for name in re.findall(r"<!--\s*results:\s*([A-Za-z0-9_.-]+)\s*-->", text):
-            shown = hooks.render_results(name)
-            if (ROOT / "benchmarks" / "results" / f"{name}.json").is_file():
+        for name, key, value in re.findall(
+                r"<!--\s*results:\s*([A-Za-z0-9_.-]+)(?:\s+(\w+)=([\w.-]+))?\s*-->", text):
+            shown = hooks.render_results(name, key or None, value or None)
+            if (ROOT / "benchmarks" / "results" / f"{name}.json").is_file() and not (
+                    key and "Not measured yet" in shown):
                 assert shown.rstrip().endswith("*") and "Measured on" in shown, (page.name, name)
             else:
                 assert "Not measured yet" in shown, (page.name, name)
