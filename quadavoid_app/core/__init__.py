@@ -2,6 +2,7 @@
 
 from .gains import GainBounds, gain_bounds
 from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .readout import FleetState, ObstacleReadout, VehicleReadout
 from .scenario import LIMITS, Obstacle, ObstaclePath, Scenario, SwarmVehicle, check_name, validate
 from .simulate import (
     TRAJECTORY_COLUMNS,
@@ -21,4 +22,5 @@ __all__ = [
     "GainBounds", "gain_bounds",
     "Event", "Fleet", "Outcome", "RunResult", "SceneResult", "Trajectory", "simulate",
     "simulate_scene", "TRAJECTORY_COLUMNS",
+    "FleetState", "VehicleReadout", "ObstacleReadout",
 ]
