@@ -95,6 +95,23 @@ def wait_until(cond, timeout: float = 20.0, what: str = "condition", interval: f
         time.sleep(interval)
 
 
+def drifting_scenario():
+    """A sphere drifting across the line of flight and a cylinder beside it: the case
+    in which the recordings (MCAP, Rerun) must show an obstacle where it is."""
+    from quadavoid_app.scenario_io import scenario_from_dict
+
+    return scenario_from_dict({
+        "name": "drift",
+        "start": {"position": [0.0, 0.0, 10.0]},
+        "target": {"position": [20.0, 0.0, 10.0]},
+        "sim": {"duration": 6.0, "log_rate": 10.0},
+        "obstacles": [{"id": "drifter", "position": [10.0, -3.0, 10.0], "radius": 1.0,
+                       "velocity": [0.0, 0.5, 0.0]},
+                      {"id": "post", "shape": "cylinder", "position": [5.0, 6.0, 0.0],
+                       "radius": 0.5, "height": 20.0}],
+    })
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that was free a moment ago."""
     with socket.socket() as s:

@@ -7,13 +7,13 @@ import math
 from pathlib import Path
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, drifting_scenario
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from quadavoid_app.core.simulate import simulate
 from quadavoid_app.mcap_export import TOPICS, VEHICLE_TOPICS, write_mcap
-from quadavoid_app.scenario_io import load_scenario, scenario_from_dict
+from quadavoid_app.scenario_io import load_scenario
 
 PER_SAMPLE = ("/tf", "/guidance", "/vehicle/pose", "/vehicle/state", "/vehicle/distance")
 
@@ -171,16 +171,7 @@ def test_the_file_is_what_foxglove_reads(paper):
 
 
 def test_a_moving_obstacle_moves_in_the_scene(tmp_path):
-    sc = scenario_from_dict({
-        "name": "drift",
-        "start": {"position": [0.0, 0.0, 10.0]},
-        "target": {"position": [20.0, 0.0, 10.0]},
-        "sim": {"duration": 6.0, "log_rate": 10.0},
-        "obstacles": [{"id": "drifter", "position": [10.0, -3.0, 10.0], "radius": 1.0,
-                       "velocity": [0.0, 0.5, 0.0]},
-                      {"id": "post", "shape": "cylinder", "position": [5.0, 6.0, 0.0],
-                       "radius": 0.5, "height": 20.0}],
-    })
+    sc = drifting_scenario()
     result = simulate(sc)
     path = tmp_path / "moving.mcap"
     write_mcap(path, sc, result.trajectory, result.events)

@@ -6,13 +6,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, drifting_scenario
 from rerun.chunk import RrdReader  # an optional extra of the package; the test extras have it
 
 from quadavoid_app.core import layout as L
 from quadavoid_app.core.simulate import simulate
 from quadavoid_app.rerun_export import PLOTS, write_rrd
-from quadavoid_app.scenario_io import load_scenario, scenario_from_dict
+from quadavoid_app.scenario_io import load_scenario
 
 
 def read(path: Path) -> dict[str, list[dict]]:
@@ -66,16 +66,7 @@ def test_the_events_are_the_runs(paper):
 
 
 def test_a_moving_obstacle_is_logged_where_it_is(tmp_path):
-    sc = scenario_from_dict({
-        "name": "drift",
-        "start": {"position": [0.0, 0.0, 10.0]},
-        "target": {"position": [20.0, 0.0, 10.0]},
-        "sim": {"duration": 6.0, "log_rate": 10.0},
-        "obstacles": [{"id": "drifter", "position": [10.0, -3.0, 10.0], "radius": 1.0,
-                       "velocity": [0.0, 0.5, 0.0]},
-                      {"id": "post", "shape": "cylinder", "position": [5.0, 6.0, 0.0],
-                       "radius": 0.5, "height": 20.0}],
-    })
+    sc = drifting_scenario()
     result = simulate(sc)
     write_rrd(tmp_path / "moving.rrd", sc, result.trajectory, result.events)
     rows = read(tmp_path / "moving.rrd")

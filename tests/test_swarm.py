@@ -103,8 +103,12 @@ def test_a_head_on_pair_avoids_each_other_and_both_arrive() -> None:
 
 
 def test_a_contact_is_a_collision_of_both_naming_the_other() -> None:
-    # straight at each other (a potential field without repulsion, no barrier): they meet
-    sc = scenario_from_dict(head_on(law="apf", apf_repulsion=1e-9, safety="off", barrier_rate=100.0))
+    # B moves half a metre and stops on A's line; A flies a potential field without
+    # repulsion, no barrier and no safety layer, straight through where B stands (a mover
+    # in sight would draw the step aside and the dodge: a vehicle at rest draws neither)
+    data = head_on(law="apf", apf_repulsion=1e-9, safety="off", barrier_rate=100.0)
+    data["vehicles"][1].update(start=[8, 0.3, 10], target=[8.5, 0.3, 10])
+    sc = scenario_from_dict(data)
     res = simulate_scene(sc, log=False)
     a, b = res.vehicles
     assert a.outcome == b.outcome == Outcome.COLLIDED
