@@ -86,7 +86,10 @@ class Served:
 
 
 def _port_is_free(port: int) -> bool:
+    """Whether a server could listen on the port again: nothing listens there (a closed
+    connection's TIME_WAIT does not count, as the servers bind with SO_REUSEADDR)."""
     with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", port))
         except OSError:

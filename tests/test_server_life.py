@@ -219,7 +219,7 @@ def test_a_killed_live_process_comes_back_with_its_scene_and_the_api_keeps_answe
     assert "the live process ended (killed by SIGKILL); starting it again with the scene" in err, err
     for pid in everything:
         _wait(lambda pid=pid: not _alive(pid), f"process {pid} ends with the supervisor", 60)
-    assert _port_is_free(s.port) and _port_is_free(s.viser_port)
+    _wait(lambda: _port_is_free(s.port) and _port_is_free(s.viser_port), "both ports free", 60)
 
 
 def test_make_run_takes_the_ports(tmp_path):

@@ -28,9 +28,11 @@ from ..layout import (
     P_KPV,
     P_MAXACC,
     P_REL_CLEAR,
+    P_SAFETY,
     P_V0,
     P_VMAX,
     P_WMAXYAW,
+    SAFETY_BRAKE,
 )
 from .perceive import SF_ALPHA, SF_ALPHA_C, SF_HALF, SI_ACTIVE
 
@@ -489,7 +491,8 @@ def shape(CF, P, OBS, OF, i, m, psi_m, moving, track, edge_tracking, relative, v
         elif stepped:
             # the step aside keeps the static barrier towards every sphere at rest
             vx_sp, vy_sp = _project(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, False, scratch_i)
-        vx_sp, vy_sp, _ = dodge(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i)
+        if P[i, P_SAFETY] == SAFETY_BRAKE:  # beyond the laws: off with the safety layer
+            vx_sp, vy_sp, _ = dodge(P, OBS, OF, i, m, vx, vy, vx_sp, vy_sp, scratch_i)
     CF[i, CF_VSPX] = vx_sp
     CF[i, CF_VSPY] = vy_sp
     CF[i, CF_OMEGA] = omega
