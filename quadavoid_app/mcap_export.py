@@ -31,7 +31,7 @@ frame, body, cones and trail of each vehicle under ``vehicle/<id>`` (``/tf`` wor
 ``vehicle/<id>``, ``/vehicle/<id>/pose`` ...), each in its own colour, every
 vehicle's target (``target/<id>``), and its events named by the vehicle.
 
-The read-back tests (tests/test_mcap_export.py) open the file with the ``mcap``
+The read-back tests (tests/exports/test_mcap_export.py) open the file with the ``mcap``
 reader.
 """
 

@@ -13,7 +13,7 @@ table = qa.trajectory_frame(result)      # pandas, one row per 50 Hz sample
 qa.plot(result, "figures/", sc)          # the paper's figure set as PNG files
 ```
 
-Every example below runs as a test (`tests/test_notebook_api.py` runs this
+Every example below runs as a test (`tests/app/test_notebook_api.py` runs this
 module's doctests). Units are the scenario files': metres, seconds, degrees.
 """
 

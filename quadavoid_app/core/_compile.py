@@ -128,6 +128,6 @@ of the function, never one of its own arrays: numba frees a local array
 right after its last use, and that last use is the ``borrow`` call itself,
 so the borrowed array would point into freed memory (an argument is held by
 the caller until the function returns). Pass the borrowed array down; never
-return it or keep it beyond the call. ``tests/test_compile_cache.py`` holds
+return it or keep it beyond the call. ``tests/core/test_compile_cache.py`` holds
 the core to this rule.
 """

@@ -22,7 +22,7 @@ The result is the fleet's arrays exactly as :func:`.kernel.advance` leaves them.
 Aliasing: every array access in the lane loop is into the one lane buffer at
 ``row * LANES + lane`` with ``LANES`` a compile-time constant, so LLVM can see
 that two rows never overlap within a loop and vectorises without runtime
-checks or any compiler flag. ``tests/test_lockstep.py`` checks the generated
+checks or any compiler flag. ``tests/core/test_lockstep.py`` checks the generated
 code for packed instructions. Obstacles move inside the guidance update
 (:mod:`.guidance.motion`), so a block with moving obstacles takes the same path.
 """

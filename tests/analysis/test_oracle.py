@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 from conftest import SCENARIOS
+from core.test_guidance import scenario, u_shape
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from test_guidance import scenario, u_shape
 
 from quadavoid_app.core.simulate import simulate
 from quadavoid_app.oracle import local_minima, solvabilities, solvability, solvability_of_circles

@@ -24,7 +24,7 @@ from conftest import free_port
 
 from quadavoid_app.server import serve
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 SCRIPT = """
 import sys, threading

@@ -12,7 +12,7 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-_PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "bench_load.py"
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_load.py"
 _spec = importlib.util.spec_from_file_location("bench_load", _PATH)
 assert _spec is not None and _spec.loader is not None
 bench = importlib.util.module_from_spec(_spec)

@@ -19,7 +19,8 @@ from pathlib import Path
 import httpx
 import pytest
 from conftest import ROOT, free_port
-from test_api_server import Served, _listening_inode, _port_is_free, _socket_inodes
+
+from app.test_api_server import Served, _listening_inode, _port_is_free, _socket_inodes
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")]
 

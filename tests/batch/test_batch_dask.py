@@ -12,7 +12,7 @@ import pytest
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import plan_batch
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
 
 

@@ -15,7 +15,7 @@ from quadavoid_app.batch.spec import plan_batch
 from quadavoid_app.core import validate
 from quadavoid_app.errors import InvalidInput
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 START, TARGET = (1.0, 1.0, 10.0), (11.0, 23.0, 10.0)
 R_MC = 0.35
 
@@ -141,7 +141,7 @@ def test_a_thousand_forests_without_a_collision():
 
 
 def test_shape_and_height_are_swept_over_the_very_same_fields():
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     data = json.loads((root / "examples" / "batch-forest.json").read_text())
     data["random"]["fields"] = 3
     data["grid"] = {"random.shape": ["sphere", "cylinder"], "random.height": [[5, 5], [20, 20]]}

@@ -16,7 +16,7 @@ from quadavoid_app.batch.spec import BatchLimits, plan_batch
 from quadavoid_app.errors import InvalidInput, NotFound
 from quadavoid_app.store import RunStore
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
 SMALL = {"name": "small", "base": PAPER, "grid": {"k1": [0.2, 0.4], "k2": [0.4]}}
 # 400 runs of 20-30 s simulated: a few seconds of both cores

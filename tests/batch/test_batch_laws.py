@@ -13,8 +13,8 @@ from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import plan_batch
 from quadavoid_app.errors import InvalidInput
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
-EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "batch-laws.json"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "batch-laws.json"
 
 
 def small(fields=3):

@@ -10,7 +10,7 @@ from quadavoid_app.batch.plots import heatmap_figure, plot_batch, worst_runs
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import plan_batch
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 
 def test_heat_map_cells_and_worst_runs():

@@ -10,8 +10,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from test_batch_jobs import LARGE, SCENARIOS, SMALL, wait_for
 
+from batch.test_batch_jobs import LARGE, SCENARIOS, SMALL, wait_for
 from quadavoid_app.batch.jobs import TERMINAL, JobManager, JobStatus
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import plan_batch

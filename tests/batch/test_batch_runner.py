@@ -14,7 +14,7 @@ from quadavoid_app.batch.runner import row_columns, run_batch
 from quadavoid_app.batch.spec import plan_batch
 from quadavoid_app.core import simulate
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]
 METRICS = ("outcome", "arrival_time", "min_clearance", "path_length", "end_time")
 

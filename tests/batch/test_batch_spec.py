@@ -19,7 +19,7 @@ from quadavoid_app.batch.spec import (
 )
 from quadavoid_app.errors import InvalidInput, NotFound
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
 EXAMPLES = ROOT / "examples"
 PAPER = ["paper-single-left", "paper-single-right", "paper-multi-18-24", "paper-multi-20-22"]

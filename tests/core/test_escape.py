@@ -10,8 +10,8 @@ import numpy as np
 from conftest import SCENARIOS
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_guidance import scenario, u_shape
 
+from core.test_guidance import scenario, u_shape
 from quadavoid_app.batch.spec import plan_batch
 from quadavoid_app.core import Fleet, simulate
 from quadavoid_app.core import layout as L

@@ -82,7 +82,7 @@ CROSSING = [{"id": "O1", "position": [18, -9, 10], "radius": 1.0, "velocity": [0
 @pytest.mark.parametrize("obstacles", [HEAD_ON], ids=["head-on"])
 def test_static_assumption_collides_where_the_relative_cone_does_not(obstacles):
     # (a mover crossing from the side, CROSSING, is stepped aside from by every law:
-    # tests/test_movers_statics.py). The laws alone, without the safety layer, which
+    # tests/core/test_movers_statics.py). The laws alone, without the safety layer, which
     # saves the paper's law here too
     static = simulate(scenario("thanh2018", obstacles, safety="off"))
     relative = simulate(scenario("thanh2018-relative", obstacles, safety="off"))

@@ -10,8 +10,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import ROOT
-from test_guidance import scenario, u_shape
 
+from core.test_guidance import scenario, u_shape
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import load_batch_file, plan_batch
 from quadavoid_app.core import layout as L

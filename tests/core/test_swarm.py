@@ -239,7 +239,7 @@ def test_cli_runs_a_scene_and_exports_one_file_for_all(tmp_path, capsys) -> None
 
 
 def test_mcap_of_a_scene_has_each_vehicle_under_its_own_frame(tmp_path) -> None:
-    from test_mcap_export import read
+    from exports.test_mcap_export import read
 
     from quadavoid_app.mcap_export import write_scene_mcap
 

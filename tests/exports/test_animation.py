@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
+from app.test_cli import run
 from conftest import SCENARIOS
 from PIL import Image
-from test_cli import run
 
 from quadavoid_app.animation import animate_run
 from quadavoid_app.core import simulate

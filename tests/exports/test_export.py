@@ -18,7 +18,7 @@ from quadavoid_app.scenario_io import load_scenario, scenario_from_dict
 COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "speed", "yaw_rate",
                 "mode", "obstacle", "alpha", "beta", "e", "clearance"]
 MODES = {"cruise", "avoid", "coast", "approach", "arrived", "follow"}
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 
 @pytest.fixture(scope="module")

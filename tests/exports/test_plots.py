@@ -17,7 +17,7 @@ from quadavoid_app.core import layout as L
 from quadavoid_app.plots import FIGURE_FILES, plot_run
 from quadavoid_app.scenario_io import load_scenario
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 EXPECTED = [
     "path_2d.png", "path_3d.png", "distance.png", "heading_rate.png",

@@ -254,7 +254,7 @@ def test_a_loop_woken_late_still_publishes_at_the_publish_rate(session, monkeypa
 
 
 def test_the_state_says_warming_until_the_kernel_is_ready(session):
-    # (the real server's test: tests/test_api_server.py, with a cold cache)
+    # (the real server's test: tests/app/test_api_server.py, with a cold cache)
     assert session.state().warming
     assert session.step(3).t == pytest.approx(0.03)  # a step makes it ready first, outside the lock
     assert not session.state().warming

@@ -18,7 +18,7 @@ from quadavoid_app.batch.jobs import TERMINAL, JobManager, JobStatus
 from quadavoid_app.errors import Busy, InvalidInput
 from quadavoid_app.store import RunStore
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 TINY = {"base": "paper-single-left", "overrides": {"sim.duration": 2.0}, "grid": {"k1": [0.2, 0.3, 0.4]}}
 
 

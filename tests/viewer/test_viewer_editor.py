@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import viser
 from conftest import free_port, wait_until
-from test_viewer_protocol import Browser
 
 from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.session import LiveSession
 from quadavoid_app.viewer import Viewer
 from quadavoid_app.viewer.gui import NOTHING, TARGET
 from quadavoid_app.viewer.scene import camera_pose, handles_shown, ray_plane, scene_bounds
+from viewer.test_viewer_protocol import Browser
 
 
 @pytest.fixture

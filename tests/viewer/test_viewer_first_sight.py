@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 from conftest import free_port, wait_until
-from test_viewer_browser import _aim, _from_above, _open
 
 from quadavoid_app.viewer.scene import MIN_VEHICLE_PX
+from viewer.test_viewer_browser import _aim, _from_above, _open
 
 pytestmark = pytest.mark.browser
 
