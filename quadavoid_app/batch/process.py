@@ -155,6 +155,10 @@ class BatchProcess:
             return
         if conn is not None:
             conn.close()  # it ends once it sees the pipe closed
+        if not self._ready.is_set():
+            # still loading the kernel, which it cannot leave to read the pipe and which holds
+            # nothing to keep: a server stopped in its first seconds waited out the grace for it
+            proc.kill()
         proc.join(CLOSE_GRACE_S)
         if proc.is_alive():
             proc.kill()

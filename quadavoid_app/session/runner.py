@@ -87,6 +87,8 @@ class Runner:
         self._period = 1.0 / publish_rate
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._warming = False
+        """True while the thread compiles or loads the kernel (seconds on a loaded machine)."""
 
     def start(self) -> None:
         """Run the loop in a background thread."""
@@ -97,15 +99,27 @@ class Runner:
         self._thread.start()
 
     def stop(self) -> None:
-        """Stop the loop and wait for its thread."""
+        """Stop the loop and wait for its thread, unless it is still loading the kernel.
+
+        A kernel being compiled or loaded cannot be interrupted and has nothing to finish: a
+        server stopped during its first seconds waited out the join's 5 s for it. The thread
+        is a daemon, so it ends with the process.
+        """
         self._stop.set()
         if self._thread is not None:
-            self._thread.join(timeout=5.0)
+            if not self._warming:
+                self._thread.join(timeout=5.0)
             self._thread = None
 
     def run(self) -> None:
         """The loop, in the calling thread, until :meth:`stop`."""
-        self._warm_up()
+        self._warming = True
+        try:
+            self._warm_up()
+        finally:
+            self._warming = False
+        if self._stop.is_set():
+            return
         last = time.perf_counter()
         next_pub = 0.0
         period = self._period

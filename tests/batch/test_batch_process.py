@@ -13,6 +13,7 @@ import pytest
 
 from batch.test_batch_jobs import LARGE, SCENARIOS, SMALL, wait_for
 from quadavoid_app.batch.jobs import TERMINAL, JobManager, JobStatus
+from quadavoid_app.batch.process import BatchProcess
 from quadavoid_app.batch.runner import run_batch
 from quadavoid_app.batch.spec import plan_batch
 
@@ -78,3 +79,23 @@ def test_cancel_there_and_a_killed_batch_process(jobs):
     assert jobs.process_pid not in (None, killed)
     rows = jobs.get(job["id"])["rows"]
     assert [r["run"] for r in rows] == list(range(400))
+
+
+def test_closing_while_it_loads_the_kernel_ends_it_at_once():
+    """A server stopped during its first seconds does not wait out the close's grace for a
+    process that is still loading the kernel (it cannot read the pipe until it has)."""
+    proc = BatchProcess()
+    with proc._lock:
+        proc._running()  # started, its kernel not yet loaded
+    started = proc._proc
+    assert not proc._ready.is_set()
+    proc.close()
+    assert started.exitcode == -signal.SIGKILL
+
+
+def test_closing_once_ready_lets_it_end_by_itself():
+    proc = BatchProcess()
+    proc.warm().wait(SLOW)
+    started = proc._proc
+    proc.close()
+    assert started.exitcode == 0

@@ -28,7 +28,7 @@ COMMIT = re.compile(r"[0-9a-f]{7,40}(\+changes)?")
 NOT_REPRODUCIBLE = {
     "safety-mesh": "bench_safety.py records 'safety', not this file",
     **{name: "recorded without the CPU model, the load average and a command as run"
-       for name in ("soak", "stop")},
+       for name in ("stop",)},
 }
 
 
