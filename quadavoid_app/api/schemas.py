@@ -28,6 +28,10 @@ from ..session.schema import (
     SessionPublic,
     TargetUpdate,
     Vec3,
+    VehicleCreate,
+    VehiclePublic,
+    VehicleSelect,
+    VehicleUpdate,
 )
 
 __all__ = [
@@ -41,6 +45,7 @@ __all__ = [
     "ObstacleStatePublic", "SessionPublic", "SessionLoad", "SessionStep", "TimeScaleUpdate",
     "ControllerUpdate", "ObstacleBase", "ObstacleCreate", "ObstacleUpdate", "ObstaclePublic",
     "TargetUpdate", "GhostPublic", "GhostUpdate",
+    "VehiclePublic", "VehicleCreate", "VehicleUpdate", "VehicleSelect",
 ]
 
 def _number(v: Any) -> Any:

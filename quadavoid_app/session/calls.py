@@ -14,7 +14,7 @@ from __future__ import annotations
 import inspect
 from typing import Any, Protocol
 
-from ..core import Obstacle, Scenario, Trajectory
+from ..core import Event, Obstacle, Scenario, Trajectory
 from ..export import Flight
 from .schema import SessionPublic
 
@@ -70,7 +70,19 @@ class SessionCalls(Protocol):
 
     def remove_obstacle(self, obstacle_id: str) -> SessionPublic: ...
 
-    def set_target(self, position: Point, group: str | None = None) -> SessionPublic: ...
+    def set_target(self, position: Point, group: str | None = None,
+                   vehicle: str | None = None) -> SessionPublic: ...
+
+    def select_vehicle(self, vehicle: str) -> SessionPublic: ...
+
+    def set_vehicle(self, vehicle: str, start: Point | None = None, target: Point | None = None,
+                    group: str | None = None) -> SessionPublic: ...
+
+    def add_vehicle(self, start: Point, target: Point, vehicle_id: str | None = None) -> SessionPublic: ...
+
+    def remove_vehicle(self, vehicle: str) -> SessionPublic: ...
+
+    def vehicle_events(self) -> list[tuple[str, tuple[Event, ...]]]: ...
 
     def wait_warm(self, timeout: float) -> bool: ...
 

@@ -1,8 +1,10 @@
 """The flight: the fleet the live session flies, and what each of its vehicles has logged.
 
-Row 0 of the fleet is the vehicle, row 1 the ghost if one flies (:mod:`.ghost`).
+Row 0 of the fleet is the vehicle, row 1 the ghost if one flies (:mod:`.ghost`); a
+scene of several vehicles takes one row each, in the scene's order (:mod:`.vehicles`).
 Alone, the vehicle flies on past its outcome (a step after it moves on); with a
-ghost each stops at its own, and the flight ends when both have theirs.
+ghost, or in a scene of several, each stops at its own, and the flight ends when all
+have theirs.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from ..core.simulate import n_rows, obstacle_displacement
 from ..errors import Conflict, InvalidInput
 from ..export import Flight as FlightExport
 from .samples import SampleLog
+from .vehicles import check_live
 
 __all__ = ["Flight", "MAX_HISTORY_SAMPLES"]
 
@@ -54,13 +57,11 @@ class Flight:
 
     def load(self, scenario: Scenario, flown: Sequence[Scenario]) -> None:
         """Start afresh: ``flown`` is the scenario of each vehicle (the vehicle's, the ghost's)."""
-        if scenario.vehicles:
-            raise InvalidInput("vehicles", "the live session flies one vehicle; fly a scene of "
-                               "several headless (quadavoid run, POST /api/runs)")
+        check_live(scenario)
         self.check_size(scenario)
         self.scenario = scenario
         self.fleet = Fleet(
-            flown, halt=len(flown) > 1, log=True,
+            flown, halt=len(flown) > 1 or bool(scenario.vehicles), log=True,
             log_capacity=max(4, 2 * scenario.sim.control_every // scenario.sim.log_every + 2),
             event_capacity=64,
             max_obstacles=self._max_obstacles + n_rows(scenario) - len(scenario.obstacles),
@@ -68,12 +69,18 @@ class Flight:
         self.fleet.observe()
         self.observed = False
         self.warnings = gain_bounds(scenario.controller, scenario.vehicle).warnings
-        self.logs = [SampleLog(self._max_obstacles) for _ in range(2)]
-        self.events = [[], []]
+        rows = max(2, len(self.fleet.scenarios))
+        self.logs = [SampleLog(self._max_obstacles) for _ in range(rows)]
+        self.events = [[] for _ in range(rows)]
 
     @property
     def vehicles(self) -> int:
         return len(self.fleet.scenarios)
+
+    def name(self, i: int) -> str:
+        """Row i as a refusal names it."""
+        vid = self.fleet.scenarios[i].vehicle_id
+        return f"vehicle {vid}" if vid else _NAMES[i]
 
     def now(self) -> float:
         """Simulated time of the flight [s]: of the vehicle still flying, when one has stopped."""
@@ -134,9 +141,9 @@ class Flight:
                 gap = clearance(rows, at, new.vehicle.radius)
                 if gap <= 0.0:
                     where = ", ".join(f"{c:.2f}" for c in at)
-                    raise Conflict(field, f"would put obstacle {ob.id} onto {_NAMES[i]} at "
+                    raise Conflict(field, f"would put obstacle {ob.id} onto {self.name(i)} at "
                                           f"({where}) m, {-gap:.2f} m inside its boundary; "
-                                          f"keep it clear of {_NAMES[i]}")
+                                          f"keep it clear of {self.name(i)}")
 
     def apply(self, new: Scenario, flown: Sequence[Scenario]) -> None:
         """Fly on in the edited scene ``new`` (``flown``: each vehicle's scenario of it),
@@ -156,7 +163,7 @@ class Flight:
         self.warnings = gain_bounds(new.controller, new.vehicle).warnings
 
     def _set_scene(self, flown: Sequence[Scenario]) -> None:
-        for i, sc in enumerate(flown):
+        for i, sc in enumerate(_rows(flown)):
             self.fleet.set_obstacles(i, sc)
             self.fleet.set_target(i, sc.target)
             self.fleet.set_params(i, sc)
@@ -166,7 +173,7 @@ class Flight:
         """Fly on from a saved state of time ``t`` [s] in the scene as it is now: the history
         after ``t`` is dropped."""
         f = self.fleet
-        for i, sc in enumerate(flown_then):
+        for i, sc in enumerate(_rows(flown_then)):
             f.set_obstacles(i, sc)  # the ids the saved guidance memory refers to
         f.restore(saved)
         self._set_scene(flown_now)
@@ -178,9 +185,17 @@ class Flight:
         self.events = [[e for e in evs if e.t <= t + 1e-9] for evs in self.events]
 
     def trajectory(self, i: int, since: float | None, until: float | None) -> Trajectory:
-        return self.logs[i].trajectory(tuple(o.id for o in self.scenario.obstacles), since, until)
+        f = self.fleet
+        vehicle = f.scenarios[i].vehicle_id if i < self.vehicles else ""
+        return self.logs[i].trajectory(tuple(o.id for o in self.scenario.obstacles), since, until,
+                                       vehicle, f.vehicle_ids(i) if vehicle else ())
 
     def export(self, i: int, label: str, law: str, since: float | None,
                until: float | None) -> FlightExport:
         """(label, law, trajectory) of vehicle i, as the trajectory export holds it."""
         return (label, self.logs[i].law(law, since, until), self.trajectory(i, since, until))
+
+
+def _rows(flown: Sequence[Scenario]) -> list[Scenario]:
+    """The scenario of each fleet row: a scene of several vehicles takes one row each."""
+    return [row for sc in flown for row in sc.flights()]

@@ -22,7 +22,9 @@ it is now), dropping the history after it. A stored run can be replayed read-onl
 (:meth:`LiveSession.replay`): it is flown to its end at once and Play moves the time
 cursor through it. Every edit can be undone and redone; a drag is one edit. The ghost
 (:meth:`LiveSession.set_ghost`) is a second vehicle flying another law through the same
-scene at the same time.
+scene at the same time. A scene of several vehicles flies as it does headless; one of its
+vehicles is selected (:meth:`LiveSession.select_vehicle`) and its starts, targets and
+number are edited like obstacles (:mod:`.vehicles`).
 
 :class:`LiveSession` is longer than its parts (about 450 lines) because it is the session's
 one entry point, for the viewer and the API (:class:`~.calls.SessionCalls`): some thirty
@@ -40,7 +42,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any, Concatenate, ParamSpec, cast
 
-from ..core import Obstacle, Scenario, Trajectory, validate
+from ..core import Event, Obstacle, Scenario, Trajectory, validate
 from ..core.simulate import obstacle_displacement
 from ..errors import InvalidInput, NotFound
 from ..export import Flight as FlightExport
@@ -51,6 +53,7 @@ from .hub import Subscribers
 from .runner import Runner, Warmup
 from .schema import SessionPublic
 from .timeline import FRAME_RATE, Frame, Timeline
+from .vehicles import index_of, restarts, with_start, with_target, with_vehicle, without_vehicle
 from .view import Facts, StateView
 
 __all__ = ["LiveSession", "FRAME_RATE"]
@@ -105,6 +108,8 @@ class LiveSession:
         self._timeline = Timeline(history)
         self._history = EditHistory()
         self._ghost = Ghost()
+        self._selected: str | None = None
+        """The selected vehicle's id in a scene of several (None: the first)."""
         self._view = StateView()
         self._subscribers = Subscribers()
         self._warmup = Warmup(lambda: self.scenario, self._publish_now)
@@ -116,6 +121,8 @@ class LiveSession:
 
     def _load(self, scenario: Scenario) -> None:
         """Start ``scenario`` afresh (paused at its start)."""
+        if scenario.vehicles:
+            self._ghost.law = None  # a scene of several flies without a ghost
         self._flight.load(scenario, self._ghost.flown(scenario))
         self._sim_debt = 0.0
         self._timeline.restart(self._frame())
@@ -178,7 +185,7 @@ class LiveSession:
             time_scale=self._time_scale, warnings=f.warnings, cursor=tl.cursor, live_t=f.now(),
             history_start=tl.start, replay=tl.replay, can_undo=self._history.can_undo,
             can_redo=self._history.can_redo, ghost_law=self._ghost.law,
-            warming=not self._warmup.ready)
+            warming=not self._warmup.ready, selected=self._row(f.scenario))
         frame = tl.shown()
         if frame is not None:
             return self._view.build(frame.scenario, frame.flight, frame.t, f.events_until(frame.t),
@@ -187,25 +194,34 @@ class LiveSession:
                                 observed=f.observed, facts=facts)
 
     def trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
-        """The flown trajectory since the last load or reset (bounded by ``history``).
+        """The flown trajectory since the last load or reset (bounded by ``history``); in a
+        scene of several vehicles, the selected one's.
 
         Args:
             since: Only the samples at or after this simulated time [s].
             until: Only the samples at or before this simulated time [s].
         """
         with self._lock:
-            return self._flight.trajectory(0, since, until)
+            return self._flight.trajectory(self._row(self._flight.scenario), since, until)
 
     def ghost_trajectory(self, since: float | None = None, until: float | None = None) -> Trajectory:
         """The ghost's flown trajectory, as :meth:`trajectory` (empty without a ghost)."""
         with self._lock:
             return self._flight.trajectory(1, since, until)
 
+    def _row(self, sc: Scenario) -> int:
+        """The fleet row of the selected vehicle in ``sc`` (the first if it has gone)."""
+        return next((k for k, v in enumerate(sc.vehicles) if v.id == self._selected), 0)
+
     def flights(self, since: float | None = None, until: float | None = None) -> list[FlightExport]:
         """What the trajectory export holds: (label, law, trajectory) of the vehicle, and of
-        the ghost when one flies, the trajectories as :meth:`trajectory` gives them."""
+        the ghost when one flies, the trajectories as :meth:`trajectory` gives them; in a
+        scene of several, of each vehicle, labelled by its id."""
         with self._lock:
             f = self._flight
+            if f.scenario.vehicles:
+                return [f.export(k, v.id, (v.controller or f.scenario.controller).law, since, until)
+                        for k, v in enumerate(f.scenario.vehicles)]
             out = [f.export(0, "vehicle", f.scenario.controller.law, since, until)]
             if self._ghost.law is not None:
                 out.append(f.export(1, "ghost", self._ghost.law, since, until))
@@ -216,6 +232,19 @@ class LiveSession:
         between would pair one scenario's samples with another's name and rate)."""
         with self._lock:
             return self.flights(), self._flight.scenario
+
+    def vehicle_events(self) -> list[tuple[str, tuple[Event, ...]]]:
+        """Each vehicle's events, by its label as :meth:`flights` gives it (the vehicle's, the
+        ghost's when one flies; in a scene of several, each vehicle's by its id)."""
+        with self._lock:
+            f = self._flight
+            events = f.events_until(None)
+            if f.scenario.vehicles:
+                return [(v.id, events[k]) for k, v in enumerate(f.scenario.vehicles)]
+            out = [("vehicle", events[0])]
+            if self._ghost.law is not None:
+                out.append(("ghost", events[1]))
+            return out
 
     def timeline(self) -> tuple[float, float]:
         """(earliest, latest) simulated time the timeline holds [s]."""
@@ -286,6 +315,8 @@ class LiveSession:
             InvalidInput: ``ghost.law`` is not one of :data:`~quadavoid_app.core.LAWS`.
         """
         Ghost.check(law)
+        if law is not None and self.scenario.vehicles:
+            raise InvalidInput("ghost.law", "a scene of several vehicles flies without a ghost")
         self.warm_up()  # a replay is flown again at once
         with self._lock:
             if law is None and self._ghost.law is None:
@@ -313,6 +344,7 @@ class LiveSession:
         self._playing = False
         self._timeline.replay = None
         self._history.clear()
+        self._selected = None
         self._load(scenario)
 
     @_publishing
@@ -387,12 +419,17 @@ class LiveSession:
             Conflict: It puts an obstacle onto a vehicle where it flies now.
         """
         self._check_writable()
-        validate(new, check_start=False)
+        validate(new, check_start=restarts(self._flight.scenario, new))
         self._flight.check_clear(new, field)
         self._history.record(self._flight.scenario, group)
         self._apply(new)
 
     def _apply(self, new: Scenario) -> None:
+        if restarts(self._flight.scenario, new):
+            # a start moved, a vehicle came or went: the flight starts afresh (paused)
+            self._playing = False
+            self._load(new)
+            return
         self._flight.apply(new, self._ghost.flown(new))
         self._timeline.cursor = None  # an edit is made to the present
         self._version += 1
@@ -462,8 +499,52 @@ class LiveSession:
         self._edit(new)
 
     @_publishing
-    def set_target(self, position: Vec3, group: str | None = None) -> None:
-        self._edit(self._flight.scenario.with_target(position), group)
+    def set_target(self, position: Vec3, group: str | None = None, vehicle: str | None = None) -> None:
+        """Move the target (of ``vehicle`` in a scene of several; by default the selected one's)."""
+        sc = self._flight.scenario
+        k = index_of(sc, vehicle if vehicle is not None else self._selected_in(sc))
+        self._edit(with_target(sc, k, position), group, "position")
+
+    def _selected_in(self, sc: Scenario) -> str | None:
+        return sc.vehicles[self._row(sc)].id if sc.vehicles else None
+
+    @_publishing
+    def select_vehicle(self, vehicle: str) -> None:
+        """Read out the guidance of ``vehicle`` (a scene of several): its cones, focus, events."""
+        sc = self._flight.scenario
+        if not sc.vehicles:
+            raise InvalidInput("vehicle", "the scene has one vehicle")
+        index_of(sc, vehicle)
+        self._selected = vehicle
+
+    @_publishing
+    def set_vehicle(self, vehicle: str, start: Vec3 | None = None, target: Vec3 | None = None,
+                    group: str | None = None) -> None:
+        """Move a vehicle's start (the flight starts afresh, paused) and/or its target
+        (``group``: see :meth:`_edit`)."""
+        sc = self._flight.scenario
+        k = index_of(sc, vehicle)
+        new = sc
+        if target is not None:
+            new = with_target(new, k, target)
+        if start is not None:
+            new = with_start(new, k, start)
+        self._edit(new, group, "start" if start is not None else "target")
+
+    @_publishing
+    def add_vehicle(self, start: Vec3, target: Vec3, vehicle_id: str | None = None) -> None:
+        """Add a vehicle (selected); the flight starts afresh with it (paused)."""
+        new, vid = with_vehicle(self._flight.scenario, start, target, vehicle_id)
+        if self._ghost.law is not None:
+            raise InvalidInput("vehicles", "a scene of several vehicles flies without a ghost: "
+                                           "remove the ghost first")
+        self._edit(new, field="start")
+        self._selected = vid
+
+    @_publishing
+    def remove_vehicle(self, vehicle: str) -> None:
+        """Remove a vehicle; the flight starts afresh without it (paused)."""
+        self._edit(without_vehicle(self._flight.scenario, vehicle), field="vehicle")
 
     @_publishing
     def set_controller(self, **changes: Any) -> None:

@@ -101,11 +101,14 @@ class SampleLog:
             n = int(np.searchsorted(Trajectory.times(self.samples[:n]), until + 1e-9, side="right"))
         return min(start, n), n
 
-    def trajectory(self, ids: tuple[str, ...], since: float | None, until: float | None) -> Trajectory:
+    def trajectory(self, ids: tuple[str, ...], since: float | None, until: float | None,
+                   vehicle: str = "", vehicle_ids: tuple[str, ...] = ()) -> Trajectory:
+        """The samples from ``since`` to ``until`` [s] among obstacles ``ids``; ``vehicle``: the
+        vehicle's id in a scene of several, ``vehicle_ids`` the scene's."""
         start, n = self._span(since, until)
         positions = self.positions[start:n, :len(ids)].copy() if self.moved else None
         return Trajectory(self.samples[start:n].copy(), self.dists[start:n, :len(ids)].copy(), ids,
-                          positions)
+                          positions, vehicle, vehicle_ids)
 
     def law(self, now: str, since: float | None, until: float | None) -> FlightLaw:
         """The law of the samples of :meth:`trajectory` for the export: ``now`` (the law

@@ -33,9 +33,9 @@ from ..core import Event
 from ..scenario_io import ControllerModel, Num
 
 __all__ = [
-    "EventPublic", "ObstacleStatePublic", "GhostPublic", "SessionPublic",
+    "EventPublic", "ObstacleStatePublic", "GhostPublic", "VehiclePublic", "SessionPublic",
     "ControllerUpdate", "ObstacleBase", "ObstacleCreate", "ObstacleUpdate", "ObstaclePublic",
-    "TargetUpdate", "GhostUpdate",
+    "TargetUpdate", "GhostUpdate", "VehicleCreate", "VehicleUpdate", "VehicleSelect",
     "Vec3", "Point", "Mode", "OutcomeName", "ObstacleStateName", "ShapeName",
 ]
 
@@ -192,6 +192,32 @@ class GhostPublic(_State):
     events: Events
 
 
+class VehiclePublic(_State):
+    """One vehicle of a scene of several, as it flies now."""
+
+    id: str = Field(description="The vehicle's id in the scene.")
+    law: str = Field(description="The law it flies.")
+    position: Point
+    """[m]."""
+    velocity: Point
+    """[m/s]."""
+    quat_wxyz: Quat
+    mode: Mode
+    outcome: OutcomeName | None
+    end_t: float | None = Field(description="Time of its outcome [s]; null while it flies.")
+    speed: float
+    """Horizontal speed in [m/s]."""
+    clearance: Finite
+    """Least Dt - R now in [m] (the scene's obstacles and the other vehicles)."""
+    min_clearance: Finite
+    """Least Dt - R so far in [m]."""
+    start: Point
+    """Where it started [m]."""
+    target: Point
+    """Where it flies to [m]."""
+    focus: str | None = Field(description="The obstacle or vehicle its guidance looks at.")
+
+
 class SessionPublic(_State):
     """A snapshot of the live session (angles in degrees)."""
 
@@ -260,6 +286,15 @@ class SessionPublic(_State):
     replay: str | None = Field(description="The stored run replayed (read-only), if any.")
     can_undo: bool = Field(description="An edit can be taken back.")
     can_redo: bool = Field(description="An undone edit can be made again.")
+    vehicle: str | None = Field(None, description="In a scene of several vehicles, the selected one: "
+                                "the pose, guidance, obstacles and events above are its own; null "
+                                "in a scene of one.")
+    vehicles: tuple[VehiclePublic, ...] = Field(
+        (), description="Every vehicle of a scene of several, in the scene's order; empty in a scene "
+                        "of one.")
+    neighbours: tuple[ObstacleStatePublic, ...] = Field(
+        (), description="The other vehicles as the selected one's guidance saw them at its last "
+                        "update (each a sphere of their radius, named by its id, moving as it does).")
 
     @computed_field(description="A replay: edits are refused.")  # type: ignore[prop-decorator]
     @property
@@ -336,7 +371,18 @@ class ObstacleCreate(ObstacleBase):
     id: str | None = Field(None, examples=["O2"])
 
 
-class ObstacleUpdate(_Request):
+class _SomeOf(_Request):
+    """An update: one of its fields given at least (the others None: unchanged)."""
+
+    @model_validator(mode="after")
+    def _something(self) -> _SomeOf:
+        names = list(type(self).model_fields)
+        if all(getattr(self, name) is None for name in names):
+            raise ValueError("give " + " and/or ".join(f"'{name}'" for name in names))
+        return self
+
+
+class ObstacleUpdate(_SomeOf):
     """Move and/or resize an obstacle."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False,
@@ -345,12 +391,6 @@ class ObstacleUpdate(_Request):
 
     position: Vec3 | None = Field(None, description="New centre [m].")
     radius: Num | None = Field(None, description="New R_ob [m].")
-
-    @model_validator(mode="after")
-    def _something(self) -> ObstacleUpdate:
-        if self.position is None and self.radius is None:
-            raise ValueError("give 'position' and/or 'radius'")
-        return self
 
 
 class ObstaclePublic(BaseModel):
@@ -364,6 +404,8 @@ class ObstaclePublic(BaseModel):
 class TargetUpdate(_Request):
     position: Vec3 = Field(description="New target T [m]; its z is the altitude held.",
                            examples=[[12, 22, 10]])
+    vehicle: str | None = Field(None, description="In a scene of several vehicles, whose target: "
+                                "by default the selected vehicle's.")
 
 
 class GhostUpdate(_Request):
@@ -372,3 +414,34 @@ class GhostUpdate(_Request):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"law": "vo"}, {"law": None}]})
 
     law: str | None = Field(description="thanh2018, thanh2018-relative, apf or vo; null: no ghost.")
+
+
+class VehicleCreate(_Request):
+    """A new vehicle of the scene; without an id it gets the next free ``V<n>``. The flight
+    starts afresh with it (paused)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, json_schema_extra={
+        "examples": [{"start": [0, 0, 10], "target": [20, 20, 10]}]})
+
+    id: str | None = Field(None, examples=["V3"])
+    start: Vec3 = Field(description="Start position [m].")
+    target: Vec3 = Field(description="Target [m]; its z is the altitude held.")
+
+
+class VehicleUpdate(_SomeOf):
+    """Move a vehicle's start (the flight starts afresh, paused) and/or its target (flown to
+    from where the vehicle is)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, json_schema_extra={
+        "examples": [{"target": [12, 22, 10]}, {"start": [0, 2, 10]}]})
+
+    start: Vec3 | None = Field(None, description="New start [m].")
+    target: Vec3 | None = Field(None, description="New target [m].")
+
+
+class VehicleSelect(_Request):
+    """Which vehicle's guidance the state reads out (its cones, focus and events)."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"vehicle": "V02"}]})
+
+    vehicle: str = Field(description="The vehicle's id.")

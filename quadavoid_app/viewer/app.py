@@ -36,6 +36,7 @@ from ..session import LiveSession, SessionPublic
 from .gate import ViewerGate
 from .gui import CLICK_MODES, ENDINGS, ControlPanel
 from .scene import SceneView, TrailUpdate
+from .swarm import SwarmTrails
 
 __all__ = ["Viewer"]
 
@@ -62,13 +63,17 @@ class _TrailFeed:
     def __init__(self) -> None:
         self._t = -math.inf
         self._epoch = -1
+        self._vehicle: str | None = None
 
     def update(self, state: SessionPublic, traj: Trajectory) -> TrailUpdate:
-        # A load or reset starts a new epoch, a branch cuts the history: start the trail afresh.
-        restart = state.epoch != self._epoch or (len(traj) > 0 and float(traj.t[-1]) < self._t)
+        # A load or reset starts a new epoch, a branch cuts the history, another vehicle of a
+        # scene is selected: start the trail afresh.
+        restart = (state.epoch != self._epoch or state.vehicle != self._vehicle
+                   or (len(traj) > 0 and float(traj.t[-1]) < self._t))
         if restart:
             self._t = -math.inf
         self._epoch = state.epoch
+        self._vehicle = state.vehicle
         t = traj.t
         start = int(np.searchsorted(t, self._t, side="right"))
         if len(t):
@@ -115,6 +120,7 @@ class Viewer:
         self._latest: SessionPublic | None = None
         self._trail = _TrailFeed()
         self._ghost_trail = _TrailFeed()
+        self._vehicle_trails = SwarmTrails(TrailUpdate)
         self.frames = 0
         """Scene frames drawn so far."""
         self._announced: tuple[int, str | None] | None = None
@@ -283,8 +289,9 @@ class Viewer:
     def draw(self, state: SessionPublic, *, panel: bool) -> None:
         """Draw one frame from ``state`` now (the drawing thread, or a test before start)."""
         assert self.server is not None and self.scene is not None and self.panel is not None
-        trail = traj = ghost_trail = ghost_traj = None
+        trail = traj = ghost_trail = ghost_traj = vehicle_trails = None
         if panel:
+            vehicle_trails = self._vehicle_trails.update(state, self.session)
             full = self.session.trajectory()
             trail = self._trail.update(state, full)
             traj = full if state.cursor is None else self.session.trajectory(until=state.t)
@@ -300,7 +307,7 @@ class Viewer:
                 p.update(state, traj, ghost_traj)
         self.scene.selected = p.selected_object()
         with self.server.atomic():
-            self.scene.update(state, trail, ghost_trail)
+            self.scene.update(state, trail, ghost_trail, vehicle_trails)  # type: ignore[arg-type]
         # send the frame now: viser otherwise waits out its window (1/60 s) after the previous
         # one, and when its loop is late two frames' poses merge into one message
         self.server.flush()

@@ -30,6 +30,7 @@ from ..export import flights_csv
 from ..scenario_io import list_scenarios, load_named_scenario, save_scenario
 from ..session import FRAME_RATE, LiveSession, SessionPublic
 from .scene import CAMERA_PRESETS, LAYERS, STATE_COLORS
+from .swarm import VehiclesFolder, object_names, parse_object
 
 __all__ = ["ControlPanel", "TARGET", "NOTHING", "CLICK_MODES", "NO_GHOST"]
 
@@ -37,7 +38,8 @@ TARGET = "target"
 """The editor's name for the target, beside the obstacle ids."""
 NOTHING = "(none)"
 """The editor's choice when nothing is selected."""
-CLICK_MODES = {"selects": None, "adds an obstacle": "obstacle", "moves the target": "target"}
+CLICK_MODES = {"selects": None, "adds an obstacle": "obstacle", "moves the target": "target",
+               "adds a vehicle": "vehicle"}
 """What a click in the flight plane does, by the label of the choice."""
 NO_GHOST = "none"
 """The ghost picker's choice for no ghost."""
@@ -683,7 +685,9 @@ class _EditFolder:
                 hint="A click on an object selects it (its handle appears; Escape deselects); "
                      "on empty ground it deselects, or places an obstacle or the target")
             ids = (NOTHING,) + tuple(o.id for o in sc.obstacles) + (TARGET,)
-            self.selected = gui.add_dropdown("Object", ids, initial_value=NOTHING)
+            self.selected = gui.add_dropdown("Object", ids, initial_value=NOTHING,
+                                             hint="An obstacle, the target, or in a scene of several "
+                                                  "vehicles a vehicle's start or target")
             self.edit_xy = gui.add_vector2("x, y [m]", (0.0, 0.0), step=0.1)
             self.edit_z = gui.add_number("height z [m]", 0.0, step=0.1)
             self.edit_radius = gui.add_slider("radius R_ob [m]", sc.controller.radius_min,
@@ -715,14 +719,19 @@ class _EditFolder:
         which = self.selected.value
         if which == NOTHING:
             return
+        vehicle = parse_object(which)
         if which == TARGET:
             self._ctx.session.set_target((x, y, z))
+        elif vehicle is not None:
+            at = (x, y, z)
+            self._ctx.session.set_vehicle(vehicle[1], start=at if vehicle[0] == "start" else None,
+                                          target=at if vehicle[0] == "target" else None)
         else:
             self._ctx.session.set_obstacle(which, position=(x, y, z))
 
     def _on_edit_radius(self, event: viser.GuiEvent) -> None:
         which = self.selected.value
-        if which not in (TARGET, NOTHING):
+        if which not in (TARGET, NOTHING) and parse_object(which) is None:
             self._ctx.session.set_obstacle(which, radius=float(self.edit_radius.value),
                                            group=f"radius:{which}")
 
@@ -746,6 +755,11 @@ class _EditFolder:
             self._ctx.report("⚠ select an obstacle to remove" if which == NOTHING else
                              "⚠ the target cannot be removed", getattr(event, "client", None))
             return
+        vehicle = parse_object(which)
+        if vehicle is not None:
+            self._ctx.session.remove_vehicle(vehicle[1])
+            self._ctx.report(f"Removed vehicle {vehicle[1]}")
+            return
         self._ctx.session.remove_obstacle(which)
         self._ctx.report(f"Removed {which}")
 
@@ -759,10 +773,10 @@ class _EditFolder:
     def sync_objects(self, sc: Scenario, state: SessionPublic) -> None:
         """The objects to pick from (the scene changed), the selection asked for, and the
         selected one's fields."""
-        ids = tuple(o.id for o in sc.obstacles)
+        ids = tuple(o.id for o in sc.obstacles) + (TARGET,) + object_names(state)
         if ids != self._obstacle_ids:
             self._obstacle_ids = ids
-            self.selected.options = (NOTHING,) + ids + (TARGET,)
+            self.selected.options = (NOTHING,) + ids
         with self._ctx.lock:
             request, self._select_request = self._select_request, None
         if request is not None and request in self.selected.options:
@@ -781,10 +795,18 @@ class _EditFolder:
             for h in (self.edit_xy, self.edit_z, self.edit_radius, self.remove_button):
                 h.disabled = True
             return
+        vehicle = parse_object(which)
         if which == TARGET:
             pos = sc.target
             self.edit_radius.disabled = True
             self.remove_button.disabled = True
+        elif vehicle is not None:
+            v = next((v for v in sc.vehicles if v.id == vehicle[1]), None)
+            if v is None:
+                return
+            pos = getattr(v, vehicle[0])
+            self.edit_radius.disabled = True
+            self.remove_button.disabled = not editable
         else:
             try:
                 ob = sc.obstacle(which)
@@ -834,6 +856,7 @@ class ControlPanel:
         self.control = _ControllerFolder(ctx, sc)
         self.view = _ViewFolder(ctx)
         self.edit = _EditFolder(ctx, sc)
+        self.vehicles = VehiclesFolder(server.gui, session, ctx.callback, ctx.report)
         ctx.revert = self._revert
         f, r, o, p, c, v, e = (self.scenario_folder, self.run, self.readout, self.plots, self.control,
                                self.view, self.edit)
@@ -934,5 +957,6 @@ class ControlPanel:
                 self.edit.sync_selected(state)
             self.run.sync(state)
             self.edit.sync_history(state)
+            self.vehicles.sync(state)
         self.readout.sync(state)
         self.plots.sync(state, traj, ghost_traj if state.ghost is not None else None)

@@ -26,7 +26,9 @@ Node names (viser's ``/parent/child`` tree, world frame x east, y north, z up):
   ``label``) and its trail ``/ghost_trail/*``, while a ghost flies;
   ``/vehicle_plane/law`` then names the vehicle's law;
 - ``/target`` (gizmo with ``marker`` and ``label``), ``/start``, ``/trail/*``,
-  ``/grid`` (metres, in the flight plane), ``/grid_labels/*``, ``/ground``.
+  ``/grid`` (metres, in the flight plane), ``/grid_labels/*``, ``/ground``;
+- ``/swarm/*``: the vehicles of a scene of several (:mod:`.swarm`); the nodes above
+  then follow the selected vehicle, its own start and target drawn by :mod:`.swarm`.
 
 Only one thread calls :meth:`SceneView.update`; the gizmo and click callbacks
 run in viser's thread pool and only call session commands or record a request.
@@ -52,6 +54,7 @@ from ..core import Obstacle
 from ..errors import NotFound, QuadavoidError
 from ..session import LiveSession, ObstacleStatePublic, SessionPublic
 from .meshes import obstacle_body, section_segments, unit_circle_segments, unit_wedge, vehicle_mesh
+from .swarm import SwarmView, parse_object
 
 __all__ = [
     "CAMERA_PRESETS",
@@ -178,6 +181,8 @@ def ray_plane(origin: Vec3, direction: Vec3, z: float) -> Vec3 | None:
 def scene_bounds(state: SessionPublic) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) corners of what a "Frame all" view shows [m]."""
     pts = [np.array(state.start), np.array(state.target), np.array(state.position)]
+    for v in state.vehicles:
+        pts += [np.array(v.start), np.array(v.target)]
     for ob in state.obstacles:
         c = np.array(ob.position)
         pts += [c - ob.boundary_radius, c + ob.boundary_radius]
@@ -595,6 +600,12 @@ class SceneView:
                                                 thickness_units="screen", visible=False)
         self.arrival_label = s.add_label("/vehicle_plane/arrival/label", "arrived", position=(0.0, 0.0, 1.2),
                                          font_screen_scale=1.2, visible=False)
+        self.swarm = SwarmView(s, self._session, self._drag, self._place_gizmo,
+                               lambda root, color: _Trail(s, root, color),
+                               (STATE_COLORS, cone_visible, tangent_length),
+                               scenario.vehicle.arm_length, scenario.vehicle.radius)
+        self._single = True
+        """The nodes of a scene of one vehicle (its mesh, start and target) are shown."""
 
     def drawn_scale(self, position: np.ndarray) -> float:
         """The vehicle's drawn scale: the slider's, or what keeps it :data:`MIN_VEHICLE_PX` across
@@ -770,14 +781,15 @@ class SceneView:
     # --- clicks and cameras (viser's thread pool) -------------------------------------
 
     def pick(self, origin: Vec3, direction: Vec3) -> str | None:
-        """The object a ray from the camera meets first: an obstacle id, "target", or None."""
+        """The object a ray from the camera meets first: an obstacle id, "target", a scene's
+        vehicle, start or target (:func:`.swarm.parse_object`), or None."""
         st = self._session.state()
-        best: tuple[float, str] | None = None
+        best: tuple[float, str] | None = self.swarm.pick(origin, direction, st)
         for ob in st.obstacles:
             s = ray_sphere(origin, direction, ob.position, ob.boundary_radius)
             if s is not None and (best is None or s < best[0]):
                 best = (s, ob.id)
-        s = ray_sphere(origin, direction, st.target, _TARGET_PICK_RADIUS)
+        s = None if st.vehicles else ray_sphere(origin, direction, st.target, _TARGET_PICK_RADIUS)
         if s is not None and (best is None or s < best[0]):
             best = (s, "target")
         return best[1] if best else None
@@ -796,13 +808,25 @@ class SceneView:
                 if self.click_places == "target":
                     self._session.set_target(point)
                     self._on_select("target")
+                elif self.click_places == "vehicle":
+                    # bound for the point opposite the click about the scene's centre
+                    lo, hi = scene_bounds(st)
+                    cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
+                    goal = (round(2 * cx - point[0], 3), round(2 * cy - point[1], 3), point[2])
+                    self._session.add_vehicle(point, goal)
+                    self._on_select(None)
                 else:
                     sc = self._session.scenario
                     radius = min(max(1.0, sc.controller.radius_min), sc.controller.radius_max)
                     ob = self._session.add_obstacle(point, radius)
                     self._on_select(ob.id)
                 return
-            self._on_select(self.pick(origin, direction))
+            picked = self.pick(origin, direction)
+            what = parse_object(picked)
+            if what is not None and what[0] == "vehicle":
+                self._session.select_vehicle(what[1])
+                picked = None
+            self._on_select(picked)
         except QuadavoidError as exc:
             self._on_error(f"⚠ {exc}", event.client)
 
@@ -870,13 +894,15 @@ class SceneView:
     # --- per frame ----------------------------------------------------------------
 
     def update(self, state: SessionPublic, trail: TrailUpdate | None = None,
-               ghost_trail: TrailUpdate | None = None) -> None:
+               ghost_trail: TrailUpdate | None = None,
+               vehicle_trails: dict[str, TrailUpdate] | None = None) -> None:
         """Bring every node in line with ``state`` (call from one thread, inside ``server.atomic()``).
 
         Args:
             state: What to show.
             trail: The vehicle's samples not drawn yet, if any.
             ghost_trail: The ghost's, if any.
+            vehicle_trails: Each vehicle's of a scene of several, by its id, if any.
         """
         layout_key = (state.scenario, state.start)
         if layout_key != self._layout_key:
@@ -925,6 +951,12 @@ class SceneView:
             self.trail.extend(trail)
         self.trail.set_head(p, state.mode, shown=state.cursor is None)
         self._update_ghost(state, ghost_trail)
+        single = not state.vehicles
+        if single != self._single:
+            self._single = single
+            for h in (self.vehicle, self.start, self.target):
+                h.visible = single
+        self.swarm.update(state, vehicle_trails, self.selected, self.drawn_scale, self.layers)  # type: ignore[arg-type]
 
     def _update_ghost(self, state: SessionPublic, trail: TrailUpdate | None) -> None:
         """The ghost (another law in the same scene): translucent, with its own trail; and

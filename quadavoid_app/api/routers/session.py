@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Body, Path, Query, Response, status
 
 from ...core import Scenario, check_name
-from ...errors import InvalidInput, NotReady
+from ...errors import InvalidInput, NotFound, NotReady
 from ...export import every_nth_flight
 from ...scenario_io import ScenarioFile, scenario_to_dict
 from ...session.calls import SessionCalls
@@ -33,6 +33,9 @@ from ..schemas import (
     SessionTrajectoryPublic,
     TargetUpdate,
     TimeScaleUpdate,
+    VehicleCreate,
+    VehicleSelect,
+    VehicleUpdate,
 )
 from ..services import (
     ApiLimits,
@@ -45,6 +48,7 @@ from ..services import (
 router = APIRouter(prefix="/api/session", tags=["session"], responses=ERROR_RESPONSES)
 
 ObstacleId = Annotated[str, Path(description="Obstacle id.", examples=["O1"])]
+VehicleId = Annotated[str, Path(description="Vehicle id in the scene.", examples=["V02"])]
 _STATE: dict[str, Any] = {"response_model": SessionPublic}
 
 
@@ -200,9 +204,42 @@ def remove_obstacle(obstacle_id: ObstacleId, session: SessionDep) -> Response:
     return _answer(session.remove_obstacle(obstacle_id))
 
 
-@router.put("/target", summary="Move the target", **_STATE)
+@router.put("/target", summary="Move the target (of a vehicle of the scene: by default the "
+            "selected one's)", **_STATE)
 def set_target(body: TargetUpdate, session: SessionDep) -> Response:
-    return _answer(session.set_target(body.position))
+    return _answer(session.set_target(body.position, vehicle=body.vehicle))
+
+
+@router.put("/selected", summary="Select the vehicle whose guidance the state reads out", **_STATE)
+def select_vehicle(body: VehicleSelect, session: SessionDep) -> Response:
+    """In a scene of several vehicles: the pose, focus, cones (``obstacles``, ``neighbours``) and
+    events of the state are then this vehicle's."""
+    return _answer(session.select_vehicle(body.vehicle))
+
+
+@router.post("/vehicles", status_code=status.HTTP_201_CREATED, responses=CONFLICT_RESPONSE,
+             summary="Add a vehicle (the flight starts afresh with it, paused)", **_STATE)
+def add_vehicle(body: VehicleCreate, session: SessionDep) -> Response:
+    """A scene of one vehicle becomes a scene of two (the first one's id is ``V1``). The new
+    vehicle is selected; its id is the state's ``vehicle``."""
+    if body.id is not None:
+        check_name(body.id, "id")
+    state = session.add_vehicle(body.start, body.target, body.id)
+    return Response(state.to_json(), media_type="application/json", status_code=status.HTTP_201_CREATED)
+
+
+@router.put("/vehicles/{vehicle_id}", summary="Move a vehicle's start and/or target",
+            responses=CONFLICT_RESPONSE, **_STATE)
+def update_vehicle(vehicle_id: VehicleId, body: VehicleUpdate, session: SessionDep) -> Response:
+    """A start moved starts the flight afresh (paused); a target moved is flown to from where
+    the vehicle is."""
+    return _answer(session.set_vehicle(vehicle_id, start=body.start, target=body.target))
+
+
+@router.delete("/vehicles/{vehicle_id}", summary="Remove a vehicle (the flight starts afresh "
+               "without it, paused)", **_STATE)
+def remove_vehicle(vehicle_id: VehicleId, session: SessionDep) -> Response:
+    return _answer(session.remove_vehicle(vehicle_id))
 
 
 @router.get("/trajectory", summary="The flown trajectory since the last load or reset, the "
@@ -216,8 +253,14 @@ def read_trajectory(
                    Query(alias="format", description="csv, json or parquet (the same columns).")] = "json",
     rate: Annotated[float | None, Query(gt=0, le=1000, description="Sampling rate [Hz], at most the "
                                         "logged rate; default the logged rate.")] = None,
+    vehicle: Annotated[str | None, Query(description="In a scene of several vehicles, only this "
+                                         "vehicle's rows; default every vehicle's.")] = None,
 ) -> Response:
     flights, sc = session.flights_with_scenario()
+    if vehicle is not None:
+        if not sc.vehicles or all(label != vehicle for label, _, _ in flights):
+            raise NotFound("vehicle", vehicle)
+        flights = [f for f in flights if f[0] == vehicle]
     logged = 1.0 / (sc.sim.log_every * sc.sim.dt)
     every = 1
     if rate is not None:
@@ -242,5 +285,11 @@ def export_session(
 ) -> Response:
     flights, sc = session.flights_with_scenario()
     runner.check_size(sum(len(traj) for _, _, traj in flights), len(flights[0][2].obstacle_ids))
+    if sc.vehicles:  # a scene's vehicles, each under its own frame and topics
+        from ...mcap_export import scene_label
+
+        events = [(scene_label(label), e) for label, evs in session.vehicle_events() for e in evs]
+        return mcap_response(sc, [(scene_label(label), traj) for label, _, traj in flights], events,
+                             filename=f"{sc.name}-live")
     return mcap_response(sc, [(label, traj) for label, _, traj in flights], session.state().events,
                          filename=f"{sc.name}-live")
