@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 from conftest import free_port, wait_until
 from playwright.sync_api import Error as PlaywrightError
-from test_viewer_browser import _aim, _open, _project, _settled_canvas
 
 from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.session import LiveSession
 from quadavoid_app.viewer import Viewer
 from quadavoid_app.viewer.swarm import vehicle_color
+from viewer.test_viewer_browser import _aim, _open, _project, _settled_canvas
 
 
 @pytest.fixture
@@ -118,6 +118,7 @@ def _changed_near(before, after, box, pixel, half=7) -> bool:
 def test_sixteen_vehicles_fly_and_a_click_selects_one(browser, swap, artifacts_dir):
     session, viewer = swap
     page, client = _open(browser, viewer)
+    page.set_default_timeout(180_000)  # a screenshot of sixteen vehicles in software WebGL, shared CPU
     try:
         _aim(client, (0.0, -0.5, 46.0), (0.0, 0.0, 10.0))
         box = page.locator("canvas").first.bounding_box()
