@@ -82,14 +82,14 @@ def test_each_frame_is_flushed_to_the_browsers(viewed, monkeypatch):
 def test_a_frame_that_changes_nothing_sends_no_section_circles_again(viewed, monkeypatch):
     # the section circles of every obstacle went out again at every frame (a thousand segments
     # with the load benchmark's obstacles): now only when a circle or the plane moved
-    import quadavoid_app.viewer.scene as scene_module
+    import quadavoid_app.viewer.obstacles as drawn
 
     session, viewer = viewed
     session.add_obstacle((40.0, -20.0, 10.0), 1.0, obstacle_id="W0")
     assert viewer.wait_drawn()
     built: list[int] = []
-    real = scene_module.section_segments
-    monkeypatch.setattr(scene_module, "section_segments", lambda *a, **k: built.append(1) or real(*a, **k))
+    real = drawn.section_segments
+    monkeypatch.setattr(drawn, "section_segments", lambda *a, **k: built.append(1) or real(*a, **k))
     state = session.state()
     assert len(state.obstacles) == 2 and all(ob.sections for ob in state.obstacles)
     shown = viewer.scene.sections.points.copy()

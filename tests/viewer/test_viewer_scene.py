@@ -85,7 +85,7 @@ def test_every_part_exists_at_start(single):
     # The velocity vector is the state's velocity.
     assert scene.velocity.visible
     assert np.allclose(scene.velocity.points[0, 1], st.velocity, atol=1e-5)
-    assert scene._grids and scene._grid_labels
+    assert scene.grid.grids and scene.grid.labels
 
 
 def test_vehicle_and_ranges_follow_the_state(single):
@@ -217,11 +217,11 @@ def test_a_gizmo_being_dragged_is_not_moved_by_the_server(single):
     session, viewer = single
     scene = viewer.scene
     name = scene.obstacles["O1"].gizmo.name
-    scene._mark_drag(name, "start")
+    scene.drags.mark_drag(name, "start")
     session.set_obstacle("O1", position=(5.0, 15.0, 10.0))
     assert viewer.wait_drawn()
     assert np.allclose(scene.obstacles["O1"].gizmo.position, (8.0, 15.0, 10.0))
-    scene._end_drag(name, session.state().version)
+    scene.drags.end_drag(name, session.state().version)
     _step(session, viewer, 0.01)
     assert np.allclose(scene.obstacles["O1"].gizmo.position, (5.0, 15.0, 10.0))
 

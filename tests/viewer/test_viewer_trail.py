@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import viser
 
-from quadavoid_app.viewer.scene import _TRAIL_CHUNK, _TRAIL_MAX_CHUNKS, TrailUpdate, _Trail
+from quadavoid_app.viewer.trail import TRAIL_CHUNK, TRAIL_MAX_CHUNKS, Trail, TrailUpdate
 
 
 @pytest.fixture
@@ -22,7 +22,7 @@ def scene():
 
 
 def test_an_hour_of_trail_is_bounded_and_unbroken(scene):
-    trail = _Trail(scene)
+    trail = Trail(scene)
     rate, hours = 50, 1.0
     n = int(rate * 3600 * hours)
     t = np.arange(n) / rate
@@ -33,18 +33,18 @@ def test_an_hour_of_trail_is_bounded_and_unbroken(scene):
         trail.extend(TrailUpdate(xyz[start:end], ("cruise",) * (end - start), start == 0))
         most_points = max(most_points, trail.n_points)
     assert trail.n_samples == n
-    assert len(trail._closed) <= _TRAIL_MAX_CHUNKS
-    assert most_points <= (_TRAIL_MAX_CHUNKS + 1) * (_TRAIL_CHUNK + 1)
+    assert len(trail._closed) <= TRAIL_MAX_CHUNKS
+    assert most_points <= (TRAIL_MAX_CHUNKS + 1) * (TRAIL_CHUNK + 1)
     chunks = [x for x, _ in trail._closed_data] + [trail._xyz]
     assert np.allclose(chunks[0][0], xyz[0]) and np.allclose(chunks[-1][-1], xyz[-1])
     for a, b in zip(chunks, chunks[1:], strict=False):
         assert np.allclose(a[-1], b[0])  # no gap between chunks
     # the recent part keeps every sample
-    assert np.allclose(trail._closed_data[-1][0], xyz[-len(trail._xyz) - _TRAIL_CHUNK:-len(trail._xyz) + 1])
+    assert np.allclose(trail._closed_data[-1][0], xyz[-len(trail._xyz) - TRAIL_CHUNK:-len(trail._xyz) + 1])
 
 
 def test_a_restart_clears_the_trail(scene):
-    trail = _Trail(scene)
+    trail = Trail(scene)
     xyz = np.zeros((5000, 3))
     xyz[:, 0] = np.arange(5000)
     trail.extend(TrailUpdate(xyz, ("avoid",) * 5000, True))
@@ -62,7 +62,7 @@ def test_what_a_new_browser_is_sent_stays_bounded_over_hours():
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
         kept = server._websock_server._broadcast_buffer.message_from_id  # what a new browser gets
-        trail = _Trail(server.scene)
+        trail = Trail(server.scene)
         rate = 50
         t = np.arange(rate * 3600) / rate
         xyz = np.stack([np.cos(t / 60), np.sin(t / 60), np.full(len(t), 10.0)], axis=1) * [30, 30, 1]
@@ -72,6 +72,6 @@ def test_what_a_new_browser_is_sent_stays_bounded_over_hours():
                 trail.extend(TrailUpdate(xyz[start:start + 13], ("cruise",) * len(xyz[start:start + 13]),
                                          False))
             counts.append(len(kept))
-        assert counts[1] == counts[0] <= 3 * _TRAIL_MAX_CHUNKS, counts
+        assert counts[1] == counts[0] <= 3 * TRAIL_MAX_CHUNKS, counts
     finally:
         server.stop()
