@@ -120,7 +120,7 @@ class Viewer:
         self._latest: SessionPublic | None = None
         self._trail = _TrailFeed()
         self._ghost_trail = _TrailFeed()
-        self._vehicle_trails = SwarmTrails(TrailUpdate)
+        self._vehicle_trails = SwarmTrails()
         self.frames = 0
         """Scene frames drawn so far."""
         self._announced: tuple[int, str | None] | None = None
@@ -307,7 +307,7 @@ class Viewer:
                 p.update(state, traj, ghost_traj)
         self.scene.selected = p.selected_object()
         with self.server.atomic():
-            self.scene.update(state, trail, ghost_trail, vehicle_trails)  # type: ignore[arg-type]
+            self.scene.update(state, trail, ghost_trail, vehicle_trails)
         # send the frame now: viser otherwise waits out its window (1/60 s) after the previous
         # one, and when its loop is late two frames' poses merge into one message
         self.server.flush()

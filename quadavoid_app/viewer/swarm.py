@@ -30,16 +30,18 @@ import numpy as np
 import viser
 
 from ..core import Trajectory
-from ..session import LiveSession, ObstacleStatePublic, SessionPublic
+from ..session import LiveSession, SessionPublic
+from .gizmos import Drags, show_handles
 from .meshes import unit_wedge, vehicle_mesh
+from .obstacles import cone_visible, tangent_length
+from .palette import STATE_COLORS
+from .trail import Trail, TrailUpdate
 
 __all__ = ["VEHICLE_COLORS", "SwarmView", "SwarmTrails", "VehiclesFolder", "object_names",
            "parse_object", "vehicle_color"]
 
 RGB = tuple[int, int, int]
 Vec3 = tuple[float, float, float]
-Apply = Callable[[float, float, str], SessionPublic]
-"""An edit made by a drag: apply(x, y, group) -> the state after it."""
 
 VEHICLE_COLORS: tuple[RGB, ...] = (
     (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
@@ -91,8 +93,8 @@ def _ray_point(origin: Vec3, direction: Vec3, centre: Vec3, radius: float) -> fl
 class _VehicleNodes:
     """One vehicle's mesh, label, start and target gizmos and trail."""
 
-    def __init__(self, scene: viser.SceneApi, vid: str, color: RGB, mesh: tuple[np.ndarray, np.ndarray],
-                 trail: Callable[[str, RGB], object]) -> None:
+    def __init__(self, scene: viser.SceneApi, vid: str, color: RGB,
+                 mesh: tuple[np.ndarray, np.ndarray]) -> None:
         self.id = vid
         self.color = color
         v, f = mesh
@@ -108,7 +110,7 @@ class _VehicleNodes:
                                            dimensions=(0.5, 0.5, 0.5), cast_shadow=False)
         # under /trail: the trail layer shows or hides them with the selected vehicle's
         self.trail_frame = scene.add_frame(f"/trail/vehicles/{vid}", show_axes=False)
-        self.trail = trail(f"/trail/vehicles/{vid}", color)
+        self.trail = Trail(scene, f"/trail/vehicles/{vid}", color)
         self.drawn: tuple | None = None
 
     def remove(self) -> None:
@@ -127,30 +129,13 @@ class SwarmView:
 
     Args:
         scene: The scene the nodes go in.
-        session: The session that the drags of starts and targets go to.
-        drag: Runs one drag event of a gizmo: ``drag(event, apply)`` with ``apply(x, y, group)``
-            making the edit (:meth:`~.scene.SceneView._drag`, so that a drag is one undo step).
-        place: Puts a gizmo at a position unless a user drags it (``place(gizmo, position,
-            version)``).
-        trail: Makes a trail node: ``trail(root, color)``.
-        cones: How the scene draws a cone: the colour of each state, whether an obstacle's
-            cone shows, and the length of its tangent lines [m].
-        arm_length: The vehicle's arm [m], radius [m]: its mesh.
+        drags: The scene's drags (a drag of a start or a target is one undo step).
+        arm_length: The vehicle's arm [m] and radius [m]: its mesh.
     """
 
-    def __init__(self, scene: viser.SceneApi, session: LiveSession,
-                 drag: Callable[[viser.TransformControlsEvent, Apply], None],
-                 place: Callable[[viser.TransformControlsHandle, Vec3, int], None],
-                 trail: Callable[[str, RGB], object],
-                 cones: tuple[dict[str, RGB], Callable[[ObstacleStatePublic], bool],
-                              Callable[[ObstacleStatePublic], float]],
-                 arm_length: float, radius: float) -> None:
+    def __init__(self, scene: viser.SceneApi, drags: Drags, arm_length: float, radius: float) -> None:
         self._scene = scene
-        self._session = session
-        self._drag = drag
-        self._place = place
-        self._trail = trail
-        self._state_colors, self._cone_visible, self._tangent_length = cones
+        self._drags = drags
         m = vehicle_mesh(arm_length, radius)
         self._mesh = (np.asarray(m.vertices, dtype=np.float32), np.asarray(m.faces, dtype=np.uint32))
         self.nodes: dict[str, _VehicleNodes] = {}
@@ -172,27 +157,13 @@ class SwarmView:
                 del self.nodes[vid]
         for k, vid in enumerate(ids):
             if vid not in self.nodes:
-                nodes = _VehicleNodes(self._scene, vid, vehicle_color(k), self._mesh, self._trail)
-                nodes.start.on_update(self._make_drag(vid, "start"))
-                nodes.target.on_update(self._make_drag(vid, "target"))
+                nodes = _VehicleNodes(self._scene, vid, vehicle_color(k), self._mesh)
+                nodes.start.on_update(self._drags.vehicle_drag(vid, "start"))
+                nodes.target.on_update(self._drags.vehicle_drag(vid, "target"))
                 self.nodes[vid] = nodes
         for vid in [c for c in self._cones if c not in ids]:
             self._cones.pop(vid).remove()
         self._ids = ids
-
-    def _make_drag(self, vid: str, what: str) -> Callable[[viser.TransformControlsEvent], None]:
-        def apply(x: float, y: float, group: str) -> SessionPublic:
-            sc = self._session.scenario
-            k = next((k for k, v in enumerate(sc.vehicles) if v.id == vid), None)
-            z = getattr(sc.vehicles[k], what)[2] if k is not None else sc.target[2]
-            at = (x, y, z)
-            return self._session.set_vehicle(vid, start=at if what == "start" else None,
-                                             target=at if what == "target" else None, group=group)
-
-        def on_drag(event: viser.TransformControlsEvent) -> None:
-            self._drag(event, apply)
-
-        return on_drag
 
     def pick(self, origin: Vec3, direction: Vec3, state: SessionPublic) -> tuple[float, str] | None:
         """The nearest vehicle, start or target on the ray: (distance, object name)."""
@@ -204,13 +175,13 @@ class SwarmView:
                     best = (s, f"{what} {v.id}")
         return best
 
-    def update(self, state: SessionPublic, trails: dict[str, object] | None, selected: str | None,
+    def update(self, state: SessionPublic, trails: dict[str, TrailUpdate] | None, selected: str | None,
                scale: Callable[[np.ndarray], float], layers: dict[str, bool]) -> None:
         """Bring the vehicles' nodes in line with ``state``.
 
         Args:
             state: What to show.
-            trails: Each vehicle's samples not drawn yet (:class:`~.scene.TrailUpdate`), if any.
+            trails: Each vehicle's samples not drawn yet, if any.
             selected: The Edit folder's selected object (its handle shows).
             scale: The drawn scale of a vehicle at a position.
             layers: Which layers are drawn.
@@ -229,10 +200,10 @@ class SwarmView:
             if nodes.drawn != (s,):
                 nodes.body.scale = s
                 nodes.drawn = (s,)
-            self._place(nodes.start, v.start, state.version)
-            self._place(nodes.target, v.target, state.version)
-            _show(nodes.start, chosen == ("start", v.id))
-            _show(nodes.target, chosen == ("target", v.id))
+            self._drags.place(nodes.start, v.start, state.version)
+            self._drags.place(nodes.target, v.target, state.version)
+            show_handles(nodes.start, chosen == ("start", v.id))
+            show_handles(nodes.target, chosen == ("target", v.id))
             text = v.id if v.outcome is None else f"{v.id} {v.outcome}"
             if v.id == state.vehicle:
                 text = f"▶ {text}"
@@ -241,14 +212,12 @@ class SwarmView:
             if nodes.label.visible != layers["labels"]:
                 nodes.label.visible = layers["labels"]
             if trails is not None and v.id in trails:
-                nodes.trail.extend(trails[v.id])  # type: ignore[attr-defined]
-            nodes.trail.set_head(p, v.mode, shown=state.cursor is None)  # type: ignore[attr-defined]
+                nodes.trail.extend(trails[v.id])
+            nodes.trail.set_head(p, v.mode, shown=state.cursor is None)
         self._update_cones(state, layers)
 
     def _update_cones(self, state: SessionPublic, layers: dict[str, bool]) -> None:
         """The cones and tangent lines of the other vehicles, as the selected one sees them."""
-        state_colors, cone_visible = self._state_colors, self._cone_visible
-        tangent_length = self._tangent_length
         p = np.asarray(state.position, dtype=float)
         segments: list[np.ndarray] = []
         colors: list[RGB] = []
@@ -261,11 +230,11 @@ class SwarmView:
             if cone is None:
                 wv, wf = unit_wedge()
                 cone = self._scene.add_mesh_simple(
-                    f"/guidance/cones/vehicle-{ob.id}", wv, wf, color=state_colors["detected"],
+                    f"/guidance/cones/vehicle-{ob.id}", wv, wf, color=STATE_COLORS["detected"],
                     opacity=_CONE_OPACITY, side="double", cast_shadow=False, receive_shadow=False)
                 self._cones[ob.id] = cone
             length = tangent_length(ob)
-            color = state_colors[ob.state]
+            color = STATE_COLORS[ob.state]
             cone.position = p
             cone.wxyz = (math.cos(0.5 * ob.bearing), 0.0, 0.0, math.sin(0.5 * ob.bearing))
             cone.scale = (length * math.cos(ob.beta), length * math.sin(ob.beta), 1.0)
@@ -284,22 +253,15 @@ class SwarmView:
             self._tangents.visible = False
 
 
-def _show(gizmo: viser.TransformControlsHandle, shown: bool) -> None:
-    if gizmo.disable_sliders == shown:
-        gizmo.disable_sliders = not shown
-
-
 class SwarmTrails:
     """What of each vehicle's logged trajectory its trail has not drawn yet (one read of the
     session for all)."""
 
-    def __init__(self, make: Callable[[np.ndarray, tuple[str, ...], bool], object]) -> None:
-        self._make = make
-        """Makes a trail's update (:class:`~.scene.TrailUpdate`): make(xyz, modes, restart)."""
+    def __init__(self) -> None:
         self._t: dict[str, float] = {}
         self._epoch = -1
 
-    def update(self, state: SessionPublic, session: LiveSession) -> dict[str, object]:
+    def update(self, state: SessionPublic, session: LiveSession) -> dict[str, TrailUpdate]:
         if not state.vehicles:
             self._t.clear()
             return {}
@@ -309,7 +271,7 @@ class SwarmTrails:
             self._t.clear()
         since = min((self._t.get(v.id, -math.inf) for v in state.vehicles), default=-math.inf)
         flights = session.flights(since=None if not math.isfinite(since) else since)
-        out: dict[str, object] = {}
+        out: dict[str, TrailUpdate] = {}
         for label, _, traj in flights:
             last = self._t.get(label, -math.inf)
             again = len(traj) > 0 and float(traj.t[-1]) < last  # a branch cut the history
@@ -320,7 +282,7 @@ class SwarmTrails:
             if len(traj):
                 self._t[label] = float(traj.t[-1])
             xyz = np.stack([traj.raw("x")[start:], traj.raw("y")[start:], traj.raw("z")[start:]], axis=1)
-            out[label] = self._make(xyz, traj.modes(start), restart or again or label not in self._t)
+            out[label] = TrailUpdate(xyz, traj.modes(start), restart or again or label not in self._t)
         return out
 
 
