@@ -416,11 +416,15 @@ def safety(X, CF, P, TGT, OBS, OF, i, t, m):
     gx = fx - inward_f * nx
     gy = fy - inward_f * ny
     if _brake_after(OBS, OF, P, i, m, px, py, pz, vx, vy, vz, vz1, sx, sy, gx, gy) >= keep:
+        # the slide turns the set point; the speed the shaping remembers (its rise limit
+        # starts from it) stays the law's: else the next update's set point, risen from
+        # the shorter slid one, would be slid shorter again, and a vehicle that needed
+        # turning by a few degrees would be braked from 2 m/s to 0.3 in a tenth of a
+        # second and held slow for two more by the rise limit
         CF[i, CF_VSPX] = sx
         CF[i, CF_VSPY] = sy
         CF[i, CF_AFFX] = gx
         CF[i, CF_AFFY] = gy
-        CF[i, CF_SPEED_CMD] = math.sqrt(sx * sx + sy * sy)
         return
     # else the way that keeps the most clearance, the slide where it keeps as much
     way = _WAY_SLIDE
