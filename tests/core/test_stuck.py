@@ -139,6 +139,28 @@ def test_the_safety_layer_leaves_the_law_to_arrive_where_it_arrives_alone(name):
     assert r.min_clearance > 0.0
 
 
+def test_a_slide_past_a_sphere_turns_the_vehicle_and_does_not_brake_it():
+    # 30-50 field 146 passes a sphere at 2 m/s at 162.7 s on its cone's edge, where a
+    # brake would keep 1.2 mm less than the layer asks, and the layer slides it (the set
+    # point less its part towards the sphere) for 0.08 s. The slide used to shorten the
+    # speed the shaping remembers as well, so each update's set point, risen from the
+    # shorter one, was slid shorter again: 2 m/s to 0.3 m/s in 0.08 s, held slow by the
+    # rise limit after, a path the law never recovered (stuck at 217 s in front of a
+    # sphere, where the law alone arrives at 214.75 s). The slide only turns it
+    sc = load_scenario(str(FIELDS / "clutter-30-50-146.json"))
+    alone = simulate(_law_alone(sc), log=False)
+    fleet = Fleet([sc], log=False)
+    fleet.advance(int(163.0 / sc.sim.dt))
+    assert fleet.CF[0, L.CF_SAFE_N] > 0.0, "the layer did not engage: the test checks nothing"
+    speed = math.hypot(fleet.X[0, L.X_VX], fleet.X[0, L.X_VY])
+    assert speed > 1.5, speed
+    fleet.run()
+    r = fleet.metrics(0)
+    assert fleet.outcome(0).value == "arrived", (fleet.outcome(0), fleet.time(0))
+    assert abs(r["arrival_time"] - alone.arrival_time) < 2.0, (r["arrival_time"], alone.arrival_time)
+    assert r["min_clearance"] > 0.0
+
+
 def test_a_cycle_is_stuck_once_its_state_has_kept_recurring():
     # a U of spheres, T behind its bottom: the law flies the same loop inside it; its state
     # at a minimum of the distance to T has come back twice at about 92 s, within the five
