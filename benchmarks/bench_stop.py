@@ -64,7 +64,7 @@ def one_stop(checkout: Path, port: int, clients: int, load_seconds: float) -> tu
             if time.monotonic() > deadline or proc.poll() is not None:
                 raise SystemExit(f"{checkout}: serve did not start")
             time.sleep(0.1)
-        httpx.post(url + "/api/session/play")
+        httpx.post(url + "/api/session/play", timeout=120)
         stop = threading.Event()
         threads = [threading.Thread(target=_client, args=(url, k, stop), daemon=True) for k in range(clients)]
         for t in threads:
@@ -92,6 +92,14 @@ def one_stop(checkout: Path, port: int, clients: int, load_seconds: float) -> tu
         shutil.rmtree(data, ignore_errors=True)
 
 
+def _commit(checkout: Path) -> str:
+    """The checkout's commit (``+changes`` if its tree differs), which names its rows."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(checkout), *args], capture_output=True,
+                              text=True).stdout.strip()
+    return git("rev-parse", "--short", "HEAD") + ("+changes" if git("status", "--porcelain", "-uno") else "")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=3)
@@ -115,7 +123,7 @@ def main() -> None:
     for (checkout, case), values in times.items():
         print(f"{checkout} {case}: median {statistics.median(values):.2f} s "
               f"({', '.join(f'{v:.2f}' for v in values)})")
-        rows.append({"checkout": Path(checkout).name, "case": "idle" if case == "idle" else
+        rows.append({"build": _commit(Path(checkout)), "case": "idle" if case == "idle" else
                      f"after {args.load_seconds:g} s of {args.clients} clients",
                      "median [s]": round(statistics.median(values), 2),
                      "runs [s]": ", ".join(f"{v:.2f}" for v in values)})

@@ -27,8 +27,6 @@ COMMIT = re.compile(r"[0-9a-f]{7,40}(\+changes)?")
 # fail on each while it is listed (strict), so that a fixed file is taken off the list.
 NOT_REPRODUCIBLE = {
     "safety-mesh": "bench_safety.py records 'safety', not this file",
-    **{name: "recorded without the CPU model, the load average and a command as run"
-       for name in ("stop",)},
 }
 
 
