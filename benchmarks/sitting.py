@@ -11,8 +11,9 @@ interpreter, on the same seeded random fields of 3 to 6 obstacles
 (``examples/batch-random-fields.json``):
 
 - **end to end**: ``quadavoid batch FILE --json`` with the default columns
-  (the solvability oracle's included), its own ``wall_time`` and the whole
-  command's wall time, start-up included, and the command's CPU time;
+  (the oracles' included), its own ``wall_time`` and the whole command's wall
+  time, start-up included, the command's CPU time, and the oracles' CPU time
+  over the flight's (``oracle_time / flight_time``);
 - **flight alone**: ``run_batch(plan, oracle=False)`` timed inside the
   interpreter after a warm-up (what ``quadavoid batch --no-oracle`` flies),
   in million vehicle-steps per second of wall time.
@@ -217,18 +218,22 @@ def sitting(old: Path, new: Path, fields: int, flight_fields: int, repeats: int,
                                                       str(files["end to end"]), "--json", "--no-progress",
                                                       "--threads", str(threads)])
                 doc = json.loads(out[out.index("{"):])
+                # the oracle's CPU time over the flight's, both summed over the threads
+                # (a build that does not split them has None)
+                share = (doc["oracle_time"] / doc["flight_time"]
+                         if doc.get("oracle_time") is not None and doc.get("flight_time") else None)
                 got.setdefault((build, "end to end"), []).append(
                     {"batch [s]": doc["wall_time"], "command [s]": wall, "CPU [s]": cpu,
-                     "rate": doc["vehicle_steps"] / doc["wall_time"], "load": loads})
+                     "rate": doc["vehicle_steps"] / doc["wall_time"], "share": share, "load": loads})
                 print(f"{build} end to end: batch {doc['wall_time']:.2f} s, command {wall:.2f} s, "
-                      f"CPU {cpu:.2f} s, load {loads:.2f}", flush=True)
+                      f"CPU {cpu:.2f} s, oracle/flight CPU {share}, load {loads:.2f}", flush=True)
             for build in order:
                 loads = os.getloadavg()[0]
                 out, _, _ = _run(builds[build], ["-c", _FLIGHT, str(files["flight alone"]), str(threads)])
                 doc = json.loads(out.strip().splitlines()[-1])
                 got.setdefault((build, "flight alone"), []).append(
                     {"batch [s]": doc["wall"], "command [s]": None, "CPU [s]": doc["cpu"],
-                     "rate": doc["vehicle_steps"] / doc["wall"], "load": loads})
+                     "rate": doc["vehicle_steps"] / doc["wall"], "share": None, "load": loads})
                 print(f"{build} flight alone: {doc['wall']:.2f} s, CPU {doc['cpu']:.2f} s, "
                       f"{doc['vehicle_steps'] / doc['wall'] / 1e6:.2f} M vehicle-steps/s, load {loads:.2f}",
                       flush=True)
@@ -236,7 +241,8 @@ def sitting(old: Path, new: Path, fields: int, flight_fields: int, repeats: int,
     for what, n in (("end to end", fields), ("flight alone", flight_fields)):
         med = {b: {key: (statistics.median(x[key] for x in got[(b, what)])
                          if got[(b, what)][0][key] is not None else None)
-                   for key in ("batch [s]", "command [s]", "CPU [s]", "rate")} for b in builds}
+                   for key in ("batch [s]", "command [s]", "CPU [s]", "rate", "share")}
+               for b in builds}
         for b in builds:
             m, loads = med[b], [x["load"] for x in got[(b, what)]]
             rows.append({
@@ -249,6 +255,7 @@ def sitting(old: Path, new: Path, fields: int, flight_fields: int, repeats: int,
                 "x old (command)": None if m["command [s]"] is None
                 else round(med["old"]["command [s]"] / m["command [s]"], 2),
                 "x old (CPU)": round(med["old"]["CPU [s]"] / m["CPU [s]"], 2),
+                "oracle CPU / flight CPU": None if m["share"] is None else round(m["share"], 3),
                 "load": f"{min(loads):.1f}-{max(loads):.1f}"})
     return rows
 

@@ -35,6 +35,7 @@ about reaching T (the solvability oracle's question).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,12 +46,14 @@ from .core._compile import jit
 from .core.guidance.motion import obstacle_track
 from .core.simulate import pack_obstacle
 
-__all__ = ["Avoidability", "avoidability", "avoidable", "plane_tracks"]
+__all__ = ["Avoidability", "avoidability", "avoidable", "avoidable_at_rest", "plane_tracks"]
 
 SUBSTEPS = 5
 """Clearance tests per search step."""
 HORIZON = 25.0
 """Default horizon [s]: the straight flight of the benchmark's fields and then some."""
+_STEP = 0.5
+"""Default step of the search [s]."""
 
 
 @dataclass(frozen=True)
@@ -84,24 +87,32 @@ def plane_tracks(sc: Scenario, times: np.ndarray) -> tuple[np.ndarray, np.ndarra
     obs = np.array(rows).reshape(1, m, L.N_OB)
     pos = np.empty((len(times), m, 3))
     obstacle_track(obs, 0, m, times, pos)
-    z = float(sc.start[2])
-    r_mc = float(sc.vehicle.radius)
-    rb = obs[0, :, L.OB_R] + r_mc
     lift = pos[:, :, 2] - obs[0, :, L.OB_Z0]
-    cyl = obs[0, :, L.OB_SHAPE] == L.SHAPE_CYLINDER
-    dz = z - pos[:, :, 2]
-    sphere_r = np.sqrt(np.maximum(rb * rb - dz * dz, 0.0))
-    base = obs[0, :, L.OB_BASE] + lift
-    top = obs[0, :, L.OB_TOP] + lift
-    cyl_r = np.where((z >= base - r_mc) & (z <= top + r_mc), rb, 0.0)
-    radii = np.where(cyl, cyl_r, sphere_r)
+    radii = _cut_radii(obs[0, :, L.OB_SHAPE] == L.SHAPE_CYLINDER, obs[0, :, L.OB_R], pos[:, :, 2],
+                       obs[0, :, L.OB_BASE] + lift, obs[0, :, L.OB_TOP] + lift,
+                       float(sc.start[2]), float(sc.vehicle.radius))
     return pos[:, :, :2], radii
+
+
+def _cut_radii(cyl: np.ndarray, r_ob: np.ndarray, zc: np.ndarray, base: np.ndarray,
+               top: np.ndarray, z: float | np.ndarray, r_mc: float | np.ndarray) -> np.ndarray:
+    """The radius [m] of the boundary circle each obstacle row cuts at altitude z [m] (0:
+    missed): a sphere (centre at altitude zc [m]) its section, a cylinder (from base to
+    top [m]) all of R_ob + R_mc or nothing. Arrays broadcast."""
+    rb = r_ob + r_mc
+    dz = z - zc
+    sphere_r = np.sqrt(np.maximum(rb * rb - dz * dz, 0.0))
+    cyl_r = np.where((z >= base - r_mc) & (z <= top + r_mc), rb, 0.0)
+    return np.where(cyl, cyl_r, sphere_r)
 
 
 @jit
 def _gaps_ok(centres, radii, speeds, k, x, y, v, dt_sub):
     """True if (x, y) [m], flying at speed v [m/s], is clear of every circle at sample k
-    by more than a touch between samples could hide; and the least such excess [m]."""
+    by more than a touch between samples could hide; and the least such excess [m].
+    Circles of a single sample are at rest: they stand for every sample."""
+    if centres.shape[0] == 1:
+        k = 0
     least = math.inf
     for j in range(centres.shape[1]):
         r = radii[k, j]
@@ -135,9 +146,9 @@ def _manoeuvre(centres, radii, speeds, x, y, vx, vy, theta, t_acc, stop, a_max, 
                dt_sub, out):
     """Fly one simple escape from (x, y, vx, vy): accelerate at a_max along theta [rad] for
     t_acc [s], then hold the velocity or (``stop``) brake at a_max to rest and hover.
-    Writes the samples into out (n, 4); returns the least excess clearance [m], or -1
-    at the first touch."""
-    n = centres.shape[0]
+    Writes the samples into out (n, 4), n the samples to fly; returns the least excess
+    clearance [m], or -1 at the first touch."""
+    n = out.shape[0]
     least = math.inf
     out[0, 0] = x
     out[0, 1] = y
@@ -270,7 +281,7 @@ def _beam(centres, radii, speeds, x, y, vx, vy, a_max, v_max, dt_sub, substeps, 
     return best
 
 
-def avoidability(sc: Scenario, *, horizon: float = HORIZON, step: float = 0.5,
+def avoidability(sc: Scenario, *, horizon: float = HORIZON, step: float = _STEP,
                  beam: int = 48, max_speed: float | None = None,
                  max_accel: float | None = None) -> Avoidability:
     """Search for an escape that keeps clear of every obstacle up to ``horizon`` [s];
@@ -328,19 +339,90 @@ def _at_rest(sc: Scenario, times: np.ndarray, horizon: float, a_max: float, v_ma
     escape as the whole search's first try, at a fraction of its cost (a default batch
     of fields at rest asks this of every field); None where that escape touches (the
     whole search decides)."""
-    speed = float(sc.start_speed)
-    k_rest = min(len(times) - 1, int(math.ceil(speed / (a_max * dt_sub))) + 2)
-    centres, radii = plane_tracks(sc, times[:k_rest + 1])
-    speeds = np.zeros(centres.shape[1])
-    heading = sc.heading0
+    centres, radii = _rest_circles([sc])
     samples = np.empty((len(times), 4))
-    least = _manoeuvre(centres, radii, speeds, float(sc.start[0]), float(sc.start[1]),
-                       speed * math.cos(heading), speed * math.sin(heading), 0.0, 0.0, True,
-                       a_max, v_max, dt_sub, samples[:k_rest + 1])
+    k_rest = _rest_sample(sc, len(times), a_max, dt_sub)
+    least = _brake(centres, radii, sc, a_max, v_max, dt_sub, samples[:k_rest + 1])
     if least < 0.0:
         return None
     samples[k_rest + 1:] = samples[k_rest]
     return Avoidability(True, horizon, float(least), samples[::SUBSTEPS].copy())
+
+
+def _rest_sample(sc: Scenario, n_times: int, a_max: float, dt_sub: float) -> int:
+    """The sample by which a brake at a_max [m/s^2] from the start speed has come to rest
+    (two to spare), within the n_times samples of the horizon."""
+    return min(n_times - 1, int(math.ceil(float(sc.start_speed) / (a_max * dt_sub))) + 2)
+
+
+def _brake(centres: np.ndarray, radii: np.ndarray, sc: Scenario, a_max: float, v_max: float,
+           dt_sub: float, out: np.ndarray) -> float:
+    """The brake to rest from the start state against circles at rest (centres (1, m, 2),
+    radii (1, m) [m]) over out's samples; :func:`_manoeuvre`'s least excess clearance."""
+    speed = float(sc.start_speed)
+    heading = sc.heading0
+    return float(_manoeuvre(centres, radii, np.zeros(centres.shape[1]), float(sc.start[0]),
+                            float(sc.start[1]), speed * math.cos(heading),
+                            speed * math.sin(heading), 0.0, 0.0, True, a_max, v_max, dt_sub,
+                            out))
+
+
+def _rest_circles(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray]:
+    """The boundary circles of the obstacles of fields at rest in their start's plane, as
+    :func:`plane_tracks` gives them at every time: centres (1, m, 2) and radii (1, m)
+    [m], the rows of all the scenarios one after another."""
+    rows = [(row, float(sc.start[2]), float(sc.vehicle.radius))
+            for sc in scenarios for ob in sc.obstacles for row in ob.rows()]
+    if not rows:
+        return np.zeros((1, 0, 2)), np.zeros((1, 0))
+    a = np.array([(*row, z, r_mc) for row, z, r_mc in rows], dtype=float)
+    shape, x, y, zc, r_ob, base, top, z, r_mc = a.T
+    # a row at rest is where it is at t = 0 plus a displacement of zero, as the kernel adds it
+    radii = _cut_radii(shape == L.SHAPE_CYLINDER, r_ob, zc + 0.0, base, top, z, r_mc)
+    return np.stack([x + 0.0, y + 0.0], axis=1)[None], radii[None]
+
+
+def avoidable_at_rest(scenarios: Sequence[Scenario], horizons: Sequence[float]) -> list[bool | None]:
+    """:func:`avoidable` for many fields at once where that is quick: True for each
+    field at rest whose brake to rest keeps clear up to its horizon [s] (the verdict
+    :func:`avoidability` gives it with its default step and limits), None where
+    anything moves or that brake touches (the whole search decides)."""
+    out: list[bool | None] = [None] * len(scenarios)
+    still = [k for k, sc in enumerate(scenarios) if not any(ob.moving for ob in sc.obstacles)]
+    if not still:
+        return out
+    fields = [scenarios[k] for k in still]
+    centres, radii = _rest_circles(fields)
+    dt_sub = _STEP / SUBSTEPS
+    starts = np.array([[*sc.start[:2], sc.start_speed, sc.heading0, sc.controller.max_accel,
+                        sc.controller.max_speed] for sc in fields], dtype=float).reshape(-1, 6)
+    ends = np.cumsum([sum(len(ob.rows()) for ob in sc.obstacles) for sc in fields])
+    samples = np.array([_rest_sample(sc, max(1, int(math.ceil(horizons[k] / _STEP))) * SUBSTEPS + 1,
+                                     float(sc.controller.max_accel), dt_sub) + 1
+                        for k, sc in zip(still, fields, strict=True)], dtype=np.int64)
+    least = _brakes(centres, radii, ends, starts, samples, dt_sub)
+    for k, gap in zip(still, least, strict=True):
+        if gap >= 0.0:
+            out[k] = True
+    return out
+
+
+@jit
+def _brakes(centres, radii, ends, starts, samples, dt_sub):
+    """:func:`_brake` of many fields at rest: field f's circles are centres[:, ends[f - 1]:
+    ends[f]] (radii likewise), its start x, y [m], speed [m/s], heading [rad], a_max
+    [m/s^2] and v_max [m/s] starts[f], and it flies samples[f] samples."""
+    out = np.empty(ends.shape[0])
+    first = 0
+    for f in range(ends.shape[0]):
+        x, y, speed, heading, a_max, v_max = starts[f]
+        m = ends[f] - first
+        scratch = np.empty((samples[f], 4))
+        out[f] = _manoeuvre(centres[:, first:ends[f]], radii[:, first:ends[f]], np.zeros(m), x, y,
+                            speed * math.cos(heading), speed * math.sin(heading), 0.0, 0.0,
+                            True, a_max, v_max, dt_sub, scratch)
+        first = ends[f]
+    return out
 
 
 def avoidable(sc: Scenario, **kwargs: float) -> bool:

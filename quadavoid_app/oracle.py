@@ -51,7 +51,7 @@ from .core._compile import jit
 from .core.layout import N_OB
 from .core.sections import pack_rows, section
 
-__all__ = ["CORRIDOR", "LocalMinimum", "Solvability", "local_minima", "plane_circles",
+__all__ = ["CORRIDOR", "LocalMinimum", "Solvability", "local_minima", "plane_circles", "plane_circles_of",
            "solvabilities", "solvability", "solvability_of_circles"]
 
 CORRIDOR = 0.3
@@ -91,25 +91,51 @@ def plane_circles(sc: Scenario) -> tuple[Circle, ...]:
     Raises:
         ValueError: an obstacle moves (the oracle is for obstacles at rest).
     """
-    moving = [o.id for o in sc.obstacles if o.moving]
-    if moving:
-        raise ValueError(f"the solvability oracle needs obstacles at rest; {moving[0]} moves")
-    rows = [row for o in sc.obstacles for row in o.rows()]
+    return plane_circles_of([sc])[0]
+
+
+def plane_circles_of(scenarios: Sequence[Scenario]) -> list[tuple[Circle, ...]]:
+    """:func:`plane_circles` of many scenarios at once (the same circles).
+
+    Raises:
+        ValueError: an obstacle moves.
+    """
+    rows: list[tuple[float, ...]] = []
+    ends = []
+    for sc in scenarios:
+        z, r_mc = float(sc.start[2]), float(sc.vehicle.radius)
+        for o in sc.obstacles:
+            if o.moving:
+                raise ValueError(f"the solvability oracle needs obstacles at rest; {o.id} moves")
+            rows.extend((*row, z, r_mc) for row in o.rows())
+        ends.append(len(rows))
     if not rows:
-        return ()
+        return [() for _ in scenarios]
+    a = np.array(rows, dtype=float)
     packed = np.zeros((1, len(rows), N_OB))
-    pack_rows(rows, packed[0])
-    radii = _section_radii(packed, float(sc.start[2]), float(sc.vehicle.radius))
-    return tuple((float(x), float(y), float(radius))
-                 for (_, x, y, *_rest), radius in zip(rows, radii, strict=True) if radius > 0.0)
+    pack_rows(a[:, :7], packed[0])
+    radii = _cut_rows(packed, a[:, 7], a[:, 8])
+    circles = np.stack([a[:, 1], a[:, 2], radii], axis=1).tolist()
+    out, first = [], 0
+    for end in ends:
+        out.append(tuple((x, y, r) for x, y, r in circles[first:end] if r > 0.0))
+        first = end
+    return out
+
+
+def _section_radii(packed: np.ndarray, z: float, r_mc: float) -> np.ndarray:
+    """The radius [m] of each packed obstacle row's section at altitude z [m] (0: missed)."""
+    n = packed.shape[1]
+    return _cut_rows(packed, np.full(n, float(z)), np.full(n, float(r_mc)))
 
 
 @jit
-def _section_radii(packed, z, r_mc):
-    """The radius [m] of each packed obstacle row's section at altitude z [m] (0: missed)."""
+def _cut_rows(packed, z, r_mc):
+    """The radius [m] of each packed obstacle row j's section at altitude z[j] [m] for a
+    vehicle of radius r_mc[j] [m] (0: missed)."""
     out = np.zeros(packed.shape[1])
     for j in range(packed.shape[1]):
-        out[j] = section(packed, 0, j, 0.0, z, r_mc)[0]
+        out[j] = section(packed, 0, j, 0.0, z[j], r_mc[j])[0]
     return out
 
 
@@ -266,6 +292,35 @@ def _crosses(px, py, qx, qy, ax, ay, bx, by):
 
 
 @jit
+def _length(px, py, qx, qy):
+    """Length of segment p-q [m] (at least 1e-150 m)."""
+    dx, dy = qx - px, qy - py
+    return math.sqrt(max(dx * dx + dy * dy, 1e-300))
+
+
+@jit
+def _clear(px, py, qx, qy, x, y, r, ok, wall_i, wall_j, n_walls):
+    """Segment p-q [m] enters none of the circles (x, y, r) [m] marked ok (touching
+    allowed) and crosses none of the first n_walls walls (the centre line of two
+    disjoint circles too close, wall_i[w] to wall_j[w])."""
+    dx, dy = qx - px, qy - py
+    dd = max(dx * dx + dy * dy, 1e-300)
+    for i in range(x.shape[0]):
+        if not ok[i]:
+            continue
+        cx, cy = x[i] - px, y[i] - py
+        u = min(1.0, max(0.0, (cx * dx + cy * dy) / dd))
+        ex, ey = u * dx - cx, u * dy - cy
+        if ex * ex + ey * ey < r[i] * r[i] * (1.0 - _TOUCH):
+            return False
+    for w in range(n_walls):
+        i, j = wall_i[w], wall_j[w]
+        if _crosses(px, py, qx, qy, x[i], y[i], x[j], y[j]):
+            return False
+    return True
+
+
+@jit
 def _edges(S, T, C, corridor, seg_a, seg_b):
     """The edges (node, node, length [m]) of each field's tangent visibility graph.
 
@@ -314,8 +369,35 @@ def _edges(S, T, C, corridor, seg_a, seg_b):
                 for P in (S[f], T[f]):
                     if math.hypot(P[0] - x[i], P[1] - y[i]) < r[i] * (1.0 - _TOUCH):
                         free[f] = False
-        ang[:] = np.nan
+        for i in range(M):
+            for j in range(M):
+                closed[i, j] = False
+                if j == i or not (ok[i] and ok[j]):
+                    continue
+                d = math.hypot(x[j] - x[i], y[j] - y[i])
+                gap = d - r[i] - r[j]
+                phi[i, j] = math.atan2(y[j] - y[i], x[j] - x[i])
+                closed[i, j] = gap < corridor
+                half[i, j] = 0.0
+                if gap < 0.0:  # circle j covers this much of circle i's boundary about phi
+                    c = (d * d + r[i] * r[i] - r[j] * r[j]) / (2.0 * d * r[i])
+                    half[i, j] = math.acos(max(-1.0, min(1.0, c)))
+        n_walls = 0
+        for i in range(M):
+            for j in range(i + 1, M):
+                if closed[i, j] and half[i, j] == 0.0:
+                    wall_i[n_walls], wall_j[n_walls] = i, j
+                    n_walls += 1
         X[0], Y[0], X[1], Y[1] = S[f, 0], S[f, 1], T[f, 0], T[f, 1]
+        circle[f, 0] = -1
+        circle[f, 1] = -1
+        if _clear(X[0], Y[0], X[1], Y[1], x, y, r, ok, wall_i, wall_j, n_walls):
+            # the straight line is open: nothing around the circles is shorter
+            rows[f, 0], cols[f, 0], weights[f, 0] = 0, 1, _length(X[0], Y[0], X[1], Y[1])
+            counts[f] = 1
+            nodes[f] = 2
+            continue
+        ang[:] = np.nan
         for i in range(M):
             if not ok[i]:
                 continue
@@ -327,20 +409,11 @@ def _edges(S, T, C, corridor, seg_a, seg_b):
                     base = math.atan2(P[1] - y[i], P[0] - x[i])
                     ang[2 + NS * i + 2 * s] = base + beta
                     ang[2 + NS * i + 2 * s + 1] = base - beta
-            for j in range(M):
-                closed[i, j] = False
-                if j == i or not ok[j]:
+            for j in range(i + 1, M):
+                if not ok[j]:
                     continue
                 d = math.hypot(x[j] - x[i], y[j] - y[i])
                 gap = d - r[i] - r[j]
-                phi[i, j] = math.atan2(y[j] - y[i], x[j] - x[i])
-                closed[i, j] = gap < corridor
-                half[i, j] = 0.0
-                if gap < 0.0:  # circle j covers this much of circle i's boundary about phi
-                    c = (d * d + r[i] * r[i] - r[j] * r[j]) / (2.0 * d * r[i])
-                    half[i, j] = math.acos(max(-1.0, min(1.0, c)))
-                if j < i:
-                    continue
                 a_out = math.acos(max(-1.0, min(1.0, (r[i] - r[j]) / d)))
                 for t, sign in ((0, 1.0), (1, -1.0)):  # outer tangents: same side of both
                     ang[2 + NS * i + 4 + 4 * j + t] = phi[i, j] + sign * a_out
@@ -350,12 +423,6 @@ def _edges(S, T, C, corridor, seg_a, seg_b):
                     for t, sign in ((2, 1.0), (3, -1.0)):
                         ang[2 + NS * i + 4 + 4 * j + t] = phi[i, j] + sign * a_in
                         ang[2 + NS * j + 4 + 4 * i + t] = phi[i, j] + sign * a_in + math.pi
-        n_walls = 0
-        for i in range(M):
-            for j in range(i + 1, M):
-                if closed[i, j] and half[i, j] == 0.0:
-                    wall_i[n_walls], wall_j[n_walls] = i, j
-                    n_walls += 1
         for n in range(2, NN):
             if not math.isnan(ang[n]):
                 i = (n - 2) // NS
@@ -368,29 +435,11 @@ def _edges(S, T, C, corridor, seg_a, seg_b):
             a, b = seg_a[k], seg_b[k]
             if (a >= 2 and math.isnan(ang[a])) or (b >= 2 and math.isnan(ang[b])):
                 continue
-            px, py, dx, dy = X[a], Y[a], X[b] - X[a], Y[b] - Y[a]
-            dd = max(dx * dx + dy * dy, 1e-300)
-            clear = True
-            for i in range(M):  # enters no circle (touching allowed)
-                if not ok[i]:
-                    continue
-                cx, cy = x[i] - px, y[i] - py
-                u = min(1.0, max(0.0, (cx * dx + cy * dy) / dd))
-                ex, ey = u * dx - cx, u * dy - cy
-                if ex * ex + ey * ey < r[i] * r[i] * (1.0 - _TOUCH):
-                    clear = False
-                    break
-            if clear:  # crosses no wall: the centre line of two disjoint circles too close
-                for w in range(n_walls):
-                    i, j = wall_i[w], wall_j[w]
-                    if _crosses(px, py, X[b], Y[b], x[i], y[i], x[j], y[j]):
-                        clear = False
-                        break
-                if clear:
-                    rows[f, e], cols[f, e], weights[f, e] = a, b, math.sqrt(dd)
-                    end[a] = True
-                    end[b] = True
-                    e += 1
+            if _clear(X[a], Y[a], X[b], Y[b], x, y, r, ok, wall_i, wall_j, n_walls):
+                rows[f, e], cols[f, e], weights[f, e] = a, b, _length(X[a], Y[a], X[b], Y[b])
+                end[a] = True
+                end[b] = True
+                e += 1
         for i in range(M):  # arcs between the segments' ends next to each other on circle i
             first = 2 + NS * i
             count = 0

@@ -67,8 +67,8 @@ def test_a_sphere_at_rest_dead_ahead_is_avoidable_by_braking_and_too_close_is_no
 
 def test_a_field_at_rest_is_judged_on_the_brake_alone_with_the_same_verdict(monkeypatch):
     # A default batch asks the oracle of every field; where nothing moves, the brake to rest
-    # decides it once the vehicle has stopped (nothing changes after that), so the
-    # obstacles are tracked only until then, not over the whole 25 s horizon.
+    # decides it once the vehicle has stopped (nothing changes after that), and the
+    # obstacles are taken where they stand, not tracked over the 25 s horizon.
     import quadavoid_app.avoidability as A
 
     sc = _scenario([{"id": "O1", "position": [6, 0.5, 10], "radius": 1.0},
@@ -77,10 +77,28 @@ def test_a_field_at_rest_is_judged_on_the_brake_alone_with_the_same_verdict(monk
     tracks = A.plane_tracks
     monkeypatch.setattr(A, "plane_tracks", lambda s, t: asked.append(len(t)) or tracks(s, t))
     found = A.avoidability(sc)
-    assert found.avoidable and max(asked) <= 30, asked  # 2 m/s at 1 m/s^2: 2 s, 20 tests
+    assert found.avoidable and not asked, asked
     # the same as the whole first try: the brake flown over the whole horizon
     full = tracks(sc, 0.1 * np.arange(len(found.escape) * 5 - 4))
     esc = found.escape
     gap = np.linalg.norm(esc[:, None, :2] - full[0][::5], axis=2) - full[1][::5]
     assert gap.min() > 0.0 and np.allclose(esc[-1, 2:], 0.0)
     assert np.allclose(esc[-1, :2], esc[len(esc) // 2, :2])  # at rest, and staying there
+
+
+def test_many_fields_at_rest_at_once_give_the_single_verdicts():
+    # a batch judges its block's fields at rest together; where the brake touches or
+    # anything moves, the whole search of each field decides, as it does alone
+    from quadavoid_app.avoidability import avoidable_at_rest
+
+    fields = [_scenario([{"id": "O1", "position": [6, 0.5, 10], "radius": 1.0},
+                         {"id": "O2", "position": [3, -4, 10.4], "radius": 2.0}]),
+              _scenario([]),
+              _scenario([{"id": "O1", "position": [3.0, 0, 10], "radius": 2.0}], speed=5.0),
+              _scenario([{"id": "O1", "position": [20, -10, 10], "radius": 1.0,
+                          "velocity": [0, 1.0, 0]}]),
+              _scenario([{"id": "C", "shape": "cylinder", "position": [5, 1.5, 0],
+                          "radius": 0.5, "height": 20}])]
+    quick = avoidable_at_rest(fields, [25.0] * len(fields))
+    assert quick == [True, True, None, None, True]
+    assert [avoidability(sc).avoidable for sc in fields] == [True, True, False, True, True]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from conftest import SCENARIOS
 from hypothesis import assume, given, settings
@@ -159,6 +160,17 @@ def test_the_plane_cuts_spheres_cylinders_and_leaves_out_what_it_misses():
     assert (px, py) == (5.0, -4.0) and math.isclose(pr, 1.0 + sc.vehicle.radius)
     assert (sx, sy) == (10.0, 0.0) and math.isclose(sr, math.sqrt(RB * RB - 1.0))
     assert solvability(sc).shortest > 20.0
+
+
+def test_the_circles_of_many_scenarios_at_once_are_each_ones_own():
+    from quadavoid_app.oracle import plane_circles, plane_circles_of
+
+    base = load_scenario("paper-multi-18-24", SCENARIOS)
+    raised = replace(base, start=(base.start[0], base.start[1], base.start[2] + 0.6))
+    empty = replace(base, obstacles=())
+    scs = [base, empty, raised, base]
+    assert plane_circles_of(scs) == [plane_circles(sc) for sc in scs]
+    assert plane_circles(raised) != plane_circles(base) and plane_circles(empty) == ()
 
 
 def test_a_moving_obstacle_is_refused_by_name():

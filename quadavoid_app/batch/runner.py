@@ -34,11 +34,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from ..avoidability import HORIZON as AVOID_HORIZON
-from ..avoidability import avoidable
+from ..avoidability import avoidable, avoidable_at_rest
 from ..core import Fleet, gain_bounds
 from ..core.lockstep import LANES
 from ..errors import InvalidInput
-from ..oracle import Problem, plane_circles, solvabilities
+from ..oracle import Problem, plane_circles_of, solvabilities
 from .spec import BatchPlan, RunSpec
 
 if TYPE_CHECKING:
@@ -130,11 +130,10 @@ def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
     where every obstacle is at rest (else the three stay None)."""
     keys: dict[Problem, int] = {}
     judged: list[tuple[dict[str, Any], int]] = []
-    for run, row in zip(runs, rows, strict=True):
-        sc = run.scenario
-        if sc.vehicles or any(o.moving for o in sc.obstacles):
-            continue
-        key = (sc.start[:2], sc.target[:2], plane_circles(sc))
+    still = [(run.scenario, row) for run, row in zip(runs, rows, strict=True)
+             if not (run.scenario.vehicles or any(o.moving for o in run.scenario.obstacles))]
+    for (sc, row), circles in zip(still, plane_circles_of([sc for sc, _ in still]), strict=True):
+        key = (sc.start[:2], sc.target[:2], circles)
         judged.append((row, keys.setdefault(key, len(keys))))
     found = solvabilities(list(keys))
     for row, k in judged:
@@ -163,10 +162,15 @@ def add_avoidability(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> Non
     vehicle's speed and acceleration limits keeps clear of every obstacle, moving or at
     rest, up to its horizon or the run's duration if shorter), once per distinct field;
     rows of a failed run keep None."""
-    for run, row in zip(runs, rows, strict=True):
-        if row.get("outcome") is None or run.scenario.vehicles:
+    todo = [(run.scenario, row) for run, row in zip(runs, rows, strict=True)
+            if row.get("outcome") is not None and not run.scenario.vehicles]
+    # fields at rest whose brake to rest keeps clear: the block's in one pass
+    quick = avoidable_at_rest([sc for sc, _ in todo],
+                              [min(AVOID_HORIZON, sc.sim.duration) for sc, _ in todo])
+    for (sc, row), verdict in zip(todo, quick, strict=True):
+        if verdict is not None:
+            row["avoidable"] = verdict
             continue
-        sc = run.scenario
         key = _field_key(sc)
         with _avoidable_lock:
             found = _avoidable_cache.get(key)

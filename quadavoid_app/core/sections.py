@@ -135,14 +135,11 @@ def band_section(OBS, i, j, dt, pz, z_lo, z_hi, drift, r_mc):
 
 def pack_rows(rows, out):
     """Write obstacle rows ``(shape, x, y, z, R_ob, base, top)`` into ``out`` (n, N_OB)."""
-    for j, (shape, x, y, z, r, base, top) in enumerate(rows):
-        out[j, OB_X] = x
-        out[j, OB_Y] = y
-        out[j, OB_Z] = z
-        out[j, OB_R] = r
-        out[j, OB_SHAPE] = shape
-        out[j, OB_BASE] = base
-        out[j, OB_TOP] = top
+    if len(rows) == 0:
+        return
+    a = np.asarray(rows, dtype=float).reshape(len(rows), 7)
+    for k, col in enumerate((OB_SHAPE, OB_X, OB_Y, OB_Z, OB_R, OB_BASE, OB_TOP)):
+        out[:len(a), col] = a[:, k]
 
 
 def clearance(rows, point, r_mc):
