@@ -371,11 +371,11 @@ def _rest_circles(scenarios: Sequence[Scenario]) -> tuple[np.ndarray, np.ndarray
     """The boundary circles of the obstacles of fields at rest in their start's plane, as
     :func:`plane_tracks` gives them at every time: centres (1, m, 2) and radii (1, m)
     [m], the rows of all the scenarios one after another."""
-    rows = [(row, float(sc.start[2]), float(sc.vehicle.radius))
+    rows = [(*row, float(sc.start[2]), float(sc.vehicle.radius))
             for sc in scenarios for ob in sc.obstacles for row in ob.rows()]
     if not rows:
         return np.zeros((1, 0, 2)), np.zeros((1, 0))
-    a = np.array([(*row, z, r_mc) for row, z, r_mc in rows], dtype=float)
+    a = np.array(rows, dtype=float)
     shape, x, y, zc, r_ob, base, top, z, r_mc = a.T
     # a row at rest is where it is at t = 0 plus a displacement of zero, as the kernel adds it
     radii = _cut_radii(shape == L.SHAPE_CYLINDER, r_ob, zc + 0.0, base, top, z, r_mc)

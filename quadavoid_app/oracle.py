@@ -51,14 +51,15 @@ from .core._compile import jit
 from .core.layout import N_OB
 from .core.sections import pack_rows, section
 
-__all__ = ["CORRIDOR", "LocalMinimum", "Solvability", "local_minima", "plane_circles", "plane_circles_of",
+__all__ = ["CORRIDOR", "LocalMinimum", "Solvability", "local_minima", "plane_circle_arrays",
+           "plane_circles", "plane_circles_of",
            "solvabilities", "solvability", "solvability_of_circles"]
 
 CORRIDOR = 0.3
 """Least gap between two boundary circles a path may pass through by default [m]."""
 
 Circle = tuple[float, float, float]
-Problem = tuple[Sequence[float], Sequence[float], Sequence[Circle]]
+Problem = tuple[Sequence[float], Sequence[float], Sequence[Circle] | np.ndarray]
 """One field for :func:`solvabilities`: start (x, y), T (x, y) and circles (x, y, R) [m]."""
 
 _TWO_PI = 2.0 * math.pi
@@ -100,6 +101,17 @@ def plane_circles_of(scenarios: Sequence[Scenario]) -> list[tuple[Circle, ...]]:
     Raises:
         ValueError: an obstacle moves.
     """
+    return [tuple((x, y, r) for x, y, r in c.tolist()) for c in plane_circle_arrays(scenarios)]
+
+
+def plane_circle_arrays(scenarios: Sequence[Scenario]) -> list[np.ndarray]:
+    """:func:`plane_circles_of` as one array (n, 3) of x, y, R [m] per scenario: a batch
+    judges a block of fields without a tuple per circle (the many small objects it would
+    make cost more than the oracle itself when they set off Python's garbage collector).
+
+    Raises:
+        ValueError: an obstacle moves.
+    """
     rows: list[tuple[float, ...]] = []
     ends = []
     for sc in scenarios:
@@ -110,15 +122,15 @@ def plane_circles_of(scenarios: Sequence[Scenario]) -> list[tuple[Circle, ...]]:
             rows.extend((*row, z, r_mc) for row in o.rows())
         ends.append(len(rows))
     if not rows:
-        return [() for _ in scenarios]
+        return [np.zeros((0, 3)) for _ in scenarios]
     a = np.array(rows, dtype=float)
     packed = np.zeros((1, len(rows), N_OB))
     pack_rows(a[:, :7], packed[0])
-    radii = _cut_rows(packed, a[:, 7], a[:, 8])
-    circles = np.stack([a[:, 1], a[:, 2], radii], axis=1).tolist()
+    circles = np.stack([a[:, 1], a[:, 2], _cut_rows(packed, a[:, 7], a[:, 8])], axis=1)
     out, first = [], 0
     for end in ends:
-        out.append(tuple((x, y, r) for x, y, r in circles[first:end] if r > 0.0))
+        c = circles[first:end]
+        out.append(c[c[:, 2] > 0.0])
         first = end
     return out
 

@@ -60,7 +60,7 @@ def add_batch_parser(subparsers: Any) -> argparse.ArgumentParser:
     b.add_argument("--block", type=_positive_int, default=None, metavar="N",
                    help="runs per block / Dask task (default: automatic)")
     b.add_argument("--no-oracle", action="store_true",
-                   help="leave out the solvability oracle's columns (solvable, shortest_path, "
+                   help="leave out the oracles' columns (solvable, avoidable, shortest_path, "
                         "path_ratio): the flights alone")
     b.add_argument("--json", action="store_true", help="print the aggregate as JSON")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -38,7 +38,7 @@ from ..avoidability import avoidable, avoidable_at_rest
 from ..core import Fleet, gain_bounds
 from ..core.lockstep import LANES
 from ..errors import InvalidInput
-from ..oracle import Problem, plane_circles_of, solvabilities
+from ..oracle import Problem, plane_circle_arrays, solvabilities
 from .spec import BatchPlan, RunSpec
 
 if TYPE_CHECKING:
@@ -128,14 +128,18 @@ def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
     """Rows gain solvable, shortest_path [m] and path_ratio (flown / shortest); the
     oracle judges the block's distinct fields together, and only those of one vehicle
     where every obstacle is at rest (else the three stay None)."""
-    keys: dict[Problem, int] = {}
+    keys: dict[tuple[Any, ...], int] = {}
+    problems: list[Problem] = []
     judged: list[tuple[dict[str, Any], int]] = []
     still = [(run.scenario, row) for run, row in zip(runs, rows, strict=True)
              if not (run.scenario.vehicles or any(o.moving for o in run.scenario.obstacles))]
-    for (sc, row), circles in zip(still, plane_circles_of([sc for sc, _ in still]), strict=True):
-        key = (sc.start[:2], sc.target[:2], circles)
-        judged.append((row, keys.setdefault(key, len(keys))))
-    found = solvabilities(list(keys))
+    for (sc, row), circles in zip(still, plane_circle_arrays([sc for sc, _ in still]),
+                                  strict=True):
+        k = keys.setdefault((sc.start[:2], sc.target[:2], circles.tobytes()), len(keys))
+        if k == len(problems):
+            problems.append((sc.start[:2], sc.target[:2], circles))
+        judged.append((row, k))
+    found = solvabilities(problems)
     for row, k in judged:
         shortest = found[k].shortest
         row["solvable"] = found[k].solvable

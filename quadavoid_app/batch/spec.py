@@ -164,7 +164,7 @@ class BatchFile(_Strict):
                                        description="Dotted path -> values; the product is swept.")
     random: RandomFieldsModel | None = None
     oracle: bool = Field(
-        True, description="Give each row the solvability oracle's columns (solvable, "
+        True, description="Give each row the oracles' columns (solvable, avoidable, "
                           "shortest_path, path_ratio); false leaves them empty, for sweeps "
                           "that need only the flights.")
 
