@@ -60,6 +60,8 @@ from sitting import record  # noqa: E402
 BATCH = {"base": "paper-single-left", "overrides": {"sim.duration": 25.0},
          "grid": {"k1": [0.2, 0.3, 0.4, 0.5]}}
 TERMINAL = {"done", "cancelled", "failed", "interrupted"}
+SETTLE_S = 120.0
+"""How long the jobs cancelled at the end of the load may take to stop before they count as stuck [s]."""
 RESUMABLE = {"cancelled", "interrupted"}
 
 
@@ -127,6 +129,37 @@ def server_rss_mb(server: Server) -> dict[str, float]:
             "workers": sum(rss_mb(w, tree=True) for w in workers)}
 
 
+def _cpu_s(pid: int) -> float:
+    """CPU time [s] process ``pid`` has used (user and system, its threads that ended included)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def machine_busy_s() -> float:
+    """CPU time [s] the whole machine has been busy since boot, all cores (Linux /proc/stat)."""
+    with open("/proc/stat") as fh:
+        user, nice, system, _idle, _iowait, irq, softirq, steal = map(int, fh.readline().split()[1:9])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def server_cpu_s(server: Server) -> dict[str, float]:
+    """CPU time [s] used so far by the live process, the API's, and the API's children (the
+    workers of headless runs and the batch process), and by the machine as a whole."""
+    roles = server.roles()
+    kids = [k for k in _children(roles["api"]) if "resource_tracker" not in _cmdline(k)]
+    return {"live": _cpu_s(roles["live"]), "api": _cpu_s(roles["api"]),
+            "workers and batch": sum(_cpu_s(k) for k in kids), "machine": machine_busy_s()}
+
+
+START_S = 300.0
+"""Longest wait for the server to answer [s]: its start (imports, the kernel loaded by two
+processes) took over 90 s on the shared machine at load average 20-24."""
+
+
 class Server:
     """``quadavoid serve`` in a subprocess on free loopback ports, with its own folders."""
 
@@ -144,7 +177,7 @@ class Server:
         )
         self.url = f"http://127.0.0.1:{self.port}"
         self.viewer_url = f"http://127.0.0.1:{self.viewer_port}"
-        end = time.monotonic() + 90
+        end = time.monotonic() + START_S
         while time.monotonic() < end:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"the server exited: {self.proc.communicate()}")
@@ -155,7 +188,7 @@ class Server:
                 pass
             time.sleep(0.2)
         self.stop()
-        raise RuntimeError("the server did not answer within 90 s")
+        raise RuntimeError(f"the server did not answer within {START_S:g} s")
 
     @property
     def pid(self) -> int:
@@ -277,6 +310,10 @@ class LoadReport:
     unresumable: list[str] = field(default_factory=list)
     pose: dict[str, float] = field(default_factory=dict)
     rss: list[tuple[float, float]] = field(default_factory=list)
+    settle_s: float = 0.0
+    """Seconds the jobs took to stop once cancelled at the end."""
+    cpu_s: dict[str, float] = field(default_factory=dict)
+    """CPU time [s] of each of the server's processes over the load (:func:`server_cpu_s`)."""
 
     @property
     def server_errors(self) -> int:
@@ -378,6 +415,7 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
 
     replayer = threading.Thread(target=keep_flying, daemon=True)
     replayer.start()
+    cpu0 = server_cpu_s(server)
     until = t_start + seconds
     threads = [threading.Thread(target=_client, args=(k, server.url, until, report, lock, seed))
                for k in range(clients)]
@@ -386,6 +424,9 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
     for t in threads:
         t.join()
     t_end = time.monotonic()
+    cpu1 = server_cpu_s(server)
+    report.cpu_s = {k: cpu1[k] - cpu0[k] for k in cpu0}
+    report.cpu_s["wall"] = t_end - t_start
     time.sleep(1.0)  # the updates sent before the end arrive
     report.pose = watcher.rates(pose_start, pose_start + min(t_end, until) - t_start)
     watcher.close()
@@ -400,7 +441,17 @@ def run_load(server: Server, clients: int, seconds: float, seed: int = 1) -> Loa
                 r = c.post(f"/api/batches/{job['id']}/cancel")
                 if r.status_code != 200:
                     report.errors.append(f"final cancel: {r.status_code} {r.text[:200]}")
-        for job in c.get("/api/batches", params={"limit": 200}).json():
+        # a cancel answers within 5 s; a job flying a block stops at the block's next slice, which
+        # on a loaded machine at the batch's low priority can take longer: stuck is a job that has
+        # not stopped after SETTLE_S
+        t_cancel = time.monotonic()
+        while True:
+            listed = c.get("/api/batches", params={"limit": 200}).json()
+            if all(j["status"] in TERMINAL for j in listed) or time.monotonic() - t_cancel > SETTLE_S:
+                break
+            time.sleep(0.5)
+        report.settle_s = time.monotonic() - t_cancel
+        for job in listed:
             report.jobs[job["status"]] += 1
             if job["status"] not in TERMINAL:
                 report.stuck.append(f"{job['id']} {job['status']}")
@@ -512,6 +563,14 @@ def memory_slopes(samples: list[dict[str, float]], fill_s: float = 900.0) -> dic
             "full": slope([p for p in pts if p[0] >= fill + 2.0])}
 
 
+def cpu_line(report: LoadReport) -> str:
+    """The server's processes' CPU time over the load, per request of the API's, and the machine's."""
+    c, n = report.cpu_s, max(1, report.requests)
+    return (f"live {c['live']:.1f}, API {c['api']:.1f} ({c['api'] / n * 1e3:.1f} ms a request), "
+            f"workers and batch {c['workers and batch']:.1f}; the machine {c['machine']:.0f} "
+            f"of {c['wall'] * (os.cpu_count() or 1):.0f} core-seconds in {c['wall']:.0f} s")
+
+
 def print_load(report: LoadReport) -> None:
     print(f"\nload: {report.requests} requests in {report.seconds:.0f} s = "
           f"{report.requests / report.seconds:.1f} req/s")
@@ -535,7 +594,9 @@ def print_load(report: LoadReport) -> None:
     for e in report.errors[:5]:
         print("  ", e)
     print(f"batch jobs at the end: {dict(report.jobs)}; stuck: {len(report.stuck)}; "
-          f"resume refused: {len(report.unresumable)}")
+          f"resume refused: {len(report.unresumable)}; cancelled jobs stopped within "
+          f"{report.settle_s:.1f} s")
+    print("CPU time over the load [s]: " + cpu_line(report))
     p = report.pose
     print(f"viewer pose updates during the load: mean {p['mean_hz']:.1f} Hz, worst second "
           f"{p['worst_1s_hz']:.0f} Hz, worst gap {p['worst_gap_s'] * 1e3:.0f} ms (counted as sent; "
@@ -645,8 +706,11 @@ def record_load(report: LoadReport, name: str, clients: int, beside: bool) -> No
         {"figure": "requests", "target": "",
          "measured": f"{report.requests} at {report.requests / report.seconds:.1f} req/s"},
         {"figure": "answers 5xx", "measured": report.server_errors, "target": 0},
-        {"figure": "batch jobs at the end", "measured": f"{dict(report.jobs)}, {len(report.stuck)} stuck",
+        {"figure": "batch jobs at the end (cancelled, then given 120 s to stop)",
+         "measured": f"{dict(report.jobs)}, {len(report.stuck)} stuck, "
+                     f"stopped within {report.settle_s:.0f} s",
          "target": "0 stuck"},
+        {"figure": "CPU time over the load", "measured": cpu_line(report), "target": ""},
         {"figure": "p95 per request kind",
          "measured": ", ".join(f"{k} {v:.0f} ms" for k, v in sorted(p95.items())), "target": "< 250 ms"},
         {"figure": "viewer pose updates during the load",

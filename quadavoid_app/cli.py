@@ -363,8 +363,9 @@ def build_parser() -> argparse.ArgumentParser:
             "Fly a scenario live and serve it. Two processes under a supervisor: the live\n"
             "process flies the scenario in real time and serves the 3D viewer (--viser-port,\n"
             "default 8080); the API's process serves the JSON API, its landing page and the\n"
-            "OpenAPI docs at /docs (--port, default 8000) on the same live flight, and runs\n"
-            "headless runs and batch jobs at a lower priority (their workers end with it).\n"
+            "OpenAPI docs at /docs (--port, default 8000) on the same live flight, and flies\n"
+            "headless runs and batch jobs in processes of its own at a lower priority (they\n"
+            "end with it).\n"
             "The supervisor starts again a process that ends: the live one with the scene it\n"
             "last had, the API's with its batch jobs marked interrupted and resumable; it says\n"
             "so on stderr and in GET /api/health. Both listen on 127.0.0.1 unless --host says\n"
@@ -386,7 +387,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--viser-port", type=_port, default=8080,
                    help="port of the live process's 3D viewer (default: 8080)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="Dask scheduler for the API's batch jobs, tcp://HOST:8786 (default: in-process)")
+                   help="Dask scheduler for the batch jobs, tcp://HOST:8786 (default: a process of their "
+                        "own on this machine, on every core)")
     s.add_argument("--token", default=None, metavar="SECRET",
                    help="secret every request must present (Authorization: Bearer SECRET; the printed "
                         "links set a cookie for the page and the viewer); required to listen beyond "

@@ -15,6 +15,7 @@ that started it has ended, however it ended.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import threading
@@ -55,8 +56,18 @@ def lower_request_handling() -> bool:
     then goes to the 3D view first: the live process shares one GIL between
     them all, and a thread holding it that the OS sets aside for a request
     thread stalls every other.
+
+    It lowers by less when the server itself was started at a low priority (``nice -n 15
+    quadavoid serve``), leaving room below for the background work: lowered by the whole
+    step, the request handling reached 19, the floor, where the batch jobs and the workers
+    were too, and a batch on both cores took from the requests as much CPU as they had.
     """
-    return lower_this_thread(int(os.environ.get("QUADAVOID_REQUEST_NICE", REQUEST_NICE)))
+    increment = int(os.environ.get("QUADAVOID_REQUEST_NICE", REQUEST_NICE))
+    if hasattr(os, "getpriority"):
+        with contextlib.suppress(OSError):
+            now = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+            increment = min(increment, max(0, (19 - now) // 2))
+    return lower_this_thread(increment)
 
 
 def end_with_parent() -> None:

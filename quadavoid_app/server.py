@@ -94,6 +94,11 @@ def _url(host: str, port: int, path: str = "/") -> str:
     return f"http://{shown}:{port}{path}"
 
 
+BATCH_WHERE = "in a process of their own, on every core, at a lower priority"
+"""Where the server flies batch jobs, as its banner says."""
+BATCH_WHERE_DASK = "sent to the Dask scheduler {} (from a process of their own)"
+
+
 def _banner(name: str, bound: tuple[str, int], viewer_port: int, scheduler: str | None,
             token: str | None) -> str:
     host, port = bound
@@ -105,7 +110,7 @@ def _banner(name: str, bound: tuple[str, int], viewer_port: int, scheduler: str 
              "(or POST /api/session/play)",
              f"  API and page: {_url(host, port, '/' + link)}   (docs: {_url(host, port, '/docs' + link)})",
              f"  3D viewer:    {_url(viewer_host, viewer_port, '/' + link)}",
-             f"  batch jobs:   {'Dask scheduler ' + scheduler if scheduler else 'in-process'}"]
+             f"  batch jobs:   {BATCH_WHERE_DASK.format(scheduler) if scheduler else BATCH_WHERE}"]
     if bound[0] in ("0.0.0.0", "::"):
         lines.append(f"  listening on every interface ({bound[0]}), port {port} and {viewer_port}")
     if token:
@@ -722,7 +727,8 @@ def _api_process(config: _ApiConfig, listening: Connection, go: Connection | Non
         app.state.warm = threading.Event()
         up = threading.Event()
         threading.Thread(target=_warm_workers_after_session,
-                         args=(session, app.state.runner.pool, app.state.jobs, up, app.state.warm),
+                         args=(session, app.state.runner.pool, app.state.jobs, up, app.state.warm,
+                               config.scenario_dir),
                          name="quadavoid-warm-workers", daemon=True).start()
         gc.freeze()
         # uvicorn's loop and the request threads it starts yield the CPU to the live process (the
@@ -778,7 +784,7 @@ def _say_listening(listening: Connection, up: threading.Event) -> None:
 
 
 def _warm_workers_after_session(session: SessionCalls, pool: Any, jobs: Any, up: threading.Event,
-                                done: threading.Event) -> None:
+                                done: threading.Event, scenario_dir: Path | None = None) -> None:
     """As the server starts, start the workers of headless runs and the batch jobs' process and
     load the kernel in each, once the live session has its own
     (:meth:`~quadavoid_app.session.LiveSession.warm_up`, which the first flight waits for): with a
@@ -788,10 +794,20 @@ def _warm_workers_after_session(session: SessionCalls, pool: Any, jobs: Any, up:
     at the batch jobs' lower priority. ``done`` is set once all is loaded
     (``GET /api/health``: ``workers.ready``). A headless run or a batch asked for meanwhile
     starts its process itself. It begins once the API listens (``up``): an API's process started
-    again after a crash answers first."""
+    again after a crash answers first.
+
+    First, the scenario list (``GET /api/scenarios``) is made once: reading every scenario covers
+    the shipped meshes (kept for the process's life), 0.7 s of this process's CPU that the first
+    listing paid, holding the interpreter lock while the requests beside it waited (5.5 s of
+    wall time on a loaded machine)."""
     from .errors import NotReady
+    from .scenario_io import list_scenarios
 
     up.wait()
+    try:
+        list_scenarios(scenario_dir)
+    except Exception:  # a folder it cannot read: the request that lists it says why
+        log.debug("the scenario list was not made in advance", exc_info=True)
     try:
         while True:
             try:

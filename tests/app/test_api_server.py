@@ -101,6 +101,16 @@ def test_binds_localhost_by_default():
     assert inspect.signature(serve).parameters["host"].default == "127.0.0.1"
 
 
+def test_the_banner_says_where_batch_jobs_fly():
+    from quadavoid_app.server import _banner
+
+    here = _banner("live session 'x'", ("127.0.0.1", 8000), 8080, None, None)
+    assert "batch jobs:   in a process of their own, on every core, at a lower priority" in here
+    assert "in-process" not in here
+    dask = _banner("live session 'x'", ("127.0.0.1", 8000), 8080, "tcp://10.0.0.2:8786", None)
+    assert "sent to the Dask scheduler tcp://10.0.0.2:8786" in dask
+
+
 @pytest.fixture
 def served():
     """Start servers with ``served(...)``; whatever a failing test leaves running is stopped."""
