@@ -41,7 +41,7 @@ from ..errors import Busy, InvalidInput, NotFound, QuadavoidError
 from ..priority import lower_this_thread
 from ..store import Database
 from .aggregate import aggregate
-from .process import BatchProcess, BatchProcessEnded, load_kernel
+from .process import BatchProcess, BatchProcessEnded, CancelledBeforeFlight, load_kernel
 from .runner import row_columns, run_batch
 from .spec import API_LIMITS, NO_LIMITS, BatchFile, BatchLimits, check, parse_batch, plan_batch
 
@@ -271,6 +271,8 @@ class JobManager:
             flown, total = self._fly_runs(job)
             if flown + len(job.skip) < total:
                 status = JobStatus.INTERRUPTED if self._closing else JobStatus.CANCELLED
+        except CancelledBeforeFlight:  # while the batch process loaded its kernel: nothing flew
+            status = JobStatus.INTERRUPTED if self._closing else JobStatus.CANCELLED
         except BatchProcessEnded as exc:  # killed, say: what it finished is kept, the rest resumable
             log.warning("batch job %s: %s; marked interrupted (resumable)", job.id, exc)
             status = JobStatus.INTERRUPTED

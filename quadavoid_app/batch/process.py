@@ -21,6 +21,7 @@ stops as interrupted (resumable) and the next job starts a new one.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import signal
@@ -32,18 +33,24 @@ from typing import Any
 
 from ..errors import QuadavoidError
 
-__all__ = ["BatchProcess", "BatchProcessEnded", "Flown", "load_kernel"]
+__all__ = ["BatchProcess", "BatchProcessEnded", "CancelledBeforeFlight", "Flown", "load_kernel"]
 
 RowsFn = Callable[[list[dict[str, Any]]], None]
 Flown = tuple[int, int]
 """(runs flown now, runs of the whole batch)."""
 
+_LOOK_S = 0.05
+"""How often a wait on the batch process looks at the job's cancel event [s]."""
 CLOSE_GRACE_S = 5.0
 """How long closing waits for the process to end after it is told to [s]."""
 
 
 class BatchProcessEnded(QuadavoidError):
     """The batch process ended while it flew a job (killed, out of memory)."""
+
+
+class CancelledBeforeFlight(Exception):  # noqa: N818 - what happened, as its callers say it
+    """A job was cancelled while it waited for the batch process to load its kernel: nothing flew."""
 
 
 class BatchProcess:
@@ -91,10 +98,17 @@ class BatchProcess:
             self._wait_ready()
         return self._ready
 
-    def _wait_ready(self) -> Connection:
-        """The running process's connection, once it has loaded the kernel (the lock held)."""
+    def _wait_ready(self, cancel: threading.Event | None = None) -> Connection:
+        """The running process's connection, once it has loaded the kernel (the lock held).
+
+        Raises:
+            CancelledBeforeFlight: ``cancel`` was set first.
+        """
         conn = self._running()
         if not self._ready.is_set():
+            while cancel is not None and not conn.poll(_LOOK_S):
+                if cancel.is_set():
+                    raise CancelledBeforeFlight
             try:
                 kind, *_ = conn.recv()  # its first word
             except (EOFError, OSError):
@@ -118,17 +132,24 @@ class BatchProcess:
         Raises:
             QuadavoidError: the batch makes an invalid run (as :func:`~.spec.plan_batch` does).
             BatchProcessEnded: the process ended meanwhile.
+            CancelledBeforeFlight: ``cancel`` was set while the process was still loading its
+                kernel (a minute or more with a cold cache, or on a loaded machine at its low
+                priority): the job stops at once instead of when the kernel is there.
             RuntimeError: any other error of the flight, with its type and message.
         """
-        with self._lock:
-            conn = self._wait_ready()
+        while not self._lock.acquire(timeout=_LOOK_S):  # held by warm() while the kernel loads
+            if cancel.is_set():
+                raise CancelledBeforeFlight
+        with contextlib.ExitStack() as held:
+            held.callback(self._lock.release)
+            conn = self._wait_ready(cancel)
             try:
                 conn.send(("fly", description, str(scenario_dir) if scenario_dir else None,
                            sorted(skip), self._threads, self._scheduler))
                 told = False
                 while True:
                     # waiting on the pipe holds no GIL; a look at the cancel event 20 times a second
-                    if not conn.poll(0.05):
+                    if not conn.poll(_LOOK_S):
                         if cancel.is_set() and not told:
                             conn.send(("cancel",))
                             told = True

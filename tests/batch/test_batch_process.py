@@ -99,3 +99,36 @@ def test_closing_once_ready_lets_it_end_by_itself():
     started = proc._proc
     proc.close()
     assert started.exitcode == 0
+
+
+def test_a_job_cancelled_while_the_process_loads_its_kernel_stops_at_once():
+    """A job cancelled while the batch process still loads its kernel (minutes with a cold cache or
+    on a loaded machine) stopped only once the kernel was there, "running" until then: the load
+    benchmark's job still flying 120 s after its cancel."""
+    import contextlib
+    import threading
+
+    from quadavoid_app.batch.process import CancelledBeforeFlight
+
+    proc = BatchProcess(threads=1)
+    cancel = threading.Event()
+    cancel.set()
+    description = {"base": "paper-single-left", "grid": {"controller.k1": [0.2]}}
+    try:
+        # the process has only just been started: it cannot have loaded its kernel yet
+        with pytest.raises(CancelledBeforeFlight):
+            proc.fly(description, scenario_dir=SCENARIOS, skip=frozenset(), cancel=cancel,
+                     on_rows=lambda rows: None)
+        assert proc.pid is not None
+        # and while warm() holds the process, waiting for its kernel
+        def warm() -> None:
+            with contextlib.suppress(Exception):  # ended by the close below, still loading
+                proc.warm()
+
+        warming = threading.Thread(target=warm, daemon=True)
+        warming.start()
+        with pytest.raises(CancelledBeforeFlight):
+            proc.fly(description, scenario_dir=SCENARIOS, skip=frozenset(), cancel=cancel,
+                     on_rows=lambda rows: None)
+    finally:
+        proc.close()
