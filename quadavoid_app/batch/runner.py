@@ -34,11 +34,11 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from ..avoidability import HORIZON as AVOID_HORIZON
-from ..avoidability import avoidable
+from ..avoidability import avoidable, avoidable_at_rest
 from ..core import Fleet, gain_bounds
 from ..core.lockstep import LANES
 from ..errors import InvalidInput
-from ..oracle import Problem, plane_circles, solvabilities
+from ..oracle import Problem, plane_circle_arrays, solvabilities
 from .spec import BatchPlan, RunSpec
 
 if TYPE_CHECKING:
@@ -128,15 +128,18 @@ def _add_oracle(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> None:
     """Rows gain solvable, shortest_path [m] and path_ratio (flown / shortest); the
     oracle judges the block's distinct fields together, and only those of one vehicle
     where every obstacle is at rest (else the three stay None)."""
-    keys: dict[Problem, int] = {}
+    keys: dict[tuple[Any, ...], int] = {}
+    problems: list[Problem] = []
     judged: list[tuple[dict[str, Any], int]] = []
-    for run, row in zip(runs, rows, strict=True):
-        sc = run.scenario
-        if sc.vehicles or any(o.moving for o in sc.obstacles):
-            continue
-        key = (sc.start[:2], sc.target[:2], plane_circles(sc))
-        judged.append((row, keys.setdefault(key, len(keys))))
-    found = solvabilities(list(keys))
+    still = [(run.scenario, row) for run, row in zip(runs, rows, strict=True)
+             if not (run.scenario.vehicles or any(o.moving for o in run.scenario.obstacles))]
+    for (sc, row), circles in zip(still, plane_circle_arrays([sc for sc, _ in still]),
+                                  strict=True):
+        k = keys.setdefault((sc.start[:2], sc.target[:2], circles.tobytes()), len(keys))
+        if k == len(problems):
+            problems.append((sc.start[:2], sc.target[:2], circles))
+        judged.append((row, k))
+    found = solvabilities(problems)
     for row, k in judged:
         shortest = found[k].shortest
         row["solvable"] = found[k].solvable
@@ -163,10 +166,15 @@ def add_avoidability(runs: Sequence[RunSpec], rows: list[dict[str, Any]]) -> Non
     vehicle's speed and acceleration limits keeps clear of every obstacle, moving or at
     rest, up to its horizon or the run's duration if shorter), once per distinct field;
     rows of a failed run keep None."""
-    for run, row in zip(runs, rows, strict=True):
-        if row.get("outcome") is None or run.scenario.vehicles:
+    todo = [(run.scenario, row) for run, row in zip(runs, rows, strict=True)
+            if row.get("outcome") is not None and not run.scenario.vehicles]
+    # fields at rest whose brake to rest keeps clear: the block's in one pass
+    quick = avoidable_at_rest([sc for sc, _ in todo],
+                              [min(AVOID_HORIZON, sc.sim.duration) for sc, _ in todo])
+    for (sc, row), verdict in zip(todo, quick, strict=True):
+        if verdict is not None:
+            row["avoidable"] = verdict
             continue
-        sc = run.scenario
         key = _field_key(sc)
         with _avoidable_lock:
             found = _avoidable_cache.get(key)
