@@ -74,3 +74,4 @@ nav:
       - Safety: safety.md
       - Clutter and the laws: clutter.md
       - Speed: speed.md
+      - Robustness: robustness.md

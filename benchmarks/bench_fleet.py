@@ -32,12 +32,14 @@ the lanes' bookkeeping and building each block's fleet and rows in Python.
         [--workloads fields,obst-0,obst-3,obst-30,obst-64] [--law vo] [--moving]
 
 ``--law`` flies another guidance law (default the paper's, ``thanh2018``);
-``--moving`` sets the fields' obstacles moving at up to 1 m/s (half v0).
+``--moving`` sets the fields' obstacles moving at up to 1 m/s (half v0); ``--set``
+sets fields on every run (wind, perception: the throughput in the real world).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import sys
 import time
@@ -64,10 +66,15 @@ TARGET = 40_000_000
 ALL_WORKLOADS = ["fields", "obst-0", "obst-3", "obst-30", "obst-64"]
 
 
+SETS: dict[str, object] = {}
+"""Fields set on every run (``--set``), as a batch's overrides."""
+
+
 def field_runs(n: int, law: str = "thanh2018", moving: bool = False) -> list[RunSpec]:
     batch = load_batch_file(ROOT / "examples" / "batch-random-fields.json").model_dump()
     batch["random"]["fields"] = n
     batch["overrides"]["controller.law"] = law
+    batch["overrides"].update(SETS)
     if moving:
         batch["random"]["speed"] = (0.0, 1.0)
     return list(plan_batch(batch, scenario_dir=ROOT / "scenarios").runs)
@@ -75,11 +82,11 @@ def field_runs(n: int, law: str = "thanh2018", moving: bool = False) -> list[Run
 
 def obstacle_runs(n: int, k: int) -> list[RunSpec]:
     if k == 0:
-        spec = {"base": "paper-single-left", "overrides": {"sim.duration": 60},
+        spec = {"base": "paper-single-left", "overrides": {"sim.duration": 60, **SETS},
                 "grid": {"controller.k1": [0.3] * n}}
         plan = plan_batch(spec, scenario_dir=ROOT / "scenarios")
         return [replace(r, scenario=replace(r.scenario, obstacles=())) for r in plan.runs]
-    spec = {"base": "paper-single-left", "overrides": {"sim.duration": 60},
+    spec = {"base": "paper-single-left", "overrides": {"sim.duration": 60, **SETS},
             "random": {"fields": n, "seed": 13, "obstacles": [k, k], "radius": [0.3, 0.8],
                        "spacing": 0.5, "clearance": 2.0, "region": [[-8, -4], [20, 30]]}}
     return list(plan_batch(spec, scenario_dir=ROOT / "scenarios").runs)
@@ -167,13 +174,20 @@ def main() -> int:
                    help=f"comma-separated, of {', '.join(ALL_WORKLOADS)}")
     p.add_argument("--law", choices=LAWS, default="thanh2018", help="guidance law flown")
     p.add_argument("--moving", action="store_true", help="fields: obstacles moving at up to 1 m/s")
+    p.add_argument("--set", nargs="*", default=[], metavar="FIELD=JSON",
+                   help="set a field on every run, e.g. environment.wind.turbulence='\"light\"' "
+                        "perception.obstacle_noise=0.05")
     args = p.parse_args()
+    for item in args.set:
+        key, _, value = item.partition("=")
+        SETS[key] = json.loads(value)
 
     sizes = [n for n in (1, 100, 1000, 10000) if n <= args.max_n]
     workloads = [w.strip() for w in args.workloads.split(",") if w.strip()]
     packed, scalar = lockstep.packed_instructions()
     print(f"cores available: {default_threads()}, threads used: {args.threads}, repeats: {args.repeats}, "
-          f"lanes: {lockstep.LANES}, law: {args.law}{', moving obstacles' if args.moving else ''}")
+          f"lanes: {lockstep.LANES}, law: {args.law}{', moving obstacles' if args.moving else ''}"
+          f"{', set: ' + json.dumps(SETS) if SETS else ''}")
     print(f"lane loop: {packed} packed double instructions (ymm/zmm), {scalar} scalar")
     print(header())
     for on in (True, False):

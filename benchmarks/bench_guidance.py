@@ -73,7 +73,7 @@ def _updates_borrowed(skip_far, upto, calls, X, CF, CI, P, TGT, OBS, NOBS, TRI, 
     for _ in range(calls):
         for i in range(X.shape[0]):
             if upto < 0:
-                guidance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, skip_far, scratch_f,
+                guidance(X, CF, CI, P, TGT, OBS, OBS, NOBS, TRI, OI, OF, EV, i, t, skip_far, scratch_f,
                          scratch_i)
             else:
                 _cut(upto, X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, scratch_f, scratch_i)

@@ -178,7 +178,7 @@ def _dataclass_docs() -> dict[str, dict[str, str]]:
 
 
 _SECTION_CLASS = {"controller": "ControllerParams", "vehicle": "VehicleParams", "inner": "InnerLoopGains",
-                  "sim": "SimParams"}
+                  "sim": "SimParams", "environment.wind": "WindParams", "perception": "PerceptionParams"}
 
 
 def _resolve(schema: dict[str, Any], node: dict[str, Any]) -> dict[str, Any]:
@@ -288,7 +288,7 @@ def _rows(schema: dict[str, Any], model: dict[str, Any], docs: dict[str, str],
     lines = ["| field | type | unit | default | bounds | meaning |", "|---|---|---|---|---|---|"]
     for name, node in model.get("properties", {}).items():
         text = node.get("description") or docs.get(name.removesuffix("_deg")) or docs.get(name) or ""
-        text = re.sub(r"\s*\[(T1|B07|INNER|CG98|K86|FS98)\]", "", text)
+        text = re.sub(r"\s*\[(T1|B07|INNER|CG98|K86|FS98|MIL|H65)\]", "", text)
         default = "required" if name in required else _default(node)
         unit = _unit(text, name)
         if name.endswith("_deg"):
@@ -317,8 +317,11 @@ def render_scenario_schema(docs_dir: Path | None = None) -> str:
                 "[the limits page](limits.md).", ""]
     out += ["### The file", "", *_rows(schema, schema, _TOP)]
     props = schema["properties"]
-    for section in ("start", "target", "obstacles", "controller", "vehicle", "inner", "sim"):
-        model = _resolve(schema, props[section])
+    for section in ("start", "target", "obstacles", "controller", "vehicle", "inner", "sim",
+                    "environment.wind", "perception"):
+        model = _resolve(schema, props[section.split(".")[0]])
+        if "." in section:  # a section within a section: environment.wind
+            model = _resolve(schema, model["properties"][section.split(".")[1]])
         if not model:
             continue
         out += ["", f"### `{section}`", ""]

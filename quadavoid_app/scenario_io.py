@@ -24,12 +24,15 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 
 from .core import (
     ControllerParams,
+    Environment,
     InnerLoopGains,
     Obstacle,
     ObstaclePath,
+    PerceptionParams,
     Scenario,
     SimParams,
     VehicleParams,
+    WindParams,
     check_name,
     validate,
 )
@@ -62,6 +65,7 @@ MAX_FILE_BYTES = 1_000_000
 """Largest scenario file or body accepted, in bytes."""
 
 _V, _C, _G, _S = VehicleParams(), ControllerParams(), InnerLoopGains(), SimParams()
+_W, _Q = WindParams(), PerceptionParams()
 
 
 def _deg(rad: float) -> float:
@@ -71,6 +75,7 @@ def _deg(rad: float) -> float:
 
 Num = Annotated[float, Field(strict=True)]
 """A number in a file: an int or a float, never a bool or a string."""
+
 
 
 def _triple(v: Any) -> Any:
@@ -257,6 +262,7 @@ class VehicleModel(_Strict):
     rotor_speed_min: Num = _V.rotor_speed_min
     rotor_speed_max: Num = _V.rotor_speed_max
     max_tilt_deg: Num = _deg(_V.max_tilt)
+    air_drag: Vec3 = _V.air_drag
 
 
 class InnerModel(_Strict):
@@ -278,6 +284,38 @@ class SimModel(_Strict):
     duration: Num = _S.duration
     control_rate: Num = _S.control_rate
     log_rate: Num = _S.log_rate
+
+
+class WindModel(_Strict):
+    """The wind (core/wind.py): a steady vector [m/s], Dryden turbulence at the target's
+    altitude (none, light, moderate or severe) and its seed (a whole number)."""
+
+    velocity: Vec3 = _W.velocity
+    turbulence: str = _W.turbulence
+    seed: Num = _W.seed
+
+
+class EnvironmentModel(_Strict):
+    wind: WindModel = Field(default_factory=WindModel)
+
+
+class PerceptionModel(_Strict):
+    """What the guidance knows (core/guidance/estimate.py): noise (standard deviations, per
+    axis) and biases [m, m/s], the latency [s], the frame rate [Hz] (0: every update), the
+    chance of a missed obstacle per frame, and the seed (a whole number)."""
+
+    seed: Num = _Q.seed
+    position_noise: Num = _Q.position_noise
+    velocity_noise: Num = _Q.velocity_noise
+    obstacle_noise: Num = _Q.obstacle_noise
+    obstacle_bias: Vec3 = _Q.obstacle_bias
+    radius_noise: Num = _Q.radius_noise
+    radius_bias: Num = _Q.radius_bias
+    obstacle_velocity_noise: Num = _Q.obstacle_velocity_noise
+    obstacle_velocity_bias: Vec3 = _Q.obstacle_velocity_bias
+    latency: Num = _Q.latency
+    rate: Num = _Q.rate
+    miss_probability: Num = _Q.miss_probability
 
 
 class ScenarioFile(_Strict):
@@ -306,6 +344,8 @@ class ScenarioFile(_Strict):
     vehicle: VehicleModel = Field(default_factory=VehicleModel)
     inner: InnerModel = Field(default_factory=InnerModel)
     sim: SimModel = Field(default_factory=SimModel)
+    environment: EnvironmentModel = Field(default_factory=EnvironmentModel)
+    perception: PerceptionModel = Field(default_factory=PerceptionModel)
 
 
 def parse_file_model(data: Any) -> ScenarioFile:
@@ -356,6 +396,8 @@ def model_to_scenario(m: ScenarioFile, directory: Path | None = None) -> Scenari
     vehicle = _section_to_params(m.vehicle, VehicleParams)
     inner = _section_to_params(m.inner, InnerLoopGains)
     sim = _section_to_params(m.sim, SimParams)
+    environment = Environment(wind=_section_to_params(m.environment.wind, WindParams))
+    perception = _section_to_params(m.perception, PerceptionParams)
     heading = m.start.heading_deg
     sc = Scenario(
         name=m.name,
@@ -366,6 +408,7 @@ def model_to_scenario(m: ScenarioFile, directory: Path | None = None) -> Scenari
         target=tuple(float(x) for x in m.target.position),  # type: ignore[arg-type]
         obstacles=tuple(_obstacle(o, f"obstacles[{k}]", directory) for k, o in enumerate(m.obstacles)),
         controller=controller, vehicle=vehicle, inner=inner, sim=sim,
+        environment=environment, perception=perception,
     )
     return validate(sc)
 
@@ -391,12 +434,17 @@ def scenario_to_dict(sc: Scenario, *, full: bool = True) -> dict[str, Any]:
         "vehicle": _params_to_section(sc.vehicle, VehicleModel),
         "inner": _params_to_section(sc.inner, InnerModel),
         "sim": _params_to_section(sc.sim, SimModel),
+        "environment": {"wind": _params_to_section(sc.environment.wind, WindModel)},
+        "perception": _params_to_section(sc.perception, PerceptionModel),
     }
     if not full:
         defaults = scenario_to_dict(Scenario(sc.name, sc.start, sc.target, ()), full=True)
-        for section in ("controller", "vehicle", "inner", "sim"):
+        for section in ("controller", "vehicle", "inner", "sim", "environment", "perception"):
             if out[section] == defaults[section]:
                 del out[section]
+            elif section == "environment":
+                out[section] = {"wind": {k: val for k, val in out[section]["wind"].items()
+                                         if defaults[section]["wind"].get(k) != val}}
             else:
                 out[section] = {k: val for k, val in out[section].items()
                                 if defaults[section].get(k) != val}
@@ -414,7 +462,8 @@ def _set_dotted(data: dict[str, Any], path: str, value: Any) -> None:
                 raise InvalidInput(path, f"no element {part!r}") from None
         else:
             if part not in node or not isinstance(node[part], (dict, list)):
-                if part in ("controller", "vehicle", "inner", "sim") and k == 0:
+                if (k == 0 and part in ("controller", "vehicle", "inner", "sim", "environment",
+                                        "perception")) or parts[:k + 1] == ["environment", "wind"]:
                     node[part] = {}
                 else:
                     raise InvalidInput(path, f"{'.'.join(parts[:k + 1])!r} is not a section")

@@ -14,7 +14,15 @@ import numpy as np
 import pytest
 from conftest import ROOT, SCENARIOS
 
-from quadavoid_app.core import ControllerParams, InnerLoopGains, SimParams, VehicleParams, simulate
+from quadavoid_app.core import (
+    ControllerParams,
+    InnerLoopGains,
+    PerceptionParams,
+    SimParams,
+    VehicleParams,
+    WindParams,
+    simulate,
+)
 from quadavoid_app.core.bounds import BOUNDS
 from quadavoid_app.core.limits_page import limits_markdown
 from quadavoid_app.errors import InvalidInput
@@ -23,13 +31,25 @@ from quadavoid_app.scenario_io import load_scenario, read_json_file, scenario_fr
 BASE = read_json_file(SCENARIOS / "paper-single-left.json")
 
 
+VECTORS = {"vehicle.inertia", "vehicle.air_drag", "environment.wind.velocity",
+           "perception.obstacle_bias", "perception.obstacle_velocity_bias"}
+"""The bounded fields that are vectors: each component within the range."""
+
+
+def _set(data: dict, field: str, value) -> None:
+    *sections, name = field.split(".")
+    if sections == ["start"]:
+        data["start"]["speed"] = value
+        return
+    node = data
+    for section in sections:
+        node = node.setdefault(section, {})
+    node[name] = [value] * 3 if field in VECTORS else value
+
+
 def _with(field: str, value) -> dict:
     data = json.loads(json.dumps(BASE))
-    section, name = field.split(".", 1)
-    if section == "start":
-        data["start"]["speed"] = value
-    else:
-        data.setdefault(section, {})[name] = value
+    _set(data, field, value)
     return data
 
 
@@ -38,12 +58,12 @@ def _with(field: str, value) -> dict:
 
 def test_every_parameter_has_a_bound_with_a_unit_and_a_reason():
     files = {"controller": ControllerParams, "vehicle": VehicleParams, "inner": InnerLoopGains,
-             "sim": SimParams}
+             "sim": SimParams, "environment.wind": WindParams, "perception": PerceptionParams}
     degrees = {"max_yaw_rate", "completion_margin", "guard_margin", "max_tilt"}
     bounded = {b.field for b in BOUNDS}
     for section, cls in files.items():
         for f in dataclasses.fields(cls):
-            if f.type in ("str",) or f.name in ("law", "escape"):
+            if f.type in ("str",) or f.name in ("law", "escape", "turbulence"):
                 continue
             name = f"{f.name}_deg" if f.name in degrees else f.name
             assert f"{section}.{name}" in bounded, f"{section}.{name} has no bound"
@@ -68,7 +88,7 @@ def test_a_value_past_either_end_names_the_field_and_its_range(b):
         return end + direction * max(abs(end) * 1e-3, 1e-6)
 
     for value in (outside(b.low, b.low_open, -1), outside(b.high, b.high_open, +1), 1e308, -1e308):
-        data = _with(b.field, [value] * 3 if b.field == "vehicle.inertia" else value)
+        data = _with(b.field, value)
         with pytest.raises(InvalidInput) as err:
             scenario_from_dict(data)
         assert err.value.field.startswith(b.field), (b.field, value, err.value)
@@ -96,11 +116,7 @@ def test_flights_at_the_corners_of_the_bounds_stay_finite():
             pick = rng.random()
             value = lo if pick < 0.4 else hi if pick < 0.8 else (
                 math.exp(rng.uniform(math.log(lo), math.log(hi))) if lo > 0 else rng.uniform(lo, hi))
-            section, name = b.field.split(".", 1)
-            if section == "start":
-                data["start"]["speed"] = value
-            else:
-                data.setdefault(section, {})[name] = [value] * 3 if name == "inertia" else value
+            _set(data, b.field, value)
         try:
             sc = scenario_from_dict(data)
         except InvalidInput:

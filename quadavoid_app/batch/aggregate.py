@@ -30,6 +30,10 @@ __all__ = [
     "format_grid",
     "LAW_KEY",
     "format_laws",
+    "is_replicate",
+    "swept_keys",
+    "sweep_cells",
+    "format_sweeps",
     "rows_csv",
     "write_rows",
 ]
@@ -281,6 +285,57 @@ def format_laws(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
             out.append(f"{str(law):<20}{a.runs:>6}{a.collided:>10}{arrived:>18}{a.stuck:>7}"
                        f"{a.timeout:>9}{path:>16}{_fmt(a.arrival_time['p50'], '.2f'):>17}"
                        f"{_fmt(_mm(a.clearance['p0']), '.1f'):>18}")
+        out.append("")
+    return "\n".join(out).rstrip()
+
+
+def is_replicate(key: str) -> bool:
+    """A grid key that repeats a run with other draws (``environment.wind.seed``,
+    ``perception.seed``): aggregated over, never a swept quantity of its own."""
+    return key.endswith(".seed")
+
+
+def swept_keys(keys: Sequence[str]) -> list[str]:
+    """The grid keys that are swept quantities: neither the law nor a replicate."""
+    return [k for k in keys if k != LAW_KEY and not is_replicate(k)]
+
+
+def sweep_cells(rows: Sequence[dict[str, Any]], key: str) -> list[dict[str, Any]]:
+    """Per value of the swept ``key`` and per law (one law "" without a law key): runs,
+    success rate (arrived, so without a collision), collisions, and the least clearance's
+    percentiles [m] over the runs, every other key's runs (replicates, other bases, other
+    fields, other swept keys) pooled."""
+    groups: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
+    values: dict[Any, Any] = {}
+    for r in rows:
+        hk = point_key(r.get(key))
+        values.setdefault(hk, r.get(key))
+        groups.setdefault((hk, r.get(LAW_KEY, "")), []).append(r)
+    out = []
+    for (hk, law), group in groups.items():
+        a = aggregate(group)
+        out.append({"key": key, "value": values[hk], "law": law, "runs": a.runs,
+                    "success_rate": a.success_rate, "collided": a.collided,
+                    "clearance": a.clearance})
+    return out
+
+
+def format_sweeps(rows: Sequence[dict[str, Any]], keys: Sequence[str]) -> str:
+    """One table per swept quantity of a grid with replicates (a ``*.seed`` key): a line
+    per value and law with the runs, the success rate, the collisions and the least
+    clearance's p5 and p50. Empty without a replicate key."""
+    if not any(is_replicate(k) for k in keys):
+        return ""
+    out: list[str] = []
+    for key in swept_keys(keys):
+        out.append(key)
+        out.append(f"{'value':>12}{'law':>20}{'runs':>7}{'success':>9}{'collided':>10}"
+                   f"{'clear p5 [mm]':>15}{'clear p50 [mm]':>16}")
+        for c in sweep_cells(rows, key):
+            rate = "-" if c["success_rate"] is None else f"{100 * c['success_rate']:.1f} %"
+            out.append(f"{str(c['value']):>12}{str(c['law']):>20}{c['runs']:>7}{rate:>9}"
+                       f"{c['collided']:>10}{_fmt(_mm(c['clearance']['p5']), '.1f'):>15}"
+                       f"{_fmt(_mm(c['clearance']['p50']), '.1f'):>16}")
         out.append("")
     return "\n".join(out).rstrip()
 

@@ -88,7 +88,14 @@ def run_batch_command(args: argparse.Namespace) -> int:
     """Run ``quadavoid batch``; returns the exit status (errors raise QuadavoidError)."""
     from tqdm import tqdm
 
-    from .aggregate import aggregate, format_aggregate, format_grid, format_laws, write_rows
+    from .aggregate import (
+        aggregate,
+        format_aggregate,
+        format_grid,
+        format_laws,
+        format_sweeps,
+        write_rows,
+    )
     from .runner import row_columns, run_batch
     from .spec import CLI_LIMITS, expand, load_batch_file
 
@@ -161,7 +168,8 @@ def run_batch_command(args: argparse.Namespace) -> int:
                           "plots": plots}, indent=2))
     else:
         print(format_aggregate(agg))
-        grid = format_laws(rows, plan.grid_keys) or format_grid(rows, plan.grid_keys)
+        keys = plan.grid_keys
+        grid = format_sweeps(rows, keys) or format_laws(rows, keys) or format_grid(rows, keys)
         if grid:
             print()
             print(grid)

@@ -26,7 +26,7 @@ from matplotlib.patches import Circle
 
 from ..core import RunResult, simulate
 from ..plots import moving_track
-from .aggregate import aggregate, grid_table, point_key
+from .aggregate import aggregate, grid_table, is_replicate, point_key, sweep_cells, swept_keys
 from .spec import BatchPlan, RunSpec
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "worst_runs",
     "paths_figure",
     "plot_batch",
+    "robustness_figure",
 ]
 
 _DPI = 120
@@ -122,6 +123,32 @@ def sweep_figure(rows: Sequence[dict[str, Any]], key: str) -> Figure:
     ax2.axhline(0.0, color="0.6", lw=0.8)
     ax2.set_ylabel("least clearance Dt - R [mm]")
     fig.legend(loc="outside upper center", ncols=2)
+    return fig
+
+
+def robustness_figure(rows: Sequence[dict[str, Any]], key: str) -> Figure:
+    """Success rate against one swept quantity, a line per guidance law (the replicates,
+    bases and fields of each value pooled: :func:`..aggregate.sweep_cells`)."""
+    cells = sweep_cells(rows, key)
+    labels = list(dict.fromkeys(point_key(c["value"]) for c in cells))
+    shown = {point_key(c["value"]): _text(c["value"]) for c in cells}
+    fig = _figure((7.0, 4.2))
+    ax = fig.subplots()
+    pos = {v: k for k, v in enumerate(labels)}
+    for law in dict.fromkeys(c["law"] for c in cells):
+        mine = [c for c in cells if c["law"] == law]
+        x = [pos[point_key(c["value"])] for c in mine]
+        y = [np.nan if c["success_rate"] is None else 100 * c["success_rate"] for c in mine]
+        ax.plot(x, y, "o-", label=str(law) or "all")
+    ax.axhline(95.0, color="0.6", lw=0.8, ls=":")
+    ax.set_ylim(-5, 105)
+    ax.set_ylabel("success rate [%] (arrived, no collision)")
+    ax.set_xticks(range(len(labels)), [shown[v] for v in labels])
+    ax.set_xlabel(_label(key))
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=8)
+    runs = sum(c["runs"] for c in cells)
+    fig.suptitle(f"{runs} runs", fontsize=9)
     return fig
 
 
@@ -222,7 +249,10 @@ def plot_batch(rows: Sequence[dict[str, Any]], plan: BatchPlan, out_dir: str | P
         written.append(str(path))
 
     keys = plan.grid_keys
-    if len(keys) >= 2:
+    if any(is_replicate(k) for k in keys):  # a robustness sweep: one figure per quantity
+        for key in swept_keys(keys):
+            save(robustness_figure(rows, key), f"sweep-{key.rsplit('.', 1)[-1]}.png")
+    elif len(keys) >= 2:
         save(heatmap_figure(rows, keys[0], keys[1]), "heatmap.png")
     elif len(keys) == 1:
         save(sweep_figure(rows, keys[0]), "sweep.png")

@@ -1,12 +1,22 @@
 """The core: dynamics, inner loop, guidance, geometry and runs (numpy and the standard library)."""
 
 from .gains import GainBounds, gain_bounds
-from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .params import (
+    LAWS,
+    ControllerParams,
+    Environment,
+    InnerLoopGains,
+    PerceptionParams,
+    SimParams,
+    VehicleParams,
+    WindParams,
+)
 from .scenario import LIMITS, Obstacle, ObstaclePath, Scenario, check_name, validate
 from .simulate import TRAJECTORY_COLUMNS, Event, Fleet, Outcome, RunResult, Trajectory, simulate
 
 __all__ = [
     "ControllerParams", "InnerLoopGains", "SimParams", "VehicleParams",
+    "Environment", "WindParams", "PerceptionParams",
     "LAWS", "Obstacle", "ObstaclePath", "Scenario", "validate", "check_name", "LIMITS",
     "GainBounds", "gain_bounds",
     "Event", "Fleet", "Outcome", "RunResult", "Trajectory", "simulate", "TRAJECTORY_COLUMNS",

@@ -68,6 +68,7 @@ class Bound:
 
 
 _SPEED = "multirotors fly below about 30 m/s"
+_NOISE = "a standard deviation: not negative; past this the estimate says nothing"
 _LOOP = ("a proportional loop; past this it is as fast as the physics step can sample "
          "(see the relation with sim.dt)")
 
@@ -95,6 +96,29 @@ BOUNDS: tuple[Bound, ...] = (
           "motor; above 1.2 x the hover speed"),
     Bound("vehicle.max_tilt_deg", "deg", 1.0, 60.0, "at 60 deg the rotors' lift is half their "
           "thrust", high_open=True),
+    Bound("vehicle.air_drag", "kg/m", 0.0, 10.0, "0.5 rho C_D A per world axis; 10 kg/m is a "
+          "16 m^2 flat plate, far beyond any multirotor's frame"),
+    # --- the world and what the guidance knows of it (core/wind.py, guidance/estimate.py)
+    Bound("environment.wind.velocity", "m/s", -60.0, 60.0, "each component; 60 m/s is a "
+          "hurricane's, beyond any multirotor's flight envelope"),
+    Bound("environment.wind.seed", "", 0.0, 4294967295.0, "an unsigned 32-bit integer"),
+    Bound("perception.seed", "", 0.0, 4294967295.0, "an unsigned 32-bit integer"),
+    Bound("perception.position_noise", "m", 0.0, 100.0, _NOISE),
+    Bound("perception.velocity_noise", "m/s", 0.0, 30.0, _NOISE),
+    Bound("perception.obstacle_noise", "m", 0.0, 100.0, _NOISE),
+    Bound("perception.obstacle_bias", "m", -100.0, 100.0, "each component; beyond 100 m the "
+          "estimate is of another place"),
+    Bound("perception.radius_noise", "m", 0.0, 10.0, _NOISE),
+    Bound("perception.radius_bias", "m", -10.0, 10.0, "beyond the largest obstacle radius "
+          "accepted"),
+    Bound("perception.obstacle_velocity_noise", "m/s", 0.0, 100.0, _NOISE),
+    Bound("perception.obstacle_velocity_bias", "m/s", -100.0, 100.0, "each component; the "
+          "fastest obstacle accepted"),
+    Bound("perception.latency", "s", 0.0, 10.0, "ten seconds late, the world the guidance "
+          "sees is another one"),
+    Bound("perception.rate", "Hz", 0.0, 100_000.0, "obstacle frames per second; 0: a frame "
+          "at every guidance update"),
+    Bound("perception.miss_probability", "", 0.0, 1.0, "a probability"),
     # --- the guidance ------------------------------------------------------------
     Bound("controller.k1", "1/s", 0.0, 10.0, "speed gain of eq. 24 (paper 0.3); its speed is "
           "capped at max_speed anyway", low_open=True),
@@ -182,10 +206,12 @@ def bound(field: str) -> Bound:
 
 def field_value(sc: Any, field: str) -> Any:
     """The value of a bounded field in ``sc`` (a core Scenario), in the file's unit."""
-    section, name = field.split(".", 1)
-    if section == "start":
+    *sections, name = field.split(".")
+    if sections == ["start"]:
         return sc.start_speed
-    obj = getattr(sc, section)
+    obj = sc
+    for section in sections:
+        obj = getattr(obj, section)
     if name.endswith("_deg"):
         return round(math.degrees(getattr(obj, name.removesuffix("_deg"))), 10)
     return getattr(obj, name)

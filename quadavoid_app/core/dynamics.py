@@ -8,11 +8,19 @@ the lanes of a block (:mod:`.lockstep`), where LLVM vectorises it.
 
 from __future__ import annotations
 
+import math
+
 from ._compile import jit
 from .layout import (
+    CF_WX,
+    CF_WY,
+    CF_WZ,
     P_A_PHI,
     P_A_PSI,
     P_A_TH,
+    P_AIRX,
+    P_AIRY,
+    P_AIRZ,
     P_G,
     P_G_PHI,
     P_G_TH,
@@ -20,6 +28,7 @@ from .layout import (
     P_U_PHI,
     P_U_PSI,
     P_U_TH,
+    P_WIND,
     X_DPHI,
     X_DPSI,
     X_DTHETA,
@@ -31,7 +40,10 @@ from .layout import (
     X_VZ,
 )
 
-__all__ = ["body_params", "deriv", "rotate", "rk4"]
+__all__ = ["body_params", "air_params", "STILL_AIR", "drag", "deriv", "rotate", "rk4"]
+
+STILL_AIR = (False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+""":func:`air_params` of a vehicle without wind."""
 
 
 @jit(contract=True)
@@ -46,6 +58,39 @@ def body_params(PA, p0, stride):
             PA[p0 + stride * P_A_PHI], PA[p0 + stride * P_G_PHI], PA[p0 + stride * P_U_PHI],
             PA[p0 + stride * P_A_TH], PA[p0 + stride * P_G_TH], PA[p0 + stride * P_U_TH],
             PA[p0 + stride * P_A_PSI], PA[p0 + stride * P_U_PSI])
+
+
+@jit(contract=True)
+def air_params(PA, p0, CA, c0, stride):
+    """The airframe's drag in the wind (core/wind.py), from parameter storage ``PA`` and
+    controller storage ``CA`` (as :func:`body_params` reads them): (wind set, c_x / m,
+    c_y / m, c_z / m [1/m], the wind (w_x, w_y, w_z) [m/s] held over the step)."""
+    return (PA[p0 + stride * P_WIND] != 0.0, PA[p0 + stride * P_AIRX], PA[p0 + stride * P_AIRY],
+            PA[p0 + stride * P_AIRZ], CA[c0 + stride * CF_WX], CA[c0 + stride * CF_WY],
+            CA[c0 + stride * CF_WZ])
+
+
+@jit
+def _less(v, k, q, r, windy):
+    """v - k q r where ``windy``, else v itself (not contracted: an FMA would round v's
+    own terms differently even where nothing is taken off)."""
+    return v - k * q * r if windy else v
+
+
+@jit(contract=True)
+def drag(s, air, dt):
+    """The state ``s`` after the airframe's drag over a step of dt [s] (:func:`air_params`):
+    each velocity component less dt c_k / m |v_a| v_a,k, v_a the velocity relative to the
+    wind, at the step's end (an operator split after the Runge-Kutta step of eq. 1: the
+    drag's time scale, m / (2 c |v_a|), is seconds, a thousand steps). Without wind, ``s``
+    itself: eq. 1 as the paper has it, every number the same."""
+    windy, kx, ky, kz, wx, wy, wz = air
+    rx = s[X_VX] - wx
+    ry = s[X_VY] - wy
+    rz = s[X_VZ] - wz
+    q = math.sqrt(rx * rx + ry * ry + rz * rz)
+    return (s[0], s[1], s[2], _less(s[3], dt * kx, q, rx, windy), _less(s[4], dt * ky, q, ry, windy),
+            _less(s[5], dt * kz, q, rz, windy), s[6], s[7], s[8], s[9], s[10], s[11])
 
 
 @jit(contract=True)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 from ._compile import jit
-from .dynamics import body_params, rk4
+from .dynamics import air_params, body_params, drag, rk4
 from .layout import (
     CF_AFFX,
     CF_AFFY,
@@ -35,6 +35,9 @@ from .layout import (
     CF_W2,
     CF_W3,
     CF_W4,
+    CF_WX,
+    CF_WY,
+    CF_WZ,
     CF_ZCEIL,
     CF_ZFLOOR,
     P_B,
@@ -77,8 +80,8 @@ from .vecmath import atan, sincos, wrap_angle
 __all__ = ["CF_PHYSICS_IN", "CF_PHYSICS_OUT", "inner_loop", "physics_step"]
 
 CF_PHYSICS_IN = (CF_VSPX, CF_VSPY, CF_AFFX, CF_AFFY, CF_PSI_CMD, CF_OMEGA, CF_ZFLOOR, CF_ZCEIL,
-                 CF_VZ_MIN, CF_VZ_MAX)
-"""Set points the guidance writes and the inner loop reads."""
+                 CF_VZ_MIN, CF_VZ_MAX, CF_WX, CF_WY, CF_WZ)
+"""Set points the guidance writes and the inner loop reads (and the wind, written with them)."""
 CF_PHYSICS_OUT = (CF_IVX, CF_IVY, CF_IVZ, CF_W1, CF_W2, CF_W3, CF_W4, CF_PATH)
 """Integrators, rotor speeds and path length, written by the physics step only."""
 
@@ -216,6 +219,7 @@ def physics_step(XA, x0, CA, c0, PA, p0, stride, z_target):
                                     z_target, dt)
     n = rk4(s, c_phi, s_phi, c_th, s_th, c_psi, s_psi, u1, u2, u3, u4, om,
             body_params(PA, p0, stride), dt)
+    n = drag(n, air_params(PA, p0, CA, c0, stride), dt)
     XA[x0 + stride * X_X] = n[X_X]
     XA[x0 + stride * X_Y] = n[X_Y]
     XA[x0 + stride * X_Z] = n[X_Z]

@@ -86,6 +86,7 @@ from .layout import (
     P_HALT,
     P_LOG_EVERY,
     P_NSTEPS,
+    P_WIND,
     X_DPSI,
     X_PHI,
     X_PSI,
@@ -97,6 +98,7 @@ from .layout import (
     X_Y,
     X_Z,
 )
+from .wind import gust_update
 
 __all__ = ["advance", "observe", "wrap"]
 
@@ -140,7 +142,7 @@ def _log(X, CF, CI, LG, LD, OF, NOBS, i, t):
 
 
 @jit
-def updates_due(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, step, ctrl_phase,
+def updates_due(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, i, step, ctrl_phase,
                 log_phase, scratch_f, scratch_i):
     """The guidance update and the sample due at ``step`` of vehicle i, before its physics.
 
@@ -150,10 +152,13 @@ def updates_due(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, step, 
     Returns False when the vehicle stops here (an outcome it halts at).
     """
     t = step * P[i, P_DT]
+    if ctrl_phase == 0 and P[i, P_WIND] != 0.0:
+        # the wind over the coming guidance period (held: core/wind.py)
+        gust_update(CF, P, i, step // int(P[i, P_CTRL_EVERY]))
     if ctrl_phase == 0:
         # a fleet that logs nothing (batches; the live session logs) is quiet: it skips the
         # obstacles sure to be beyond the sensor and publishes no readouts
-        _guidance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, i, t, LD.shape[1] == 0, scratch_f,
+        _guidance(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, i, t, LD.shape[1] == 0, scratch_f,
                   scratch_i)
     halted = P[i, P_HALT] != 0.0 and CI[i, CI_OUTCOME] != OUT_NONE
     if log_phase == 0 or halted:
@@ -178,7 +183,7 @@ def next_phase(phase, period):
 
 
 @jit
-def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
+def _advance_one(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
                  scratch_i, Xf, CFf, Pf):
     halt = P[i, P_HALT] != 0.0
     n_total = P[i, P_NSTEPS]
@@ -191,7 +196,7 @@ def _advance_one(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, n_ste
         if halt and CI[i, CI_OUTCOME] != OUT_NONE:
             break
         if ctrl_phase == 0 or log_phase == 0:
-            if not updates_due(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, step,
+            if not updates_due(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, i, step,
                                ctrl_phase, log_phase, scratch_f, scratch_i):
                 break
         physics_step(Xf, i * N_X, CFf, i * N_CF, Pf, i * N_P, 1, TGT[i, 2])
@@ -222,7 +227,7 @@ def guidance_scratch(OBS: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @jit
-def advance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps):
+def advance(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps):
     """Advance every vehicle by up to ``n_steps`` physics steps, one vehicle after another.
 
     A vehicle whose parameter ``P_HALT`` is set stops at its first outcome
@@ -235,16 +240,16 @@ def advance(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, sc
     """
     # every array borrowed (no reference counts below; see _compile.borrow): the caller
     # holds them until the call returns
-    _advance_all(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
+    _advance_all(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS), borrow(OBE),
                  borrow(NOBS), borrow(TRI), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                  n_steps, borrow(scratch_f), borrow(scratch_i))
 
 
 @jit
-def _advance_all(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i):
+def _advance_all(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, n_steps, scratch_f, scratch_i):
     Xf = X.reshape(X.size)
     CFf = CF.reshape(CF.size)
     Pf = P.reshape(P.size)
     for i in range(X.shape[0]):
-        _advance_one(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
+        _advance_one(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, i, n_steps, scratch_f,
                      scratch_i, Xf, CFf, Pf)

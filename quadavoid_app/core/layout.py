@@ -35,8 +35,23 @@ N_X = 12
     P_RATE_PHI, P_RATE_TH,
     # the safety layer after the shaping (core/guidance/safety.py): SAFETY_* below
     P_SAFETY,
-) = range(68)
-N_P = 68
+    # wind (core/wind.py): 1.0 when set; the airframe's drag over the mass, c / m [1/m]
+    # per world axis; the steady wind [m/s]; the gusts' axes (cos, sin of the flight
+    # direction); the seed; from P_GUST, GUST_COEFFS coefficients per gust axis u, v, w
+    P_WIND, P_AIRX, P_AIRY, P_AIRZ, P_WSX, P_WSY, P_WSZ, P_GUST_C, P_GUST_S, P_WSEED,
+) = range(78)
+P_GUST = 78
+# the perception (core/guidance/estimate.py): 1.0 when the guidance flies on an estimate;
+# its seed; the noise (standard deviations) of the own position [m] and velocity [m/s];
+# of each obstacle's centre [m], its bias (x, y, z) [m], of its radius [m] and the
+# radius's bias [m], of its velocity [m/s] and that bias (x, y, z) [m/s]; the latency [s],
+# the frame period [s] (0: a frame every guidance update) and the probability that an
+# obstacle is missed in a frame
+(
+    P_PERC, P_PSEED, P_NPOS, P_NVEL, P_NOBP, P_BOBX, P_BOBY, P_BOBZ, P_NOBR, P_BOBR, P_NOBV,
+    P_BOBVX, P_BOBVY, P_BOBVZ, P_LAT, P_FRAME, P_MISS,
+) = range(P_GUST + 21, P_GUST + 21 + 17)
+N_P = P_GUST + 21 + 17
 
 # --- controller float state CF[i, :] ----------------------------------------
 (
@@ -53,10 +68,12 @@ N_P = 68
     # record: guidance updates at which it overrode the set point, the first time it did
     # [s] (-1: never)
     CF_VZ_MIN, CF_VZ_MAX, CF_SAFE_N, CF_SAFE_T,
-) = range(35)
+    # the wind at the vehicle [m/s] over this guidance period (core/wind.py; 0 without)
+    CF_WX, CF_WY, CF_WZ,
+) = range(38)
 # the trail: N_TRAIL past positions (x, y), one every 2 stuck_window / N_TRAIL, a ring
 N_TRAIL = 80
-CF_TRAIL = 35
+CF_TRAIL = 38
 # the escape's plan (core/guidance/escape.py), after the trail: the point it steers
 # for (x, y) [m], when it plans again [s], and 1.0 when its last plan found a way (0.0:
 # none, the vehicle is walled in)
@@ -78,7 +95,9 @@ CF_SEC_EXT = CF_ESC_AIMX + 4
 CF_SEC_CAND = CF_SEC_EXT + 1
 CF_CROSS = CF_SEC_CAND + CROSS_W
 CF_SEC_REC = CF_CROSS + N_CROSS * CROSS_W
-N_CF = CF_SEC_REC + 1
+# the gust filters' states (core/wind.py), (x1, x2) per gust axis u, v, w
+CF_GUST = CF_SEC_REC + 1
+N_CF = CF_GUST + 6
 
 # --- controller int state CI[i, :] ------------------------------------------
 (

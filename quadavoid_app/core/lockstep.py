@@ -110,29 +110,29 @@ def _move_lane(buf, src, dst):
 
 
 @jit
-def advance_lockstep(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i,
+def advance_lockstep(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i,
                      n_steps):
     """Advance every vehicle by up to ``n_steps`` physics steps, ``LANES`` at a time.
 
     The same contract and the same results as :func:`.kernel.advance`.
     """
-    _borrowed(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, n_steps,
+    _borrowed(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, n_steps,
               np.zeros(N_ROWS * LANES), np.zeros((7, LANES), dtype=np.int64), scratch_f,
               scratch_i)
 
 
 @jit
-def _borrowed(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, n_steps, buf, lanes, scratch_f,
+def _borrowed(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, n_steps, buf, lanes, scratch_f,
               scratch_i):
     # every array borrowed (no reference counts below; see _compile.borrow): each is an
     # argument, held by the caller until this call returns
-    _advance_lanes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS),
+    _advance_lanes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS), borrow(OBE),
                    borrow(NOBS), borrow(TRI), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
                    n_steps, borrow(buf), borrow(lanes), borrow(scratch_f), borrow(scratch_i))
 
 
 @jit
-def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, n_steps, buf, lanes,
+def _advance_lanes(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, n_steps, buf, lanes,
                    scratch_f, scratch_i):
     n = X.shape[0]
     vehicle = lanes[0]  # fleet row in each lane
@@ -184,7 +184,7 @@ def _advance_lanes(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, n_step
             if go and (ctrl_phase[lane] == 0 or log_phase[lane] == 0):
                 _store_lane(buf, lane, X, CF, i)
                 synced = True
-                go = updates_due(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i, step[lane],
+                go = updates_due(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, i, step[lane],
                                  ctrl_phase[lane], log_phase[lane], scratch_f, scratch_i)
                 if go:
                     _load_setpoints(buf, lane, CF, i)
@@ -287,7 +287,7 @@ def reference_counts() -> int:
     i64 = np.int64
     OBS = np.zeros((1, 1, N_OB))
     fresh(np.zeros((1, N_X)), np.zeros((1, N_CF)), np.zeros((1, N_CI), dtype=i64),
-          np.zeros((1, N_P)), np.zeros((1, 3)), OBS, np.zeros(1, dtype=i64), np.zeros((0, 9)),
+          np.zeros((1, N_P)), np.zeros((1, 3)), OBS, OBS, np.zeros(1, dtype=i64), np.zeros((0, 9)),
           np.zeros((1, 1, N_OI), dtype=i64), np.zeros((1, 1, N_OF)), np.zeros((1, 1, N_EV)),
           np.zeros((1, 1, N_LG)), np.zeros((1, 1, 1)), *guidance_scratch(OBS), 0)
     return len(re.findall(r"call void @NRT_incref", fresh.inspect_llvm(fresh.signatures[0])))

@@ -22,6 +22,10 @@ Sources:
           potentials.
     [FS98] P. Fiorini, Z. Shiller, "Motion planning in dynamic environments
           using velocity obstacles", IJRR 17(7), 1998.
+    [MIL] MIL-F-8785C, "Flying qualities of piloted airplanes", 1980, section 3.7
+          (the Dryden turbulence model), as carried by MIL-HDBK-1797, 1997.
+    [H65] S. F. Hoerner, "Fluid-dynamic drag", 1965, ch. 3: a bluff body's drag
+          coefficient C_D is about 1 on its frontal area.
 """
 
 from __future__ import annotations
@@ -35,6 +39,9 @@ __all__ = [
     "InnerLoopGains",
     "ControllerParams",
     "SimParams",
+    "WindParams",
+    "Environment",
+    "PerceptionParams",
 ]
 
 
@@ -68,6 +75,12 @@ class VehicleParams:
     """Highest rotor speed in [rad/s]: thrust-to-weight 2.85 at this mass."""
     max_tilt: float = math.radians(30.0)
     """Largest roll or pitch set point in [rad]."""
+    air_drag: tuple[float, float, float] = (0.025, 0.025, 0.06)
+    """(c_x, c_y, c_z): the airframe's drag F_k = -c_k |v_a| v_a,k on each world axis,
+    v_a the velocity relative to the air, in [kg/m] (= 0.5 rho C_D A); acts only where
+    wind is set (core/wind.py). 0.5 x 1.225 kg/m^3 x C_D 1 [H65] x A, A about 0.04 m^2
+    seen from the side and 0.1 m^2 from above (arms, hub and rotor disks of a 0.7 m
+    frame)."""
 
     @property
     def hover_rotor_speed(self) -> float:
@@ -232,6 +245,73 @@ class SimParams:
     def n_steps(self) -> int:
         """Physics steps in the whole duration."""
         return int(round(self.duration / self.dt))
+
+
+@dataclass(frozen=True)
+class WindParams:
+    """The wind the vehicle flies in (core/wind.py); none by default."""
+
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Steady wind, the air's velocity in the world frame, in [m/s]."""
+    turbulence: str = "none"
+    """Dryden turbulence [MIL] at the target's altitude: "none", "light", "moderate" or
+    "severe" (W20 = 15, 30, 45 kt)."""
+    seed: float = 0
+    """Seed of the turbulence, a whole number in [0, 2^32): the same seed, the same gusts."""
+
+    @property
+    def on(self) -> bool:
+        """Any wind at all (else the airframe meets no air: the paper's model)."""
+        return self.turbulence != "none" or any(v != 0.0 for v in self.velocity)
+
+
+@dataclass(frozen=True)
+class Environment:
+    """The world around the vehicle beyond the obstacles."""
+
+    wind: WindParams = WindParams()
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """What the guidance knows (core/guidance/estimate.py): by default the truth, at once.
+
+    Noise is white, drawn afresh each frame (each guidance update for the vehicle's own
+    state), normal with the standard deviation given; biases are added as they are.
+    The monitors (collision, clearance) always measure the truth.
+    """
+
+    seed: float = 0
+    """Seed of every draw, a whole number in [0, 2^32): the same seed, the same noise and
+    misses."""
+    position_noise: float = 0.0
+    """The vehicle's own position estimate, per axis, in [m]."""
+    velocity_noise: float = 0.0
+    """The vehicle's own velocity estimate, per axis, in [m/s]."""
+    obstacle_noise: float = 0.0
+    """Each obstacle's estimated centre, per axis, in [m]."""
+    obstacle_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Added to each obstacle's estimated centre, in [m]."""
+    radius_noise: float = 0.0
+    """Each obstacle's estimated radius in [m] (held above 1 mm)."""
+    radius_bias: float = 0.0
+    """Added to each obstacle's estimated radius in [m]."""
+    obstacle_velocity_noise: float = 0.0
+    """Each obstacle's estimated velocity, per axis, in [m/s]."""
+    obstacle_velocity_bias: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Added to each obstacle's estimated velocity in [m/s]."""
+    latency: float = 0.0
+    """The obstacles the guidance sees are where they were this long ago, in [s]."""
+    rate: float = 0.0
+    """Obstacle frames per second [Hz], each held until the next; 0: a frame at every
+    guidance update."""
+    miss_probability: float = 0.0
+    """Chance that an obstacle is missing from a frame, independently each frame."""
+
+    @property
+    def on(self) -> bool:
+        """The guidance flies on an estimate (else on the truth, as the paper)."""
+        return self != PerceptionParams()
 
 
 def dataclass_fields(cls: type) -> list[str]:

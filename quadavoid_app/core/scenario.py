@@ -18,8 +18,17 @@ import numpy as np
 from .bounds import bound, check_bounds
 from .errors import InvalidInput
 from .layout import MAX_WAYPOINTS, SAFETY_NAMES, SHAPE_CYLINDER, SHAPE_SPHERE
-from .params import LAWS, ControllerParams, InnerLoopGains, SimParams, VehicleParams
+from .params import (
+    LAWS,
+    ControllerParams,
+    Environment,
+    InnerLoopGains,
+    PerceptionParams,
+    SimParams,
+    VehicleParams,
+)
 from .sections import clearance
+from .wind import TURBULENCE
 
 __all__ = [
     "SHAPES",
@@ -210,6 +219,8 @@ class Scenario:
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     inner: InnerLoopGains = field(default_factory=InnerLoopGains)
     sim: SimParams = field(default_factory=SimParams)
+    environment: Environment = field(default_factory=Environment)
+    perception: PerceptionParams = field(default_factory=PerceptionParams)
 
     @property
     def heading0(self) -> float:
@@ -298,9 +309,17 @@ def validate(sc: Scenario, *, check_start: bool = True) -> Scenario:
         raise InvalidInput("controller.escape", 'must be "follow" or "none"')
     if c.safety not in SAFETY_NAMES:
         raise InvalidInput("controller.safety", f'must be "brake" or "off" (got {c.safety!r})')
+    if sc.environment.wind.turbulence not in TURBULENCE:
+        raise InvalidInput("environment.wind.turbulence",
+                           f"must be one of {', '.join(TURBULENCE)} "
+                           f"(got {sc.environment.wind.turbulence!r})")
     broken = check_bounds(sc)  # every number within its physical range (core/bounds.py)
     if broken is not None:
         raise InvalidInput(*broken)
+    for where, seed in (("environment.wind.seed", sc.environment.wind.seed),
+                        ("perception.seed", sc.perception.seed)):
+        if seed != int(seed):
+            raise InvalidInput(where, f"must be a whole number; got {seed!r}")
     if s.duration / s.dt > LIMITS.max_steps:
         raise InvalidInput("sim.dt", f"duration / dt must be at most {LIMITS.max_steps} steps")
     if s.duration * s.log_rate > LIMITS.max_samples:

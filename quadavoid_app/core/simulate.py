@@ -20,9 +20,11 @@ from . import kernel, lockstep
 from . import layout as L
 from .facets import N_TRI
 from .gains import gain_bounds
+from .guidance.estimate import pack_perception
 from .guidance.motion import obstacle_track
 from .params import LAWS
 from .scenario import Facets, Obstacle, Row, Scenario
+from .wind import pack_wind, start_gusts
 
 __all__ = [
     "Outcome",
@@ -316,6 +318,9 @@ class Fleet:
         self.P = np.zeros((n, L.N_P))
         self.TGT = np.zeros((n, 3))
         self.OBS = np.zeros((n, m, L.N_OB))
+        # the guidance's estimate of the obstacles, where it flies on one (core/guidance/estimate.py);
+        # a live edit may turn it on, so every fleet has it (untouched pages cost nothing)
+        self.OBE = np.zeros((n, m, L.N_OB))
         self.NOBS = np.zeros(n, dtype=np.int64)
         self.OI = np.zeros((n, m, L.N_OI), dtype=np.int64)
         self.OF = np.zeros((n, m, L.N_OF))
@@ -420,6 +425,8 @@ class Fleet:
         # as the inner loop computed them from these columns: the same numbers
         p[L.P_RATE_PHI] = p[L.P_IX] / p[L.P_L] * p[L.P_KPRATE]
         p[L.P_RATE_TH] = p[L.P_IY] / p[L.P_L] * p[L.P_KPRATE]
+        pack_wind(p, sc)
+        pack_perception(p, sc.perception)
 
     def _pack_state(self, i: int, sc: Scenario) -> None:
         v = sc.vehicle
@@ -451,6 +458,7 @@ class Fleet:
         cf[L.CF_ZT_SEEN] = math.nan  # the guidance has not looked at the target yet
         cf[L.CF_PSI_M] = h
         cf[L.CF_ALPHA] = cf[L.CF_BETA] = cf[L.CF_E] = cf[L.CF_FOCUS_DT] = math.nan  # no focus yet
+        start_gusts(cf, sc)
         w = v.hover_rotor_speed
         cf[L.CF_W1] = cf[L.CF_W2] = cf[L.CF_W3] = cf[L.CF_W4] = w
         ci = self.CI[i]
@@ -555,7 +563,7 @@ class Fleet:
     def advance(self, n_steps: int) -> None:
         """Advance every vehicle by up to ``n_steps`` physics steps."""
         advance = lockstep.advance_lockstep if self.lockstep else kernel.advance
-        advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.NOBS, self.TRI,
+        advance(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.OBE, self.NOBS, self.TRI,
                 self.OI, self.OF, self.EV, self.LG, self.LD, self.scratch_f, self.scratch_i,
                 int(n_steps))
 

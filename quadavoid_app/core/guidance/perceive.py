@@ -58,7 +58,7 @@ from ..layout import (
 from ..sections import band_section
 from .events import event
 
-__all__ = ["observe_obstacle", "observe", "relative_alpha", "far_from", "perceive"]
+__all__ = ["observe_obstacle", "observe", "observe_all", "relative_alpha", "far_from", "perceive"]
 
 # Float scratch rows (those :func:`..geometry.group_cones` works on are its rows):
 # per obstacle j ...
@@ -126,6 +126,14 @@ def observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, d_detect, z_lo, z_
     OF[i, j, OF_D3] = d3
     OF[i, j, OF_RB] = RB
     return rng, alpha, beta, R
+
+
+@jit
+def observe_all(OBS, OI, OF, P, i, m, px, py, pz, psi_m):
+    """Every obstacle's geometry (OF) as vehicle i sees it at (px, py, pz) [m], at its
+    altitude: what the monitors measure (:func:`.monitor.check_contact`)."""
+    for j in range(m):
+        observe_obstacle(OBS, OI, OF, P, i, j, px, py, pz, psi_m, P[i, P_DDET], pz, pz, 0.0)
 
 
 @jit
