@@ -145,10 +145,13 @@ def batch_times(build: Path, fields: int, oracle: bool) -> dict:
         cmd.append("--no-oracle")
     t = time.perf_counter()
     try:
-        if not oracle and b"--no-oracle" not in subprocess.run([str(exe), "batch", "--help"],
-                                                               capture_output=True).stdout:
+        if not oracle and b"--no-oracle" not in subprocess.run(
+                [str(exe), "batch", "--help"], capture_output=True,
+                env={**os.environ, "PYTHONPATH": str(build)}).stdout:
             return {}  # that build cannot leave the columns out
-        done = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=build)
+        # that build's own code, whatever this process was started with
+        done = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=build,
+                              env={**os.environ, "PYTHONPATH": str(build)})
     finally:
         os.unlink(fh.name)
     whole = time.perf_counter() - t
@@ -183,6 +186,7 @@ def main() -> int:
     cost = []
     older = f"older build {_commit(args.against)}"
     for name, build in (("this build", ROOT), (older, args.against)):
+        batch_times(build, 8, True)  # warm-up: the kernel loads from (or first fills) numba's cache
         on = batch_times(build, args.batch, True)
         off = batch_times(build, args.batch, False)
         row = {"build": name, "fields": args.batch, **{f"with_oracle_{k}": v for k, v in on.items()
@@ -195,9 +199,7 @@ def main() -> int:
     figures: dict = {"agreement": agree, "cost": cost}
     if flips:  # fields whose solvable differs, with the gaps near the corridor's width
         figures["flipped"] = flips
-    record("oracle", figures,
-           command=f"python benchmarks/bench_oracle.py --fields {args.fields} --batch {args.batch} "
-                   f"--against <checkout of {_commit(args.against)}>")
+    record("oracle", figures)
     print(json.dumps({"agreement": agree, "cost": cost, "flipped": flips}, indent=1))
     return 0
 

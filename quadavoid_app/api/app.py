@@ -15,7 +15,7 @@ from .. import __version__
 from ..batch.jobs import DEFAULT_MAX_QUEUED, JobManager
 from ..paths import static_dir as default_static_dir
 from ..security import AccessPolicy
-from ..session import LiveSession
+from ..session.calls import SessionCalls
 from ..store import RunStore
 from .errors import install_error_handlers
 from .middleware import BodyGuard, SiteGuard
@@ -61,7 +61,7 @@ wants `Authorization: Bearer <token>` (401 otherwise).
 
 
 def create_app(
-    session: LiveSession,
+    session: SessionCalls,
     *,
     scenario_dir: str | os.PathLike[str],
     store: RunStore,
@@ -73,6 +73,7 @@ def create_app(
     jobs: JobManager | None = None,
     policy: AccessPolicy | None = None,
     max_queued_jobs: int = DEFAULT_MAX_QUEUED,
+    batch_process: bool = False,
 ) -> FastAPI:
     """The API and landing page on the live ``session``.
 
@@ -91,6 +92,8 @@ def create_app(
         policy: Who may ask (host names, origin, token); default loopback names
             and no token, see :mod:`quadavoid_app.security`.
         max_queued_jobs: Batch jobs queued or flying at once (429 beyond).
+        batch_process: Fly the batch jobs in a process of their own (``quadavoid serve``),
+            not in threads of this one (see :mod:`quadavoid_app.batch.process`).
     """
     limits = limits or ApiLimits()
     if max_body is not None:
@@ -122,7 +125,8 @@ def create_app(
     app.state.static_dir = Path(static_dir) if static_dir is not None else default_static_dir()
     app.state.scheduler = scheduler
     app.state.jobs = jobs or JobManager(store.path, scenario_dir=settings.scenario_dir,
-                                        scheduler=scheduler, max_queued=max_queued_jobs)
+                                        scheduler=scheduler, max_queued=max_queued_jobs,
+                                        process=batch_process)
 
     install_error_handlers(app)
     app.add_middleware(BodyGuard, max_body=limits.max_body, body_timeout=limits.body_timeout,
