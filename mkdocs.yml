@@ -78,6 +78,7 @@ nav:
   - The method: method.md
   - Benchmarks:
       - Safety: safety.md
+      - Many vehicles: swarm.md
       - Clutter and the laws: clutter.md
       - Speed: speed.md
       - Robustness: robustness.md
