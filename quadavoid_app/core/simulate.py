@@ -697,8 +697,8 @@ class Fleet:
     def advance(self, n_steps: int) -> None:
         """Advance every vehicle by up to ``n_steps`` physics steps."""
         if self.swarm:
-            swarm.advance_scenes(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.OBE, self.NOBS,
-                                 self.TRI, self.OI, self.OF, self.EV, self.LG, self.LD,
+            swarm.advance_scenes(self.X, self.CF, self.CI, self.P, self.TGT, self.OBS, self.OBE,
+                                 self.NOBS, self.TRI, self.OI, self.OF, self.EV, self.LG, self.LD,
                                  self.scratch_f, self.scratch_i, int(n_steps), self.SCN, self.VEH,
                                  self.VOCC, self.SEP)
             return

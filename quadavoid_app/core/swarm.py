@@ -416,8 +416,8 @@ def advance_scenes(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, s
     each slot holds (-1: none); ``SEP`` (n,) the least clearance [m] from each vehicle to
     another so far, kept up to date. The other arrays as :func:`.kernel.advance`'s.
     """
-    _scenes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS), borrow(NOBS),
-            borrow(TRI), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
+    _scenes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS), borrow(OBE),
+            borrow(NOBS), borrow(TRI), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
             borrow(scratch_f), borrow(scratch_i), n_steps, borrow(SCN), borrow(VEH), borrow(VOCC),
             borrow(SEP))
 
