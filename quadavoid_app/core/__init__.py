@@ -11,6 +11,7 @@ from .params import (
     VehicleParams,
     WindParams,
 )
+from .readout import FleetState, ObstacleReadout, VehicleReadout
 from .scenario import LIMITS, Obstacle, ObstaclePath, Scenario, SwarmVehicle, check_name, validate
 from .simulate import (
     TRAJECTORY_COLUMNS,
@@ -31,4 +32,5 @@ __all__ = [
     "GainBounds", "gain_bounds",
     "Event", "Fleet", "Outcome", "RunResult", "SceneResult", "Trajectory", "simulate",
     "simulate_scene", "TRAJECTORY_COLUMNS",
+    "FleetState", "VehicleReadout", "ObstacleReadout",
 ]
