@@ -333,7 +333,7 @@ def render_scenario_schema(docs_dir: Path | None = None) -> str:
     out += ["### The file", "", *_rows(schema, schema, _TOP)]
     props = schema["properties"]
     for section in ("start", "target", "obstacles", "controller", "vehicle", "inner", "sim",
-                    "environment.wind", "perception"):
+                    "environment", "environment.wind", "perception"):
         model = _resolve(schema, props[section.split(".")[0]])
         if "." in section:  # a section within a section: environment.wind
             model = _resolve(schema, model["properties"][section.split(".")[1]])
