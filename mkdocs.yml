@@ -81,3 +81,4 @@ nav:
       - Many vehicles: swarm.md
       - Clutter and the laws: clutter.md
       - Speed: speed.md
+      - Robustness: robustness.md

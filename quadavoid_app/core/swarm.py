@@ -347,7 +347,7 @@ def _grid_size(P, first, count):
 
 
 @jit
-def _advance_scene(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, VEH, VOCC, SEP, first,
+def _advance_scene(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, VEH, VOCC, SEP, first,
                    count, n_steps, scratch_f, scratch_i, Xf, CFf, Pf):
     grid = VEH[first, V_NSLOT] < count - 1
     n_b = 1
@@ -383,7 +383,7 @@ def _advance_scene(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, VEH, V
             if ctrl_phase == 0 or log_phase == 0:
                 nev0 = CI[i, CI_NEV]
                 nlog0 = CI[i, CI_NLOG]
-                flies = updates_due(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, i,
+                flies = updates_due(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, i,
                                     step, ctrl_phase, log_phase, scratch_f, scratch_i)
                 _relabel(CF, CI, P, EV, LG, VEH, VOCC, i, nev0, nlog0)
                 if ctrl_phase == 0:
@@ -405,7 +405,7 @@ def _advance_scene(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, VEH, V
 
 
 @jit
-def advance_scenes(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i,
+def advance_scenes(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i,
                    n_steps, SCN, VEH, VOCC, SEP):
     """Advance every scene by up to ``n_steps`` physics steps, one scene after another:
     a scene of one vehicle exactly as :func:`.kernel.advance` flies it, a scene of
@@ -416,14 +416,14 @@ def advance_scenes(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratc
     each slot holds (-1: none); ``SEP`` (n,) the least clearance [m] from each vehicle to
     another so far, kept up to date. The other arrays as :func:`.kernel.advance`'s.
     """
-    _scenes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS), borrow(NOBS),
-            borrow(TRI), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
+    _scenes(borrow(X), borrow(CF), borrow(CI), borrow(P), borrow(TGT), borrow(OBS), borrow(OBE),
+            borrow(NOBS), borrow(TRI), borrow(OI), borrow(OF), borrow(EV), borrow(LG), borrow(LD),
             borrow(scratch_f), borrow(scratch_i), n_steps, borrow(SCN), borrow(VEH), borrow(VOCC),
             borrow(SEP))
 
 
 @jit
-def _scenes(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps,
+def _scenes(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, scratch_i, n_steps,
             SCN, VEH, VOCC, SEP):
     Xf = X.reshape(X.size)
     CFf = CF.reshape(CF.size)
@@ -432,9 +432,9 @@ def _scenes(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, scratch_f, sc
         first = SCN[s, 0]
         count = SCN[s, 1]
         if count == 1:
-            _advance_one(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, first, n_steps,
+            _advance_one(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, first, n_steps,
                          scratch_f, scratch_i, Xf, CFf, Pf)
         else:
-            _advance_scene(X, CF, CI, P, TGT, OBS, NOBS, TRI, OI, OF, EV, LG, LD, VEH, VOCC, SEP,
+            _advance_scene(X, CF, CI, P, TGT, OBS, OBE, NOBS, TRI, OI, OF, EV, LG, LD, VEH, VOCC, SEP,
                            first, count, n_steps, scratch_f, scratch_i, Xf, CFf, Pf)
 
