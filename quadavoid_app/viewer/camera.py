@@ -67,6 +67,8 @@ def ray_plane(origin: Vec3, direction: Vec3, z: float) -> Vec3 | None:
 def scene_bounds(state: SessionPublic) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) corners of what a "Frame all" view shows [m]."""
     pts = [np.array(state.start), np.array(state.target), np.array(state.position)]
+    for v in state.vehicles:
+        pts += [np.array(v.start), np.array(v.target)]
     for ob in state.obstacles:
         c = np.array(ob.position)
         pts += [c - ob.boundary_radius, c + ob.boundary_radius]

@@ -146,6 +146,23 @@ class Drags:
 
         return on_drag
 
+    def vehicle_drag(self, vehicle_id: str, what: str) -> Callable[[viser.TransformControlsEvent], None]:
+        """The callback of the gizmo of a scene's vehicle's ``what`` ("start" or "target"): moves
+        it in its plane."""
+        def apply(x: float, y: float, group: str) -> SessionPublic:
+            sc = self._session.scenario
+            v = next((v for v in sc.vehicles if v.id == vehicle_id), None)
+            if v is None:
+                raise NotFound("vehicle", vehicle_id)  # removed while being dragged
+            at = (x, y, (v.start if what == "start" else v.target)[2])
+            return self._session.set_vehicle(vehicle_id, start=at if what == "start" else None,
+                                             target=at if what == "target" else None, group=group)
+
+        def on_drag(event: viser.TransformControlsEvent) -> None:
+            self._drag(event, apply)
+
+        return on_drag
+
     def on_target_drag(self, event: viser.TransformControlsEvent) -> None:
         """The callback of the target's gizmo: moves the target in the flight plane."""
         def apply(x: float, y: float, group: str) -> SessionPublic:
