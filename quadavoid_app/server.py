@@ -525,12 +525,16 @@ class _SceneKeeper:
             return
         from .scenario_io import scenario_to_dict
 
+        # the session's lock first and never under ours: a command that publishes while it holds
+        # the session's lock (adding an obstacle does) takes ours after it, and a publish that held
+        # ours while waiting for the session's deadlocked both (32 clients adding obstacles)
+        sc, ghost = self._session.scenario, self._session.ghost_law
         with self._lock:
-            if key == self._key:
+            # a scene read before a newer one was written is not written after it
+            if key == self._key or (self._key is not None and key[0] < self._key[0]):
                 return
             self._key = key
             try:
-                sc, ghost = self._session.scenario, self._session.ghost_law
                 body = json.dumps({"scenario": scenario_to_dict(sc), "replay": state.replay, "ghost": ghost})
                 # no fsync: this outlives a process, not the machine
                 tmp = self._path.with_name(f".{self._path.name}.tmp")
