@@ -8,6 +8,7 @@ import json
 import threading
 
 from conftest import SCENARIOS, wait_until
+
 from quadavoid_app.scenario_io import load_scenario
 from quadavoid_app.server import _SceneKeeper
 from quadavoid_app.session import LiveSession
