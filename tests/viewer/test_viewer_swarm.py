@@ -139,8 +139,7 @@ def test_sixteen_vehicles_fly_and_a_click_selects_one(browser, swap, artifacts_d
                  if _changed_near(before, after, box, _project(client.camera, box, v.position))]
         assert len(moved) >= 8, moved
         # click the vehicle drawn farthest from every other one (not the selected one, and left
-        # of the panel): where
-        # two are drawn on each other, the click may rightly select the other
+        # of the panel): where two are drawn on each other, a click may rightly select the other
         pixels = {v.id: np.array(_project(client.camera, box, v.position)) for v in st.vehicles}
         left = box["x"] + 0.6 * box["width"]  # what the panel does not cover
         v7 = max((v for v in st.vehicles if v.id != st.vehicle and pixels[v.id][0] < left),
